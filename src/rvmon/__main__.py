@@ -1,0 +1,3 @@
+from rvmon.cli import entry_point
+
+entry_point()

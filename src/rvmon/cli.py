@@ -1,0 +1,116 @@
+"""The ``rvmon`` command line: a thin layer over the library.
+
+Exit status: 0 success; 1 an input could not be read; 2 a bad spec or bad
+usage; 3 input lines were rejected; 70 an internal error (reported without a
+traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from rvmon import __version__
+from rvmon.compile import compile, compile_requirements
+from rvmon.demo import paper_table, render_table
+from rvmon.dsl import SpecError, load_spec
+from rvmon.io.jsonl import read_events, record_sink, write_records
+from rvmon.ir import ATTRIBUTES, Spec
+from rvmon.replay import Summary, replay
+
+EXIT_OK, EXIT_IO, EXIT_SPEC, EXIT_REJECTED, EXIT_INTERNAL = 0, 1, 2, 3, 70
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rvmon", description="Runtime verification of redundant AI perception.")
+    parser.add_argument("--version", action="version", version=f"rvmon {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    check = sub.add_parser("check", help="check a spec and show what it compiles to")
+    check.add_argument("spec", type=Path)
+
+    run = sub.add_parser("run", help="run a spec's monitor over a JSON Lines event log")
+    run.add_argument("spec", type=Path)
+    run.add_argument("events", help="JSON Lines events, or - for standard input")
+    run.add_argument("-o", "--output", help="write verdict records here (default: standard output)")
+    run.add_argument("-q", "--quiet", action="store_true", help="do not report each rejected line on stderr")
+
+    sub.add_parser("demo", help="run the paper's test scenarios TS 1-3 and print its Table I")
+    return parser
+
+
+def describe_spec(spec: Spec) -> str:
+    """A plain-language summary of what a spec compiles to."""
+    lines = [f"{spec.path}: ok - spec \"{spec.name}\" version {spec.version}"]
+    v = spec.vehicle
+    lines.append(
+        f"  vehicle \"{v.name}\": length {v.length:g} m, width {v.width:g} m, wheelbase {v.wheelbase:g} m, "
+        f"front bumper at x = {v.front_overhang:g} m, rear bumper at x = {v.rear_bumper_x:g} m"
+    )
+    lines.append(f"  stopping distance = |v| * {v.reaction_time:g} s + v^2 / (2 * {v.max_deceleration:g} m/s^2)")
+    z = spec.safe_zone
+    lines.append(f"  clear zone: stopping distance + {z.clear.length:g} m, half-width {v.width / 2 + z.clear.lateral_margin:g} m")
+    lines.append(f"  focus zone: {z.focus.length:g} m beyond, half-width {v.width / 2 + z.focus.lateral_margin:g} m")
+    for s in spec.sources:
+        label = "ego state" if s.kind == "ego" else f"{s.name} object list"
+        lines.append(f"  source {label}: stale after {s.stale_after * 1000:g} ms")
+    for req in compile_requirements(spec):
+        rule = req.rule
+        parts = ["class equal"] if rule.class_equal_line is not None else []
+        parts += [f"|{a}| <= {lim:g} m" for a, lim in zip(ATTRIBUTES, rule.limits) if lim != float("inf")]
+        floor = f", ignoring confidence < {rule.confidence_floor:g}" if rule.confidence_floor is not None else ""
+        hazards = ", ".join(f"{h} ASIL {spec.hazard(h).asil}" for h in req.hazards)
+        lines.append(f"  requirement {req.id} ({hazards}): {' and '.join(req.sources)} must match one-to-one inside the ROI: {', '.join(parts)}{floor}")
+    return "\n".join(lines)
+
+
+def _check(args) -> int:
+    spec = load_spec(args.spec)
+    print(describe_spec(spec))
+    return EXIT_OK
+
+
+def _run(args) -> int:
+    monitor = compile(load_spec(args.spec))
+    source = args.events
+    if source != "-" and not Path(source).is_file():
+        print(f"rvmon: cannot read events: {source}: no such file", file=sys.stderr)
+        return EXIT_IO
+    summary = Summary()
+
+    def report(rejection):
+        if not args.quiet:
+            print(f"{source}:{rejection.line}: rejected: {rejection.reason}", file=sys.stderr)
+
+    with record_sink(args.output) as out:
+        write_records(replay(monitor, read_events(source), summary, report), out)
+    print(summary.render(), file=sys.stderr)
+    return EXIT_REJECTED if summary.rejected else EXIT_OK
+
+
+def _demo(args) -> int:
+    results = paper_table()
+    print(render_table(results))
+    return EXIT_OK if all(r.as_expected for r in results) else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return {"check": _check, "run": _run, "demo": _demo}[args.command](args)
+    except SpecError as error:
+        print(error.render(), file=sys.stderr)
+        return EXIT_SPEC
+    except OSError as error:
+        print(f"rvmon: {error.filename or ''}: {error.strerror or error}", file=sys.stderr)
+        return EXIT_IO
+    except KeyboardInterrupt:
+        return 130
+    except Exception as error:  # no Python traceback reaches a user
+        print(f"rvmon: internal error: {type(error).__name__}: {error}", file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+def entry_point() -> None:
+    sys.exit(main())

@@ -1,0 +1,151 @@
+"""Typed syntax tree of a spec file.
+
+Nodes mirror the grammar one to one and carry their source position, so that
+the checker can point at the exact token when something is wrong. No value is
+interpreted here: quantities keep the unit exactly as written.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True, slots=True)
+class Pos:
+    """A 1-based source position (line and column of the first character)."""
+
+    line: int
+    column: int
+    end_line: int
+    end_column: int
+
+
+@dataclass(frozen=True, slots=True)
+class Quantity:
+    value: float
+    unit: str
+    text: str
+    pos: Pos
+    unit_pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class Header:
+    name: str
+    version: str
+    pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleProp:
+    key: str  # length, width, wheelbase, front_overhang, reaction_time, max_deceleration
+    quantity: Quantity
+    pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class Vehicle:
+    name: str
+    props: tuple[VehicleProp, ...]
+    pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class SourceDecl:
+    name: str  # "ego" for the ego state
+    kind: str  # "objects" | "ego"
+    stale_after: Quantity
+    pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class Sources:
+    decls: tuple[SourceDecl, ...]
+    pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class ZoneDecl:
+    zone: str  # "clear" | "focus"
+    length: Quantity
+    lateral: Quantity
+    pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class SafeZone:
+    zones: tuple[ZoneDecl, ...]
+    pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class Synonym:
+    classes: tuple[str, ...]
+    class_pos: tuple[Pos, ...]
+    pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class Classes:
+    synonyms: tuple[Synonym, ...]
+    pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class ClassEqual:
+    pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class Tolerance:
+    attribute: str  # distance | position | width | height
+    limit: Quantity
+    pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class ConfidenceFloor:
+    value: float
+    text: str
+    pos: Pos
+
+
+HazardClause = ClassEqual | Tolerance | ConfidenceFloor
+
+
+@dataclass(frozen=True, slots=True)
+class Hazard:
+    id: str
+    title: str
+    asil: str
+    clauses: tuple[HazardClause, ...]
+    pos: Pos
+    id_pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class Ref:
+    """A reference by name to something declared elsewhere (a hazard, a source)."""
+
+    name: str
+    pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class Requirement:
+    id: str
+    title: str
+    mitigates: tuple[Ref, ...]
+    subject: str
+    sources: tuple[Ref, ...]
+    pos: Pos
+    id_pos: Pos
+
+
+Section = Vehicle | Sources | SafeZone | Classes | Hazard | Requirement
+
+
+@dataclass(frozen=True, slots=True)
+class SpecFile:
+    header: Header
+    sections: tuple[Section, ...] = field(default_factory=tuple)

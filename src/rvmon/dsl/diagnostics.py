@@ -1,0 +1,47 @@
+"""Located, human-actionable spec errors.
+
+Every problem found in a spec becomes a :class:`Diagnostic` that knows its file,
+line and column; :class:`SpecError` carries one or more of them and renders the
+``file:line:col: message`` form with the offending line, a caret under the
+token and what was expected instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class Diagnostic:
+    message: str
+    line: int
+    column: int
+    width: int = 1
+    expected: str | None = None
+
+    def render(self, path: str, text: str) -> str:
+        lines = text.splitlines()
+        if self.line <= 0:  # a problem with the file as a whole
+            return f"{path}: error: {self.message}"
+        head = f"{path}:{self.line}:{self.column}: error: {self.message}"
+        if not 1 <= self.line <= len(lines):
+            return head if self.expected is None else f"{head}\n  expected: {self.expected}"
+        source = lines[self.line - 1].expandtabs(1)
+        caret = " " * (self.column - 1) + "^" * max(1, min(self.width, len(source) - self.column + 1))
+        out = [head, f"  {source}", f"  {caret}"]
+        if self.expected is not None:
+            out.append(f"  expected: {self.expected}")
+        return "\n".join(out)
+
+
+class SpecError(Exception):
+    """A spec that cannot be compiled; ``str()`` gives the full located report."""
+
+    def __init__(self, path: str, text: str, diagnostics: list[Diagnostic]):
+        self.path = path
+        self.text = text
+        self.diagnostics = sorted(diagnostics, key=lambda d: (d.line, d.column))
+        super().__init__(self.render())
+
+    def render(self) -> str:
+        return "\n".join(d.render(self.path, self.text) for d in self.diagnostics)

@@ -1,0 +1,31 @@
+"""Spec file -> IR: the one entry point that reads spec text."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rvmon import ir
+from rvmon.dsl.check import check
+from rvmon.dsl.diagnostics import Diagnostic, SpecError
+from rvmon.dsl.parser import parse
+
+
+def parse_spec(text: str, path: str = "<spec>") -> ir.Spec:
+    """Parse and check spec text; raise :class:`SpecError` with located messages."""
+    return check(parse(text, path), text, path)
+
+
+def load_spec(path: str | Path) -> ir.Spec:
+    """Read, parse and check a spec file."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as error:
+        raise SpecError(str(path), "", [Diagnostic(f"cannot read the spec: {error.strerror}", 0, 0)]) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        line = raw[: error.start].count(b"\n") + 1
+        column = error.start - (raw.rfind(b"\n", 0, error.start) + 1) + 1
+        raise SpecError(str(path), "", [Diagnostic("the spec is not valid UTF-8 text", line, column)]) from None
+    return parse_spec(text, str(path))

@@ -1,0 +1,114 @@
+"""The checked, unit-normalised intermediate representation of a spec.
+
+Everything here is in SI units (metres, seconds, radians) and already
+validated; every node remembers the spec line it came from so that traces and
+evidence can cite it. The IR is plain data: it can be dumped to JSON and
+compared, and nothing in it refers back to the spec text.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+ATTRIBUTES = ("distance", "position", "width", "height")
+Attribute = Literal["distance", "position", "width", "height"]
+
+
+class _Node(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class Vehicle(_Node):
+    """Geometry and braking ability of the ego vehicle (ISO 8855, origin at the rear axle)."""
+
+    name: str
+    length: float = Field(gt=0)
+    width: float = Field(gt=0)
+    wheelbase: float = Field(gt=0)
+    front_overhang: float = Field(description="rear axle to front bumper, metres")
+    reaction_time: float = Field(ge=0)
+    max_deceleration: float = Field(gt=0)
+    line: int
+
+    @property
+    def rear_bumper_x(self) -> float:
+        """x of the rear-bumper centre: the front bumper minus the vehicle length."""
+        return self.front_overhang - self.length
+
+
+class Source(_Node):
+    name: str
+    kind: Literal["objects", "ego"]
+    stale_after: float = Field(gt=0, description="seconds")
+    line: int
+
+    @property
+    def stale_after_ns(self) -> int:
+        return round(self.stale_after * 1e9)
+
+
+class Zone(_Node):
+    length: float = Field(ge=0, description="clear: beyond the stopping distance; focus: beyond the clear zone")
+    lateral_margin: float = Field(ge=0, description="added to half the vehicle width on each side")
+    line: int
+
+
+class SafeZone(_Node):
+    clear: Zone
+    focus: Zone
+
+
+class Threshold(_Node):
+    attribute: Attribute
+    limit: float = Field(ge=0)
+    line: int
+
+
+class Hazard(_Node):
+    id: str
+    title: str
+    asil: Literal["QM", "A", "B", "C", "D"]
+    class_equal_line: int | None = None
+    thresholds: tuple[Threshold, ...] = ()
+    confidence_floor: float | None = Field(default=None, ge=0, le=1)
+    confidence_floor_line: int | None = None
+    line: int
+
+
+class Requirement(_Node):
+    id: str
+    title: str
+    mitigates: tuple[str, ...]
+    subject: str
+    sources: tuple[str, ...] = Field(min_length=2)
+    line: int
+
+
+class Spec(_Node):
+    """A whole checked spec: what :func:`rvmon.compile` turns into a monitor."""
+
+    name: str
+    version: str
+    path: str
+    vehicle: Vehicle
+    sources: tuple[Source, ...]
+    safe_zone: SafeZone
+    class_synonyms: dict[str, str] = Field(default_factory=dict, description="class -> canonical class")
+    hazards: tuple[Hazard, ...]
+    requirements: tuple[Requirement, ...]
+
+    def source(self, name: str) -> Source:
+        return next(s for s in self.sources if s.name == name)
+
+    def hazard(self, hazard_id: str) -> Hazard:
+        return next(h for h in self.hazards if h.id == hazard_id)
+
+    @property
+    def ego(self) -> Source:
+        return next(s for s in self.sources if s.kind == "ego")
+
+    @property
+    def object_sources(self) -> tuple[Source, ...]:
+        return tuple(s for s in self.sources if s.kind == "objects")

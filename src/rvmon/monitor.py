@@ -1,0 +1,178 @@
+"""The compiled function monitor: explicit state, stepped one event at a time.
+
+State is exactly the latest accepted list per source, the latest ego state
+(with its ROI) and the time of the last accepted event. Each accepted
+``objects`` event evaluates every requirement that uses its source and yields
+one verdict per requirement. The monitor never says ``consistent`` without
+fresh evidence from every source it compares and from the ego state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass
+from itertools import combinations
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from rvmon import ir
+from rvmon.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
+from rvmon.matching import Side, compare
+from rvmon.object_list import ClassTable, ObjectList
+from rvmon.safe_zone import RegionOfInterest, SafeZone
+from rvmon.verdict import Record, Rejection, Verdict, VerdictValue
+
+if TYPE_CHECKING:
+    from rvmon.compile import CompiledRequirement
+
+
+class EventRejected(ValueError):
+    """The monitor refused an event; its state is unchanged. ``str()`` is the reason."""
+
+
+@dataclass(frozen=True, slots=True)
+class LocatedEvent:
+    """An event together with the input line it came from."""
+
+    line: int | None
+    event: EgoEvent | ObjectsEvent
+
+
+@dataclass(slots=True)
+class _EgoState:
+    event: EgoEvent
+    t_ns: int
+    line: int | None
+    roi: RegionOfInterest | None = None
+
+
+def _seconds(ns: int) -> float:
+    return round(ns / 1e9, 9)
+
+
+class Monitor:
+    """Steps events through the compiled requirements; build one with :func:`rvmon.compile`."""
+
+    def __init__(self, spec: ir.Spec, requirements: tuple[CompiledRequirement, ...], safe_zone: SafeZone, classes: ClassTable):
+        self.spec = spec
+        self.requirements = requirements
+        self.safe_zone = safe_zone
+        self._classes = classes
+        self._stale_ns = {s.name: s.stale_after_ns for s in spec.sources}
+        self._stale_line = {s.name: s.line for s in spec.sources}
+        self._by_source: dict[str, tuple[CompiledRequirement, ...]] = {
+            s.name: tuple(r for r in requirements if s.name in r.sources) for s in spec.object_sources
+        }
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all inputs: back to the state right after compilation."""
+        self._latest: dict[str, ObjectList] = {}
+        self._ego: _EgoState | None = None
+        self._last_t_ns: int | None = None
+
+    # stepping --------------------------------------------------------------
+    def feed(self, event: EgoEvent | ObjectsEvent | Mapping, line: int | None = None) -> list[Verdict]:
+        """Accept one event and return the verdicts it triggers.
+
+        Raises :class:`EventRejected` (state unchanged) for an event that is
+        malformed, goes back in time or names an undeclared source.
+        """
+        try:
+            event = parse_event(event)
+        except EventError as error:
+            raise EventRejected(str(error)) from None
+        t_ns = to_ns(event.t)
+        if self._last_t_ns is not None and t_ns < self._last_t_ns:
+            raise EventRejected(f"time goes backwards: t={event.t} s is before the previous event at {_seconds(self._last_t_ns)} s")
+        if isinstance(event, EgoEvent):
+            self._last_t_ns = t_ns
+            self._ego = _EgoState(event, t_ns, line)
+            return []
+        if event.source not in self._by_source:
+            declared = ", ".join(s.name for s in self.spec.object_sources)
+            raise EventRejected(f"unknown source '{event.source}'; the spec declares the object lists: {declared}")
+        objects = ObjectList.from_event(event, self._classes, line)
+        self._last_t_ns = t_ns
+        self._latest[event.source] = objects
+        trigger = {"source": event.source, "seq": event.seq, "line": line}
+        return [self._evaluate(req, objects, trigger) for req in self._by_source[event.source]]
+
+    def run(self, events: Iterable[EgoEvent | ObjectsEvent | Mapping | LocatedEvent | Rejection]) -> Iterator[Record]:
+        """Feed a stream; yield verdicts and rejections in input order (nothing dropped)."""
+        for item in events:
+            if isinstance(item, Rejection):
+                yield item
+                continue
+            line = None
+            if isinstance(item, LocatedEvent):
+                line, item = item.line, item.event
+            try:
+                yield from self.feed(item, line)
+            except EventRejected as error:
+                yield Rejection(line, str(error))
+
+    # evaluation ------------------------------------------------------------
+    def _evaluate(self, req: CompiledRequirement, trigger_list: ObjectList, trigger: dict) -> Verdict:
+        t_ns = trigger_list.t_ns
+        try:
+            verdict, trace = self._check(req, t_ns)
+        except Exception as error:  # fail-safe: an evaluation fault is never green
+            verdict, trace = VerdictValue.NO_DATA, {"error": f"internal error while evaluating: {type(error).__name__}: {error}"}
+        return Verdict(trigger_list.t, req.id, verdict, trigger, trace)
+
+    def _check(self, req: CompiledRequirement, t_ns: int) -> tuple[VerdictValue, dict]:
+        inputs, missing, stale = [], [], []
+        lists: list[ObjectList] = []
+        for name in req.sources:
+            current = self._latest.get(name)
+            if current is None:
+                missing.append(name)
+                continue
+            age = t_ns - current.t_ns
+            record = {"source": name, "stamp": current.t, "seq": current.seq, "line": current.line, "age": _seconds(age), "objects": len(current)}
+            if age >= self._stale_ns[name]:
+                stale.append(record | {"stale_after": _seconds(self._stale_ns[name]), "spec_line": self._stale_line[name]})
+            else:
+                inputs.append(record)
+                lists.append(current)
+        ego = self._ego
+        ego_record = None
+        if ego is None:
+            missing.append("ego")
+        else:
+            age = t_ns - ego.t_ns
+            ego_record = {"stamp": ego.event.t, "line": ego.line, "age": _seconds(age), "speed": ego.event.speed, "steering_angle": ego.event.steering_angle}
+            if age >= self._stale_ns["ego"]:
+                stale.append({"source": "ego"} | ego_record | {"stale_after": _seconds(self._stale_ns["ego"]), "spec_line": self._stale_line["ego"]})
+                ego_record = None
+        if missing or stale:
+            return VerdictValue.NO_DATA, {"inputs": inputs, "ego": ego_record, "missing": missing, "stale": stale}
+
+        assert ego is not None
+        if ego.roi is None:
+            ego.roi = self.safe_zone.region(ego.event.speed, ego.event.steering_angle)
+        roi = ego.roi
+        rule = req.rule
+        sides, ignored = [], []
+        for objects in lists:
+            zones = objects.zones(roi)
+            if rule.confidence_floor is None:
+                keep = np.arange(len(objects))
+            else:
+                low = objects.confidence < rule.confidence_floor
+                keep = np.flatnonzero(~low)
+                for k in np.flatnonzero(low):
+                    ignored.append(
+                        {"source": objects.source, "id": objects.ids[k], "confidence": float(objects.confidence[k]), "floor": rule.confidence_floor, "spec_line": rule.confidence_floor_line}
+                    )
+            sides.append(Side(objects, keep, zones[keep]))
+        consistent = True
+        comparisons = []
+        for a, b in combinations(sides, 2):
+            ok, comparison = compare(rule, a, b)
+            consistent &= ok
+            comparisons.append(comparison)
+        trace = {"inputs": inputs, "ego": ego_record, "roi": roi.describe(), "ignored": ignored, "comparisons": comparisons}
+        return (VerdictValue.CONSISTENT if consistent else VerdictValue.INCONSISTENT), trace

@@ -1,0 +1,80 @@
+"""Offline replay of a recorded drive with full accounting of every input line."""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+
+from rvmon.events import EgoEvent
+from rvmon.io.jsonl import Blank
+from rvmon.monitor import EventRejected, LocatedEvent, Monitor
+from rvmon.verdict import Record, Rejection
+
+
+@dataclass
+class Summary:
+    """What happened to the input: ``lines == accepted + rejected + blank``."""
+
+    lines: int = 0
+    accepted: int = 0
+    rejected: int = 0
+    blank: int = 0
+    ego_events: int = 0
+    object_events: int = 0
+    verdicts: Counter = field(default_factory=Counter)
+
+    @property
+    def verdicts_emitted(self) -> int:
+        return sum(self.verdicts.values())
+
+    def to_dict(self) -> dict:
+        return {
+            "lines": self.lines,
+            "accepted": self.accepted,
+            "rejected": self.rejected,
+            "blank": self.blank,
+            "events": {"ego": self.ego_events, "objects": self.object_events},
+            "verdicts": {"total": self.verdicts_emitted, **{k: self.verdicts.get(k, 0) for k in ("consistent", "inconsistent", "no_data")}},
+        }
+
+    def render(self) -> str:
+        v = self.to_dict()["verdicts"]
+        return (
+            f"{self.lines} lines: {self.accepted} accepted ({self.ego_events} ego, {self.object_events} object lists), "
+            f"{self.rejected} rejected, {self.blank} blank; "
+            f"{v['total']} verdicts: {v['consistent']} consistent, {v['inconsistent']} inconsistent, {v['no_data']} no_data"
+        )
+
+
+def replay(
+    monitor: Monitor,
+    items: Iterable[LocatedEvent | Rejection | Blank],
+    summary: Summary,
+    on_reject: Callable[[Rejection], None] | None = None,
+) -> Iterator[Record]:
+    """Run the monitor over located input items, counting each into ``summary``."""
+    for item in items:
+        summary.lines += 1
+        if isinstance(item, Blank):
+            summary.blank += 1
+            continue
+        if isinstance(item, LocatedEvent):
+            try:
+                verdicts = monitor.feed(item.event, item.line)
+            except EventRejected as error:
+                item = Rejection(item.line, str(error))
+            else:
+                summary.accepted += 1
+                if isinstance(item.event, EgoEvent):
+                    summary.ego_events += 1
+                else:
+                    summary.object_events += 1
+                for verdict in verdicts:
+                    summary.verdicts[verdict.verdict.value] += 1
+                yield from verdicts
+                continue
+        summary.rejected += 1
+        if on_reject is not None:
+            on_reject(item)
+        yield item

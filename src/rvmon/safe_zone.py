@@ -1,0 +1,198 @@
+"""The Safe Zone component: the region of interest (ROI) from the ego state.
+
+Stopping distance ``d = v * t_r + v^2 / (2 * a_max)`` with ``v = |speed|``. The
+predicted path starts at the front-bumper centre (the rear-bumper centre when
+reversing) and follows the constant curvature ``tan(steering) / wheelbase``.
+The clear zone is the band around the path of half-width ``width / 2 +
+clear margin`` for a path length of ``d + clear length``; the focus zone
+continues along the same path for ``focus length`` with its own half-width.
+
+Arcs are polygons whose vertices lie exactly on the offset circles, with a
+chord error of at most :data:`CHORD_TOLERANCE`; straight zones are exact
+rectangles. Everything here depends only on the ego state, so the monitor
+computes one :class:`RegionOfInterest` per ego state and reuses it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from rvmon import ir
+
+#: Largest distance between an arc and the polygon chord approximating it (metres).
+CHORD_TOLERANCE = 1e-4
+#: Zone boundaries belong to the zone; points this close (metres) to a boundary count
+#: as on it, so that decimal inputs such as 0.45 m survive floating-point rounding.
+BOUNDARY_TOLERANCE = 1e-9
+#: Curvatures below this (1/m) are treated as a straight path.
+STRAIGHT_CURVATURE = 1e-9
+_MAX_SEGMENTS = 720
+
+OUTSIDE, CLEAR, FOCUS = 0, 1, 2
+ZONE_NAMES = {CLEAR: "clear", FOCUS: "focus"}
+
+
+@dataclass(frozen=True, slots=True)
+class Path:
+    """A constant-curvature path in the vehicle frame, parametrised by arc length."""
+
+    x0: float
+    heading0: float
+    curvature: float
+
+    def pose(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Points and headings at arc lengths ``s``."""
+        k = self.curvature
+        if abs(k) < STRAIGHT_CURVATURE:
+            heading = np.full_like(s, self.heading0)
+            return self.x0 + s * math.cos(self.heading0), s * math.sin(self.heading0), heading
+        heading = self.heading0 + k * s
+        x = self.x0 + (np.sin(heading) - math.sin(self.heading0)) / k
+        y = -(np.cos(heading) - math.cos(self.heading0)) / k
+        return x, y, heading
+
+    def band(self, s_from: float, s_to: float, half_width: float) -> shapely.Geometry:
+        """The set of points within ``half_width`` of the path between two arc lengths."""
+        if s_to <= s_from:
+            return shapely.Polygon()
+        k = abs(self.curvature)
+        if k >= STRAIGHT_CURVATURE and k * (s_to - s_from) >= 2 * math.pi:
+            return self._annulus(half_width)
+        segments = 1
+        if k >= STRAIGHT_CURVATURE:
+            outer = 1 / k + half_width
+            step = 2 * math.acos(max(-1.0, 1 - CHORD_TOLERANCE / outer))
+            segments = min(_MAX_SEGMENTS, max(1, math.ceil(k * (s_to - s_from) / step)))
+        s = np.linspace(s_from, s_to, segments + 1)
+        x, y, heading = self.pose(s)
+        nx, ny = -np.sin(heading), np.cos(heading)
+        # On the inside of a tight turn the band cannot reach past the centre.
+        inner = min(half_width, 1 / k) if k >= STRAIGHT_CURVATURE else half_width
+        left_w, right_w = (half_width, inner) if self.curvature >= 0 else (inner, half_width)
+        ring = np.concatenate(
+            [np.column_stack([x + left_w * nx, y + left_w * ny]), np.column_stack([x - right_w * nx, y - right_w * ny])[::-1]]
+        )
+        band = shapely.Polygon(ring)
+        if not band.is_valid:
+            band = shapely.make_valid(band)
+        if k >= STRAIGHT_CURVATURE and half_width > 1 / k:
+            # Over-approximate what the far side of the vehicle sweeps beyond the centre.
+            band = shapely.union(band, shapely.Point(self.centre).buffer(half_width - 1 / k, quad_segs=32))
+        return band
+
+    @property
+    def centre(self) -> tuple[float, float]:
+        return self.x0 - math.sin(self.heading0) / self.curvature, math.cos(self.heading0) / self.curvature
+
+    def _annulus(self, half_width: float) -> shapely.Geometry:
+        radius = 1 / abs(self.curvature)
+        centre = shapely.Point(self.centre)
+        outer = centre.buffer(radius + half_width, quad_segs=64)
+        if half_width >= radius:
+            return outer
+        return outer.difference(centre.buffer(radius - half_width, quad_segs=64))
+
+
+@dataclass(frozen=True, slots=True)
+class RegionOfInterest:
+    """Clear and focus zone for one ego state, ready for vectorised point tests."""
+
+    speed: float
+    steering_angle: float
+    direction: str
+    stopping_distance: float
+    path: Path
+    clear_length: float
+    focus_length: float
+    clear_half_width: float
+    focus_half_width: float
+    clear: shapely.Geometry
+    focus: shapely.Geometry
+    clear_test: shapely.Geometry
+    focus_test: shapely.Geometry
+
+    def classify(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Zone of each point: 1 clear, 2 focus, 0 outside; boundaries belong to the zone."""
+        zones = np.zeros(len(x), dtype=np.int8)
+        if len(x) == 0:
+            return zones
+        in_clear = shapely.intersects_xy(self.clear_test, x, y)
+        in_focus = shapely.intersects_xy(self.focus_test, x, y)
+        zones[in_focus] = FOCUS
+        zones[in_clear] = CLEAR
+        return zones
+
+    @property
+    def roi(self) -> shapely.Geometry:
+        """Clear zone union focus zone."""
+        return shapely.union(self.clear, self.focus)
+
+    def describe(self) -> dict:
+        """A compact, exact description of the ROI for traces (it determines the polygons)."""
+        return {
+            "direction": self.direction,
+            "stopping_distance": round(self.stopping_distance, 6),
+            "path_start_x": round(self.path.x0, 6),
+            "curvature": round(self.path.curvature, 6),
+            "clear": {"length": round(self.clear_length, 6), "half_width": round(self.clear_half_width, 6)},
+            "focus": {"length": round(self.focus_length, 6), "half_width": round(self.focus_half_width, 6)},
+        }
+
+
+class SafeZone:
+    """Computes the ROI of a vehicle; keeps a small cache keyed by (speed, steering angle)."""
+
+    def __init__(self, vehicle: ir.Vehicle, zones: ir.SafeZone, cache_size: int = 256):
+        self.vehicle = vehicle
+        self.zones = zones
+        self._cache: OrderedDict[tuple[float, float], RegionOfInterest] = OrderedDict()
+        self._cache_size = cache_size
+
+    def stopping_distance(self, speed: float) -> float:
+        v = abs(speed)
+        return v * self.vehicle.reaction_time + v * v / (2 * self.vehicle.max_deceleration)
+
+    def region(self, speed: float, steering_angle: float) -> RegionOfInterest:
+        key = (float(speed), float(steering_angle))
+        cached = self._cache.get(key)
+        if cached is not None:
+            self._cache.move_to_end(key)
+            return cached
+        roi = self._compute(*key)
+        self._cache[key] = roi
+        if len(self._cache) > self._cache_size:
+            self._cache.popitem(last=False)
+        return roi
+
+    def _compute(self, speed: float, steering_angle: float) -> RegionOfInterest:
+        vehicle, zones = self.vehicle, self.zones
+        curvature = math.tan(steering_angle) / vehicle.wheelbase
+        if speed < 0:
+            path = Path(vehicle.rear_bumper_x, math.pi, -curvature)
+            direction = "reverse"
+        else:
+            path = Path(vehicle.front_overhang, 0.0, curvature)
+            direction = "forward"
+        d = self.stopping_distance(speed)
+        clear_length = d + zones.clear.length
+        focus_length = zones.focus.length
+        clear_hw = vehicle.width / 2 + zones.clear.lateral_margin
+        focus_hw = vehicle.width / 2 + zones.focus.lateral_margin
+        clear = path.band(0.0, clear_length, clear_hw)
+        focus = path.band(clear_length, clear_length + focus_length, focus_hw)
+        clear_test, focus_test = (_grown(zone) for zone in (clear, focus))
+        return RegionOfInterest(
+            speed, steering_angle, direction, d, path, clear_length, focus_length, clear_hw, focus_hw, clear, focus, clear_test, focus_test
+        )
+
+
+def _grown(zone: shapely.Geometry) -> shapely.Geometry:
+    """The zone grown by the boundary tolerance, prepared for repeated point tests."""
+    grown = zone if zone.is_empty else zone.buffer(BOUNDARY_TOLERANCE, join_style="mitre")
+    shapely.prepare(grown)
+    return grown

@@ -1,0 +1,66 @@
+"""Output records: verdicts (with their traces) and rejected input lines.
+
+Both serialise to one JSON object per line with a ``kind`` field, in input
+order, so one stream accounts for every input line. Serialisation is
+deterministic: fixed key order, no NaN, rounded trace numbers.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from enum import Enum
+
+
+class VerdictValue(str, Enum):
+    """The function monitor's flag: green, red or black in the paper's control centre."""
+
+    CONSISTENT = "consistent"
+    INCONSISTENT = "inconsistent"
+    NO_DATA = "no_data"
+
+    @property
+    def colour(self) -> str:
+        return {"consistent": "green", "inconsistent": "red", "no_data": "black"}[self.value]
+
+
+@dataclass(frozen=True, slots=True)
+class Verdict:
+    """One requirement's verdict at one ``objects`` event, with the trace that explains it."""
+
+    t: float
+    requirement: str
+    verdict: VerdictValue
+    trigger: dict
+    trace: dict
+
+    def to_dict(self) -> dict:
+        return {
+            "kind": "verdict",
+            "t": self.t,
+            "requirement": self.requirement,
+            "verdict": self.verdict.value,
+            "trigger": self.trigger,
+            "trace": self.trace,
+        }
+
+
+@dataclass(frozen=True, slots=True)
+class Rejection:
+    """An input line or event that was not accepted, and why; it carries no verdict."""
+
+    line: int | None
+    reason: str
+
+    def to_dict(self) -> dict:
+        return {"kind": "rejected", "line": self.line, "reason": self.reason}
+
+
+Record = Verdict | Rejection
+
+_ENCODER = json.JSONEncoder(ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+
+
+def to_json(record: Record) -> str:
+    """One record as one line of JSON (no trailing newline)."""
+    return _ENCODER.encode(record.to_dict())
