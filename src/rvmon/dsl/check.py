@@ -10,6 +10,8 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable
 
+from pydantic import ValidationError
+
 from rvmon import ir
 from rvmon.dsl import ast
 from rvmon.dsl.diagnostics import Diagnostic, SpecError
@@ -61,6 +63,17 @@ class _Checker:
             self.error(f"{quantity.text} must not be negative", quantity.pos)
         return value
 
+    def node(self, model: type, pos: ast.Pos, **fields):
+        """Build an IR node, or None when a value was already reported as wrong."""
+        if any(isinstance(v, float) and v != v for v in fields.values()):
+            return None
+        try:
+            return model(**fields)
+        except ValidationError as error:
+            if not self.problems:  # a range the checker missed: still report it, located
+                self.error(f"invalid value: {error.errors(include_url=False)[0]['msg']}", pos)
+            return None
+
     def unknown(self, kind: str, ref: ast.Ref, known: Iterable[str]) -> None:
         known = sorted(known)
         close = difflib.get_close_matches(ref.name, known, n=1, cutoff=0.6)
@@ -96,7 +109,7 @@ class _Checker:
         safe_zone = self.safe_zone(singles[ast.SafeZone]) if ast.SafeZone in singles else None
         class_map = self.synonyms(synonyms)
         checked_hazards = tuple(h for h in (self.hazard(h) for h in self.unique(hazards, requirements)) if h)
-        checked_requirements = tuple(r for r in (self.requirement(r, hazards, sources) for r in requirements) if r)
+        checked_requirements = tuple(r for r in (self.requirement(r, hazards, singles.get(ast.Sources)) for r in requirements) if r)
         if self.problems or vehicle is None or safe_zone is None:
             return None
         return ir.Spec(
@@ -134,7 +147,7 @@ class _Checker:
         if values["front_overhang"] > values["length"]:
             prop = next(p for p in node.props if p.key == "front_overhang")
             self.error("the rear axle cannot be more than the vehicle length behind the front bumper", prop.quantity.pos)
-        return ir.Vehicle(name=node.name, line=node.pos.line, **values)
+        return self.node(ir.Vehicle, node.pos, name=node.name, line=node.pos.line, **values)
 
     def sources(self, node: ast.Sources) -> tuple[ir.Source, ...]:
         out: list[ir.Source] = []
@@ -146,10 +159,12 @@ class _Checker:
                 continue
             seen[decl.name] = decl.pos.line
             stale = self.si(decl.stale_after, Dimension.TIME, positive=True)
-            out.append(ir.Source(name=decl.name, kind=decl.kind, stale_after=stale, line=decl.pos.line))
+            source = self.node(ir.Source, decl.pos, name=decl.name, kind=decl.kind, stale_after=stale, line=decl.pos.line)
+            if source is not None:
+                out.append(source)
         if "ego" not in seen:
             self.error("the safe zone needs the ego state: declare it as a source", node.pos, "'ego state, stale after <time>'")
-        if sum(1 for s in out if s.kind == "objects") < 2:
+        if sum(1 for d in node.decls if d.kind == "objects") < 2:
             self.error("at least two object-list sources are needed to compare", node.pos, "'<name> object list, stale after <time>'")
         return tuple(out)
 
@@ -161,16 +176,16 @@ class _Checker:
                 continue
             length = self.si(decl.length, Dimension.LENGTH)
             lateral = self.si(decl.lateral, Dimension.LENGTH)
-            zones[decl.zone] = ir.Zone(length=max(length, 0.0) if length == length else 0.0, lateral_margin=max(lateral, 0.0) if lateral == lateral else 0.0, line=decl.pos.line)
+            zones[decl.zone] = self.node(ir.Zone, decl.pos, length=length, lateral_margin=lateral, line=decl.pos.line)
         for zone, sentence in (("clear", "clear zone extends <length> beyond the stopping distance, <length> to each side"), ("focus", "focus zone extends <length> beyond the clear zone, <length> to each side")):
             if zone not in zones:
                 self.error(f"the safe zone has no {zone} zone", node.pos, f"'{sentence}'")
-        if len(zones) < 2:
+        if len(zones) < 2 or None in zones.values():
             return None
         return ir.SafeZone(clear=zones["clear"], focus=zones["focus"])
 
     def synonyms(self, groups: list[ast.Synonym]) -> dict[str, str]:
-        """Merge synonym groups; each class maps to the first-written name of its group."""
+        """Merge synonym groups (transitively); each class maps to its merged group's first-written name."""
         canonical: dict[str, str] = {}
         for group in groups:
             names = [name.casefold() for name in group.classes]
@@ -178,7 +193,8 @@ class _Checker:
                 if not name.strip():
                     self.error("a class name must not be empty", pos)
             roots = {canonical.get(n, n) for n in names}
-            target = canonical.get(names[0], names[0])
+            # The group joins the earliest group it shares a class with, keeping that group's name.
+            target = next((canonical[n] for n in names if n in canonical), names[0])
             for cls, root in list(canonical.items()):
                 if root in roots:
                     canonical[cls] = target
@@ -200,8 +216,9 @@ class _Checker:
                     self.error(f"the {clause.attribute} threshold is given twice (first on line {thresholds[clause.attribute].line})", clause.pos)
                     continue
                 limit = self.si(clause.limit, Dimension.LENGTH)
-                if limit == limit:
-                    thresholds[clause.attribute] = ir.Threshold(attribute=clause.attribute, limit=max(limit, 0.0), line=clause.pos.line)
+                threshold = self.node(ir.Threshold, clause.pos, attribute=clause.attribute, limit=limit, line=clause.pos.line)
+                if threshold is not None:
+                    thresholds[clause.attribute] = threshold
             else:
                 if floor is not None:
                     self.error(f"the confidence floor is given twice (first on line {floor[1]})", clause.pos)
@@ -213,7 +230,9 @@ class _Checker:
             self.error(f"hazard {node.id} sets no threshold: any two objects would match", node.id_pos, "'class must be equal' or '<attribute> may differ by at most <length>'")
             return None
         ordered = tuple(thresholds[a] for a in ir.ATTRIBUTES if a in thresholds)
-        return ir.Hazard(
+        return self.node(
+            ir.Hazard,
+            node.pos,
             id=node.id,
             title=node.title,
             asil=node.asil,
@@ -224,9 +243,9 @@ class _Checker:
             line=node.pos.line,
         )
 
-    def requirement(self, node: ast.Requirement, hazards: list[ast.Hazard], sources: tuple[ir.Source, ...]) -> ir.Requirement | None:
+    def requirement(self, node: ast.Requirement, hazards: list[ast.Hazard], sources: ast.Sources | None) -> ir.Requirement | None:
         hazard_ids = {h.id for h in hazards}
-        object_sources = {s.name for s in sources if s.kind == "objects"}
+        object_sources = {d.name for d in sources.decls if d.kind == "objects"} if sources else set()
         ok = True
         seen_hazards: set[str] = set()
         for ref in node.mitigates:
@@ -254,7 +273,9 @@ class _Checker:
             ok = False
         if not ok:
             return None
-        return ir.Requirement(
+        return self.node(
+            ir.Requirement,
+            node.pos,
             id=node.id,
             title=node.title,
             mitigates=tuple(r.name for r in node.mitigates),

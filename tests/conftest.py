@@ -1,0 +1,54 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import rvmon
+
+ROOT = Path(__file__).resolve().parents[1]
+SPECS = ROOT / "specs"
+MODEL_CAR = SPECS / "model_car.rv"
+
+
+def ego(t: float, speed: float = 0.0, steering: float = 0.0, **extra) -> dict:
+    return {"kind": "ego", "t": t, "speed": speed, "steering_angle": steering, **extra}
+
+
+def obj(oid: str, x: float, y: float, cls: str = "pedestrian", width: float = 0.3, height: float = 0.9, confidence: float = 0.8, **extra) -> dict:
+    return {"id": oid, "class": cls, "x": x, "y": y, "width": width, "height": height, "confidence": confidence, **extra}
+
+
+def objects(source: str, t: float, *items: dict, seq: int | None = None) -> dict:
+    event = {"kind": "objects", "source": source, "t": t, "objects": list(items)}
+    if seq is not None:
+        event["seq"] = seq
+    return event
+
+
+def verdicts_of(records) -> list[str]:
+    return [r.verdict.value for r in records if isinstance(r, rvmon.Verdict)]
+
+
+@pytest.fixture(scope="session")
+def model_car_text() -> str:
+    return MODEL_CAR.read_text()
+
+
+@pytest.fixture(scope="session")
+def model_car_spec():
+    return rvmon.load_spec(MODEL_CAR)
+
+
+@pytest.fixture
+def monitor(model_car_spec):
+    return rvmon.compile(model_car_spec)
+
+
+def verdict_after(monitor, camera: list[dict], lidar: list[dict], speed: float = 0.0, steering: float = 0.0) -> rvmon.Verdict:
+    """Feed one ego state and one list per source; return the verdict of the second list."""
+    monitor.reset()
+    monitor.feed(ego(0.0, speed, steering))
+    monitor.feed(objects("camera", 0.01, *camera))
+    (verdict,) = monitor.feed(objects("lidar", 0.02, *lidar))
+    return verdict

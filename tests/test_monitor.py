@@ -1,0 +1,100 @@
+"""Monitor state: staleness, missing inputs, time order, fail-safe evaluation."""
+
+from __future__ import annotations
+
+import pytest
+
+import rvmon
+from rvmon import matching
+
+from .conftest import ego, obj, objects
+
+
+def test_no_data_until_every_source_and_the_ego_state_arrived(monitor):
+    (v,) = monitor.feed(objects("camera", 0.0))
+    assert v.verdict.value == "no_data"
+    assert set(v.trace["missing"]) == {"lidar", "ego"}
+    monitor.feed(ego(0.01))
+    (v,) = monitor.feed(objects("camera", 0.02))
+    assert v.trace["missing"] == ["lidar"]
+    (v,) = monitor.feed(objects("lidar", 0.03))
+    assert v.verdict.value == "consistent"
+
+
+def test_staleness_limit_is_exclusive(monitor):
+    monitor.feed(ego(0.0))
+    monitor.feed(objects("lidar", 0.0))
+    monitor.feed(ego(0.1))
+    (v,) = monitor.feed(objects("camera", 0.2499))
+    assert v.verdict.value == "consistent"
+    (v,) = monitor.feed(objects("camera", 0.25))  # lidar exactly 250 ms old: stale
+    assert v.verdict.value == "no_data"
+    (stale,) = v.trace["stale"]
+    assert (stale["source"], stale["age"], stale["stale_after"], stale["spec_line"]) == ("lidar", 0.25, 0.25, 8)
+
+
+def test_stale_ego_state_gives_no_data(monitor):
+    monitor.feed(ego(0.0))
+    monitor.feed(objects("lidar", 0.15))
+    (v,) = monitor.feed(objects("camera", 0.2))
+    assert v.verdict.value == "no_data"
+    assert v.trace["stale"][0]["source"] == "ego"
+
+
+def test_a_silent_sensor_is_black_not_an_empty_list(monitor):
+    """Stricter than the paper, which turns a silent sensor into an empty list."""
+    monitor.feed(ego(0.0))
+    monitor.feed(objects("lidar", 0.0, obj("l1", 2.5, 0.0)))
+    for k in range(1, 10):
+        monitor.feed(ego(0.05 * k))
+    (v,) = monitor.feed(objects("camera", 0.45))
+    assert v.verdict.value == "no_data"
+
+
+def test_time_going_backwards_is_rejected_and_state_kept(monitor):
+    monitor.feed(ego(1.0))
+    with pytest.raises(rvmon.EventRejected, match="time goes backwards"):
+        monitor.feed(objects("camera", 0.5))
+    monitor.feed(objects("camera", 1.0))  # equal time is fine
+    (v,) = monitor.feed(objects("lidar", 1.01))
+    assert v.verdict.value == "consistent"
+
+
+def test_unknown_source_is_rejected(monitor):
+    with pytest.raises(rvmon.EventRejected, match="unknown source 'radar'"):
+        monitor.feed(objects("radar", 0.0))
+
+
+def test_internal_error_gives_no_data(monitor, monkeypatch):
+    def broken(*args, **kwargs):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr("rvmon.monitor.compare", broken)
+    monitor.feed(ego(0.0))
+    monitor.feed(objects("camera", 0.0))
+    (v,) = monitor.feed(objects("lidar", 0.01))
+    assert v.verdict.value == "no_data"
+    assert "boom" in v.trace["error"]
+    assert matching.compare is not broken
+
+
+def test_reset_forgets_everything(monitor):
+    monitor.feed(ego(0.0))
+    monitor.feed(objects("camera", 0.0))
+    monitor.reset()
+    (v,) = monitor.feed(objects("lidar", 0.0))
+    assert v.verdict.value == "no_data"
+    assert set(v.trace["missing"]) == {"camera", "ego"}
+
+
+def test_verdict_record_format(monitor):
+    monitor.feed(ego(0.0))
+    monitor.feed(objects("camera", 0.0, seq=4))
+    (v,) = monitor.feed(objects("lidar", 0.02, seq=7), line=12)
+    record = v.to_dict()
+    assert list(record) == ["kind", "t", "requirement", "verdict", "trigger", "trace"]
+    assert record["trigger"] == {"source": "lidar", "seq": 7, "line": 12}
+    assert [i["source"] for i in record["trace"]["inputs"]] == ["camera", "lidar"]
+    assert record["trace"]["inputs"][0]["seq"] == 4
+    assert record["trace"]["roi"]["clear"] == {"length": 0.2, "half_width": 0.2}
+    assert rvmon.VerdictValue.NO_DATA.colour == "black"
