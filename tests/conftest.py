@@ -15,7 +15,9 @@ def ego(t: float, speed: float = 0.0, steering: float = 0.0, **extra) -> dict:
     return {"kind": "ego", "t": t, "speed": speed, "steering_angle": steering, **extra}
 
 
-def obj(oid: str, x: float, y: float, cls: str = "pedestrian", width: float = 0.3, height: float = 0.9, confidence: float = 0.8, **extra) -> dict:
+def obj(
+    oid: str, x: float, y: float, cls: str = "pedestrian", width: float = 0.3, height: float = 0.9, confidence: float = 0.8, **extra
+) -> dict:
     return {"id": oid, "class": cls, "x": x, "y": y, "width": width, "height": height, "confidence": confidence, **extra}
 
 

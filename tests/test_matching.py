@@ -133,7 +133,9 @@ def test_low_confidence_detections_are_ignored_and_listed(monitor):
 
 
 def test_three_sources_are_compared_pairwise(model_car_text):
-    text = model_car_text.replace("  ego state", "  radar object list, stale after 100 ms\n  ego state").replace("using camera and lidar", "using camera, lidar and radar")
+    text = model_car_text.replace("  ego state", "  radar object list, stale after 100 ms\n  ego state").replace(
+        "using camera and lidar", "using camera, lidar and radar"
+    )
     monitor = rvmon.compile(rvmon.parse_spec(text, "three.rv"))
     monitor.feed({"kind": "ego", "t": 0.0, "speed": 0.0, "steering_angle": 0.0})
     monitor.feed({"kind": "objects", "source": "camera", "t": 0.01, "objects": [obj("c1", 1.2, 0.0)]})

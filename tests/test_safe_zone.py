@@ -16,7 +16,7 @@ def zone(model_car_spec) -> SafeZone:
 
 
 def classify(roi, *points):
-    xs, ys = zip(*points)
+    xs, ys = zip(*points, strict=True)
     return roi.classify(np.array(xs, float), np.array(ys, float)).tolist()
 
 
@@ -53,6 +53,7 @@ def test_curved_path_follows_constant_curvature(zone):
     k = math.tan(steering) / 0.36
     roi = zone.region(1.0, steering)
     clear_len = roi.clear_length
+
     # points on the centre line of the arc, starting at the front bumper (0.48, 0)
     def on_arc(s, lateral=0.0):
         x = 0.48 + math.sin(k * s) / k - lateral * math.sin(k * s)

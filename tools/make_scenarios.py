@@ -72,7 +72,17 @@ SCENARIOS = {
     # TS 3: a traffic light 1.10 m ahead inside the ROI, seen by both sensors.
     "ts3_traffic_light_inside_roi.jsonl": scenario(
         3,
-        [{"class": "traffic_light", "x": 1.10, "y": -0.10, "width": 0.12, "height": 0.45, "confidence": {"camera": 0.85, "lidar": 0.7}, "seen_by": ("camera", "lidar")}],
+        [
+            {
+                "class": "traffic_light",
+                "x": 1.10,
+                "y": -0.10,
+                "width": 0.12,
+                "height": 0.45,
+                "confidence": {"camera": 0.85, "lidar": 0.7},
+                "seen_by": ("camera", "lidar"),
+            }
+        ],
         ghosts=True,
     ),
 }

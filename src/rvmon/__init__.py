@@ -35,6 +35,7 @@ __all__ = [
     "Summary",
     "Verdict",
     "VerdictValue",
+    "__version__",
     "compile",
     "load_spec",
     "parse_event",
@@ -42,5 +43,4 @@ __all__ = [
     "read_events",
     "replay",
     "to_json",
-    "__version__",
 ]

@@ -42,10 +42,10 @@ def _parser() -> argparse.ArgumentParser:
 
 def describe_spec(spec: Spec) -> str:
     """A plain-language summary of what a spec compiles to."""
-    lines = [f"{spec.path}: ok - spec \"{spec.name}\" version {spec.version}"]
+    lines = [f'{spec.path}: ok - spec "{spec.name}" version {spec.version}']
     v = spec.vehicle
     lines.append(
-        f"  vehicle \"{v.name}\": length {v.length:g} m, width {v.width:g} m, wheelbase {v.wheelbase:g} m, "
+        f'  vehicle "{v.name}": length {v.length:g} m, width {v.width:g} m, wheelbase {v.wheelbase:g} m, '
         f"front bumper at x = {v.front_overhang:g} m, rear bumper at x = {v.rear_bumper_x:g} m"
     )
     lines.append(f"  stopping distance = |v| * {v.reaction_time:g} s + v^2 / (2 * {v.max_deceleration:g} m/s^2)")
@@ -58,10 +58,11 @@ def describe_spec(spec: Spec) -> str:
     for req in compile_requirements(spec):
         rule = req.rule
         parts = ["class equal"] if rule.class_equal_line is not None else []
-        parts += [f"|{a}| <= {lim:g} m" for a, lim in zip(ATTRIBUTES, rule.limits) if lim != float("inf")]
+        parts += [f"{a} within {lim:g} m" for a, lim in zip(ATTRIBUTES, rule.limits, strict=True) if lim != float("inf")]
         floor = f", ignoring confidence < {rule.confidence_floor:g}" if rule.confidence_floor is not None else ""
         hazards = ", ".join(f"{h} ASIL {spec.hazard(h).asil}" for h in req.hazards)
-        lines.append(f"  requirement {req.id} ({hazards}): {' and '.join(req.sources)} must match one-to-one inside the ROI: {', '.join(parts)}{floor}")
+        sources = " and ".join(req.sources)
+        lines.append(f"  requirement {req.id} ({hazards}): {sources} must match one-to-one inside the ROI: {', '.join(parts)}{floor}")
     return "\n".join(lines)
 
 

@@ -61,7 +61,7 @@ def compile_requirements(spec: ir.Spec) -> tuple[CompiledRequirement, ...]:
     )
 
 
-def compile(spec: ir.Spec) -> Monitor:  # noqa: A001 - the public name the API promises
+def compile(spec: ir.Spec) -> Monitor:
     """Compile a checked spec into a fresh :class:`~rvmon.monitor.Monitor` with empty state."""
     return Monitor(
         spec=spec,

@@ -9,7 +9,7 @@ integer nanoseconds inside, so that staleness limits compare exactly.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr, TypeAdapter, ValidationError, field_validator
 
@@ -76,7 +76,7 @@ class ObjectsEvent(_Model):
         return objects
 
 
-Event = Annotated[Union[EgoEvent, ObjectsEvent], Field(discriminator="kind")]
+Event = Annotated[EgoEvent | ObjectsEvent, Field(discriminator="kind")]
 _EVENT = TypeAdapter(Event)
 
 
@@ -97,12 +97,12 @@ def _describe(error: ValidationError) -> str:
         if item["type"] == "json_invalid":
             parts.append(f"invalid JSON: {item['ctx'].get('error', item['msg'])}")
             continue
-        if item["type"] == "model_attributes_type" and not item["loc"]:
+        if item["type"] in ("dict_type", "model_attributes_type") and not item["loc"]:
             parts.append("an event must be a JSON object")
             continue
         message = item["msg"]
         if item["type"] in ("union_tag_not_found", "union_tag_invalid"):
-            message = "'kind' must be \"ego\" or \"objects\""
+            message = '\'kind\' must be "ego" or "objects"'
             loc = "kind"
         if "input" in item and item["type"] not in ("missing", "union_tag_not_found") and not isinstance(item["input"], (dict, list)):
             message += f" (got {item['input']!r})"

@@ -119,11 +119,13 @@ def _pair(names, a: Side, b: Side, i: int, j: int, diff: np.ndarray) -> dict:
         names[0]: a.objects.ids[a.index[i]],
         names[1]: b.objects.ids[b.index[j]],
         "zones": {names[0]: _zone(a, i), names[1]: _zone(b, j)},
-        "difference": {attr: _r(d) for attr, d in zip(ATTRIBUTES, diff)},
+        "difference": {attr: _r(d) for attr, d in zip(ATTRIBUTES, diff, strict=True)},
     }
 
 
-def _unmatched(rule: MatchRule, own: Side, other: Side, k: int, diff: np.ndarray, ok: np.ndarray, same_class: np.ndarray, partner_of_other: np.ndarray) -> dict:
+def _unmatched(
+    rule: MatchRule, own: Side, other: Side, k: int, diff: np.ndarray, ok: np.ndarray, same_class: np.ndarray, partner_of_other: np.ndarray
+) -> dict:
     """Why object k of ``own`` has no partner: its nearest candidate and what it violates."""
     obj = own.objects
     n = own.index[k]
@@ -144,7 +146,11 @@ def _unmatched(rule: MatchRule, own: Side, other: Side, k: int, diff: np.ndarray
         # Every candidate that satisfies the thresholds is the partner of another object.
         m = compatible[np.argmin(diff[1, compatible])]
         taken_by = partner_of_other[m]
-        entry["nearest"] = {"id": other.objects.ids[other.index[m]], "difference": {a: _r(d) for a, d in zip(ATTRIBUTES, diff[:, m])}, "violations": []}
+        entry["nearest"] = {
+            "id": other.objects.ids[other.index[m]],
+            "difference": {a: _r(d) for a, d in zip(ATTRIBUTES, diff[:, m], strict=True)},
+            "violations": [],
+        }
         entry["reason"] = "every compatible candidate is matched to another object" + (
             f" (nearest to {obj.ids[own.index[taken_by]]})" if taken_by >= 0 else ""
         )
@@ -153,13 +159,29 @@ def _unmatched(rule: MatchRule, own: Side, other: Side, k: int, diff: np.ndarray
     violations = []
     if rule.class_equal_line is not None and not same_class[m]:
         violations.append(
-            {"attribute": "class", "values": {obj.source: obj.classes[n], other.objects.source: other.objects.classes[other.index[m]]}, "spec_line": rule.class_equal_line}
+            {
+                "attribute": "class",
+                "values": {obj.source: obj.classes[n], other.objects.source: other.objects.classes[other.index[m]]},
+                "spec_line": rule.class_equal_line,
+            }
         )
     for a_idx, attr in enumerate(ATTRIBUTES):
         limit = rule.limits[a_idx]
         value = diff[a_idx, m]
         if value > limit + THRESHOLD_TOLERANCE:
-            violations.append({"attribute": attr, "difference": _r(value), "limit": _r(limit), "excess": _r(value - limit), "spec_line": rule.limit_lines[a_idx]})
-    entry["nearest"] = {"id": other.objects.ids[other.index[m]], "difference": {a: _r(d) for a, d in zip(ATTRIBUTES, diff[:, m])}, "violations": violations}
+            violations.append(
+                {
+                    "attribute": attr,
+                    "difference": _r(value),
+                    "limit": _r(limit),
+                    "excess": _r(value - limit),
+                    "spec_line": rule.limit_lines[a_idx],
+                }
+            )
+    entry["nearest"] = {
+        "id": other.objects.ids[other.index[m]],
+        "difference": {a: _r(d) for a, d in zip(ATTRIBUTES, diff[:, m], strict=True)},
+        "violations": violations,
+    }
     entry["reason"] = "no object of the " + other.objects.source + " list satisfies every threshold"
     return entry

@@ -131,7 +131,14 @@ class Monitor:
                 missing.append(name)
                 continue
             age = t_ns - current.t_ns
-            record = {"source": name, "stamp": current.t, "seq": current.seq, "line": current.line, "age": _seconds(age), "objects": len(current)}
+            record = {
+                "source": name,
+                "stamp": current.t,
+                "seq": current.seq,
+                "line": current.line,
+                "age": _seconds(age),
+                "objects": len(current),
+            }
             if age >= self._stale_ns[name]:
                 stale.append(record | {"stale_after": _seconds(self._stale_ns[name]), "spec_line": self._stale_line[name]})
             else:
@@ -143,9 +150,17 @@ class Monitor:
             missing.append("ego")
         else:
             age = t_ns - ego.t_ns
-            ego_record = {"stamp": ego.event.t, "line": ego.line, "age": _seconds(age), "speed": ego.event.speed, "steering_angle": ego.event.steering_angle}
+            ego_record = {
+                "stamp": ego.event.t,
+                "line": ego.line,
+                "age": _seconds(age),
+                "speed": ego.event.speed,
+                "steering_angle": ego.event.steering_angle,
+            }
             if age >= self._stale_ns["ego"]:
-                stale.append({"source": "ego"} | ego_record | {"stale_after": _seconds(self._stale_ns["ego"]), "spec_line": self._stale_line["ego"]})
+                stale.append(
+                    {"source": "ego"} | ego_record | {"stale_after": _seconds(self._stale_ns["ego"]), "spec_line": self._stale_line["ego"]}
+                )
                 ego_record = None
         if missing or stale:
             return VerdictValue.NO_DATA, {"inputs": inputs, "ego": ego_record, "missing": missing, "stale": stale}
@@ -165,7 +180,13 @@ class Monitor:
                 keep = np.flatnonzero(~low)
                 for k in np.flatnonzero(low):
                     ignored.append(
-                        {"source": objects.source, "id": objects.ids[k], "confidence": float(objects.confidence[k]), "floor": rule.confidence_floor, "spec_line": rule.confidence_floor_line}
+                        {
+                            "source": objects.source,
+                            "id": objects.ids[k],
+                            "confidence": float(objects.confidence[k]),
+                            "floor": rule.confidence_floor,
+                            "spec_line": rule.confidence_floor_line,
+                        }
                     )
             sides.append(Side(objects, keep, zones[keep]))
         consistent = True

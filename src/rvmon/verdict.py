@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 
-class VerdictValue(str, Enum):
+class VerdictValue(StrEnum):
     """The function monitor's flag: green, red or black in the paper's control centre."""
 
     CONSISTENT = "consistent"

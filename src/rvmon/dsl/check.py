@@ -102,7 +102,11 @@ class _Checker:
             if kind not in singles and kind is not ast.Classes:
                 self.error(f"the spec has no '{name}' section", tree.header.pos, f"a '{name}:' section")
         if not requirements:
-            self.error("the spec declares no requirement: there is nothing to monitor", tree.header.pos, "a 'requirement ID \"title\" mitigates HAZARD:' section")
+            self.error(
+                "the spec declares no requirement: there is nothing to monitor",
+                tree.header.pos,
+                "a 'requirement ID \"title\" mitigates HAZARD:' section",
+            )
 
         vehicle = self.vehicle(singles[ast.Vehicle]) if ast.Vehicle in singles else None
         sources = self.sources(singles[ast.Sources]) if ast.Sources in singles else ()
@@ -177,7 +181,10 @@ class _Checker:
             length = self.si(decl.length, Dimension.LENGTH)
             lateral = self.si(decl.lateral, Dimension.LENGTH)
             zones[decl.zone] = self.node(ir.Zone, decl.pos, length=length, lateral_margin=lateral, line=decl.pos.line)
-        for zone, sentence in (("clear", "clear zone extends <length> beyond the stopping distance, <length> to each side"), ("focus", "focus zone extends <length> beyond the clear zone, <length> to each side")):
+        for zone, sentence in (
+            ("clear", "clear zone extends <length> beyond the stopping distance, <length> to each side"),
+            ("focus", "focus zone extends <length> beyond the clear zone, <length> to each side"),
+        ):
             if zone not in zones:
                 self.error(f"the safe zone has no {zone} zone", node.pos, f"'{sentence}'")
         if len(zones) < 2 or None in zones.values():
@@ -189,7 +196,7 @@ class _Checker:
         canonical: dict[str, str] = {}
         for group in groups:
             names = [name.casefold() for name in group.classes]
-            for name, pos in zip(names, group.class_pos):
+            for name, pos in zip(names, group.class_pos, strict=True):
                 if not name.strip():
                     self.error("a class name must not be empty", pos)
             roots = {canonical.get(n, n) for n in names}
@@ -213,7 +220,9 @@ class _Checker:
                 class_line = clause.pos.line
             elif isinstance(clause, ast.Tolerance):
                 if clause.attribute in thresholds:
-                    self.error(f"the {clause.attribute} threshold is given twice (first on line {thresholds[clause.attribute].line})", clause.pos)
+                    self.error(
+                        f"the {clause.attribute} threshold is given twice (first on line {thresholds[clause.attribute].line})", clause.pos
+                    )
                     continue
                 limit = self.si(clause.limit, Dimension.LENGTH)
                 threshold = self.node(ir.Threshold, clause.pos, attribute=clause.attribute, limit=limit, line=clause.pos.line)
@@ -227,7 +236,11 @@ class _Checker:
                 else:
                     floor = (clause.value, clause.pos.line)
         if class_line is None and not thresholds:
-            self.error(f"hazard {node.id} sets no threshold: any two objects would match", node.id_pos, "'class must be equal' or '<attribute> may differ by at most <length>'")
+            self.error(
+                f"hazard {node.id} sets no threshold: any two objects would match",
+                node.id_pos,
+                "'class must be equal' or '<attribute> may differ by at most <length>'",
+            )
             return None
         ordered = tuple(thresholds[a] for a in ir.ATTRIBUTES if a in thresholds)
         return self.node(
@@ -259,7 +272,11 @@ class _Checker:
         seen_sources: list[str] = []
         for ref in node.sources:
             if ref.name == "ego":
-                self.error("the ego state is not an object list and cannot be compared", ref.pos, f"object-list sources: {', '.join(sorted(object_sources))}")
+                self.error(
+                    "the ego state is not an object list and cannot be compared",
+                    ref.pos,
+                    f"object-list sources: {', '.join(sorted(object_sources))}",
+                )
                 ok = False
             elif ref.name not in object_sources:
                 self.unknown("source", ref, object_sources)

@@ -8,10 +8,10 @@ conversion.
 from __future__ import annotations
 
 import math
-from enum import Enum
+from enum import StrEnum
 
 
-class Dimension(str, Enum):
+class Dimension(StrEnum):
     LENGTH = "length"
     TIME = "time"
     SPEED = "speed"

@@ -1,0 +1,76 @@
+"""End to end: the installed console script and the Python API on the shipped files."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import rvmon
+
+from .conftest import MODEL_CAR, SPECS
+
+SCENARIOS = sorted((SPECS / "scenarios").glob("ts*.jsonl"))
+
+
+def rvmon_cli(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess:
+    exe = shutil.which("rvmon", path=str(Path(sys.executable).parent)) or shutil.which("rvmon")
+    assert exe, "the rvmon console script is installed"
+    return subprocess.run([exe, *args], capture_output=True, text=True, input=stdin)
+
+
+def test_demo_prints_the_papers_table():
+    result = rvmon_cli("demo")
+    assert result.returncode == 0, result.stderr
+    rows = {line.split()[0]: line.split()[1:4] for line in result.stdout.splitlines() if line.startswith(("H1", "H2"))}
+    assert rows == {"H1": ["True", "False", "True"], "H2": ["False", "True", "False"]}
+    assert "All cells match the paper's Table I." in result.stdout
+    assert "TS 2: 0 consistent" in result.stdout
+
+
+def test_run_writes_verdicts_and_is_byte_identical(tmp_path):
+    out1, out2 = tmp_path / "a.jsonl", tmp_path / "b.jsonl"
+    for out in (out1, out2):
+        result = rvmon_cli("run", str(MODEL_CAR), str(SCENARIOS[1]), "-o", str(out))
+        assert result.returncode == 0, result.stderr
+    assert out1.read_bytes() == out2.read_bytes()
+    records = [json.loads(line) for line in out1.read_text().splitlines()]
+    assert {r["kind"] for r in records} == {"verdict"}
+    assert "200 verdicts: 0 consistent, 199 inconsistent, 1 no_data" in result.stderr
+
+
+def test_run_reads_standard_input_and_writes_standard_output():
+    text = SCENARIOS[2].read_text()
+    result = rvmon_cli("run", str(MODEL_CAR), "-", stdin=text)
+    assert result.returncode == 0, result.stderr
+    verdicts = [json.loads(line)["verdict"] for line in result.stdout.splitlines()]
+    assert verdicts.count("consistent") == 199
+
+
+def test_ts3_ignores_the_cameras_ghost_detections():
+    records = list(rvmon.compile(rvmon.load_spec(MODEL_CAR)).run(rvmon.read_events(SCENARIOS[2])))
+    ghosts = [r for r in records if isinstance(r, rvmon.Verdict) and r.trace.get("ignored")]
+    assert ghosts and all(r.verdict.value == "consistent" for r in ghosts)
+
+
+def test_python_api_round_trip():
+    spec = rvmon.load_spec(MODEL_CAR)
+    monitor = rvmon.compile(spec)
+    records = list(monitor.run(rvmon.read_events(SCENARIOS[0])))
+    assert all(isinstance(r, rvmon.Verdict) for r in records)
+    lines = SCENARIOS[0].read_text().splitlines()
+    object_lines = [n for n, line in enumerate(lines, 1) if '"kind":"objects"' in line]
+    assert [r.trigger["line"] for r in records] == object_lines
+
+
+def test_version_and_usage_errors():
+    assert rvmon_cli("--version").stdout.strip() == f"rvmon {rvmon.__version__}"
+    usage = rvmon_cli("frobnicate")
+    assert usage.returncode == 2 and "Traceback" not in usage.stderr
+
+
+def test_shipped_scenarios_are_reproducible():
+    result = subprocess.run([sys.executable, str(SPECS.parent / "tools" / "make_scenarios.py"), "--check"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
