@@ -44,8 +44,7 @@ def compile_rule(hazards: list[ir.Hazard]) -> MatchRule:
                 lines[k] = threshold.line
         if hazard.confidence_floor is not None and (floor is None or hazard.confidence_floor < floor):
             floor, floor_line = hazard.confidence_floor, hazard.confidence_floor_line
-    limits.setflags(write=False)
-    return MatchRule(class_line, limits, tuple(lines), floor, floor_line)
+    return MatchRule(class_line, tuple(float(v) for v in limits), tuple(lines), floor, floor_line)
 
 
 def compile_requirements(spec: ir.Spec) -> tuple[CompiledRequirement, ...]:

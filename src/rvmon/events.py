@@ -9,9 +9,10 @@ integer nanoseconds inside, so that staleness limits compare exactly.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Literal, NotRequired
 
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr, TypeAdapter, ValidationError, field_validator
+from typing_extensions import TypedDict  # pydantic needs this TypedDict before Python 3.12
 
 # Strict floats accept JSON integers but not strings or booleans.
 Finite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
@@ -23,17 +24,22 @@ class _Model(BaseModel):
     model_config = ConfigDict(frozen=True, extra="ignore", allow_inf_nan=False, populate_by_name=True)
 
 
-class DetectedObject(_Model):
-    """One detection in the vehicle frame (ISO 8855, origin at the rear-axle centre)."""
-
-    id: StrictStr | StrictInt | None = None
-    class_: StrictStr = Field(alias="class", min_length=1)
-    x: Finite
-    y: Finite
-    width: NonNegative
-    height: NonNegative
-    confidence: Probability
-    distance: NonNegative | None = None
+#: One detection in the vehicle frame (ISO 8855, origin at the rear-axle centre).
+#: A typed dict rather than a model: lists are validated in one pass by
+#: pydantic-core and then turned into numpy columns, never used object by object.
+DetectedObject = TypedDict(
+    "DetectedObject",
+    {
+        "id": NotRequired[StrictStr | StrictInt],
+        "class": Annotated[StrictStr, Field(min_length=1)],
+        "x": Finite,
+        "y": Finite,
+        "width": NonNegative,
+        "height": NonNegative,
+        "confidence": Probability,
+        "distance": NotRequired[NonNegative],
+    },
+)
 
 
 class EgoEvent(_Model):
@@ -67,9 +73,9 @@ class ObjectsEvent(_Model):
     def _unique_ids(cls, objects: list[DetectedObject]) -> list[DetectedObject]:
         seen: set[str] = set()
         for obj in objects:
-            if obj.id is None:
+            if "id" not in obj:
                 continue
-            key = str(obj.id)
+            key = str(obj["id"])
             if key in seen:
                 raise ValueError(f"object id '{key}' occurs twice in one list")
             seen.add(key)

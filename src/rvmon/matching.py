@@ -8,22 +8,31 @@ ends that lie inside the ROI: a matching covering every inside object exists
 exactly when the best score equals the number of inside objects (a
 consequence of the Mendelsohn-Dulmage theorem). Ties are broken towards the
 closest pairs, which also makes the trace deterministic.
+
+Only pairs with an end inside the ROI can matter, and a partner must lie
+within the position (or distance) threshold, so candidates come from a window
+query on an x-sorted (or distance-sorted) index instead of all n x m pairs.
+When the compatible pairs are disjoint (the usual case) the matching is
+forced; otherwise the assignment is solved exactly with scipy.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from rvmon.ir import ATTRIBUTES
-from rvmon.object_list import ObjectList
+from rvmon.object_list import DISTANCE, HEIGHT, WIDTH, Kept, ObjectList, X, Y
 from rvmon.safe_zone import ZONE_NAMES
 
 #: Absolute slack (metres) in threshold comparisons, so "at most 0.15 m" admits 1.35 - 1.20.
 THRESHOLD_TOLERANCE = 1e-9
 _SCORE = 1e6  # one more inside object covered outweighs any closeness tie-break
+_ZONE_LABELS = {0: "outside", **ZONE_NAMES}
+_INF = math.inf
 
 
 @dataclass(frozen=True, slots=True)
@@ -31,157 +40,171 @@ class MatchRule:
     """The thresholds a pair must satisfy, with the spec lines that set them."""
 
     class_equal_line: int | None
-    limits: np.ndarray  # per ATTRIBUTES; inf where the spec sets no threshold
+    limits: tuple[float, ...]  # per ATTRIBUTES; inf where the spec sets no threshold
     limit_lines: tuple[int | None, ...]
     confidence_floor: float | None
     confidence_floor_line: int | None
 
-
-def _r(value: float) -> float:
-    return round(float(value), 6)
+    @property
+    def window(self) -> float:
+        """How far in x a partner can be: the position limit (inf when there is none)."""
+        return self.limits[1] + THRESHOLD_TOLERANCE
 
 
 @dataclass(frozen=True, slots=True)
 class Side:
-    """The objects of one list that take part: kept indices and their zones."""
+    """One list as it takes part: the kept detections and the zone of every object."""
 
     objects: ObjectList
-    index: np.ndarray
-    zones: np.ndarray
+    kept: Kept
+    zones: list[int]
 
-    @property
-    def inside(self) -> np.ndarray:
-        return self.zones > 0
+    def inside(self) -> list[int]:
+        zones = self.zones
+        return [k for k in self.kept.index if zones[k]]
+
+    def candidates(self, x: float, window: float) -> list[int]:
+        return self.kept.near_x(x, window) if window < _INF else self.kept.index
 
 
-def differences(a: Side, b: Side) -> np.ndarray:
-    """Attribute differences of every pair, shape (4, len(a), len(b)) in ATTRIBUTES order."""
-    oa, ob, ia, ib = a.objects, b.objects, a.index, b.index
-    ax, ay, bx, by = oa.x[ia], oa.y[ia], ob.x[ib], ob.y[ib]
-    return np.stack(
-        [
-            np.abs(oa.distance[ia][:, None] - ob.distance[ib][None, :]),
-            np.hypot(ax[:, None] - bx[None, :], ay[:, None] - by[None, :]),
-            np.abs(oa.width[ia][:, None] - ob.width[ib][None, :]),
-            np.abs(oa.height[ia][:, None] - ob.height[ib][None, :]),
-        ]
+def difference(p: tuple, q: tuple) -> tuple[float, float, float, float]:
+    """(distance, position, width, height) differences of two object rows."""
+    return (
+        abs(p[DISTANCE] - q[DISTANCE]),
+        math.hypot(p[X] - q[X], p[Y] - q[Y]),
+        abs(p[WIDTH] - q[WIDTH]),
+        abs(p[HEIGHT] - q[HEIGHT]),
     )
+
+
+def _within(diff: tuple[float, ...], limits: tuple[float, ...]) -> bool:
+    tol = THRESHOLD_TOLERANCE
+    return diff[0] <= limits[0] + tol and diff[1] <= limits[1] + tol and diff[2] <= limits[2] + tol and diff[3] <= limits[3] + tol
 
 
 def compare(rule: MatchRule, a: Side, b: Side) -> tuple[bool, dict]:
     """Check two sides against each other; return (consistent, trace of the comparison)."""
-    in_a, in_b = a.inside, b.inside
+    inside_a, inside_b = a.inside(), b.inside()
     names = (a.objects.source, b.objects.source)
-    trace: dict = {"sources": list(names), "inside": {names[0]: int(in_a.sum()), names[1]: int(in_b.sum())}, "matched": [], "unmatched": []}
-    if not in_a.any() and not in_b.any():
+    trace: dict = {"sources": list(names), "inside": {names[0]: len(inside_a), names[1]: len(inside_b)}, "matched": [], "unmatched": []}
+    if not inside_a and not inside_b:
         return True, trace
 
-    diff = differences(a, b)
-    ok = np.all(diff <= rule.limits[:, None, None] + THRESHOLD_TOLERANCE, axis=0)
-    same_class = a.objects.class_codes[a.index][:, None] == b.objects.class_codes[b.index][None, :]
-    if rule.class_equal_line is not None:
-        ok &= same_class
-    weight = (in_a[:, None].astype(np.int64) + in_b[None, :]) * ok
-
-    match_of_a = np.full(len(a.index), -1)
-    match_of_b = np.full(len(b.index), -1)
-    rows = np.flatnonzero(weight.any(axis=1))
-    cols = np.flatnonzero(weight.any(axis=0))
-    if len(rows):
-        sub = weight[np.ix_(rows, cols)]
-        finite = np.isfinite(rule.limits) & (rule.limits > 0)
-        closeness = (diff[finite][:, rows][:, :, cols] / rule.limits[finite][:, None, None]).sum(axis=0) if finite.any() else 0.0
-        score = np.where(sub > 0, sub * _SCORE - closeness, 0.0)
-        r, c = linear_sum_assignment(score, maximize=True)
-        keep = sub[r, c] > 0
-        match_of_a[rows[r[keep]]] = cols[c[keep]]
-        match_of_b[cols[c[keep]]] = rows[r[keep]]
-
-    for i in np.flatnonzero(match_of_a >= 0):
-        j = match_of_a[i]
-        trace["matched"].append(_pair(names, a, b, i, j, diff[:, i, j]))
-    consistent = True
-    for i in np.flatnonzero(in_a & (match_of_a < 0)):
-        consistent = False
-        trace["unmatched"].append(_unmatched(rule, a, b, i, diff[:, i, :], ok[i, :], same_class[i, :], match_of_b))
-    for j in np.flatnonzero(in_b & (match_of_b < 0)):
-        consistent = False
-        trace["unmatched"].append(_unmatched(rule, b, a, j, diff[:, :, j], ok[:, j], same_class[:, j], match_of_a))
-    return consistent, trace
-
-
-def _zone(side: Side, k: int) -> str:
-    return ZONE_NAMES.get(int(side.zones[k]), "outside")
-
-
-def _pair(names, a: Side, b: Side, i: int, j: int, diff: np.ndarray) -> dict:
-    return {
-        names[0]: a.objects.ids[a.index[i]],
-        names[1]: b.objects.ids[b.index[j]],
-        "zones": {names[0]: _zone(a, i), names[1]: _zone(b, j)},
-        "difference": {attr: _r(d) for attr, d in zip(ATTRIBUTES, diff, strict=True)},
-    }
-
-
-def _unmatched(
-    rule: MatchRule, own: Side, other: Side, k: int, diff: np.ndarray, ok: np.ndarray, same_class: np.ndarray, partner_of_other: np.ndarray
-) -> dict:
-    """Why object k of ``own`` has no partner: its nearest candidate and what it violates."""
-    obj = own.objects
-    n = own.index[k]
-    entry: dict = {
-        "source": obj.source,
-        "id": obj.ids[n],
-        "class": obj.classes[n],
-        "x": _r(obj.x[n]),
-        "y": _r(obj.y[n]),
-        "zone": _zone(own, k),
-    }
-    if diff.shape[1] == 0:
-        entry["nearest"] = None
-        entry["reason"] = f"the {other.objects.source} list has no object to match"
-        return entry
-    compatible = np.flatnonzero(ok)
-    if len(compatible):
-        # Every candidate that satisfies the thresholds is the partner of another object.
-        m = compatible[np.argmin(diff[1, compatible])]
-        taken_by = partner_of_other[m]
-        entry["nearest"] = {
-            "id": other.objects.ids[other.index[m]],
-            "difference": {a: _r(d) for a, d in zip(ATTRIBUTES, diff[:, m], strict=True)},
-            "violations": [],
-        }
-        entry["reason"] = "every compatible candidate is matched to another object" + (
-            f" (nearest to {obj.ids[own.index[taken_by]]})" if taken_by >= 0 else ""
-        )
-        return entry
-    m = int(np.argmin(diff[1]))
-    violations = []
-    if rule.class_equal_line is not None and not same_class[m]:
-        violations.append(
+    pairs = _compatible_pairs(rule, a, b, inside_a, inside_b)
+    match_of_a, match_of_b = _match(rule, pairs, set(inside_a), set(inside_b))
+    for i, j in sorted(match_of_a.items()):
+        trace["matched"].append(
             {
-                "attribute": "class",
-                "values": {obj.source: obj.classes[n], other.objects.source: other.objects.classes[other.index[m]]},
-                "spec_line": rule.class_equal_line,
+                names[0]: a.objects.ids[i],
+                names[1]: b.objects.ids[j],
+                "zones": {names[0]: _ZONE_LABELS[a.zones[i]], names[1]: _ZONE_LABELS[b.zones[j]]},
+                "difference": _rounded(pairs[i, j]),
             }
         )
-    for a_idx, attr in enumerate(ATTRIBUTES):
-        limit = rule.limits[a_idx]
-        value = diff[a_idx, m]
+    lonely_a = [i for i in inside_a if i not in match_of_a]
+    lonely_b = [j for j in inside_b if j not in match_of_b]
+    for i in lonely_a:
+        trace["unmatched"].append(_unmatched(rule, a, b, i, {j: d for (p, j), d in pairs.items() if p == i}, match_of_b))
+    for j in lonely_b:
+        trace["unmatched"].append(_unmatched(rule, b, a, j, {i: d for (i, q), d in pairs.items() if q == j}, match_of_a))
+    return not (lonely_a or lonely_b), trace
+
+
+def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_b: list[int]) -> dict[tuple[int, int], tuple]:
+    """Every (row of a, row of b) pair with an end inside that satisfies the rule, with its differences."""
+    rows_a, rows_b = a.objects.rows, b.objects.rows
+    codes_a, codes_b = a.objects.codes, b.objects.codes
+    same_class = rule.class_equal_line is not None
+    limits, window = rule.limits, rule.window
+    pairs: dict[tuple[int, int], tuple] = {}
+    for i in inside_a:
+        p, code = rows_a[i], codes_a[i]
+        for j in b.candidates(p[X], window):
+            if same_class and codes_b[j] != code:
+                continue
+            diff = difference(p, rows_b[j])
+            if _within(diff, limits):
+                pairs[i, j] = diff
+    for j in inside_b:
+        q, code = rows_b[j], codes_b[j]
+        for i in a.candidates(q[X], window):
+            if (i, j) in pairs or (same_class and codes_a[i] != code):
+                continue
+            diff = difference(rows_a[i], q)
+            if _within(diff, limits):
+                pairs[i, j] = diff
+    return pairs
+
+
+def _match(rule: MatchRule, pairs: dict[tuple[int, int], tuple], inside_a: set[int], inside_b: set[int]) -> tuple[dict, dict]:
+    """Partners {row: col} and {col: row} of a best matching over the compatible pairs."""
+    if not pairs:
+        return {}, {}
+    rows = sorted({i for i, _ in pairs})
+    cols = sorted({j for _, j in pairs})
+    if len(rows) == len(cols) == len(pairs):
+        # Disjoint compatible pairs (the usual case): the only matching there is.
+        return {i: j for i, j in pairs}, {j: i for i, j in pairs}
+    row_at = {i: k for k, i in enumerate(rows)}
+    col_at = {j: k for k, j in enumerate(cols)}
+    scale = [1 / limit if 0 < limit < _INF else 0.0 for limit in rule.limits]
+    score = np.zeros((len(rows), len(cols)))
+    for (i, j), diff in pairs.items():
+        covered = (i in inside_a) + (j in inside_b)
+        closeness = sum(d * s for d, s in zip(diff, scale, strict=True))
+        score[row_at[i], col_at[j]] = covered * _SCORE - closeness
+    r, c = linear_sum_assignment(score, maximize=True)
+    chosen = [(rows[x], cols[y]) for x, y in zip(r.tolist(), c.tolist(), strict=True) if score[x, y] > 0]
+    return {i: j for i, j in chosen}, {j: i for i, j in chosen}
+
+
+def _rounded(diff: tuple) -> dict:
+    return {attribute: round(d, 6) for attribute, d in zip(ATTRIBUTES, diff, strict=True)}
+
+
+def _unmatched(rule: MatchRule, own: Side, other: Side, k: int, compatible: dict[int, tuple], partner_of_other: dict[int, int]) -> dict:
+    """Why object k of ``own`` has no partner: its nearest candidate and what it violates."""
+    obj = own.objects
+    row = obj.rows[k]
+    entry: dict = {
+        "source": obj.source,
+        "id": obj.ids[k],
+        "class": obj.classes[k],
+        "x": round(row[X], 6),
+        "y": round(row[Y], 6),
+        "zone": _ZONE_LABELS[own.zones[k]],
+    }
+    other_list = other.objects
+    if compatible:
+        # Every candidate that satisfies the thresholds is the partner of another object.
+        m = min(compatible, key=lambda j: (compatible[j][1], j))
+        taken_by = partner_of_other.get(m)
+        entry["nearest"] = {"id": other_list.ids[m], "difference": _rounded(compatible[m]), "violations": []}
+        entry["reason"] = "every compatible candidate is matched to another object" + (
+            f" (the nearest to {obj.ids[taken_by]})" if taken_by is not None else ""
+        )
+        return entry
+    if not other.kept.index:
+        entry["nearest"] = None
+        entry["reason"] = f"the {other_list.source} list has no object to match"
+        return entry
+    diffs = {j: difference(row, other_list.rows[j]) for j in other.kept.index}
+    m = min(diffs, key=lambda j: (diffs[j][1], j))
+    violations = []
+    if rule.class_equal_line is not None and obj.codes[k] != other_list.codes[m]:
+        values = {obj.source: obj.classes[k], other_list.source: other_list.classes[m]}
+        violations.append({"attribute": "class", "values": values, "spec_line": rule.class_equal_line})
+    for attribute, value, limit, line in zip(ATTRIBUTES, diffs[m], rule.limits, rule.limit_lines, strict=True):
         if value > limit + THRESHOLD_TOLERANCE:
             violations.append(
                 {
-                    "attribute": attr,
-                    "difference": _r(value),
-                    "limit": _r(limit),
-                    "excess": _r(value - limit),
-                    "spec_line": rule.limit_lines[a_idx],
+                    "attribute": attribute,
+                    "difference": round(value, 6),
+                    "limit": round(limit, 6),
+                    "excess": round(value - limit, 6),
+                    "spec_line": line,
                 }
             )
-    entry["nearest"] = {
-        "id": other.objects.ids[other.index[m]],
-        "difference": {a: _r(d) for a, d in zip(ATTRIBUTES, diff[:, m], strict=True)},
-        "violations": violations,
-    }
-    entry["reason"] = "no object of the " + other.objects.source + " list satisfies every threshold"
+    entry["nearest"] = {"id": other_list.ids[m], "difference": _rounded(diffs[m]), "violations": violations}
+    entry["reason"] = f"no object of the {other_list.source} list satisfies every threshold"
     return entry

@@ -14,12 +14,10 @@ from dataclasses import dataclass
 from itertools import combinations
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from rvmon import ir
 from rvmon.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
-from rvmon.matching import Side, compare
-from rvmon.object_list import ClassTable, ObjectList
+from rvmon.matching import MatchRule, Side, compare
+from rvmon.object_list import CONFIDENCE, ClassTable, ObjectList, classify_lists
 from rvmon.safe_zone import RegionOfInterest, SafeZone
 from rvmon.verdict import Record, Rejection, Verdict, VerdictValue
 
@@ -122,6 +120,20 @@ class Monitor:
             verdict, trace = VerdictValue.NO_DATA, {"error": f"internal error while evaluating: {type(error).__name__}: {error}"}
         return Verdict(trigger_list.t, req.id, verdict, trigger, trace)
 
+    @staticmethod
+    def _ignored(objects: ObjectList, kept: set[int], rule: MatchRule) -> list[dict]:
+        return [
+            {
+                "source": objects.source,
+                "id": objects.ids[k],
+                "confidence": objects.rows[k][CONFIDENCE],
+                "floor": rule.confidence_floor,
+                "spec_line": rule.confidence_floor_line,
+            }
+            for k in range(len(objects))
+            if k not in kept
+        ]
+
     def _check(self, req: CompiledRequirement, t_ns: int) -> tuple[VerdictValue, dict]:
         inputs, missing, stale = [], [], []
         lists: list[ObjectList] = []
@@ -170,25 +182,13 @@ class Monitor:
             ego.roi = self.safe_zone.region(ego.event.speed, ego.event.steering_angle)
         roi = ego.roi
         rule = req.rule
+        classify_lists(roi, lists)
         sides, ignored = [], []
         for objects in lists:
-            zones = objects.zones(roi)
-            if rule.confidence_floor is None:
-                keep = np.arange(len(objects))
-            else:
-                low = objects.confidence < rule.confidence_floor
-                keep = np.flatnonzero(~low)
-                for k in np.flatnonzero(low):
-                    ignored.append(
-                        {
-                            "source": objects.source,
-                            "id": objects.ids[k],
-                            "confidence": float(objects.confidence[k]),
-                            "floor": rule.confidence_floor,
-                            "spec_line": rule.confidence_floor_line,
-                        }
-                    )
-            sides.append(Side(objects, keep, zones[keep]))
+            kept = objects.kept(rule.confidence_floor)
+            if len(kept.index) < len(objects):
+                ignored.extend(self._ignored(objects, set(kept.index), rule))
+            sides.append(Side(objects, kept, objects.zones(roi)))
         consistent = True
         comparisons = []
         for a, b in combinations(sides, 2):

@@ -1,12 +1,17 @@
-"""Object lists as column arrays: the form the matching works on.
+"""Object lists in the two forms the check needs.
 
-An :class:`ObjectList` is built once per accepted ``objects`` event; the
-per-object attributes become numpy columns so that the zone test and the
-pairwise comparison of two lists run without a Python loop per object.
+An :class:`ObjectList` is built once per accepted ``objects`` event. It keeps
+the attributes both as one numpy matrix (for the vectorised ROI pre-test over
+the whole list) and as Python rows (for the exact work on the few objects
+near the vehicle), plus per-list indexes computed once and reused by every
+requirement and every ROI: the detections above a confidence floor, sorted by
+x for window queries.
 """
 
 from __future__ import annotations
 
+import math
+from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -14,20 +19,43 @@ import numpy as np
 from rvmon.events import ObjectsEvent, to_ns
 from rvmon.safe_zone import RegionOfInterest
 
+#: Column order of :attr:`ObjectList.attributes` and of each row.
+DISTANCE, X, Y, WIDTH, HEIGHT, CONFIDENCE = range(6)
+
 
 class ClassTable:
-    """Interns canonical class names as integers, honouring the spec's synonyms."""
+    """Interns class names as integer codes, honouring the spec's synonyms.
+
+    Names compare case-insensitively and without surrounding blanks; synonyms
+    map to one canonical name and hence one code.
+    """
 
     def __init__(self, synonyms: dict[str, str]):
         self._synonyms = synonyms
         self._codes: dict[str, int] = {}
+        self._seen: dict[str, tuple[str, int]] = {}
 
-    def canonical(self, name: str) -> str:
-        folded = name.strip().casefold()
-        return self._synonyms.get(folded, folded)
+    def lookup(self, name: str) -> tuple[str, int]:
+        """(canonical name, code) of a class name as written in the input."""
+        hit = self._seen.get(name)
+        if hit is None:
+            folded = name.strip().casefold()
+            canonical = self._synonyms.get(folded, folded)
+            hit = self._seen[name] = (canonical, self._codes.setdefault(canonical, len(self._codes)))
+        return hit
 
-    def code(self, canonical: str) -> int:
-        return self._codes.setdefault(canonical, len(self._codes))
+
+@dataclass(frozen=True, slots=True)
+class Kept:
+    """The detections at or above one confidence floor, with an x-sorted index."""
+
+    index: list[int]
+    by_x: list[int]  # kept indices in increasing x
+    xs: list[float]  # their x values, for bisection
+
+    def near_x(self, x: float, reach: float) -> list[int]:
+        """Kept indices whose x lies within ``reach`` of ``x``."""
+        return self.by_x[bisect_left(self.xs, x - reach) : bisect_right(self.xs, x + reach)]
 
 
 @dataclass(slots=True, eq=False)
@@ -39,50 +67,64 @@ class ObjectList:
     line: int | None
     ids: tuple[str, ...]
     classes: tuple[str, ...]
-    class_codes: np.ndarray
-    x: np.ndarray
-    y: np.ndarray
-    distance: np.ndarray
-    width: np.ndarray
-    height: np.ndarray
-    confidence: np.ndarray
-    _zones: tuple[RegionOfInterest, np.ndarray] | None = field(default=None, repr=False)
+    codes: tuple[int, ...]
+    rows: list[tuple[float, float, float, float, float, float]]  # distance, x, y, width, height, confidence
+    attributes: np.ndarray  # the same rows as an (n, 6) matrix
+    _zones: tuple[RegionOfInterest, list[int]] | None = field(default=None, repr=False)
+    _kept: dict[float | None, Kept] = field(default_factory=dict, repr=False)
 
     @classmethod
     def from_event(cls, event: ObjectsEvent, classes: ClassTable, line: int | None = None) -> ObjectList:
         objects = event.objects
-        names = tuple(classes.canonical(o.class_) for o in objects)
-        columns = np.array(
-            [(o.x, o.y, o.width, o.height, o.confidence, np.nan if o.distance is None else o.distance) for o in objects],
-            dtype=np.float64,
-        ).reshape(len(objects), 6)
-        x, y = columns[:, 0].copy(), columns[:, 1].copy()
-        distance = columns[:, 5].copy()
-        missing = np.isnan(distance)
-        if missing.any():
-            distance[missing] = np.hypot(x[missing], y[missing])
+        hypot = math.hypot
+        rows = [
+            # distance defaults to the range from the rear-axle centre
+            (o["distance"] if "distance" in o else hypot(o["x"], o["y"]), o["x"], o["y"], o["width"], o["height"], o["confidence"])
+            for o in objects
+        ]
+        looked_up = [classes.lookup(o["class"]) for o in objects]
         return cls(
             source=event.source,
             t=float(event.t),
             t_ns=to_ns(event.t),
             seq=event.seq,
             line=line,
-            ids=tuple(f"#{i}" if o.id is None else str(o.id) for i, o in enumerate(objects)),
-            classes=names,
-            class_codes=np.fromiter((classes.code(n) for n in names), dtype=np.int64, count=len(names)),
-            x=x,
-            y=y,
-            distance=distance,
-            width=columns[:, 2].copy(),
-            height=columns[:, 3].copy(),
-            confidence=columns[:, 4].copy(),
+            ids=tuple(str(o["id"]) if "id" in o else f"#{i}" for i, o in enumerate(objects)),
+            classes=tuple(name for name, _ in looked_up),
+            codes=tuple(code for _, code in looked_up),
+            rows=rows,
+            attributes=np.array(rows, dtype=np.float64).reshape(len(rows), 6),
         )
 
     def __len__(self) -> int:
         return len(self.ids)
 
-    def zones(self, roi: RegionOfInterest) -> np.ndarray:
+    def kept(self, floor: float | None) -> Kept:
+        """Detections at or above a confidence floor (computed once per floor)."""
+        kept = self._kept.get(floor)
+        if kept is None:
+            index = [k for k, row in enumerate(self.rows) if floor is None or row[CONFIDENCE] >= floor]
+            by_x = sorted(index, key=lambda k: self.rows[k][X])
+            kept = self._kept[floor] = Kept(index, by_x, [self.rows[k][X] for k in by_x])
+        return kept
+
+    def zones(self, roi: RegionOfInterest) -> list[int]:
         """Zone of every object for this ROI, computed once per (list, ROI)."""
         if self._zones is None or self._zones[0] is not roi:
-            self._zones = (roi, roi.classify(self.x, self.y))
+            self._zones = (roi, roi.classify(self.attributes[:, X], self.attributes[:, Y]).tolist())
         return self._zones[1]
+
+
+def classify_lists(roi: RegionOfInterest, lists: list[ObjectList]) -> None:
+    """Place the objects of several lists in one ROI with a single vectorised pre-test."""
+    todo = [lst for lst in lists if lst._zones is None or lst._zones[0] is not roi]
+    if len(todo) < 2:
+        return  # zones() computes a lone list on demand
+    zones = roi.classify(
+        np.concatenate([lst.attributes[:, X] for lst in todo]),
+        np.concatenate([lst.attributes[:, Y] for lst in todo]),
+    ).tolist()
+    start = 0
+    for lst in todo:
+        lst._zones = (roi, zones[start : start + len(lst)])
+        start += len(lst)

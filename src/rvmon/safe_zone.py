@@ -56,6 +56,25 @@ class Path:
         y = -(np.cos(heading) - math.cos(self.heading0)) / k
         return x, y, heading
 
+    def coordinates(self, x: float, y: float) -> tuple[float, float, float | None]:
+        """Path coordinates of a point: the arc length ``s`` of its nearest path point,
+        its unsigned lateral offset from the path, and (on a curve) its distance from
+        the centre of curvature. Behind the start ``s`` is negative (straight) or close
+        to one full turn (curved), so such points fall outside every zone."""
+        if abs(self.curvature) < STRAIGHT_CURVATURE:  # heading 0 (forward) or pi (reverse)
+            return (x - self.x0 if self.heading0 == 0.0 else self.x0 - x), abs(y), None
+        radius = 1 / abs(self.curvature)
+        cx, cy = self.centre
+        ux, uy = x - cx, y - cy
+        vx, vy = self.x0 - cx, -cy  # from the centre to the start of the path
+        angle = math.atan2(vx * uy - vy * ux, vx * ux + vy * uy)
+        if self.curvature < 0:
+            angle = -angle
+        if angle < -BOUNDARY_TOLERANCE / radius:  # measure in the direction of travel
+            angle += 2 * math.pi
+        r = math.hypot(ux, uy)
+        return angle * radius, abs(r - radius), r
+
     def band(self, s_from: float, s_to: float, half_width: float) -> shapely.Geometry:
         """The set of points within ``half_width`` of the path between two arc lengths."""
         if s_to <= s_from:
@@ -98,34 +117,94 @@ class Path:
         return outer.difference(centre.buffer(radius - half_width, quad_segs=64))
 
 
-@dataclass(frozen=True, slots=True)
 class RegionOfInterest:
-    """Clear and focus zone for one ego state, ready for vectorised point tests."""
+    """Clear and focus zone for one ego state.
 
-    speed: float
-    steering_angle: float
-    direction: str
-    stopping_distance: float
-    path: Path
-    clear_length: float
-    focus_length: float
-    clear_half_width: float
-    focus_half_width: float
-    clear: shapely.Geometry
-    focus: shapely.Geometry
-    clear_test: shapely.Geometry
-    focus_test: shapely.Geometry
+    Points are classified exactly, in path coordinates (arc length along the
+    path and lateral offset from it), which is both faster and more precise
+    than a polygon test; the shapely polygons are built on first use, for the
+    union, display and export.
+    """
+
+    __slots__ = (
+        "_polygons",
+        "_reach_squared",
+        "clear_half_width",
+        "clear_length",
+        "direction",
+        "focus_half_width",
+        "focus_length",
+        "path",
+        "speed",
+        "steering_angle",
+        "stopping_distance",
+    )
+
+    def __init__(self, speed, steering_angle, direction, stopping_distance, path, clear_length, focus_length, clear_hw, focus_hw):
+        self.speed = speed
+        self.steering_angle = steering_angle
+        self.direction = direction
+        self.stopping_distance = stopping_distance
+        self.path = path
+        self.clear_length = clear_length
+        self.focus_length = focus_length
+        self.clear_half_width = clear_hw
+        self.focus_half_width = focus_hw
+        self._polygons: tuple[shapely.Geometry, shapely.Geometry] | None = None
+        reach = clear_length + focus_length + max(clear_hw, focus_hw) + 1e-6
+        self._reach_squared = reach * reach
 
     def classify(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Zone of each point: 1 clear, 2 focus, 0 outside; boundaries belong to the zone."""
+        """Zone of each point: 1 clear, 2 focus, 0 outside; boundaries belong to the zone.
+
+        A vectorised pre-test discards the points out of reach of the path (most
+        of a list); the few left are placed exactly with :meth:`zone_of`.
+        """
         zones = np.zeros(len(x), dtype=np.int8)
         if len(x) == 0:
             return zones
-        in_clear = shapely.intersects_xy(self.clear_test, x, y)
-        in_focus = shapely.intersects_xy(self.focus_test, x, y)
-        zones[in_focus] = FOCUS
-        zones[in_clear] = CLEAR
+        dx = x - self.path.x0
+        for k in np.flatnonzero(dx * dx + y * y <= self._reach_squared).tolist():
+            zones[k] = self.zone_of(float(x[k]), float(y[k]))
         return zones
+
+    def zone_of(self, x: float, y: float) -> int:
+        """Zone of one point in the vehicle frame (exact, in path coordinates)."""
+        s, offset, r = self.path.coordinates(x, y)
+        tol = BOUNDARY_TOLERANCE
+        if s >= -tol:
+            if self.clear_length > 0 and s <= self.clear_length + tol and offset <= self.clear_half_width + tol:
+                return CLEAR
+            if self.focus_length > 0 and self.clear_length - tol <= s <= self.clear_length + self.focus_length + tol:
+                if offset <= self.focus_half_width + tol:
+                    return FOCUS
+        if r is not None:
+            # On a turn tighter than the half-width, the band also covers a disc around
+            # the centre of curvature (an over-approximation: the safe side).
+            radius = 1 / abs(self.path.curvature)
+            if self.clear_length > 0 and r <= self.clear_half_width - radius + tol:
+                return CLEAR
+            if self.focus_length > 0 and r <= self.focus_half_width - radius + tol:
+                return FOCUS
+        return OUTSIDE
+
+    def _zones(self) -> tuple[shapely.Geometry, shapely.Geometry]:
+        if self._polygons is None:
+            self._polygons = (
+                self.path.band(0.0, self.clear_length, self.clear_half_width),
+                self.path.band(self.clear_length, self.clear_length + self.focus_length, self.focus_half_width),
+            )
+        return self._polygons
+
+    @property
+    def clear(self) -> shapely.Geometry:
+        """The clear zone as a shapely polygon."""
+        return self._zones()[0]
+
+    @property
+    def focus(self) -> shapely.Geometry:
+        """The focus zone as a shapely polygon."""
+        return self._zones()[1]
 
     @property
     def roi(self) -> shapely.Geometry:
@@ -133,7 +212,7 @@ class RegionOfInterest:
         return shapely.union(self.clear, self.focus)
 
     def describe(self) -> dict:
-        """A compact, exact description of the ROI for traces (it determines the polygons)."""
+        """A compact, exact description of the ROI for traces (it determines the zones)."""
         return {
             "direction": self.direction,
             "stopping_distance": round(self.stopping_distance, 6),
@@ -183,16 +262,4 @@ class SafeZone:
         focus_length = zones.focus.length
         clear_hw = vehicle.width / 2 + zones.clear.lateral_margin
         focus_hw = vehicle.width / 2 + zones.focus.lateral_margin
-        clear = path.band(0.0, clear_length, clear_hw)
-        focus = path.band(clear_length, clear_length + focus_length, focus_hw)
-        clear_test, focus_test = (_grown(zone) for zone in (clear, focus))
-        return RegionOfInterest(
-            speed, steering_angle, direction, d, path, clear_length, focus_length, clear_hw, focus_hw, clear, focus, clear_test, focus_test
-        )
-
-
-def _grown(zone: shapely.Geometry) -> shapely.Geometry:
-    """The zone grown by the boundary tolerance, prepared for repeated point tests."""
-    grown = zone if zone.is_empty else zone.buffer(BOUNDARY_TOLERANCE, join_style="mitre")
-    shapely.prepare(grown)
-    return grown
+        return RegionOfInterest(speed, steering_angle, direction, d, path, clear_length, focus_length, clear_hw, focus_hw)

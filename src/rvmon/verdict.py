@@ -7,9 +7,10 @@ deterministic: fixed key order, no NaN, rounded trace numbers.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from enum import StrEnum
+
+import orjson
 
 
 class VerdictValue(StrEnum):
@@ -58,9 +59,10 @@ class Rejection:
 
 Record = Verdict | Rejection
 
-_ENCODER = json.JSONEncoder(ensure_ascii=False, allow_nan=False, separators=(",", ":"))
-
-
 def to_json(record: Record) -> str:
-    """One record as one line of JSON (no trailing newline)."""
-    return _ENCODER.encode(record.to_dict())
+    """One record as one line of compact JSON (no trailing newline).
+
+    orjson writes floats in their shortest round-trip form, so the same record
+    always gives the same bytes.
+    """
+    return orjson.dumps(record.to_dict()).decode()
