@@ -26,10 +26,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import rvmon  # noqa: E402
-from naive import NaiveMonitor  # noqa: E402
-from rvmon.io.jsonl import read_events, write_records  # noqa: E402
-from rvmon.replay import Summary, replay  # noqa: E402
+import rvmon
+from naive import NaiveMonitor
+from rvmon.io.jsonl import read_events, write_records
+from rvmon.replay import Summary, replay
 
 SPEC = Path(__file__).resolve().parents[1] / "specs" / "model_car.rv"
 
@@ -48,7 +48,9 @@ def synthetic_drive(n_lists: int, per_list: int, seed: int = 7, layout: str = "s
     for k in range(int(duration * 50)):
         t = round(k / 50, 4)
         speed = 0.8 + 0.2 * np.sin(t)
-        events.append((t, 0, {"kind": "ego", "t": t, "speed": round(float(speed), 3), "steering_angle": round(float(0.1 * np.sin(t / 3)), 3)}))
+        events.append(
+            (t, 0, {"kind": "ego", "t": t, "speed": round(float(speed), 3), "steering_angle": round(float(0.1 * np.sin(t / 3)), 3)})
+        )
     n_inside = per_list // 4
     truth_inside = [(0.75 + spacing * (i // 3), spacing * (i % 3 - 1)) for i in range(n_inside)]
     for source, rate, order in (("camera", 30.0, 1), ("lidar", 10.0, 2)):
