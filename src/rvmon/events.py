@@ -71,14 +71,11 @@ class ObjectsEvent(_Model):
     @field_validator("objects")
     @classmethod
     def _unique_ids(cls, objects: list[DetectedObject]) -> list[DetectedObject]:
-        seen: set[str] = set()
-        for obj in objects:
-            if "id" not in obj:
-                continue
-            key = str(obj["id"])
-            if key in seen:
-                raise ValueError(f"object id '{key}' occurs twice in one list")
-            seen.add(key)
+        ids = [str(o["id"]) for o in objects if "id" in o]
+        if len(set(ids)) != len(ids):
+            seen: set[str] = set()
+            duplicate = next(i for i in ids if i in seen or seen.add(i))
+            raise ValueError(f"object id '{duplicate}' occurs twice in one list")
         return objects
 
 

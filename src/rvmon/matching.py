@@ -159,7 +159,8 @@ def _match(rule: MatchRule, pairs: dict[tuple[int, int], tuple], inside_a: set[i
 
 
 def _rounded(diff: tuple) -> dict:
-    return {attribute: round(d, 6) for attribute, d in zip(ATTRIBUTES, diff, strict=True)}
+    """Differences for a trace, to the micrometre (keys in ATTRIBUTES order)."""
+    return {"distance": round(diff[0], 6), "position": round(diff[1], 6), "width": round(diff[2], 6), "height": round(diff[3], 6)}
 
 
 def _unmatched(rule: MatchRule, own: Side, other: Side, k: int, compatible: dict[int, tuple], partner_of_other: dict[int, int]) -> dict:

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 from rvmon import ir
 from rvmon.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
 from rvmon.matching import MatchRule, Side, compare
-from rvmon.object_list import CONFIDENCE, ClassTable, ObjectList, classify_lists
+from rvmon.object_list import CONFIDENCE, ClassTable, ObjectList
 from rvmon.safe_zone import RegionOfInterest, SafeZone
 from rvmon.verdict import Record, Rejection, Verdict, VerdictValue
 
@@ -182,7 +182,6 @@ class Monitor:
             ego.roi = self.safe_zone.region(ego.event.speed, ego.event.steering_angle)
         roi = ego.roi
         rule = req.rule
-        classify_lists(roi, lists)
         sides, ignored = [], []
         for objects in lists:
             kept = objects.kept(rule.confidence_floor)

@@ -69,7 +69,6 @@ class ObjectList:
     classes: tuple[str, ...]
     codes: tuple[int, ...]
     rows: list[tuple[float, float, float, float, float, float]]  # distance, x, y, width, height, confidence
-    attributes: np.ndarray  # the same rows as an (n, 6) matrix
     _zones: tuple[RegionOfInterest, list[int]] | None = field(default=None, repr=False)
     _kept: dict[float | None, Kept] = field(default_factory=dict, repr=False)
 
@@ -82,22 +81,27 @@ class ObjectList:
             (o["distance"] if "distance" in o else hypot(o["x"], o["y"]), o["x"], o["y"], o["width"], o["height"], o["confidence"])
             for o in objects
         ]
-        looked_up = [classes.lookup(o["class"]) for o in objects]
+        lookup = classes.lookup
+        names, codes = zip(*[lookup(o["class"]) for o in objects], strict=True) if objects else ((), ())
         return cls(
             source=event.source,
             t=float(event.t),
             t_ns=to_ns(event.t),
             seq=event.seq,
             line=line,
-            ids=tuple(str(o["id"]) if "id" in o else f"#{i}" for i, o in enumerate(objects)),
-            classes=tuple(name for name, _ in looked_up),
-            codes=tuple(code for _, code in looked_up),
+            ids=tuple([str(o["id"]) if "id" in o else f"#{i}" for i, o in enumerate(objects)]),
+            classes=names,
+            codes=codes,
             rows=rows,
-            attributes=np.array(rows, dtype=np.float64).reshape(len(rows), 6),
         )
 
     def __len__(self) -> int:
         return len(self.ids)
+
+    @property
+    def attributes(self) -> np.ndarray:
+        """The rows as an (n, 6) matrix, for vectorised work on long lists."""
+        return np.array(self.rows, dtype=np.float64).reshape(len(self.rows), 6)
 
     def kept(self, floor: float | None) -> Kept:
         """Detections at or above a confidence floor (computed once per floor)."""
@@ -111,20 +115,16 @@ class ObjectList:
     def zones(self, roi: RegionOfInterest) -> list[int]:
         """Zone of every object for this ROI, computed once per (list, ROI)."""
         if self._zones is None or self._zones[0] is not roi:
-            self._zones = (roi, roi.classify(self.attributes[:, X], self.attributes[:, Y]).tolist())
+            self._zones = (roi, zones_of(roi, self))
         return self._zones[1]
 
 
-def classify_lists(roi: RegionOfInterest, lists: list[ObjectList]) -> None:
-    """Place the objects of several lists in one ROI with a single vectorised pre-test."""
-    todo = [lst for lst in lists if lst._zones is None or lst._zones[0] is not roi]
-    if len(todo) < 2:
-        return  # zones() computes a lone list on demand
-    zones = roi.classify(
-        np.concatenate([lst.attributes[:, X] for lst in todo]),
-        np.concatenate([lst.attributes[:, Y] for lst in todo]),
-    ).tolist()
-    start = 0
-    for lst in todo:
-        lst._zones = (roi, zones[start : start + len(lst)])
-        start += len(lst)
+#: From this many objects on, the ROI pre-test runs vectorised (measured crossover).
+VECTORISE_FROM = 64
+
+
+def zones_of(roi: RegionOfInterest, objects: ObjectList) -> list[int]:
+    """Zones of a list's objects; the two forms give identical results."""
+    if len(objects) >= VECTORISE_FROM:
+        return roi.classify(objects.attributes[:, X], objects.attributes[:, Y]).tolist()
+    return roi.classify_rows(objects.rows)

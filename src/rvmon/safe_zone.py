@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
@@ -39,11 +39,28 @@ ZONE_NAMES = {CLEAR: "clear", FOCUS: "focus"}
 
 @dataclass(frozen=True, slots=True)
 class Path:
-    """A constant-curvature path in the vehicle frame, parametrised by arc length."""
+    """A constant-curvature path in the vehicle frame, parametrised by arc length.
+
+    Starts at (x0, 0) with heading ``heading0`` (0 forward, pi reversing) and
+    signed ``curvature`` (positive turns left). On a curve the centre, radius and
+    start vector are derived once, since every point test needs them.
+    """
 
     x0: float
     heading0: float
     curvature: float
+    straight: bool = field(init=False)
+    radius: float = field(init=False)
+    centre: tuple[float, float] = field(init=False)
+
+    def __post_init__(self) -> None:
+        straight = abs(self.curvature) < STRAIGHT_CURVATURE
+        object.__setattr__(self, "straight", straight)
+        object.__setattr__(self, "radius", math.inf if straight else 1 / abs(self.curvature))
+        centre = (math.nan, math.nan)
+        if not straight:
+            centre = (self.x0 - math.sin(self.heading0) / self.curvature, math.cos(self.heading0) / self.curvature)
+        object.__setattr__(self, "centre", centre)
 
     def pose(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Points and headings at arc lengths ``s``."""
@@ -61,9 +78,9 @@ class Path:
         its unsigned lateral offset from the path, and (on a curve) its distance from
         the centre of curvature. Behind the start ``s`` is negative (straight) or close
         to one full turn (curved), so such points fall outside every zone."""
-        if abs(self.curvature) < STRAIGHT_CURVATURE:  # heading 0 (forward) or pi (reverse)
+        if self.straight:  # heading 0 (forward) or pi (reverse)
             return (x - self.x0 if self.heading0 == 0.0 else self.x0 - x), abs(y), None
-        radius = 1 / abs(self.curvature)
+        radius = self.radius
         cx, cy = self.centre
         ux, uy = x - cx, y - cy
         vx, vy = self.x0 - cx, -cy  # from the centre to the start of the path
@@ -104,10 +121,6 @@ class Path:
             band = shapely.union(band, shapely.Point(self.centre).buffer(half_width - 1 / k, quad_segs=32))
         return band
 
-    @property
-    def centre(self) -> tuple[float, float]:
-        return self.x0 - math.sin(self.heading0) / self.curvature, math.cos(self.heading0) / self.curvature
-
     def _annulus(self, half_width: float) -> shapely.Geometry:
         radius = 1 / abs(self.curvature)
         centre = shapely.Point(self.centre)
@@ -127,6 +140,7 @@ class RegionOfInterest:
     """
 
     __slots__ = (
+        "_description",
         "_polygons",
         "_reach_squared",
         "clear_half_width",
@@ -151,6 +165,7 @@ class RegionOfInterest:
         self.clear_half_width = clear_hw
         self.focus_half_width = focus_hw
         self._polygons: tuple[shapely.Geometry, shapely.Geometry] | None = None
+        self._description: dict | None = None
         reach = clear_length + focus_length + max(clear_hw, focus_hw) + 1e-6
         self._reach_squared = reach * reach
 
@@ -167,6 +182,16 @@ class RegionOfInterest:
         for k in np.flatnonzero(dx * dx + y * y <= self._reach_squared).tolist():
             zones[k] = self.zone_of(float(x[k]), float(y[k]))
         return zones
+
+    def classify_rows(self, rows: list[tuple]) -> list[int]:
+        """:meth:`classify` for object rows (distance, x, y, ...), without numpy.
+
+        For the list sizes of perception (tens of objects) a comprehension beats
+        the fixed cost of numpy calls; :func:`rvmon.object_list.zones_of`
+        switches to the vectorised form for long lists.
+        """
+        x0, reach_squared, zone_of = self.path.x0, self._reach_squared, self.zone_of
+        return [zone_of(r[1], r[2]) if (r[1] - x0) ** 2 + r[2] * r[2] <= reach_squared else OUTSIDE for r in rows]
 
     def zone_of(self, x: float, y: float) -> int:
         """Zone of one point in the vehicle frame (exact, in path coordinates)."""
@@ -212,7 +237,15 @@ class RegionOfInterest:
         return shapely.union(self.clear, self.focus)
 
     def describe(self) -> dict:
-        """A compact, exact description of the ROI for traces (it determines the zones)."""
+        """A compact, exact description of the ROI for traces (it determines the zones).
+
+        Computed once per ROI and shared by every verdict that uses it: read-only.
+        """
+        if self._description is None:
+            self._description = self._describe()
+        return self._description
+
+    def _describe(self) -> dict:
         return {
             "direction": self.direction,
             "stopping_distance": round(self.stopping_distance, 6),

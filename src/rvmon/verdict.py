@@ -59,6 +59,7 @@ class Rejection:
 
 Record = Verdict | Rejection
 
+
 def to_json(record: Record) -> str:
     """One record as one line of compact JSON (no trailing newline).
 
