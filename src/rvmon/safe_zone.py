@@ -107,18 +107,19 @@ class Path:
         s = np.linspace(s_from, s_to, segments + 1)
         x, y, heading = self.pose(s)
         nx, ny = -np.sin(heading), np.cos(heading)
-        # On the inside of a tight turn the band cannot reach past the centre.
-        inner = min(half_width, 1 / k) if k >= STRAIGHT_CURVATURE else half_width
-        left_w, right_w = (half_width, inner) if self.curvature >= 0 else (inner, half_width)
-        ring = np.concatenate(
-            [np.column_stack([x + left_w * nx, y + left_w * ny]), np.column_stack([x - right_w * nx, y - right_w * ny])[::-1]]
-        )
-        band = shapely.Polygon(ring)
-        if not band.is_valid:
-            band = shapely.make_valid(band)
-        if k >= STRAIGHT_CURVATURE and half_width > 1 / k:
-            # Over-approximate what the far side of the vehicle sweeps beyond the centre.
-            band = shapely.union(band, shapely.Point(self.centre).buffer(half_width - 1 / k, quad_segs=32))
+        # The side towards the centre of curvature is the inner side (left on a left turn).
+        side = 1.0 if self.curvature >= 0 else -1.0
+        outer = np.column_stack([x - side * half_width * nx, y - side * half_width * ny])
+        if k >= STRAIGHT_CURVATURE and half_width >= self.radius:
+            # A turn tighter than the half-width: the inner side collapses to the centre,
+            # and the far side of the vehicle sweeps a disc around it (over-approximated).
+            band = shapely.union(
+                _polygon(np.vstack([outer, [self.centre]])),
+                shapely.Point(self.centre).buffer(half_width - self.radius, quad_segs=32),
+            )
+        else:
+            inner = np.column_stack([x + side * half_width * nx, y + side * half_width * ny])
+            band = _polygon(np.vstack([outer, inner[::-1]]))
         return band
 
     def _annulus(self, half_width: float) -> shapely.Geometry:
@@ -128,6 +129,15 @@ class Path:
         if half_width >= radius:
             return outer
         return outer.difference(centre.buffer(radius - half_width, quad_segs=64))
+
+
+def _polygon(ring: np.ndarray) -> shapely.Geometry:
+    """A polygon from a ring, repaired if the ring touches itself, keeping only areas."""
+    polygon = shapely.Polygon(ring)
+    if polygon.is_valid:
+        return polygon
+    parts = [g for g in shapely.get_parts(shapely.make_valid(polygon)) if g.geom_type in ("Polygon", "MultiPolygon")]
+    return shapely.union_all(parts)
 
 
 class RegionOfInterest:
