@@ -210,6 +210,10 @@ class RegionOfInterest:
         if s >= -tol:
             if self.clear_length > 0 and s <= self.clear_length + tol and offset <= self.clear_half_width + tol:
                 return CLEAR
+            if r is not None and s < self.clear_length - tol:
+                # A path longer than one turn passes the point again, one circumference on.
+                circumference = 2 * math.pi * self.path.radius
+                s += math.ceil((self.clear_length - tol - s) / circumference) * circumference
             if self.focus_length > 0 and self.clear_length - tol <= s <= self.clear_length + self.focus_length + tol:
                 if offset <= self.focus_half_width + tol:
                     return FOCUS
