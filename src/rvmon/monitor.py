@@ -46,7 +46,8 @@ class _EgoState:
 
 
 def _seconds(ns: int) -> float:
-    return round(ns / 1e9, 9)
+    # Integer nanoseconds / 1e9 is the double nearest the decimal: it prints short.
+    return ns / 1e9
 
 
 class Monitor:
