@@ -1,0 +1,303 @@
+"""The temporal layer: grammar, errors, online vs offline vs the definitions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from rvmon.temporal import FormulaError, SignalError, compile_formula, parse_formula
+from rvmon.temporal import ast as fast
+
+# ---------------------------------------------------------------- brute force
+# The definitions of point-based past-time MTL, written as directly as possible.
+
+
+def holds(node: fast.Node, i: int, t: list[int], trace: dict[str, list]) -> bool:
+    match node:
+        case fast.Const(value=v):
+            return v
+        case fast.Atom(name=n):
+            return trace[n][i]
+        case fast.Compare(signal=s, op=op, value=v):
+            x = trace[s][i]
+            return {"<": x < v, "<=": x <= v, ">": x > v, ">=": x >= v, "==": x == v, "!=": x != v}[op]
+        case fast.Not(operand=o):
+            return not holds(o, i, t, trace)
+        case fast.And(left=a, right=b):
+            return holds(a, i, t, trace) and holds(b, i, t, trace)
+        case fast.Or(left=a, right=b):
+            return holds(a, i, t, trace) or holds(b, i, t, trace)
+        case fast.Implies(left=a, right=b):
+            return (not holds(a, i, t, trace)) or holds(b, i, t, trace)
+        case fast.Prev(operand=o):
+            return i > 0 and holds(o, i - 1, t, trace)
+        case fast.Once(interval=iv, operand=o):
+            return any(_in(iv, t[i] - t[j]) and holds(o, j, t, trace) for j in range(i + 1))
+        case fast.Historically(interval=iv, operand=o):
+            return all(holds(o, j, t, trace) for j in range(i + 1) if _in(iv, t[i] - t[j]))
+        case fast.Since(interval=iv, left=a, right=b):
+            return any(
+                _in(iv, t[i] - t[j]) and holds(b, j, t, trace) and all(holds(a, k, t, trace) for k in range(j + 1, i + 1))
+                for j in range(i + 1)
+            )
+    raise TypeError(node)
+
+
+def _in(interval, ns: int) -> bool:
+    return True if interval is None else interval.contains(ns)
+
+
+# ---------------------------------------------------------------- generators
+
+ATOMS = ["p", "q", "r"]
+
+
+def intervals():
+    ms = st.sampled_from([0, 10, 20, 30, 50, 100])
+    return st.one_of(
+        st.none(),
+        st.tuples(ms, st.one_of(ms, st.none()), st.booleans(), st.booleans()).map(_interval_text).filter(bool),
+    )
+
+
+def _interval_text(parts):
+    low, high, low_open, high_open = parts
+    if high is not None and (high < low or (high == low and (low_open or high_open))):
+        return ""
+    opening = "(" if low_open else "["
+    closing = ")" if high_open or high is None else "]"
+    return f"{opening}{low} ms, {'inf' if high is None else f'{high} ms'}{closing}"
+
+
+def formulas(depth: int = 3):
+    leaf = st.one_of(st.sampled_from(ATOMS), st.sampled_from(["x > 0.5", "x <= 0.2", "true", "false"]))
+    return st.recursive(
+        leaf,
+        lambda inner: st.one_of(
+            inner.map(lambda f: f"not ({f})"),
+            inner.map(lambda f: f"prev ({f})"),
+            st.tuples(intervals(), inner).map(lambda x: f"once{x[0] or ''} ({x[1]})"),
+            st.tuples(intervals(), inner).map(lambda x: f"historically{x[0] or ''} ({x[1]})"),
+            st.tuples(inner, intervals(), inner).map(lambda x: f"({x[0]}) since{x[1] or ''} ({x[2]})"),
+            st.tuples(inner, st.sampled_from(["and", "or", "->"]), inner).map(lambda x: f"({x[0]}) {x[1]} ({x[2]})"),
+        ),
+        max_leaves=depth * 2,
+    )
+
+
+@st.composite
+def traces(draw, max_len: int = 25):
+    n = draw(st.integers(1, max_len))
+    gaps = draw(st.lists(st.sampled_from([0, 5, 10, 10, 20, 33, 50]), min_size=n, max_size=n))
+    t_ms = np.cumsum(gaps)
+    signals = {a: np.array(draw(st.lists(st.booleans(), min_size=n, max_size=n))) for a in ATOMS}
+    signals["x"] = np.array(draw(st.lists(st.sampled_from([0.0, 0.2, 0.5, 0.7, 1.0]), min_size=n, max_size=n)))
+    return t_ms / 1000.0, signals
+
+
+@settings(max_examples=1500, deadline=None)
+@given(formulas(), traces())
+def test_online_offline_and_definitions_agree(text, trace):
+    times, signals = trace
+    monitor = compile_formula(text)
+    t_ns = [round(x * 1e9) for x in times]
+    plain = {k: v.tolist() for k, v in signals.items()}
+    expected = [holds(monitor.formula, i, t_ns, plain) for i in range(len(times))]
+    online = [monitor.update(times[i], {k: v[i] for k, v in plain.items()}) for i in range(len(times))]
+    offline = monitor.evaluate(times, signals).tolist()
+    assert online == expected, text
+    assert offline == expected, text
+
+
+@settings(max_examples=300, deadline=None)
+@given(formulas(), traces(), intervals())
+def test_historically_is_not_once_not(text, trace, interval):
+    times, signals = trace
+    i = interval or ""
+    a = compile_formula(f"historically{i} ({text})").evaluate(times, signals)
+    b = compile_formula(f"not once{i} not ({text})").evaluate(times, signals)
+    assert (a == b).all()
+
+
+@settings(max_examples=300, deadline=None)
+@given(formulas(), traces(), st.integers(0, 24))
+def test_a_verdict_never_depends_on_later_input(text, trace, cut):
+    times, signals = trace
+    cut = min(cut, len(times))
+    full = compile_formula(text).evaluate(times, signals)
+    prefix = compile_formula(text).evaluate(times[:cut], {k: v[:cut] for k, v in signals.items()})
+    assert (full[:cut] == prefix).all()
+
+
+def test_memory_stays_flat_over_a_million_updates():
+    monitor = compile_formula("historically[0 s, 200 ms] (x > 0.5 -> once[10 ms, 50 ms] p) and (p since[20 ms, 1 s] q)")
+    rng = np.random.default_rng(1)
+    xs, ps, qs = rng.random(1_000_000), rng.random(1_000_000) > 0.4, rng.random(1_000_000) > 0.7
+    peak = 0
+    for k in range(1_000_000):
+        monitor.update(k * 0.01, {"x": xs[k], "p": bool(ps[k]), "q": bool(qs[k])})
+        if k % 1000 == 0:
+            peak = max(peak, monitor.memory())
+    # bounded by the windows (20 samples of 10 ms in 200 ms, ...), not by the trace length
+    assert peak < 80
+
+
+# ---------------------------------------------------------------- API and errors
+
+
+def test_update_rejects_missing_or_mistyped_signals_and_time_going_back():
+    m = compile_formula("p and x > 1")
+    with pytest.raises(SignalError, match="no signal 'x'"):
+        m.update(0.0, {"p": True})
+    with pytest.raises(SignalError, match="must be a number"):
+        m.update(0.0, {"p": True, "x": True})
+    with pytest.raises(SignalError, match="must be a boolean"):
+        m.update(0.0, {"p": 1.0, "x": 2.0})
+    assert m.update(1.0, {"p": True, "x": 2.0}) is True
+    with pytest.raises(ValueError, match="time goes backwards"):
+        m.update(0.5, {"p": True, "x": 2.0})
+    with pytest.raises(SignalError, match="no signal"):
+        m.evaluate([0.0], {"p": np.array([True])})
+
+
+@pytest.mark.parametrize(
+    ("text", "column", "needle"),
+    [
+        ("once[0, 1 s] p", 6, "needs a time unit"),
+        ("once[2 s, 1 s] p", 11, "inverted interval"),
+        ("once[-1 s, 1 s] p", 6, "must not be negative"),
+        ("once[0 s, 1 m] p", 13, "wrong unit 'm'"),
+        ("p since[1 s, 1 s) q", 8, "empty interval"),
+        ("p and", 6, "ends too early"),
+        ("p q", 3, "unexpected 'q'"),
+    ],
+)
+def test_formula_errors_have_columns(text, column, needle):
+    with pytest.raises(FormulaError) as info:
+        parse_formula(text)
+    assert info.value.column == column, str(info.value)
+    assert needle in str(info.value)
+
+
+def test_precedence_and_rendering():
+    assert fast.render(parse_formula("a -> b -> c")) == "a -> (b -> c)"
+    assert fast.render(parse_formula("not a and b or c")) == "((not a) and b) or c".replace("(not a)", "not a")
+    assert fast.render(parse_formula("a implies b")) == "a -> b"
+    assert fast.render(parse_formula("a since[0 s, 200 ms] b and c")) == "(a since[0 s, 200 ms] b) and c"
+
+
+def test_explain_names_the_witnesses():
+    m = compile_formula("once[0 s, 100 ms] p")
+    m.update(0.00, {"p": True})
+    m.update(0.05, {"p": False})
+    explanation = m.explain()
+    assert explanation["value"] is True
+    assert explanation["witness"] == {"instant": 0.0}
+    m.update(0.2, {"p": False})
+    assert m.explain()["value"] is False and "witness" not in m.explain()
+
+
+def test_network_is_described_as_dot_and_json():
+    m = compile_formula("historically[0 s, 200 ms] (a > 0.5 -> once[0 s, 50 ms] b)")
+    dot = m.to_dot("SR-2")
+    assert dot.startswith('digraph "SR-2"') and "once[0 s, 50 ms]" in dot and "->" in dot
+    description = m.describe()
+    assert [n["operator"] for n in description["nodes"]] == ["compare", "atom", "once", "implies", "historically"]
+    assert description["output"] == 4
+
+
+# ---------------------------------------------------------------- against Reelay
+
+reelay = pytest.importorskip("reelay")
+STEP_MS = 10
+
+
+def to_reelay(node: fast.Node) -> str:
+    """The same formula in Reelay's syntax, bounds in samples of STEP_MS."""
+
+    def bounds(iv) -> str:
+        if iv is None:
+            return ""
+        low = iv.closed_low // 1_000_000 // STEP_MS
+        return f"[{low}:]" if iv.closed_high is None else f"[{low}:{iv.closed_high // 1_000_000 // STEP_MS}]"
+
+    match node:
+        case fast.Atom(name=n):
+            return f"{{{n}}}"
+        case fast.Compare(signal=s, op=op, value=v):
+            return f"{{{s} {op} {v}}}"
+        case fast.Not(operand=o):
+            return f"not ({to_reelay(o)})"
+        case fast.And(left=a, right=b):
+            return f"({to_reelay(a)}) and ({to_reelay(b)})"
+        case fast.Or(left=a, right=b):
+            return f"({to_reelay(a)}) or ({to_reelay(b)})"
+        case fast.Implies(left=a, right=b):
+            return f"({to_reelay(a)}) implies ({to_reelay(b)})"
+        case fast.Prev(operand=o):
+            return f"pre({to_reelay(o)})"
+        case fast.Once(interval=iv, operand=o):
+            return f"once{bounds(iv)}({to_reelay(o)})"
+        case fast.Historically(interval=iv, operand=o):
+            return f"historically{bounds(iv)}({to_reelay(o)})"
+        case fast.Since(interval=iv, left=a, right=b):
+            return f"({to_reelay(a)}) since{bounds(iv)} ({to_reelay(b)})"
+    raise TypeError(node)
+
+
+def closed_intervals():
+    ms = st.sampled_from([0, 10, 20, 30, 50])
+    # Zero-width windows [a, a] are left out: Reelay 25.0.0 departs from the definition there
+    # (historically[0:0]{p} over p = F, T, F gives F, F, F); see test_reelay_zero_width_windows.
+    return st.one_of(
+        st.none(),
+        st.tuples(ms, st.one_of(ms, st.none()))
+        .filter(lambda b: b[1] is None or b[1] > b[0])
+        .map(lambda b: f"[{b[0]} ms, {'inf' if b[1] is None else f'{b[1]} ms'}]"),
+    )
+
+
+def reelay_formulas():
+    leaf = st.one_of(st.sampled_from(ATOMS), st.sampled_from(["x > 0.5", "x <= 0.2"]))
+    return st.recursive(
+        leaf,
+        lambda inner: st.one_of(
+            inner.map(lambda f: f"not ({f})"),
+            inner.map(lambda f: f"prev ({f})"),
+            st.tuples(closed_intervals(), inner).map(lambda x: f"once{x[0] or ''} ({x[1]})"),
+            st.tuples(closed_intervals(), inner).map(lambda x: f"historically{x[0] or ''} ({x[1]})"),
+            st.tuples(inner, closed_intervals(), inner).map(lambda x: f"({x[0]}) since{x[1] or ''} ({x[2]})"),
+            st.tuples(inner, st.sampled_from(["and", "or", "->"]), inner).map(lambda x: f"({x[0]}) {x[1]} ({x[2]})"),
+        ),
+        max_leaves=6,
+    )
+
+
+@st.composite
+def uniform_traces(draw):
+    n = draw(st.integers(1, 30))
+    signals = {a: draw(st.lists(st.booleans(), min_size=n, max_size=n)) for a in ATOMS}
+    signals["x"] = draw(st.lists(st.sampled_from([0.0, 0.2, 0.5, 0.7, 1.0]), min_size=n, max_size=n))
+    return n, signals
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(reelay_formulas(), uniform_traces())
+def test_agrees_with_reelay_discrete_time_on_uniform_traces(text, trace):
+    n, signals = trace
+    ours = compile_formula(text)
+    theirs = reelay.discrete_timed_monitor(pattern=to_reelay(ours.formula), condense=False)
+    for i in range(n):
+        values = {k: v[i] for k, v in signals.items()}
+        expected = theirs.update(dict(values))["value"]
+        assert ours.update(i * STEP_MS / 1000, values) == expected, (text, i)
+
+
+def test_reelay_zero_width_windows():
+    """Documents the one disagreement found: ours follows the definition."""
+    ours = compile_formula("historically[0 ms, 0 ms] p")
+    assert [ours.update(i / 100, {"p": p}) for i, p in enumerate([False, True, False])] == [False, True, False]
+    theirs = reelay.discrete_timed_monitor(pattern="historically[0:0]({p})", condense=False)
+    assert [theirs.update({"p": p})["value"] for p in [False, True, False]] == [False, False, False]
