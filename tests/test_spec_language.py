@@ -9,7 +9,7 @@ import sys
 import pytest
 
 import rvmon
-from rvmon.dsl.units import Dimension, UnitError, to_si
+from rvmon.units import Dimension, UnitError, to_si
 
 from .conftest import MODEL_CAR
 

@@ -37,6 +37,9 @@ def holds(node: fast.Node, i: int, t: list[int], trace: dict[str, list]) -> bool
             return any(_in(iv, t[i] - t[j]) and holds(o, j, t, trace) for j in range(i + 1))
         case fast.Historically(interval=iv, operand=o):
             return all(holds(o, j, t, trace) for j in range(i + 1) if _in(iv, t[i] - t[j]))
+        case fast.Count(interval=iv, operand=o, op=op, value=v):
+            x = sum(1 for j in range(i + 1) if _in(iv, t[i] - t[j]) and holds(o, j, t, trace))
+            return {"<": x < v, "<=": x <= v, ">": x > v, ">=": x >= v, "==": x == v, "!=": x != v}[op]
         case fast.Since(interval=iv, left=a, right=b):
             return any(
                 _in(iv, t[i] - t[j]) and holds(b, j, t, trace) and all(holds(a, k, t, trace) for k in range(j + 1, i + 1))
@@ -82,6 +85,9 @@ def formulas(depth: int = 3):
             st.tuples(intervals(), inner).map(lambda x: f"historically{x[0] or ''} ({x[1]})"),
             st.tuples(inner, intervals(), inner).map(lambda x: f"({x[0]}) since{x[1] or ''} ({x[2]})"),
             st.tuples(inner, st.sampled_from(["and", "or", "->"]), inner).map(lambda x: f"({x[0]}) {x[1]} ({x[2]})"),
+            st.tuples(intervals().filter(bool), inner, st.sampled_from(["<=", ">", "=="]), st.integers(0, 3)).map(
+                lambda x: f"count{x[0]} ({x[1]}) {x[2]} {x[3]}"
+            ),
         ),
         max_leaves=depth * 2,
     )

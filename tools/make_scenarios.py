@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 OUT = Path(__file__).resolve().parents[1] / "specs" / "scenarios"
-DURATION = 5.0
+DURATION = 5.0  # seconds
 RATES = {"camera": 30.0, "lidar": 10.0, "ego": 50.0}
 NOISE = {"camera": {"pos": 0.02, "size": 0.02}, "lidar": {"pos": 0.01, "size": 0.015}}
 
@@ -28,8 +28,8 @@ def _noise(rng: np.random.Generator, sigma: float) -> float:
     return float(np.clip(rng.normal(0.0, sigma), -2.5 * sigma, 2.5 * sigma))
 
 
-def _times(rng: np.random.Generator, rate: float, offset: float) -> list[float]:
-    n = int(DURATION * rate)
+def _times(rng: np.random.Generator, rate: float, offset: float, duration: float) -> list[float]:
+    n = int(duration * rate)
     return [round(offset + k / rate + float(rng.uniform(-0.003, 0.003)) * (k > 0), 4) for k in range(n)]
 
 
@@ -46,15 +46,19 @@ def _detect(rng, source: str, truth: dict, idx: int) -> dict:
     }
 
 
-def scenario(seed: int, objects: list[dict], ghosts: bool = False) -> list[dict]:
-    """Events of one stationary scenario; ``objects`` say which sensor sees what."""
+def scenario(seed: int, objects: list[dict], ghosts: bool = False, misses: dict | None = None, duration: float = DURATION) -> list[dict]:
+    """Events of one stationary scenario; ``objects`` say which sensor sees what, and
+    ``misses`` when a sensor fails to detect them ({source: (from, to)} in seconds)."""
     rng = np.random.default_rng(seed)
     events: list[tuple[float, int, dict]] = []
-    for t in _times(rng, RATES["ego"], 0.0):
+    for t in _times(rng, RATES["ego"], 0.0, duration):
         events.append((t, 0, {"kind": "ego", "t": t, "speed": 0.0, "steering_angle": 0.0, "acceleration": 0.0}))
     for order, (source, offset) in enumerate((("lidar", 0.004), ("camera", 0.012)), start=1):
-        for seq, t in enumerate(_times(rng, RATES[source], offset)):
-            detections = [_detect(rng, source, truth, i + 1) for i, truth in enumerate(objects) if source in truth["seen_by"]]
+        for seq, t in enumerate(_times(rng, RATES[source], offset, duration)):
+            missed = misses is not None and source in misses and misses[source][0] <= t < misses[source][1]
+            detections = [
+                _detect(rng, source, truth, i + 1) for i, truth in enumerate(objects) if source in truth["seen_by"] and not missed
+            ]
             if ghosts and source == "camera" and seq % 7 == 3:
                 # A low-confidence false positive of the camera, below the spec's floor.
                 detections.append({"id": "c9", "class": "pedestrian", "x": 0.9, "y": 0.2, "width": 0.25, "height": 0.6, "confidence": 0.18})
@@ -84,6 +88,14 @@ SCENARIOS = {
             }
         ],
         ghosts=True,
+    ),
+    # Mode Control (specs/model_car_modes.rv): a pedestrian seen by both sensors; the camera
+    # misses it from 2.0 s to 2.6 s (the vehicle degrades), then sees it again (it recovers).
+    "degrade_and_recover.jsonl": scenario(
+        4,
+        [PEDESTRIAN | {"x": 1.20, "y": 0.05, "seen_by": ("camera", "lidar")}],
+        misses={"camera": (2.0, 2.6)},
+        duration=6.0,
     ),
 }
 

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from rvmon import __version__
+from rvmon.automata_export import automata_dot, automata_json
 from rvmon.compile import compile, compile_requirements
 from rvmon.demo import paper_table, render_table
 from rvmon.dsl import SpecError, load_spec
@@ -35,6 +36,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("events", help="JSON Lines events, or - for standard input")
     run.add_argument("-o", "--output", help="write verdict records here (default: standard output)")
     run.add_argument("-q", "--quiet", action="store_true", help="do not report each rejected line on stderr")
+
+    compile_ = sub.add_parser("compile", help="write the monitor automata of a spec's temporal requirements")
+    compile_.add_argument("spec", type=Path)
+    form = compile_.add_mutually_exclusive_group()
+    form.add_argument("--dot", action="store_true", help="Graphviz DOT (the default)")
+    form.add_argument("--json", action="store_true", help="a machine-readable description")
+    compile_.add_argument("-o", "--output", help="write here instead of standard output")
 
     sub.add_parser("demo", help="run the paper's test scenarios TS 1-3 and print its Table I")
     return parser
@@ -63,6 +71,15 @@ def describe_spec(spec: Spec) -> str:
         hazards = ", ".join(f"{h} ASIL {spec.hazard(h).asil}" for h in req.hazards)
         sources = " and ".join(req.sources)
         lines.append(f"  requirement {req.id} ({hazards}): {sources} must match one-to-one inside the ROI: {', '.join(parts)}{floor}")
+    for t in spec.temporal:
+        lines.append(f"  requirement {t.id} (line {t.line}): {t.formula}")
+    if spec.modes is not None:
+        m = spec.modes
+        lines.append(f"  mode control: modes {', '.join(m.modes)}; initially {m.initial}")
+        for tr in m.transitions:
+            held = f" for {tr.held_for:g} s" if tr.held_for else ""
+            prio = f" (priority {tr.priority})" if tr.priority is not None else ""
+            lines.append(f"    from {tr.source or 'any mode'} to {tr.target} when {tr.requirement} is {tr.status}{held}{prio}")
     return "\n".join(lines)
 
 
@@ -90,6 +107,16 @@ def _run(args) -> int:
     return EXIT_REJECTED if summary.rejected else EXIT_OK
 
 
+def _compile(args) -> int:
+    monitor = compile(load_spec(args.spec))
+    text = automata_json(monitor) if args.json else automata_dot(monitor)
+    if args.output:
+        Path(args.output).write_text(text, encoding="utf-8")
+    else:
+        sys.stdout.write(text)
+    return EXIT_OK
+
+
 def _demo(args) -> int:
     results = paper_table()
     print(render_table(results))
@@ -99,7 +126,7 @@ def _demo(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return {"check": _check, "run": _run, "demo": _demo}[args.command](args)
+        return {"check": _check, "run": _run, "compile": _compile, "demo": _demo}[args.command](args)
     except SpecError as error:
         print(error.render(), file=sys.stderr)
         return EXIT_SPEC

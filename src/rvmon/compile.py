@@ -8,9 +8,11 @@ import numpy as np
 
 from rvmon import ir
 from rvmon.matching import MatchRule
+from rvmon.modes import ModeController
 from rvmon.monitor import Monitor
 from rvmon.object_list import ClassTable
 from rvmon.safe_zone import SafeZone
+from rvmon.temporal_requirements import CompiledTemporal
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,4 +69,6 @@ def compile(spec: ir.Spec) -> Monitor:
         requirements=compile_requirements(spec),
         safe_zone=SafeZone(spec.vehicle, spec.safe_zone),
         classes=ClassTable(spec.class_synonyms),
+        temporal=tuple(CompiledTemporal.build(t) for t in spec.temporal),
+        modes=ModeController(spec.modes) if spec.modes is not None else None,
     )

@@ -86,6 +86,38 @@ class Requirement(_Node):
     line: int
 
 
+class TemporalRequirement(_Node):
+    """A requirement over time, compiled to a past-time MTL formula (docs/temporal.md)."""
+
+    id: str
+    title: str
+    mitigates: tuple[str, ...] = ()
+    kind: Literal["tolerated_for", "tolerated_times", "never_silent", "formula"]
+    formula: str = Field(description="the formula the sentence compiles to, in the concrete syntax")
+    target: str | None = Field(default=None, description="the requirement or source the sentence speaks of")
+    verdict: str | None = None
+    duration: float | None = Field(default=None, description="seconds")
+    times: int | None = None
+    line: int
+
+
+class Transition(_Node):
+    source: str | None = Field(description="None: from any mode")
+    target: str
+    requirement: str
+    status: Literal["consistent", "inconsistent", "no_data", "satisfied", "violated"]
+    held_for: float | None = Field(default=None, description="seconds the status must have held")
+    priority: int | None = None
+    line: int
+
+
+class ModeControl(_Node):
+    modes: tuple[str, ...]
+    initial: str
+    transitions: tuple[Transition, ...]
+    line: int
+
+
 class Spec(_Node):
     """A whole checked spec: what :func:`rvmon.compile` turns into a monitor."""
 
@@ -98,6 +130,8 @@ class Spec(_Node):
     class_synonyms: dict[str, str] = Field(default_factory=dict, description="class -> canonical class")
     hazards: tuple[Hazard, ...]
     requirements: tuple[Requirement, ...]
+    temporal: tuple[TemporalRequirement, ...] = ()
+    modes: ModeControl | None = None
 
     def source(self, name: str) -> Source:
         return next(s for s in self.sources if s.name == name)

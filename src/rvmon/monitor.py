@@ -17,9 +17,11 @@ from typing import TYPE_CHECKING
 from rvmon import ir
 from rvmon.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
 from rvmon.matching import MatchRule, Side, compare
+from rvmon.modes import ModeController
 from rvmon.object_list import CONFIDENCE, ClassTable, ObjectList
 from rvmon.safe_zone import RegionOfInterest, SafeZone
-from rvmon.verdict import Record, Rejection, Verdict, VerdictValue
+from rvmon.temporal_requirements import CompiledTemporal
+from rvmon.verdict import ModeChange, Record, Rejection, Verdict, VerdictValue
 
 if TYPE_CHECKING:
     from rvmon.compile import CompiledRequirement
@@ -53,9 +55,19 @@ def _seconds(ns: int) -> float:
 class Monitor:
     """Steps events through the compiled requirements; build one with :func:`rvmon.compile`."""
 
-    def __init__(self, spec: ir.Spec, requirements: tuple[CompiledRequirement, ...], safe_zone: SafeZone, classes: ClassTable):
+    def __init__(
+        self,
+        spec: ir.Spec,
+        requirements: tuple[CompiledRequirement, ...],
+        safe_zone: SafeZone,
+        classes: ClassTable,
+        temporal: tuple[CompiledTemporal, ...] = (),
+        modes: ModeController | None = None,
+    ):
         self.spec = spec
         self.requirements = requirements
+        self.temporal = temporal
+        self.modes = modes
         self.safe_zone = safe_zone
         self._classes = classes
         self._stale_ns = {s.name: s.stale_after_ns for s in spec.sources}
@@ -70,10 +82,22 @@ class Monitor:
         self._latest: dict[str, ObjectList] = {}
         self._ego: _EgoState | None = None
         self._last_t_ns: int | None = None
+        self._verdicts: dict[str, str] = {}  # latest verdict of every requirement
+        self._witnesses: dict[str, str] = {}
+        for temporal in self.temporal:
+            temporal.monitor.reset()
+        if self.modes is not None:
+            self.modes.reset()
+
+    @property
+    def mode(self) -> str | None:
+        """The current mode of Mode Control (None when the spec declares none)."""
+        return None if self.modes is None else self.modes.mode
 
     # stepping --------------------------------------------------------------
-    def feed(self, event: EgoEvent | ObjectsEvent | Mapping, line: int | None = None) -> list[Verdict]:
-        """Accept one event and return the verdicts it triggers.
+    def feed(self, event: EgoEvent | ObjectsEvent | Mapping, line: int | None = None) -> list[Verdict | ModeChange]:
+        """Accept one event and return the records it triggers: the verdicts of the
+        consistency requirements, then of the temporal requirements, then a mode change.
 
         Raises :class:`EventRejected` (state unchanged) for an event that is
         malformed, goes back in time or names an undeclared source.
@@ -96,7 +120,48 @@ class Monitor:
         self._last_t_ns = t_ns
         self._latest[event.source] = objects
         trigger = {"source": event.source, "seq": event.seq, "line": line}
-        return [self._evaluate(req, objects, trigger) for req in self._by_source[event.source]]
+        records: list[Verdict | ModeChange] = [self._evaluate(req, objects, trigger) for req in self._by_source[event.source]]
+        for verdict in records:
+            self._verdicts[verdict.requirement] = verdict.verdict.value
+        if self.temporal or self.modes is not None:
+            records.extend(self._supervise(t_ns, objects.t, trigger))
+        return records
+
+    def _supervise(self, t_ns: int, t: float, trigger: dict) -> list[Verdict | ModeChange]:
+        """Temporal requirements and Mode Control at one instant."""
+        values, ego_fresh = self._valuation(t_ns)
+        out: list[Verdict | ModeChange] = []
+        for temporal in self.temporal:
+            verdict = temporal.step(t, values, ego_fresh, trigger)
+            self._verdicts[verdict.requirement] = verdict.verdict.value
+            if "witness" in verdict.trace:
+                self._witnesses[verdict.requirement] = verdict.trace["witness"]
+            out.append(verdict)
+        if self.modes is not None:
+            statuses = {req.id: self._verdicts.get(req.id, "no_data") for req in self.requirements}
+            statuses.update({tr.requirement.id: self._verdicts.get(tr.requirement.id, "no_data") for tr in self.temporal})
+            change = self.modes.step(t, statuses, self._witnesses)
+            if change is not None:
+                out.append(change)
+        return out
+
+    def _valuation(self, t_ns: int) -> tuple[dict, bool]:
+        """The signals temporal formulas read at this instant (see temporal_requirements)."""
+        values: dict[str, bool | float] = {}
+        for req in self.requirements:
+            latest = self._verdicts.get(req.id, "no_data")
+            for status in ("consistent", "inconsistent", "no_data"):
+                values[f"{status}({req.id})"] = latest == status
+        for source in self.spec.object_sources:
+            current = self._latest.get(source.name)
+            age_ns = None if current is None else t_ns - current.t_ns
+            values[f"age({source.name})"] = float("inf") if age_ns is None else age_ns / 1e9
+            values[f"silent({source.name})"] = age_ns is None or age_ns >= self._stale_ns[source.name]
+        ego = self._ego
+        ego_fresh = ego is not None and t_ns - ego.t_ns < self._stale_ns["ego"]
+        if ego_fresh:
+            values.update(speed=ego.event.speed, steering_angle=ego.event.steering_angle, acceleration=ego.event.acceleration)
+        return values, ego_fresh
 
     def run(self, events: Iterable[EgoEvent | ObjectsEvent | Mapping | LocatedEvent | Rejection]) -> Iterator[Record]:
         """Feed a stream; yield verdicts and rejections in input order (nothing dropped)."""

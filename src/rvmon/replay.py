@@ -9,7 +9,9 @@ from dataclasses import dataclass, field
 from rvmon.events import EgoEvent
 from rvmon.io.jsonl import Blank
 from rvmon.monitor import EventRejected, LocatedEvent, Monitor
-from rvmon.verdict import Record, Rejection
+from rvmon.verdict import ModeChange, Record, Rejection
+
+_VERDICT_KEYS = ("consistent", "inconsistent", "no_data", "satisfied", "violated")
 
 
 @dataclass
@@ -23,6 +25,8 @@ class Summary:
     ego_events: int = 0
     object_events: int = 0
     verdicts: Counter = field(default_factory=Counter)
+    mode_changes: int = 0
+    mode: str | None = None
 
     @property
     def verdicts_emitted(self) -> int:
@@ -35,16 +39,23 @@ class Summary:
             "rejected": self.rejected,
             "blank": self.blank,
             "events": {"ego": self.ego_events, "objects": self.object_events},
-            "verdicts": {"total": self.verdicts_emitted, **{k: self.verdicts.get(k, 0) for k in ("consistent", "inconsistent", "no_data")}},
+            "verdicts": {"total": self.verdicts_emitted, **{k: self.verdicts.get(k, 0) for k in _VERDICT_KEYS}},
+            "mode_changes": self.mode_changes,
+            "mode": self.mode,
         }
 
     def render(self) -> str:
         v = self.to_dict()["verdicts"]
-        return (
+        text = (
             f"{self.lines} lines: {self.accepted} accepted ({self.ego_events} ego, {self.object_events} object lists), "
             f"{self.rejected} rejected, {self.blank} blank; "
             f"{v['total']} verdicts: {v['consistent']} consistent, {v['inconsistent']} inconsistent, {v['no_data']} no_data"
         )
+        if v["satisfied"] or v["violated"]:
+            text += f", {v['satisfied']} satisfied, {v['violated']} violated"
+        if self.mode is not None or self.mode_changes:
+            text += f"; {self.mode_changes} mode changes, final mode: {self.mode}"
+        return text
 
 
 def replay(
@@ -70,8 +81,12 @@ def replay(
                     summary.ego_events += 1
                 else:
                     summary.object_events += 1
-                for verdict in verdicts:
-                    summary.verdicts[verdict.verdict.value] += 1
+                for record in verdicts:
+                    if isinstance(record, ModeChange):
+                        summary.mode_changes += 1
+                        summary.mode = record.target
+                    else:
+                        summary.verdicts[record.verdict.value] += 1
                 yield from verdicts
                 continue
         summary.rejected += 1

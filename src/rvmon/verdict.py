@@ -19,10 +19,13 @@ class VerdictValue(StrEnum):
     CONSISTENT = "consistent"
     INCONSISTENT = "inconsistent"
     NO_DATA = "no_data"
+    # verdicts of temporal requirements
+    SATISFIED = "satisfied"
+    VIOLATED = "violated"
 
     @property
     def colour(self) -> str:
-        return {"consistent": "green", "inconsistent": "red", "no_data": "black"}[self.value]
+        return {"consistent": "green", "satisfied": "green", "inconsistent": "red", "violated": "red", "no_data": "black"}[self.value]
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,7 +60,20 @@ class Rejection:
         return {"kind": "rejected", "line": self.line, "reason": self.reason}
 
 
-Record = Verdict | Rejection
+@dataclass(frozen=True, slots=True)
+class ModeChange:
+    """Mode Control switched the vehicle's mode, and why."""
+
+    t: float
+    source: str
+    target: str
+    because: dict
+
+    def to_dict(self) -> dict:
+        return {"kind": "mode", "t": self.t, "from": self.source, "to": self.target, "because": self.because}
+
+
+Record = Verdict | Rejection | ModeChange
 
 
 def to_json(record: Record) -> str:

@@ -142,7 +142,70 @@ class Requirement:
     id_pos: Pos
 
 
-Section = Vehicle | Sources | SafeZone | Classes | Hazard | Requirement
+@dataclass(frozen=True, slots=True)
+class Scope:
+    """``while SIGNAL is above|below QUANTITY``."""
+
+    signal: str  # speed | steering_angle | acceleration
+    comparison: str  # above | below
+    quantity: Quantity
+    pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class TemporalClause:
+    """One controlled-natural-language temporal sentence, or a ``formula "..."`` escape."""
+
+    kind: str  # tolerated_for | tolerated_times | never_silent | formula
+    pos: Pos
+    target: Ref | None = None  # the requirement (or source, for never_silent) it speaks of
+    verdict: str | None = None  # inconsistent | no_data | not_consistent
+    duration: Quantity | None = None
+    times: int | None = None
+    times_pos: Pos | None = None
+    formula: str | None = None
+    formula_pos: Pos | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class TemporalRequirement:
+    id: str
+    title: str
+    mitigates: tuple[Ref, ...]
+    scope: Scope | None
+    clause: TemporalClause
+    pos: Pos
+    id_pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class Condition:
+    requirement: Ref
+    status: str  # violated | satisfied | consistent | inconsistent | no_data
+    held_for: Quantity | None
+    pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class Transition:
+    source: str | None  # None: from any mode
+    target: str
+    condition: Condition
+    priority: int | None
+    pos: Pos
+    source_pos: Pos
+    target_pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class ModeControl:
+    modes: tuple[Ref, ...]
+    initial: tuple[Ref, ...]
+    transitions: tuple[Transition, ...]
+    pos: Pos
+
+
+Section = Vehicle | Sources | SafeZone | Classes | Hazard | Requirement | TemporalRequirement | ModeControl
 
 
 @dataclass(frozen=True, slots=True)

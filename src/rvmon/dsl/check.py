@@ -15,7 +15,10 @@ from pydantic import ValidationError
 from rvmon import ir
 from rvmon.dsl import ast
 from rvmon.dsl.diagnostics import Diagnostic, SpecError
-from rvmon.dsl.units import Dimension, UnitError, to_si
+from rvmon.temporal import ast as fast
+from rvmon.temporal import patterns
+from rvmon.temporal.parser import FormulaError, parse_formula
+from rvmon.units import Dimension, UnitError, to_si
 
 _VEHICLE_KEYS = {
     "length": "length",
@@ -38,7 +41,9 @@ _SECTION_NAMES = {
     ast.Sources: "sources",
     ast.SafeZone: "safe zone",
     ast.Classes: "classes",
+    ast.ModeControl: "mode control",
 }
+_OPTIONAL_SECTIONS = (ast.Classes, ast.ModeControl)
 
 
 class _Checker:
@@ -85,12 +90,15 @@ class _Checker:
         singles: dict[type, ast.Section] = {}
         hazards: list[ast.Hazard] = []
         requirements: list[ast.Requirement] = []
+        temporal: list[ast.TemporalRequirement] = []
         synonyms: list[ast.Synonym] = []
         for section in tree.sections:
             if isinstance(section, ast.Hazard):
                 hazards.append(section)
             elif isinstance(section, ast.Requirement):
                 requirements.append(section)
+            elif isinstance(section, ast.TemporalRequirement):
+                temporal.append(section)
             elif isinstance(section, ast.Classes):
                 synonyms.extend(section.synonyms)
             elif type(section) in singles:
@@ -99,7 +107,7 @@ class _Checker:
             else:
                 singles[type(section)] = section
         for kind, name in _SECTION_NAMES.items():
-            if kind not in singles and kind is not ast.Classes:
+            if kind not in singles and kind not in _OPTIONAL_SECTIONS:
                 self.error(f"the spec has no '{name}' section", tree.header.pos, f"a '{name}:' section")
         if not requirements:
             self.error(
@@ -112,8 +120,11 @@ class _Checker:
         sources = self.sources(singles[ast.Sources]) if ast.Sources in singles else ()
         safe_zone = self.safe_zone(singles[ast.SafeZone]) if ast.SafeZone in singles else None
         class_map = self.synonyms(synonyms)
-        checked_hazards = tuple(h for h in (self.hazard(h) for h in self.unique(hazards, requirements)) if h)
+        checked_hazards = tuple(h for h in (self.hazard(h) for h in self.unique(hazards, [*requirements, *temporal])) if h)
         checked_requirements = tuple(r for r in (self.requirement(r, hazards, singles.get(ast.Sources)) for r in requirements) if r)
+        names = _Names(requirements, temporal, singles.get(ast.Sources))
+        checked_temporal = tuple(t for t in (_check_temporal(self, t, hazards, names) for t in temporal) if t)
+        modes = _check_modes(self, singles[ast.ModeControl], names) if ast.ModeControl in singles else None
         if self.problems or vehicle is None or safe_zone is None:
             return None
         return ir.Spec(
@@ -126,9 +137,11 @@ class _Checker:
             class_synonyms=class_map,
             hazards=checked_hazards,
             requirements=checked_requirements,
+            temporal=checked_temporal,
+            modes=modes,
         )
 
-    def unique(self, hazards: list[ast.Hazard], requirements: list[ast.Requirement]) -> list[ast.Hazard]:
+    def unique(self, hazards: list[ast.Hazard], requirements: list) -> list[ast.Hazard]:
         seen: dict[str, int] = {}
         for node in sorted([*hazards, *requirements], key=lambda n: (n.pos.line, n.pos.column)):
             if node.id in seen:
@@ -300,6 +313,216 @@ class _Checker:
             sources=tuple(seen_sources),
             line=node.pos.line,
         )
+
+
+class _Names:
+    """What a temporal sentence or a mode transition may refer to."""
+
+    def __init__(self, requirements: list[ast.Requirement], temporal: list[ast.TemporalRequirement], sources: ast.Sources | None):
+        self.core = [r.id for r in requirements]
+        self.temporal = [t.id for t in temporal]
+        self.object_sources = [d.name for d in sources.decls if d.kind == "objects"] if sources else []
+
+    def signals(self) -> dict[str, str]:
+        """Signal name -> 'bool' or 'number', as formulas may read them."""
+        out = {}
+        for r in self.core:
+            for status in ("consistent", "inconsistent", "no_data"):
+                out[f"{status}({r})"] = "bool"
+        for s in self.object_sources:
+            out[f"silent({s})"] = "bool"
+            out[f"age({s})"] = "number"
+        for name in ("speed", "steering_angle", "acceleration"):
+            out[name] = "number"
+        return out
+
+
+_SCOPE_DIMENSIONS = {"speed": Dimension.SPEED, "steering_angle": Dimension.ANGLE, "acceleration": Dimension.ACCELERATION}
+_CORE_STATUSES = ("consistent", "inconsistent", "no_data")
+_TEMPORAL_STATUSES = ("satisfied", "violated", "no_data")
+
+
+def _check_temporal(checker: _Checker, node: ast.TemporalRequirement, hazards: list[ast.Hazard], names: _Names):
+    ok = True
+    for ref in node.mitigates:
+        if ref.name not in {h.id for h in hazards}:
+            checker.unknown("hazard", ref, [h.id for h in hazards])
+            ok = False
+    scope = None
+    if node.scope is not None:
+        value = checker.si(node.scope.quantity, _SCOPE_DIMENSIONS[node.scope.signal])
+        if value == value:
+            scope = patterns.scope_formula(node.scope.signal, node.scope.comparison, value)
+        else:
+            ok = False
+    clause = node.clause
+    duration = None
+    if clause.duration is not None:
+        duration = checker.si(clause.duration, Dimension.TIME, positive=True)
+        ok &= duration == duration and duration > 0
+    target = clause.target.name if clause.target else None
+    if clause.kind in ("tolerated_for", "tolerated_times"):
+        if target in names.temporal:
+            checker.error(f"'{target}' is a temporal requirement; these sentences speak of consistency requirements", clause.target.pos)
+            ok = False
+        elif target not in names.core:
+            checker.unknown("requirement", clause.target, names.core)
+            ok = False
+        if clause.kind == "tolerated_times" and clause.times is None:
+            checker.error("the number of times must be a whole number", clause.times_pos, "e.g. 3")
+            ok = False
+    if clause.kind == "never_silent" and target not in names.object_sources:
+        checker.unknown("source", clause.target, names.object_sources)
+        ok = False
+    formula = None
+    if ok and clause.kind == "tolerated_for":
+        formula = patterns.tolerated_for(target, clause.verdict, duration, scope)
+    elif ok and clause.kind == "tolerated_times":
+        formula = patterns.tolerated_times(target, clause.verdict, clause.times, duration, scope)
+    elif ok and clause.kind == "never_silent":
+        formula = patterns.never_silent(target, duration, scope)
+    elif clause.kind == "formula":
+        formula = _check_formula(checker, clause.formula, clause.formula_pos, names)
+    if not ok or formula is None:
+        return None
+    return checker.node(
+        ir.TemporalRequirement,
+        node.pos,
+        id=node.id,
+        title=node.title,
+        mitigates=tuple(r.name for r in node.mitigates),
+        kind=clause.kind,
+        formula=formula,
+        target=target,
+        verdict=clause.verdict,
+        duration=duration,
+        times=clause.times,
+        line=node.pos.line,
+    )
+
+
+def _check_formula(checker: _Checker, text: str, pos: ast.Pos, names: _Names) -> str | None:
+    """Parse a ``formula "..."`` escape; errors point into the quoted text."""
+    try:
+        tree = parse_formula(text)
+    except FormulaError as error:
+        checker.problems.append(Diagnostic(error.message, pos.line, pos.column + error.column, 1, error.expected))
+        return None
+    known = names.signals()
+    ok = True
+
+    def visit(node) -> None:
+        nonlocal ok
+        if isinstance(node, fast.Atom | fast.Compare):
+            name = node.name if isinstance(node, fast.Atom) else node.signal
+            column = pos.column + node.column
+            kind = known.get(name)
+            if kind is None:
+                close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
+                message = f"unknown signal '{name}'" + (f"; did you mean '{close[0]}'?" if close else "")
+                checker.problems.append(Diagnostic(message, pos.line, column, len(name), ", ".join(sorted(known))))
+                ok = False
+            elif isinstance(node, fast.Atom) and kind == "number":
+                checker.problems.append(Diagnostic(f"'{name}' is a number: compare it", pos.line, column, len(name), f"e.g. {name} > 0.5"))
+                ok = False
+            elif isinstance(node, fast.Compare) and kind == "bool":
+                checker.problems.append(Diagnostic(f"'{name}' is true or false, not a number", pos.line, column, len(name), name))
+                ok = False
+        for child in fast.children(node):
+            visit(child)
+
+    visit(tree)
+    return fast.render(tree) if ok else None
+
+
+def _check_modes(checker: _Checker, node: ast.ModeControl, names: _Names) -> ir.ModeControl | None:
+    modes: list[str] = []
+    for ref in node.modes:
+        if ref.name in modes:
+            checker.error(f"mode '{ref.name}' is declared twice", ref.pos)
+        else:
+            modes.append(ref.name)
+    if not modes:
+        checker.error("mode control declares no modes", node.pos, "'modes nominal, degraded and minimal risk'")
+        return None
+    if len(node.initial) != 1:
+        where = node.initial[1].pos if len(node.initial) > 1 else node.pos
+        checker.error("mode control needs exactly one initial mode", where, "'initially <mode>'")
+        return None
+    initial = node.initial[0]
+    ok = True
+    if initial.name not in modes:
+        checker.unknown("mode", initial, modes)
+        ok = False
+    transitions: list[ir.Transition] = []
+    for tr in node.transitions:
+        for name, where in ((tr.source, tr.source_pos), (tr.target, tr.target_pos)):
+            if name is not None and name not in modes:
+                checker.unknown("mode", ast.Ref(name, where), modes)
+                ok = False
+        req, status = tr.condition.requirement, tr.condition.status
+        allowed = _CORE_STATUSES if req.name in names.core else _TEMPORAL_STATUSES if req.name in names.temporal else None
+        if allowed is None:
+            checker.unknown("requirement", req, [*names.core, *names.temporal])
+            ok = False
+            continue
+        if status not in allowed:
+            kind = "a consistency" if req.name in names.core else "a temporal"
+            checker.error(f"{req.name} is {kind} requirement: it is never '{status}'", tr.condition.pos, " or ".join(allowed))
+            ok = False
+            continue
+        held = checker.si(tr.condition.held_for, Dimension.TIME, positive=True) if tr.condition.held_for else None
+        transitions.append(
+            ir.Transition(
+                source=tr.source,
+                target=tr.target,
+                requirement=req.name,
+                status=status,
+                held_for=held,
+                priority=tr.priority,
+                line=tr.pos.line,
+            )
+        )
+    if not ok:
+        return None
+    _check_conflicts(checker, node, transitions)
+    _check_reachable(checker, node, modes, initial.name, transitions)
+    return ir.ModeControl(modes=tuple(modes), initial=initial.name, transitions=tuple(transitions), line=node.pos.line)
+
+
+def _exclusive(a: ir.Transition, b: ir.Transition) -> bool:
+    """Can the two conditions never hold at once? (the same requirement, two different verdicts)"""
+    return a.requirement == b.requirement and a.held_for is None and b.held_for is None and a.status != b.status
+
+
+def _check_conflicts(checker: _Checker, node: ast.ModeControl, transitions: list[ir.Transition]) -> None:
+    for k, a in enumerate(transitions):
+        for b in transitions[k + 1 :]:
+            if a.source != b.source or _exclusive(a, b):
+                continue
+            if a.priority is not None and b.priority is not None and a.priority != b.priority:
+                continue
+            where = "any mode" if a.source is None else f"'{a.source}'"
+            pos = next(t.pos for t in node.transitions if t.pos.line == b.line)
+            checker.error(
+                f"the transitions on lines {a.line} and {b.line} leave {where} and can fire at once",
+                pos,
+                "distinct priorities: '... with priority 1' (1 is tried first)",
+            )
+
+
+def _check_reachable(checker: _Checker, node: ast.ModeControl, modes: list[str], initial: str, transitions: list[ir.Transition]) -> None:
+    reached, frontier = {initial}, [initial]
+    while frontier:
+        mode = frontier.pop()
+        for tr in transitions:
+            if (tr.source is None or tr.source == mode) and tr.target not in reached:
+                reached.add(tr.target)
+                frontier.append(tr.target)
+    for ref in node.modes:
+        if ref.name not in reached:
+            checker.error(f"mode '{ref.name}' can never be reached from '{initial}'", ref.pos, "a transition into it")
+            reached.add(ref.name)
 
 
 def check(tree: ast.SpecFile, text: str, path: str = "<spec>") -> ir.Spec:

@@ -41,6 +41,12 @@ def _parser() -> Lark:
     return Lark(grammar, parser="lalr", lexer="contextual", propagate_positions=True)
 
 
+def _count(token: Token) -> int | None:
+    """A whole, non-negative count; None (reported by the checker) otherwise."""
+    value = float(token)
+    return int(value) if value.is_integer() and value >= 0 else None
+
+
 def _pos(meta_or_token) -> ast.Pos:
     return ast.Pos(meta_or_token.line, meta_or_token.column, meta_or_token.end_line, meta_or_token.end_column)
 
@@ -131,8 +137,93 @@ class _ToAst(Transformer):
 
     # requirements ----------------------------------------------------------
     def requirement(self, meta, items):
-        rid, title, mitigates, (subject, sources) = items
-        return ast.Requirement(str(rid), _string(title), mitigates, subject, sources, _pos(meta), _pos(rid))
+        rid, title, *rest = items
+        mitigates = rest[0] if len(rest) == 2 else ()
+        body = rest[-1]
+        if not isinstance(body[1], ast.TemporalClause):  # the consistency sentence
+            subject, sources = body
+            return ast.Requirement(str(rid), _string(title), mitigates, subject, sources, _pos(meta), _pos(rid))
+        scope, clause = body
+        return ast.TemporalRequirement(str(rid), _string(title), mitigates, scope, clause, _pos(meta), _pos(rid))
+
+    # temporal requirements ---------------------------------------------------
+    def temporal_sentence(self, meta, items):
+        return (items[0], items[1]) if len(items) == 2 else (None, items[0])
+
+    def scope(self, meta, items):
+        signal, comparison, quantity = items
+        return ast.Scope(signal, comparison, quantity, _pos(meta))
+
+    def ego_signal(self, meta, items):
+        return "_".join(str(t) for t in items)
+
+    def comparison(self, meta, items):
+        return str(items[0])
+
+    def verdict_word(self, meta, items):
+        return {"inconsistent": "inconsistent", "without": "no_data", "not": "not_consistent"}[str(items[0])]
+
+    def tolerated_for(self, meta, items):
+        target, verdict, duration = items
+        return ast.TemporalClause("tolerated_for", _pos(meta), ast.Ref(str(target), _pos(target)), verdict, duration)
+
+    def tolerated_times(self, meta, items):
+        target, verdict, times, duration = items
+        return ast.TemporalClause(
+            "tolerated_times", _pos(meta), ast.Ref(str(target), _pos(target)), verdict, duration, _count(times), _pos(times)
+        )
+
+    def never_silent(self, meta, items):
+        subject, duration = items
+        return ast.TemporalClause("never_silent", _pos(meta), ast.Ref(subject, _pos(meta)), None, duration)
+
+    def formula(self, meta, items):
+        return ast.TemporalClause("formula", _pos(meta), formula=_string(items[0]), formula_pos=_pos(items[0]))
+
+    # mode control ------------------------------------------------------------
+    def mode_control(self, meta, items):
+        modes = tuple(r for kind, value in items if kind == "modes" for r in value)
+        initial = tuple(value for kind, value in items if kind == "initially")
+        transitions = tuple(value for kind, value in items if kind == "transition")
+        return ast.ModeControl(modes, initial, transitions, _pos(meta))
+
+    def modes(self, meta, items):
+        return ("modes", tuple(items))
+
+    def initially(self, meta, items):
+        return ("initially", items[0])
+
+    def mode_name(self, meta, items):
+        return ast.Ref(" ".join(str(t) for t in items), _pos(meta))
+
+    def mode_source(self, meta, items):
+        return items[0]
+
+    def any_mode(self, meta, items):
+        return ast.Ref("", _pos(meta))
+
+    def transition(self, meta, items):
+        source, target, condition, *priority = items
+        return (
+            "transition",
+            ast.Transition(
+                source.name or None, target.name, condition, priority[0] if priority else None, _pos(meta), source.pos, target.pos
+            ),
+        )
+
+    def status(self, meta, items):
+        return "no_data" if str(items[0]) == "without" else str(items[0])
+
+    def is_condition(self, meta, items):
+        rid, status = items
+        return ast.Condition(ast.Ref(str(rid), _pos(rid)), status, None, _pos(meta))
+
+    def held_condition(self, meta, items):
+        rid, status, duration = items
+        return ast.Condition(ast.Ref(str(rid), _pos(rid)), status, duration, _pos(meta))
+
+    def priority(self, meta, items):
+        return int(float(items[0]))
 
     def id_list(self, meta, items):
         return tuple(ast.Ref(str(t), _pos(t)) for t in items)

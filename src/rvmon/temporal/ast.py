@@ -116,6 +116,16 @@ class Historically(Node):
 
 
 @dataclass(frozen=True, slots=True)
+class Count(Node):
+    """``count[a, b] p OP n``: how many past instants in the window had p, compared to n."""
+
+    interval: Interval
+    operand: Node
+    op: str
+    value: float
+
+
+@dataclass(frozen=True, slots=True)
 class Since(Node):
     interval: Interval | None
     left: Node
@@ -141,6 +151,8 @@ def render(node: Node) -> str:
             return f"historically{i.render() if i else ''} {_wrap(o)}"
         case Since(interval=i, left=l, right=r):
             return f"{_wrap(l)} since{i.render() if i else ''} {_wrap(r)}"
+        case Count(interval=i, operand=o, op=op, value=v):
+            return f"count{i.render()} {_wrap(o)} {op} {v:g}"
         case And(left=l, right=r):
             return f"{_wrap(l)} and {_wrap(r)}"
         case Or(left=l, right=r):
@@ -152,12 +164,12 @@ def render(node: Node) -> str:
 
 def _wrap(node: Node) -> str:
     text = render(node)
-    return text if isinstance(node, (Atom, Const, Compare, Not, Prev, Once, Historically)) else f"({text})"
+    return text if isinstance(node, (Atom, Const, Compare, Not, Prev, Once, Historically, Count)) else f"({text})"
 
 
 def children(node: Node) -> tuple[Node, ...]:
     match node:
-        case Not(operand=o) | Prev(operand=o) | Once(operand=o) | Historically(operand=o):
+        case Not(operand=o) | Prev(operand=o) | Once(operand=o) | Historically(operand=o) | Count(operand=o):
             return (o,)
         case And(left=l, right=r) | Or(left=l, right=r) | Implies(left=l, right=r) | Since(left=l, right=r):
             return (l, r)

@@ -14,6 +14,7 @@ once[a, b] p (b finite)         a deque of disjoint intervals of instants at whi
                                 overlapping ones merge; at most about b/(b-a) + 1 stay
                                 alive (for a = b: one per p-instant inside the window)
 historically[a, b] p            once[a, b] over not p
+count[a, b] p OP n              the p-instants of the last b (rate x b timestamps)
 p since q                       1 bit
 p since[a, b] q                 the same interval deque as once, cleared when p fails
 ==============================  =====================================================
@@ -302,6 +303,40 @@ class SinceOp(Operator):
         return {"from": earliest, "until": min(window[3], t - interval.closed_low)}
 
 
+@dataclass
+class CountOp(Operator):
+    """count[a, b] p: keeps the p-instants of the last b (bounded by the sample rate times b)."""
+
+    kind = "count"
+    instants: deque = field(default_factory=deque)
+    count: int = 0
+
+    def step(self, t, args):
+        interval = self.node.interval
+        if args[0]:
+            self.instants.append(t)
+        high = interval.closed_high
+        while high is not None and self.instants and self.instants[0] < t - high:
+            self.instants.popleft()
+        limit = t - interval.closed_low
+        self.count = sum(1 for tau in self.instants if tau <= limit)
+        return _COMPARE[self.node.op](self.count, self.node.value)
+
+    def reset(self):
+        super().reset()
+        self.instants.clear()
+        self.count = 0
+
+    def memory(self):
+        return len(self.instants)
+
+    def state(self):
+        return {"instants": list(self.instants)}
+
+    def witness(self, t):
+        return {"count": self.count}
+
+
 _OPERATORS: dict[type, type[Operator]] = {
     ast.Atom: AtomOp,
     ast.Compare: CompareOp,
@@ -314,6 +349,7 @@ _OPERATORS: dict[type, type[Operator]] = {
     ast.Once: OnceOp,
     ast.Historically: HistoricallyOp,
     ast.Since: SinceOp,
+    ast.Count: CountOp,
 }
 
 

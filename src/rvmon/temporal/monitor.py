@@ -82,7 +82,7 @@ class FormulaMonitor:
 
         def visit(k: int) -> dict:
             op = self.network[k]
-            entry = {"formula": ast.render(op.node), "value": op.value}
+            entry = {"formula": ast.render(op.node), "operator": op.kind, "value": op.value}
             witness = op.witness(t)
             if witness:
                 entry["witness"] = _seconds(witness)
@@ -116,18 +116,22 @@ class FormulaMonitor:
 
     def to_dot(self, name: str = "formula") -> str:
         """Graphviz DOT of the network: operators as boxes, data flowing to the output."""
-        lines = [f'digraph "{_dot(name)}" {{', "  rankdir=BT;", '  node [shape=box, fontname="Helvetica"];']
+        head = [f'digraph "{_dot(name)}" {{', "  rankdir=BT;", '  node [shape=box, fontname="Helvetica"];']
+        return "\n".join([*head, *self.dot_body(), "}"]) + "\n"
+
+    def dot_body(self, prefix: str = "n", indent: str = "  ") -> list[str]:
+        """The DOT statements of the network, node ids prefixed, for embedding in a larger graph."""
+        lines = []
         for k, op in enumerate(self.network):
             interval = getattr(op.node, "interval", None)
             label = op.kind + (interval.render() if interval else "")
             if isinstance(op, (AtomOp, CompareOp)):
                 label = ast.render(op.node)
             shape = ", shape=doubleoctagon" if k == len(self.network) - 1 else ", shape=ellipse" if not op.inputs else ""
-            lines.append(f'  n{k} [label="{_dot(label)}"{shape}];')
+            lines.append(f'{indent}{prefix}{k} [label="{_dot(label)}"{shape}];')
             for i in op.inputs:
-                lines.append(f"  n{i} -> n{k};")
-        lines.append("}")
-        return "\n".join(lines) + "\n"
+                lines.append(f"{indent}{prefix}{i} -> {prefix}{k};")
+        return lines
 
 
 def _seconds(value):

@@ -66,6 +66,12 @@ def evaluate(formula: ast.Node, t: np.ndarray, signals: Mapping[str, np.ndarray]
                 return any_in(visit(o), *window(i))
             case ast.Historically(interval=i, operand=o):
                 return ~any_in(~visit(o), *window(i))
+            case ast.Count(interval=i, operand=o, op=op, value=value):
+                values = visit(o)
+                lo, hi = window(i)
+                counts = np.concatenate([[0], np.cumsum(values, dtype=np.int64)])
+                inside = np.where(hi >= lo, counts[np.maximum(hi, -1) + 1] - counts[lo], 0)
+                return _COMPARE[op](inside, value)
             case ast.Since(interval=i, left=a, right=b):
                 left, right = visit(a), visit(b)
                 lo, hi = window(i)

@@ -8,8 +8,8 @@ from importlib import resources
 from lark import Lark, Token, Transformer, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
-from rvmon.dsl.units import Dimension, UnitError, to_si
 from rvmon.temporal import ast
+from rvmon.units import Dimension, UnitError, to_si
 
 
 class FormulaError(ValueError):
@@ -82,6 +82,10 @@ class _ToAst(Transformer):
     def compare(self, meta, items):
         signal, op, number = items
         return ast.Compare(meta.column, str(signal), str(op), float(number))
+
+    def count(self, meta, items):
+        interval, operand, op, number = items
+        return ast.Count(meta.column, interval, operand, str(op), float(number))
 
     def atom(self, meta, items):
         return ast.Atom(meta.column, str(items[0]))

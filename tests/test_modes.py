@@ -1,0 +1,145 @@
+"""Temporal requirements in the spec, and Mode Control, end to end."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import rvmon
+from rvmon.verdict import ModeChange
+
+from .conftest import SPECS, ego, obj, objects
+
+MODES_SPEC = SPECS / "model_car_modes.rv"
+SCENARIO = SPECS / "scenarios" / "degrade_and_recover.jsonl"
+
+
+def records(spec=MODES_SPEC, log=SCENARIO):
+    return list(rvmon.compile(rvmon.load_spec(spec)).run(rvmon.read_events(log)))
+
+
+def test_degrades_and_recovers_at_the_exact_times():
+    out = records()
+    core = [(r.t, r.verdict.value) for r in out if isinstance(r, rvmon.Verdict) and r.requirement == "SR-1"]
+    # Independently of the automata: where the inconsistent run first lasts > 200 ms,
+    # and where the consistent run after it first lasts >= 2 s.
+    start = next(t for t, v in core if v == "inconsistent")
+    degrade = next(t for t, v in core if t > start and t - start > 0.2)
+    assert all(v == "inconsistent" for t, v in core if start <= t <= degrade)
+    again = next(t for t, v in core if t > degrade and v == "consistent")
+    recover = next(t for t, v in core if t - again >= 2.0)
+    assert all(v == "consistent" for t, v in core if again <= t <= recover)
+
+    changes = [r for r in out if isinstance(r, ModeChange)]
+    assert [(c.t, c.source, c.target) for c in changes] == [(degrade, "nominal", "degraded"), (recover, "degraded", "nominal")]
+    assert (degrade, recover) == (2.2125, 4.6455)  # the shipped log, for the record
+    assert changes[0].because["requirement"] == "SR-2"
+    assert changes[0].because["witness"].startswith(f"inconsistent continuously from {start:.4f} s to {degrade:.4f} s")
+    assert changes[1].because["requirement"] == "SR-1" and changes[1].because["spec_line"] == 35
+
+
+def test_temporal_verdicts_are_in_the_same_stream():
+    out = records()
+    sr2 = [r for r in out if isinstance(r, rvmon.Verdict) and r.requirement == "SR-2"]
+    assert {r.verdict.value for r in sr2} == {"satisfied", "violated"}
+    violated = next(r for r in sr2 if r.verdict.value == "violated")
+    assert violated.trace["formula"] == "not (inconsistent(SR-1) since(200 ms, inf) inconsistent(SR-1))"
+    assert violated.trace["witness"].endswith("> 200 ms, spec line 23")
+    record = json.loads(rvmon.to_json(next(r for r in out if isinstance(r, ModeChange))))
+    assert list(record) == ["kind", "t", "from", "to", "because"]
+
+
+def test_mode_is_exposed_and_a_silent_lidar_means_minimal_risk():
+    monitor = rvmon.compile(rvmon.load_spec(MODES_SPEC))
+    assert monitor.mode == "nominal"
+    monitor.feed(ego(0.0))
+    monitor.feed(objects("lidar", 0.0))
+    t = 0.0
+    changes = []
+    while t < 1.0:
+        t = round(t + 0.033, 3)
+        monitor.feed(ego(t))
+        changes += [r for r in monitor.feed(objects("camera", t)) if isinstance(r, ModeChange)]
+    (change,) = changes
+    assert change.target == "minimal risk" and monitor.mode == "minimal risk"
+    assert change.t == 0.33  # the first instant at which the lidar list is older than 300 ms
+    assert "no lidar list for 330.0 ms" in change.because["witness"]
+
+
+def test_an_ego_signal_without_a_fresh_ego_state_is_no_data(model_car_text):
+    text = model_car_text + 'requirement SR-9 "Fast only":\n  formula "speed < 5"\n'
+    monitor = rvmon.compile(rvmon.parse_spec(text, "x.rv"))
+    out = monitor.feed(objects("camera", 0.0, obj("c1", 1.2, 0.0)))
+    (sr9,) = [r for r in out if r.requirement == "SR-9"]
+    assert sr9.verdict.value == "no_data" and sr9.trace["missing"] == ["ego"]
+
+
+BASE = MODES_SPEC.read_text()
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "needle"),
+    [
+        ("to degraded when SR-2", "to degradd when SR-2", "undeclared mode 'degradd'"),
+        ("when SR-2 is violated", "when SR-7 is violated", "undeclared requirement 'SR-7'"),
+        ("when SR-2 is violated", "when SR-2 is consistent", "SR-2 is a temporal requirement: it is never 'consistent'"),
+        ("SR-1 has been consistent", "SR-1 has been satisfied", "SR-1 is a consistency requirement"),
+        (" with priority 2", "", "can fire at once"),
+        ("  from any mode to minimal risk when SR-3 is violated\n", "", "mode 'minimal risk' can never be reached"),
+        ("initially nominal", "initially cruise", "undeclared mode 'cruise'"),
+        ("SR-1 may be inconsistent for", "SR-9 may be inconsistent for", "undeclared requirement 'SR-9'"),
+        ("the lidar must never", "the radar must never", "undeclared source 'radar'"),
+        ("for at most 200 ms", "for at most 200 m", "wrong unit 'm'"),
+        ("at most 3 times", "at most 2.5 times", "whole number"),
+        ("above 0.5 m/s", "above 0.5 m", "wrong unit 'm'"),
+    ],
+)
+def test_mode_and_temporal_errors_are_located(old, new, needle):
+    assert old in BASE
+    with pytest.raises(rvmon.SpecError) as info:
+        rvmon.parse_spec(BASE.replace(old, new, 1), "modes.rv")
+    assert needle in str(info.value)
+    assert str(info.value).startswith("modes.rv:")
+
+
+@pytest.mark.parametrize(
+    ("formula", "token", "needle"),
+    [
+        ("historically[0 s, 1 s] not inconsistnt(SR-1)", "inconsistnt", "did you mean 'inconsistent(SR-1)'"),
+        ("speed", "speed", "'speed' is a number"),
+        ("once[0 s, 1 s) silent(lidar) > 1", "silent", "true or false, not a number"),
+        ("once[1 s, 0 s] consistent(SR-1)", "0 s]", "inverted interval"),
+    ],
+)
+def test_formula_escape_errors_point_into_the_string(model_car_text, formula, token, needle):
+    text = model_car_text + f'requirement SR-9 "x":\n  formula "{formula}"\n'
+    column = len('  formula "') + formula.index(token) + 1
+    with pytest.raises(rvmon.SpecError) as info:
+        rvmon.parse_spec(text, "x.rv")
+    line = len(model_car_text.splitlines()) + 2
+    assert str(info.value).startswith(f"x.rv:{line}:{column}:"), str(info.value)
+    assert needle in str(info.value)
+
+
+def test_compile_writes_dot_and_json(tmp_path, capsys):
+    from rvmon.cli import main
+
+    assert main(["compile", str(MODES_SPEC), "--json", "-o", str(tmp_path / "a.json")]) == 0
+    data = json.loads((tmp_path / "a.json").read_text())
+    assert [r["id"] for r in data["requirements"]] == ["SR-2", "SR-3", "SR-4"]
+    assert data["requirements"][0]["nodes"][2]["operator"] == "since"
+    assert data["mode_control"]["initial"] == "nominal"
+    assert main(["compile", str(MODES_SPEC)]) == 0
+    dot = capsys.readouterr().out
+    assert dot.startswith("digraph") and dot.count("{") == dot.count("}")
+    assert '"m:degraded" -> "m:nominal" [label="SR-1 consistent for 2 s"]' in dot
+
+
+def test_check_prints_the_formula_of_each_sentence(capsys):
+    from rvmon.cli import main
+
+    assert main(["check", str(MODES_SPEC)]) == 0
+    out = capsys.readouterr().out
+    assert "requirement SR-2 (line 23): not (inconsistent(SR-1) since(200 ms, inf) inconsistent(SR-1))" in out
+    assert "requirement SR-3 (line 25): age(lidar) <= 0.3" in out
