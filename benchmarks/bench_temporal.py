@@ -1,0 +1,66 @@
+"""Temporal monitors: samples per second of update and evaluate, beside Reelay.
+
+    python benchmarks/bench_temporal.py [--samples 200000]
+
+Three formulas over uniformly sampled traces (10 ms): ours online (``update``)
+and offline (``evaluate``), Reelay's discrete-time monitor (bounds in samples)
+on the same samples, and a check that all three agree.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from rvmon.temporal import compile_formula
+
+FORMULAS = [
+    ("historically[0 s, 200 ms] (a > 0.5 -> once[0 s, 50 ms] b > 0.6)", "historically[0:20]({a > 0.5} implies once[0:5]{b > 0.6})"),
+    ("(a > 0.2) since[100 ms, 500 ms] (b > 0.9)", "{a > 0.2} since[10:50] {b > 0.9}"),
+    ("once[50 ms, 300 ms] (a > 0.8 and not prev b > 0.5)", "once[5:30](({a > 0.8}) and (not (pre({b > 0.5}))))"),
+]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--samples", type=int, default=200_000)
+    args = parser.parse_args()
+    n = args.samples
+    rng = np.random.default_rng(3)
+    times = np.arange(n) * 0.01
+    a, b = rng.random(n), rng.random(n)
+    try:
+        import reelay
+    except ImportError:  # pragma: no cover
+        reelay = None
+    print(f"{n} samples at 10 ms")
+    print(f"{'formula':<66} {'update/s':>10} {'evaluate/s':>11} {'reelay/s':>10} {'upd/reelay':>10} {'eval/reelay':>11} agree")
+    for ours_text, reelay_text in FORMULAS:
+        monitor = compile_formula(ours_text)
+        start = time.perf_counter()
+        online = [monitor.update(times[k], {"a": a[k], "b": b[k]}) for k in range(n)]
+        update_rate = n / (time.perf_counter() - start)
+        start = time.perf_counter()
+        offline = monitor.evaluate(times, {"a": a, "b": b})
+        evaluate_rate = n / (time.perf_counter() - start)
+        agree = online == offline.tolist()
+        reelay_rate = float("nan")
+        if reelay is not None:
+            theirs = reelay.discrete_timed_monitor(pattern=reelay_text, condense=False)
+            rows = [{"a": float(a[k]), "b": float(b[k])} for k in range(n)]
+            start = time.perf_counter()
+            results = [theirs.update(row)["value"] for row in rows]
+            reelay_rate = n / (time.perf_counter() - start)
+            agree &= results == online
+        print(
+            f"{ours_text:<66} {update_rate:>10.0f} {evaluate_rate:>11.0f} {reelay_rate:>10.0f} "
+            f"{update_rate / reelay_rate:>9.2f}x {evaluate_rate / reelay_rate:>10.1f}x {agree}"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
