@@ -307,3 +307,10 @@ def test_reelay_zero_width_windows():
     assert [ours.update(i / 100, {"p": p}) for i, p in enumerate([False, True, False])] == [False, True, False]
     theirs = reelay.discrete_timed_monitor(pattern="historically[0:0]({p})", condense=False)
     assert [theirs.update({"p": p})["value"] for p in [False, True, False]] == [False, False, False]
+
+
+def test_unsupported_semantics_is_a_clear_error():
+    with pytest.raises(FormulaError, match="piecewise .* not implemented yet"):
+        compile_formula("once p", semantics="piecewise")
+    with pytest.raises(FormulaError, match="unknown time semantics 'dense'"):
+        compile_formula("once p", semantics="dense")

@@ -28,6 +28,8 @@ class FormulaMonitor:
     """
 
     def __init__(self, formula: ast.Node, semantics: str = "points"):
+        if semantics == "piecewise":
+            raise FormulaError("the piecewise (dense-time) semantics is not implemented yet", 1, "semantics='points'")
         if semantics not in SEMANTICS:
             raise FormulaError(f"unknown time semantics '{semantics}'", 1, " or ".join(SEMANTICS))
         self.formula = formula
