@@ -310,7 +310,7 @@ def test_reelay_zero_width_windows():
 
 
 def test_unsupported_semantics_is_a_clear_error():
-    with pytest.raises(FormulaError, match="piecewise .* not implemented yet"):
+    with pytest.raises(FormulaError, match=r"piecewise .* not implemented yet"):
         compile_formula("once p", semantics="piecewise")
     with pytest.raises(FormulaError, match="unknown time semantics 'dense'"):
         compile_formula("once p", semantics="dense")
