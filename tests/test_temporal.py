@@ -74,23 +74,29 @@ def _interval_text(parts):
     return f"{opening}{low} ms, {'inf' if high is None else f'{high} ms'}{closing}"
 
 
-def formulas(depth: int = 3):
-    leaf = st.one_of(st.sampled_from(ATOMS), st.sampled_from(["x > 0.5", "x <= 0.2", "true", "false"]))
-    return st.recursive(
-        leaf,
-        lambda inner: st.one_of(
+def formulas(windows=None, leaves=("x > 0.5", "x <= 0.2", "true", "false"), counting: bool = True, max_leaves: int = 6):
+    """Random formulas in our syntax over ATOMS and x, with windows drawn from ``windows``."""
+    windows = windows or intervals
+    leaf = st.one_of(st.sampled_from(ATOMS), st.sampled_from(list(leaves)))
+
+    def extend(inner):
+        options = [
             inner.map(lambda f: f"not ({f})"),
             inner.map(lambda f: f"prev ({f})"),
-            st.tuples(intervals(), inner).map(lambda x: f"once{x[0] or ''} ({x[1]})"),
-            st.tuples(intervals(), inner).map(lambda x: f"historically{x[0] or ''} ({x[1]})"),
-            st.tuples(inner, intervals(), inner).map(lambda x: f"({x[0]}) since{x[1] or ''} ({x[2]})"),
+            st.tuples(windows(), inner).map(lambda x: f"once{x[0] or ''} ({x[1]})"),
+            st.tuples(windows(), inner).map(lambda x: f"historically{x[0] or ''} ({x[1]})"),
+            st.tuples(inner, windows(), inner).map(lambda x: f"({x[0]}) since{x[1] or ''} ({x[2]})"),
             st.tuples(inner, st.sampled_from(["and", "or", "->"]), inner).map(lambda x: f"({x[0]}) {x[1]} ({x[2]})"),
-            st.tuples(intervals().filter(bool), inner, st.sampled_from(["<=", ">", "=="]), st.integers(0, 3)).map(
-                lambda x: f"count{x[0]} ({x[1]}) {x[2]} {x[3]}"
-            ),
-        ),
-        max_leaves=depth * 2,
-    )
+        ]
+        if counting:
+            options.append(
+                st.tuples(windows().filter(bool), inner, st.sampled_from(["<=", ">", "=="]), st.integers(0, 3)).map(
+                    lambda x: f"count{x[0]} ({x[1]}) {x[2]} {x[3]}"
+                )
+            )
+        return st.one_of(*options)
+
+    return st.recursive(leaf, extend, max_leaves=max_leaves)
 
 
 @st.composite
@@ -266,19 +272,8 @@ def closed_intervals():
 
 
 def reelay_formulas():
-    leaf = st.one_of(st.sampled_from(ATOMS), st.sampled_from(["x > 0.5", "x <= 0.2"]))
-    return st.recursive(
-        leaf,
-        lambda inner: st.one_of(
-            inner.map(lambda f: f"not ({f})"),
-            inner.map(lambda f: f"prev ({f})"),
-            st.tuples(closed_intervals(), inner).map(lambda x: f"once{x[0] or ''} ({x[1]})"),
-            st.tuples(closed_intervals(), inner).map(lambda x: f"historically{x[0] or ''} ({x[1]})"),
-            st.tuples(inner, closed_intervals(), inner).map(lambda x: f"({x[0]}) since{x[1] or ''} ({x[2]})"),
-            st.tuples(inner, st.sampled_from(["and", "or", "->"]), inner).map(lambda x: f"({x[0]}) {x[1]} ({x[2]})"),
-        ),
-        max_leaves=6,
-    )
+    # Reelay has no constants and no counting.
+    return formulas(windows=closed_intervals, leaves=("x > 0.5", "x <= 0.2"), counting=False)
 
 
 @st.composite
