@@ -24,6 +24,7 @@ Times are integer nanoseconds, so open and closed bounds are exact.
 
 from __future__ import annotations
 
+import operator
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -86,19 +87,14 @@ class CompareOp(Operator):
             value = values[node.signal]
         except KeyError:
             raise SignalError(f"the valuation has no signal '{node.signal}'") from None
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
+        # Plain floats (the usual case) skip the type tests; bool is an int but not a number here.
+        is_number = value.__class__ is float or (isinstance(value, (int, float)) and not isinstance(value, bool))
+        if not is_number or value != value:
             raise SignalError(f"signal '{node.signal}' must be a number, got {value!r}")
         return _COMPARE[node.op](value, node.value)
 
 
-_COMPARE = {
-    "<": lambda a, b: a < b,
-    "<=": lambda a, b: a <= b,
-    ">": lambda a, b: a > b,
-    ">=": lambda a, b: a >= b,
-    "==": lambda a, b: a == b,
-    "!=": lambda a, b: a != b,
-}
+_COMPARE = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge, "==": operator.eq, "!=": operator.ne}
 
 
 @dataclass

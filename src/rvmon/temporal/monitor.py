@@ -37,6 +37,8 @@ class FormulaMonitor:
         self.text = ast.render(formula)
         self.signals = frozenset(ast.signals(formula))
         self.network: list[Operator] = build_network(formula)
+        self._readers = [(k, op) for k, op in enumerate(self.network) if isinstance(op, (AtomOp, CompareOp))]
+        self._steppers = [(k, op, op.inputs) for k, op in enumerate(self.network) if not isinstance(op, (AtomOp, CompareOp))]
         self.reset()
 
     def reset(self) -> None:
@@ -49,16 +51,12 @@ class FormulaMonitor:
         ns = to_ns(t)
         if self._t is not None and ns < self._t:
             raise ValueError(f"time goes backwards: {t} s is before the previous instant {self._t / 1e9} s")
-        network = self.network
-        results = [False] * len(network)
+        results = [False] * len(self.network)
         # Read every input before changing any state, so a bad valuation changes nothing.
-        for k, op in enumerate(network):
-            if isinstance(op, (AtomOp, CompareOp)):
-                results[k] = op.read(values)
-        for k, op in enumerate(network):
-            if not isinstance(op, (AtomOp, CompareOp)):
-                results[k] = op.step(ns, [results[i] for i in op.inputs])
-            op.value = results[k]
+        for k, op in self._readers:
+            results[k] = op.value = op.read(values)
+        for k, op, inputs in self._steppers:
+            results[k] = op.value = op.step(ns, [results[i] for i in inputs])
         self._t = ns
         return results[-1]
 
