@@ -309,3 +309,68 @@ def test_unsupported_semantics_is_a_clear_error():
         compile_formula("once p", semantics="piecewise")
     with pytest.raises(FormulaError, match="unknown time semantics 'dense'"):
         compile_formula("once p", semantics="dense")
+
+
+# ---------------------------------------------------------------- against RTAMT
+
+rtamt = pytest.importorskip("rtamt")
+
+
+def to_rtamt(node: fast.Node) -> str:
+    """The same formula in RTAMT's STL syntax (booleans as 0/1 reals above 0.5)."""
+
+    def bounds(iv) -> str:
+        return "" if iv is None else f"[{iv.closed_low // 1_000_000}ms,{iv.closed_high // 1_000_000}ms]"
+
+    match node:
+        case fast.Atom(name=n):
+            return f"({n}>0.5)"
+        case fast.Compare(signal=s, op=op, value=v):
+            return f"({s}{op}{v})"
+        case fast.Not(operand=o):
+            return f"not({to_rtamt(o)})"
+        case fast.And(left=a, right=b):
+            return f"({to_rtamt(a)}) and ({to_rtamt(b)})"
+        case fast.Or(left=a, right=b):
+            return f"({to_rtamt(a)}) or ({to_rtamt(b)})"
+        case fast.Implies(left=a, right=b):
+            return f"({to_rtamt(a)}) -> ({to_rtamt(b)})"
+        case fast.Prev(operand=o):
+            # RTAMT's prev is true at the first sample, ours (like Reelay's and MonPoly's) false:
+            # require that a previous sample exists.
+            return f"(prev({to_rtamt(o)})) and (once[{STEP_MS}ms,{STEP_MS}ms]((x>-1)))"
+        case fast.Once(interval=iv, operand=o):
+            return f"once{bounds(iv)}({to_rtamt(o)})"
+        case fast.Historically(interval=iv, operand=o):
+            return f"historically{bounds(iv)}({to_rtamt(o)})"
+        case fast.Since(interval=iv, left=a, right=b):
+            return f"({to_rtamt(a)}) since{bounds(iv)} ({to_rtamt(b)})"
+    raise TypeError(node)
+
+
+def bounded_intervals():
+    ms = st.sampled_from([0, 10, 20, 30, 50])
+    return st.one_of(st.none(), st.tuples(ms, ms).filter(lambda b: b[1] > b[0]).map(lambda b: f"[{b[0]} ms, {b[1]} ms]"))
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(formulas(windows=bounded_intervals, leaves=("x > 0.5", "x <= 0.2"), counting=False, max_leaves=5), uniform_traces())
+def test_agrees_with_rtamt_discrete_time_offline(text, trace):
+    n, signals = trace
+    if n < 2:  # RTAMT 0.4.10 fails on a one-sample trace
+        return
+    ours = compile_formula(text)
+    spec = rtamt.StlDiscreteTimeOfflineSpecification()
+    for name in [*ATOMS, "x"]:
+        spec.declare_var(name, "float")
+    spec.declare_var("out", "float")
+    spec.set_sampling_period(STEP_MS, "ms", 0.1)
+    spec.spec = f"out = {to_rtamt(ours.formula)}"
+    spec.parse()
+    times = [k * STEP_MS / 1000 for k in range(n)]
+    # x never sits on a threshold, so RTAMT's robustness is never 0 and its sign is the verdict
+    xs = [{0.0: 0.1, 0.2: 0.15, 0.5: 0.55, 0.7: 0.7, 1.0: 0.95}[v] for v in signals["x"]]
+    data = {"time": times, "x": xs, **{a: [1.0 if v else 0.0 for v in signals[a]] for a in ATOMS}}
+    expected = [robustness > 0 for _, robustness in spec.evaluate(data)]
+    got = ours.evaluate(np.array(times), {"x": np.array(xs), **{a: np.array(signals[a]) for a in ATOMS}}).tolist()
+    assert got == expected, (text, to_rtamt(ours.formula))
