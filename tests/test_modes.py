@@ -7,6 +7,7 @@ import json
 import pytest
 
 import rvmon
+import rvmon.temporal
 from rvmon.verdict import ModeChange
 
 from .conftest import SPECS, ego, obj, objects
@@ -143,3 +144,30 @@ def test_check_prints_the_formula_of_each_sentence(capsys):
     out = capsys.readouterr().out
     assert "requirement SR-2 (line 23): not (inconsistent(SR-1) since(200 ms, inf) inconsistent(SR-1))" in out
     assert "requirement SR-3 (line 25): age(lidar) <= 0.3" in out
+
+
+SENTENCES = {
+    "SR-1 may be {verdict} for at most 250 ms": "not ({p} since(250 ms, inf) {p})",
+    "SR-1 may be {verdict} at most 2 times within 1500 ms": "count[0 s, 1500 ms] ({p} and not prev {p}) <= 2",
+}
+VERDICTS = {"inconsistent": "inconsistent(SR-1)", "without data": "no_data(SR-1)", "not consistent": "(not consistent(SR-1))"}
+SCOPES = {"": None, "while speed is above 18 km/h, ": "speed > 5", "while acceleration is below -1 m/s^2, ": "acceleration < -1"}
+
+
+@pytest.mark.parametrize("scope", sorted(SCOPES))
+@pytest.mark.parametrize("verdict", sorted(VERDICTS))
+@pytest.mark.parametrize("sentence", sorted(SENTENCES))
+def test_every_combination_of_a_sentence_compiles_to_its_template(model_car_text, scope, verdict, sentence):
+    text = model_car_text + f'requirement SR-9 "x":\n  {scope}{sentence.format(verdict=verdict)}\n'
+    (temporal,) = rvmon.parse_spec(text, "x.rv").temporal
+    p = VERDICTS[verdict] if SCOPES[scope] is None else f"({VERDICTS[verdict]} and {SCOPES[scope]})"
+    assert temporal.formula == SENTENCES[sentence].format(p=p)
+    rvmon.temporal.compile_formula(temporal.formula)  # and the formula compiles
+
+
+@pytest.mark.parametrize("scope", sorted(SCOPES))
+def test_never_silent_with_every_scope(model_car_text, scope):
+    text = model_car_text + f'requirement SR-9 "x":\n  {scope}the camera must never be silent for more than 150 ms\n'
+    (temporal,) = rvmon.parse_spec(text, "x.rv").temporal
+    core = "age(camera) <= 0.15"
+    assert temporal.formula == (core if SCOPES[scope] is None else f"{SCOPES[scope]} -> {core}")

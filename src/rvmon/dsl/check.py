@@ -56,7 +56,7 @@ class _Checker:
         width = pos.end_column - pos.column if pos.end_line == pos.line else 1
         self.problems.append(Diagnostic(message, pos.line, pos.column, max(1, width), expected))
 
-    def si(self, quantity: ast.Quantity, dimension: Dimension, *, positive: bool = False) -> float:
+    def si(self, quantity: ast.Quantity, dimension: Dimension, *, positive: bool = False, signed: bool = False) -> float:
         try:
             value = to_si(quantity.value, quantity.unit, dimension)
         except UnitError as problem:
@@ -64,7 +64,7 @@ class _Checker:
             return float("nan")
         if positive and value <= 0:
             self.error(f"{quantity.text} must be greater than zero", quantity.pos)
-        elif value < 0:
+        elif value < 0 and not signed:
             self.error(f"{quantity.text} must not be negative", quantity.pos)
         return value
 
@@ -350,7 +350,7 @@ def _check_temporal(checker: _Checker, node: ast.TemporalRequirement, hazards: l
             ok = False
     scope = None
     if node.scope is not None:
-        value = checker.si(node.scope.quantity, _SCOPE_DIMENSIONS[node.scope.signal])
+        value = checker.si(node.scope.quantity, _SCOPE_DIMENSIONS[node.scope.signal], signed=True)
         if value == value:
             scope = patterns.scope_formula(node.scope.signal, node.scope.comparison, value)
         else:
