@@ -17,11 +17,54 @@ import numpy as np
 
 from rvmon.temporal import compile_formula
 
+#: (ours, Reelay's syntax with bounds in samples, RTAMT's syntax)
 FORMULAS = [
-    ("historically[0 s, 200 ms] (a > 0.5 -> once[0 s, 50 ms] b > 0.6)", "historically[0:20]({a > 0.5} implies once[0:5]{b > 0.6})"),
-    ("(a > 0.2) since[100 ms, 500 ms] (b > 0.9)", "{a > 0.2} since[10:50] {b > 0.9}"),
-    ("once[50 ms, 300 ms] (a > 0.8 and not prev b > 0.5)", "once[5:30](({a > 0.8}) and (not (pre({b > 0.5}))))"),
+    (
+        "historically[0 s, 200 ms] (a > 0.5 -> once[0 s, 50 ms] b > 0.6)",
+        "historically[0:20]({a > 0.5} implies once[0:5]{b > 0.6})",
+        "historically[0ms,200ms]((a>0.5) -> once[0ms,50ms](b>0.6))",
+    ),
+    ("(a > 0.2) since[100 ms, 500 ms] (b > 0.9)", "{a > 0.2} since[10:50] {b > 0.9}", "(a>0.2) since[100ms,500ms] (b>0.9)"),
+    (
+        "once[50 ms, 300 ms] (a > 0.8 and not prev b > 0.5)",
+        "once[5:30](({a > 0.8}) and (not (pre({b > 0.5}))))",
+        "once[50ms,300ms]((a>0.8) and not(prev(b>0.5)))",
+    ),
 ]
+RTAMT_SAMPLES = 20_000  # RTAMT is slow; it runs on a prefix, and rates are per sample
+
+
+def rtamt_rates(text: str, times, a, b, ours: list[bool]) -> tuple[float, float, bool]:
+    """RTAMT's discrete-time online and offline rates on a prefix, and agreement with ours.
+
+    RTAMT takes ``prev`` to be true at the first sample (rvmon: false), so the
+    first sample is left out of the comparison.
+    """
+    try:
+        import rtamt
+    except ImportError:  # pragma: no cover
+        return float("nan"), float("nan"), True
+    n = min(RTAMT_SAMPLES, len(times))
+
+    def spec(kind):
+        s = kind()
+        for name in ("a", "b", "out"):
+            s.declare_var(name, "float")
+        s.set_sampling_period(10, "ms", 0.1)
+        s.spec = f"out = {text}"
+        s.parse()
+        return s
+
+    online = spec(rtamt.StlDiscreteTimeOnlineSpecification)
+    start = time.perf_counter()
+    results = [online.update(float(times[k]), [("a", float(a[k])), ("b", float(b[k]))]) > 0 for k in range(n)]
+    online_rate = n / (time.perf_counter() - start)
+    offline = spec(rtamt.StlDiscreteTimeOfflineSpecification)
+    start = time.perf_counter()
+    offline_results = offline.evaluate({"time": list(times[:n]), "a": list(a[:n]), "b": list(b[:n])})
+    offline_rate = n / (time.perf_counter() - start)
+    agree = results[1:] == ours[1:n] and [r > 0 for _, r in offline_results][1:] == ours[1:n]
+    return online_rate, offline_rate, agree
 
 
 def main() -> int:
@@ -37,8 +80,11 @@ def main() -> int:
     except ImportError:  # pragma: no cover
         reelay = None
     print(f"{n} samples at 10 ms")
-    print(f"{'formula':<66} {'update/s':>10} {'evaluate/s':>11} {'reelay/s':>10} {'upd/reelay':>10} {'eval/reelay':>11} agree")
-    for ours_text, reelay_text in FORMULAS:
+    print(
+        f"{'formula':<66} {'update/s':>10} {'evaluate/s':>11} {'reelay/s':>10} {'upd/reelay':>10} {'eval/reelay':>11}"
+        f" {'rtamt on/s':>10} {'rtamt off/s':>11} {'upd/rtamt':>9} agree"
+    )
+    for ours_text, reelay_text, rtamt_text in FORMULAS:
         monitor = compile_formula(ours_text)
         start = time.perf_counter()
         online = [monitor.update(times[k], {"a": a[k], "b": b[k]}) for k in range(n)]
@@ -55,9 +101,12 @@ def main() -> int:
             results = [theirs.update(row)["value"] for row in rows]
             reelay_rate = n / (time.perf_counter() - start)
             agree &= results == online
+        online_rate, offline_rate, rtamt_agree = rtamt_rates(rtamt_text, times, a, b, online)
+        agree &= rtamt_agree
         print(
             f"{ours_text:<66} {update_rate:>10.0f} {evaluate_rate:>11.0f} {reelay_rate:>10.0f} "
-            f"{update_rate / reelay_rate:>9.2f}x {evaluate_rate / reelay_rate:>10.1f}x {agree}"
+            f"{update_rate / reelay_rate:>9.2f}x {evaluate_rate / reelay_rate:>10.1f}x "
+            f"{online_rate:>10.0f} {offline_rate:>11.0f} {update_rate / online_rate:>8.1f}x {agree}"
         )
     return 0
 
