@@ -78,18 +78,18 @@ class ObjectList:
         hypot = math.hypot
         rows = [
             # distance defaults to the range from the rear-axle centre
-            (o["distance"] if "distance" in o else hypot(o["x"], o["y"]), o["x"], o["y"], o["width"], o["height"], o["confidence"])
+            (hypot(o.x, o.y) if o.distance is None else o.distance, o.x, o.y, o.width, o.height, o.confidence)
             for o in objects
         ]
         lookup = classes.lookup
-        names, codes = zip(*[lookup(o["class"]) for o in objects], strict=True) if objects else ((), ())
+        names, codes = zip(*[lookup(o.class_) for o in objects], strict=True) if objects else ((), ())
         return cls(
             source=event.source,
             t=float(event.t),
             t_ns=to_ns(event.t),
             seq=event.seq,
             line=line,
-            ids=tuple([str(o["id"]) if "id" in o else f"#{i}" for i, o in enumerate(objects)]),
+            ids=tuple([f"#{i}" if o.id is None else str(o.id) for i, o in enumerate(objects)]),
             classes=names,
             codes=codes,
             rows=rows,
