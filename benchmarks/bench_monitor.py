@@ -90,7 +90,7 @@ def bench_size(per_list: int, n_lists: int, workdir: Path, layout: str = "scene"
     for _ in range(3):
         monitor = rvmon.compile(spec)
         start = time.perf_counter()
-        with open(workdir / "out.jsonl", "w") as out:
+        with open(workdir / "out.jsonl", "wb") as out:
             write_records(replay(monitor, read_events(path), Summary()), out)
         best = min(best, time.perf_counter() - start)
     rate = n_objects / best

@@ -153,6 +153,7 @@ class RegionOfInterest:
         "_description",
         "_polygons",
         "_reach_squared",
+        "_test",
         "clear_half_width",
         "clear_length",
         "direction",
@@ -178,6 +179,18 @@ class RegionOfInterest:
         self._description: dict | None = None
         reach = clear_length + focus_length + max(clear_hw, focus_hw) + 1e-6
         self._reach_squared = reach * reach
+        tol, nothing = BOUNDARY_TOLERANCE, -math.inf
+        radius = path.radius
+        self._test = (
+            clear_length + tol if clear_length > 0 else nothing,  # clear zone: s in [0, clear_end]
+            clear_length - tol if focus_length > 0 else math.inf,  # focus zone: s in [focus_start, focus_end]
+            clear_length + focus_length + tol if focus_length > 0 else nothing,
+            clear_hw + tol,
+            focus_hw + tol,
+            2 * math.pi * radius,
+            clear_hw - radius + tol if clear_length > 0 else nothing,  # the discs of very tight turns
+            focus_hw - radius + tol if focus_length > 0 else nothing,
+        )
 
     def classify(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Zone of each point: 1 clear, 2 focus, 0 outside; boundaries belong to the zone.
@@ -204,26 +217,27 @@ class RegionOfInterest:
         return [zone_of(r[1], r[2]) if (r[1] - x0) ** 2 + r[2] * r[2] <= reach_squared else OUTSIDE for r in rows]
 
     def zone_of(self, x: float, y: float) -> int:
-        """Zone of one point in the vehicle frame (exact, in path coordinates)."""
+        """Zone of one point in the vehicle frame (exact, in path coordinates).
+
+        The hot path of the monitor: everything that depends only on the ROI is
+        precomputed in ``_test`` (limits already widened by the boundary tolerance).
+        """
+        clear_end, focus_start, focus_end, clear_hw, focus_hw, circumference, clear_disc, focus_disc = self._test
         s, offset, r = self.path.coordinates(x, y)
-        tol = BOUNDARY_TOLERANCE
-        if s >= -tol:
-            if self.clear_length > 0 and s <= self.clear_length + tol and offset <= self.clear_half_width + tol:
+        if s >= -BOUNDARY_TOLERANCE:
+            if s <= clear_end and offset <= clear_hw:
                 return CLEAR
-            if r is not None and s < self.clear_length - tol:
+            if r is not None and s < focus_start:
                 # A path longer than one turn passes the point again, one circumference on.
-                circumference = 2 * math.pi * self.path.radius
-                s += math.ceil((self.clear_length - tol - s) / circumference) * circumference
-            if self.focus_length > 0 and self.clear_length - tol <= s <= self.clear_length + self.focus_length + tol:
-                if offset <= self.focus_half_width + tol:
-                    return FOCUS
+                s += math.ceil((focus_start - s) / circumference) * circumference
+            if focus_start <= s <= focus_end and offset <= focus_hw:
+                return FOCUS
         if r is not None:
             # On a turn tighter than the half-width, the band also covers a disc around
             # the centre of curvature (an over-approximation: the safe side).
-            radius = 1 / abs(self.path.curvature)
-            if self.clear_length > 0 and r <= self.clear_half_width - radius + tol:
+            if r <= clear_disc:
                 return CLEAR
-            if self.focus_length > 0 and r <= self.focus_half_width - radius + tol:
+            if r <= focus_disc:
                 return FOCUS
         return OUTSIDE
 

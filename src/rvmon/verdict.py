@@ -83,3 +83,8 @@ def to_json(record: Record) -> str:
     always gives the same bytes.
     """
     return orjson.dumps(record.to_dict()).decode()
+
+
+def to_json_bytes(record: Record) -> bytes:
+    """:func:`to_json` as UTF-8 bytes with the line's newline, for sinks."""
+    return orjson.dumps(record.to_dict(), option=orjson.OPT_APPEND_NEWLINE)

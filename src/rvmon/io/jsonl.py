@@ -10,7 +10,7 @@ from typing import IO
 
 from rvmon.events import EventError, parse_event_json
 from rvmon.monitor import LocatedEvent
-from rvmon.verdict import Record, Rejection, to_json
+from rvmon.verdict import Record, Rejection, to_json_bytes
 
 
 class Blank:
@@ -44,18 +44,31 @@ def read_events(path: str | Path) -> Iterator[LocatedEvent | Rejection | Blank]:
 
 
 @contextmanager
-def record_sink(path: str | Path | None) -> Iterator[IO[str]]:
-    """A text stream for records: a file, or standard output for ``None`` / ``-``."""
+def record_sink(path: str | Path | None) -> Iterator[IO[bytes]]:
+    """A binary stream for records (UTF-8 JSON Lines): a file, or standard output for ``None`` / ``-``."""
     if path is None or str(path) == "-":
-        yield sys.stdout
-        sys.stdout.flush()
+        stdout = sys.stdout
+        binary = getattr(stdout, "buffer", None)
+        stdout.flush()
+        yield binary if binary is not None else _TextSink(stdout)  # a redirected, text-only stdout
+        stdout.flush() if binary is None else binary.flush()
         return
-    with open(path, "w", encoding="utf-8", newline="\n") as handle:
+    with open(path, "wb") as handle:
         yield handle
 
 
-def write_records(records: Iterable[Record], out: IO[str]) -> None:
+class _TextSink:
+    """Bytes in, text out: for a standard output that has no binary buffer."""
+
+    def __init__(self, stream: IO[str]):
+        self._stream = stream
+
+    def write(self, data: bytes) -> int:
+        return self._stream.write(data.decode("utf-8"))
+
+
+def write_records(records: Iterable[Record], out: IO[bytes]) -> None:
+    """One JSON object per line, in order."""
     write = out.write
     for record in records:
-        write(to_json(record))
-        write("\n")
+        write(to_json_bytes(record))
