@@ -61,6 +61,8 @@ class Side:
 
     def inside(self) -> list[int]:
         zones = self.zones
+        if not any(zones):
+            return []
         return [k for k in self.kept.index if zones[k]]
 
     def candidates(self, x: float, window: float) -> list[int]:

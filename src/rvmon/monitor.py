@@ -15,7 +15,7 @@ from itertools import combinations
 from typing import TYPE_CHECKING
 
 from rvmon import ir
-from rvmon.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
+from rvmon.events import EgoEvent, EventError, ObjectsEvent, parse_event
 from rvmon.matching import MatchRule, Side, compare
 from rvmon.modes import ModeController
 from rvmon.object_list import CONFIDENCE, ClassTable, ObjectList
@@ -102,11 +102,12 @@ class Monitor:
         Raises :class:`EventRejected` (state unchanged) for an event that is
         malformed, goes back in time or names an undeclared source.
         """
-        try:
-            event = parse_event(event)
-        except EventError as error:
-            raise EventRejected(str(error)) from None
-        t_ns = to_ns(event.t)
+        if not isinstance(event, (EgoEvent, ObjectsEvent)):
+            try:
+                event = parse_event(event)
+            except EventError as error:
+                raise EventRejected(str(error)) from None
+        t_ns = round(event.t * 1_000_000_000)  # to_ns, inlined on the hot path
         if self._last_t_ns is not None and t_ns < self._last_t_ns:
             raise EventRejected(f"time goes backwards: t={event.t} s is before the previous event at {_seconds(self._last_t_ns)} s")
         if isinstance(event, EgoEvent):

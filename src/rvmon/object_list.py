@@ -35,6 +35,11 @@ class ClassTable:
         self._codes: dict[str, int] = {}
         self._seen: dict[str, tuple[str, int]] = {}
 
+    def codes(self, names) -> list[int]:
+        """Codes of many class names as written (the hot path: one dict look-up each)."""
+        seen = self._seen
+        return [seen[n][1] if n in seen else self.lookup(n)[1] for n in names]
+
     def lookup(self, name: str) -> tuple[str, int]:
         """(canonical name, code) of a class name as written in the input."""
         hit = self._seen.get(name)
@@ -65,10 +70,12 @@ class ObjectList:
     t_ns: int
     seq: int | None
     line: int | None
-    ids: tuple[str, ...]
-    classes: tuple[str, ...]
-    codes: tuple[int, ...]
+    codes: list[int]  # class codes (synonyms resolved) for matching
     rows: list[tuple[float, float, float, float, float, float]]  # distance, x, y, width, height, confidence
+    detections: list  # the validated objects, for ids and class names in traces (built on demand)
+    class_table: ClassTable
+    _ids: tuple[str, ...] | None = field(default=None, repr=False)
+    _classes: tuple[str, ...] | None = field(default=None, repr=False)
     _zones: tuple[RegionOfInterest, list[int]] | None = field(default=None, repr=False)
     _kept: dict[float | None, Kept] = field(default_factory=dict, repr=False)
 
@@ -81,22 +88,34 @@ class ObjectList:
             (hypot(o.x, o.y) if o.distance is None else o.distance, o.x, o.y, o.width, o.height, o.confidence)
             for o in objects
         ]
-        lookup = classes.lookup
-        names, codes = zip(*[lookup(o.class_) for o in objects], strict=True) if objects else ((), ())
         return cls(
             source=event.source,
             t=float(event.t),
             t_ns=to_ns(event.t),
             seq=event.seq,
             line=line,
-            ids=tuple([f"#{i}" if o.id is None else str(o.id) for i, o in enumerate(objects)]),
-            classes=names,
-            codes=codes,
+            codes=classes.codes([o.class_ for o in objects]),
             rows=rows,
+            detections=objects,
+            class_table=classes,
         )
 
     def __len__(self) -> int:
-        return len(self.ids)
+        return len(self.rows)
+
+    @property
+    def ids(self) -> tuple[str, ...]:
+        """Object ids as strings (``#index`` where the input gave none)."""
+        if self._ids is None:
+            self._ids = tuple([f"#{i}" if o.id is None else str(o.id) for i, o in enumerate(self.detections)])
+        return self._ids
+
+    @property
+    def classes(self) -> tuple[str, ...]:
+        """Canonical class names (after synonyms)."""
+        if self._classes is None:
+            self._classes = tuple(self.class_table.lookup(o.class_)[0] for o in self.detections)
+        return self._classes
 
     @property
     def attributes(self) -> np.ndarray:
@@ -107,9 +126,10 @@ class ObjectList:
         """Detections at or above a confidence floor (computed once per floor)."""
         kept = self._kept.get(floor)
         if kept is None:
-            index = [k for k, row in enumerate(self.rows) if floor is None or row[CONFIDENCE] >= floor]
-            by_x = sorted(index, key=lambda k: self.rows[k][X])
-            kept = self._kept[floor] = Kept(index, by_x, [self.rows[k][X] for k in by_x])
+            rows = self.rows
+            index = list(range(len(rows))) if floor is None else [k for k, row in enumerate(rows) if row[CONFIDENCE] >= floor]
+            ordered = sorted([(rows[k][X], k) for k in index])
+            kept = self._kept[floor] = Kept(index, [k for _, k in ordered], [x for x, _ in ordered])
         return kept
 
     def zones(self, roi: RegionOfInterest) -> list[int]:

@@ -214,7 +214,7 @@ class RegionOfInterest:
         switches to the vectorised form for long lists.
         """
         x0, reach_squared, zone_of = self.path.x0, self._reach_squared, self.zone_of
-        return [zone_of(r[1], r[2]) if (r[1] - x0) ** 2 + r[2] * r[2] <= reach_squared else OUTSIDE for r in rows]
+        return [zone_of(r[1], r[2]) if (d := r[1] - x0) * d + r[2] * r[2] <= reach_squared else OUTSIDE for r in rows]
 
     def zone_of(self, x: float, y: float) -> int:
         """Zone of one point in the vehicle frame (exact, in path coordinates).
@@ -223,7 +223,11 @@ class RegionOfInterest:
         precomputed in ``_test`` (limits already widened by the boundary tolerance).
         """
         clear_end, focus_start, focus_end, clear_hw, focus_hw, circumference, clear_disc, focus_disc = self._test
-        s, offset, r = self.path.coordinates(x, y)
+        path = self.path
+        if path.straight:  # path coordinates (Path.coordinates, inlined on the hot path)
+            s, offset, r = (x - path.x0 if path.heading0 == 0.0 else path.x0 - x), abs(y), None
+        else:
+            s, offset, r = path.coordinates(x, y)
         if s >= -BOUNDARY_TOLERANCE:
             if s <= clear_end and offset <= clear_hw:
                 return CLEAR
