@@ -304,9 +304,7 @@ def test_reelay_zero_width_windows():
     assert [theirs.update({"p": p})["value"] for p in [False, True, False]] == [False, False, False]
 
 
-def test_unsupported_semantics_is_a_clear_error():
-    with pytest.raises(FormulaError, match=r"piecewise .* not implemented yet"):
-        compile_formula("once p", semantics="piecewise")
+def test_unknown_semantics_is_a_clear_error():
     with pytest.raises(FormulaError, match="unknown time semantics 'dense'"):
         compile_formula("once p", semantics="dense")
 
@@ -374,3 +372,125 @@ def test_agrees_with_rtamt_discrete_time_offline(text, trace):
     expected = [robustness > 0 for _, robustness in spec.evaluate(data)]
     got = ours.evaluate(np.array(times), {"x": np.array(xs), **{a: np.array(signals[a]) for a in ATOMS}}).tolist()
     assert got == expected, (text, to_rtamt(ours.formula))
+
+
+# ---------------------------------------------------------------- piecewise (dense) semantics
+
+
+def dense_holds(node: fast.Node, g: int, grid: dict, t0: int) -> bool:
+    """The dense-time definitions on a 1 ms grid (samples and bounds are multiples of 10 ms,
+    so every stretch of constant truth contains grid points)."""
+    match node:
+        case fast.Const(value=v):
+            return v
+        case fast.Atom(name=n):
+            return grid[n](g)
+        case fast.Compare(signal=s, op=op, value=v):
+            x = grid[s](g)
+            return {"<": x < v, "<=": x <= v, ">": x > v, ">=": x >= v, "==": x == v, "!=": x != v}[op]
+        case fast.Not(operand=o):
+            return not dense_holds(o, g, grid, t0)
+        case fast.And(left=a, right=b):
+            return dense_holds(a, g, grid, t0) and dense_holds(b, g, grid, t0)
+        case fast.Or(left=a, right=b):
+            return dense_holds(a, g, grid, t0) or dense_holds(b, g, grid, t0)
+        case fast.Implies(left=a, right=b):
+            return (not dense_holds(a, g, grid, t0)) or dense_holds(b, g, grid, t0)
+        case fast.Prev(operand=o):  # the value just before
+            return g > t0 and dense_holds(o, g - 1, grid, t0)
+        case fast.Once(interval=iv, operand=o):
+            return any(_in_ms(iv, g - h) and dense_holds(o, h, grid, t0) for h in range(t0, g + 1))
+        case fast.Historically(interval=iv, operand=o):
+            return all(dense_holds(o, h, grid, t0) for h in range(t0, g + 1) if _in_ms(iv, g - h))
+        case fast.Since(interval=iv, left=a, right=b):
+            return any(
+                _in_ms(iv, g - h) and dense_holds(b, h, grid, t0) and all(dense_holds(a, k, grid, t0) for k in range(h + 1, g + 1))
+                for h in range(t0, g + 1)
+            )
+    raise TypeError(node)
+
+
+def _in_ms(interval, ms: int) -> bool:
+    return True if interval is None else interval.contains(ms * 1_000_000)
+
+
+def ten_ms_intervals():
+    ms = st.sampled_from([0, 10, 20, 30, 50])
+    return st.one_of(
+        st.none(),
+        st.tuples(ms, st.one_of(ms, st.none()), st.booleans(), st.booleans()).map(_interval_text).filter(bool),
+    )
+
+
+@st.composite
+def coarse_traces(draw):
+    n = draw(st.integers(1, 8))
+    gaps = [0, *draw(st.lists(st.sampled_from([0, 10, 20, 30]), min_size=n - 1, max_size=n - 1))]
+    t_ms = np.cumsum(gaps)
+    signals = {a: np.array(draw(st.lists(st.booleans(), min_size=n, max_size=n))) for a in ATOMS}
+    signals["x"] = np.array(draw(st.lists(st.sampled_from([0.0, 0.2, 0.5, 0.7, 1.0]), min_size=n, max_size=n)))
+    return t_ms, signals
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(formulas(windows=ten_ms_intervals, counting=False, max_leaves=4), coarse_traces())
+def test_piecewise_semantics_agrees_with_the_dense_definitions(text, trace):
+    t_ms, signals = trace
+    monitor = compile_formula(text, semantics="piecewise")
+    plain = {k: v.tolist() for k, v in signals.items()}
+
+    # a signal holds its last sample's value until the next sample (the last one at a repeated time wins)
+    def value_at(name):
+        return lambda g: plain[name][max(k for k in range(len(t_ms)) if t_ms[k] <= g)]
+
+    grid = {name: value_at(name) for name in plain}
+    t0 = int(t_ms[0])
+    expected = [dense_holds(monitor.formula, int(t_ms[i]), grid, t0) for i in range(len(t_ms))]
+    offline = monitor.evaluate(t_ms / 1000.0, signals).tolist()
+    assert offline == expected, text
+    online = [monitor.update(t_ms[i] / 1000.0, {k: v[i] for k, v in plain.items()}) for i in range(len(t_ms))]
+    last_of_instant = [i == len(t_ms) - 1 or t_ms[i + 1] != t_ms[i] for i in range(len(t_ms))]
+    assert [o for o, keep in zip(online, last_of_instant, strict=True) if keep] == [
+        e for e, keep in zip(expected, last_of_instant, strict=True) if keep
+    ], text
+
+
+def test_piecewise_sees_between_the_samples():
+    points = compile_formula("once[0 s, 50 ms] p")
+    dense = compile_formula("once[0 s, 50 ms] p", semantics="piecewise")
+    trace = [(0.0, False), (0.1, True), (0.2, False), (0.24, False), (0.26, False)]
+    assert [points.update(t, {"p": v}) for t, v in trace] == [False, True, False, False, False]
+    # p held from 0.1 s until 0.2 s, so at 0.24 s it held 40 ms ago
+    assert [dense.update(t, {"p": v}) for t, v in trace] == [False, True, True, True, False]
+
+
+def test_piecewise_rejects_count():
+    with pytest.raises(FormulaError, match="count is not defined in the piecewise semantics"):
+        compile_formula("count[0 s, 1 s] p > 2", semantics="piecewise")
+
+
+def test_count_counts_its_operand_not_the_comparison():
+    m = compile_formula("count[0 s, 1 s] p > 1")
+    assert fast.render(m.formula) == "count[0 s, 1 s] p > 1"
+    assert [m.update(k / 10, {"p": True}) for k in range(3)] == [False, True, True]
+    text = "count[0 s, 1 s] (x > 0.5) >= 2"
+    assert fast.render(parse_formula(text)) == text
+    assert fast.render(parse_formula(fast.render(parse_formula(text)))) == text  # rendering re-parses
+
+
+@settings(max_examples=300, deadline=None)
+@given(formulas())
+def test_rendering_re_parses_to_the_same_formula(text):
+    rendered = fast.render(parse_formula(text))
+    assert fast.render(parse_formula(rendered)) == rendered
+
+
+def test_piecewise_memory_stays_flat():
+    monitor = compile_formula("historically[0 s, 200 ms] (x > 0.5 -> once[10 ms, 50 ms] p) and (p since[20 ms, 1 s] q)", "piecewise")
+    rng = np.random.default_rng(2)
+    peak = 0
+    for k in range(50_000):
+        monitor.update(k * 0.01, {"x": float(rng.random()), "p": bool(rng.random() > 0.4), "q": bool(rng.random() > 0.7)})
+        if k % 500 == 0:
+            peak = max(peak, monitor.memory())
+    assert peak < 80

@@ -152,7 +152,8 @@ def render(node: Node) -> str:
         case Since(interval=i, left=l, right=r):
             return f"{_wrap(l)} since{i.render() if i else ''} {_wrap(r)}"
         case Count(interval=i, operand=o, op=op, value=v):
-            return f"count{i.render()} {_wrap(o)} {op} {v:g}"
+            operand = o.name if isinstance(o, Atom) else f"({render(o)})"  # the grammar counts an atom or (...)
+            return f"count{i.render()} {operand} {op} {v:g}"
         case And(left=l, right=r):
             return f"{_wrap(l)} and {_wrap(r)}"
         case Or(left=l, right=r):

@@ -9,10 +9,11 @@ import numpy as np
 
 from rvmon.temporal import ast
 from rvmon.temporal.automata import AtomOp, CompareOp, Operator, SignalError, build_network
+from rvmon.temporal.dense import DenseNetwork
 from rvmon.temporal.offline import evaluate as evaluate_offline
 from rvmon.temporal.parser import FormulaError, parse_formula
 
-SEMANTICS = ("points",)
+SEMANTICS = ("points", "piecewise")
 
 
 def to_ns(t: float) -> int:
@@ -28,15 +29,16 @@ class FormulaMonitor:
     """
 
     def __init__(self, formula: ast.Node, semantics: str = "points"):
-        if semantics == "piecewise":
-            raise FormulaError("the piecewise (dense-time) semantics is not implemented yet", 1, "semantics='points'")
         if semantics not in SEMANTICS:
             raise FormulaError(f"unknown time semantics '{semantics}'", 1, " or ".join(SEMANTICS))
         self.formula = formula
         self.semantics = semantics
         self.text = ast.render(formula)
         self.signals = frozenset(ast.signals(formula))
+        if semantics == "piecewise" and any(isinstance(n, ast.Count) for n in _walk(formula)):
+            raise FormulaError("count is not defined in the piecewise semantics (it counts instants)", 1, "semantics='points'")
         self.network: list[Operator] = build_network(formula)
+        self._dense = DenseNetwork(formula) if semantics == "piecewise" else None
         self._readers = [(k, op) for k, op in enumerate(self.network) if isinstance(op, (AtomOp, CompareOp))]
         self._steppers = [(k, op, op.inputs) for k, op in enumerate(self.network) if not isinstance(op, (AtomOp, CompareOp))]
         self.reset()
@@ -45,12 +47,19 @@ class FormulaMonitor:
         """Back to the empty trace."""
         for op in self.network:
             op.reset()
+        if self._dense is not None:
+            self._dense.reset()
         self._t: int | None = None
 
     def update(self, t: float, values: Mapping[str, bool | float]) -> bool:
         ns = to_ns(t)
         if self._t is not None and ns < self._t:
             raise ValueError(f"time goes backwards: {t} s is before the previous instant {self._t / 1e9} s")
+        if self._dense is not None:
+            value = self._dense.update(ns, values)
+            self.network[-1].value = value
+            self._t = ns
+            return value
         results = [False] * len(self.network)
         # Read every input before changing any state, so a bad valuation changes nothing.
         for k, op in self._readers:
@@ -64,6 +73,8 @@ class FormulaMonitor:
         t = np.round(np.asarray(times, dtype=np.float64) * 1e9).astype(np.int64)
         if len(t) and (np.diff(t) < 0).any():
             raise ValueError("times must be non-decreasing")
+        if self.semantics == "piecewise":
+            return _evaluate_dense(self.formula, t, signals)
         return evaluate_offline(self.formula, t, signals)
 
     @property
@@ -72,12 +83,16 @@ class FormulaMonitor:
 
     def memory(self) -> int:
         """Timestamps and bits held by all automata together."""
+        if self._dense is not None:
+            return self._dense.memory()
         return sum(op.memory() for op in self.network)
 
     def explain(self) -> dict:
         """For the latest instant: every sub-formula's value and the instants that witness it."""
         if self._t is None:
             raise ValueError("nothing to explain before the first update")
+        if self._dense is not None:  # the dense network reports the formula's value only
+            return {"t": self._t / 1e9, "formula": self.text, "operator": self.network[-1].kind, "value": self.network[-1].value}
         t = self._t
 
         def visit(k: int) -> dict:
@@ -132,6 +147,31 @@ class FormulaMonitor:
             for i in op.inputs:
                 lines.append(f"{indent}{prefix}{i} -> {prefix}{k};")
         return lines
+
+
+def _walk(node: ast.Node):
+    yield node
+    for child in ast.children(node):
+        yield from _walk(child)
+
+
+def _evaluate_dense(formula: ast.Node, t: np.ndarray, signals: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Piecewise semantics over a whole trace: the online network, sample by sample.
+
+    A sample followed by another at the same timestamp reports the value that
+    the later one gives that instant, as the dense semantics defines it.
+    """
+    names = sorted(ast.signals(formula))
+    for name in names:
+        if name not in signals:
+            raise SignalError(f"the trace has no signal '{name}'")
+    columns = {name: np.asarray(signals[name]).tolist() for name in names}
+    network = DenseNetwork(formula)
+    out = [network.update(int(ns), {name: columns[name][k] for name in names}) for k, ns in enumerate(t.tolist())]
+    for k in range(len(out) - 2, -1, -1):
+        if t[k] == t[k + 1]:
+            out[k] = out[k + 1]
+    return np.array(out, dtype=bool)
 
 
 def _seconds(value):
