@@ -84,10 +84,14 @@ def main() -> int:
         f"{'formula':<66} {'update/s':>10} {'evaluate/s':>11} {'reelay/s':>10} {'upd/reelay':>10} {'eval/reelay':>11}"
         f" {'rtamt on/s':>10} {'rtamt off/s':>11} {'upd/rtamt':>9} agree"
     )
+    # The same prepared samples (Python floats in dicts) go to every online monitor.
+    rows = [{"a": float(a[k]), "b": float(b[k])} for k in range(n)]
+    stamps = times.tolist()
     for ours_text, reelay_text, rtamt_text in FORMULAS:
         monitor = compile_formula(ours_text)
+        update = monitor.update
         start = time.perf_counter()
-        online = [monitor.update(times[k], {"a": a[k], "b": b[k]}) for k in range(n)]
+        online = [update(stamps[k], rows[k]) for k in range(n)]
         update_rate = n / (time.perf_counter() - start)
         start = time.perf_counter()
         offline = monitor.evaluate(times, {"a": a, "b": b})
@@ -96,9 +100,9 @@ def main() -> int:
         reelay_rate = float("nan")
         if reelay is not None:
             theirs = reelay.discrete_timed_monitor(pattern=reelay_text, condense=False)
-            rows = [{"a": float(a[k]), "b": float(b[k])} for k in range(n)]
+            step = theirs.update
             start = time.perf_counter()
-            results = [theirs.update(row)["value"] for row in rows]
+            results = [step(row)["value"] for row in rows]
             reelay_rate = n / (time.perf_counter() - start)
             agree &= results == online
         online_rate, offline_rate, rtamt_agree = rtamt_rates(rtamt_text, times, a, b, online)

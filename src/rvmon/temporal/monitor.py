@@ -10,6 +10,7 @@ import numpy as np
 from rvmon.temporal import ast
 from rvmon.temporal.automata import AtomOp, CompareOp, Operator, SignalError, build_network
 from rvmon.temporal.dense import DenseNetwork
+from rvmon.temporal.kernels import compile_kernel
 from rvmon.temporal.offline import evaluate as evaluate_offline
 from rvmon.temporal.parser import FormulaError, parse_formula
 
@@ -39,8 +40,10 @@ class FormulaMonitor:
             raise FormulaError("count is not defined in the piecewise semantics (it counts instants)", 1, "semantics='points'")
         self.network: list[Operator] = build_network(formula)
         self._dense = DenseNetwork(formula) if semantics == "piecewise" else None
-        self._readers = [(k, op) for k, op in enumerate(self.network) if isinstance(op, (AtomOp, CompareOp))]
-        self._steppers = [(k, op, op.inputs) for k, op in enumerate(self.network) if not isinstance(op, (AtomOp, CompareOp))]
+        kinds = {op.node.name: False for op in self.network if isinstance(op, AtomOp)}
+        kinds.update({op.node.signal: True for op in self.network if isinstance(op, CompareOp)})
+        self._signal_kinds = tuple(kinds.items())  # (name, numeric) of each signal read
+        self._kernel = compile_kernel(self.network)
         self.reset()
 
     def reset(self) -> None:
@@ -52,7 +55,7 @@ class FormulaMonitor:
         self._t: int | None = None
 
     def update(self, t: float, values: Mapping[str, bool | float]) -> bool:
-        ns = to_ns(t)
+        ns = round(t * 1_000_000_000)  # to_ns, inlined: this is the per-instant hot path
         if self._t is not None and ns < self._t:
             raise ValueError(f"time goes backwards: {t} s is before the previous instant {self._t / 1e9} s")
         if self._dense is not None:
@@ -60,14 +63,21 @@ class FormulaMonitor:
             self.network[-1].value = value
             self._t = ns
             return value
-        results = [False] * len(self.network)
-        # Read every input before changing any state, so a bad valuation changes nothing.
-        for k, op in self._readers:
-            results[k] = op.value = op.read(values)
-        for k, op, inputs in self._steppers:
-            results[k] = op.value = op.step(ns, [results[i] for i in inputs])
+        # Check every input before changing any state, so a bad valuation changes nothing.
+        for name, numeric in self._signal_kinds:
+            try:
+                value = values[name]
+            except KeyError:
+                raise SignalError(f"the valuation has no signal '{name}'") from None
+            cls = value.__class__
+            if numeric:
+                if (cls is not float and (cls is bool or not isinstance(value, (int, float)))) or value != value:
+                    raise SignalError(f"signal '{name}' must be a number, got {value!r}")
+            elif cls is not bool:
+                raise SignalError(f"signal '{name}' must be a boolean, got {value!r}")
+        value = self._kernel(ns, values)
         self._t = ns
-        return results[-1]
+        return value
 
     def evaluate(self, times, signals: Mapping[str, np.ndarray]) -> np.ndarray:
         t = np.round(np.asarray(times, dtype=np.float64) * 1e9).astype(np.int64)

@@ -26,14 +26,16 @@ def evaluate(formula: ast.Node, t: np.ndarray, signals: Mapping[str, np.ndarray]
     def window(interval: ast.Interval | None) -> tuple[np.ndarray, np.ndarray]:
         """For each instant i, the index range [lo, hi] of past instants j <= i in the window."""
         interval = interval or ast.Interval(0, None)
-        high = interval.closed_high
+        high, low = interval.closed_high, interval.closed_low
         lo = np.zeros(n, dtype=np.int64) if high is None else np.searchsorted(t, t - high, side="left")
-        hi = np.minimum(np.searchsorted(t, t - interval.closed_low, side="right") - 1, index)
+        # With a zero lower bound the window ends at i itself (j <= i); else at the last j with t_j <= t_i - low.
+        hi = index if low == 0 else np.minimum(np.searchsorted(t, t - low, side="right") - 1, index)
         return lo, hi
 
     def any_in(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        # prefix counts are non-decreasing, so an empty window (hi < lo) counts <= 0 by itself
         counts = np.concatenate([[0], np.cumsum(values, dtype=np.int64)])
-        return (hi >= lo) & (counts[np.maximum(hi, -1) + 1] - counts[lo] > 0)
+        return counts[hi + 1] - counts[lo] > 0
 
     def visit(node: ast.Node) -> np.ndarray:
         match node:
@@ -70,7 +72,7 @@ def evaluate(formula: ast.Node, t: np.ndarray, signals: Mapping[str, np.ndarray]
                 values = visit(o)
                 lo, hi = window(i)
                 counts = np.concatenate([[0], np.cumsum(values, dtype=np.int64)])
-                inside = np.where(hi >= lo, counts[np.maximum(hi, -1) + 1] - counts[lo], 0)
+                inside = np.maximum(counts[hi + 1] - counts[lo], 0)
                 return _COMPARE[op](inside, value)
             case ast.Since(interval=i, left=a, right=b):
                 left, right = visit(a), visit(b)
