@@ -74,7 +74,7 @@ def _interval_text(parts):
     return f"{opening}{low} ms, {'inf' if high is None else f'{high} ms'}{closing}"
 
 
-def formulas(windows=None, leaves=("x > 0.5", "x <= 0.2", "true", "false"), counting: bool = True, max_leaves: int = 6):
+def formulas(windows=None, leaves=("x > 0.5", "x <= 0.2", "true", "false"), counting: bool = True, max_leaves: int = 6, prev: bool = True):
     """Random formulas in our syntax over ATOMS and x, with windows drawn from ``windows``."""
     windows = windows or intervals
     leaf = st.one_of(st.sampled_from(ATOMS), st.sampled_from(list(leaves)))
@@ -82,7 +82,7 @@ def formulas(windows=None, leaves=("x > 0.5", "x <= 0.2", "true", "false"), coun
     def extend(inner):
         options = [
             inner.map(lambda f: f"not ({f})"),
-            inner.map(lambda f: f"prev ({f})"),
+            *([inner.map(lambda f: f"prev ({f})")] if prev else []),
             st.tuples(windows(), inner).map(lambda x: f"once{x[0] or ''} ({x[1]})"),
             st.tuples(windows(), inner).map(lambda x: f"historically{x[0] or ''} ({x[1]})"),
             st.tuples(inner, windows(), inner).map(lambda x: f"({x[0]}) since{x[1] or ''} ({x[2]})"),
@@ -494,3 +494,109 @@ def test_piecewise_memory_stays_flat():
         if k % 500 == 0:
             peak = max(peak, monitor.memory())
     assert peak < 80
+
+
+def to_reelay_dense(node: fast.Node) -> str:
+    """Reelay's dense-time syntax: bounds in seconds."""
+
+    def bounds(iv) -> str:
+        if iv is None:
+            return ""
+        low = iv.closed_low / 1e9
+        return f"[{low}:]" if iv.closed_high is None else f"[{low}:{iv.closed_high / 1e9}]"
+
+    match node:
+        case fast.Atom(name=n):
+            return f"{{{n}}}"
+        case fast.Compare(signal=s, op=op, value=v):
+            return f"{{{s} {op} {v}}}"
+        case fast.Not(operand=o):
+            return f"not ({to_reelay_dense(o)})"
+        case fast.And(left=a, right=b):
+            return f"({to_reelay_dense(a)}) and ({to_reelay_dense(b)})"
+        case fast.Or(left=a, right=b):
+            return f"({to_reelay_dense(a)}) or ({to_reelay_dense(b)})"
+        case fast.Implies(left=a, right=b):
+            return f"({to_reelay_dense(a)}) implies ({to_reelay_dense(b)})"
+        case fast.Once(interval=iv, operand=o):
+            return f"once{bounds(iv)}({to_reelay_dense(o)})"
+        case fast.Historically(interval=iv, operand=o):
+            return f"historically{bounds(iv)}({to_reelay_dense(o)})"
+        case fast.Since(interval=iv, left=a, right=b):
+            since = f"({to_reelay_dense(a)}) since{bounds(iv)} ({to_reelay_dense(b)})"
+            # Reelay's dense since needs the witness strictly in the past; ours (as in its
+            # discrete monitors and the definition in docs/temporal.md) also takes q now.
+            if iv is None or iv.closed_low == 0:
+                return f"({to_reelay_dense(b)}) or ({since})"
+            return since
+    raise TypeError(node)
+
+
+@st.composite
+def seven_ms_traces(draw):
+    """Samples at multiples of 7 ms: window ends (multiples of 10 ms, < 70 ms) never meet a sample."""
+    n = draw(st.integers(2, 12))
+    gaps = draw(st.lists(st.sampled_from([7, 14, 21]), min_size=n - 1, max_size=n - 1))
+    t_ms = np.cumsum([0, *gaps])
+    signals = {a: draw(st.lists(st.booleans(), min_size=n, max_size=n)) for a in ATOMS}
+    signals["x"] = draw(st.lists(st.sampled_from([0.0, 0.2, 0.5, 0.7, 1.0]), min_size=n, max_size=n))
+    return t_ms, signals
+
+
+def single_temporal_formulas():
+    """One temporal operator over a boolean combination of atoms. Beyond that, Reelay 25.0.0's
+    dense monitors depart from the definitions (see test_reelay_dense_defects)."""
+    leaf = st.one_of(st.sampled_from(ATOMS), st.sampled_from(["x > 0.5", "x <= 0.2"]))
+    boolean = st.recursive(
+        leaf,
+        lambda inner: st.one_of(
+            inner.map(lambda f: f"not ({f})"),
+            st.tuples(inner, st.sampled_from(["and", "or", "->"]), inner).map(lambda x: f"({x[0]}) {x[1]} ({x[2]})"),
+        ),
+        max_leaves=3,
+    )
+    return st.one_of(
+        st.tuples(closed_intervals(), boolean).map(lambda x: f"once{x[0] or ''} ({x[1]})"),
+        st.tuples(closed_intervals(), boolean).map(lambda x: f"historically{x[0] or ''} ({x[1]})"),
+        st.tuples(boolean, closed_intervals(), boolean).map(lambda x: f"({x[0]}) since{x[1] or ''} ({x[2]})"),
+    )
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(single_temporal_formulas(), seven_ms_traces())
+def test_piecewise_agrees_with_reelay_dense_time(text, trace):
+    t_ms, signals = trace
+    ours = compile_formula(text, semantics="piecewise")
+    theirs = reelay.dense_timed_monitor(pattern=to_reelay_dense(ours.formula))
+    changes: list[tuple[float, bool]] = []
+    values = []
+    for i, t in enumerate(t_ms.tolist()):
+        sample = {k: v[i] for k, v in signals.items()}
+        values.append(ours.update(t / 1000, sample))
+        changes += [(c["time"], c["value"]) for c in theirs.update({"time": t / 1000, **sample})]
+    # Reelay reports each segment when the next sample arrives: the last sample stays open.
+    for i, t in enumerate(t_ms.tolist()[:-1]):
+        expected = [v for time, v in changes if time <= t / 1000 + 1e-6][-1]
+        assert values[i] == expected, (text, i)
+
+
+def test_reelay_dense_defects():
+    """Disagreements found with Reelay 25.0.0's dense monitors; ours follow the definitions.
+
+    p held on [7, 14) ms, so `p or once[10 ms, inf) p` is false on [14, 17) ms and true
+    from 17 ms; Reelay reports it true from 7 ms without the false gap. Likewise, with q
+    held on [14, 21) ms, `(once[0 ms, 10 ms] q) since q` holds at 28 ms (the left side
+    holds on [14, 31) ms); Reelay says it does not.
+    """
+    trace = [(0.0, False), (0.007, True), (0.014, False), (0.021, False), (0.028, False)]
+    ours = compile_formula("p or once[10 ms, inf] p", semantics="piecewise")
+    assert [ours.update(t, {"p": v}) for t, v in trace] == [False, True, False, True, True]
+    theirs = reelay.dense_timed_monitor(pattern="({p}) or (once[0.01:]({p}))")
+    changes = [c for t, v in trace for c in theirs.update({"time": t, "p": v})]
+    assert [(round(c["time"], 3), c["value"]) for c in changes] == [(0.0, False), (0.007, True)]
+    nested = [(0.0, False), (0.007, False), (0.014, True), (0.021, False), (0.028, False), (0.035, False)]
+    ours = compile_formula("(once[0 ms, 10 ms] q) since q", semantics="piecewise")
+    assert [ours.update(t, {"q": v}) for t, v in nested][4] is True
+    theirs = reelay.dense_timed_monitor(pattern="({q}) or ((once[0:0.01]({q})) since ({q}))")
+    changes = [c for t, v in nested for c in theirs.update({"time": t, "q": v})]
+    assert [v for time, v in ((c["time"], c["value"]) for c in changes) if time <= 0.028 + 1e-6][-1] is False
