@@ -112,7 +112,81 @@ def main() -> int:
             f"{update_rate / reelay_rate:>9.2f}x {evaluate_rate / reelay_rate:>10.1f}x "
             f"{online_rate:>10.0f} {offline_rate:>11.0f} {update_rate / online_rate:>8.1f}x {agree}"
         )
+    dense(times, a, b, rows, stamps)
     return 0
+
+
+DENSE_SAMPLES = 200_000  # the online dense monitors are slower; they run on a prefix
+
+
+def dense(times, a, b, rows, stamps) -> None:
+    """The piecewise semantics beside Reelay's dense-time monitor (formulas without prev)."""
+    try:
+        import reelay
+    except ImportError:  # pragma: no cover
+        return
+    n = min(DENSE_SAMPLES, len(stamps))
+    print(f"\npiecewise (dense time); online monitors on the first {n} samples")
+    print(f"{'formula':<66} {'update/s':>10} {'evaluate/s':>11} {'reelay/s':>10} {'upd/reelay':>10} {'eval/reelay':>11} agree")
+    for ours_text, _, _ in FORMULAS:
+        if "prev" in ours_text:
+            continue  # Reelay's dense monitors have no prev
+        monitor = compile_formula(ours_text, semantics="piecewise")
+        start = time.perf_counter()
+        online = [monitor.update(stamps[k], rows[k]) for k in range(n)]
+        update_rate = n / (time.perf_counter() - start)
+        start = time.perf_counter()
+        offline = monitor.evaluate(times, {"a": a, "b": b})
+        evaluate_rate = len(times) / (time.perf_counter() - start)
+        theirs = reelay.dense_timed_monitor(pattern=_reelay_dense(monitor.formula))
+        start = time.perf_counter()
+        changes = [c for k in range(n) for c in theirs.update({"time": stamps[k], **rows[k]})]
+        reelay_rate = n / (time.perf_counter() - start)
+        agree = online == offline[:n].tolist() and _dense_agree(changes, stamps[: n - 1], online)
+        print(
+            f"{ours_text:<66} {update_rate:>10.0f} {evaluate_rate:>11.0f} {reelay_rate:>10.0f} "
+            f"{update_rate / reelay_rate:>9.2f}x {evaluate_rate / reelay_rate:>10.1f}x {agree}"
+        )
+
+
+def _reelay_dense(node) -> str:
+    from rvmon.temporal import ast
+
+    def bounds(iv):
+        if iv is None:
+            return ""
+        return f"[{iv.closed_low / 1e9}:]" if iv.closed_high is None else f"[{iv.closed_low / 1e9}:{iv.closed_high / 1e9}]"
+
+    match node:
+        case ast.Compare(signal=s, op=op, value=v):
+            return f"{{{s} {op} {v}}}"
+        case ast.Atom(name=n):
+            return f"{{{n}}}"
+        case ast.Not(operand=o):
+            return f"not ({_reelay_dense(o)})"
+        case ast.And(left=x, right=y):
+            return f"({_reelay_dense(x)}) and ({_reelay_dense(y)})"
+        case ast.Or(left=x, right=y):
+            return f"({_reelay_dense(x)}) or ({_reelay_dense(y)})"
+        case ast.Implies(left=x, right=y):
+            return f"({_reelay_dense(x)}) implies ({_reelay_dense(y)})"
+        case ast.Once(interval=iv, operand=o):
+            return f"once{bounds(iv)}({_reelay_dense(o)})"
+        case ast.Historically(interval=iv, operand=o):
+            return f"historically{bounds(iv)}({_reelay_dense(o)})"
+        case ast.Since(interval=iv, left=x, right=y):
+            since = f"({_reelay_dense(x)}) since{bounds(iv)} ({_reelay_dense(y)})"
+            return f"({_reelay_dense(y)}) or ({since})" if iv is None or iv.closed_low == 0 else since
+    raise TypeError(node)
+
+
+def _dense_agree(changes, stamps, ours) -> bool:
+    """Reelay reports each segment when the next sample arrives; compare at every sample but the last."""
+    times = [c["time"] for c in changes]
+    values = [c["value"] for c in changes]
+    import bisect
+
+    return all(values[bisect.bisect_right(times, t + 1e-6) - 1] == ours[k] for k, t in enumerate(stamps))
 
 
 if __name__ == "__main__":

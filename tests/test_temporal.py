@@ -600,3 +600,16 @@ def test_reelay_dense_defects():
     theirs = reelay.dense_timed_monitor(pattern="({q}) or ((once[0:0.01]({q})) since ({q}))")
     changes = [c for t, v in nested for c in theirs.update({"time": t, "q": v})]
     assert [v for time, v in ((c["time"], c["value"]) for c in changes) if time <= 0.028 + 1e-6][-1] is False
+
+
+@settings(max_examples=500, deadline=None)
+@given(formulas(counting=False), traces())
+def test_piecewise_update_and_evaluate_agree(text, trace):
+    times, signals = trace
+    monitor = compile_formula(text, semantics="piecewise")
+    offline = monitor.evaluate(times, signals).tolist()
+    online = [monitor.update(times[i], {k: v[i].item() for k, v in signals.items()}) for i in range(len(times))]
+    # online answers each sample as it comes; a later sample at the same instant has the last word
+    for i in range(len(times)):
+        if i == len(times) - 1 or times[i + 1] != times[i]:
+            assert online[i] == offline[i], (text, i)

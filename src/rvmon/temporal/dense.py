@@ -182,6 +182,8 @@ class DenseNetwork:
 
     def reset(self) -> None:
         self.root = _build(self.formula)
+        # only these carry state between segments (windows, or the last value for prev)
+        self._stateful = [n for n in _nodes(self.root) if isinstance(n.node, ast.Once | ast.Historically | ast.Since | ast.Prev)]
         self._t: int | None = None
         self._values: Mapping | None = None
         self._before: tuple | None = None  # (root, t, values) just before the last instant
@@ -190,9 +192,9 @@ class DenseNetwork:
         _validate(self.formula, values)  # read everything first: a bad valuation changes nothing
         if self._t is not None and ns == self._t:
             # A second sample at the same instant replaces the first one there.
-            _restore(self.root, self._before[0])
+            _restore(self._stateful, self._before[0])
             self._t, self._values = self._before[1], self._before[2]
-        self._before = (_snapshot(self.root), self._t, self._values)
+        self._before = (_snapshot(self._stateful), self._t, self._values)
         start = self._t is None
         lo = ns if start else self._t + 1
         runs = self.root.step(lo, ns, start, values, None if start else self._values)
@@ -215,12 +217,12 @@ def _nodes(root: _Node) -> list[_Node]:
     return out
 
 
-def _snapshot(root: _Node) -> list:
-    return [([list(w) for w in n.windows.items], n.last) for n in _nodes(root)]
+def _snapshot(nodes: list[_Node]) -> list:
+    return [([list(w) for w in n.windows.items], n.last) for n in nodes]
 
 
-def _restore(root: _Node, state: list) -> None:
-    for node, (windows, last) in zip(_nodes(root), state, strict=True):
+def _restore(nodes: list[_Node], state: list) -> None:
+    for node, (windows, last) in zip(nodes, state, strict=True):
         node.windows.items = [list(w) for w in windows]
         node.last = last
 

@@ -10,6 +10,7 @@ import numpy as np
 from rvmon.temporal import ast
 from rvmon.temporal.automata import AtomOp, CompareOp, Operator, SignalError, build_network
 from rvmon.temporal.dense import DenseNetwork
+from rvmon.temporal.dense_offline import evaluate as evaluate_dense
 from rvmon.temporal.kernels import compile_kernel
 from rvmon.temporal.offline import evaluate as evaluate_offline
 from rvmon.temporal.parser import FormulaError, parse_formula
@@ -84,7 +85,7 @@ class FormulaMonitor:
         if len(t) and (np.diff(t) < 0).any():
             raise ValueError("times must be non-decreasing")
         if self.semantics == "piecewise":
-            return _evaluate_dense(self.formula, t, signals)
+            return evaluate_dense(self.formula, t, signals)
         return evaluate_offline(self.formula, t, signals)
 
     @property
@@ -163,25 +164,6 @@ def _walk(node: ast.Node):
     yield node
     for child in ast.children(node):
         yield from _walk(child)
-
-
-def _evaluate_dense(formula: ast.Node, t: np.ndarray, signals: Mapping[str, np.ndarray]) -> np.ndarray:
-    """Piecewise semantics over a whole trace: the online network, sample by sample.
-
-    A sample followed by another at the same timestamp reports the value that
-    the later one gives that instant, as the dense semantics defines it.
-    """
-    names = sorted(ast.signals(formula))
-    for name in names:
-        if name not in signals:
-            raise SignalError(f"the trace has no signal '{name}'")
-    columns = {name: np.asarray(signals[name]).tolist() for name in names}
-    network = DenseNetwork(formula)
-    out = [network.update(int(ns), {name: columns[name][k] for name in names}) for k, ns in enumerate(t.tolist())]
-    for k in range(len(out) - 2, -1, -1):
-        if t[k] == t[k + 1]:
-            out[k] = out[k + 1]
-    return np.array(out, dtype=bool)
 
 
 def _seconds(value):
