@@ -171,3 +171,41 @@ def test_never_silent_with_every_scope(model_car_text, scope):
     (temporal,) = rvmon.parse_spec(text, "x.rv").temporal
     core = "age(camera) <= 0.15"
     assert temporal.formula == (core if SCOPES[scope] is None else f"{SCOPES[scope]} -> {core}")
+
+
+ISSUE_EXAMPLE = """
+requirement SR-2 "Tolerated" mitigates H-01:
+  SR-1 may be inconsistent for at most 200 ms
+requirement SR-3 "Alive":
+  the lidar must never be silent for more than 300 ms
+mode control:
+  initially nominal
+  from nominal to degraded when SR-2 is violated
+  from any mode to minimal risk when SR-3 is violated
+  from degraded to nominal when SR-1 has been consistent for 2 s
+"""
+
+
+def test_modes_may_be_left_implicit_as_in_the_issue(model_car_text):
+    spec = rvmon.parse_spec(model_car_text + ISSUE_EXAMPLE, "issue.rv")
+    assert spec.modes.modes == ("nominal", "degraded", "minimal risk")
+    out = list(rvmon.compile(spec).run(rvmon.read_events(SCENARIO)))
+    assert [(c.t, c.target) for c in out if isinstance(c, ModeChange)] == [(2.2125, "degraded"), (4.6455, "nominal")]
+
+
+def test_semantics_chosen_per_requirement(model_car_text):
+    text = model_car_text + (
+        'requirement SR-8 "Dense":\n  formula: "once[0 s, 50 ms] inconsistent(SR-1)" with piecewise semantics\n'
+        'requirement SR-9 "Points":\n  formula "once[0 s, 50 ms] inconsistent(SR-1)", with points semantics\n'
+    )
+    spec = rvmon.parse_spec(text, "x.rv")
+    assert [(t.id, t.semantics) for t in spec.temporal] == [("SR-8", "piecewise"), ("SR-9", "points")]
+    monitor = rvmon.compile(spec)
+    assert [t.monitor.semantics for t in monitor.temporal] == ["piecewise", "points"]
+    out = list(monitor.run(rvmon.read_events(SCENARIO)))
+    dense = [r.verdict.value for r in out if isinstance(r, rvmon.Verdict) and r.requirement == "SR-8"]
+    points = [r.verdict.value for r in out if isinstance(r, rvmon.Verdict) and r.requirement == "SR-9"]
+    assert "satisfied" in dense and "violated" in dense and len(dense) == len(points)
+    bad = model_car_text + 'requirement SR-8 "x":\n  SR-1 may be inconsistent at most 3 times within 1 s with piecewise semantics\n'
+    with pytest.raises(rvmon.SpecError, match="no meaning in the piecewise semantics"):
+        rvmon.parse_spec(bad, "x.rv")

@@ -72,7 +72,8 @@ def describe_spec(spec: Spec) -> str:
         sources = " and ".join(req.sources)
         lines.append(f"  requirement {req.id} ({hazards}): {sources} must match one-to-one inside the ROI: {', '.join(parts)}{floor}")
     for t in spec.temporal:
-        lines.append(f"  requirement {t.id} (line {t.line}): {t.formula}")
+        semantics = "" if t.semantics == "points" else f" [{t.semantics} semantics]"
+        lines.append(f"  requirement {t.id} (line {t.line}): {t.formula}{semantics}")
     if spec.modes is not None:
         m = spec.modes
         lines.append(f"  mode control: modes {', '.join(m.modes)}; initially {m.initial}")

@@ -98,6 +98,7 @@ class TemporalRequirement(_Node):
     verdict: str | None = None
     duration: float | None = Field(default=None, description="seconds")
     times: int | None = None
+    semantics: Literal["points", "piecewise"] = "points"
     line: int
 
 
@@ -112,7 +113,7 @@ class Transition(_Node):
 
 
 class ModeControl(_Node):
-    modes: tuple[str, ...]
+    modes: tuple[str, ...] = Field(description="declared, or else as named by the transitions")
     initial: str
     transitions: tuple[Transition, ...]
     line: int

@@ -32,7 +32,7 @@ class CompiledTemporal:
 
     @classmethod
     def build(cls, requirement: ir.TemporalRequirement) -> CompiledTemporal:
-        return cls(requirement, compile_formula(requirement.formula))
+        return cls(requirement, compile_formula(requirement.formula, requirement.semantics))
 
     @property
     def needs_ego(self) -> bool:
@@ -41,6 +41,8 @@ class CompiledTemporal:
     def step(self, t: float, values: dict, ego_fresh: bool, trigger: dict) -> Verdict:
         req = self.requirement
         trace: dict = {"formula": self.monitor.text, "spec_line": req.line}
+        if req.semantics != "points":
+            trace["semantics"] = req.semantics
         if self.needs_ego and not ego_fresh:
             trace["missing"] = ["ego"]
             return Verdict(t, req.id, VerdictValue.NO_DATA, trigger, trace)

@@ -176,6 +176,8 @@ class TemporalRequirement:
     clause: TemporalClause
     pos: Pos
     id_pos: Pos
+    semantics: str = "points"
+    semantics_pos: Pos | None = None
 
 
 @dataclass(frozen=True, slots=True)

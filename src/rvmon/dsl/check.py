@@ -383,6 +383,13 @@ def _check_temporal(checker: _Checker, node: ast.TemporalRequirement, hazards: l
         formula = patterns.never_silent(target, duration, scope)
     elif clause.kind == "formula":
         formula = _check_formula(checker, clause.formula, clause.formula_pos, names)
+    if ok and formula is not None and node.semantics == "piecewise" and "count[" in formula:
+        checker.error(
+            "counting instants ('at most N times', count[...]) has no meaning in the piecewise semantics",
+            node.semantics_pos or node.pos,
+            "'with points semantics'",
+        )
+        ok = False
     if not ok or formula is None:
         return None
     return checker.node(
@@ -397,6 +404,7 @@ def _check_temporal(checker: _Checker, node: ast.TemporalRequirement, hazards: l
         verdict=clause.verdict,
         duration=duration,
         times=clause.times,
+        semantics=node.semantics,
         line=node.pos.line,
     )
 
@@ -442,9 +450,11 @@ def _check_modes(checker: _Checker, node: ast.ModeControl, names: _Names) -> ir.
             checker.error(f"mode '{ref.name}' is declared twice", ref.pos)
         else:
             modes.append(ref.name)
-    if not modes:
-        checker.error("mode control declares no modes", node.pos, "'modes nominal, degraded and minimal risk'")
-        return None
+    declared = bool(modes)
+    if not declared:
+        # Without a 'modes' line the modes are those the clauses name, in order of appearance.
+        named = [r.name for r in node.initial] + [m for tr in node.transitions for m in (tr.source, tr.target) if m]
+        modes = list(dict.fromkeys(named))
     if len(node.initial) != 1:
         where = node.initial[1].pos if len(node.initial) > 1 else node.pos
         checker.error("mode control needs exactly one initial mode", where, "'initially <mode>'")
@@ -519,7 +529,11 @@ def _check_reachable(checker: _Checker, node: ast.ModeControl, modes: list[str],
             if (tr.source is None or tr.source == mode) and tr.target not in reached:
                 reached.add(tr.target)
                 frontier.append(tr.target)
-    for ref in node.modes:
+    mentions = list(node.modes) or [
+        *node.initial,
+        *(ast.Ref(name, pos) for tr in node.transitions for name, pos in ((tr.source, tr.source_pos), (tr.target, tr.target_pos)) if name),
+    ]
+    for ref in mentions:
         if ref.name not in reached:
             checker.error(f"mode '{ref.name}' can never be reached from '{initial}'", ref.pos, "a transition into it")
             reached.add(ref.name)

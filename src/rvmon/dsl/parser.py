@@ -140,15 +140,22 @@ class _ToAst(Transformer):
         rid, title, *rest = items
         mitigates = rest[0] if len(rest) == 2 else ()
         body = rest[-1]
-        if not isinstance(body[1], ast.TemporalClause):  # the consistency sentence
+        if len(body) == 2:  # the consistency sentence: (subject, sources)
             subject, sources = body
             return ast.Requirement(str(rid), _string(title), mitigates, subject, sources, _pos(meta), _pos(rid))
-        scope, clause = body
-        return ast.TemporalRequirement(str(rid), _string(title), mitigates, scope, clause, _pos(meta), _pos(rid))
+        scope, clause, semantics = body
+        name, where = semantics if semantics else ("points", None)
+        return ast.TemporalRequirement(str(rid), _string(title), mitigates, scope, clause, _pos(meta), _pos(rid), name, where)
 
     # temporal requirements ---------------------------------------------------
     def temporal_sentence(self, meta, items):
-        return (items[0], items[1]) if len(items) == 2 else (None, items[0])
+        scope = items[0] if isinstance(items[0], ast.Scope) else None
+        clause = next(i for i in items if isinstance(i, ast.TemporalClause))
+        semantics = next((i for i in items if isinstance(i, tuple)), None)
+        return scope, clause, semantics
+
+    def time_semantics(self, meta, items):
+        return (str(items[0]), _pos(meta))
 
     def scope(self, meta, items):
         signal, comparison, quantity = items
