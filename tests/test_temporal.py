@@ -613,3 +613,14 @@ def test_piecewise_update_and_evaluate_agree(text, trace):
     for i in range(len(times)):
         if i == len(times) - 1 or times[i + 1] != times[i]:
             assert online[i] == offline[i], (text, i)
+
+
+def test_piecewise_explain_gives_every_sub_formula_value():
+    m = compile_formula("once[0 s, 50 ms] p and not q", semantics="piecewise")
+    m.update(0.0, {"p": True, "q": False})
+    m.update(0.04, {"p": False, "q": False})
+    explanation = m.explain()
+    assert explanation["value"] is True and explanation["t"] == 0.04
+    once, not_q = explanation["children"]
+    assert (once["formula"], once["value"]) == ("once[0 s, 50 ms] p", True)
+    assert once["children"][0]["value"] is False and not_q["value"] is True

@@ -83,9 +83,15 @@ class _Node:
         self.node, self.children = node, children
         self.windows = _Windows()
         self.last: bool | None = None  # prev: the input's value at the end of the last segment
+        self.value = False  # at the latest instant, for explain()
 
     def step(self, lo: int, hi: int, start: bool, values, previous) -> list[Run]:
         """Runs over [lo, hi]; ``start``: lo is the first instant of the trace."""
+        runs = self._step(lo, hi, start, values, previous)
+        self.value = runs[-1][2]
+        return runs
+
+    def _step(self, lo: int, hi: int, start: bool, values, previous) -> list[Run]:
         node = self.node
         match node:
             case ast.Const(value=v):
@@ -200,6 +206,17 @@ class DenseNetwork:
         runs = self.root.step(lo, ns, start, values, None if start else self._values)
         self._t, self._values = ns, dict(values)
         return runs[-1][2]
+
+    def explain(self) -> dict:
+        """Every sub-formula's value at the latest instant (the dense network keeps no witnesses)."""
+
+        def visit(n: _Node) -> dict:
+            entry = {"formula": ast.render(n.node), "value": n.value}
+            if n.children:
+                entry["children"] = [visit(c) for c in n.children]
+            return entry
+
+        return visit(self.root)
 
     def memory(self) -> int:
         def size(n: _Node) -> int:

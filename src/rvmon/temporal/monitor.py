@@ -102,8 +102,8 @@ class FormulaMonitor:
         """For the latest instant: every sub-formula's value and the instants that witness it."""
         if self._t is None:
             raise ValueError("nothing to explain before the first update")
-        if self._dense is not None:  # the dense network reports the formula's value only
-            return {"t": self._t / 1e9, "formula": self.text, "operator": self.network[-1].kind, "value": self.network[-1].value}
+        if self._dense is not None:  # sub-formula values; the dense network keeps no witnesses
+            return {"t": self._t / 1e9, **self._dense.explain()}
         t = self._t
 
         def visit(k: int) -> dict:
