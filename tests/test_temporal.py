@@ -624,3 +624,20 @@ def test_piecewise_explain_gives_every_sub_formula_value():
     once, not_q = explanation["children"]
     assert (once["formula"], once["value"]) == ("once[0 s, 50 ms] p", True)
     assert once["children"][0]["value"] is False and not_q["value"] is True
+
+
+def test_piecewise_explain_names_witnessing_instants():
+    m = compile_formula("once[0 s, 50 ms] p", semantics="piecewise")
+    m.update(0.0, {"p": False})
+    m.update(0.01, {"p": True})
+    m.update(0.02, {"p": False})
+    m.update(0.05, {"p": False})
+    # p held on [10 ms, 20 ms): at 50 ms some instant in [10 ms, 20 ms) witnesses it
+    between = m.explain()["witness"]["between"]
+    assert between[0] == pytest.approx(0.01) and between[1] == pytest.approx(0.02 - 1e-9)
+    h = compile_formula("historically[0 s, 50 ms] p", semantics="piecewise")
+    h.update(0.0, {"p": True})
+    h.update(0.01, {"p": False})
+    h.update(0.03, {"p": True})
+    assert h.explain()["value"] is False
+    assert h.explain()["witness"]["failed"]["between"] == pytest.approx([0.01, 0.03 - 1e-9])

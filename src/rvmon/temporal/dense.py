@@ -47,24 +47,33 @@ def _combine(a: list[Run], b: list[Run], op) -> list[Run]:
 
 
 class _Windows:
-    """Disjoint sorted integer intervals at which a once/since result holds."""
+    """Disjoint sorted integer intervals [lo, hi] at which a once/since result holds, each with
+    the span [first, last] of the instants sigma that produced it (for witnesses)."""
 
     def __init__(self):
         self.items: list[list] = []
 
-    def add(self, lo: int, hi: int | None) -> None:
+    def add(self, lo: int, hi: int | None, first: int, last: int) -> None:
         if self.items and (self.items[-1][1] is None or lo <= self.items[-1][1] + 1):
-            last = self.items[-1]
-            if last[1] is not None:
-                last[1] = None if hi is None else max(last[1], hi)
+            window = self.items[-1]
+            if window[1] is not None:
+                window[1] = None if hi is None else max(window[1], hi)
+            window[3] = last
             return
-        self.items.append([lo, hi])
+        self.items.append([lo, hi, first, last])
+
+    def witness(self, t: int, low: int, high: int | None) -> list[int] | None:
+        """Some sigma in [first, last] with t - sigma in [low, high], as a range [from, to]."""
+        for lo, hi, first, last in self.items:
+            if lo <= t and (hi is None or t <= hi):
+                return [first if high is None else max(first, t - high), min(last, t - low)]
+        return None
 
     def runs(self, lo: int, hi: int) -> list[Run]:
         """The result over [lo, hi], dropping windows that ended before lo."""
         self.items = [w for w in self.items if w[1] is None or w[1] >= lo]
         out, t = [], lo
-        for wlo, whi in self.items:
+        for wlo, whi, _, _ in self.items:
             if wlo > hi:
                 break
             start, end = max(wlo, t), hi if whi is None else min(whi, hi)
@@ -136,7 +145,7 @@ class _Node:
         low, high = interval.closed_low, interval.closed_high
         for a, b, v in runs:
             if v:
-                self.windows.add(a + low, None if high is None else b + high)
+                self.windows.add(a + low, None if high is None else b + high, a, b)
         return self.windows.runs(lo, hi)
 
     def _since(self, interval, left, right, lo, hi) -> list[Run]:
@@ -149,10 +158,10 @@ class _Node:
                 out.append((a, b, q and low == 0))
                 self.windows.items.clear()
                 if q:
-                    self.windows.add(b + low, None if high is None else b + high)
+                    self.windows.add(b + low, None if high is None else b + high, b, b)
                 continue
             if q:
-                self.windows.add(a + low, None if high is None else b + high)
+                self.windows.add(a + low, None if high is None else b + high, a, b)
             out.extend(self.windows.runs(a, b))
         return _merge(out)
 
@@ -208,15 +217,31 @@ class DenseNetwork:
         return runs[-1][2]
 
     def explain(self) -> dict:
-        """Every sub-formula's value at the latest instant (the dense network keeps no witnesses)."""
+        """Every sub-formula's value at the latest instant, with the instants that witness it."""
 
         def visit(n: _Node) -> dict:
             entry = {"formula": ast.render(n.node), "value": n.value}
+            witness = self._witness(n)
+            if witness is not None:
+                entry["witness"] = witness
             if n.children:
                 entry["children"] = [visit(c) for c in n.children]
             return entry
 
         return visit(self.root)
+
+    def _witness(self, n: _Node) -> dict | None:
+        node, t = n.node, self._t
+        if not isinstance(node, ast.Once | ast.Historically | ast.Since) or t is None:
+            return None
+        interval = node.interval or ast.Interval(0, None)
+        span = n.windows.witness(t, interval.closed_low, interval.closed_high)
+        if span is None:
+            return None
+        seconds = [x / 1e9 for x in span]
+        if isinstance(node, ast.Historically):  # its windows hold the failures of the operand
+            return None if n.value else {"failed": {"between": seconds}}
+        return {"between": seconds} if n.value else None
 
     def memory(self) -> int:
         def size(n: _Node) -> int:
