@@ -215,8 +215,8 @@ class Monitor:
                 "stamp": current.t,
                 "seq": current.seq,
                 "line": current.line,
-                "age": _seconds(age),
-                "objects": len(current),
+                "age": age / 1e9,
+                "objects": len(current.rows),
             }
             if age >= self._stale_ns[name]:
                 stale.append(record | {"stale_after": _seconds(self._stale_ns[name]), "spec_line": self._stale_line[name]})
@@ -232,7 +232,7 @@ class Monitor:
             ego_record = {
                 "stamp": ego.event.t,
                 "line": ego.line,
-                "age": _seconds(age),
+                "age": age / 1e9,
                 "speed": ego.event.speed,
                 "steering_angle": ego.event.steering_angle,
             }

@@ -25,7 +25,7 @@ class Blank:
 def parse_lines(lines: Iterable[bytes | str]) -> Iterator[LocatedEvent | Rejection | Blank]:
     """Validate JSON Lines one by one; line numbers start at 1."""
     for number, raw in enumerate(lines, start=1):
-        if not raw.strip():
+        if raw[:1] not in (b"{", "{") and not raw.strip():  # an object line is never blank
             yield Blank(number)
             continue
         try:
