@@ -127,10 +127,11 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
             diff = difference(p, rows_b[j])
             if _within(diff, limits):
                 pairs[i, j] = diff
+    checked = set(inside_a)  # pairs with an inside row of a were all tried above
     for j in inside_b:
         q, code = rows_b[j], codes_b[j]
         for i in a.candidates(q[X], window):
-            if (i, j) in pairs or (same_class and codes_a[i] != code):
+            if i in checked or (same_class and codes_a[i] != code):
                 continue
             diff = difference(rows_a[i], q)
             if _within(diff, limits):
@@ -160,9 +161,14 @@ def _match(rule: MatchRule, pairs: dict[tuple[int, int], tuple], inside_a: set[i
     return {i: j for i, j in chosen}, {j: i for i, j in chosen}
 
 
+def _micro(value: float) -> float:
+    """A non-negative difference to the micrometre, half up (2x cheaper than round(value, 6))."""
+    return int(value * 1e6 + 0.5) / 1e6
+
+
 def _rounded(diff: tuple) -> dict:
     """Differences for a trace, to the micrometre (keys in ATTRIBUTES order)."""
-    return {"distance": round(diff[0], 6), "position": round(diff[1], 6), "width": round(diff[2], 6), "height": round(diff[3], 6)}
+    return {"distance": _micro(diff[0]), "position": _micro(diff[1]), "width": _micro(diff[2]), "height": _micro(diff[3])}
 
 
 def _unmatched(rule: MatchRule, own: Side, other: Side, k: int, compatible: dict[int, tuple], partner_of_other: dict[int, int]) -> dict:

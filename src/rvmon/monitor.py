@@ -252,12 +252,12 @@ class Monitor:
         sides, ignored = [], []
         for objects in lists:
             kept = objects.kept(rule.confidence_floor)
-            if len(kept.index) < len(objects):
+            if len(kept.index) < len(objects.rows):
                 ignored.extend(self._ignored(objects, set(kept.index), rule))
             sides.append(Side(objects, kept, objects.zones(roi)))
         consistent = True
         comparisons = []
-        for a, b in combinations(sides, 2):
+        for a, b in (sides,) if len(sides) == 2 else combinations(sides, 2):
             ok, comparison = compare(rule, a, b)
             consistent &= ok
             comparisons.append(comparison)
