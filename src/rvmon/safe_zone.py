@@ -34,6 +34,7 @@ STRAIGHT_CURVATURE = 1e-9
 _MAX_SEGMENTS = 720
 
 OUTSIDE, CLEAR, FOCUS = 0, 1, 2
+_TWO_PI = 2 * math.pi
 ZONE_NAMES = {CLEAR: "clear", FOCUS: "focus"}
 
 
@@ -72,25 +73,6 @@ class Path:
         x = self.x0 + (np.sin(heading) - math.sin(self.heading0)) / k
         y = -(np.cos(heading) - math.cos(self.heading0)) / k
         return x, y, heading
-
-    def coordinates(self, x: float, y: float) -> tuple[float, float, float | None]:
-        """Path coordinates of a point: the arc length ``s`` of its nearest path point,
-        its unsigned lateral offset from the path, and (on a curve) its distance from
-        the centre of curvature. Behind the start ``s`` is negative (straight) or close
-        to one full turn (curved), so such points fall outside every zone."""
-        if self.straight:  # heading 0 (forward) or pi (reverse)
-            return (x - self.x0 if self.heading0 == 0.0 else self.x0 - x), abs(y), None
-        radius = self.radius
-        cx, cy = self.centre
-        ux, uy = x - cx, y - cy
-        vx, vy = self.x0 - cx, -cy  # from the centre to the start of the path
-        angle = math.atan2(vx * uy - vy * ux, vx * ux + vy * uy)
-        if self.curvature < 0:
-            angle = -angle
-        if angle < -BOUNDARY_TOLERANCE / radius:  # measure in the direction of travel
-            angle += 2 * math.pi
-        r = math.hypot(ux, uy)
-        return angle * radius, abs(r - radius), r
 
     def band(self, s_from: float, s_to: float, half_width: float) -> shapely.Geometry:
         """The set of points within ``half_width`` of the path between two arc lengths."""
@@ -150,6 +132,7 @@ class RegionOfInterest:
     """
 
     __slots__ = (
+        "_curve",
         "_description",
         "_polygons",
         "_reach_squared",
@@ -181,6 +164,11 @@ class RegionOfInterest:
         self._reach_squared = reach * reach
         tol, nothing = BOUNDARY_TOLERANCE, -math.inf
         radius = path.radius
+        if path.straight:
+            self._curve = None
+        else:
+            cx, cy = path.centre
+            self._curve = (cx, cy, path.x0 - cx, -cy, radius, path.curvature > 0, -BOUNDARY_TOLERANCE / radius)
         self._test = (
             clear_length + tol if clear_length > 0 else nothing,  # clear zone: s in [0, clear_end]
             clear_length - tol if focus_length > 0 else math.inf,  # focus zone: s in [focus_start, focus_end]
@@ -219,15 +207,28 @@ class RegionOfInterest:
     def zone_of(self, x: float, y: float) -> int:
         """Zone of one point in the vehicle frame (exact, in path coordinates).
 
-        The hot path of the monitor: everything that depends only on the ROI is
-        precomputed in ``_test`` (limits already widened by the boundary tolerance).
+        Path coordinates: the arc length ``s`` of the point's nearest path point,
+        its unsigned lateral offset from the path and, on a curve, its distance
+        ``r`` from the centre of curvature. Behind the start ``s`` is negative
+        (straight) or close to one full turn (curved), so such points fall outside
+        every zone. The hot path of the monitor: everything that depends only on the
+        ROI is precomputed (``_test``, ``_curve``; limits already widened by the
+        boundary tolerance).
         """
         clear_end, focus_start, focus_end, clear_hw, focus_hw, circumference, clear_disc, focus_disc = self._test
-        path = self.path
-        if path.straight:  # path coordinates (Path.coordinates, inlined on the hot path)
-            s, offset, r = (x - path.x0 if path.heading0 == 0.0 else path.x0 - x), abs(y), None
+        curve = self._curve
+        if curve is None:
+            s, offset, r = (x - self.path.x0 if self.path.heading0 == 0.0 else self.path.x0 - x), abs(y), None
         else:
-            s, offset, r = path.coordinates(x, y)
+            cx, cy, vx, vy, radius, left, wrap = curve
+            ux, uy = x - cx, y - cy
+            angle = math.atan2(vx * uy - vy * ux, vx * ux + vy * uy)
+            if not left:
+                angle = -angle
+            if angle < wrap:
+                angle += _TWO_PI
+            r = math.hypot(ux, uy)
+            s, offset = angle * radius, abs(r - radius)
         if s >= -BOUNDARY_TOLERANCE:
             if s <= clear_end and offset <= clear_hw:
                 return CLEAR
