@@ -641,3 +641,18 @@ def test_piecewise_explain_names_witnessing_instants():
     h.update(0.03, {"p": True})
     assert h.explain()["value"] is False
     assert h.explain()["witness"]["failed"]["between"] == pytest.approx([0.01, 0.03 - 1e-9])
+
+
+@settings(max_examples=500, deadline=None)
+@given(formulas(), traces())
+def test_specialised_kernels_follow_the_reference_transitions(text, trace):
+    from rvmon.temporal.automata import build_network, step_network
+
+    times, signals = trace
+    fast_monitor = compile_formula(text)
+    reference = build_network(fast_monitor.formula)
+    for i in range(len(times)):
+        values = {k: v[i].item() for k, v in signals.items()}
+        expected = step_network(reference, round(times[i] * 1e9), values)
+        assert fast_monitor.update(times[i], values) == expected, (text, i)
+        assert [op.value for op in fast_monitor.network] == [op.value for op in reference], (text, i)

@@ -20,6 +20,11 @@ p since[a, b] q                 the same interval deque as once, cleared when p 
 ==============================  =====================================================
 
 Times are integer nanoseconds, so open and closed bounds are exact.
+
+Each operator's ``step`` is the readable reference of its transition function,
+and :func:`step_network` steps a network with them. ``update`` runs the same
+transitions through the specialised closures of :mod:`rvmon.temporal.kernels`;
+the tests hold the two to each other on random formulas and traces.
 """
 
 from __future__ import annotations
@@ -360,3 +365,16 @@ def build_network(formula: ast.Node) -> list[Operator]:
 
     visit(formula)
     return network
+
+
+def step_network(network: list[Operator], t: int, values) -> bool:
+    """Step every operator to instant ``t`` with the reference transitions (see module doc)."""
+    results = [False] * len(network)
+    for k, op in enumerate(network):  # read every input first: a bad valuation changes nothing
+        if isinstance(op, (AtomOp, CompareOp)):
+            results[k] = op.read(values)
+    for k, op in enumerate(network):
+        if not isinstance(op, (AtomOp, CompareOp)):
+            results[k] = op.step(t, [results[i] for i in op.inputs])
+        op.value = results[k]
+    return results[-1]
