@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from rvmon.temporal import compile_formula
+from rvmon.temporal import compile_formula, peers
 
 #: (ours, Reelay's syntax with bounds in samples, RTAMT's syntax)
 FORMULAS = [
@@ -138,7 +138,7 @@ def dense(times, a, b, rows, stamps) -> None:
         start = time.perf_counter()
         offline = monitor.evaluate(times, {"a": a, "b": b})
         evaluate_rate = len(times) / (time.perf_counter() - start)
-        theirs = reelay.dense_timed_monitor(pattern=_reelay_dense(monitor.formula))
+        theirs = reelay.dense_timed_monitor(pattern=peers.to_reelay(monitor.formula))
         start = time.perf_counter()
         changes = [c for k in range(n) for c in theirs.update({"time": stamps[k], **rows[k]})]
         reelay_rate = n / (time.perf_counter() - start)
@@ -147,37 +147,6 @@ def dense(times, a, b, rows, stamps) -> None:
             f"{ours_text:<66} {update_rate:>10.0f} {evaluate_rate:>11.0f} {reelay_rate:>10.0f} "
             f"{update_rate / reelay_rate:>9.2f}x {evaluate_rate / reelay_rate:>10.1f}x {agree}"
         )
-
-
-def _reelay_dense(node) -> str:
-    from rvmon.temporal import ast
-
-    def bounds(iv):
-        if iv is None:
-            return ""
-        return f"[{iv.closed_low / 1e9}:]" if iv.closed_high is None else f"[{iv.closed_low / 1e9}:{iv.closed_high / 1e9}]"
-
-    match node:
-        case ast.Compare(signal=s, op=op, value=v):
-            return f"{{{s} {op} {v}}}"
-        case ast.Atom(name=n):
-            return f"{{{n}}}"
-        case ast.Not(operand=o):
-            return f"not ({_reelay_dense(o)})"
-        case ast.And(left=x, right=y):
-            return f"({_reelay_dense(x)}) and ({_reelay_dense(y)})"
-        case ast.Or(left=x, right=y):
-            return f"({_reelay_dense(x)}) or ({_reelay_dense(y)})"
-        case ast.Implies(left=x, right=y):
-            return f"({_reelay_dense(x)}) implies ({_reelay_dense(y)})"
-        case ast.Once(interval=iv, operand=o):
-            return f"once{bounds(iv)}({_reelay_dense(o)})"
-        case ast.Historically(interval=iv, operand=o):
-            return f"historically{bounds(iv)}({_reelay_dense(o)})"
-        case ast.Since(interval=iv, left=x, right=y):
-            since = f"({_reelay_dense(x)}) since{bounds(iv)} ({_reelay_dense(y)})"
-            return f"({_reelay_dense(y)}) or ({since})" if iv is None or iv.closed_low == 0 else since
-    raise TypeError(node)
 
 
 def _dense_agree(changes, stamps, ours) -> bool:

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rvmon.temporal import FormulaError, SignalError, compile_formula, parse_formula
+from rvmon.temporal import FormulaError, SignalError, compile_formula, parse_formula, peers
 from rvmon.temporal import ast as fast
 
 # ---------------------------------------------------------------- brute force
@@ -227,36 +227,7 @@ STEP_MS = 10
 
 
 def to_reelay(node: fast.Node) -> str:
-    """The same formula in Reelay's syntax, bounds in samples of STEP_MS."""
-
-    def bounds(iv) -> str:
-        if iv is None:
-            return ""
-        low = iv.closed_low // 1_000_000 // STEP_MS
-        return f"[{low}:]" if iv.closed_high is None else f"[{low}:{iv.closed_high // 1_000_000 // STEP_MS}]"
-
-    match node:
-        case fast.Atom(name=n):
-            return f"{{{n}}}"
-        case fast.Compare(signal=s, op=op, value=v):
-            return f"{{{s} {op} {v}}}"
-        case fast.Not(operand=o):
-            return f"not ({to_reelay(o)})"
-        case fast.And(left=a, right=b):
-            return f"({to_reelay(a)}) and ({to_reelay(b)})"
-        case fast.Or(left=a, right=b):
-            return f"({to_reelay(a)}) or ({to_reelay(b)})"
-        case fast.Implies(left=a, right=b):
-            return f"({to_reelay(a)}) implies ({to_reelay(b)})"
-        case fast.Prev(operand=o):
-            return f"pre({to_reelay(o)})"
-        case fast.Once(interval=iv, operand=o):
-            return f"once{bounds(iv)}({to_reelay(o)})"
-        case fast.Historically(interval=iv, operand=o):
-            return f"historically{bounds(iv)}({to_reelay(o)})"
-        case fast.Since(interval=iv, left=a, right=b):
-            return f"({to_reelay(a)}) since{bounds(iv)} ({to_reelay(b)})"
-    raise TypeError(node)
+    return peers.to_reelay(node, step_ns=STEP_MS * 1_000_000)
 
 
 def closed_intervals():
@@ -315,35 +286,7 @@ rtamt = pytest.importorskip("rtamt")
 
 
 def to_rtamt(node: fast.Node) -> str:
-    """The same formula in RTAMT's STL syntax (booleans as 0/1 reals above 0.5)."""
-
-    def bounds(iv) -> str:
-        return "" if iv is None else f"[{iv.closed_low // 1_000_000}ms,{iv.closed_high // 1_000_000}ms]"
-
-    match node:
-        case fast.Atom(name=n):
-            return f"({n}>0.5)"
-        case fast.Compare(signal=s, op=op, value=v):
-            return f"({s}{op}{v})"
-        case fast.Not(operand=o):
-            return f"not({to_rtamt(o)})"
-        case fast.And(left=a, right=b):
-            return f"({to_rtamt(a)}) and ({to_rtamt(b)})"
-        case fast.Or(left=a, right=b):
-            return f"({to_rtamt(a)}) or ({to_rtamt(b)})"
-        case fast.Implies(left=a, right=b):
-            return f"({to_rtamt(a)}) -> ({to_rtamt(b)})"
-        case fast.Prev(operand=o):
-            # RTAMT's prev is true at the first sample, ours (like Reelay's and MonPoly's) false:
-            # require that a previous sample exists.
-            return f"(prev({to_rtamt(o)})) and (once[{STEP_MS}ms,{STEP_MS}ms]((x>-1)))"
-        case fast.Once(interval=iv, operand=o):
-            return f"once{bounds(iv)}({to_rtamt(o)})"
-        case fast.Historically(interval=iv, operand=o):
-            return f"historically{bounds(iv)}({to_rtamt(o)})"
-        case fast.Since(interval=iv, left=a, right=b):
-            return f"({to_rtamt(a)}) since{bounds(iv)} ({to_rtamt(b)})"
-    raise TypeError(node)
+    return peers.to_rtamt(node, STEP_MS, always_true="(x>-1)")
 
 
 def bounded_intervals():
@@ -497,39 +440,7 @@ def test_piecewise_memory_stays_flat():
 
 
 def to_reelay_dense(node: fast.Node) -> str:
-    """Reelay's dense-time syntax: bounds in seconds."""
-
-    def bounds(iv) -> str:
-        if iv is None:
-            return ""
-        low = iv.closed_low / 1e9
-        return f"[{low}:]" if iv.closed_high is None else f"[{low}:{iv.closed_high / 1e9}]"
-
-    match node:
-        case fast.Atom(name=n):
-            return f"{{{n}}}"
-        case fast.Compare(signal=s, op=op, value=v):
-            return f"{{{s} {op} {v}}}"
-        case fast.Not(operand=o):
-            return f"not ({to_reelay_dense(o)})"
-        case fast.And(left=a, right=b):
-            return f"({to_reelay_dense(a)}) and ({to_reelay_dense(b)})"
-        case fast.Or(left=a, right=b):
-            return f"({to_reelay_dense(a)}) or ({to_reelay_dense(b)})"
-        case fast.Implies(left=a, right=b):
-            return f"({to_reelay_dense(a)}) implies ({to_reelay_dense(b)})"
-        case fast.Once(interval=iv, operand=o):
-            return f"once{bounds(iv)}({to_reelay_dense(o)})"
-        case fast.Historically(interval=iv, operand=o):
-            return f"historically{bounds(iv)}({to_reelay_dense(o)})"
-        case fast.Since(interval=iv, left=a, right=b):
-            since = f"({to_reelay_dense(a)}) since{bounds(iv)} ({to_reelay_dense(b)})"
-            # Reelay's dense since needs the witness strictly in the past; ours (as in its
-            # discrete monitors and the definition in docs/temporal.md) also takes q now.
-            if iv is None or iv.closed_low == 0:
-                return f"({to_reelay_dense(b)}) or ({since})"
-            return since
-    raise TypeError(node)
+    return peers.to_reelay(node)
 
 
 @st.composite

@@ -16,6 +16,7 @@ import numpy as np
 
 from rvmon.temporal import ast
 from rvmon.temporal.automata import SignalError
+from rvmon.temporal.offline import _signal
 
 _COMPARE = {"<": np.less, "<=": np.less_equal, ">": np.greater, ">=": np.greater_equal, "==": np.equal, "!=": np.not_equal}
 
@@ -178,12 +179,3 @@ def _since(p: Runs, q: Runs, interval, t0: int, end: int) -> Runs:
     lo, hi = np.concatenate(out_lo), np.concatenate(out_hi)
     ok = lo <= hi
     return Runs.from_intervals(lo[ok], hi[ok], t0, end)
-
-
-def _signal(signals: Mapping[str, np.ndarray], name: str, n: int) -> np.ndarray:
-    if name not in signals:
-        raise SignalError(f"the trace has no signal '{name}'")
-    values = np.asarray(signals[name])
-    if values.shape != (n,):
-        raise SignalError(f"signal '{name}' has shape {values.shape}, the trace has {n} instants")
-    return values
