@@ -67,10 +67,7 @@ def replay(
     """Run the monitor over located input items, counting each into ``summary``."""
     for item in items:
         summary.lines += 1
-        if isinstance(item, Blank):
-            summary.blank += 1
-            continue
-        if isinstance(item, LocatedEvent):
+        if isinstance(item, LocatedEvent):  # the common case first
             try:
                 verdicts = monitor.feed(item.event, item.line)
             except EventRejected as error:
@@ -79,16 +76,19 @@ def replay(
                 summary.accepted += 1
                 if isinstance(item.event, EgoEvent):
                     summary.ego_events += 1
-                else:
-                    summary.object_events += 1
+                    continue
+                summary.object_events += 1
                 for record in verdicts:
                     if isinstance(record, ModeChange):
                         summary.mode_changes += 1
                         summary.mode = record.target
                     else:
-                        summary.verdicts[record.verdict.value] += 1
+                        summary.verdicts[record.verdict] += 1  # a StrEnum: counts by its string
                 yield from verdicts
                 continue
+        elif isinstance(item, Blank):
+            summary.blank += 1
+            continue
         summary.rejected += 1
         if on_reject is not None:
             on_reject(item)
