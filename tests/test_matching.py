@@ -143,3 +143,17 @@ def test_three_sources_are_compared_pairwise(model_car_text):
     (v,) = monitor.feed({"kind": "objects", "source": "radar", "t": 0.03, "objects": []})
     assert v.verdict.value == "inconsistent"
     assert [c["sources"] for c in v.trace["comparisons"]] == [["camera", "lidar"], ["camera", "radar"], ["lidar", "radar"]]
+
+
+def test_long_lists_take_the_vectorised_zone_path(monitor):
+    # 100 objects per list (beyond VECTORISE_FROM): the same verdicts as for the short lists
+    from rvmon.object_list import VECTORISE_FROM
+
+    far = [obj(f"f{i}", 5.0 + 0.1 * i, -3.0 + 0.05 * i, cls="car") for i in range(99)]
+    assert len(far) + 1 > VECTORISE_FROM
+    camera = [obj("c1", 1.2, 0.0), *far]
+    lidar = [obj("l1", 1.22, 0.01), *[o | {"id": "g" + o["id"]} for o in far]]
+    assert verdict_after(monitor, camera, lidar).verdict.value == "consistent"
+    v = verdict_after(monitor, camera, [obj("l1", 1.6, 0.3), *far])
+    assert v.verdict.value == "inconsistent"
+    assert {u["id"] for u in comparison(v)["unmatched"]} == {"c1", "l1"}
