@@ -567,3 +567,17 @@ def test_specialised_kernels_follow_the_reference_transitions(text, trace):
         expected = step_network(reference, round(times[i] * 1e9), values)
         assert fast_monitor.update(times[i], values) == expected, (text, i)
         assert [op.value for op in fast_monitor.network] == [op.value for op in reference], (text, i)
+
+
+def test_piecewise_update_rejects_bad_valuations_without_changing_state():
+    m = compile_formula("once[0 s, 50 ms] p and x > 1", semantics="piecewise")
+    assert m.update(0.0, {"p": True, "x": 2.0}) is True
+    with pytest.raises(SignalError, match="no signal 'x'"):
+        m.update(0.01, {"p": False})
+    with pytest.raises(SignalError, match="must be a boolean"):
+        m.update(0.01, {"p": 1, "x": 2.0})
+    assert m.update(0.02, {"p": False, "x": 2.0}) is True  # p held until 20 ms: still within 50 ms
+    reused = {"p": False, "x": 2.0}
+    assert m.update(0.1, reused) is False
+    reused["p"] = True  # a caller reusing its mapping does not rewrite the past
+    assert m.update(0.2, {"p": False, "x": 2.0}) is False

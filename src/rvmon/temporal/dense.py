@@ -134,11 +134,20 @@ class _Node:
         raise TypeError(node)
 
     def _sampled(self, lo, hi, values, previous) -> list[Run]:
-        """An input holds the previous sample's value until the new sample at hi."""
-        new = _read(self.node, values)
+        """An input holds the previous sample's value until the new sample at hi.
+
+        The valuation was checked by the caller (FormulaMonitor.update) before any step.
+        """
+        node = self.node
+        if isinstance(node, ast.Atom):
+            new, old = values[node.name], previous[node.name] if previous is not None else None
+        else:
+            compare = _COMPARE[node.op]
+            new = compare(values[node.signal], node.value)
+            old = compare(previous[node.signal], node.value) if previous is not None else None
         if previous is None or lo == hi:
             return [(lo, hi, new)]
-        return _merge([(lo, hi - 1, _read(self.node, previous)), (hi, hi, new)])
+        return [(lo, hi, new)] if old == new else [(lo, hi - 1, old), (hi, hi, new)]
 
     def _once(self, interval, runs, lo, hi) -> list[Run]:
         interval = interval or ast.Interval(0, None)
@@ -166,24 +175,6 @@ class _Node:
         return _merge(out)
 
 
-def _read(node, values) -> bool:
-    if isinstance(node, ast.Atom):
-        try:
-            value = values[node.name]
-        except KeyError:
-            raise SignalError(f"the valuation has no signal '{node.name}'") from None
-        if not isinstance(value, bool):
-            raise SignalError(f"signal '{node.name}' must be a boolean, got {value!r}")
-        return value
-    try:
-        value = values[node.signal]
-    except KeyError:
-        raise SignalError(f"the valuation has no signal '{node.signal}'") from None
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
-        raise SignalError(f"signal '{node.signal}' must be a number, got {value!r}")
-    return _COMPARE[node.op](value, node.value)
-
-
 def _build(node: ast.Node) -> _Node:
     return _Node(node, [_build(c) for c in ast.children(node)])
 
@@ -204,7 +195,7 @@ class DenseNetwork:
         self._before: tuple | None = None  # (root, t, values) just before the last instant
 
     def update(self, ns: int, values: Mapping) -> bool:
-        _validate(self.formula, values)  # read everything first: a bad valuation changes nothing
+        """Advance to ``ns``; the caller has checked the valuation (a bad one changes nothing)."""
         if self._t is not None and ns == self._t:
             # A second sample at the same instant replaces the first one there.
             _restore(self._stateful, self._before[0])
@@ -213,7 +204,7 @@ class DenseNetwork:
         start = self._t is None
         lo = ns if start else self._t + 1
         runs = self.root.step(lo, ns, start, values, None if start else self._values)
-        self._t, self._values = ns, dict(values)
+        self._t, self._values = ns, dict(values)  # a copy: callers may reuse their mapping
         return runs[-1][2]
 
     def explain(self) -> dict:
@@ -267,12 +258,3 @@ def _restore(nodes: list[_Node], state: list) -> None:
     for node, (windows, last) in zip(nodes, state, strict=True):
         node.windows.items = [list(w) for w in windows]
         node.last = last
-
-
-def _validate(node: ast.Node, values: Mapping) -> None:
-    if isinstance(node, ast.Atom | ast.Compare):
-        _read(node, values)
-    if isinstance(node, ast.Count):
-        raise SignalError("count is not defined in the piecewise semantics (it counts instants)")
-    for child in ast.children(node):
-        _validate(child, values)

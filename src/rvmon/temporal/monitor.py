@@ -59,11 +59,6 @@ class FormulaMonitor:
         ns = round(t * 1_000_000_000)  # to_ns, inlined: this is the per-instant hot path
         if self._t is not None and ns < self._t:
             raise ValueError(f"time goes backwards: {t} s is before the previous instant {self._t / 1e9} s")
-        if self._dense is not None:
-            value = self._dense.update(ns, values)
-            self.network[-1].value = value
-            self._t = ns
-            return value
         # Check every input before changing any state, so a bad valuation changes nothing.
         for name, numeric in self._signal_kinds:
             try:
@@ -76,6 +71,11 @@ class FormulaMonitor:
                     raise SignalError(f"signal '{name}' must be a number, got {value!r}")
             elif cls is not bool:
                 raise SignalError(f"signal '{name}' must be a boolean, got {value!r}")
+        if self._dense is not None:
+            value = self._dense.update(ns, values)
+            self.network[-1].value = value
+            self._t = ns
+            return value
         value = self._kernel(ns, values)
         self._t = ns
         return value
