@@ -21,8 +21,7 @@ def holds(node: fast.Node, i: int, t: list[int], trace: dict[str, list]) -> bool
         case fast.Atom(name=n):
             return trace[n][i]
         case fast.Compare(signal=s, op=op, value=v):
-            x = trace[s][i]
-            return {"<": x < v, "<=": x <= v, ">": x > v, ">=": x >= v, "==": x == v, "!=": x != v}[op]
+            return _compare(trace[s][i], op, v)
         case fast.Not(operand=o):
             return not holds(o, i, t, trace)
         case fast.And(left=a, right=b):
@@ -38,14 +37,17 @@ def holds(node: fast.Node, i: int, t: list[int], trace: dict[str, list]) -> bool
         case fast.Historically(interval=iv, operand=o):
             return all(holds(o, j, t, trace) for j in range(i + 1) if _in(iv, t[i] - t[j]))
         case fast.Count(interval=iv, operand=o, op=op, value=v):
-            x = sum(1 for j in range(i + 1) if _in(iv, t[i] - t[j]) and holds(o, j, t, trace))
-            return {"<": x < v, "<=": x <= v, ">": x > v, ">=": x >= v, "==": x == v, "!=": x != v}[op]
+            return _compare(sum(1 for j in range(i + 1) if _in(iv, t[i] - t[j]) and holds(o, j, t, trace)), op, v)
         case fast.Since(interval=iv, left=a, right=b):
             return any(
                 _in(iv, t[i] - t[j]) and holds(b, j, t, trace) and all(holds(a, k, t, trace) for k in range(j + 1, i + 1))
                 for j in range(i + 1)
             )
     raise TypeError(node)
+
+
+def _compare(x, op: str, v) -> bool:
+    return {"<": x < v, "<=": x <= v, ">": x > v, ">=": x >= v, "==": x == v, "!=": x != v}[op]
 
 
 def _in(interval, ns: int) -> bool:
@@ -329,8 +331,7 @@ def dense_holds(node: fast.Node, g: int, grid: dict, t0: int) -> bool:
         case fast.Atom(name=n):
             return grid[n](g)
         case fast.Compare(signal=s, op=op, value=v):
-            x = grid[s](g)
-            return {"<": x < v, "<=": x <= v, ">": x > v, ">=": x >= v, "==": x == v, "!=": x != v}[op]
+            return _compare(grid[s](g), op, v)
         case fast.Not(operand=o):
             return not dense_holds(o, g, grid, t0)
         case fast.And(left=a, right=b):

@@ -16,9 +16,7 @@ import numpy as np
 
 from rvmon.temporal import ast
 from rvmon.temporal.automata import SignalError
-from rvmon.temporal.offline import _signal
-
-_COMPARE = {"<": np.less, "<=": np.less_equal, ">": np.greater, ">=": np.greater_equal, "==": np.equal, "!=": np.not_equal}
+from rvmon.temporal.offline import boolean_signal, compared_signal
 
 
 class Runs:
@@ -98,17 +96,9 @@ def evaluate(formula: ast.Node, t: np.ndarray, signals: Mapping[str, np.ndarray]
             case ast.Const(value=v):
                 return Runs(np.array([t0], dtype=np.int64), np.array([v]), end)
             case ast.Atom(name=name):
-                values = _signal(signals, name, n)
-                if values.dtype != np.bool_:
-                    raise SignalError(f"signal '{name}' must be boolean, got {values.dtype}")
-                return sampled(values)
+                return sampled(boolean_signal(signals, name, n))
             case ast.Compare(signal=name, op=op, value=value):
-                values = _signal(signals, name, n)
-                if values.dtype == np.bool_ or not np.issubdtype(values.dtype, np.number):
-                    raise SignalError(f"signal '{name}' must be numeric, got {values.dtype}")
-                if np.isnan(values.astype(np.float64)).any():
-                    raise SignalError(f"signal '{name}' has NaN values")
-                return sampled(_COMPARE[op](values, value))
+                return sampled(compared_signal(signals, name, op, value, n))
             case ast.Not(operand=o):
                 r = visit(o)
                 return Runs(r.starts, ~r.values, end)

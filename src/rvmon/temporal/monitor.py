@@ -18,10 +18,6 @@ from rvmon.temporal.parser import FormulaError, parse_formula
 SEMANTICS = ("points", "piecewise")
 
 
-def to_ns(t: float) -> int:
-    return round(float(t) * 1_000_000_000)
-
-
 class FormulaMonitor:
     """A past-time MTL formula compiled into a network of operator automata.
 
@@ -56,7 +52,7 @@ class FormulaMonitor:
         self._t: int | None = None
 
     def update(self, t: float, values: Mapping[str, bool | float]) -> bool:
-        ns = round(t * 1_000_000_000)  # to_ns, inlined: this is the per-instant hot path
+        ns = round(t * 1_000_000_000)  # rvmon.events.to_ns, inlined: the per-instant hot path
         if self._t is not None and ns < self._t:
             raise ValueError(f"time goes backwards: {t} s is before the previous instant {self._t / 1e9} s")
         # Check every input before changing any state, so a bad valuation changes nothing.

@@ -42,17 +42,9 @@ def evaluate(formula: ast.Node, t: np.ndarray, signals: Mapping[str, np.ndarray]
             case ast.Const(value=v):
                 return np.full(n, v)
             case ast.Atom(name=name):
-                values = _signal(signals, name, n)
-                if values.dtype != np.bool_:
-                    raise SignalError(f"signal '{name}' must be boolean, got {values.dtype}")
-                return values
+                return boolean_signal(signals, name, n)
             case ast.Compare(signal=name, op=op, value=value):
-                values = _signal(signals, name, n)
-                if values.dtype == np.bool_ or not np.issubdtype(values.dtype, np.number):
-                    raise SignalError(f"signal '{name}' must be numeric, got {values.dtype}")
-                if np.isnan(values.astype(np.float64)).any():
-                    raise SignalError(f"signal '{name}' has NaN values")
-                return _COMPARE[op](values, value)
+                return compared_signal(signals, name, op, value, n)
             case ast.Not(operand=o):
                 return ~visit(o)
             case ast.And(left=a, right=b):
@@ -83,6 +75,24 @@ def evaluate(formula: ast.Node, t: np.ndarray, signals: Mapping[str, np.ndarray]
         raise TypeError(node)
 
     return visit(formula).astype(bool)
+
+
+def boolean_signal(signals: Mapping[str, np.ndarray], name: str, n: int) -> np.ndarray:
+    """A boolean signal of the trace, checked (shared by both offline evaluators)."""
+    values = _signal(signals, name, n)
+    if values.dtype != np.bool_:
+        raise SignalError(f"signal '{name}' must be boolean, got {values.dtype}")
+    return values
+
+
+def compared_signal(signals: Mapping[str, np.ndarray], name: str, op: str, value: float, n: int) -> np.ndarray:
+    """A numeric signal of the trace compared with a constant, checked (no booleans, no NaN)."""
+    values = _signal(signals, name, n)
+    if values.dtype == np.bool_ or not np.issubdtype(values.dtype, np.number):
+        raise SignalError(f"signal '{name}' must be numeric, got {values.dtype}")
+    if np.isnan(values.astype(np.float64)).any():
+        raise SignalError(f"signal '{name}' has NaN values")
+    return _COMPARE[op](values, value)
 
 
 def _signal(signals: Mapping[str, np.ndarray], name: str, n: int) -> np.ndarray:
