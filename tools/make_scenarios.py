@@ -67,6 +67,50 @@ def scenario(seed: int, objects: list[dict], ghosts: bool = False, misses: dict 
     return [e[2] for e in events]
 
 
+def _ego_track(duration: float, wheelbase: float = 0.36, step: float = 0.001) -> list[tuple[float, float, float, float, float, float]]:
+    """(t, x, y, heading, speed, steering) of the moving vehicle on a 1 ms grid (kinematic bicycle)."""
+    track, x, y, heading = [], 0.0, 0.0, 0.0
+    for k in range(int(duration / step) + 1):
+        t = k * step
+        speed = min(1.0, t / 1.0) * 1.2  # accelerate to 1.2 m/s in 1 s, then cruise
+        steering = 0.05 * float(np.sin(2 * np.pi * t / 4.0))  # a gentle slalom
+        track.append((t, x, y, heading, speed, steering))
+        x += speed * np.cos(heading) * step
+        y += speed * np.sin(heading) * step
+        heading += speed / wheelbase * np.tan(steering) * step
+    return track
+
+
+def moving_scenario(seed: int, world: list[dict], duration: float, misses: dict) -> list[dict]:
+    """A driving scenario: world-fixed objects seen from the moving vehicle (vehicle frame, rear axle)."""
+    rng = np.random.default_rng(seed)
+    track = _ego_track(duration)
+
+    def state(t: float):
+        return track[min(len(track) - 1, round(t / 0.001))]
+
+    events: list[tuple[float, int, dict]] = []
+    for t in _times(rng, RATES["ego"], 0.0, duration):
+        _, _, _, _, speed, steering = state(t)
+        events.append((t, 0, {"kind": "ego", "t": t, "speed": round(speed, 4), "steering_angle": round(steering, 4), "acceleration": 0.0}))
+    for order, (source, offset) in enumerate((("lidar", 0.004), ("camera", 0.012)), start=1):
+        for seq, t in enumerate(_times(rng, RATES[source], offset, duration)):
+            _, ex, ey, heading, _, _ = state(t)
+            c, s_ = np.cos(heading), np.sin(heading)
+            detections = []
+            for i, truth in enumerate(world):
+                dx, dy = truth["x"] - ex, truth["y"] - ey
+                local = {**truth, "x": float(c * dx + s_ * dy), "y": float(-s_ * dx + c * dy)}
+                missed = (
+                    source in misses.get(truth["class"], {}) and misses[truth["class"]][source][0] <= t < misses[truth["class"]][source][1]
+                )
+                if -1.0 < local["x"] < 6.0 and not missed:
+                    detections.append(_detect(rng, source, local, i + 1))
+            events.append((t, order, {"kind": "objects", "source": source, "t": t, "seq": seq, "objects": detections}))
+    events.sort(key=lambda e: (e[0], e[1]))
+    return [e[2] for e in events]
+
+
 PEDESTRIAN = {"class": "pedestrian", "width": 0.30, "height": 0.90, "confidence": {"camera": 0.8, "lidar": 0.75}}
 SCENARIOS = {
     # TS 1: the dummy stands 2.10 m ahead, beyond the ROI (which ends at x = 1.68 m).
@@ -96,6 +140,17 @@ SCENARIOS = {
         [PEDESTRIAN | {"x": 1.20, "y": 0.05, "seen_by": ("camera", "lidar")}],
         misses={"camera": (2.0, 2.6)},
         duration=6.0,
+    ),
+    # A moving vehicle (up to 1.2 m/s, slalom steering) passes a pedestrian and a parked car;
+    # the lidar misses the pedestrian from 1.2 s to 1.6 s, while it is in the ROI.
+    "moving_vehicle.jsonl": moving_scenario(
+        5,
+        [
+            PEDESTRIAN | {"x": 2.4, "y": 0.1},
+            {"class": "car", "x": 3.6, "y": -0.5, "width": 0.35, "height": 0.25, "confidence": {"camera": 0.85, "lidar": 0.8}},
+        ],
+        duration=5.0,
+        misses={"pedestrian": {"lidar": (1.2, 1.6)}},
     ),
 }
 

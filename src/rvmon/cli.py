@@ -17,10 +17,15 @@ from rvmon.compile import compile, compile_requirements
 from rvmon.demo import paper_table, render_table
 from rvmon.dsl import SpecError, load_spec
 from rvmon.io.jsonl import read_events, record_sink, write_records
+from rvmon.io.ros import RecordingDamaged
 from rvmon.ir import ATTRIBUTES, Spec
 from rvmon.replay import Summary, replay
 
 EXIT_OK, EXIT_IO, EXIT_SPEC, EXIT_REJECTED, EXIT_INTERNAL = 0, 1, 2, 3, 70
+
+
+class UsageError(Exception):
+    """Bad usage the user can fix; exit status 2."""
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -31,10 +36,11 @@ def _parser() -> argparse.ArgumentParser:
     check = sub.add_parser("check", help="check a spec and show what it compiles to")
     check.add_argument("spec", type=Path)
 
-    run = sub.add_parser("run", help="run a spec's monitor over a JSON Lines event log")
+    run = sub.add_parser("run", help="run a spec's monitor over a recorded drive")
     run.add_argument("spec", type=Path)
-    run.add_argument("events", help="JSON Lines events, or - for standard input")
-    run.add_argument("-o", "--output", help="write verdict records here (default: standard output)")
+    run.add_argument("events", help="JSON Lines events (- for standard input), a rosbag2 directory, or an .mcap / .db3 file")
+    run.add_argument("-o", "--output", help="write verdict records here: JSON Lines, or an MCAP file for Foxglove if it ends in .mcap")
+    run.add_argument("-b", "--binding", type=Path, help="topic binding for recordings (default: <spec>.binding.yaml beside the spec)")
     run.add_argument("-q", "--quiet", action="store_true", help="do not report each rejected line on stderr")
 
     compile_ = sub.add_parser("compile", help="write the monitor automata of a spec's temporal requirements")
@@ -90,22 +96,60 @@ def _check(args) -> int:
     return EXIT_OK
 
 
+def _binding(args, spec_path: Path):
+    from rvmon.io.ros.binding import default_binding_path, load_binding
+
+    path = args.binding or default_binding_path(spec_path)
+    if args.binding is None and not path.is_file():
+        raise UsageError(f"a recording needs a topic binding: none given with --binding, and {path} does not exist")
+    return load_binding(path)
+
+
 def _run(args) -> int:
-    monitor = compile(load_spec(args.spec))
+    spec = load_spec(args.spec)
+    monitor = compile(spec)
     source = args.events
-    if source != "-" and not Path(source).is_file():
+    summary = Summary()
+    recorded = source != "-" and _is_recording(source)
+    if source != "-" and not Path(source).exists():
         print(f"rvmon: cannot read events: {source}: no such file", file=sys.stderr)
         return EXIT_IO
-    summary = Summary()
+    frame = "base_link"
+    if recorded:
+        from rvmon.io.ros.drive import open_drive
+
+        loaded = _binding(args, args.spec)
+        frame = loaded.binding.vehicle_frame
+        drive = open_drive(source, spec, loaded)
+        items, summary.unit = drive.items(), "messages"
+    else:
+        items = read_events(source)
 
     def report(rejection):
-        if not args.quiet:
-            print(f"{source}:{rejection.line}: rejected: {rejection.reason}", file=sys.stderr)
+        if args.quiet:
+            return
+        at = rejection.at or {}
+        where = f"message {at['message']} on {at['topic']}" if "topic" in at else rejection.line
+        print(f"{source}:{where}: rejected: {rejection.reason}" if where is not None else f"{source}: {rejection.reason}", file=sys.stderr)
 
-    with record_sink(args.output) as out:
-        write_records(replay(monitor, read_events(source), summary, report), out)
-    print(summary.render(), file=sys.stderr)
+    records = replay(monitor, items, summary, report)
+    if args.output and str(args.output).endswith(".mcap"):
+        from rvmon.io.mcap_out import write_mcap
+
+        write_mcap(records, args.output, monitor, frame)
+    else:
+        with record_sink(args.output) as out:
+            write_records(records, out)
+    text = summary.render()
+    if recorded and drive.unread:
+        text += f"; {drive.unread} messages on other topics not read"
+    print(text, file=sys.stderr)
     return EXIT_REJECTED if summary.rejected else EXIT_OK
+
+
+def _is_recording(source: str) -> bool:
+    path = Path(source)
+    return (path.is_dir() and (path / "metadata.yaml").is_file()) or path.suffix in (".mcap", ".db3")
 
 
 def _compile(args) -> int:
@@ -130,6 +174,16 @@ def main(argv: list[str] | None = None) -> int:
         return {"check": _check, "run": _run, "compile": _compile, "demo": _demo}[args.command](args)
     except SpecError as error:
         print(error.render(), file=sys.stderr)
+        return EXIT_SPEC
+    except RecordingDamaged as error:
+        print(f"rvmon: cannot read the recording: {error}", file=sys.stderr)
+        return EXIT_IO
+    except UsageError as error:
+        print(f"rvmon: {error}", file=sys.stderr)
+        return EXIT_SPEC
+    except ImportError as error:  # an optional extra is not installed
+        extra = "live" if "zenoh" in str(error) else "ros"
+        print(f"rvmon: this needs an optional dependency ({error.name or error}): pip install 'rvmon[{extra}]'", file=sys.stderr)
         return EXIT_SPEC
     except OSError as error:
         print(f"rvmon: {error.filename or ''}: {error.strerror or error}", file=sys.stderr)

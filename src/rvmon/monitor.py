@@ -39,6 +39,15 @@ class LocatedEvent:
     event: EgoEvent | ObjectsEvent
 
 
+@dataclass(frozen=True, slots=True)
+class Snapshot:
+    """What the monitor currently holds, for displays: the ego state, its ROI, the latest lists."""
+
+    ego: EgoEvent | None
+    roi: RegionOfInterest | None
+    lists: dict[str, ObjectList]
+
+
 @dataclass(slots=True)
 class _EgoState:
     event: EgoEvent
@@ -93,6 +102,15 @@ class Monitor:
     def mode(self) -> str | None:
         """The current mode of Mode Control (None when the spec declares none)."""
         return None if self.modes is None else self.modes.mode
+
+    def snapshot(self) -> Snapshot:
+        """The current inputs (read-only use: scenes and reports draw from it)."""
+        ego = self._ego
+        if ego is None:
+            return Snapshot(None, None, dict(self._latest))
+        if ego.roi is None:
+            ego.roi = self.safe_zone.region(ego.event.speed, ego.event.steering_angle)
+        return Snapshot(ego.event, ego.roi, dict(self._latest))
 
     # stepping --------------------------------------------------------------
     def feed(self, event: EgoEvent | ObjectsEvent | Mapping, line: int | None = None) -> list[Verdict | ModeChange]:

@@ -14,10 +14,24 @@ from rvmon.verdict import ModeChange, Record, Rejection
 _VERDICT_KEYS = ("consistent", "inconsistent", "no_data", "satisfied", "violated")
 
 
+class Absorbed:
+    """An accepted input that completes no event by itself (e.g. the first part of an ego
+    state assembled from several topics): counted as accepted, it yields no record."""
+
+    __slots__ = ("line",)
+
+    def __init__(self, line: int | None):
+        self.line = line
+
+
 @dataclass
 class Summary:
-    """What happened to the input: ``lines == accepted + rejected + blank``."""
+    """What happened to the input: ``lines == accepted + rejected + blank``.
 
+    For a recording, ``lines`` counts its messages on bound topics (``unit``).
+    """
+
+    unit: str = "lines"
     lines: int = 0
     accepted: int = 0
     rejected: int = 0
@@ -47,7 +61,7 @@ class Summary:
     def render(self) -> str:
         v = self.to_dict()["verdicts"]
         text = (
-            f"{self.lines} lines: {self.accepted} accepted ({self.ego_events} ego, {self.object_events} object lists), "
+            f"{self.lines} {self.unit}: {self.accepted} accepted ({self.ego_events} ego, {self.object_events} object lists), "
             f"{self.rejected} rejected, {self.blank} blank; "
             f"{v['total']} verdicts: {v['consistent']} consistent, {v['inconsistent']} inconsistent, {v['no_data']} no_data"
         )
@@ -60,7 +74,7 @@ class Summary:
 
 def replay(
     monitor: Monitor,
-    items: Iterable[LocatedEvent | Rejection | Blank],
+    items: Iterable[LocatedEvent | Rejection | Blank | Absorbed],
     summary: Summary,
     on_reject: Callable[[Rejection], None] | None = None,
 ) -> Iterator[Record]:
@@ -88,6 +102,10 @@ def replay(
                 continue
         elif isinstance(item, Blank):
             summary.blank += 1
+            continue
+        elif isinstance(item, Absorbed):
+            summary.accepted += 1
+            summary.ego_events += 1
             continue
         summary.rejected += 1
         if on_reject is not None:

@@ -55,9 +55,13 @@ class Rejection:
 
     line: int | None
     reason: str
+    at: dict | None = None  # where in a recording or on the wire: topic, message index, log time, stamp
 
     def to_dict(self) -> dict:
-        return {"kind": "rejected", "line": self.line, "reason": self.reason}
+        record = {"kind": "rejected", "line": self.line, "reason": self.reason}
+        if self.at is not None:
+            record["at"] = self.at
+        return record
 
 
 @dataclass(frozen=True, slots=True)

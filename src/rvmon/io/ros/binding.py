@@ -1,0 +1,228 @@
+"""Bindings: which ROS 2 topic is which spec source, and how to read it.
+
+A binding is a small YAML file next to the spec (``model_car.binding.yaml``
+beside ``model_car.rv``) or given with ``--binding``. It is loaded with
+``yaml.safe_load`` semantics (a composed node tree, never Python objects) and
+validated by pydantic; every error points at the YAML line and column it is
+about, in the same ``file:line:col`` form as spec errors. Quantities carry
+units, as in the spec: ``reorder window: 50 ms``.
+
+    vehicle frame: base_link
+    reorder window: 50 ms
+    topics:
+      /perception/camera/detections:
+        source: camera
+        type: vision_msgs/msg/Detection3DArray
+      /localization/kinematic_state:
+        source: ego
+        type: nav_msgs/msg/Odometry
+    transforms:
+      camera_link: {x: 0.12 m, y: 0 m, yaw: 0 deg}
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any
+
+import yaml
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
+
+from rvmon import ir
+from rvmon.dsl.diagnostics import Diagnostic, SpecError
+from rvmon.units import Dimension, UnitError, to_si, units_of
+
+_QUANTITY = re.compile(r"^\s*(?P<value>[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?)\s*(?P<unit>\S+)\s*$")
+
+
+def _quantity(dimension: Dimension):
+    def parse(value: Any) -> float:
+        if isinstance(value, bool) or not isinstance(value, (str, int, float)):
+            raise ValueError(f"expected a {dimension.value} with its unit, e.g. '0 {units_of(dimension)[0]}'")
+        if isinstance(value, (int, float)):
+            if value == 0:
+                return 0.0
+            raise ValueError(f"a {dimension.value} needs its unit: write '{value} {units_of(dimension)[0]}'")
+        match = _QUANTITY.match(value)
+        if match is None:
+            raise ValueError(f"expected a {dimension.value} with its unit, e.g. '50 {units_of(dimension)[-1]}' (got {value!r})")
+        try:
+            return to_si(float(match["value"]), match["unit"], dimension)
+        except UnitError as error:
+            raise ValueError(f"{error} (expected {error.expected})") from None
+
+    return BeforeValidator(parse)
+
+
+Length = Annotated[float, _quantity(Dimension.LENGTH)]
+Angle = Annotated[float, _quantity(Dimension.ANGLE)]
+Duration = Annotated[float, _quantity(Dimension.TIME), Field(ge=0)]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+
+class Transform(_Model):
+    """A static transform from a sensor frame into the vehicle frame (planar: x, y, yaw)."""
+
+    x: Length = 0.0
+    y: Length = 0.0
+    yaw: Angle = 0.0
+
+
+class TopicBinding(_Model):
+    """One topic: the spec source it feeds (an object list's name, or ``ego``)."""
+
+    source: str = Field(min_length=1)
+    type: str | None = Field(None, description="the expected message type; checked against the recording")
+    labels: dict[str, str] = Field(default_factory=dict, description="class label or id -> spec class name")
+    fields: dict[str, str] = Field(default_factory=dict, description="ego quantity -> field path in the message")
+
+
+class Binding(_Model):
+    """How a ROS 2 stack's topics feed a spec's sources."""
+
+    vehicle_frame: str = Field("base_link", alias="vehicle frame", min_length=1)
+    reorder_window: Duration = Field(0.05, alias="reorder window")
+    domain: int = Field(0, ge=0, le=232, description="ROS_DOMAIN_ID, for live topics")
+    topics: dict[str, TopicBinding] = Field(min_length=1)
+    transforms: dict[str, Transform] = Field(default_factory=dict)
+
+    @property
+    def reorder_window_ns(self) -> int:
+        return round(self.reorder_window * 1e9)
+
+    def topics_of(self, source: str) -> list[str]:
+        return [topic for topic, b in self.topics.items() if b.source == source]
+
+
+@dataclass(frozen=True)
+class LoadedBinding:
+    """A validated binding with the YAML positions of its keys, for later located errors."""
+
+    binding: Binding
+    path: str
+    text: str
+    marks: dict[tuple, tuple[int, int]]
+
+    def error(self, where: tuple, message: str, expected: str | None = None) -> Diagnostic:
+        line, column = self.marks.get(where, self.marks.get(where[:1], (0, 0)))
+        return Diagnostic(message, line, column, expected=expected)
+
+    def fail(self, diagnostics: list[Diagnostic]) -> SpecError:
+        return SpecError(self.path, self.text, diagnostics)
+
+
+def _compose(text: str, path: str) -> yaml.Node | None:
+    try:
+        return yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.MarkedYAMLError as error:
+        mark = error.problem_mark or error.context_mark
+        line, column = (mark.line + 1, mark.column + 1) if mark is not None else (0, 0)
+        raise SpecError(path, text, [Diagnostic(f"not valid YAML: {error.problem or error.context}", line, column)]) from None
+
+
+def _plain(node: yaml.Node, where: tuple, marks: dict) -> Any:
+    """A composed node as plain data (safe: scalars stay str / int / float / bool / None)."""
+    marks[where] = (node.start_mark.line + 1, node.start_mark.column + 1)
+    if isinstance(node, yaml.MappingNode):
+        out: dict = {}
+        for key_node, value_node in node.value:
+            key = str(_scalar(key_node))
+            marks[(*where, key, "<key>")] = (key_node.start_mark.line + 1, key_node.start_mark.column + 1)
+            out[key] = _plain(value_node, (*where, key), marks)
+        return out
+    if isinstance(node, yaml.SequenceNode):
+        return [_plain(item, (*where, i), marks) for i, item in enumerate(node.value)]
+    return _scalar(node)
+
+
+def _scalar(node: yaml.Node) -> Any:
+    return yaml.SafeLoader("").construct_object(node, deep=True)
+
+
+def _pydantic_diagnostics(error: ValidationError, data: Any, marks: dict) -> Iterator[Diagnostic]:
+    for problem in error.errors():
+        loc = tuple(problem["loc"])
+        message = problem["msg"].removeprefix("Value error, ")
+        if problem["type"] == "extra_forbidden":
+            where = (*loc, "<key>")
+            message = f"unknown key '{loc[-1]}'"
+        elif problem["type"] == "missing":
+            where = loc[:-1]
+            message = f"'{loc[-1]}' is missing"
+        else:
+            where = loc
+        while where and where not in marks:
+            where = where[:-1]
+        line, column = marks.get(where, (0, 0))
+        label = ".".join(str(part) for part in loc)
+        yield Diagnostic(f"{label}: {message}" if label else message, line, column)
+
+
+_ALIASES = {"vehicle_frame": "vehicle frame", "reorder_window": "reorder window"}
+
+
+def parse_binding(text: str, path: str = "<binding>") -> LoadedBinding:
+    """Validate binding YAML; raise :class:`SpecError` with located messages."""
+    node = _compose(text, path)
+    if node is None:
+        raise SpecError(path, text, [Diagnostic("the binding is empty; it needs at least 'topics:'", 0, 0)])
+    marks: dict[tuple, tuple[int, int]] = {}
+    data = _plain(node, (), marks)
+    if not isinstance(data, dict):
+        raise SpecError(path, text, [Diagnostic("a binding is a YAML mapping with 'topics:'", *marks[()])])
+    for key in list(data):  # both spellings: 'reorder window' and 'reorder_window'
+        if key in _ALIASES:
+            data[_ALIASES[key]] = data.pop(key)
+            for suffix in ((), ("<key>",)):
+                if (key, *suffix) in marks:
+                    marks[(_ALIASES[key], *suffix)] = marks[(key, *suffix)]
+    try:
+        binding = Binding.model_validate(data)
+    except ValidationError as error:
+        raise SpecError(path, text, list(_pydantic_diagnostics(error, data, marks))) from None
+    return LoadedBinding(binding, path, text, marks)
+
+
+def load_binding(path: str | Path) -> LoadedBinding:
+    """Read and validate a binding file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise SpecError(str(path), "", [Diagnostic(f"cannot read the binding: {error.strerror}", 0, 0)]) from None
+    except UnicodeDecodeError:
+        raise SpecError(str(path), "", [Diagnostic("the binding is not valid UTF-8 text", 0, 0)]) from None
+    return parse_binding(text, str(path))
+
+
+def default_binding_path(spec_path: str | Path) -> Path:
+    """Where a spec's binding lives when none is given: ``<spec stem>.binding.yaml`` beside it."""
+    spec_path = Path(spec_path)
+    return spec_path.with_name(spec_path.stem + ".binding.yaml")
+
+
+def check_against_spec(loaded: LoadedBinding, spec: ir.Spec) -> None:
+    """Every topic feeds a declared source; every object source and the ego state are fed."""
+    binding = loaded.binding
+    names = [s.name for s in spec.object_sources]
+    problems = []
+    for topic, entry in binding.topics.items():
+        if entry.source != "ego" and entry.source not in names:
+            problems.append(
+                loaded.error(
+                    ("topics", topic, "source"),
+                    f"topic {topic} feeds '{entry.source}', which the spec does not declare",
+                    f"one of: {', '.join([*names, 'ego'])}",
+                )
+            )
+    for name in [*names, "ego"]:
+        if not binding.topics_of(name):
+            problems.append(loaded.error(("topics",), f"no topic feeds the spec's source '{name}'", f"a topic with 'source: {name}'"))
+    if problems:
+        raise loaded.fail(problems)

@@ -1,0 +1,67 @@
+"""A bounded reorder window: restores sensing-time order within a fixed lateness.
+
+Recordings and live middleware deliver messages in arrival (log-time) order,
+while the monitor needs them in sensing-time (stamp) order. The window holds
+items until an item at least ``window`` newer has been seen, then releases
+them in stamp order. An item older than something already released arrived
+too late to be put in order: :meth:`ReorderWindow.push` says so and the
+caller rejects it (it is counted, never silently dropped). Ties keep arrival
+order. A zero window releases each item at once.
+"""
+
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass, field
+from typing import Generic, TypeVar
+
+T = TypeVar("T")
+
+
+class TooLate(ValueError):
+    """An item older than the newest released one; ``str()`` says by how much."""
+
+
+@dataclass
+class ReorderWindow(Generic[T]):
+    window_ns: int
+    _heap: list[tuple[int, int, T]] = field(default_factory=list)
+    _arrivals: int = 0
+    _newest_ns: int | None = None
+    released_ns: int | None = None  # stamp of the newest released item
+
+    def push(self, stamp_ns: int, item: T) -> list[T]:
+        """Add an item; return what the window now releases (in stamp order).
+
+        Raises :class:`TooLate` when ``stamp_ns`` is before an already released item.
+        """
+        if self.released_ns is not None and stamp_ns < self.released_ns:
+            late_ms = (self.released_ns - stamp_ns) / 1e6
+            raise TooLate(
+                f"stamp {stamp_ns / 1e9} s arrived after a message stamped {late_ms:g} ms later was already released "
+                f"(reorder window {self.window_ns / 1e6:g} ms)"
+            )
+        heapq.heappush(self._heap, (stamp_ns, self._arrivals, item))
+        self._arrivals += 1
+        if self._newest_ns is None or stamp_ns > self._newest_ns:
+            self._newest_ns = stamp_ns
+        return self.release_until(self._newest_ns - self.window_ns)
+
+    def release_until(self, stamp_ns: int) -> list[T]:
+        """Release every held item stamped at or before ``stamp_ns`` (for timers and the end)."""
+        out = []
+        heap = self._heap
+        while heap and heap[0][0] <= stamp_ns:
+            stamp, _, item = heapq.heappop(heap)
+            self.released_ns = stamp
+            out.append(item)
+        return out
+
+    def flush(self) -> list[T]:
+        """Release everything held (the end of a recording)."""
+        if not self._heap:
+            return []
+        return self.release_until(max(stamp for stamp, _, _ in self._heap))
+
+    def __len__(self) -> int:
+        return len(self._heap)
