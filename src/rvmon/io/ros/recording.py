@@ -3,16 +3,21 @@
 ``rosbags`` reads intact recordings, in log-time order, without a ROS
 installation. A bare MCAP file whose end is missing (a recorder killed
 mid-drive, a copy cut short) has no summary for ``rosbags`` to open; it is
-then read record by record with the ``mcap`` library's stream reader, which
-yields every message up to the damage. Damage met while reading, in either
+then read record by record (each record parsed by the ``mcap`` library),
+which yields every message up to the damage. Damage met while reading, in either
 path, ends the stream with :class:`RecordingDamaged`, which says after which
-message and where.
+message and where. The salvage also reads into a chunk that was cut short
+(uncompressed, zstd or lz4), so a copy broken off mid-chunk keeps every
+whole message before the cut.
 """
 
 from __future__ import annotations
 
+import struct
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from io import BytesIO
 from pathlib import Path
 
 from rosbags.rosbag2 import Reader
@@ -120,36 +125,132 @@ def _stream_mcap(path: Path, topics: set[str]) -> Iterator[RawMessage]:
     yield from _records(_mcap_file(path), {}, {}, {}, topics)
 
 
+_MAGIC = b"\x89MCAP0\r\n"
+_SCHEMA, _CHANNEL, _MESSAGE, _CHUNK, _FOOTER = 0x03, 0x04, 0x05, 0x06, 0x02
+
+
+class _Cut(Exception):
+    def __init__(self, offset: int, reason: str):
+        self.offset = offset
+        self.reason = reason
+
+
+def _parse(opcode: int, body: bytes):
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Channel, Message, Schema
+
+    stream = ReadDataStream(BytesIO(body))
+    if opcode == _SCHEMA:
+        return Schema.read(stream)
+    if opcode == _CHANNEL:
+        return Channel.read(stream)
+    if opcode == _MESSAGE:
+        return Message.read(stream, len(body))
+    return None
+
+
+def _inner(records: bytes, offset: int, complete: bool) -> Iterator:
+    """The records inside a chunk; a cut chunk yields the records that are whole."""
+    pos = 0
+    while pos < len(records):
+        if pos + 9 > len(records):
+            break
+        opcode, length = records[pos], struct.unpack_from("<Q", records, pos + 1)[0]
+        end = pos + 9 + length
+        if end > len(records):
+            break
+        record = _parse(opcode, records[pos + 9 : end])
+        if record is not None:
+            yield record
+        pos = end
+    if complete and pos != len(records):
+        raise _Cut(offset, "a chunk's records do not add up")
+
+
+def _chunk(body: bytes, offset: int, complete: bool) -> Iterator:
+    """A chunk's records: decompressed whole, or as far as a cut chunk's bytes go."""
+    head = 8 + 8 + 8 + 4
+    (size,) = struct.unpack_from("<I", body, head)
+    compression = body[head + 4 : head + 4 + size].decode()
+    data = body[head + 4 + size + 8 :]
+    if compression == "zstd":
+        import zstandard
+
+        data = zstandard.ZstdDecompressor().decompressobj().decompress(data)
+    elif compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.LZ4FrameDecompressor().decompress(data)
+    elif compression:
+        raise _Cut(offset, f"unknown chunk compression '{compression}'")
+    if complete:
+        (expected_crc,) = struct.unpack_from("<I", body, 24)
+        if expected_crc and zlib.crc32(data) != expected_crc:
+            raise _Cut(offset, "a chunk fails its CRC check")
+    yield from _inner(data, offset, complete)
+
+
+def _salvaged_records(data: bytes) -> Iterator:
+    """Schema, Channel and Message records of a possibly damaged MCAP, in file order.
+
+    Raises :class:`_Cut` where the damage starts; a chunk cut short still yields
+    the whole records inside it (uncompressed, zstd or lz4).
+    """
+    if data[:8] != _MAGIC:
+        raise _Cut(0, "not an MCAP file (bad magic)")
+    pos = 8
+    while pos < len(data):
+        if pos + 9 > len(data):
+            raise _Cut(pos, "the file ends inside a record header")
+        opcode, length = data[pos], struct.unpack_from("<Q", data, pos + 1)[0]
+        end = pos + 9 + length
+        if end > len(data):
+            if opcode == _CHUNK:
+                yield from _chunk(data[pos + 9 :], pos, complete=False)
+            raise _Cut(pos, f"the file ends inside a record (opcode 0x{opcode:02x}, {len(data) - pos - 9} of {length} bytes)")
+        if opcode == _FOOTER:
+            return
+        body = data[pos + 9 : end]
+        if opcode == _CHUNK:
+            yield from _chunk(body, pos, complete=True)
+        else:
+            record = _parse(opcode, body)
+            if record is not None:
+                yield record
+        pos = end
+    raise _Cut(pos, "the file ends without its footer")
+
+
 def _records(
     path: Path, topics: dict[str, str], counts: dict[str, int], definitions: dict[str, tuple[str, str]], wanted: set[str]
 ) -> Iterator[RawMessage]:
-    """Stream an MCAP file's messages in file order, filling in its channels as they appear."""
+    """Stream a damaged MCAP file's messages in file order, filling in its channels as they appear."""
     from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
 
     schemas: dict[int, Schema] = {}
     channels: dict[int, str] = {}
     index = 0
-    with open(path, "rb") as handle:
-        try:
-            for record in StreamReader(handle, validate_crcs=True).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record.topic
-                    schema = schemas.get(record.schema_id)
-                    if schema is not None:
-                        topics[record.topic] = schema.name
-                        fmt = "msg" if schema.encoding == "ros2msg" else schema.encoding
-                        definitions[schema.name] = (fmt, schema.data.decode("utf-8", "replace"))
-                elif isinstance(record, Message):
-                    topic = channels.get(record.channel_id)
-                    if topic is None:
-                        continue
-                    counts[topic] = counts.get(topic, 0) + 1
-                    if topic in wanted:
-                        index += 1
-                        yield RawMessage(index, topic, record.log_time, record.data)
-        except Exception as error:  # EndOfFile, a bad CRC, a cut record: the damage is here
-            detail = str(error) or "the file ends in the middle of a record"
-            raise RecordingDamaged(index, f"byte {handle.tell()} of {path.stat().st_size}", f"{type(error).__name__}: {detail}") from None
+    data = path.read_bytes()
+    try:
+        for record in _salvaged_records(data):
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record.topic
+                schema = schemas.get(record.schema_id)
+                if schema is not None:
+                    topics[record.topic] = schema.name
+                    fmt = "msg" if schema.encoding == "ros2msg" else schema.encoding
+                    definitions[schema.name] = (fmt, schema.data.decode("utf-8", "replace"))
+            elif isinstance(record, Message):
+                topic = channels.get(record.channel_id)
+                if topic is None:
+                    continue
+                counts[topic] = counts.get(topic, 0) + 1
+                if topic in wanted:
+                    index += 1
+                    yield RawMessage(index, topic, record.log_time, record.data)
+    except _Cut as cut:
+        raise RecordingDamaged(index, f"byte {cut.offset} of {len(data)}", cut.reason) from None
+    except Exception as error:  # a record that does not parse: the damage is in it
+        raise RecordingDamaged(index, f"{len(data)} bytes", f"{type(error).__name__}: {error}") from None
