@@ -15,10 +15,14 @@ from .conftest import MODEL_CAR, SPECS
 SCENARIOS = sorted((SPECS / "scenarios").glob("ts*.jsonl"))
 
 
-def rvmon_cli(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess:
+def rvmon_exe() -> str:
     exe = shutil.which("rvmon", path=str(Path(sys.executable).parent)) or shutil.which("rvmon")
     assert exe, "the rvmon console script is installed"
-    return subprocess.run([exe, *args], capture_output=True, text=True, input=stdin)
+    return exe
+
+
+def rvmon_cli(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([rvmon_exe(), *args], capture_output=True, text=True, input=stdin, timeout=120)
 
 
 def test_demo_prints_the_papers_table():

@@ -8,6 +8,7 @@ traceback).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from rvmon.io.jsonl import read_events, record_sink, write_records
 from rvmon.io.ros import RecordingDamaged
 from rvmon.ir import ATTRIBUTES, Spec
 from rvmon.replay import Summary, replay
+from rvmon.verdict import to_json_bytes
 
 EXIT_OK, EXIT_IO, EXIT_SPEC, EXIT_REJECTED, EXIT_INTERNAL = 0, 1, 2, 3, 70
 
@@ -50,8 +52,42 @@ def _parser() -> argparse.ArgumentParser:
     form.add_argument("--json", action="store_true", help="a machine-readable description")
     compile_.add_argument("-o", "--output", help="write here instead of standard output")
 
+    live = sub.add_parser("live", help="monitor live ROS 2 topics over Eclipse Zenoh (rmw_zenoh)")
+    live.add_argument("spec", type=Path)
+    live.add_argument("-b", "--binding", type=Path, help="topic binding (default: <spec>.binding.yaml beside the spec)")
+    _endpoints(live)
+    live.add_argument("-o", "--output", help="also write every record here (JSON Lines)")
+    live.add_argument(
+        "--prefix", default="rvmon", help="publish records under <prefix>/verdicts/<requirement>, <prefix>/modes, <prefix>/rejections"
+    )
+    live.add_argument("--period", type=float, default=0.01, help="timer period in seconds (default 0.01)")
+    live.add_argument("--duration", type=float, help="stop after this many seconds")
+    live.add_argument("--stop-after-silence", type=float, metavar="SECONDS", help="stop once nothing has arrived for this long")
+    live.add_argument("--max-messages", type=int, help="stop after this many messages")
+
+    publish = sub.add_parser("publish", help="replay a recording onto live ROS 2 topics over Zenoh, keyed as rmw_zenoh keys them")
+    publish.add_argument("spec", type=Path)
+    publish.add_argument("recording")
+    publish.add_argument("-b", "--binding", type=Path, help="topic binding (default: <spec>.binding.yaml beside the spec)")
+    _endpoints(publish)
+    publish.add_argument("--rate", type=float, default=1.0, help="playback speed (default 1.0: the recorded pace)")
+    publish.add_argument("--wait", type=float, default=10.0, help="seconds to wait for subscribers before publishing")
+
     sub.add_parser("demo", help="run the paper's test scenarios TS 1-3 and print its Table I")
     return parser
+
+
+def _endpoints(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (a zenohd router)",
+    )
+    parser.add_argument(
+        "--listen", action="append", default=[], metavar="ENDPOINT", help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7448"
+    )
 
 
 def describe_spec(spec: Spec) -> str:
@@ -96,12 +132,12 @@ def _check(args) -> int:
     return EXIT_OK
 
 
-def _binding(args, spec_path: Path):
+def _binding(args, spec_path: Path, what: str = "a recording"):
     from rvmon.io.ros.binding import default_binding_path, load_binding
 
     path = args.binding or default_binding_path(spec_path)
     if args.binding is None and not path.is_file():
-        raise UsageError(f"a recording needs a topic binding: none given with --binding, and {path} does not exist")
+        raise UsageError(f"{what} needs a topic binding: none given with --binding, and {path} does not exist")
     return load_binding(path)
 
 
@@ -152,6 +188,50 @@ def _is_recording(source: str) -> bool:
     return (path.is_dir() and (path / "metadata.yaml").is_file()) or path.suffix in (".mcap", ".db3")
 
 
+def _live(args) -> int:
+    from rvmon.io.ros.live import LiveSession, run_live
+
+    spec = load_spec(args.spec)
+    session = LiveSession(compile(spec), spec, _binding(args, args.spec, "live topics"))
+    if not args.connect and not args.listen:
+        raise UsageError("say where the ROS 2 system is: --connect tcp/HOST:7447 (its router) or --listen ENDPOINT")
+    with record_sink(args.output or os.devnull) as out:
+
+        def emit(record) -> None:
+            out.write(to_json_bytes(record))
+
+        run_live(
+            session,
+            args.connect,
+            args.listen,
+            emit,
+            prefix=args.prefix,
+            period_s=args.period,
+            duration_s=args.duration,
+            silence_s=args.stop_after_silence,
+            max_messages=args.max_messages,
+            status=sys.stderr.isatty(),
+        )
+    text = session.summary.render()
+    if session.ignored:
+        text += f"; {session.ignored} samples on other keys ignored"
+    print(text, file=sys.stderr)
+    return EXIT_REJECTED if session.summary.rejected else EXIT_OK
+
+
+def _publish(args) -> int:
+    from rvmon.io.ros.publish import publish_recording
+
+    spec = load_spec(args.spec)
+    if not args.connect and not args.listen:
+        raise UsageError("say where to publish: --connect tcp/HOST:7447 (a router) or --listen ENDPOINT")
+    sent = publish_recording(
+        args.recording, spec, _binding(args, args.spec, "a recording"), args.connect, args.listen, rate=args.rate, wait_s=args.wait
+    )
+    print(f"published {sent} messages", file=sys.stderr)
+    return EXIT_OK
+
+
 def _compile(args) -> int:
     monitor = compile(load_spec(args.spec))
     text = automata_json(monitor) if args.json else automata_dot(monitor)
@@ -171,7 +251,8 @@ def _demo(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return {"check": _check, "run": _run, "compile": _compile, "demo": _demo}[args.command](args)
+        commands = {"check": _check, "run": _run, "live": _live, "publish": _publish, "compile": _compile, "demo": _demo}
+        return commands[args.command](args)
     except SpecError as error:
         print(error.render(), file=sys.stderr)
         return EXIT_SPEC

@@ -103,6 +103,11 @@ class Monitor:
         """The current mode of Mode Control (None when the spec declares none)."""
         return None if self.modes is None else self.modes.mode
 
+    def latest_verdicts(self) -> dict[str, str]:
+        """Each requirement's latest verdict (``no_data`` before its first), for status displays."""
+        ids = [r.id for r in self.requirements] + [t.requirement.id for t in self.temporal]
+        return {i: self._verdicts.get(i, VerdictValue.NO_DATA.value) for i in ids}
+
     def snapshot(self) -> Snapshot:
         """The current inputs (read-only use: scenes and reports draw from it)."""
         ego = self._ego
@@ -144,6 +149,33 @@ class Monitor:
             self._verdicts[verdict.requirement] = verdict.verdict.value
         if self.temporal or self.modes is not None:
             records.extend(self._supervise(t_ns, objects.t, trigger))
+        return records
+
+    def tick(self, t: float) -> list[Verdict | ModeChange]:
+        """Time has passed without input (a live timer): say ``no_data`` as soon as it holds.
+
+        Every consistency requirement whose inputs are missing or stale at ``t``
+        and whose latest verdict is not already ``no_data`` gets a ``no_data``
+        verdict (trigger ``{"timer": true}``); temporal requirements and Mode
+        Control then step at ``t``. The clock moves to ``t``, so an event stamped
+        earlier is rejected afterwards; a ``t`` before the clock changes nothing.
+        """
+        t_ns = round(t * 1_000_000_000)
+        if self._last_t_ns is not None and t_ns < self._last_t_ns:
+            return []
+        self._last_t_ns = t_ns
+        trigger = {"timer": True}
+        records: list[Verdict | ModeChange] = []
+        for req in self.requirements:
+            if self._verdicts.get(req.id) == VerdictValue.NO_DATA.value:
+                continue
+            inputs, ego_record, missing, stale, _ = self._freshness(req, t_ns)
+            if missing or stale:
+                trace = {"inputs": inputs, "ego": ego_record, "missing": missing, "stale": stale}
+                records.append(Verdict(t, req.id, VerdictValue.NO_DATA, trigger, trace))
+                self._verdicts[req.id] = VerdictValue.NO_DATA.value
+        if records and (self.temporal or self.modes is not None):
+            records.extend(self._supervise(t_ns, t, trigger))
         return records
 
     def _supervise(self, t_ns: int, t: float, trigger: dict) -> list[Verdict | ModeChange]:
@@ -219,7 +251,8 @@ class Monitor:
             if k not in kept
         ]
 
-    def _check(self, req: CompiledRequirement, t_ns: int) -> tuple[VerdictValue, dict]:
+    def _freshness(self, req: CompiledRequirement, t_ns: int) -> tuple[list, dict | None, list, list, list[ObjectList]]:
+        """(fresh input records, ego record, missing, stale, fresh lists) of a requirement at ``t_ns``."""
         inputs, missing, stale = [], [], []
         lists: list[ObjectList] = []
         for name in req.sources:
@@ -259,9 +292,14 @@ class Monitor:
                     {"source": "ego"} | ego_record | {"stale_after": _seconds(self._stale_ns["ego"]), "spec_line": self._stale_line["ego"]}
                 )
                 ego_record = None
+        return inputs, ego_record, missing, stale, lists
+
+    def _check(self, req: CompiledRequirement, t_ns: int) -> tuple[VerdictValue, dict]:
+        inputs, ego_record, missing, stale, lists = self._freshness(req, t_ns)
         if missing or stale:
             return VerdictValue.NO_DATA, {"inputs": inputs, "ego": ego_record, "missing": missing, "stale": stale}
 
+        ego = self._ego
         assert ego is not None
         if ego.roi is None:
             ego.roi = self.safe_zone.region(ego.event.speed, ego.event.steering_angle)

@@ -57,6 +57,14 @@ class ReorderWindow(Generic[T]):
             out.append(item)
         return out
 
+    def advance(self, stamp_ns: int) -> list[T]:
+        """Commit to ``stamp_ns`` (a live timer): release what is held up to it, and from now
+        on treat anything stamped earlier as too late."""
+        out = self.release_until(stamp_ns)
+        if self.released_ns is None or stamp_ns > self.released_ns:
+            self.released_ns = stamp_ns
+        return out
+
     def flush(self) -> list[T]:
         """Release everything held (the end of a recording)."""
         if not self._heap:

@@ -20,7 +20,7 @@ from rosbags.typesys.store import Typestore
 from rvmon import ir
 from rvmon.dsl.diagnostics import Diagnostic
 from rvmon.events import EventError
-from rvmon.io.ros.binding import LoadedBinding
+from rvmon.io.ros.binding import LoadedBinding, TopicBinding
 from rvmon.io.ros.convert import (
     EGO_FIELDS,
     EGO_QUANTITIES,
@@ -69,6 +69,30 @@ def _field_exists(store: Typestore, typename: str, path: str) -> bool:
     return True
 
 
+def topic_problem(topic: str, entry: TopicBinding, msgtype: str, store: Typestore) -> tuple[tuple, str, str | None] | None:
+    """Why ``topic`` of ``msgtype`` cannot feed its binding entry: (binding key, message, expected), or None."""
+    where = ("topics", topic, "<key>")
+    if entry.type is not None and entry.type != msgtype:
+        return ("topics", topic, "type"), f"topic {topic} carries {msgtype}, not {entry.type}", None
+    if msgtype not in store.fielddefs:
+        return where, f"unknown message type {msgtype} on {topic}: no definition shipped or recorded", None
+    if entry.source != "ego":
+        if msgtype not in OBJECT_TYPES:
+            return where, f"{msgtype} on {topic} is not an object list rvmon reads", " or ".join(OBJECT_TYPES)
+        return None
+    fields = ego_fields(entry, msgtype)
+    unknown = [q for q in fields if q not in (*EGO_QUANTITIES, "stamp")]
+    if unknown:
+        return ("topics", topic, "fields"), f"unknown ego quantity: {', '.join(unknown)}", ", ".join(EGO_QUANTITIES)
+    missing = [f"{q} ({p})" for q, p in fields.items() if not _field_exists(store, msgtype, p)]
+    if missing:
+        return where, f"{msgtype} has no field {', '.join(missing)}", "a field path in the message"
+    if not set(fields) & set(EGO_QUANTITIES):
+        known = ", ".join(EGO_FIELDS)
+        return where, f"rvmon does not know which field of {msgtype} is the speed or steering angle", f"'fields:' or one of {known}"
+    return None
+
+
 def check_topics(loaded: LoadedBinding, available: Mapping[str, str], store: Typestore, origin: str) -> dict[str, str]:
     """Each bound topic exists in ``available`` (topic -> type) with a type rvmon can read.
 
@@ -78,67 +102,67 @@ def check_topics(loaded: LoadedBinding, available: Mapping[str, str], store: Typ
     problems: list[Diagnostic] = []
     types: dict[str, str] = {}
     for topic, entry in loaded.binding.topics.items():
-        where = ("topics", topic, "<key>")
         msgtype = available.get(topic)
         if msgtype is None:
             listed = ", ".join(sorted(available)) or "none"
-            problems.append(loaded.error(where, f"topic {topic} is not in {origin}", f"one of its topics: {listed}"))
+            problems.append(loaded.error(("topics", topic, "<key>"), f"topic {topic} is not in {origin}", f"one of its topics: {listed}"))
             continue
-        if entry.type is not None and entry.type != msgtype:
-            problems.append(loaded.error(("topics", topic, "type"), f"topic {topic} carries {msgtype}, not {entry.type}"))
+        problem = topic_problem(topic, entry, msgtype, store)
+        if problem is not None:
+            problems.append(loaded.error(*problem))
             continue
-        if msgtype not in store.fielddefs:
-            problems.append(loaded.error(where, f"unknown message type {msgtype} on {topic}: no definition shipped or recorded"))
-            continue
-        if entry.source == "ego":
-            fields = ego_fields(entry, msgtype)
-            unknown = [q for q in fields if q not in (*EGO_QUANTITIES, "stamp")]
-            missing = [f"{q} ({p})" for q, p in fields.items() if q not in unknown and not _field_exists(store, msgtype, p)]
-            if unknown:
-                problems.append(
-                    loaded.error(("topics", topic, "fields"), f"unknown ego quantity: {', '.join(unknown)}", ", ".join(EGO_QUANTITIES))
-                )
-            elif missing:
-                problems.append(loaded.error(where, f"{msgtype} has no field {', '.join(missing)}", "a field path in the message"))
-            elif not set(fields) & set(EGO_QUANTITIES):
-                known = ", ".join(EGO_FIELDS)
-                problems.append(
-                    loaded.error(
-                        where,
-                        f"rvmon does not know which field of {msgtype} is the speed or steering angle",
-                        f"'fields:' or one of {known}",
-                    )
-                )
-        elif msgtype not in OBJECT_TYPES:
-            problems.append(loaded.error(where, f"{msgtype} on {topic} is not an object list rvmon reads", " or ".join(OBJECT_TYPES)))
         types[topic] = msgtype
-    steering = [
-        t for t in loaded.binding.topics_of("ego") if t in types and "steering_angle" in ego_fields(loaded.binding.topics[t], types[t])
-    ]
-    speed = [t for t in loaded.binding.topics_of("ego") if t in types and "speed" in ego_fields(loaded.binding.topics[t], types[t])]
-    for quantity, found in (("speed", speed), ("steering angle", steering)):
-        if not found and not problems:
-            problems.append(
-                loaded.error(("topics",), f"no ego topic gives the {quantity}", "an ego topic of a type that has it, or 'fields:'")
-            )
+    if not problems:
+        problems.extend(_ego_coverage(loaded, types))
     if problems:
         raise loaded.fail(problems)
     return types
+
+
+def _ego_coverage(loaded: LoadedBinding, types: Mapping[str, str]) -> list[Diagnostic]:
+    """Some bound ego topic gives the speed and some the steering angle."""
+    given: set[str] = set()
+    for topic in loaded.binding.topics_of("ego"):
+        if topic in types:
+            given |= set(ego_fields(loaded.binding.topics[topic], types[topic]))
+    return [
+        loaded.error(("topics",), f"no ego topic gives the {name.replace('_', ' ')}", "an ego topic of a type that has it, or 'fields:'")
+        for name in ("speed", "steering_angle")
+        if name not in given
+    ]
 
 
 class Ingest:
     """Stateful: converters per topic, the reorder window and the ego assembly."""
 
     def __init__(self, loaded: LoadedBinding, spec: ir.Spec, store: Typestore, types: Mapping[str, str]):
-        binding = loaded.binding
+        self._binding = loaded.binding
         self._store = store
-        self._types = dict(types)
-        self._converters: dict[str, Converter] = {t: converter_for(binding.topics[t], m, binding) for t, m in types.items()}
-        self._seq = dict.fromkeys(types, 0)
-        self._window: ReorderWindow[_Held] = ReorderWindow(binding.reorder_window_ns)
+        self._types: dict[str, str] = {}
+        self._converters: dict[str, Converter] = {}
+        self._seq: dict[str, int] = {}
+        for topic, msgtype in types.items():
+            self._add(topic, msgtype)
+        self._window: ReorderWindow[_Held] = ReorderWindow(self._binding.reorder_window_ns)
         self._ego = EgoAssembler(next(s.stale_after_ns for s in spec.sources if s.kind == "ego"))
         self.reorder_rejections = 0
-        self.held_max = 0
+        self.last_stamp_ns: int | None = None  # of the last message that converted
+
+    def _add(self, topic: str, msgtype: str) -> None:
+        self._types[topic] = msgtype
+        self._converters[topic] = converter_for(self._binding.topics[topic], msgtype, self._binding)
+        self._seq[topic] = 0
+
+    def type_of(self, topic: str) -> str | None:
+        return self._types.get(topic)
+
+    def bind(self, topic: str, msgtype: str) -> str | None:
+        """Learn a live topic's type (from its key expression); returns why it cannot be read, or None."""
+        problem = topic_problem(topic, self._binding.topics[topic], msgtype, self._store)
+        if problem is not None:
+            return problem[1]
+        self._add(topic, msgtype)
+        return None
 
     def push(self, raw: RawMessage) -> list[Item]:
         """One arrived message; returns what becomes ready (possibly nothing yet)."""
@@ -152,17 +176,18 @@ class Ingest:
         except (ConversionError, AttributeError, TypeError) as error:
             return [Rejection(raw.index, str(error), _position(raw))]
         self._seq[raw.topic] = seq + 1
+        self.last_stamp_ns = part.stamp_ns
         try:
             released = self._window.push(part.stamp_ns, _Held(raw, part))
         except TooLate as error:
             self.reorder_rejections += 1
             return [Rejection(raw.index, f"out of order: {error}", _position(raw, part.stamp_ns))]
-        self.held_max = max(self.held_max, len(self._window))
         return self._finish(released)
 
-    def release_until(self, stamp_ns: int) -> list[Item]:
-        """Release what is held up to ``stamp_ns`` (a live timer: the window has passed)."""
-        return self._finish(self._window.release_until(stamp_ns))
+    def advance(self, stamp_ns: int) -> list[Item]:
+        """Commit to ``stamp_ns`` (a live timer): release what is held up to it; later
+        messages stamped before it are rejected as out of order."""
+        return self._finish(self._window.advance(stamp_ns))
 
     def flush(self) -> list[Item]:
         """The end of the input: release everything held."""

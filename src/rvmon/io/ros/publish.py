@@ -1,0 +1,62 @@
+"""Replay a recorded drive onto live ROS 2 topics over Zenoh, keyed as rmw_zenoh keys them.
+
+For integration tests of a stack (or of ``rvmon live``) without a vehicle:
+each bound topic's messages go out at their recorded log-time pace (scaled by
+``rate``) on ``<domain>/<topic>/<mangled type>/<RIHS01 type hash>``, their CDR
+payload unchanged.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from rvmon import ir
+from rvmon.io.ros.binding import LoadedBinding, check_against_spec
+from rvmon.io.ros.ingest import check_topics
+from rvmon.io.ros.live import publication_key, zenoh_config
+from rvmon.io.ros.recording import open_recording
+from rvmon.io.ros.types import build_typestore
+
+
+def publish_recording(
+    path: str | Path,
+    spec: ir.Spec,
+    loaded: LoadedBinding,
+    connect: list[str],
+    listen: list[str],
+    *,
+    rate: float = 1.0,
+    wait_s: float = 10.0,
+) -> int:
+    """Publish every bound message once; returns how many were sent. Waits up to ``wait_s``
+    for a subscriber on every topic first, so that nothing is sent into the void."""
+    import zenoh
+
+    check_against_spec(loaded, spec)
+    recording = open_recording(path)
+    store = build_typestore(recording.definitions)
+    types = check_topics(loaded, recording.topics, store, f"the recording {path}")
+    domain = loaded.binding.domain
+    sent = 0
+    with zenoh.open(zenoh_config(connect, listen)) as z:
+        publishers = {
+            topic: z.declare_publisher(
+                publication_key(domain, topic, msgtype, store.hash_rihs01(msgtype)), congestion_control=zenoh.CongestionControl.BLOCK
+            )
+            for topic, msgtype in types.items()
+        }
+        deadline = time.monotonic() + wait_s
+        while not all(p.matching_status.matching for p in publishers.values()) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        start_wall, first_log = time.monotonic(), None
+        for raw in recording.messages(set(types)):
+            if first_log is None:
+                first_log = raw.log_ns
+            delay = (raw.log_ns - first_log) / 1e9 / rate - (time.monotonic() - start_wall)
+            if delay > 0:
+                time.sleep(delay)
+            publishers[raw.topic].put(bytes(raw.data))
+            sent += 1
+        time.sleep(0.2)  # let the last samples leave before the session closes
+    return sent

@@ -1,0 +1,134 @@
+"""Live topics over Zenoh: keys as rmw_zenoh has them, online = offline, a silent stack goes black.
+
+The end-to-end test publishes a shipped recording from a second process
+(``rvmon publish``) on loopback, with multicast scouting off, and bounds every
+process in time; the live monitor's records must equal the offline run's.
+"""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+
+from rvmon.compile import compile
+from rvmon.dsl import load_spec
+from rvmon.io.ros.binding import load_binding
+from rvmon.io.ros.live import LiveSession, demangle, mangle, parse_key, publication_key, topic_key
+from rvmon.io.ros.recording import open_recording
+from rvmon.io.ros.types import build_typestore
+from rvmon.verdict import Verdict
+
+from .conftest import MODEL_CAR
+from .ros_helpers import BINDING, RECORDINGS, json_lines
+from .test_cli import rvmon_cli, rvmon_exe
+
+DRIVE = RECORDINGS / "ts3_traffic_light_inside_roi.mcap"
+
+
+def test_keys_follow_rmw_zenoh():
+    assert mangle("autoware_perception_msgs/msg/DetectedObjects") == "autoware_perception_msgs::msg::dds_::DetectedObjects_"
+    assert demangle("vision_msgs::msg::dds_::Detection3DArray_") == "vision_msgs/msg/Detection3DArray"
+    key = publication_key(0, "/perception/lidar/objects", "autoware_perception_msgs/msg/DetectedObjects", "RIHS01_ab12")
+    assert key == "0/perception/lidar/objects/autoware_perception_msgs::msg::dds_::DetectedObjects_/RIHS01_ab12"
+    assert parse_key(key) == (0, "/perception/lidar/objects", "autoware_perception_msgs/msg/DetectedObjects")
+    assert topic_key(3, "/perception/lidar/objects", None) == "3/perception/lidar/objects/*/**"
+    assert parse_key("@ros2_lv/0/whatever") is None
+
+
+def _session() -> LiveSession:
+    spec = load_spec(MODEL_CAR)
+    return LiveSession(compile(spec), spec, load_binding(BINDING))
+
+
+def _samples(path=DRIVE):
+    """(key, payload, log time) of a recording, keyed as a publisher under rmw_zenoh would."""
+    recording = open_recording(path)
+    store = build_typestore(recording.definitions)
+    for raw in recording.messages(set(recording.topics)):
+        msgtype = recording.topics[raw.topic]
+        yield publication_key(0, raw.topic, msgtype, store.hash_rihs01(msgtype)), bytes(raw.data), raw.log_ns
+
+
+def test_a_session_fed_in_arrival_order_with_timer_ticks_agrees_with_the_offline_run(tmp_path):
+    """Deterministic: arrival at log time, a tick every 10 ms of log time, no network."""
+    session = _session()
+    records, next_tick = [], None
+    for key, payload, log_ns in _samples():
+        while next_tick is not None and next_tick < log_ns:
+            records += session.on_timer(next_tick)
+            next_tick += 10_000_000
+        records += session.on_sample(key, payload, log_ns)
+        next_tick = next_tick or log_ns
+    records += session.close()
+    offline = tmp_path / "offline.jsonl"
+    assert rvmon_cli("run", str(MODEL_CAR), str(DRIVE), "-o", str(offline)).returncode == 0
+    online = [r.to_dict() for r in records if not r.trigger.get("timer")]
+    assert online == json_lines(offline)
+    assert session.summary.rejected == 0 and session.summary.lines == 700
+
+
+def test_silence_is_noticed_by_the_timer_even_with_nothing_arriving():
+    session = _session()
+    samples = list(_samples())
+    cut = next(k for k, (_, _, log_ns) in enumerate(samples) if log_ns > 2_000_000_000)
+    last_log = 0
+    for key, payload, log_ns in samples[:cut]:
+        session.on_sample(key, payload, log_ns)
+        last_log = log_ns
+    # the stack falls silent: only the timer runs, every 10 ms of wall time
+    black = []
+    for k in range(1, 40):
+        black += [r for r in session.on_timer(last_log + k * 10_000_000) if isinstance(r, Verdict) and r.trigger.get("timer")]
+        if black:
+            break
+    [verdict] = black
+    assert verdict.verdict.value == "no_data" and verdict.trigger == {"timer": True}
+    assert [s["source"] for s in verdict.trace["stale"]] == ["camera"]  # the camera is the first to go stale (100 ms)
+    # wall-clock delay after the last arrival: within staleness limit + reorder window + one timer period (+ latencies)
+    assert k * 10 <= 100 + 50 + 10
+
+
+def test_before_anything_arrives_the_monitor_is_black_once():
+    session = _session()
+    [first] = session.on_timer(1_000_000_000)
+    assert first.verdict.value == "no_data" and first.trace["missing"] == ["camera", "lidar", "ego"]
+    assert session.on_timer(1_010_000_000) == []
+
+
+def test_samples_on_other_keys_are_ignored_and_counted():
+    session = _session()
+    assert session.on_sample("0/rosout/rcl_interfaces::msg::dds_::Log_/RIHS01_x", b"", 1) == []
+    assert session.on_sample("@ros2_lv/0/liveliness", b"", 2) == []
+    assert session.ignored == 2 and session.received == 0
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_end_to_end_over_zenoh_on_loopback(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    publisher = subprocess.Popen(
+        [rvmon_exe(), "publish", str(MODEL_CAR), str(DRIVE), "--listen", endpoint, "--wait", "20"], stderr=subprocess.PIPE, text=True
+    )
+    try:
+        live_out = tmp_path / "live.jsonl"
+        live = rvmon_cli(
+            "live", str(MODEL_CAR), "--connect", endpoint, "-o", str(live_out), "--stop-after-silence", "1.0", "--duration", "40"
+        )
+        _, published = publisher.communicate(timeout=30)
+    finally:
+        publisher.kill()
+    assert publisher.returncode == 0 and "published 700 messages" in published, published
+    assert live.returncode == 0, live.stderr
+    assert "700 messages: 700 accepted" in live.stderr
+    offline = tmp_path / "offline.jsonl"
+    assert rvmon_cli("run", str(MODEL_CAR), str(DRIVE), "-o", str(offline)).returncode == 0
+    records = json_lines(live_out)
+    assert [r for r in records if not r["trigger"].get("timer")] == json_lines(offline)
+    # the publisher stopped: the timer said no_data, stamped after the last list
+    timer = [r for r in records if r["trigger"].get("timer") and r["t"] > 4.9]
+    assert timer and timer[-1]["verdict"] == "no_data" and timer[-1]["trace"]["stale"]
+    assert timer[-1]["t"] < 5.3
