@@ -102,6 +102,14 @@ def test_samples_on_other_keys_are_ignored_and_counted():
     assert session.ignored == 2 and session.received == 0
 
 
+def _without_lines(node):
+    if isinstance(node, dict):
+        return {k: _without_lines(v) for k, v in node.items() if k != "line"}
+    if isinstance(node, list):
+        return [_without_lines(v) for v in node]
+    return node
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -127,7 +135,10 @@ def test_end_to_end_over_zenoh_on_loopback(tmp_path):
     offline = tmp_path / "offline.jsonl"
     assert rvmon_cli("run", str(MODEL_CAR), str(DRIVE), "-o", str(offline)).returncode == 0
     records = json_lines(live_out)
-    assert [r for r in records if not r["trigger"].get("timer")] == json_lines(offline)
+    # equal but for arrival positions: samples of different topics published within microseconds
+    # of each other may arrive in either order (Zenoh orders per publisher, not across them)
+    online = [_without_lines(r) for r in records if not r["trigger"].get("timer")]
+    assert online == [_without_lines(r) for r in json_lines(offline)]
     # the publisher stopped: the timer said no_data, stamped after the last list
     timer = [r for r in records if r["trigger"].get("timer") and r["t"] > 4.9]
     assert timer and timer[-1]["verdict"] == "no_data" and timer[-1]["trace"]["stale"]

@@ -14,7 +14,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rvmon.dsl import SpecError
 from rvmon.events import DetectedObject, ObjectsEvent
 from rvmon.io.ros.binding import parse_binding
-from rvmon.io.ros.convert import VISION_DETECTIONS, autoware_converter, vision_converter
+from rvmon.io.ros.convert import AUTOWARE_OBJECTS, VISION_DETECTIONS, decoder_for
 from rvmon.io.ros.encode import Outgoing, autoware_objects, vision_detections
 from rvmon.io.ros.types import build_typestore
 from rvmon.verdict import Verdict
@@ -136,9 +136,10 @@ def test_objects_in_a_frame_without_transform_are_rejected_and_never_consistent(
 def test_a_static_transform_moves_objects_into_the_vehicle_frame():
     # a camera 0.25 m ahead of the rear axle, turned 90 degrees left: 1 m along its x is 1 m to the left
     event = ObjectsEvent("camera", 0.5, [DetectedObject("pedestrian", 1.0, 0.0, 0.3, 0.9, 0.8)], 0)
-    msg = vision_detections(build_typestore(), event, "camera_link")
+    store = build_typestore()
+    data = store.serialize_cdr(vision_detections(store, event, "camera_link"), VISION_DETECTIONS)
     loaded = parse_binding("topics: {/c: {source: camera}}\ntransforms:\n  camera_link: {x: 0.25 m, y: 0 m, yaw: 90 deg}\n")
-    part = vision_converter(loaded.binding.topics["/c"], loaded.binding)(msg, 0)
+    part = decoder_for(loaded.binding.topics["/c"], VISION_DETECTIONS, loaded.binding, store)(data, 0)
     [o] = part.event.objects
     assert math.isclose(o.x, 0.25, abs_tol=1e-12) and math.isclose(o.y, 1.0)
 
@@ -290,9 +291,9 @@ def test_a_dead_steering_topic_makes_the_ego_state_stale(tmp_path):
 def test_autoware_label_maps():
     store = build_typestore()
     event = ObjectsEvent("lidar", 1.0, [DetectedObject("bicycle", 1.0, 0.0, 0.3, 0.9, 0.8)], 0)
-    msg = autoware_objects(store, event, "base_link")
+    data = store.serialize_cdr(autoware_objects(store, event, "base_link"), AUTOWARE_OBJECTS)
     loaded = parse_binding("topics: {/l: {source: lidar, labels: {BICYCLE: cyclist}}}\n")
-    [o] = autoware_converter(loaded.binding.topics["/l"], loaded.binding)(msg, 0).event.objects
+    [o] = decoder_for(loaded.binding.topics["/l"], AUTOWARE_OBJECTS, loaded.binding, store)(data, 0).event.objects
     assert o.class_ == "cyclist" and o.width == 0.3 and o.height == 0.9
 
 

@@ -41,11 +41,15 @@ class ReorderWindow(Generic[T]):
                 f"stamp {stamp_ns / 1e9} s arrived after a message stamped {late_ms:g} ms later was already released "
                 f"(reorder window {self.window_ns / 1e6:g} ms)"
             )
-        heapq.heappush(self._heap, (stamp_ns, self._arrivals, item))
+        heap = self._heap
+        heapq.heappush(heap, (stamp_ns, self._arrivals, item))
         self._arrivals += 1
         if self._newest_ns is None or stamp_ns > self._newest_ns:
             self._newest_ns = stamp_ns
-        return self.release_until(self._newest_ns - self.window_ns)
+        horizon = self._newest_ns - self.window_ns
+        if heap[0][0] > horizon:  # the common case: nothing settled yet
+            return []
+        return self.release_until(horizon)
 
     def release_until(self, stamp_ns: int) -> list[T]:
         """Release every held item stamped at or before ``stamp_ns`` (for timers and the end)."""

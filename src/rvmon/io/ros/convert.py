@@ -16,13 +16,14 @@ without a classification, a frame the binding cannot transform.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-import msgspec
+from rosbags.typesys.store import Typestore
 
-from rvmon.events import ObjectsEvent
+from rvmon.events import DetectedObject, ObjectsEvent
 from rvmon.io.ros.binding import Binding, TopicBinding, Transform
+from rvmon.io.ros.cdr_fast import EGO_READERS, OBJECT_READERS, CdrError, Detections
 
 AUTOWARE_OBJECTS = "autoware_perception_msgs/msg/DetectedObjects"
 VISION_DETECTIONS = "vision_msgs/msg/Detection3DArray"
@@ -50,6 +51,10 @@ class ConversionError(ValueError):
     """A message that cannot become an event; ``str()`` names the field and the problem."""
 
 
+class DecodeError(ValueError):
+    """Bytes that do not decode as the topic's message type."""
+
+
 @dataclass(frozen=True, slots=True)
 class EgoPart:
     """Some of the ego state at one stamp: a speed, a steering angle, or both."""
@@ -65,7 +70,7 @@ class ObjectsPart:
 
 
 Converted = EgoPart | ObjectsPart
-Converter = Callable[[object, int], Converted]
+Decoder = Callable[[bytes | memoryview, int], Converted]  # (CDR bytes, sequence number) -> part
 
 
 def stamp_ns(stamp: object) -> int:
@@ -99,88 +104,107 @@ def _frame(frame_id: str, binding: Binding) -> Transform | None:
     return transform
 
 
-def _placer(transform: Transform | None) -> Callable[[float, float], tuple[float, float]]:
-    if transform is None:
-        return lambda x, y: (x, y)
-    c, s = math.cos(transform.yaw), math.sin(transform.yaw)
-    tx, ty = transform.x, transform.y
-    return lambda x, y: (tx + c * x - s * y, ty + s * x + c * y)
+#: Field paths of the row values, for messages (per message type).
+_PATHS = {
+    AUTOWARE_OBJECTS: (
+        "objects",
+        "classification.probability",
+        "kinematics.pose_with_covariance.pose.position.x",
+        "kinematics.pose_with_covariance.pose.position.y",
+        "shape.dimensions.y",
+        "shape.dimensions.z",
+    ),
+    VISION_DETECTIONS: (
+        "detections",
+        "results.hypothesis.score",
+        "bbox.center.position.x",
+        "bbox.center.position.y",
+        "bbox.size.y",
+        "bbox.size.z",
+    ),
+}
 
 
-def _objects_event(source: str, t_ns: int, seq: int, objects: list[dict]) -> ObjectsEvent:
+def autoware_rows(msg) -> Detections:
+    """A deserialized ``DetectedObjects``: the most probable classification of each object."""
+    rows, problems = [], []
+    for k, obj in enumerate(msg.objects):
+        best_label, best_p = -1, -1.0
+        for c in obj.classification:  # the first of equals, as the fast reader
+            if c.probability > best_p:
+                best_label, best_p = c.label, c.probability
+        if best_label < 0:
+            problems.append(f"objects.{k}.classification: empty; an object needs at least one class")
+        position, dims = obj.kinematics.pose_with_covariance.pose.position, obj.shape.dimensions
+        rows.append((best_label, float(best_p), position.x, position.y, dims.y, dims.z, None))
+    return Detections(stamp_ns(msg.header.stamp), msg.header.frame_id, rows, problems)
+
+
+def vision_rows(msg) -> Detections:
+    """A deserialized ``Detection3DArray``: the best-scoring hypothesis of each detection."""
+    rows, problems = [], []
+    for k, det in enumerate(msg.detections):
+        best_class, best_score = None, -1.0
+        for result in det.results:
+            if best_class is None or result.hypothesis.score > best_score:
+                best_class, best_score = result.hypothesis.class_id, result.hypothesis.score
+        if best_class is None:
+            problems.append(f"detections.{k}.results: empty; a detection needs at least one hypothesis")
+        center, size = det.bbox.center.position, det.bbox.size
+        rows.append((best_class, best_score, center.x, center.y, size.y, size.z, det.id or None))
+    return Detections(stamp_ns(msg.header.stamp), msg.header.frame_id, rows, problems)
+
+
+def objects_part(detections: Detections, msgtype: str, source: str, seq: int, names: Mapping, binding: Binding) -> ObjectsPart:
+    """Detections in the vehicle frame as the core's event.
+
+    Every number is checked here with the constraints of the JSON Lines format
+    (finite positions, finite non-negative sizes, confidence in [0, 1], a class
+    name), so the structs can be built directly: the message is the data, and
+    it is validated exactly once.
+    """
+    if detections.problems:
+        raise ConversionError(detections.problems[0])
+    transform = _frame(detections.frame_id, binding)
+    if transform is not None:
+        c, s, tx, ty = math.cos(transform.yaw), math.sin(transform.yaw), transform.x, transform.y
+    objects = []
+    isfinite = math.isfinite
+    for k, (key, score, x, y, width, height, oid) in enumerate(detections.rows):
+        if not (isfinite(x) and isfinite(y) and 0 <= width < math.inf and 0 <= height < math.inf and 0 <= score <= 1):
+            _raise_for_row(msgtype, k, score, x, y, width, height)
+        name = names.get(key, key if isinstance(key, str) else f"label_{key}")
+        if not name:
+            raise ConversionError(f"{_PATHS[msgtype][0]}.{k}: the class name is empty")
+        if transform is not None:
+            x, y = tx + c * x - s * y, ty + s * x + c * y
+        objects.append(DetectedObject(name, x, y, width, height, score, oid))
+    t_ns = detections.stamp_ns
     try:
-        return msgspec.convert({"source": source, "t": t_ns / 1e9, "seq": seq, "objects": objects}, ObjectsEvent, strict=True)
-    except (msgspec.ValidationError, ValueError) as error:
-        raise ConversionError(str(error).replace(" - at `$.", " at ").replace("`", "")) from None
+        return ObjectsPart(t_ns, ObjectsEvent(source, t_ns / 1e9, objects, seq))
+    except ValueError as error:  # e.g. an object id twice in one list
+        raise ConversionError(str(error)) from None
 
 
-def autoware_converter(entry: TopicBinding, binding: Binding) -> Converter:
-    """``DetectedObjects``: class = the most probable classification label."""
-    names = dict(enumerate(AUTOWARE_LABELS))
+def _raise_for_row(msgtype: str, k: int, score: float, x: float, y: float, width: float, height: float) -> None:
+    array, confidence, x_path, y_path, width_path, height_path = _PATHS[msgtype]
+    where = f"{array}.{k}"
+    _finite(x, f"{where}.{x_path}")
+    _finite(y, f"{where}.{y_path}")
+    _size(width, f"{where}.{width_path}")
+    _size(height, f"{where}.{height_path}")
+    _finite(score, f"{where}.{confidence}")
+    raise ConversionError(f"{where}.{confidence}: a confidence must lie in [0, 1] (got {score!r})")
+
+
+def label_names(entry: TopicBinding, msgtype: str) -> dict:
+    """Class key -> spec class name: Autoware's enum (overridable by name or value), else the binding's map."""
+    if msgtype != AUTOWARE_OBJECTS:
+        return dict(entry.labels)
+    names: dict = dict(enumerate(AUTOWARE_LABELS))
     for key, name in entry.labels.items():
-        label = AUTOWARE_LABELS.index(key.lower()) if key.lower() in AUTOWARE_LABELS else int(key)
-        names[label] = name
-
-    def convert(msg, seq: int) -> ObjectsPart:
-        t_ns = stamp_ns(msg.header.stamp)
-        place = _placer(_frame(msg.header.frame_id, binding))
-        objects = []
-        for k, obj in enumerate(msg.objects):
-            where = f"objects.{k}"
-            if not len(obj.classification):
-                raise ConversionError(f"{where}.classification: empty; an object needs at least one class")
-            best = max(obj.classification, key=lambda c: c.probability)  # the first of equals
-            position = obj.kinematics.pose_with_covariance.pose.position
-            x, y = place(
-                _finite(position.x, f"{where}.kinematics.pose_with_covariance.pose.position.x"),
-                _finite(position.y, f"{where}.kinematics.pose_with_covariance.pose.position.y"),
-            )
-            dims = obj.shape.dimensions
-            objects.append(
-                {
-                    "class": names.get(best.label, f"label_{best.label}"),
-                    "x": x,
-                    "y": y,
-                    "width": _size(dims.y, f"{where}.shape.dimensions.y"),
-                    "height": _size(dims.z, f"{where}.shape.dimensions.z"),
-                    "confidence": _finite(best.probability, f"{where}.classification.probability"),
-                }
-            )
-        return ObjectsPart(t_ns, _objects_event(entry.source, t_ns, seq, objects))
-
-    return convert
-
-
-def vision_converter(entry: TopicBinding, binding: Binding) -> Converter:
-    """``Detection3DArray``: class = the best hypothesis' class_id through the label map."""
-    labels = entry.labels
-
-    def convert(msg, seq: int) -> ObjectsPart:
-        t_ns = stamp_ns(msg.header.stamp)
-        place = _placer(_frame(msg.header.frame_id, binding))
-        objects = []
-        for k, det in enumerate(msg.detections):
-            where = f"detections.{k}"
-            if not len(det.results):
-                raise ConversionError(f"{where}.results: empty; a detection needs at least one hypothesis")
-            best = max(det.results, key=lambda r: r.hypothesis.score).hypothesis
-            center = det.bbox.center.position
-            x, y = place(_finite(center.x, f"{where}.bbox.center.position.x"), _finite(center.y, f"{where}.bbox.center.position.y"))
-            size = det.bbox.size
-            record = {
-                "class": labels.get(best.class_id, best.class_id),
-                "x": x,
-                "y": y,
-                "width": _size(size.y, f"{where}.bbox.size.y"),
-                "height": _size(size.z, f"{where}.bbox.size.z"),
-                "confidence": _finite(best.score, f"{where}.results.hypothesis.score"),
-            }
-            if det.id:
-                record["id"] = det.id
-            objects.append(record)
-        return ObjectsPart(t_ns, _objects_event(entry.source, t_ns, seq, objects))
-
-    return convert
+        names[AUTOWARE_LABELS.index(key.lower()) if key.lower() in AUTOWARE_LABELS else int(key)] = name
+    return names
 
 
 def read_path(msg: object, path: str) -> object:
@@ -189,27 +213,74 @@ def read_path(msg: object, path: str) -> object:
     return msg
 
 
-def ego_converter(entry: TopicBinding, msgtype: str) -> Converter:
+def _deserializer(store: Typestore, msgtype: str) -> Callable[[bytes | memoryview], object]:
+    def deserialize(data: bytes | memoryview) -> object:
+        try:
+            return store.deserialize_cdr(data, msgtype)
+        except Exception as error:  # rosbags raises several kinds for bytes that are not this type
+            raise DecodeError(f"cannot decode {msgtype}: {type(error).__name__}: {error}") from None
+
+    return deserialize
+
+
+def _fast(read: Callable, msgtype: str) -> Callable:
+    def decode(data: bytes | memoryview):
+        try:
+            return read(data)
+        except CdrError as error:
+            raise DecodeError(f"cannot decode {msgtype}: {error}") from None
+
+    return decode
+
+
+def ego_decoder(entry: TopicBinding, msgtype: str, store: Typestore, fast: bool) -> Decoder:
     """Ego quantities at the fields the binding (or the type's defaults) name."""
+    if fast and msgtype in EGO_READERS and not entry.fields:
+        quantity, read = EGO_READERS[msgtype]
+        path = EGO_FIELDS[msgtype][quantity]
+        fast_read = _fast(read, msgtype)
+
+        def decode_fast(data: bytes | memoryview, seq: int) -> EgoPart:
+            stamp, value = fast_read(data)
+            return EgoPart(stamp, {quantity: _finite(value, path)})
+
+        return decode_fast
     fields = {**EGO_FIELDS.get(msgtype, {}), **entry.fields}
     stamp_path = fields.pop("stamp", "header.stamp")
     quantities = tuple(fields.items())
+    deserialize = _deserializer(store, msgtype)
 
-    def convert(msg, seq: int) -> EgoPart:
+    def decode(data: bytes | memoryview, seq: int) -> EgoPart:
+        msg = deserialize(data)
         values = {name: _finite(read_path(msg, path), path) for name, path in quantities}
         return EgoPart(stamp_ns(read_path(msg, stamp_path)), values)
 
-    return convert
+    return decode
 
 
-def converter_for(entry: TopicBinding, msgtype: str, binding: Binding) -> Converter:
+def decoder_for(entry: TopicBinding, msgtype: str, binding: Binding, store: Typestore, fast: bool = True) -> Decoder:
+    """CDR bytes -> a part, for one bound topic. ``fast`` selects the field-skipping
+    readers of :mod:`rvmon.io.ros.cdr_fast` (only valid for the shipped layouts)."""
     if entry.source == "ego":
-        return ego_converter(entry, msgtype)
-    if msgtype == AUTOWARE_OBJECTS:
-        return autoware_converter(entry, binding)
-    if msgtype == VISION_DETECTIONS:
-        return vision_converter(entry, binding)
-    raise ValueError(f"no object-list converter for {msgtype}")
+        return ego_decoder(entry, msgtype, store, fast)
+    if msgtype not in OBJECT_TYPES:
+        raise ValueError(f"no object-list decoder for {msgtype}")
+    names = label_names(entry, msgtype)
+    if fast:
+        extract = _fast(OBJECT_READERS[msgtype], msgtype)
+    else:
+        deserialize = _deserializer(store, msgtype)
+        rows = autoware_rows if msgtype == AUTOWARE_OBJECTS else vision_rows
+
+        def extract(data: bytes | memoryview) -> Detections:
+            return rows(deserialize(data))
+
+    source = entry.source
+
+    def decode(data: bytes | memoryview, seq: int) -> ObjectsPart:
+        return objects_part(extract(data), msgtype, source, seq, names, binding)
+
+    return decode
 
 
 def ego_fields(entry: TopicBinding, msgtype: str) -> dict[str, str]:

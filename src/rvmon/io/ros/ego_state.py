@@ -10,10 +10,13 @@ topic makes the ego state go stale (``no_data``), never silently old.
 
 from __future__ import annotations
 
-from rvmon.events import EgoEvent, parse_event
+import math
+
+from rvmon.events import EgoEvent, EventError
 from rvmon.io.ros.convert import EgoPart
 
 REQUIRED = ("speed", "steering_angle")
+_HALF_PI = math.pi / 2
 
 
 class EgoIncomplete(ValueError):
@@ -43,11 +46,7 @@ class EgoAssembler:
                     f"(stale after {self.stale_after_ns / 1e6:g} ms)"
                 )
         acceleration = self._latest.get("acceleration")
-        event = {
-            "kind": "ego",
-            "t": part.stamp_ns / 1e9,
-            "speed": self._latest["speed"][1],
-            "steering_angle": self._latest["steering_angle"][1],
-            "acceleration": 0.0 if acceleration is None else acceleration[1],
-        }
-        return parse_event(event)  # validated like a JSON Lines ego record (EventError)
+        steering = self._latest["steering_angle"][1]
+        if not -_HALF_PI < steering < _HALF_PI:  # the one constraint of an ego record beyond finite numbers
+            raise EventError(f"steering_angle: steering angle must lie strictly between -pi/2 and pi/2 rad (got {steering!r})")
+        return EgoEvent(part.stamp_ns / 1e9, self._latest["speed"][1], steering, 0.0 if acceleration is None else acceleration[1])

@@ -13,7 +13,6 @@ that says why, with the topic, arrival index, log time and stamp.
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import dataclass
 
 from rosbags.typesys.store import Typestore
 
@@ -21,31 +20,28 @@ from rvmon import ir
 from rvmon.dsl.diagnostics import Diagnostic
 from rvmon.events import EventError
 from rvmon.io.ros.binding import LoadedBinding, TopicBinding
+from rvmon.io.ros.cdr_fast import layouts_match
 from rvmon.io.ros.convert import (
     EGO_FIELDS,
     EGO_QUANTITIES,
     OBJECT_TYPES,
     ConversionError,
-    Converter,
+    DecodeError,
+    Decoder,
     EgoPart,
     ObjectsPart,
-    converter_for,
+    decoder_for,
     ego_fields,
 )
 from rvmon.io.ros.ego_state import EgoAssembler, EgoIncomplete, EgoPending
 from rvmon.io.ros.recording import RawMessage
+from rvmon.io.ros.types import build_typestore
 from rvmon.monitor import LocatedEvent
 from rvmon.reorder import ReorderWindow, TooLate
 from rvmon.replay import Absorbed
 from rvmon.verdict import Rejection
 
 Item = LocatedEvent | Rejection | Absorbed
-
-
-@dataclass(frozen=True, slots=True)
-class _Held:
-    raw: RawMessage
-    part: EgoPart | ObjectsPart
 
 
 def _position(raw: RawMessage, stamp_ns: int | None = None) -> dict:
@@ -138,19 +134,21 @@ class Ingest:
     def __init__(self, loaded: LoadedBinding, spec: ir.Spec, store: Typestore, types: Mapping[str, str]):
         self._binding = loaded.binding
         self._store = store
+        self._shipped = build_typestore()
         self._types: dict[str, str] = {}
-        self._converters: dict[str, Converter] = {}
+        self._decoders: dict[str, Decoder] = {}
         self._seq: dict[str, int] = {}
         for topic, msgtype in types.items():
             self._add(topic, msgtype)
-        self._window: ReorderWindow[_Held] = ReorderWindow(self._binding.reorder_window_ns)
+        self._window: ReorderWindow[tuple[RawMessage, EgoPart | ObjectsPart]] = ReorderWindow(self._binding.reorder_window_ns)
         self._ego = EgoAssembler(next(s.stale_after_ns for s in spec.sources if s.kind == "ego"))
         self.reorder_rejections = 0
         self.last_stamp_ns: int | None = None  # of the last message that converted
 
     def _add(self, topic: str, msgtype: str) -> None:
         self._types[topic] = msgtype
-        self._converters[topic] = converter_for(self._binding.topics[topic], msgtype, self._binding)
+        fast = layouts_match(self._store, msgtype, self._shipped)  # the fast readers know the shipped layouts only
+        self._decoders[topic] = decoder_for(self._binding.topics[topic], msgtype, self._binding, self._store, fast)
         self._seq[topic] = 0
 
     def type_of(self, topic: str) -> str | None:
@@ -166,19 +164,15 @@ class Ingest:
 
     def push(self, raw: RawMessage) -> list[Item]:
         """One arrived message; returns what becomes ready (possibly nothing yet)."""
-        try:
-            msg = self._store.deserialize_cdr(raw.data, self._types[raw.topic])
-        except Exception as error:  # a payload that does not decode as its type
-            return [Rejection(raw.index, f"cannot decode {self._types[raw.topic]}: {type(error).__name__}: {error}", _position(raw))]
         seq = self._seq[raw.topic]
         try:
-            part = self._converters[raw.topic](msg, seq)
-        except (ConversionError, AttributeError, TypeError) as error:
+            part = self._decoders[raw.topic](raw.data, seq)
+        except (DecodeError, ConversionError) as error:
             return [Rejection(raw.index, str(error), _position(raw))]
         self._seq[raw.topic] = seq + 1
         self.last_stamp_ns = part.stamp_ns
         try:
-            released = self._window.push(part.stamp_ns, _Held(raw, part))
+            released = self._window.push(part.stamp_ns, (raw, part))
         except TooLate as error:
             self.reorder_rejections += 1
             return [Rejection(raw.index, f"out of order: {error}", _position(raw, part.stamp_ns))]
@@ -198,11 +192,10 @@ class Ingest:
             yield from self.push(raw)
         yield from self.flush()
 
-    def _finish(self, held: list[_Held]) -> list[Item]:
+    def _finish(self, held: list[tuple[RawMessage, EgoPart | ObjectsPart]]) -> list[Item]:
         out: list[Item] = []
-        for item in held:
-            part, raw = item.part, item.raw
-            if isinstance(part, ObjectsPart):
+        for raw, part in held:
+            if type(part) is ObjectsPart:
                 out.append(LocatedEvent(raw.index, part.event))
                 continue
             try:
