@@ -98,3 +98,24 @@ def test_verdict_record_format(monitor):
     assert record["trace"]["inputs"][0]["seq"] == 4
     assert record["trace"]["roi"]["clear"] == {"length": 0.2, "half_width": 0.2}
     assert rvmon.VerdictValue.NO_DATA.colour == "black"
+
+
+def test_a_timer_tick_says_no_data_once_the_inputs_go_stale(monitor):
+    monitor.feed(ego(0.0))
+    monitor.feed(objects("lidar", 0.01, obj("l1", 5.0, 0.0)))
+    [green] = monitor.feed(objects("camera", 0.02, obj("c1", 5.0, 0.0)))
+    assert green.verdict.value == "consistent"
+    assert monitor.tick(0.11) == []  # camera 90 ms old (stale after 100 ms): still fresh
+    [black] = monitor.tick(0.12)  # exactly 100 ms: stale
+    assert black.verdict.value == "no_data" and black.trigger == {"timer": True}
+    assert [s["source"] for s in black.trace["stale"]] == ["camera"]
+    assert monitor.tick(0.5) == []  # already black: no repetition
+    with pytest.raises(rvmon.EventRejected, match="time goes backwards"):
+        monitor.feed(objects("camera", 0.3, obj("c1", 5.0, 0.0)))  # the clock moved on with the tick
+
+
+def test_a_tick_before_the_clock_changes_nothing(monitor):
+    monitor.feed(ego(1.0))
+    assert monitor.tick(0.5) == []
+    [black] = monitor.tick(1.0)  # nothing from the sensors yet
+    assert black.trace["missing"] == ["camera", "lidar"]

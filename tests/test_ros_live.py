@@ -10,8 +10,10 @@ from __future__ import annotations
 import socket
 import subprocess
 
+import pytest
+
 from rvmon.compile import compile
-from rvmon.dsl import load_spec
+from rvmon.dsl import SpecError, load_spec
 from rvmon.io.ros.binding import load_binding
 from rvmon.io.ros.live import LiveSession, demangle, mangle, parse_key, publication_key, topic_key
 from rvmon.io.ros.recording import open_recording
@@ -143,3 +145,23 @@ def test_end_to_end_over_zenoh_on_loopback(tmp_path):
     timer = [r for r in records if r["trigger"].get("timer") and r["t"] > 4.9]
     assert timer and timer[-1]["verdict"] == "no_data" and timer[-1]["trace"]["stale"]
     assert timer[-1]["t"] < 5.3
+
+
+def test_bridge_keys_are_topic_names_and_need_typed_bindings(tmp_path):
+    spec = load_spec(MODEL_CAR)
+    text = BINDING.read_text().replace(
+        "    source: lidar                 #", "    source: lidar\n    type: autoware_perception_msgs/msg/DetectedObjects  #"
+    )
+    typed = tmp_path / "typed.yaml"
+    typed.write_text(text)
+    session = LiveSession(compile(spec), spec, load_binding(typed), key_style="bridge", key_prefix="car1")
+    assert "car1/perception/lidar/objects" in session.subscriptions()
+    samples = list(_samples(RECORDINGS / "ts2_pedestrian_inside_roi.mcap"))
+    records = []
+    for key, payload, log_ns in samples:
+        records += session.on_sample("car1/" + parse_key(key)[1].strip("/"), payload, log_ns)
+    records += session.close()
+    assert session.summary.lines == 700 and session.summary.rejected == 0
+    assert {r.verdict.value for r in records if isinstance(r, Verdict)} == {"inconsistent", "no_data"}
+    with pytest.raises(SpecError, match="needs 'type:' with bridge keys"):
+        LiveSession(compile(spec), spec, load_binding(BINDING), key_style="bridge")

@@ -58,6 +58,13 @@ def _parser() -> argparse.ArgumentParser:
     _endpoints(live)
     live.add_argument("-o", "--output", help="also write every record here (JSON Lines)")
     live.add_argument(
+        "--key-style",
+        choices=["rmw_zenoh", "bridge"],
+        default="rmw_zenoh",
+        help="rmw_zenoh keys (<domain>/<topic>/<type>/<hash>, the default) or zenoh-bridge-ros2dds keys (<topic>)",
+    )
+    live.add_argument("--key-prefix", default="", help="with --key-style bridge: the bridge's namespace, if it has one")
+    live.add_argument(
         "--prefix", default="rvmon", help="publish records under <prefix>/verdicts/<requirement>, <prefix>/modes, <prefix>/rejections"
     )
     live.add_argument("--period", type=float, default=0.01, help="timer period in seconds (default 0.01)")
@@ -192,7 +199,7 @@ def _live(args) -> int:
     from rvmon.io.ros.live import LiveSession, run_live
 
     spec = load_spec(args.spec)
-    session = LiveSession(compile(spec), spec, _binding(args, args.spec, "live topics"))
+    session = LiveSession(compile(spec), spec, _binding(args, args.spec, "live topics"), args.key_style, args.key_prefix)
     if not args.connect and not args.listen:
         raise UsageError("say where the ROS 2 system is: --connect tcp/HOST:7447 (its router) or --listen ENDPOINT")
     with record_sink(args.output or os.devnull) as out:

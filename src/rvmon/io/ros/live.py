@@ -91,10 +91,26 @@ class ClockEstimate:
 
 
 class LiveSession:
-    """The live monitor's state: arrivals and timer ticks in, records out (thread-safe)."""
+    """The live monitor's state: arrivals and timer ticks in, records out (thread-safe).
 
-    def __init__(self, monitor: Monitor, spec: ir.Spec, loaded: LoadedBinding):
+    ``key_style`` is ``rmw_zenoh`` (keys carry domain and type) or ``bridge``
+    (``zenoh-bridge-ros2dds``: the key is the topic name under an optional
+    ``key_prefix``, and the binding must give each topic's type).
+    """
+
+    def __init__(self, monitor: Monitor, spec: ir.Spec, loaded: LoadedBinding, key_style: str = "rmw_zenoh", key_prefix: str = ""):
         check_against_spec(loaded, spec)
+        if key_style == "bridge":
+            untyped = [topic for topic, entry in loaded.binding.topics.items() if entry.type is None]
+            if untyped:
+                raise loaded.fail(
+                    [
+                        loaded.error(("topics", t, "<key>"), f"topic {t} needs 'type:' with bridge keys (they carry no type)")
+                        for t in untyped
+                    ]
+                )
+        self.key_style = key_style
+        self.key_prefix = key_prefix.strip("/") + "/" if key_prefix.strip("/") else ""
         self.monitor = monitor
         self.binding = loaded.binding
         self.ingest = Ingest(loaded, spec, build_typestore(), {t: e.type for t, e in self.binding.topics.items() if e.type is not None})
@@ -111,10 +127,25 @@ class LiveSession:
         """Samples received on bound topics so far."""
         return self._index
 
+    def subscriptions(self) -> list[str]:
+        """The key expressions to subscribe to, one per bound topic."""
+        if self.key_style == "bridge":
+            return [self.key_prefix + topic.strip("/") for topic in self.binding.topics]
+        return [topic_key(self.binding.domain, topic, entry.type) for topic, entry in self.binding.topics.items()]
+
+    def _parse(self, key: str) -> tuple[int, str, str] | None:
+        if self.key_style != "bridge":
+            return parse_key(key)
+        if not key.startswith(self.key_prefix):
+            return None
+        topic = "/" + key[len(self.key_prefix) :]
+        entry = self.binding.topics.get(topic)
+        return None if entry is None or entry.type is None else (self.binding.domain, topic, entry.type)
+
     def on_sample(self, key: str, payload: bytes, arrival_ns: int) -> list[Record]:
         """One sample from the middleware."""
         with self.lock:
-            parsed = parse_key(key)
+            parsed = self._parse(key)
             if parsed is None or parsed[1] not in self.binding.topics or parsed[0] != self.binding.domain:
                 self.ignored += 1
                 return []
