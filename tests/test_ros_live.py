@@ -7,6 +7,7 @@ process in time; the live monitor's records must equal the offline run's.
 
 from __future__ import annotations
 
+import json
 import socket
 import subprocess
 
@@ -119,18 +120,27 @@ def _free_port() -> int:
 
 
 def test_end_to_end_over_zenoh_on_loopback(tmp_path):
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    import zenoh
+
+    from rvmon.io.ros.live import zenoh_config
+
+    endpoint, verdict_endpoint = f"tcp/127.0.0.1:{_free_port()}", f"tcp/127.0.0.1:{_free_port()}"
+    received: list[tuple[str, dict]] = []
+    observer = zenoh.open(zenoh_config([], [verdict_endpoint]))  # where rvmon's verdicts are watched
+    observer.declare_subscriber("rvmon/**", lambda sample: received.append((str(sample.key_expr), json.loads(sample.payload.to_bytes()))))
     publisher = subprocess.Popen(
         [rvmon_exe(), "publish", str(MODEL_CAR), str(DRIVE), "--listen", endpoint, "--wait", "20"], stderr=subprocess.PIPE, text=True
     )
     try:
         live_out = tmp_path / "live.jsonl"
         live = rvmon_cli(
-            "live", str(MODEL_CAR), "--connect", endpoint, "-o", str(live_out), "--stop-after-silence", "1.0", "--duration", "40"
-        )
+            "live", str(MODEL_CAR), "--connect", endpoint, "--connect", verdict_endpoint,
+            "-o", str(live_out), "--stop-after-silence", "1.0", "--duration", "40",
+        )  # fmt: skip
         _, published = publisher.communicate(timeout=30)
     finally:
         publisher.kill()
+        observer.close()
     assert publisher.returncode == 0 and "published 700 messages" in published, published
     assert live.returncode == 0, live.stderr
     assert "700 messages: 700 accepted" in live.stderr
@@ -145,6 +155,11 @@ def test_end_to_end_over_zenoh_on_loopback(tmp_path):
     timer = [r for r in records if r["trigger"].get("timer") and r["t"] > 4.9]
     assert timer and timer[-1]["verdict"] == "no_data" and timer[-1]["trace"]["stale"]
     assert timer[-1]["t"] < 5.3
+    # every record was also published on its own key, as JSON (the one said before anything
+    # arrived may precede the observer's link: Zenoh keeps no history)
+    published = [record for _, record in received]
+    assert {key for key, _ in received} == {"rvmon/verdicts/SR-1"}
+    assert len(published) >= len(records) - 1 and published == records[len(records) - len(published) :]
 
 
 def test_bridge_keys_are_topic_names_and_need_typed_bindings(tmp_path):
@@ -165,3 +180,12 @@ def test_bridge_keys_are_topic_names_and_need_typed_bindings(tmp_path):
     assert {r.verdict.value for r in records if isinstance(r, Verdict)} == {"inconsistent", "no_data"}
     with pytest.raises(SpecError, match="needs 'type:' with bridge keys"):
         LiveSession(compile(spec), spec, load_binding(BINDING), key_style="bridge")
+
+
+def test_an_unknown_live_type_is_named_before_any_work(tmp_path):
+    spec = load_spec(MODEL_CAR)
+    path = tmp_path / "b.yaml"
+    path.write_text(BINDING.read_text().replace("type: vision_msgs/msg/Detection3DArray", "type: my_msgs/msg/Blobs"))
+    with pytest.raises(SpecError) as caught:
+        LiveSession(compile(spec), spec, load_binding(path))
+    assert "b.yaml:7:3: error: unknown message type my_msgs/msg/Blobs on /perception/camera/detections" in caught.value.render()

@@ -346,3 +346,38 @@ def test_a_cut_inside_a_zstd_chunk_keeps_the_whole_messages_before_it(tmp_path):
     damage = rejections(records)[-1]
     assert "the file ends inside a record" in damage.reason
     assert damage.at["after_message"] > 200 and summary.accepted == damage.at["after_message"]
+
+
+def test_speed_from_twist_stamped_and_fields_a_binding_maps(tmp_path):
+    """TwistStamped for the speed, and a steering angle read from a field the binding names."""
+    store = build_typestore()
+    t = store.types
+    messages = [m for m in outgoing("ts1_pedestrian_outside_roi") if not m.topic.startswith(("/localization", "/vehicle"))]
+    for event in events_of("ts1_pedestrian_outside_roi"):
+        if isinstance(event, ObjectsEvent):
+            continue
+        t_ns = round(event.t * 1e9)
+        header = t["std_msgs/msg/Header"](
+            stamp=t["builtin_interfaces/msg/Time"](sec=t_ns // 10**9, nanosec=t_ns % 10**9), frame_id="base_link"
+        )
+        vec = t["geometry_msgs/msg/Vector3"]
+        twist = t["geometry_msgs/msg/TwistStamped"](
+            header=header,
+            twist=t["geometry_msgs/msg/Twist"](linear=vec(x=event.speed, y=0.0, z=0.0), angular=vec(x=0.0, y=0.0, z=event.steering_angle)),
+        )
+        data = bytes(store.serialize_cdr(twist, "geometry_msgs/msg/TwistStamped"))
+        messages.append(Outgoing("/ego/twist", "geometry_msgs/msg/TwistStamped", t_ns + 1_000_000, data))
+    messages.sort(key=lambda m: m.log_ns)
+    binding = write_binding(
+        tmp_path,
+        "topics:\n"
+        "  /perception/camera/detections: {source: camera}\n"
+        "  /perception/lidar/objects: {source: lidar}\n"
+        "  /ego/twist:\n"
+        "    source: ego\n"
+        "    fields: {steering_angle: twist.angular.z}   # a stack that puts its steering angle there\n"
+        "transforms:\n  camera_link: {x: 0.25 m}\n",
+    )
+    records, summary = run_recording(bag(tmp_path, messages), binding)
+    assert summary.rejected == 0
+    assert verdicts(records) == verdicts(run_jsonl(SCENARIOS / "ts1_pedestrian_outside_roi.jsonl"))

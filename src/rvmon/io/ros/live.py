@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 from rvmon import ir
 from rvmon.io.ros.binding import LoadedBinding, check_against_spec
-from rvmon.io.ros.ingest import Ingest, Item
+from rvmon.io.ros.ingest import Ingest, Item, topic_problem
 from rvmon.io.ros.recording import RawMessage
 from rvmon.io.ros.types import build_typestore
 from rvmon.monitor import Monitor
@@ -109,11 +109,19 @@ class LiveSession:
                         for t in untyped
                     ]
                 )
+        store = build_typestore()
+        problems = [
+            loaded.error(*problem)
+            for topic, entry in loaded.binding.topics.items()
+            if entry.type is not None and (problem := topic_problem(topic, entry, entry.type, store)) is not None
+        ]
+        if problems:
+            raise loaded.fail(problems)
         self.key_style = key_style
         self.key_prefix = key_prefix.strip("/") + "/" if key_prefix.strip("/") else ""
         self.monitor = monitor
         self.binding = loaded.binding
-        self.ingest = Ingest(loaded, spec, build_typestore(), {t: e.type for t, e in self.binding.topics.items() if e.type is not None})
+        self.ingest = Ingest(loaded, spec, store, {t: e.type for t, e in self.binding.topics.items() if e.type is not None})
         self.summary = Summary(unit="messages")
         self.clock = ClockEstimate()
         self.lock = threading.Lock()
