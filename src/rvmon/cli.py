@@ -270,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rvmon: {error}", file=sys.stderr)
         return EXIT_SPEC
     except ImportError as error:  # an optional extra is not installed
-        extra = "live" if "zenoh" in str(error) else "ros"
+        extra = "live" if args.command in ("live", "publish") else "ros"
         print(f"rvmon: this needs an optional dependency ({error.name or error}): pip install 'rvmon[{extra}]'", file=sys.stderr)
         return EXIT_SPEC
     except OSError as error:
