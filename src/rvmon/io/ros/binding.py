@@ -23,16 +23,15 @@ units, as in the spec: ``reorder window: 50 ms``.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
-import yaml
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 
 from rvmon import ir
 from rvmon.dsl.diagnostics import Diagnostic, SpecError
+from rvmon.located_yaml import load_located, validation_diagnostics
 from rvmon.units import Dimension, UnitError, to_si, units_of
 
 _QUANTITY = re.compile(r"^\s*(?P<value>[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?)\s*(?P<unit>\S+)\s*$")
@@ -117,63 +116,14 @@ class LoadedBinding:
         return SpecError(self.path, self.text, diagnostics)
 
 
-def _compose(text: str, path: str) -> yaml.Node | None:
-    try:
-        return yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.MarkedYAMLError as error:
-        mark = error.problem_mark or error.context_mark
-        line, column = (mark.line + 1, mark.column + 1) if mark is not None else (0, 0)
-        raise SpecError(path, text, [Diagnostic(f"not valid YAML: {error.problem or error.context}", line, column)]) from None
-
-
-def _plain(node: yaml.Node, where: tuple, marks: dict) -> Any:
-    """A composed node as plain data (safe: scalars stay str / int / float / bool / None)."""
-    marks[where] = (node.start_mark.line + 1, node.start_mark.column + 1)
-    if isinstance(node, yaml.MappingNode):
-        out: dict = {}
-        for key_node, value_node in node.value:
-            key = str(_scalar(key_node))
-            marks[(*where, key, "<key>")] = (key_node.start_mark.line + 1, key_node.start_mark.column + 1)
-            out[key] = _plain(value_node, (*where, key), marks)
-        return out
-    if isinstance(node, yaml.SequenceNode):
-        return [_plain(item, (*where, i), marks) for i, item in enumerate(node.value)]
-    return _scalar(node)
-
-
-def _scalar(node: yaml.Node) -> Any:
-    return yaml.SafeLoader("").construct_object(node, deep=True)
-
-
-def _pydantic_diagnostics(error: ValidationError, data: Any, marks: dict) -> Iterator[Diagnostic]:
-    for problem in error.errors():
-        loc = tuple(problem["loc"])
-        message = problem["msg"].removeprefix("Value error, ")
-        if problem["type"] == "extra_forbidden":
-            where = (*loc, "<key>")
-            message = f"unknown key '{loc[-1]}'"
-        elif problem["type"] == "missing":
-            where = loc[:-1]
-            message = f"'{loc[-1]}' is missing"
-        else:
-            where = loc
-        while where and where not in marks:
-            where = where[:-1]
-        line, column = marks.get(where, (0, 0))
-        label = ".".join(str(part) for part in loc)
-        yield Diagnostic(f"{label}: {message}" if label else message, line, column)
-
-
 _ALIASES = {"vehicle_frame": "vehicle frame", "reorder_window": "reorder window"}
 
 
 def parse_binding(text: str, path: str = "<binding>") -> LoadedBinding:
     """Validate binding YAML; raise :class:`SpecError` with located messages."""
-    node = _compose(text, path)
-    if node is None:
+    data, marks = load_located(text, path)
+    if data is None:
         raise SpecError(path, text, [Diagnostic("the binding is empty; it needs at least 'topics:'", 0, 0)])
-    marks: dict[tuple, tuple[int, int]] = {}
-    data = _plain(node, (), marks)
     if not isinstance(data, dict):
         raise SpecError(path, text, [Diagnostic("a binding is a YAML mapping with 'topics:'", *marks[()])])
     for key in list(data):  # both spellings: 'reorder window' and 'reorder_window'
@@ -185,7 +135,7 @@ def parse_binding(text: str, path: str = "<binding>") -> LoadedBinding:
     try:
         binding = Binding.model_validate(data)
     except ValidationError as error:
-        raise SpecError(path, text, list(_pydantic_diagnostics(error, data, marks))) from None
+        raise SpecError(path, text, list(validation_diagnostics(error, marks))) from None
     return LoadedBinding(binding, path, text, marks)
 
 

@@ -1,0 +1,77 @@
+"""YAML as data, with the position of every key and value, for located errors.
+
+Configuration files (bindings, campaigns) are composed with PyYAML's safe
+loader into a node tree and turned into plain data (str, int, float, bool,
+None, lists, dicts), never Python objects; each node's line and column is
+kept under its path so that a pydantic validation error can point at the text
+it is about, in the ``file:line:col`` form of spec errors.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+import yaml
+from pydantic import ValidationError
+
+from rvmon.dsl.diagnostics import Diagnostic, SpecError
+
+Marks = dict[tuple, tuple[int, int]]
+
+
+def load_located(text: str, path: str) -> tuple[Any, Marks]:
+    """(data, marks); marks map a path (keys and indices) to (line, column), and
+    ``(*path, key, "<key>")`` to the position of the key itself."""
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.MarkedYAMLError as error:
+        mark = error.problem_mark or error.context_mark
+        line, column = (mark.line + 1, mark.column + 1) if mark is not None else (0, 0)
+        raise SpecError(path, text, [Diagnostic(f"not valid YAML: {error.problem or error.context}", line, column)]) from None
+    marks: Marks = {}
+    if node is None:
+        return None, marks
+    try:
+        return _plain(node, (), marks), marks
+    except yaml.constructor.ConstructorError as error:
+        mark = error.problem_mark
+        raise SpecError(path, text, [Diagnostic(f"not plain data: {error.problem}", mark.line + 1, mark.column + 1)]) from None
+
+
+def _plain(node: yaml.Node, where: tuple, marks: Marks) -> Any:
+    marks[where] = (node.start_mark.line + 1, node.start_mark.column + 1)
+    if isinstance(node, yaml.MappingNode):
+        out: dict = {}
+        for key_node, value_node in node.value:
+            key = str(_scalar(key_node))
+            marks[(*where, key, "<key>")] = (key_node.start_mark.line + 1, key_node.start_mark.column + 1)
+            out[key] = _plain(value_node, (*where, key), marks)
+        return out
+    if isinstance(node, yaml.SequenceNode):
+        return [_plain(item, (*where, i), marks) for i, item in enumerate(node.value)]
+    return _scalar(node)
+
+
+def _scalar(node: yaml.Node) -> Any:
+    return yaml.SafeLoader("").construct_object(node, deep=True)
+
+
+def validation_diagnostics(error: ValidationError, marks: Marks) -> Iterator[Diagnostic]:
+    """pydantic's errors, each at the YAML position it is about."""
+    for problem in error.errors():
+        loc = tuple(problem["loc"])
+        message = problem["msg"].removeprefix("Value error, ")
+        if problem["type"] == "extra_forbidden":
+            where = (*loc, "<key>")
+            message = f"unknown key '{loc[-1]}'"
+        elif problem["type"] == "missing":
+            where = loc[:-1]
+            message = f"'{loc[-1]}' is missing"
+        else:
+            where = loc
+        while where and where not in marks:
+            where = where[:-1]
+        line, column = marks.get(where, (0, 0))
+        label = ".".join(str(part) for part in loc)
+        yield Diagnostic(f"{label}: {message}" if label else message, line, column)
