@@ -80,6 +80,20 @@ def _parser() -> argparse.ArgumentParser:
     publish.add_argument("--rate", type=float, default=1.0, help="playback speed (default 1.0: the recorded pace)")
     publish.add_argument("--wait", type=float, default=10.0, help="seconds to wait for subscribers before publishing")
 
+    campaign = sub.add_parser("campaign", help="run a test campaign: scenarios x hypotheses, as the paper's Table I")
+    campaign.add_argument("campaign", type=Path)
+    campaign.add_argument("-o", "--output", type=Path, help="write campaign.md and campaign.json here (default: <campaign>-results)")
+    campaign.add_argument("--evidence", type=Path, metavar="DIR", help="also write an evidence bundle of the campaign's runs")
+
+    evidence = sub.add_parser("evidence", help="run the monitor and write an evidence bundle an assessor can archive")
+    evidence.add_argument("spec", type=Path)
+    evidence.add_argument("inputs", nargs="+", type=Path, help="recorded drives: JSON Lines, rosbag2 directories, .mcap or .db3 files")
+    evidence.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
+    evidence.add_argument("-b", "--binding", type=Path, help="topic binding for recordings (default: <spec>.binding.yaml beside the spec)")
+
+    verify = sub.add_parser("verify", help="check an evidence bundle: every hash, the verdict chain, and a byte-for-byte re-run")
+    verify.add_argument("bundle", type=Path)
+
     sub.add_parser("demo", help="run the paper's test scenarios TS 1-3 and print its Table I")
     return parser
 
@@ -239,6 +253,97 @@ def _publish(args) -> int:
     return EXIT_OK
 
 
+def _progress():
+    """A rich progress bar on a terminal; nothing otherwise."""
+    if not sys.stderr.isatty():
+        return None, None
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True)
+    task = bar.add_task("records", total=None)
+    return bar, lambda n: bar.advance(task, n)
+
+
+def _fresh_dir(path: Path) -> None:
+    if path.exists() and any(path.iterdir()):
+        raise UsageError(f"{path} exists and is not empty; evidence goes into a new directory")
+
+
+def _evidence(args) -> int:
+    from rvmon.evidence.bundle import BundleOptions, write_bundle
+
+    for path in args.inputs:
+        if not path.exists():
+            print(f"rvmon: cannot read input: {path}: no such file", file=sys.stderr)
+            return EXIT_IO
+    _fresh_dir(args.output)
+    load_spec(args.spec)  # a bad spec fails before anything is written
+    options = BundleOptions(
+        args.spec.resolve(), [(p.name, p.resolve()) for p in args.inputs], args.binding.resolve() if args.binding else None
+    )
+    bar, advance = _progress()
+    if bar is not None:
+        with bar:
+            evidence, _ = write_bundle(options, args.output, progress=advance)
+    else:
+        evidence, _ = write_bundle(options, args.output)
+    _print_evidence(evidence, args.output)
+    return EXIT_REJECTED if evidence["health"]["lines_rejected"] else EXIT_OK
+
+
+def _print_evidence(evidence: dict, directory: Path) -> None:
+    print(
+        f"evidence written to {directory}/: evidence.json, verdicts.jsonl ({evidence['verdict_log']['records']} records), report.html, "
+        "requirements.lobster, trace.lobster, safety-case.gsn.yaml, SHA256SUMS",
+        file=sys.stderr,
+    )
+    for rid, entry in evidence["requirements"].items():
+        counts = ", ".join(f"{v} {k}" for k, v in entry["counts"].items())
+        print(f"  {rid}: {entry['evaluations']} evaluations ({counts}); {entry['episodes']} violation episodes", file=sys.stderr)
+
+
+def _campaign(args) -> int:
+    from rvmon.evidence.campaign import load_campaign, render_text, run_campaign, write_results
+
+    campaign = load_campaign(args.campaign)
+    if args.evidence is not None:
+        from rvmon.evidence.bundle import BundleOptions, write_bundle
+
+        _fresh_dir(args.evidence)
+        options = BundleOptions(
+            Path(campaign.spec.path).resolve(), list(campaign.inputs.items()), campaign.binding, args.campaign.resolve()
+        )
+        evidence, result = write_bundle(options, args.evidence)
+        _print_evidence(evidence, args.evidence)
+    else:
+        result = run_campaign(campaign)
+    print(render_text(result))
+    directory = args.output or Path(f"{args.campaign.stem}-results")
+    md, js = write_results(result, directory)
+    print(f"written: {md}, {js}", file=sys.stderr)
+    return EXIT_OK if result.passed else 1
+
+
+def _verify(args) -> int:
+    from rvmon.evidence.bundle import verify_bundle
+
+    if not (args.bundle / "evidence.json").is_file():
+        print(f"rvmon: {args.bundle} is not an evidence bundle (no evidence.json)", file=sys.stderr)
+        return EXIT_IO
+    result = verify_bundle(args.bundle)
+    for note in result.notes:
+        print(f"note: {note}", file=sys.stderr)
+    if result.ok:
+        print(
+            f"{args.bundle}: verified - every hash matches, the verdict chain is intact, and a re-run reproduces every file byte for byte"
+        )
+        return EXIT_OK
+    print(f"{args.bundle}: NOT verified", file=sys.stderr)
+    for problem in result.problems:
+        print(f"  {problem}", file=sys.stderr)
+    return 1
+
+
 def _compile(args) -> int:
     monitor = compile(load_spec(args.spec))
     text = automata_json(monitor) if args.json else automata_dot(monitor)
@@ -250,15 +355,25 @@ def _compile(args) -> int:
 
 
 def _demo(args) -> int:
-    results = paper_table()
-    print(render_table(results))
-    return EXIT_OK if all(r.as_expected for r in results) else 1
+    result = paper_table()
+    print(render_table(result))
+    return EXIT_OK if result.passed else 1
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        commands = {"check": _check, "run": _run, "live": _live, "publish": _publish, "compile": _compile, "demo": _demo}
+        commands = {
+            "check": _check,
+            "run": _run,
+            "live": _live,
+            "publish": _publish,
+            "campaign": _campaign,
+            "evidence": _evidence,
+            "verify": _verify,
+            "compile": _compile,
+            "demo": _demo,
+        }
         return commands[args.command](args)
     except SpecError as error:
         print(error.render(), file=sys.stderr)

@@ -103,6 +103,11 @@ class Monitor:
         """The current mode of Mode Control (None when the spec declares none)."""
         return None if self.modes is None else self.modes.mode
 
+    @property
+    def clock(self) -> float | None:
+        """Time of the last accepted event in seconds (None before the first)."""
+        return None if self._last_t_ns is None else self._last_t_ns / 1e9
+
     def latest_verdicts(self) -> dict[str, str]:
         """Each requirement's latest verdict (``no_data`` before its first), for status displays."""
         ids = [r.id for r in self.requirements] + [t.requirement.id for t in self.temporal]

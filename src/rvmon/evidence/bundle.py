@@ -1,0 +1,406 @@
+"""Evidence bundles: a directory an assessor can archive, and its reproduction check.
+
+``write_bundle`` runs the monitor over the inputs once and writes
+
+    evidence.json          tool and environment, hashes, options, per-requirement results, health
+    verdicts.jsonl         every record, hash-chained (rvmon.evidence.chain)
+    report.html            one self-contained page: timelines, pictures, traceability, hashes
+    requirements.lobster   LOBSTER requirements trace (the spec's requirements, with status)
+    trace.lobster          LOBSTER activity trace (each monitored run, linked to its requirements)
+    safety-case.gsn.yaml   a GSN fragment (gsn2x YAML) whose solutions cite the files by hash
+    spec/                  the spec (and binding, campaign) as read
+    SHA256SUMS             every file above
+
+Everything is deterministic: the same spec, inputs, options and tool give the
+same bytes. ``verify_bundle`` uses that: it checks every hash, then rebuilds
+the bundle from the recorded spec and inputs and compares file by file, byte
+for byte, reporting the first difference.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import shutil
+import sys
+import tempfile
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+
+from rvmon import __version__, ir
+from rvmon.dsl import load_spec
+from rvmon.evidence.campaign import CampaignResult, load_campaign, result_json, run_campaign
+from rvmon.evidence.chain import ChainWriter, genesis, verify_chain
+from rvmon.evidence.indicators import Indicators
+from rvmon.evidence.run import InputRun, is_recording, run_input
+from rvmon.evidence.sampling import Sampler
+
+DEPENDENCIES = ("pydantic", "lark", "numpy", "shapely", "scipy", "orjson", "msgspec", "pyyaml", "matplotlib", "rosbags", "mcap")
+ARTEFACTS = ("verdicts.jsonl", "report.html", "requirements.lobster", "trace.lobster", "safety-case.gsn.yaml")
+
+
+def environment() -> dict:
+    versions = {}
+    for name in DEPENDENCIES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return {
+        "tool": "rvmon",
+        "version": __version__,
+        "python": platform.python_version(),
+        "implementation": sys.implementation.name,
+        "dependencies": versions,
+    }
+
+
+def sha256_file(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def sha256_input(path: Path) -> tuple[str, int]:
+    """(SHA-256, size) of an input; a rosbag2 directory hashes its files' names and contents in order."""
+    if not path.is_dir():
+        return sha256_file(path), path.stat().st_size
+    digest, size = hashlib.sha256(), 0
+    for member in sorted(p for p in path.rglob("*") if p.is_file()):
+        digest.update(member.relative_to(path).as_posix().encode() + b"\0" + sha256_file(member).encode() + b"\n")
+        size += member.stat().st_size
+    return digest.hexdigest(), size
+
+
+def canonical_spec(spec: ir.Spec) -> str:
+    """SHA-256 of the spec's meaning: the checked IR as sorted JSON without its path and line numbers,
+    so that comments, layout and the file's location do not change it."""
+
+    def strip(node):
+        if isinstance(node, dict):
+            return {k: strip(v) for k, v in sorted(node.items()) if k != "path" and k != "line" and not k.endswith("_line")}
+        if isinstance(node, list):
+            return [strip(v) for v in node]
+        return node
+
+    text = json.dumps(strip(spec.model_dump(mode="json")), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+@dataclass
+class InputEvidence:
+    label: str
+    path: Path
+    sha256: str
+    size: int
+    run: InputRun | None = None
+    indicators: Indicators = field(default_factory=Indicators)
+    sampler: Sampler | None = None
+
+
+@dataclass
+class BundleOptions:
+    spec: Path
+    inputs: list[tuple[str, Path]]  # (label, path)
+    binding: Path | None = None
+    campaign: Path | None = None
+
+
+class _Recorder:
+    """The observers of one input: the chained log, the indicators and the sampler."""
+
+    def __init__(self, chain: ChainWriter, index: int, evidence: InputEvidence):
+        self.chain, self.index, self.evidence = chain, index, evidence
+
+    def observers(self):
+        write, index = self.chain.write, self.index
+
+        def log(record, monitor) -> None:
+            write(record.to_dict(), index)
+
+        return [log, self.evidence.indicators, self.evidence.sampler]
+
+
+def write_bundle(options: BundleOptions, out: Path, env: dict | None = None, progress=None) -> tuple[dict, CampaignResult | None]:
+    """Run and write the bundle into ``out`` (created); returns the evidence.json content
+    and, for a campaign, its result."""
+    from rvmon.evidence.report import write_report
+    from rvmon.evidence.traceability import gsn_fragment, lobster_activities, lobster_requirements
+
+    env = env or environment()
+    out.mkdir(parents=True, exist_ok=True)
+    if options.binding is None and any(is_recording(path) for _, path in options.inputs):
+        default = options.spec.with_name(options.spec.stem + ".binding.yaml")  # as rvmon run finds it
+        if default.is_file():
+            options = BundleOptions(options.spec, options.inputs, default, options.campaign)
+    spec = load_spec(options.spec)
+    spec_raw = sha256_file(options.spec)
+    spec_canonical = canonical_spec(spec)
+    inputs = []
+    for label, path in options.inputs:
+        digest, size = sha256_input(path)
+        inputs.append(InputEvidence(label, path, digest, size, sampler=Sampler(label)))
+    first_prev = genesis(spec_canonical, [e.sha256 for e in inputs])
+    campaign_result: CampaignResult | None = None
+    with open(out / "verdicts.jsonl", "wb") as log:
+        chain = ChainWriter(log, first_prev)
+        recorders = {e.label: _Recorder(chain, k, e) for k, e in enumerate(inputs)}
+        if options.campaign is not None:
+            campaign = load_campaign(options.campaign)
+            campaign_result = run_campaign(campaign, lambda label, path: recorders[label].observers(), progress)
+            for e in inputs:
+                e.run = campaign_result.runs[e.label]
+        else:
+            for e in inputs:
+                e.run = run_input(spec, e.path, recorders[e.label].observers(), options.binding, progress)
+    for e in inputs:
+        assert e.run is not None
+        e.indicators.finish(e.run.end)
+    copies = _copy_sources(options, out)
+    evidence = _evidence_json(env, options, spec, spec_raw, spec_canonical, inputs, chain, first_prev, campaign_result, copies, out)
+    write_report(out / "report.html", evidence, spec, inputs, campaign_result)
+    (out / "requirements.lobster").write_text(_dump(lobster_requirements(spec, evidence)), encoding="utf-8")
+    (out / "trace.lobster").write_text(_dump(lobster_activities(spec, evidence)), encoding="utf-8")
+    artefacts = {name: sha256_file(out / name) for name in ("verdicts.jsonl", "report.html", "requirements.lobster", "trace.lobster")}
+    (out / "safety-case.gsn.yaml").write_text(gsn_fragment(spec, evidence, artefacts), encoding="utf-8")
+    artefacts["safety-case.gsn.yaml"] = sha256_file(out / "safety-case.gsn.yaml")
+    evidence["artefacts"] = artefacts
+    (out / "evidence.json").write_text(_dump(evidence), encoding="utf-8")
+    _write_sums(out)
+    return evidence, campaign_result
+
+
+def _dump(data) -> str:
+    return json.dumps(data, indent=2, ensure_ascii=False) + "\n"
+
+
+def _copy_sources(options: BundleOptions, out: Path) -> dict[str, str]:
+    """The spec (and binding, campaign and the spec the campaign names) as read, under spec/."""
+    target = out / "spec"
+    target.mkdir(exist_ok=True)
+    copies = {"spec": f"spec/{options.spec.name}"}
+    shutil.copyfile(options.spec, out / copies["spec"])
+    for key, path in (("binding", options.binding), ("campaign", options.campaign)):
+        if path is not None:
+            copies[key] = f"spec/{path.name}"
+            shutil.copyfile(path, out / copies[key])
+    return copies
+
+
+def _rates(episodes: int, hours: float, km: float) -> dict:
+    return {
+        "violations_per_hour": round(episodes / hours, 6) if hours > 0 else None,
+        "violations_per_km": round(episodes / km, 6) if km > 0 else None,
+    }
+
+
+def _evidence_json(env, options, spec, spec_raw, spec_canonical, inputs, chain, first_prev, campaign_result, copies, out) -> dict:
+    hours = sum(((e.run.end or 0) - (e.run.start or 0)) for e in inputs) / 3600
+    km = sum(e.run.metres for e in inputs) / 1000
+    requirement_ids = [r.id for r in spec.requirements] + [t.id for t in spec.temporal]
+    requirements = {}
+    for rid in requirement_ids:
+        counts, seconds, episodes = {}, {}, []
+        for e in inputs:
+            stats = e.indicators.requirements.get(rid)
+            if stats is None:
+                continue
+            for k, v in stats.counts.items():
+                counts[k] = counts.get(k, 0) + v
+            for k, v in stats.seconds.items():
+                seconds[k] = seconds.get(k, 0.0) + v
+            episodes += [episode.to_dict(e.label) for episode in stats.episodes]
+        total = sum(seconds.values())
+        requirements[rid] = {
+            "kind": "consistency" if any(r.id == rid for r in spec.requirements) else "temporal",
+            "evaluations": sum(counts.values()),
+            "counts": dict(sorted(counts.items())),
+            "time_fractions": {k: round(v / total, 6) for k, v in sorted(seconds.items())} if total > 0 else {},
+            "episodes": len(episodes),
+            "episode_seconds": round(sum(ep["duration"] for ep in episodes), 6),
+            "violation_episodes": episodes,
+            "rates": _rates(len(episodes), hours, km),
+        }
+    health = {
+        "lines_rejected": sum(e.indicators.rejected for e in inputs),
+        "rejection_reasons": _merge([e.indicators.rejections for e in inputs]),
+        "reorder_rejections": sum(e.indicators.reorder_rejections for e in inputs),
+        "stale_inputs": _merge([e.indicators.stale for e in inputs]),
+        "missing_inputs": _merge([e.indicators.missing for e in inputs]),
+        "unread_messages": sum(e.run.unread for e in inputs),
+    }
+    evidence = {
+        "format": "rvmon-evidence/1",
+        "environment": env,
+        "spec": {
+            "name": spec.name,
+            "version": spec.version,
+            "file": copies["spec"],
+            "sha256": spec_raw,
+            "canonical_sha256": spec_canonical,
+        },
+        "sources": {k: {"file": v, "sha256": sha256_file(out / v)} for k, v in copies.items()},
+        "inputs": [
+            {
+                "label": e.label,
+                "path": str(e.path),
+                "sha256": e.sha256,
+                "size": e.size,
+                "summary": e.run.summary.to_dict(),
+                "start": e.run.start,
+                "end": e.run.end,
+                "hours": round(((e.run.end or 0) - (e.run.start or 0)) / 3600, 9),
+                "km": round(e.run.metres / 1000, 9),
+            }
+            for e in inputs
+        ],
+        "options": {
+            "binding": copies.get("binding"),
+            "campaign": copies.get("campaign"),
+            "campaign_path": str(options.campaign) if options.campaign is not None else None,
+            "inputs": [{"label": label, "path": str(path)} for label, path in options.inputs],
+        },
+        "operation": {"hours": round(hours, 9), "km": round(km, 9)},
+        "requirements": requirements,
+        "modes": [dict(change, input=e.label) for e in inputs for change in e.indicators.mode_changes],
+        "health": health,
+        "verdict_log": {"file": "verdicts.jsonl", "records": chain.count, "genesis": first_prev, "head": chain.head},
+    }
+    if campaign_result is not None:
+        evidence["campaign"] = result_json(campaign_result)
+    return evidence
+
+
+def _merge(counters) -> dict:
+    total: dict = {}
+    for counter in counters:
+        for k, v in counter.items():
+            total[k] = total.get(k, 0) + v
+    return dict(sorted(total.items()))
+
+
+def _write_sums(out: Path) -> None:
+    files = sorted(p for p in out.rglob("*") if p.is_file() and p.name != "SHA256SUMS")
+    lines = [f"{sha256_file(p)}  {p.relative_to(out).as_posix()}\n" for p in files]
+    (out / "SHA256SUMS").write_text("".join(lines), encoding="utf-8")
+
+
+# verification ---------------------------------------------------------------------------------
+
+
+@dataclass
+class Verification:
+    problems: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+
+def _first_difference(expected: Path, actual: Path) -> str:
+    a, b = expected.read_bytes().splitlines(), actual.read_bytes().splitlines()
+    for number, (x, y) in enumerate(zip(a, b, strict=False), start=1):
+        if x != y:
+            column = next((k for k, (p, q) in enumerate(zip(x, y, strict=False)) if p != q), min(len(x), len(y)))
+            window = slice(max(0, column - 30), column + 50)
+            return f"line {number}, byte {column + 1}: recorded {x[window]!r}, re-run gives {y[window]!r}"
+    return f"the recorded file has {len(a)} lines, the re-run {len(b)}"
+
+
+def verify_bundle(directory: Path, progress=None) -> Verification:
+    """Check every hash, the verdict chain, then re-run and compare every file byte for byte."""
+    result = Verification()
+    evidence_path = directory / "evidence.json"
+    try:
+        evidence = json.loads(evidence_path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as error:
+        result.problems.append(f"evidence.json: cannot be read ({error})")
+        return result
+    _check_sums(directory, result)
+    for name, digest in evidence.get("artefacts", {}).items():
+        path = directory / name
+        if not path.is_file():
+            result.problems.append(f"{name}: missing")
+        elif sha256_file(path) != digest:
+            result.problems.append(f"{name}: its SHA-256 differs from the one in evidence.json")
+    for key, entry in evidence.get("sources", {}).items():
+        path = directory / entry["file"]
+        if not path.is_file() or sha256_file(path) != entry["sha256"]:
+            result.problems.append(f"{entry['file']}: the {key} differs from the one the evidence was made with")
+    log = evidence.get("verdict_log", {})
+    chain = verify_chain(directory / "verdicts.jsonl", log.get("genesis", ""))
+    if not chain.ok:
+        result.problems.append(f"verdicts.jsonl: the hash chain breaks at {chain.problem}")
+    elif chain.head != log.get("head") or chain.records != log.get("records"):
+        result.problems.append(
+            "verdicts.jsonl: the chain is intact but ends elsewhere than evidence.json says (records removed at the end?)"
+        )
+    inputs = []
+    for entry in evidence.get("inputs", []):
+        path = Path(entry["path"])
+        if not path.exists():
+            result.problems.append(f"input {entry['label']}: {path} is not there to re-run")
+            continue
+        digest, size = sha256_input(path)
+        if digest != entry["sha256"] or size != entry["size"]:
+            result.problems.append(f"input {entry['label']}: {path} differs from the recorded input (SHA-256 or size)")
+        inputs.append((entry["label"], path))
+    if result.problems:
+        return result
+    current = environment()
+    if current != evidence["environment"]:
+        result.notes.append("this environment differs from the recorded one; the re-run uses the recorded environment's description")
+    options = evidence["options"]
+    spec_copy = directory / evidence["sources"]["spec"]["file"]
+    with tempfile.TemporaryDirectory() as tmp:
+        rerun = Path(tmp) / "bundle"
+        spec_dir = Path(tmp) / "spec"
+        spec_dir.mkdir()
+        # re-run from copies with the original names, so that the rebuilt copies match
+        spec_path = spec_dir / spec_copy.name
+        shutil.copyfile(spec_copy, spec_path)
+        binding = campaign = None
+        if options.get("binding"):
+            binding = spec_dir / Path(options["binding"]).name
+            shutil.copyfile(directory / options["binding"], binding)
+        if options.get("campaign"):
+            campaign = Path(options["campaign_path"])
+            if not campaign.is_file() or sha256_file(campaign) != sha256_file(directory / options["campaign"]):
+                result.problems.append(f"campaign: {campaign} is not there or differs from the recorded copy; cannot re-run it")
+                return result
+        write_bundle(BundleOptions(spec_path, inputs, binding, campaign), rerun, env=evidence["environment"], progress=progress)
+        for path in sorted(p for p in directory.rglob("*") if p.is_file()):
+            name = path.relative_to(directory).as_posix()
+            twin = rerun / name
+            if not twin.is_file():
+                result.problems.append(f"{name}: not produced by the re-run")
+            elif twin.read_bytes() != path.read_bytes():
+                result.problems.append(f"{name}: differs from the re-run at {_first_difference(path, twin)}")
+        for path in sorted(p for p in rerun.rglob("*") if p.is_file()):
+            if not (directory / path.relative_to(rerun)).is_file():
+                result.problems.append(f"{path.relative_to(rerun).as_posix()}: produced by the re-run but missing from the bundle")
+    return result
+
+
+def _check_sums(directory: Path, result: Verification) -> None:
+    sums = directory / "SHA256SUMS"
+    if not sums.is_file():
+        result.problems.append("SHA256SUMS: missing")
+        return
+    listed = set()
+    for line in sums.read_text(encoding="utf-8").splitlines():
+        digest, _, name = line.partition("  ")
+        listed.add(name)
+        path = directory / name
+        if not path.is_file():
+            result.problems.append(f"{name}: listed in SHA256SUMS but missing")
+        elif sha256_file(path) != digest:
+            result.problems.append(f"{name}: its SHA-256 differs from SHA256SUMS")
+    for path in directory.rglob("*"):
+        if path.is_file() and path.name != "SHA256SUMS" and path.relative_to(directory).as_posix() not in listed:
+            result.problems.append(f"{path.relative_to(directory).as_posix()}: not listed in SHA256SUMS (added?)")

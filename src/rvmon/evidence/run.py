@@ -1,0 +1,119 @@
+"""One input through the monitor, with observers: what campaigns and evidence bundles see of a run.
+
+The input is any supported format (JSON Lines, a rosbag2 directory, an MCAP or
+sqlite3 file). Records stream past the observers in order and are not kept,
+so a one-hour drive needs no more memory than its statistics.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from rvmon import ir
+from rvmon.compile import compile
+from rvmon.events import EgoEvent
+from rvmon.evidence.hypotheses import RunView
+from rvmon.io.jsonl import read_events
+from rvmon.monitor import LocatedEvent, Monitor
+from rvmon.replay import Summary, replay
+from rvmon.verdict import ModeChange, Record, Verdict
+
+Observer = Callable[[Record, Monitor], None]
+
+
+def is_recording(path: Path) -> bool:
+    return (path.is_dir() and (path / "metadata.yaml").is_file()) or path.suffix in (".mcap", ".db3")
+
+
+@dataclass
+class Odometer:
+    """Distance driven, integrating |speed| between ego states (zero-order hold), and time span."""
+
+    metres: float = 0.0
+    _last: tuple[float, float] | None = None
+    first_t: float | None = None
+    last_t: float | None = None
+
+    def observe(self, items: Iterable) -> Iterator:
+        for item in items:
+            if isinstance(item, LocatedEvent):
+                event = item.event
+                if self.first_t is None:
+                    self.first_t = event.t
+                self.last_t = event.t if self.last_t is None else max(self.last_t, event.t)
+                if isinstance(event, EgoEvent):
+                    if self._last is not None and event.t > self._last[0]:
+                        self.metres += abs(self._last[1]) * (event.t - self._last[0])
+                    self._last = (event.t, event.speed)
+            yield item
+
+
+@dataclass
+class InputRun:
+    """What is known of one input after its run."""
+
+    path: Path
+    summary: Summary
+    view: RunView
+    metres: float
+    start: float | None  # first and last event time (s)
+    end: float | None
+    unread: int = 0  # messages on topics not bound (recordings)
+    requirements: list[str] = field(default_factory=list)
+
+
+class ViewCollector:
+    """Keeps the compact verdict sequence hypotheses need."""
+
+    def __init__(self) -> None:
+        self.verdicts: list[tuple[float, str, str]] = []
+        self.modes: list[tuple[float, str]] = []
+
+    def __call__(self, record: Record, monitor: Monitor) -> None:
+        if isinstance(record, Verdict):
+            self.verdicts.append((record.t, record.requirement, record.verdict.value))
+        elif isinstance(record, ModeChange):
+            self.modes.append((record.t, record.target))
+
+
+def input_items(path: Path, spec: ir.Spec, binding: Path | None):
+    """(items, unit, drive or None) for any supported input format."""
+    if is_recording(path):
+        from rvmon.io.ros.binding import default_binding_path, load_binding
+        from rvmon.io.ros.drive import open_drive
+
+        drive = open_drive(path, spec, load_binding(binding or default_binding_path(spec.path)))
+        return drive.items(), "messages", drive
+    return read_events(path), "lines", None
+
+
+def run_input(
+    spec: ir.Spec,
+    path: Path,
+    observers: Iterable[Observer] = (),
+    binding: Path | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> InputRun:
+    """Run a fresh monitor over one input; every record goes to every observer, in order."""
+    monitor = compile(spec)
+    items, unit, drive = input_items(path, spec, binding)
+    summary = Summary(unit=unit)
+    odometer = Odometer()
+    collector = ViewCollector()
+    observers = [collector, *observers]
+    counted = 0
+    for record in replay(monitor, odometer.observe(items), summary):
+        for observe in observers:
+            observe(record, monitor)
+        if progress is not None and summary.lines - counted >= 1000:
+            progress(summary.lines - counted)
+            counted = summary.lines
+    if progress is not None:
+        progress(summary.lines - counted)
+    snapshot = monitor.snapshot()
+    last_list = {name: objects.t for name, objects in snapshot.lists.items()}
+    kinds = {r.id: "consistency" for r in monitor.requirements} | {t.requirement.id: "temporal" for t in monitor.temporal}
+    view = RunView(collector.verdicts, collector.modes, last_list, kinds)
+    return InputRun(path, summary, view, odometer.metres, odometer.first_t, odometer.last_t, drive.unread if drive else 0, list(kinds))
