@@ -34,13 +34,24 @@ def load_located(text: str, path: str) -> tuple[Any, Marks]:
         return None, marks
     try:
         return _plain(node, (), marks), marks
-    except yaml.constructor.ConstructorError as error:
-        mark = error.problem_mark
-        raise SpecError(path, text, [Diagnostic(f"not plain data: {error.problem}", mark.line + 1, mark.column + 1)]) from None
+    except NotPlainData as error:
+        raise SpecError(path, text, [Diagnostic(str(error), error.mark.line + 1, error.mark.column + 1)]) from None
+
+
+#: The only tags a configuration file may carry: JSON's data types.
+PLAIN_TAGS = {f"tag:yaml.org,2002:{name}" for name in ("str", "int", "float", "bool", "null", "seq", "map")}
+
+
+class NotPlainData(ValueError):
+    def __init__(self, node: yaml.Node):
+        super().__init__(f"not plain data: the tag {node.tag} is not allowed here (only strings, numbers, booleans, null, lists, mappings)")
+        self.mark = node.start_mark
 
 
 def _plain(node: yaml.Node, where: tuple, marks: Marks) -> Any:
     marks[where] = (node.start_mark.line + 1, node.start_mark.column + 1)
+    if node.tag not in PLAIN_TAGS:
+        raise NotPlainData(node)
     if isinstance(node, yaml.MappingNode):
         out: dict = {}
         for key_node, value_node in node.value:

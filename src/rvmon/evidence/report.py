@@ -217,13 +217,15 @@ window.addEventListener('load', function () {
 
 def write_report(path: Path, evidence: dict, spec: ir.Spec, inputs, campaign_result=None) -> None:
     parts = [
-        f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>rvmon evidence: {_e(spec.name)}</title><style>{_STYLE}</style></head><body>"
+        f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>rvmon evidence: "
+        f"{_e(spec.name)}</title><style>{_STYLE}</style></head><body>"
     ]
     env = evidence["environment"]
     parts.append(f"<h1>Evidence report: {_e(spec.name)} {_e(spec.version)}</h1>")
     parts.append(
         f"<p>Monitor <b>rvmon {_e(env['version'])}</b> (Python {_e(env['python'])}); spec <code>{_e(evidence['spec']['file'])}</code>; "
-        f"{len(inputs)} input(s), {evidence['operation']['hours'] * 3600:.3f} s of operation, {evidence['operation']['km'] * 1000:.1f} m driven; "
+        f"{len(inputs)} input(s), {evidence['operation']['hours'] * 3600:.3f} s of operation, "
+        f"{evidence['operation']['km'] * 1000:.1f} m driven; "
         f"{evidence['verdict_log']['records']} records in <code>verdicts.jsonl</code>.</p>"
     )
     rows = []
@@ -295,16 +297,18 @@ def write_report(path: Path, evidence: dict, spec: ir.Spec, inputs, campaign_res
             modes = (starts, values)
         if strips:
             parts.append(
-                f"<figure class='timeline'>{timeline_svg(e.label, strips, end, modes)}<figcaption>{_e(e.label)}: <code>{_e(e.path.name)}</code></figcaption></figure>"
+                f"<figure class='timeline'>{timeline_svg(e.label, strips, end, modes)}<figcaption>{_e(e.label)}: "
+                f"<code>{_e(e.path.name)}</code></figcaption></figure>"
             )
     parts.append(
-        "<h2>Bird's-eye views</h2><p>At the start of each violation episode (the first few) and at instants spread over each input: clear and focus zone, the vehicle, and each list's objects coloured by match status (green matched, red unmatched, blue-grey below the confidence floor, grey outside the ROI).</p>"
+        "<h2>Bird's-eye views</h2><p>At the start of each violation episode (the first few) and at instants spread over each input: "
+        "clear and focus zone, the vehicle, and each list's objects coloured by match status (green matched, red unmatched, "
+        "blue-grey below the confidence floor, grey outside the ROI).</p>"
     )
     for e in inputs:
         for scene in e.sampler.episode_scenes:
-            parts.append(
-                f"<figure class='scene'>{scene_svg(scene, f'{e.label} t = {scene.t:g} s: {scene.requirement} {scene.verdict} (episode start)')}</figure>"
-            )
+            caption = f"{e.label} t = {scene.t:g} s: {scene.requirement} {scene.verdict} (episode start)"
+            parts.append(f"<figure class='scene'>{scene_svg(scene, caption)}</figure>")
         for scene in e.sampler.samples():
             parts.append(
                 f"<figure class='scene'>{scene_svg(scene, f'{e.label} t = {scene.t:g} s: {scene.requirement} {scene.verdict}')}</figure>"

@@ -91,7 +91,7 @@ def gsn_fragment(spec: ir.Spec, evidence: dict, artefacts: dict[str, str]) -> st
     goals = []
     inputs = ", ".join(f"{e['label']} (SHA-256 {e['sha256'][:16]}...)" for e in evidence["inputs"])
     doc["G_top"] = {
-        "text": f'The redundant perception of "{spec.name}" agrees inside the ROI as its safety requirements demand, on the recorded drives',
+        "text": f'The redundant perception of "{spec.name}" agrees inside the ROI as its safety requirements demand on the recorded drives',
         "supportedBy": ["S_requirements"],
         "inContextOf": ["C_spec", "C_inputs"],
     }
