@@ -94,6 +94,9 @@ def _parser() -> argparse.ArgumentParser:
     verify = sub.add_parser("verify", help="check an evidence bundle: every hash, the verdict chain, and a byte-for-byte re-run")
     verify.add_argument("bundle", type=Path)
 
+    selftest = sub.add_parser("selftest", help="run the built-in known-answer suite against this build (tool qualification)")
+    selftest.add_argument("-o", "--output", type=Path, metavar="DIR", help="write qualification.json and qualification.md here")
+
     sub.add_parser("demo", help="run the paper's test scenarios TS 1-3 and print its Table I")
     return parser
 
@@ -344,6 +347,17 @@ def _verify(args) -> int:
     return 1
 
 
+def _selftest(args) -> int:
+    from rvmon.selftest import render, run_selftest, write_report
+
+    results, identity = run_selftest()
+    print(render(results, identity))
+    if args.output is not None:
+        js, md = write_report(results, identity, args.output)
+        print(f"written: {js}, {md}", file=sys.stderr)
+    return EXIT_OK if all(r.passed for r in results) else 1
+
+
 def _compile(args) -> int:
     monitor = compile(load_spec(args.spec))
     text = automata_json(monitor) if args.json else automata_dot(monitor)
@@ -371,6 +385,7 @@ def main(argv: list[str] | None = None) -> int:
             "campaign": _campaign,
             "evidence": _evidence,
             "verify": _verify,
+            "selftest": _selftest,
             "compile": _compile,
             "demo": _demo,
         }

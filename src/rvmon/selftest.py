@@ -1,0 +1,272 @@
+"""``rvmon selftest``: the built-in known-answer suite, run against the installed build.
+
+It is the artefact a tool-confidence argument (ISO 26262-8, clause 11:
+validation of the software tool) cites: it runs the paper's scenarios with
+their known verdict counts and Table I, each documented semantic rule on a
+small event sequence with its known verdicts, and every bad-input case with
+its known rejection, through the same entry points users call, and records
+which build answered (version, environment, SHA-256 of every installed
+source file). Cases are data, here, beside their expected answers.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+import orjson
+
+import rvmon
+from rvmon.compile import compile
+from rvmon.demo import paper_table
+from rvmon.dsl import load_spec
+from rvmon.io.jsonl import parse_lines, read_events
+from rvmon.replay import Summary, replay
+from rvmon.shipped import shipped_dir
+from rvmon.verdict import ModeChange, Rejection, Verdict
+
+
+def _ego(t, speed=0.0, steering=0.0):
+    return {"kind": "ego", "t": t, "speed": speed, "steering_angle": steering}
+
+
+def _obj(oid, x, y, cls="pedestrian", width=0.3, height=0.9, confidence=0.8):
+    return {"id": oid, "class": cls, "x": x, "y": y, "width": width, "height": height, "confidence": confidence}
+
+
+def _list(source, t, *objects):
+    return {"kind": "objects", "source": source, "t": t, "objects": list(objects)}
+
+
+#: (name, documented rule, events, expected verdicts of SR-1 in order) on specs/model_car.rv.
+#: The stationary model car's ROI: clear zone x 0.48-0.68 m, focus zone to 1.68 m, |y| <= 0.45 m.
+SEMANTICS = [
+    ("no data before every input", "no_data until both lists and the ego state have arrived",
+     [_list("lidar", 0.01, _obj("l1", 1.2, 0.0)), _ego(0.02), _list("camera", 0.03, _obj("c1", 1.2, 0.0))],
+     ["no_data", "consistent"]),
+    ("staleness limit is exclusive", "a list exactly stale-after old is stale (camera: 100 ms)",
+     [_ego(0.0), _list("camera", 0.0, _obj("c1", 1.2, 0.0)), _list("lidar", 0.1, _obj("l1", 1.2, 0.0))],
+     ["no_data", "no_data"]),
+    ("matched pair inside the ROI", "one-to-one match within every threshold",
+     [_ego(0.0), _list("camera", 0.01, _obj("c1", 1.2, 0.05)), _list("lidar", 0.02, _obj("l1", 1.25, 0.08))],
+     ["no_data", "consistent"]),
+    ("object outside the ROI", "an object outside the ROI needs no partner",
+     [_ego(0.0), _list("camera", 0.01), _list("lidar", 0.02, _obj("l1", 2.1, 0.05))],
+     ["no_data", "consistent"]),
+    ("unmatched object in the focus zone", "an object inside the ROI without partner is inconsistent",
+     [_ego(0.0), _list("camera", 0.01), _list("lidar", 0.02, _obj("l1", 1.2, 0.05))],
+     ["no_data", "inconsistent"]),
+    ("partner may lie outside the ROI", "the partner of an inside object may be just outside",
+     [_ego(0.0), _list("camera", 0.01, _obj("c1", 1.70, 0.0)), _list("lidar", 0.02, _obj("l1", 1.62, 0.0))],
+     ["no_data", "consistent"]),
+    ("class must be equal", "a class mismatch breaks the match (spec: class must be equal)",
+     [_ego(0.0), _list("camera", 0.01, _obj("c1", 1.2, 0.0, cls="car")), _list("lidar", 0.02, _obj("l1", 1.2, 0.0))],
+     ["no_data", "inconsistent"]),
+    ("position threshold", "positions 0.30 m apart exceed the 0.25 m limit",
+     [_ego(0.0), _list("camera", 0.01, _obj("c1", 1.2, 0.15)), _list("lidar", 0.02, _obj("l1", 1.2, -0.15))],
+     ["no_data", "inconsistent"]),
+    ("confidence floor", "a detection below confidence 0.30 is ignored",
+     [_ego(0.0), _list("camera", 0.01, _obj("c9", 0.9, 0.2, confidence=0.18)), _list("lidar", 0.02)],
+     ["no_data", "consistent"]),
+    ("one-to-one", "two objects cannot share one partner",
+     [_ego(0.0), _list("camera", 0.01, _obj("c1", 1.2, 0.0)), _list("lidar", 0.02, _obj("l1", 1.2, 0.0), _obj("l2", 1.25, 0.02))],
+     ["no_data", "inconsistent"]),
+    ("reversing looks behind", "when reversing the ROI lies behind the rear bumper (x < -0.12 m)",
+     [_ego(0.0, speed=-0.5), _list("camera", 0.01), _list("lidar", 0.02, _obj("l1", -0.5, 0.0)),
+      _ego(0.03, speed=0.5), _list("lidar", 0.04, _obj("l1", -0.5, 0.0))],
+     ["no_data", "inconsistent", "consistent"]),
+    ("stale ego state", "an ego state 200 ms old is stale",
+     [_ego(0.0), _list("camera", 0.15, _obj("c1", 1.2, 0.0)), _list("lidar", 0.2, _obj("l1", 1.2, 0.0))],
+     ["no_data", "no_data"]),
+]  # fmt: skip
+
+
+def _one(**changed: str) -> str:
+    """A camera list line with one object, its fields written as JSON text (NaN included)."""
+    fields = {"class": '"a"', "x": "1", "y": "0", "width": "0.3", "height": "0.9", "confidence": "0.8"} | changed
+    body = ",".join(f'"{k}":{v}' for k, v in fields.items())
+    return '{"kind":"objects","source":"camera","t":0.02,"objects":[{' + body + "}]}"
+
+
+#: (name, the bad line after a good ego line, expected words of the rejection) on specs/model_car.rv.
+BAD_INPUT = [
+    ("invalid JSON", '{"kind": "objects", "source": "camera", "t": 0.02,', "invalid JSON"),
+    ("not an object", "[1, 2, 3]", "must be a JSON object"),
+    ("missing field", '{"kind": "objects", "source": "camera", "t": 0.02}', "objects: field required"),
+    ("missing kind", '{"t": 0.02}', "'kind' must be"),
+    ("wrong type", '{"kind":"objects","source":"camera","t":"0.02","objects":[]}', "t: expected a number, got a string"),
+    ("boolean as number", '{"kind":"ego","t":0.02,"speed":true,"steering_angle":0}', "speed: expected a number, got a boolean"),
+    ("NaN", _one(x="NaN"), "NaN and Infinity are not numbers in JSON"),
+    ("infinite number", '{"kind":"ego","t":0.02,"speed":Infinity,"steering_angle":0}', "NaN and Infinity are not numbers in JSON"),
+    ("overflowing number", '{"kind":"ego","t":1e999,"speed":0,"steering_angle":0}', "t: must be a finite number"),
+    ("negative size", _one(width="-0.3"), "objects.0.width: expected a number >= 0.0 (got -0.3)"),
+    ("confidence above 1", _one(confidence="1.2"), "objects.0.confidence: expected a number <= 1.0 (got 1.2)"),
+    ("empty class", _one(**{"class": '""'}), "objects.0.class"),
+    ("duplicate object id", '{"kind":"objects","source":"camera","t":0.02,"objects":['
+     '{"id":"c1","class":"a","x":1,"y":0,"width":0.3,"height":0.9,"confidence":0.8},'
+     '{"id":"c1","class":"a","x":1.2,"y":0,"width":0.3,"height":0.9,"confidence":0.8}]}', "occurs twice"),
+    ("steering beyond 90 degrees", '{"kind":"ego","t":0.02,"speed":0,"steering_angle":1.6}', "steering angle must lie strictly between"),
+    ("time going backwards", '{"kind":"objects","source":"camera","t":-0.5,"objects":[]}', "time goes backwards"),
+    ("unknown source", '{"kind":"objects","source":"radar","t":0.02,"objects":[]}', "unknown source 'radar'"),
+    ("unknown kind", '{"kind":"imu","t":0.02}', "'kind' must be"),
+]  # fmt: skip
+
+#: The paper's scenarios: (file, consistent, inconsistent, no_data) of SR-1.
+PAPER_COUNTS = [
+    ("ts1_pedestrian_outside_roi.jsonl", 199, 0, 1),
+    ("ts2_pedestrian_inside_roi.jsonl", 0, 199, 1),
+    ("ts3_traffic_light_inside_roi.jsonl", 199, 0, 1),
+]
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    group: str
+    name: str
+    rule: str
+    expected: str
+    actual: str
+
+    @property
+    def passed(self) -> bool:
+        return self.expected == self.actual
+
+
+def _semantics(spec) -> list[CaseResult]:
+    results = []
+    for name, rule, events, expected in SEMANTICS:
+        monitor = compile(spec)
+        verdicts = [r.verdict.value for event in events for r in monitor.feed(event) if isinstance(r, Verdict)]
+        results.append(CaseResult("semantics", name, rule, " ".join(expected), " ".join(verdicts)))
+    return results
+
+
+def _bad_input(spec) -> list[CaseResult]:
+    results = []
+    good = orjson.dumps(_ego(0.0)).decode()
+    for name, line, words in BAD_INPUT:
+        summary = Summary()
+        records = list(replay(compile(spec), parse_lines([good, line]), summary))
+        rejected = [r for r in records if isinstance(r, Rejection)]
+        ok = (
+            len(rejected) == 1
+            and rejected[0].line == 2
+            and words in rejected[0].reason
+            and summary.lines == summary.accepted + summary.rejected
+        )
+        actual = f"line 2 rejected: {words}" if ok else "; ".join(f"line {r.line}: {r.reason}" for r in rejected) or "not rejected"
+        green = any(isinstance(r, Verdict) and r.verdict.value == "consistent" for r in records)
+        results.append(
+            CaseResult(
+                "bad input",
+                name,
+                f"rejected with '{words}', counted, never green",
+                f"line 2 rejected: {words}",
+                actual + (" (green!)" if green else ""),
+            )
+        )
+    return results
+
+
+def _paper(spec_path: Path) -> list[CaseResult]:
+    results = []
+    spec = load_spec(spec_path)
+    for name, *counts in PAPER_COUNTS:
+        tally: Counter = Counter()
+        for record in replay(compile(spec), read_events(shipped_dir() / "scenarios" / name), Summary()):
+            if isinstance(record, Verdict):
+                tally[record.verdict.value] += 1
+        actual = f"{tally['consistent']} consistent, {tally['inconsistent']} inconsistent, {tally['no_data']} no_data"
+        expected = f"{counts[0]} consistent, {counts[1]} inconsistent, {counts[2]} no_data"
+        results.append(CaseResult("paper scenarios", name, "the verdict counts of the shipped scenario", expected, actual))
+    table = paper_table()
+    cells = " ".join(f"{c.hypothesis}/{c.scenario}={c.outcome.holds}" for c in table.cells)
+    expected = "H1/TS 1=True H1/TS 2=False H1/TS 3=True H2/TS 1=False H2/TS 2=True H2/TS 3=False"
+    results.append(
+        CaseResult("paper scenarios", "Table I", "the campaign specs/campaigns/paper.yaml reproduces the paper's Table I", expected, cells)
+    )
+    modes_spec = load_spec(shipped_dir() / "model_car_modes.rv")
+    changes = [
+        r
+        for r in replay(compile(modes_spec), read_events(shipped_dir() / "scenarios" / "degrade_and_recover.jsonl"), Summary())
+        if isinstance(r, ModeChange)
+    ]
+    actual = " ".join(f"{c.target}@{c.t:g}" for c in changes)
+    results.append(
+        CaseResult(
+            "paper scenarios",
+            "degrade and recover",
+            "Mode Control degrades at 2.2125 s and recovers at 4.6455 s",
+            "degraded@2.2125 nominal@4.6455",
+            actual,
+        )
+    )
+    return results
+
+
+def build_identity() -> dict:
+    """Which build answered: its version and the SHA-256 of every installed source file."""
+    root = Path(rvmon.__file__).parent
+    files = sorted(p for p in root.rglob("*") if p.suffix in (".py", ".lark", ".msg") and "__pycache__" not in p.parts)
+    digest = hashlib.sha256()
+    for path in files:
+        digest.update(path.relative_to(root).as_posix().encode() + b"\0" + hashlib.sha256(path.read_bytes()).hexdigest().encode() + b"\n")
+    return {"version": rvmon.__version__, "location": str(root), "source_files": len(files), "sources_sha256": digest.hexdigest()}
+
+
+def run_selftest() -> tuple[list[CaseResult], dict]:
+    from rvmon.evidence.bundle import environment
+
+    spec_path = shipped_dir() / "model_car.rv"
+    spec = load_spec(spec_path)
+    results = _paper(spec_path) + _semantics(spec) + _bad_input(spec)
+    return results, {"environment": environment(), "build": build_identity()}
+
+
+def render(results: list[CaseResult], identity: dict) -> str:
+    lines = [
+        f"rvmon {identity['build']['version']} selftest ({identity['build']['location']}, sources SHA-256 {identity['build']['sources_sha256'][:16]}...)"
+    ]
+    for group in dict.fromkeys(r.group for r in results):
+        own = [r for r in results if r.group == group]
+        lines.append(f"  {group}: {sum(r.passed for r in own)}/{len(own)} passed")
+        lines += [f"    FAILED {r.name}: expected {r.expected!r}, got {r.actual!r}" for r in own if not r.passed]
+    passed = sum(r.passed for r in results)
+    lines.append(f"{passed}/{len(results)} known answers reproduced" + ("" if passed == len(results) else " - THIS BUILD IS NOT QUALIFIED"))
+    return "\n".join(lines)
+
+
+def write_report(results: list[CaseResult], identity: dict, directory: Path) -> tuple[Path, Path]:
+    directory.mkdir(parents=True, exist_ok=True)
+    data = {
+        "format": "rvmon-qualification/1",
+        "purpose": "ISO 26262-8 clause 11: validation of the software tool by its known-answer suite",
+        **identity,
+        "passed": all(r.passed for r in results),
+        "cases": [
+            {"group": r.group, "name": r.name, "rule": r.rule, "expected": r.expected, "actual": r.actual, "passed": r.passed}
+            for r in results
+        ],
+    }
+    js, md = directory / "qualification.json", directory / "qualification.md"
+    js.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    env, build = identity["environment"], identity["build"]
+    out = [
+        f"# rvmon {build['version']}: tool qualification report",
+        "",
+        "Known-answer suite of the installed build (`rvmon selftest`), for the validation of the software tool "
+        "(ISO 26262-8, clause 11.4.9).",
+        "",
+        f"* Build: `{build['location']}`, {build['source_files']} source files, SHA-256 `{build['sources_sha256']}`",
+        f"* Python {env['python']}; " + ", ".join(f"{k} {v}" for k, v in env["dependencies"].items() if v),
+        f"* Result: **{'all' if data['passed'] else 'NOT all'} {len(results)} known answers reproduced**",
+        "",
+        "| Group | Case | Rule | Expected | Actual | Result |",
+        "|---|---|---|---|---|---|",
+    ]
+    out += [f"| {r.group} | {r.name} | {r.rule} | `{r.expected}` | `{r.actual}` | {'pass' if r.passed else '**FAIL**'} |" for r in results]
+    md.write_text("\n".join(out) + "\n", encoding="utf-8")
+    return js, md

@@ -1,0 +1,38 @@
+"""The known-answer suite: it passes on this build, and it notices a build that answers differently."""
+
+from __future__ import annotations
+
+import json
+
+from rvmon import selftest
+from rvmon.matching import MatchRule
+
+from .test_cli import rvmon_cli
+
+
+def test_selftest_passes_and_writes_a_qualification_report(tmp_path):
+    result = rvmon_cli("selftest", "-o", str(tmp_path))
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "known answers reproduced" in result.stdout and "NOT QUALIFIED" not in result.stdout
+    data = json.loads((tmp_path / "qualification.json").read_text())
+    assert data["passed"] and data["purpose"].startswith("ISO 26262-8 clause 11")
+    groups = {c["group"] for c in data["cases"]}
+    assert groups == {"paper scenarios", "semantics", "bad input"}
+    assert sum(c["group"] == "bad input" for c in data["cases"]) == len(selftest.BAD_INPUT) >= 15
+    assert len(data["build"]["sources_sha256"]) == 64
+    assert "| semantics | one-to-one |" in (tmp_path / "qualification.md").read_text()
+
+
+def test_a_build_that_answers_differently_is_not_qualified(monkeypatch):
+    """A monitor whose position threshold were ignored would fail the suite."""
+    original = MatchRule.__init__
+
+    def lax(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        object.__setattr__(self, "limits", tuple(float("inf") for _ in self.limits))
+
+    monkeypatch.setattr(MatchRule, "__init__", lax)
+    results, identity = selftest.run_selftest()
+    failed = {r.name for r in results if not r.passed}
+    assert "position threshold" in failed
+    assert "NOT QUALIFIED" in selftest.render(results, identity)
