@@ -227,9 +227,8 @@ def run_selftest() -> tuple[list[CaseResult], dict]:
 
 
 def render(results: list[CaseResult], identity: dict) -> str:
-    lines = [
-        f"rvmon {identity['build']['version']} selftest ({identity['build']['location']}, sources SHA-256 {identity['build']['sources_sha256'][:16]}...)"
-    ]
+    build = identity["build"]
+    lines = [f"rvmon {build['version']} selftest ({build['location']}, sources SHA-256 {build['sources_sha256'][:16]}...)"]
     for group in dict.fromkeys(r.group for r in results):
         own = [r for r in results if r.group == group]
         lines.append(f"  {group}: {sum(r.passed for r in own)}/{len(own)} passed")
