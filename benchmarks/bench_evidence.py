@@ -4,7 +4,9 @@
 
 The synthetic drive of bench_monitor.py (camera 30 Hz, lidar 10 Hz, ego 50 Hz,
 the car moving and steering) with ``--objects`` objects per list, one hour by
-default (144 000 object lists), is written as JSON Lines; then ``rvmon
+default (144 000 object lists), with the lidar missing an object in the ROI
+for half a second every minute (60 violation episodes), is written as JSON
+Lines; then ``rvmon
 evidence`` is timed end to end (the run, the chained verdict log, statistics,
 the report with its plots, the traceability files), and ``rvmon verify`` on
 the result. Targets: under 60 s, a report under 5 MB.
@@ -40,6 +42,8 @@ def main() -> int:
         start = time.perf_counter()
         with open(drive, "w") as out:
             for event in synthetic_drive(lists, args.objects):
+                if event["kind"] == "objects" and event["source"] == "lidar" and event["t"] % 60 < 0.5:
+                    del event["objects"][1]  # the lidar misses the object ahead in the clear zone: a violation episode a minute
                 out.write(json.dumps(event) + "\n")
         written = time.perf_counter() - start
         bundle = work / "evidence"
