@@ -263,3 +263,15 @@ def test_the_gsn_fragment_follows_gsn2x_structure(bundle):
     solutions = [n for n in nodes if _gsn_kind(n) == "Sn"]
     digest = _evidence(bundle)["artefacts"]["verdicts.jsonl"]
     assert solutions and any(digest in nodes[s]["text"] for s in solutions)
+
+
+def test_a_progress_bar_only_on_a_terminal(monkeypatch):
+    from rvmon import cli
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False, raising=False)
+    assert cli._progress() == (None, None)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    bar, advance = cli._progress()
+    with bar:
+        advance(1000)
+    assert bar.tasks[0].completed == 1000

@@ -316,7 +316,12 @@ def _campaign(args) -> int:
         options = BundleOptions(
             Path(campaign.spec.path).resolve(), list(campaign.inputs.items()), campaign.binding, args.campaign.resolve()
         )
-        evidence, result = write_bundle(options, args.evidence)
+        bar, advance = _progress()
+        if bar is not None:
+            with bar:
+                evidence, result = write_bundle(options, args.evidence, progress=advance)
+        else:
+            evidence, result = write_bundle(options, args.evidence)
         _print_evidence(evidence, args.evidence)
     else:
         result = run_campaign(campaign)
