@@ -335,6 +335,9 @@ def write_report(path: Path, evidence: dict, spec: ir.Spec, inputs, campaign_res
         if erows
         else "<p>No violation episode.</p>"
     )
+    longer = [rid for rid, entry in evidence["requirements"].items() if len(entry["violation_episodes"]) > 50]
+    if longer:
+        parts.append(f"<p>The first 50 episodes of {', '.join(longer)}; <code>evidence.json</code> lists them all.</p>")
     parts.append("<h2>Traceability</h2>")
     parts.append(_traceability(spec, evidence))
     h = evidence["health"]
