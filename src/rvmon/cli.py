@@ -273,7 +273,7 @@ def _fresh_dir(path: Path) -> None:
 
 
 def _evidence(args) -> int:
-    from rvmon.evidence.bundle import BundleOptions, write_bundle
+    from rvmon.evidence.bundle import BundleOptions
 
     for path in args.inputs:
         if not path.exists():
@@ -284,14 +284,19 @@ def _evidence(args) -> int:
     options = BundleOptions(
         args.spec.resolve(), [(p.name, p.resolve()) for p in args.inputs], args.binding.resolve() if args.binding else None
     )
-    bar, advance = _progress()
-    if bar is not None:
-        with bar:
-            evidence, _ = write_bundle(options, args.output, progress=advance)
-    else:
-        evidence, _ = write_bundle(options, args.output)
+    evidence, _ = _bundle_with_progress(options, args.output)
     _print_evidence(evidence, args.output)
     return EXIT_REJECTED if evidence["health"]["lines_rejected"] else EXIT_OK
+
+
+def _bundle_with_progress(options, directory: Path):
+    from rvmon.evidence.bundle import write_bundle
+
+    bar, advance = _progress()
+    if bar is None:
+        return write_bundle(options, directory)
+    with bar:
+        return write_bundle(options, directory, progress=advance)
 
 
 def _print_evidence(evidence: dict, directory: Path) -> None:
@@ -310,18 +315,13 @@ def _campaign(args) -> int:
 
     campaign = load_campaign(args.campaign)
     if args.evidence is not None:
-        from rvmon.evidence.bundle import BundleOptions, write_bundle
+        from rvmon.evidence.bundle import BundleOptions
 
         _fresh_dir(args.evidence)
         options = BundleOptions(
             Path(campaign.spec.path).resolve(), list(campaign.inputs.items()), campaign.binding, args.campaign.resolve()
         )
-        bar, advance = _progress()
-        if bar is not None:
-            with bar:
-                evidence, result = write_bundle(options, args.evidence, progress=advance)
-        else:
-            evidence, result = write_bundle(options, args.evidence)
+        evidence, result = _bundle_with_progress(options, args.evidence)
         _print_evidence(evidence, args.evidence)
     else:
         result = run_campaign(campaign)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rvmon.evidence.campaign import CampaignResult, load_campaign, run_campaign
+from rvmon.evidence.campaign import CampaignResult, load_campaign, matrix_lines, run_campaign
 from rvmon.shipped import shipped_dir
 
 
@@ -20,17 +20,9 @@ def paper_table(path: Path | None = None) -> CampaignResult:
 def render_table(result: CampaignResult) -> str:
     """Table I of the paper, with the verdict counts behind every cell."""
     campaign = result.campaign
-    labels = list(campaign.scenarios)
-    width = 12
+    words = {"H1": "consistent", "H2": "inconsistent"}  # the paper's names of the hypotheses
     lines = [f"Table I - evaluation results of the function monitor ({Path(campaign.spec.path).name}, campaign {campaign.path.name})", ""]
-    lines.append("Hypotheses".ljust(14) + "".join(label.ljust(width) for label in labels))
-    words = {"H1": "consistent", "H2": "inconsistent"}
-    for name, (hypothesis, _) in campaign.hypotheses.items():
-        cells = []
-        for label in labels:
-            cell = result.cell(name, label)
-            cells.append((f"{cell.outcome.holds}" + ("" if cell.passed else " (!)")).ljust(width))
-        lines.append(name.ljust(14) + "".join(cells) + f"  {words.get(name, hypothesis.text)}")
+    lines += matrix_lines(result, lambda name, hypothesis: words.get(name, hypothesis.text))
     lines.append("")
     lines.append("Hypotheses: " + "; ".join(f"{name}: {h.text}" for name, (h, _) in campaign.hypotheses.items()))
     lines.append("Verdicts behind each cell (no_data is the start-up before both lists have arrived):")

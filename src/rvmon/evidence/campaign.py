@@ -197,20 +197,27 @@ def _counts_text(counts: Counter) -> str:
     return ", ".join(f"{counts[k]} {k}" for k in order if counts.get(k))
 
 
-def render_text(result: CampaignResult) -> str:
-    """The matrix as the paper prints Table I, with the verdict counts behind each cell."""
+def matrix_lines(result: CampaignResult, label_of=None) -> list[str]:
+    """Hypotheses x scenarios, True/False as in the paper's Table I; ``(!)`` marks a cell not as expected.
+    ``label_of(name, hypothesis)`` gives the text after each row (default: the claim)."""
     c = result.campaign
     labels = list(c.scenarios)
     width = max(12, *(len(label) + 2 for label in labels))
-    lines = [f"{c.name} ({c.path.name}, spec {c.spec.path})", ""]
-    lines.append("Hypotheses".ljust(14) + "".join(label.ljust(width) for label in labels))
+    lines = ["Hypotheses".ljust(14) + "".join(label.ljust(width) for label in labels)]
     for name, (hypothesis, _) in c.hypotheses.items():
         cells = []
         for label in labels:
             cell = result.cell(name, label)
             cells.append((f"{cell.outcome.holds}" + ("" if cell.passed else " (!)")).ljust(width))
-        lines.append(name.ljust(14) + "".join(cells) + f"  {hypothesis.text}")
-    lines.append("")
+        tail = label_of(name, hypothesis) if label_of else hypothesis.text
+        lines.append(name.ljust(14) + "".join(cells) + f"  {tail}")
+    return lines
+
+
+def render_text(result: CampaignResult) -> str:
+    """The matrix as the paper prints Table I, with the verdict counts behind each cell."""
+    c = result.campaign
+    lines = [f"{c.name} ({c.path.name}, spec {c.spec.path})", "", *matrix_lines(result), ""]
     lines.append("Behind each cell:")
     for cell in result.cells:
         mark = "" if cell.passed else f"  (!) expected {cell.expected}"
