@@ -408,6 +408,9 @@ def main(argv: list[str] | None = None) -> int:
         extra = "live" if args.command in ("live", "publish") else "ros"
         print(f"rvmon: this needs an optional dependency ({error.name or error}): pip install 'rvmon[{extra}]'", file=sys.stderr)
         return EXIT_SPEC
+    except BrokenPipeError:  # the reader went away (rvmon ... | head): stop quietly
+        sys.stdout = open(os.devnull, "w")
+        return EXIT_OK
     except OSError as error:
         print(f"rvmon: {error.filename or ''}: {error.strerror or error}", file=sys.stderr)
         return EXIT_IO
