@@ -381,3 +381,29 @@ def test_speed_from_twist_stamped_and_fields_a_binding_maps(tmp_path):
     records, summary = run_recording(bag(tmp_path, messages), binding)
     assert summary.rejected == 0
     assert verdicts(records) == verdicts(run_jsonl(SCENARIOS / "ts1_pedestrian_outside_roi.jsonl"))
+
+
+def test_speed_from_autowares_velocity_report(tmp_path):
+    store = build_typestore()
+    t = store.types
+    messages = [m for m in outgoing("ts2_pedestrian_inside_roi") if not m.topic.startswith("/localization")]
+    for event in events_of("ts2_pedestrian_inside_roi"):
+        if isinstance(event, ObjectsEvent):
+            continue
+        t_ns = round(event.t * 1e9)
+        header = t["std_msgs/msg/Header"](
+            stamp=t["builtin_interfaces/msg/Time"](sec=t_ns // 10**9, nanosec=t_ns % 10**9), frame_id="base_link"
+        )
+        report = t["autoware_vehicle_msgs/msg/VelocityReport"](
+            header=header, longitudinal_velocity=event.speed, lateral_velocity=0.0, heading_rate=0.0
+        )
+        data = bytes(store.serialize_cdr(report, "autoware_vehicle_msgs/msg/VelocityReport"))
+        messages.append(Outgoing("/vehicle/status/velocity_status", "autoware_vehicle_msgs/msg/VelocityReport", t_ns + 2_000_000, data))
+    messages.sort(key=lambda m: m.log_ns)
+    text = BINDING.read_text().replace(
+        "/localization/kinematic_state:\n    source: ego\n    type: nav_msgs/msg/Odometry",
+        "/vehicle/status/velocity_status:\n    source: ego",
+    )
+    records, summary = run_recording(bag(tmp_path, messages), write_binding(tmp_path, text))
+    assert summary.rejected == 0
+    assert verdicts(records) == verdicts(run_jsonl(SCENARIOS / "ts2_pedestrian_inside_roi.jsonl"))

@@ -4,7 +4,7 @@ One converter per supported message type, chosen by the binding: object lists
 from ``autoware_perception_msgs/msg/DetectedObjects`` and
 ``vision_msgs/msg/Detection3DArray``; parts of the ego state from
 ``nav_msgs/msg/Odometry``, ``geometry_msgs/msg/TwistStamped``,
-``autoware_vehicle_msgs/msg/SteeringReport`` or any message whose fields the
+``autoware_vehicle_msgs/msg/SteeringReport``, ``autoware_vehicle_msgs/msg/VelocityReport`` or any message whose fields the
 binding names. Sensing time is always the message's own stamp
 (``header.stamp``), never the time it was logged.
 
@@ -30,6 +30,7 @@ VISION_DETECTIONS = "vision_msgs/msg/Detection3DArray"
 ODOMETRY = "nav_msgs/msg/Odometry"
 TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
 STEERING_REPORT = "autoware_vehicle_msgs/msg/SteeringReport"
+VELOCITY_REPORT = "autoware_vehicle_msgs/msg/VelocityReport"
 
 #: Autoware's ObjectClassification label enum, by value, as spec class names.
 AUTOWARE_LABELS = (
@@ -42,6 +43,7 @@ EGO_FIELDS: dict[str, dict[str, str]] = {
     ODOMETRY: {"speed": "twist.twist.linear.x"},
     TWIST_STAMPED: {"speed": "twist.linear.x"},
     STEERING_REPORT: {"steering_angle": "steering_tire_angle", "stamp": "stamp"},
+    VELOCITY_REPORT: {"speed": "longitudinal_velocity"},
 }
 EGO_QUANTITIES = ("speed", "steering_angle", "acceleration")
 OBJECT_TYPES = (AUTOWARE_OBJECTS, VISION_DETECTIONS)

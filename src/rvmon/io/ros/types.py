@@ -18,11 +18,6 @@ from rosbags.typesys.store import Typestore
 
 MSG_DIR = Path(__file__).parent / "msg"
 
-AUTOWARE_OBJECTS = "autoware_perception_msgs/msg/DetectedObjects"
-VISION_DETECTIONS = "vision_msgs/msg/Detection3DArray"
-ODOMETRY = "nav_msgs/msg/Odometry"
-TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
-STEERING_REPORT = "autoware_vehicle_msgs/msg/SteeringReport"
 
 
 def shipped_definitions() -> dict[str, str]:
