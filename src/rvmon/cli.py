@@ -405,7 +405,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rvmon: {error}", file=sys.stderr)
         return EXIT_SPEC
     except ImportError as error:  # an optional extra is not installed
-        extra = "live" if args.command in ("live", "publish") else "ros"
+        missing = error.name or ""
+        if args.command in ("live", "publish"):
+            extra = "live"
+        elif missing.split(".")[0] in ("matplotlib", "rich"):
+            extra = "evidence"
+        else:
+            extra = "ros"
         print(f"rvmon: this needs an optional dependency ({error.name or error}): pip install 'rvmon[{extra}]'", file=sys.stderr)
         return EXIT_SPEC
     except BrokenPipeError:  # the reader went away (rvmon ... | head): stop quietly
