@@ -152,3 +152,16 @@ def test_lidar_stop_and_mode_hypotheses_on_real_runs(tmp_path):
 def test_demo_runs_the_paper_campaign():
     result = rvmon_cli("demo")
     assert result.returncode == 0 and "campaign paper.yaml" in result.stdout
+
+
+def test_a_window_key_narrows_the_claim():
+    text = PAPER.read_text().replace(
+        "claim: consistent throughout after 100 ms\n    requirement: SR-1",
+        "claim: consistent throughout\n    window: {from: 100 ms, to: 4 s}\n    requirement: SR-1",
+    )
+    result = run_campaign(parse_campaign(text, PAPER))
+    h1, _ = result.campaign.hypotheses["H1"]
+    assert (h1.after, h1.before) == (0.1, 4.0) and result.passed
+    assert result.cell("H1", "TS 1").outcome.counts["consistent"] < 196  # only until 4 s
+    with pytest.raises(SpecError, match="hypotheses.H1.window.from: a time needs its unit"):
+        parse_campaign(text.replace("from: 100 ms", "from: 100"), PAPER)

@@ -243,8 +243,8 @@ def _gsn_kind(node_id: str) -> str:
 
 
 def test_the_gsn_fragment_follows_gsn2x_structure(bundle):
-    """gsn2x's documented rules: typed ids, text on every node, supportedBy from goals and strategies to
-    goals, strategies and solutions, inContextOf to contexts, assumptions and justifications, one root, no cycles."""
+    """gsn2x's documented rules: typed ids, text on every node, supportedBy from goals to goals, strategies
+    and solutions and from strategies to goals, inContextOf to contexts, assumptions and justifications, one root, no cycles."""
     doc = yaml.safe_load((bundle / "safety-case.gsn.yaml").read_text())
     nodes = {k: v for k, v in doc.items() if k != "module"}
     assert doc["module"]["name"]
@@ -254,7 +254,8 @@ def test_the_gsn_fragment_follows_gsn2x_structure(bundle):
         assert isinstance(node["text"], str) and node["text"]
         assert set(node) <= {"text", "supportedBy", "inContextOf", "url", "undeveloped", "level"}
         for target in node.get("supportedBy", []):
-            assert kind in ("G", "S") and target in nodes and _gsn_kind(target) in ("G", "S", "Sn")
+            allowed = ("G", "S", "Sn") if kind == "G" else ("G",)  # a strategy is supported by goals only
+            assert kind in ("G", "S") and target in nodes and _gsn_kind(target) in allowed
             supported.add(target)
         for target in node.get("inContextOf", []):
             assert target in nodes and _gsn_kind(target) in ("C", "A", "J")

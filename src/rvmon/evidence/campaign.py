@@ -14,6 +14,7 @@ and column they are about; paths relative to the campaign file):
       H1:
         claim: consistent throughout after 100 ms
         requirement: SR-1                    # optional: one requirement only
+        window: {from: 100 ms, to: 5 s}      # optional: verdict times [from, to), as 'after' / 'before' in the claim
         expect: {TS 2: false}                # the expected result per scenario (default: true)
 
 A cell *passes* when the hypothesis' result equals its expectation: the
@@ -26,7 +27,7 @@ from __future__ import annotations
 
 import json
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -37,6 +38,7 @@ from rvmon.dsl.diagnostics import Diagnostic, SpecError
 from rvmon.evidence.hypotheses import Hypothesis, HypothesisError, Outcome, evaluate, parse_hypothesis
 from rvmon.evidence.run import InputRun, Observer, run_input
 from rvmon.located_yaml import Marks, load_located, validation_diagnostics
+from rvmon.units import Duration
 
 
 class _Model(BaseModel):
@@ -48,9 +50,17 @@ class ScenarioEntry(_Model):
     description: str = ""
 
 
+class Window(_Model):
+    """``window: {from: 1 s, to: 3 s}``: the verdict times a hypothesis looks at, [from, to)."""
+
+    from_: Duration | None = Field(None, alias="from")
+    to: Duration | None = None
+
+
 class HypothesisEntry(_Model):
     claim: str = Field(min_length=1)
     requirement: str | None = None
+    window: Window | None = None
     expect: dict[str, bool] = Field(default_factory=dict)
     description: str = ""
 
@@ -125,7 +135,14 @@ def parse_campaign(text: str, path: str | Path) -> Campaign:
     hypotheses: dict[str, tuple[Hypothesis, HypothesisEntry]] = {}
     for name, h in entry.hypotheses.items():
         try:
-            hypotheses[name] = (parse_hypothesis(h.claim), h)
+            hypothesis = parse_hypothesis(h.claim)
+            if h.window is not None:  # the window key narrows what the claim's own 'after' / 'before' say
+                after = (
+                    max(x for x in (hypothesis.after, h.window.from_) if x is not None) if h.window.from_ is not None else hypothesis.after
+                )
+                before = min(x for x in (hypothesis.before, h.window.to) if x is not None) if h.window.to is not None else hypothesis.before
+                hypothesis = replace(hypothesis, after=after, before=before)
+            hypotheses[name] = (hypothesis, h)
         except HypothesisError as error:
             problems.append(_claim_error(str(path), text, marks, name, error))
         for scenario in h.expect:

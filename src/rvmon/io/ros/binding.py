@@ -22,43 +22,15 @@ units, as in the spec: ``reorder window: 50 ms``.
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from rvmon import ir
 from rvmon.dsl.diagnostics import Diagnostic, SpecError
 from rvmon.located_yaml import load_located, validation_diagnostics
-from rvmon.units import Dimension, UnitError, to_si, units_of
-
-_QUANTITY = re.compile(r"^\s*(?P<value>[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?)\s*(?P<unit>\S+)\s*$")
-
-
-def _quantity(dimension: Dimension):
-    def parse(value: Any) -> float:
-        if isinstance(value, bool) or not isinstance(value, (str, int, float)):
-            raise ValueError(f"expected a {dimension.value} with its unit, e.g. '0 {units_of(dimension)[0]}'")
-        if isinstance(value, (int, float)):
-            if value == 0:
-                return 0.0
-            raise ValueError(f"a {dimension.value} needs its unit: write '{value} {units_of(dimension)[0]}'")
-        match = _QUANTITY.match(value)
-        if match is None:
-            raise ValueError(f"expected a {dimension.value} with its unit, e.g. '50 {units_of(dimension)[-1]}' (got {value!r})")
-        try:
-            return to_si(float(match["value"]), match["unit"], dimension)
-        except UnitError as error:
-            raise ValueError(f"{error} (expected {error.expected})") from None
-
-    return BeforeValidator(parse)
-
-
-Length = Annotated[float, _quantity(Dimension.LENGTH)]
-Angle = Annotated[float, _quantity(Dimension.ANGLE)]
-Duration = Annotated[float, _quantity(Dimension.TIME), Field(ge=0)]
+from rvmon.units import Angle, Duration, Length
 
 
 class _Model(BaseModel):
