@@ -163,5 +163,5 @@ def test_a_window_key_narrows_the_claim():
     h1, _ = result.campaign.hypotheses["H1"]
     assert (h1.after, h1.before) == (0.1, 4.0) and result.passed
     assert result.cell("H1", "TS 1").outcome.counts["consistent"] < 196  # only until 4 s
-    with pytest.raises(SpecError, match="hypotheses.H1.window.from: a time needs its unit"):
+    with pytest.raises(SpecError, match=r"hypotheses\.H1\.window\.from: a time needs its unit"):
         parse_campaign(text.replace("from: 100 ms", "from: 100"), PAPER)
