@@ -114,6 +114,20 @@ BAD_INPUT = [
     ("unknown kind", '{"kind":"imu","t":0.02}', "'kind' must be"),
 ]  # fmt: skip
 
+#: (formula, trace of (t, valuation), expected verdicts) of the past-time MTL layer (docs/temporal.md).
+TEMPORAL = [
+    ("once[0 s, 50 ms] p", [(0.0, {"p": True}), (0.03, {"p": False}), (0.05, {"p": False}), (0.06, {"p": False})],
+     [True, True, True, False]),
+    ("historically[0 s, 100 ms] p", [(0.0, {"p": True}), (0.05, {"p": True}), (0.1, {"p": False}), (0.3, {"p": True})],
+     [True, True, False, True]),
+    ("prev p", [(0.0, {"p": True}), (0.01, {"p": False}), (0.02, {"p": True})], [False, True, False]),
+    ("p since[0 s, 1 s] q", [(0.0, {"p": False, "q": True}), (0.5, {"p": True, "q": False}), (0.9, {"p": False, "q": False})],
+     [True, True, False]),
+    ("historically[0 s, 0 s] p", [(0.0, {"p": False}), (0.1, {"p": True}), (0.2, {"p": False})], [False, True, False]),
+    ("a > 0.5 and not b", [(0.0, {"a": 0.7, "b": False}), (0.1, {"a": 0.5, "b": False}), (0.2, {"a": 0.9, "b": True})],
+     [True, False, False]),
+]  # fmt: skip
+
 #: The paper's scenarios: (file, consistent, inconsistent, no_data) of SR-1.
 PAPER_COUNTS = [
     ("ts1_pedestrian_outside_roi.jsonl", 199, 0, 1),
@@ -129,10 +143,11 @@ class CaseResult:
     rule: str
     expected: str
     actual: str
+    run: bool = True  # False: the case needs an extra that is not installed; the qualification does not cover it
 
     @property
     def passed(self) -> bool:
-        return self.expected == self.actual
+        return not self.run or self.expected == self.actual
 
 
 def _semantics(spec) -> list[CaseResult]:
@@ -141,6 +156,21 @@ def _semantics(spec) -> list[CaseResult]:
         monitor = compile(spec)
         verdicts = [r.verdict.value for event in events for r in monitor.feed(event) if isinstance(r, Verdict)]
         results.append(CaseResult("semantics", name, rule, " ".join(expected), " ".join(verdicts)))
+    return results
+
+
+def _temporal() -> list[CaseResult]:
+    from rvmon.temporal import compile_formula
+
+    results = []
+    for formula, trace, expected in TEMPORAL:
+        monitor = compile_formula(formula)
+        online = [monitor.update(t, values) for t, values in trace]
+        results.append(
+            CaseResult(
+                "temporal semantics", formula, "the operator's definition on a short trace (points semantics)", str(expected), str(online)
+            )
+        )
     return results
 
 
@@ -168,6 +198,67 @@ def _bad_input(spec) -> list[CaseResult]:
                 actual + (" (green!)" if green else ""),
             )
         )
+    return results
+
+
+def _ros_bad_input(spec_path: Path) -> list[CaseResult]:
+    """The bad recordings of docs/ros2.md, on the shipped TS 2 recording (needs the ros extra)."""
+    import tempfile
+    from importlib.util import find_spec
+
+    if find_spec("rosbags") is None:
+        return [CaseResult("ROS 2 bad input", "recordings", "needs rvmon[ros]", "-", "not run: rvmon[ros] is not installed", run=False)]
+    import msgspec
+
+    from rvmon.io.ros.binding import load_binding
+    from rvmon.io.ros.drive import open_drive
+    from rvmon.io.ros.encode import Outgoing, encode_drive, write_rosbag
+    from rvmon.io.ros.recording import open_recording
+    from rvmon.io.ros.types import build_typestore
+
+    spec = load_spec(spec_path)
+    binding = shipped_dir() / "model_car.binding.yaml"
+    recording = shipped_dir() / "recordings" / "ts2_pedestrian_inside_roi.mcap"
+
+    def run(path: Path, binding_path: Path = binding) -> list:
+        drive = open_drive(path, spec, load_binding(binding_path))
+        return [r for r in replay(compile(spec), drive.items(), Summary()) if isinstance(r, Rejection)]
+
+    cases = []
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        cut = work / "cut.mcap"
+        cut.write_bytes(recording.read_bytes()[: recording.stat().st_size // 2])
+        rejected = run(cut)
+        cases.append(("truncated recording", "evaluated up to the damage, then reported", "recording damaged after message", rejected[-1:]))
+        store = build_typestore()
+        events = [
+            item.event for item in read_events(shipped_dir() / "scenarios" / "ts3_traffic_light_inside_roi.jsonl") if hasattr(item, "event")
+        ]
+        first = next(k for k, e in enumerate(events) if getattr(e, "source", None) == "lidar")
+        spoiled = msgspec.structs.replace(events[first].objects[0], width=float("nan"))
+        events[first] = msgspec.structs.replace(events[first], objects=[spoiled])
+        from rvmon.io.ros.convert import ODOMETRY, STEERING_REPORT, VISION_DETECTIONS
+        from rvmon.io.ros.encode import Publisher
+
+        publishers = {
+            "camera": Publisher("/perception/camera/detections", VISION_DETECTIONS, "camera_link", 25_000_000, offset_x=0.25),
+            "lidar": Publisher("/perception/lidar/objects", VISION_DETECTIONS, "base_link", 40_000_000),
+        }
+        odom = Publisher("/localization/kinematic_state", ODOMETRY, latency_ns=2_000_000)
+        steer = Publisher("/vehicle/status/steering_status", STEERING_REPORT, latency_ns=2_000_000)
+        messages: list[Outgoing] = encode_drive(store, events, publishers, odom, steer)
+        write_rosbag(work / "nan", store, messages, "mcap")
+        cases.append(("NaN size", "rejected with the field, never consistent", "must be a finite number", run(work / "nan")))
+        no_transform = work / "binding.yaml"
+        no_transform.write_text(binding.read_text().split("transforms:")[0])
+        rejected = run(recording, no_transform)
+        cases.append(("frame without transform", "objects in another frame are rejected", "not the vehicle frame", rejected[:1]))
+        open_recording(recording)  # the intact file opens
+    results = []
+    for name, rule, words, rejected in cases:
+        actual = rejected[0].reason if rejected else "not rejected"
+        results.append(CaseResult("ROS 2 bad input", name, rule, words, words if words in actual else actual))
     return results
 
 
@@ -222,7 +313,7 @@ def run_selftest() -> tuple[list[CaseResult], dict]:
 
     spec_path = shipped_dir() / "model_car.rv"
     spec = load_spec(spec_path)
-    results = _paper(spec_path) + _semantics(spec) + _bad_input(spec)
+    results = _paper(spec_path) + _semantics(spec) + _temporal() + _bad_input(spec) + _ros_bad_input(spec_path)
     return results, {"environment": environment(), "build": build_identity()}
 
 
@@ -231,10 +322,14 @@ def render(results: list[CaseResult], identity: dict) -> str:
     lines = [f"rvmon {build['version']} selftest ({build['location']}, sources SHA-256 {build['sources_sha256'][:16]}...)"]
     for group in dict.fromkeys(r.group for r in results):
         own = [r for r in results if r.group == group]
+        if not any(r.run for r in own):
+            lines.append(f"  {group}: not run ({own[0].actual.removeprefix('not run: ')}); this qualification does not cover it")
+            continue
         lines.append(f"  {group}: {sum(r.passed for r in own)}/{len(own)} passed")
         lines += [f"    FAILED {r.name}: expected {r.expected!r}, got {r.actual!r}" for r in own if not r.passed]
-    passed = sum(r.passed for r in results)
-    lines.append(f"{passed}/{len(results)} known answers reproduced" + ("" if passed == len(results) else " - THIS BUILD IS NOT QUALIFIED"))
+    ran = [r for r in results if r.run]
+    passed = sum(r.passed for r in ran)
+    lines.append(f"{passed}/{len(ran)} known answers reproduced" + ("" if passed == len(ran) else " - THIS BUILD IS NOT QUALIFIED"))
     return "\n".join(lines)
 
 
@@ -261,11 +356,16 @@ def write_report(results: list[CaseResult], identity: dict, directory: Path) -> 
         "",
         f"* Build: `{build['location']}`, {build['source_files']} source files, SHA-256 `{build['sources_sha256']}`",
         f"* Python {env['python']}; " + ", ".join(f"{k} {v}" for k, v in env["dependencies"].items() if v),
-        f"* Result: **{'all' if data['passed'] else 'NOT all'} {len(results)} known answers reproduced**",
+        f"* Result: **{'all' if data['passed'] else 'NOT all'} {sum(r.run for r in results)} known answers reproduced**"
+        + "".join(f"; {r.group} not run ({r.actual.removeprefix('not run: ')})" for r in results if not r.run),
         "",
         "| Group | Case | Rule | Expected | Actual | Result |",
         "|---|---|---|---|---|---|",
     ]
-    out += [f"| {r.group} | {r.name} | {r.rule} | `{r.expected}` | `{r.actual}` | {'pass' if r.passed else '**FAIL**'} |" for r in results]
+    verdict = {True: "pass", False: "**FAIL**"}
+    out += [
+        f"| {r.group} | {r.name} | {r.rule} | `{r.expected}` | `{r.actual}` | {verdict[r.passed] if r.run else 'not run'} |"
+        for r in results
+    ]
     md.write_text("\n".join(out) + "\n", encoding="utf-8")
     return js, md
