@@ -189,3 +189,17 @@ def test_an_unknown_live_type_is_named_before_any_work(tmp_path):
     with pytest.raises(SpecError) as caught:
         LiveSession(compile(spec), spec, load_binding(path))
     assert "b.yaml:7:3: error: unknown message type my_msgs/msg/Blobs on /perception/camera/detections" in caught.value.render()
+
+
+def test_live_with_nothing_arriving_says_no_data_and_stops_on_time(tmp_path):
+    out = tmp_path / "live.jsonl"
+    result = rvmon_cli("live", str(MODEL_CAR), "--listen", f"tcp/127.0.0.1:{_free_port()}", "--duration", "0.5", "-o", str(out))
+    assert result.returncode == 0, result.stderr
+    [record] = json_lines(out)
+    assert record["verdict"] == "no_data" and record["trigger"] == {"timer": True} and "nothing received yet" in record["trace"]["note"]
+    assert "0 messages" in result.stderr
+
+
+def test_live_needs_an_endpoint():
+    result = rvmon_cli("live", str(MODEL_CAR))
+    assert result.returncode == 2 and "--connect" in result.stderr
