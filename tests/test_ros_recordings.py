@@ -407,3 +407,126 @@ def test_speed_from_autowares_velocity_report(tmp_path):
     records, summary = run_recording(bag(tmp_path, messages), write_binding(tmp_path, text))
     assert summary.rejected == 0
     assert verdicts(records) == verdicts(run_jsonl(SCENARIOS / "ts2_pedestrian_inside_roi.jsonl"))
+
+
+def _store_with(definitions: dict[str, str]):
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    types: dict = {}
+    for name, text in definitions.items():
+        types.update(get_types_from_msg(text, name))
+    store.register(types)
+    return store
+
+
+def test_autoware_auto_object_lists_are_read_from_their_recorded_definition(tmp_path):
+    """Autoware.Auto's autoware_auto_perception_msgs has the same fields under another package name."""
+    from rvmon.io.ros.types import shipped_definitions
+
+    auto = {
+        name.replace("autoware_perception_msgs", "autoware_auto_perception_msgs"): text
+        for name, text in shipped_definitions().items()
+        if name.startswith("autoware_perception_msgs")
+    }
+    store = _store_with(auto)
+    ours = build_typestore()
+    messages = []
+    for m in outgoing("ts2_pedestrian_inside_roi"):
+        if m.topic == LIDAR.topic:  # re-encode the lidar lists as Autoware.Auto messages
+            msg = ours.deserialize_cdr(m.data, AUTOWARE_OBJECTS)
+            objects = [
+                store.types["autoware_auto_perception_msgs/msg/DetectedObject"](
+                    existence_probability=o.existence_probability,
+                    classification=[
+                        store.types["autoware_auto_perception_msgs/msg/ObjectClassification"](label=c.label, probability=c.probability)
+                        for c in o.classification
+                    ],
+                    kinematics=store.types["autoware_auto_perception_msgs/msg/DetectedObjectKinematics"](**_fields_of(o.kinematics)),
+                    shape=store.types["autoware_auto_perception_msgs/msg/Shape"](**_fields_of(o.shape)),
+                )
+                for o in msg.objects
+            ]
+            auto_msg = store.types["autoware_auto_perception_msgs/msg/DetectedObjects"](header=msg.header, objects=objects)
+            data = bytes(store.serialize_cdr(auto_msg, "autoware_auto_perception_msgs/msg/DetectedObjects"))
+            m = Outgoing(m.topic, "autoware_auto_perception_msgs/msg/DetectedObjects", m.log_ns, data)
+        messages.append(m)
+    path = tmp_path / "auto"
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connections = {}
+        for m in messages:
+            if m.topic not in connections:
+                connections[m.topic] = writer.add_connection(
+                    m.topic, m.msgtype, typestore=store if m.msgtype.startswith("autoware_auto") else ours
+                )
+            writer.write(connections[m.topic], m.log_ns, m.data)
+    records, summary = run_recording(path)
+    assert summary.rejected == 0
+    assert verdicts(records) == verdicts(run_jsonl(SCENARIOS / "ts2_pedestrian_inside_roi.jsonl"))
+
+
+def _fields_of(msg) -> dict:
+    return {name: getattr(msg, name) for name in msg.__dataclass_fields__}
+
+
+def test_an_older_vision_msgs_layout_is_read_from_its_recorded_definition(tmp_path):
+    """vision_msgs 3.x: ObjectHypothesisWithPose carried id and score itself (no nested hypothesis)."""
+    old = {
+        "vision_msgs/msg/ObjectHypothesisWithPose": "string id\nfloat64 score\ngeometry_msgs/PoseWithCovariance pose\n",
+        "vision_msgs/msg/BoundingBox3D": "geometry_msgs/Pose center\ngeometry_msgs/Vector3 size\n",
+        "vision_msgs/msg/Detection3D": "std_msgs/Header header\nObjectHypothesisWithPose[] results\nBoundingBox3D bbox\n",
+        "vision_msgs/msg/Detection3DArray": "std_msgs/Header header\nDetection3D[] detections\n",
+    }
+    store = _store_with(old)
+    t = store.types
+    ours = build_typestore()
+    messages = []
+    for m in outgoing("moving_vehicle"):
+        if m.topic == CAMERA.topic:
+            msg = ours.deserialize_cdr(m.data, VISION_DETECTIONS)
+            detections = [
+                t["vision_msgs/msg/Detection3D"](
+                    header=d.header,
+                    results=[
+                        t["vision_msgs/msg/ObjectHypothesisWithPose"](id=r.hypothesis.class_id, score=r.hypothesis.score, pose=r.pose)
+                        for r in d.results
+                    ],
+                    bbox=d.bbox,
+                )
+                for d in msg.detections
+            ]
+            data = bytes(store.serialize_cdr(t[VISION_DETECTIONS](header=msg.header, detections=detections), VISION_DETECTIONS))
+            m = Outgoing(m.topic, m.msgtype, m.log_ns, data)
+        messages.append(m)
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    path = tmp_path / "old"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connections = {}
+        for m in messages:
+            if m.topic not in connections:
+                connections[m.topic] = writer.add_connection(m.topic, m.msgtype, typestore=store if m.topic == CAMERA.topic else ours)
+            writer.write(connections[m.topic], m.log_ns, m.data)
+    records, summary = run_recording(path)
+    assert summary.rejected == 0
+    assert verdicts(records) == verdicts(run_jsonl(SCENARIOS / "moving_vehicle.jsonl"))
+
+
+def test_a_recorded_layout_without_the_fields_rvmon_reads_is_rejected_not_fatal():
+    from rvmon.io.ros.convert import DecodeError
+
+    store = _store_with(
+        {
+            "vision_msgs/msg/Detection3D": "std_msgs/Header header\nstring label\n",
+            "vision_msgs/msg/Detection3DArray": "std_msgs/Header header\nDetection3D[] detections\n",
+        }
+    )
+    t = store.types
+    header = t["std_msgs/msg/Header"](stamp=t["builtin_interfaces/msg/Time"](sec=1, nanosec=0), frame_id="base_link")
+    msg = t[VISION_DETECTIONS](header=header, detections=[t["vision_msgs/msg/Detection3D"](header=header, label="car")])
+    loaded = parse_binding("topics: {/c: {source: camera}}\n")
+    decode = decoder_for(loaded.binding.topics["/c"], VISION_DETECTIONS, loaded.binding, store, fast=False)
+    with pytest.raises(DecodeError, match="does not have the fields rvmon reads"):
+        decode(bytes(store.serialize_cdr(msg, VISION_DETECTIONS)), 0)

@@ -26,6 +26,7 @@ from rvmon.io.ros.binding import Binding, TopicBinding, Transform
 from rvmon.io.ros.cdr_fast import EGO_READERS, OBJECT_READERS, CdrError, Detections
 
 AUTOWARE_OBJECTS = "autoware_perception_msgs/msg/DetectedObjects"
+AUTOWARE_AUTO_OBJECTS = "autoware_auto_perception_msgs/msg/DetectedObjects"  # Autoware.Auto's, the same fields
 VISION_DETECTIONS = "vision_msgs/msg/Detection3DArray"
 ODOMETRY = "nav_msgs/msg/Odometry"
 TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
@@ -46,7 +47,9 @@ EGO_FIELDS: dict[str, dict[str, str]] = {
     VELOCITY_REPORT: {"speed": "longitudinal_velocity"},
 }
 EGO_QUANTITIES = ("speed", "steering_angle", "acceleration")
-OBJECT_TYPES = (AUTOWARE_OBJECTS, VISION_DETECTIONS)
+#: Object-list types and the family whose fields they have.
+FAMILY = {AUTOWARE_OBJECTS: "autoware", AUTOWARE_AUTO_OBJECTS: "autoware", VISION_DETECTIONS: "vision"}
+OBJECT_TYPES = tuple(FAMILY)
 
 
 class ConversionError(ValueError):
@@ -108,7 +111,7 @@ def _frame(frame_id: str, binding: Binding) -> Transform | None:
 
 #: Field paths of the row values, for messages (per message type).
 _PATHS = {
-    AUTOWARE_OBJECTS: (
+    "autoware": (
         "objects",
         "classification.probability",
         "kinematics.pose_with_covariance.pose.position.x",
@@ -148,12 +151,15 @@ def vision_rows(msg) -> Detections:
     for k, det in enumerate(msg.detections):
         best_class, best_score = None, -1.0
         for result in det.results:
-            if best_class is None or result.hypothesis.score > best_score:
-                best_class, best_score = result.hypothesis.class_id, result.hypothesis.score
+            # vision_msgs 4.x nests hypothesis.class_id / .score; 2.x and 3.x had id / score directly
+            hypothesis = getattr(result, "hypothesis", None)
+            class_id, score = (hypothesis.class_id, hypothesis.score) if hypothesis is not None else (str(result.id), result.score)
+            if best_class is None or score > best_score:
+                best_class, best_score = class_id, score
         if best_class is None:
             problems.append(f"detections.{k}.results: empty; a detection needs at least one hypothesis")
         center, size = det.bbox.center.position, det.bbox.size
-        rows.append((best_class, best_score, center.x, center.y, size.y, size.z, det.id or None))
+        rows.append((best_class, best_score, center.x, center.y, size.y, size.z, getattr(det, "id", "") or None))
     return Detections(stamp_ns(msg.header.stamp), msg.header.frame_id, rows, problems)
 
 
@@ -177,7 +183,7 @@ def objects_part(detections: Detections, msgtype: str, source: str, seq: int, na
             _raise_for_row(msgtype, k, score, x, y, width, height)
         name = names.get(key, key if isinstance(key, str) else f"label_{key}")
         if not name:
-            raise ConversionError(f"{_PATHS[msgtype][0]}.{k}: the class name is empty")
+            raise ConversionError(f"{_PATHS[FAMILY[msgtype]][0]}.{k}: the class name is empty")
         if transform is not None:
             x, y = tx + c * x - s * y, ty + s * x + c * y
         objects.append(DetectedObject(name, x, y, width, height, score, oid))
@@ -189,7 +195,7 @@ def objects_part(detections: Detections, msgtype: str, source: str, seq: int, na
 
 
 def _raise_for_row(msgtype: str, k: int, score: float, x: float, y: float, width: float, height: float) -> None:
-    array, confidence, x_path, y_path, width_path, height_path = _PATHS[msgtype]
+    array, confidence, x_path, y_path, width_path, height_path = _PATHS[FAMILY[msgtype]]
     where = f"{array}.{k}"
     _finite(x, f"{where}.{x_path}")
     _finite(y, f"{where}.{y_path}")
@@ -201,7 +207,7 @@ def _raise_for_row(msgtype: str, k: int, score: float, x: float, y: float, width
 
 def label_names(entry: TopicBinding, msgtype: str) -> dict:
     """Class key -> spec class name: Autoware's enum (overridable by name or value), else the binding's map."""
-    if msgtype != AUTOWARE_OBJECTS:
+    if FAMILY.get(msgtype) != "autoware":
         return dict(entry.labels)
     names: dict = dict(enumerate(AUTOWARE_LABELS))
     for key, name in entry.labels.items():
@@ -254,8 +260,11 @@ def ego_decoder(entry: TopicBinding, msgtype: str, store: Typestore, fast: bool)
 
     def decode(data: bytes | memoryview, seq: int) -> EgoPart:
         msg = deserialize(data)
-        values = {name: _finite(read_path(msg, path), path) for name, path in quantities}
-        return EgoPart(stamp_ns(read_path(msg, stamp_path)), values)
+        try:
+            values = {name: _finite(read_path(msg, path), path) for name, path in quantities}
+            return EgoPart(stamp_ns(read_path(msg, stamp_path)), values)
+        except (AttributeError, TypeError) as error:  # a recorded layout without the named fields
+            raise DecodeError(f"{msgtype} does not have the fields the binding names: {error}") from None
 
     return decode
 
@@ -268,14 +277,17 @@ def decoder_for(entry: TopicBinding, msgtype: str, binding: Binding, store: Type
     if msgtype not in OBJECT_TYPES:
         raise ValueError(f"no object-list decoder for {msgtype}")
     names = label_names(entry, msgtype)
-    if fast:
+    if fast and msgtype in OBJECT_READERS:
         extract = _fast(OBJECT_READERS[msgtype], msgtype)
     else:
         deserialize = _deserializer(store, msgtype)
-        rows = autoware_rows if msgtype == AUTOWARE_OBJECTS else vision_rows
+        rows = autoware_rows if FAMILY[msgtype] == "autoware" else vision_rows
 
         def extract(data: bytes | memoryview) -> Detections:
-            return rows(deserialize(data))
+            try:
+                return rows(deserialize(data))
+            except (AttributeError, TypeError) as error:  # a recorded layout without the fields rvmon reads
+                raise DecodeError(f"{msgtype} does not have the fields rvmon reads: {error}") from None
 
     source = entry.source
 

@@ -33,7 +33,10 @@ def build_typestore(recorded: Mapping[str, tuple[str, str]] | None = None) -> Ty
     types: dict = {}
     for name, (fmt, text) in (recorded or {}).items():
         if fmt == "msg" and text.strip():
-            types.update(_parse_bundle(name, text))
+            try:
+                types.update(_parse_bundle(name, text))
+            except Exception:  # a definition rosbags cannot parse: fall back to the shipped one, if any
+                continue
     for name, text in shipped_definitions().items():
         if name not in types:
             types.update(get_types_from_msg(text, name))
