@@ -530,3 +530,23 @@ def test_a_recorded_layout_without_the_fields_rvmon_reads_is_rejected_not_fatal(
     decode = decoder_for(loaded.binding.topics["/c"], VISION_DETECTIONS, loaded.binding, store, fast=False)
     with pytest.raises(DecodeError, match="does not have the fields rvmon reads"):
         decode(bytes(store.serialize_cdr(msg, VISION_DETECTIONS)), 0)
+
+
+@pytest.mark.parametrize("mode", ["message", "file"])
+def test_compressed_rosbag2_directories(tmp_path, mode):
+    """rosbag2's zstd compression (ros2 bag record --compression-mode message|file)."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+
+    path = tmp_path / f"compressed_{mode}"
+    store = build_typestore()
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3)
+    writer.set_compression(getattr(CompressionMode, mode.upper()), CompressionFormat.ZSTD)
+    with writer:
+        connections = {}
+        for m in outgoing("ts2_pedestrian_inside_roi"):
+            if m.topic not in connections:
+                connections[m.topic] = writer.add_connection(m.topic, m.msgtype, typestore=store)
+            writer.write(connections[m.topic], m.log_ns, m.data)
+    records, summary = run_recording(path)
+    assert summary.rejected == 0
+    assert verdicts(records) == verdicts(run_jsonl(SCENARIOS / "ts2_pedestrian_inside_roi.jsonl"))

@@ -91,7 +91,7 @@ def open_recording(path: str | Path) -> Recording:
 
 def _storage_name(path: Path) -> str:
     if path.is_dir():
-        return "rosbag2 sqlite3" if any(path.glob("*.db3")) else "rosbag2 mcap"
+        return "rosbag2 sqlite3" if any(path.glob("*.db3*")) else "rosbag2 mcap"
     return "mcap" if path.suffix == ".mcap" else "sqlite3"
 
 
