@@ -203,3 +203,35 @@ def test_live_with_nothing_arriving_says_no_data_and_stops_on_time(tmp_path):
 def test_live_needs_an_endpoint():
     result = rvmon_cli("live", str(MODEL_CAR))
     assert result.returncode == 2 and "--connect" in result.stderr
+
+
+def test_end_to_end_with_bridge_keys(tmp_path):
+    """A DDS stack behind zenoh-bridge-ros2dds: keys are topic names under a namespace, types from the binding."""
+    binding = tmp_path / "typed.binding.yaml"
+    binding.write_text(
+        BINDING.read_text().replace(
+            "    source: lidar                 #", "    source: lidar\n    type: autoware_perception_msgs/msg/DetectedObjects  #"
+        )
+    )
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    drive = RECORDINGS / "ts2_pedestrian_inside_roi.mcap"
+    publisher = subprocess.Popen(
+        [rvmon_exe(), "publish", str(MODEL_CAR), str(drive), "-b", str(binding), "--listen", endpoint, "--wait", "20",
+         "--key-style", "bridge", "--key-prefix", "car1"],
+        stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        out = tmp_path / "live.jsonl"
+        live = rvmon_cli(
+            "live", str(MODEL_CAR), "-b", str(binding), "--connect", endpoint, "--key-style", "bridge", "--key-prefix", "car1",
+            "-o", str(out), "--stop-after-silence", "1.0", "--duration", "40",
+        )  # fmt: skip
+        publisher.communicate(timeout=30)
+    finally:
+        publisher.kill()
+    assert live.returncode == 0, live.stderr
+    assert "700 messages: 700 accepted" in live.stderr
+    offline = tmp_path / "offline.jsonl"
+    assert rvmon_cli("run", str(MODEL_CAR), str(drive), "-o", str(offline)).returncode == 0
+    online = [_without_lines(r) for r in json_lines(out) if not r["trigger"].get("timer")]
+    assert online == [_without_lines(r) for r in json_lines(offline)]

@@ -79,6 +79,10 @@ def _parser() -> argparse.ArgumentParser:
     _endpoints(publish)
     publish.add_argument("--rate", type=float, default=1.0, help="playback speed (default 1.0: the recorded pace)")
     publish.add_argument("--wait", type=float, default=10.0, help="seconds to wait for subscribers before publishing")
+    publish.add_argument(
+        "--key-style", choices=["rmw_zenoh", "bridge"], default="rmw_zenoh", help="keys as rmw_zenoh or zenoh-bridge-ros2dds make them"
+    )
+    publish.add_argument("--key-prefix", default="", help="with --key-style bridge: a namespace before the topic")
 
     campaign = sub.add_parser("campaign", help="run a test campaign: scenarios x hypotheses, as the paper's Table I")
     campaign.add_argument("campaign", type=Path)
@@ -250,7 +254,15 @@ def _publish(args) -> int:
     if not args.connect and not args.listen:
         raise UsageError("say where to publish: --connect tcp/HOST:7447 (a router) or --listen ENDPOINT")
     sent = publish_recording(
-        args.recording, spec, _binding(args, args.spec, "a recording"), args.connect, args.listen, rate=args.rate, wait_s=args.wait
+        args.recording,
+        spec,
+        _binding(args, args.spec, "a recording"),
+        args.connect,
+        args.listen,
+        rate=args.rate,
+        wait_s=args.wait,
+        key_style=args.key_style,
+        key_prefix=args.key_prefix,
     )
     print(f"published {sent} messages", file=sys.stderr)
     return EXIT_OK

@@ -265,24 +265,20 @@ def run_live(
                     publishers[key] = z.declare_publisher(key)
                 publishers[key].put(orjson.dumps(record.to_dict()))
 
+        # One lock around evaluating and emitting, so that records leave in the order they were made.
         def on_sample(sample) -> None:
-            records = session.on_sample(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
             with output_lock:
-                publish(records)
+                publish(session.on_sample(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
             if max_messages is not None and session.received >= max_messages:
                 done.set()
 
         output_lock = threading.Lock()
-        subscribers = [
-            z.declare_subscriber(topic_key(session.binding.domain, topic, entry.type), on_sample)
-            for topic, entry in session.binding.topics.items()
-        ]
+        subscribers = [z.declare_subscriber(key, on_sample) for key in session.subscriptions()]
         started = time.monotonic()
         last_status = 0.0
         while not done.wait(period_s):
-            records = session.on_timer(time.time_ns())
             with output_lock:
-                publish(records)
+                publish(session.on_timer(time.time_ns()))
             now = time.monotonic()
             if status and now - last_status > 0.1:
                 last_status = now

@@ -28,6 +28,8 @@ def publish_recording(
     *,
     rate: float = 1.0,
     wait_s: float = 10.0,
+    key_style: str = "rmw_zenoh",
+    key_prefix: str = "",
 ) -> int:
     """Publish every bound message once; returns how many were sent. Waits up to ``wait_s``
     for a subscriber on every topic first, so that nothing is sent into the void."""
@@ -40,12 +42,15 @@ def publish_recording(
     domain = loaded.binding.domain
     sent = 0
     with zenoh.open(zenoh_config(connect, listen)) as z:
-        publishers = {
-            topic: z.declare_publisher(
-                publication_key(domain, topic, msgtype, store.hash_rihs01(msgtype)), congestion_control=zenoh.CongestionControl.BLOCK
-            )
-            for topic, msgtype in types.items()
-        }
+        prefix = key_prefix.strip("/") + "/" if key_prefix.strip("/") else ""
+
+        def key(topic: str, msgtype: str) -> str:
+            if key_style == "bridge":  # zenoh-bridge-ros2dds: the topic name only
+                return prefix + topic.strip("/")
+            return publication_key(domain, topic, msgtype, store.hash_rihs01(msgtype))
+
+        block = zenoh.CongestionControl.BLOCK
+        publishers = {topic: z.declare_publisher(key(topic, msgtype), congestion_control=block) for topic, msgtype in types.items()}
         deadline = time.monotonic() + wait_s
         while not all(p.matching_status.matching for p in publishers.values()) and time.monotonic() < deadline:
             time.sleep(0.02)
