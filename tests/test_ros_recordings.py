@@ -253,17 +253,19 @@ def _with_objects(name: str, source: str, change) -> list[Outgoing]:
     return outgoing(name, events=events)
 
 
+@pytest.mark.parametrize("source", ["lidar", "camera"])  # Autoware and vision_msgs lists
 @pytest.mark.parametrize(
     ("field", "value", "reason"), [("width", math.nan, "finite"), ("height", -0.2, "negative"), ("x", math.inf, "finite")]
 )
-def test_nan_or_negative_sizes_are_rejected_never_consistent(tmp_path, field, value, reason):
+def test_nan_or_negative_sizes_are_rejected_never_consistent(tmp_path, field, value, reason, source):
     def spoil(event: ObjectsEvent) -> ObjectsEvent:
         first = msgspec.structs.replace(event.objects[0], **{field: value})
         return msgspec.structs.replace(event, objects=[first, *event.objects[1:]])
 
-    records, summary = run_recording(bag(tmp_path, _with_objects("ts3_traffic_light_inside_roi", "lidar", spoil)))
+    records, summary = run_recording(bag(tmp_path, _with_objects("ts3_traffic_light_inside_roi", source, spoil)))
     [rejected] = rejections(records)
-    assert reason in rejected.reason and rejected.at["topic"] == LIDAR.topic
+    assert reason in rejected.reason and rejected.at["topic"] == (LIDAR if source == "lidar" else CAMERA).topic
+    assert rejected.reason.startswith("objects.0." if source == "lidar" else "detections.0.")
     assert summary.rejected == 1 and summary.lines == summary.accepted + 1
     assert all(not (isinstance(r, Verdict) and r.trigger["line"] == rejected.line) for r in records)
 

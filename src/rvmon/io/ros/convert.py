@@ -119,7 +119,7 @@ _PATHS = {
         "shape.dimensions.y",
         "shape.dimensions.z",
     ),
-    VISION_DETECTIONS: (
+    "vision": (
         "detections",
         "results.hypothesis.score",
         "bbox.center.position.x",
