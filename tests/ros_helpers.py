@@ -42,6 +42,21 @@ def bag(tmp_path: Path, messages: list[Outgoing], storage: str = "mcap", name: s
     return path
 
 
+def bag_with_stores(tmp_path: Path, messages: list[Outgoing], store_of, name: str = "drive") -> Path:
+    """A rosbag2 (mcap) directory whose connections take their definitions from ``store_of(message)``:
+    for recordings that carry another layout than the shipped one."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    path = tmp_path / name
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connections = {}
+        for m in messages:
+            if m.topic not in connections:
+                connections[m.topic] = writer.add_connection(m.topic, m.msgtype, typestore=store_of(m))
+            writer.write(connections[m.topic], m.log_ns, m.data)
+    return path
+
+
 def run_recording(path: Path, binding: Path = BINDING, spec: Path = MODEL_CAR) -> tuple[list, Summary]:
     parsed = load_spec(spec)
     monitor = compile(parsed)

@@ -165,3 +165,10 @@ def test_a_window_key_narrows_the_claim():
     assert result.cell("H1", "TS 1").outcome.counts["consistent"] < 196  # only until 4 s
     with pytest.raises(SpecError, match=r"hypotheses\.H1\.window\.from: a time needs its unit"):
         parse_campaign(text.replace("from: 100 ms", "from: 100"), PAPER)
+
+
+def test_a_campaign_that_is_not_text_is_a_clear_error(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_bytes(b"campaign: \xff\xfe\n")
+    result = rvmon_cli("campaign", str(path))
+    assert result.returncode == 2 and "the campaign is not valid UTF-8 text" in result.stderr and "Traceback" not in result.stderr

@@ -26,6 +26,7 @@ from .ros_helpers import (
     RECORDINGS,
     SCENARIOS,
     bag,
+    bag_with_stores,
     events_of,
     outgoing,
     rejections,
@@ -453,17 +454,7 @@ def test_autoware_auto_object_lists_are_read_from_their_recorded_definition(tmp_
             data = bytes(store.serialize_cdr(auto_msg, "autoware_auto_perception_msgs/msg/DetectedObjects"))
             m = Outgoing(m.topic, "autoware_auto_perception_msgs/msg/DetectedObjects", m.log_ns, data)
         messages.append(m)
-    path = tmp_path / "auto"
-    from rosbags.rosbag2 import StoragePlugin, Writer
-
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        connections = {}
-        for m in messages:
-            if m.topic not in connections:
-                connections[m.topic] = writer.add_connection(
-                    m.topic, m.msgtype, typestore=store if m.msgtype.startswith("autoware_auto") else ours
-                )
-            writer.write(connections[m.topic], m.log_ns, m.data)
+    path = bag_with_stores(tmp_path, messages, lambda m: store if m.msgtype.startswith("autoware_auto") else ours, "auto")
     records, summary = run_recording(path)
     assert summary.rejected == 0
     assert verdicts(records) == verdicts(run_jsonl(SCENARIOS / "ts2_pedestrian_inside_roi.jsonl"))
@@ -502,15 +493,7 @@ def test_an_older_vision_msgs_layout_is_read_from_its_recorded_definition(tmp_pa
             data = bytes(store.serialize_cdr(t[VISION_DETECTIONS](header=msg.header, detections=detections), VISION_DETECTIONS))
             m = Outgoing(m.topic, m.msgtype, m.log_ns, data)
         messages.append(m)
-    from rosbags.rosbag2 import StoragePlugin, Writer
-
-    path = tmp_path / "old"
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        connections = {}
-        for m in messages:
-            if m.topic not in connections:
-                connections[m.topic] = writer.add_connection(m.topic, m.msgtype, typestore=store if m.topic == CAMERA.topic else ours)
-            writer.write(connections[m.topic], m.log_ns, m.data)
+    path = bag_with_stores(tmp_path, messages, lambda m: store if m.topic == CAMERA.topic else ours, "old")
     records, summary = run_recording(path)
     assert summary.rejected == 0
     assert verdicts(records) == verdicts(run_jsonl(SCENARIOS / "moving_vehicle.jsonl"))

@@ -18,7 +18,7 @@ from rvmon.compile import compile, compile_requirements
 from rvmon.demo import paper_table, render_table
 from rvmon.dsl import SpecError, load_spec
 from rvmon.io.jsonl import read_events, record_sink, write_records
-from rvmon.io.ros import RecordingDamaged
+from rvmon.io.ros import RecordingDamaged, is_recording
 from rvmon.ir import ATTRIBUTES, Spec
 from rvmon.replay import Summary, replay
 from rvmon.verdict import to_json_bytes
@@ -174,7 +174,7 @@ def _run(args) -> int:
     monitor = compile(spec)
     source = args.events
     summary = Summary()
-    recorded = source != "-" and _is_recording(source)
+    recorded = source != "-" and is_recording(source)
     if source != "-" and not Path(source).exists():
         print(f"rvmon: cannot read events: {source}: no such file", file=sys.stderr)
         return EXIT_IO
@@ -209,11 +209,6 @@ def _run(args) -> int:
         text += f"; {drive.unread} messages on other topics not read"
     print(text, file=sys.stderr)
     return EXIT_REJECTED if summary.rejected else EXIT_OK
-
-
-def _is_recording(source: str) -> bool:
-    path = Path(source)
-    return (path.is_dir() and (path / "metadata.yaml").is_file()) or path.suffix in (".mcap", ".db3")
 
 
 def _live(args) -> int:

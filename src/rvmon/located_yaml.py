@@ -10,6 +10,7 @@ it is about, in the ``file:line:col`` form of spec errors.
 from __future__ import annotations
 
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import yaml
@@ -18,6 +19,17 @@ from pydantic import ValidationError
 from rvmon.dsl.diagnostics import Diagnostic, SpecError
 
 Marks = dict[tuple, tuple[int, int]]
+
+
+def read_config(path: str | Path, what: str) -> str:
+    """A configuration file's text; a located error (not a traceback) when it cannot be read."""
+    path = Path(path)
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise SpecError(str(path), "", [Diagnostic(f"cannot read the {what}: {error.strerror}", 0, 0)]) from None
+    except UnicodeDecodeError:
+        raise SpecError(str(path), "", [Diagnostic(f"the {what} is not valid UTF-8 text", 0, 0)]) from None
 
 
 def load_located(text: str, path: str) -> tuple[Any, Marks]:

@@ -34,8 +34,10 @@ from rvmon.dsl import load_spec
 from rvmon.evidence.campaign import CampaignResult, load_campaign, result_json, run_campaign
 from rvmon.evidence.chain import ChainWriter, genesis, verify_chain
 from rvmon.evidence.indicators import Indicators
-from rvmon.evidence.run import InputRun, is_recording, run_input
+from rvmon.evidence.run import InputRun, run_input
 from rvmon.evidence.sampling import Sampler
+from rvmon.io.ros import is_recording
+from rvmon.io.ros.binding import default_binding_path
 
 DEPENDENCIES = ("pydantic", "lark", "numpy", "shapely", "scipy", "orjson", "msgspec", "pyyaml", "matplotlib", "rosbags", "mcap")
 ARTEFACTS = ("verdicts.jsonl", "report.html", "requirements.lobster", "trace.lobster", "safety-case.gsn.yaml")
@@ -134,7 +136,7 @@ def write_bundle(options: BundleOptions, out: Path, env: dict | None = None, pro
     env = env or environment()
     out.mkdir(parents=True, exist_ok=True)
     if options.binding is None and any(is_recording(path) for _, path in options.inputs):
-        default = options.spec.with_name(options.spec.stem + ".binding.yaml")  # as rvmon run finds it
+        default = default_binding_path(options.spec)  # as rvmon run finds it
         if default.is_file():
             options = BundleOptions(options.spec, options.inputs, default, options.campaign)
     spec = load_spec(options.spec)

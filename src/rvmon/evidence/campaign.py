@@ -37,7 +37,7 @@ from rvmon.dsl import load_spec
 from rvmon.dsl.diagnostics import Diagnostic, SpecError
 from rvmon.evidence.hypotheses import Hypothesis, HypothesisError, Outcome, evaluate, parse_hypothesis
 from rvmon.evidence.run import InputRun, Observer, run_input
-from rvmon.located_yaml import Marks, load_located, validation_diagnostics
+from rvmon.located_yaml import Marks, load_located, read_config, validation_diagnostics
 from rvmon.units import Duration
 
 
@@ -110,7 +110,7 @@ class CampaignResult:
         return next(c for c in self.cells if c.hypothesis == hypothesis and c.scenario == scenario)
 
 
-def _claim_error(path: str, text: str, marks: Marks, name: str, error: HypothesisError) -> Diagnostic:
+def _claim_error(text: str, marks: Marks, name: str, error: HypothesisError) -> Diagnostic:
     line, column = marks.get(("hypotheses", name, "claim"), (0, 0))
     source_line = text.splitlines()[line - 1] if 0 < line <= len(text.splitlines()) else ""
     quote = source_line[column - 1 : column] if column else ""
@@ -144,7 +144,7 @@ def parse_campaign(text: str, path: str | Path) -> Campaign:
                 hypothesis = replace(hypothesis, after=after, before=before)
             hypotheses[name] = (hypothesis, h)
         except HypothesisError as error:
-            problems.append(_claim_error(str(path), text, marks, name, error))
+            problems.append(_claim_error(text, marks, name, error))
         for scenario in h.expect:
             if scenario not in entry.scenarios:
                 line, column = marks.get(("hypotheses", name, "expect", scenario, "<key>"), (0, 0))
@@ -184,12 +184,7 @@ def parse_campaign(text: str, path: str | Path) -> Campaign:
 
 
 def load_campaign(path: str | Path) -> Campaign:
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise SpecError(str(path), "", [Diagnostic(f"cannot read the campaign: {error.strerror}", 0, 0)]) from None
-    return parse_campaign(text, path)
+    return parse_campaign(read_config(path, "campaign"), path)
 
 
 def run_campaign(campaign: Campaign, observers_for=None, progress=None) -> CampaignResult:

@@ -16,15 +16,12 @@ from rvmon.compile import compile
 from rvmon.events import EgoEvent
 from rvmon.evidence.hypotheses import RunView
 from rvmon.io.jsonl import read_events
+from rvmon.io.ros import is_recording
 from rvmon.monitor import LocatedEvent, Monitor
 from rvmon.replay import Summary, replay
 from rvmon.verdict import ModeChange, Record, Verdict
 
 Observer = Callable[[Record, Monitor], None]
-
-
-def is_recording(path: Path) -> bool:
-    return (path.is_dir() and (path / "metadata.yaml").is_file()) or path.suffix in (".mcap", ".db3")
 
 
 @dataclass

@@ -45,6 +45,7 @@ class Sampler:
         self._stride = 1
         self._evaluations = 0
         self._latest: dict[str, str] = {}
+        self._sources: dict[str, tuple[str, ...]] | None = None  # consistency requirement -> its sources
 
     def __call__(self, record: Record, monitor: Monitor) -> None:
         if isinstance(record, ModeChange):
@@ -58,15 +59,17 @@ class Sampler:
         self.runs.setdefault(record.requirement, Runs()).add(record.t, value)
         previous = self._latest.get(record.requirement)
         self._latest[record.requirement] = value
-        requirement = next((r for r in monitor.requirements if r.id == record.requirement), None)
-        if requirement is None or ("comparisons" not in record.trace and value != "no_data"):
+        if self._sources is None:
+            self._sources = {r.id: r.sources for r in monitor.requirements}
+        sources = self._sources.get(record.requirement)
+        if sources is None:  # a temporal requirement: nothing to draw
             return
         if value in VIOLATING and previous not in VIOLATING and len(self.episode_scenes) < self._max_episodes:
-            self.episode_scenes.append(build_scene(record, monitor.snapshot(), monitor.spec.vehicle, requirement.sources))
+            self.episode_scenes.append(build_scene(record, monitor.snapshot(), monitor.spec.vehicle, sources))
         n = self._evaluations
         self._evaluations += 1
         if n % self._stride == 0:
-            self.sample_scenes.append((n, build_scene(record, monitor.snapshot(), monitor.spec.vehicle, requirement.sources)))
+            self.sample_scenes.append((n, build_scene(record, monitor.snapshot(), monitor.spec.vehicle, sources)))
             if len(self.sample_scenes) > 2 * self._max_samples:
                 self._stride *= 2
                 self.sample_scenes = [(k, s) for k, s in self.sample_scenes if k % self._stride == 0]

@@ -8,6 +8,14 @@ nothing optional, so the CLI can name the missing extra.
 
 from __future__ import annotations
 
+from pathlib import Path
+
+
+def is_recording(path: str | Path) -> bool:
+    """A rosbag2 directory, a ``.mcap`` or a ``.db3`` file (anything else is read as JSON Lines)."""
+    path = Path(path)
+    return (path.is_dir() and (path / "metadata.yaml").is_file()) or path.suffix in (".mcap", ".db3")
+
 
 class RecordingDamaged(Exception):
     """The recording cannot be read past this point (``after`` messages were read)."""

@@ -29,7 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from rvmon import ir
 from rvmon.dsl.diagnostics import Diagnostic, SpecError
-from rvmon.located_yaml import load_located, validation_diagnostics
+from rvmon.located_yaml import load_located, read_config, validation_diagnostics
 from rvmon.units import Angle, Duration, Length
 
 
@@ -113,14 +113,7 @@ def parse_binding(text: str, path: str = "<binding>") -> LoadedBinding:
 
 def load_binding(path: str | Path) -> LoadedBinding:
     """Read and validate a binding file."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise SpecError(str(path), "", [Diagnostic(f"cannot read the binding: {error.strerror}", 0, 0)]) from None
-    except UnicodeDecodeError:
-        raise SpecError(str(path), "", [Diagnostic("the binding is not valid UTF-8 text", 0, 0)]) from None
-    return parse_binding(text, str(path))
+    return parse_binding(read_config(path, "binding"), str(path))
 
 
 def default_binding_path(spec_path: str | Path) -> Path:

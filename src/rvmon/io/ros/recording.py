@@ -35,12 +35,6 @@ class RawMessage:
     data: bytes | memoryview
 
 
-def is_recording(path: str | Path) -> bool:
-    """A rosbag2 directory, a ``.mcap`` or a ``.db3`` file (JSON Lines otherwise)."""
-    path = Path(path)
-    return (path.is_dir() and (path / "metadata.yaml").is_file()) or path.suffix in (".mcap", ".db3")
-
-
 @dataclass
 class Recording:
     """What a recording holds (topics, their types and definitions) and a way to stream it."""

@@ -19,7 +19,6 @@ from rosbags.typesys.store import Typestore
 MSG_DIR = Path(__file__).parent / "msg"
 
 
-
 def shipped_definitions() -> dict[str, str]:
     """``package/msg/Name`` -> the text of its shipped ``.msg`` file."""
     return {f"{path.parent.name}/msg/{path.stem}": path.read_text(encoding="utf-8") for path in sorted(MSG_DIR.glob("*/*.msg"))}
