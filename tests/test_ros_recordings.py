@@ -77,7 +77,7 @@ def test_an_independent_cdr_decoder_reads_what_rvmon_reads():
             decoded.append(msg)
     assert len(decoded) == len(truth)
     for msg, event in zip(decoded, truth, strict=True):
-        assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == round(event.t * 1e9)
+        assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == event.t_ns
         for o, want in zip(msg.objects, event.objects, strict=True):
             assert o.kinematics.pose_with_covariance.pose.position.x == want.x
             assert o.shape.dimensions.y == want.width and o.shape.dimensions.z == want.height
@@ -136,7 +136,7 @@ def test_objects_in_a_frame_without_transform_are_rejected_and_never_consistent(
 
 def test_a_static_transform_moves_objects_into_the_vehicle_frame():
     # a camera 0.25 m ahead of the rear axle, turned 90 degrees left: 1 m along its x is 1 m to the left
-    event = ObjectsEvent("camera", 0.5, [DetectedObject("pedestrian", 1.0, 0.0, 0.3, 0.9, 0.8)], 0)
+    event = ObjectsEvent("camera", 500_000_000, [DetectedObject("pedestrian", 1.0, 0.0, 0.3, 0.9, 0.8)], 0)
     store = build_typestore()
     data = store.serialize_cdr(vision_detections(store, event, "camera_link"), VISION_DETECTIONS)
     loaded = parse_binding("topics: {/c: {source: camera}}\ntransforms:\n  camera_link: {x: 0.25 m, y: 0 m, yaw: 90 deg}\n")
@@ -293,7 +293,7 @@ def test_a_dead_steering_topic_makes_the_ego_state_stale(tmp_path):
 
 def test_autoware_label_maps():
     store = build_typestore()
-    event = ObjectsEvent("lidar", 1.0, [DetectedObject("bicycle", 1.0, 0.0, 0.3, 0.9, 0.8)], 0)
+    event = ObjectsEvent("lidar", 1_000_000_000, [DetectedObject("bicycle", 1.0, 0.0, 0.3, 0.9, 0.8)], 0)
     data = store.serialize_cdr(autoware_objects(store, event, "base_link"), AUTOWARE_OBJECTS)
     loaded = parse_binding("topics: {/l: {source: lidar, labels: {BICYCLE: cyclist}}}\n")
     [o] = decoder_for(loaded.binding.topics["/l"], AUTOWARE_OBJECTS, loaded.binding, store)(data, 0).event.objects
@@ -359,7 +359,7 @@ def test_speed_from_twist_stamped_and_fields_a_binding_maps(tmp_path):
     for event in events_of("ts1_pedestrian_outside_roi"):
         if isinstance(event, ObjectsEvent):
             continue
-        t_ns = round(event.t * 1e9)
+        t_ns = event.t_ns
         header = t["std_msgs/msg/Header"](
             stamp=t["builtin_interfaces/msg/Time"](sec=t_ns // 10**9, nanosec=t_ns % 10**9), frame_id="base_link"
         )
@@ -393,7 +393,7 @@ def test_speed_from_autowares_velocity_report(tmp_path):
     for event in events_of("ts2_pedestrian_inside_roi"):
         if isinstance(event, ObjectsEvent):
             continue
-        t_ns = round(event.t * 1e9)
+        t_ns = event.t_ns
         header = t["std_msgs/msg/Header"](
             stamp=t["builtin_interfaces/msg/Time"](sec=t_ns // 10**9, nanosec=t_ns % 10**9), frame_id="base_link"
         )

@@ -5,9 +5,14 @@ what the monitor must never see: malformed JSON, NaN or infinite numbers,
 negative sizes, confidences outside [0, 1], strings or booleans where numbers
 belong, missing fields. They are msgspec structs rather than pydantic models
 because this is the hot path: msgspec validates an object list 3.5x faster
-(7 µs against 24 µs for 20 objects, measured), with the same strictness. Times
-are seconds in the input and integer nanoseconds inside, so that staleness
-limits compare exactly.
+(7 µs against 24 µs for 20 objects, measured), with the same strictness.
+
+Time is integer nanoseconds from the input to every comparison. A JSON Lines
+event gives either ``"t"``, seconds as a decimal number whose digits are read
+exactly (never through a binary float, so ``1714000000.107`` is exactly
+1714000000107000000 ns; digits below 1 ns round half to even), or ``"t_ns"``,
+an integer; with both, they must agree to 1 µs and ``t_ns`` counts. Float
+seconds (``event.t``) exist for display only.
 """
 
 from __future__ import annotations
@@ -15,7 +20,8 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping
-from typing import Annotated
+from decimal import Decimal, InvalidOperation
+from typing import Annotated, Any
 
 import msgspec
 import orjson
@@ -39,11 +45,22 @@ class DetectedObject(msgspec.Struct, frozen=True, rename={"class_": "class"}):
     distance: NonNegative | None = None
 
 
+class EventError(ValueError):
+    """An input that cannot become an event; the message names the field and the problem."""
+
+
+#: Times must lie within +-2^63 ns (+-292 years) of the epoch: an int64, as in ROS 2.
+MAX_ABS_T_NS = (1 << 63) - 1
+_OUT_OF_RANGE = "{field}: must be a finite number within 292 years of 0 (64-bit nanoseconds)"
+#: With both "t" and "t_ns" given, they must agree this closely.
+T_AGREEMENT_NS = 1_000
+
+
 class EgoEvent(msgspec.Struct, frozen=True, tag_field="kind", tag="ego"):
-    """The ego vehicle's motion state at time ``t``: speed in m/s (negative when
+    """The ego vehicle's motion state at time ``t_ns``: speed in m/s (negative when
     reversing), front-wheel steering angle in rad (positive to the left)."""
 
-    t: float
+    t_ns: int
     speed: float
     steering_angle: SteeringAngle
     acceleration: float = 0.0
@@ -52,12 +69,22 @@ class EgoEvent(msgspec.Struct, frozen=True, tag_field="kind", tag="ego"):
     def kind(self) -> str:
         return "ego"
 
+    @property
+    def t(self) -> float:
+        """Seconds, for display: the double nearest to the exact time."""
+        return self.t_ns / 1e9
+
 
 class ObjectsEvent(msgspec.Struct, frozen=True, tag_field="kind", tag="objects"):
-    """One perception component's object list, sensed at time ``t``."""
+    """One perception component's object list, sensed at time ``t_ns``.
+
+    Object ids are unique within the list, counting the automatic ``#index`` id
+    of an object that has none: a list where two objects would share an id in a
+    trace is refused.
+    """
 
     source: str
-    t: float
+    t_ns: int
     objects: list[DetectedObject]
     seq: int | None = None
 
@@ -65,25 +92,103 @@ class ObjectsEvent(msgspec.Struct, frozen=True, tag_field="kind", tag="objects")
     def kind(self) -> str:
         return "objects"
 
+    @property
+    def t(self) -> float:
+        """Seconds, for display: the double nearest to the exact time."""
+        return self.t_ns / 1e9
+
     def __post_init__(self) -> None:
-        ids = [str(o.id) for o in self.objects if o.id is not None]
+        ids = [f"#{k}" if o.id is None else str(o.id) for k, o in enumerate(self.objects)]
         if len(set(ids)) != len(ids):
             seen: set[str] = set()
-            duplicate = next(i for i in ids if i in seen or seen.add(i))
-            raise ValueError(f"object id '{duplicate}' occurs twice in one list")
+            k = next(k for k, i in enumerate(ids) if i in seen or seen.add(i))
+            first = ids.index(ids[k])
+            if self.objects[k].id is None or self.objects[first].id is None:
+                raise ValueError(
+                    f"object id '{ids[k]}' of objects.{max(first, k)} is the automatic id of objects.{min(first, k)}: "
+                    "give every object an id, or none an id of the form '#<index>'"
+                )
+            raise ValueError(f"object id '{ids[k]}' occurs twice in one list (objects.{first} and objects.{k})")
+
+
+# The wire form: time as written ("t" decimal seconds or "t_ns" integer), converted to t_ns.
+class _EgoWire(msgspec.Struct, frozen=True, tag_field="kind", tag="ego"):
+    speed: float
+    steering_angle: SteeringAngle
+    acceleration: float = 0.0
+    t: Any = None  # a number as written: int, or Decimal from the decoder's float hook
+    t_ns: int | None = None
+
+
+class _ObjectsWire(msgspec.Struct, frozen=True, tag_field="kind", tag="objects"):
+    source: str
+    objects: list[DetectedObject]
+    seq: int | None = None
+    t: Any = None  # a number as written: int, or Decimal from the decoder's float hook
+    t_ns: int | None = None
 
 
 Event = EgoEvent | ObjectsEvent
-_DECODER = msgspec.json.Decoder(Event)
+_DECODER = msgspec.json.Decoder(_EgoWire | _ObjectsWire, float_hook=Decimal)  # keeps the digits of 't'
+_NS = Decimal(1_000_000_000)
+
+
+def seconds_to_ns(t: Decimal | float | int | str) -> int:
+    """Seconds, as exact decimal digits, -> integer nanoseconds (half to even below 1 ns).
+
+    A float is read by its shortest decimal form (``repr``), so ``0.107`` is
+    107000000 ns, not the binary float's 106999999.99999999 ns.
+    """
+    if isinstance(t, float):
+        if not math.isfinite(t):
+            raise EventError("t: must be a finite number")
+        t = repr(t)
+    try:
+        exact = Decimal(t)
+        if exact.is_finite() and exact.adjusted() > 12:  # beyond 10^13 s: never build a huge integer
+            raise EventError(_OUT_OF_RANGE.format(field="t"))
+        ns = int((exact * _NS).to_integral_value())
+    except EventError:
+        raise
+    except (InvalidOperation, ValueError, OverflowError):
+        raise EventError(f"t: must be a finite number of seconds (got {t!r})") from None
+    _check_range(ns, "t")
+    return ns
 
 
 def to_ns(t: float) -> int:
-    """Seconds -> integer nanoseconds, the monitor's internal clock."""
-    return round(t * 1_000_000_000)
+    """Seconds -> integer nanoseconds, exact for the decimal a float prints as."""
+    return seconds_to_ns(t)
 
 
-class EventError(ValueError):
-    """An input that cannot become an event; the message names the field and the problem."""
+def _check_range(ns: int, field: str) -> None:
+    if not -MAX_ABS_T_NS <= ns <= MAX_ABS_T_NS:
+        raise EventError(_OUT_OF_RANGE.format(field=field))
+
+
+def _time_of(wire: _EgoWire | _ObjectsWire) -> int:
+    if wire.t_ns is not None:
+        _check_range(wire.t_ns, "t_ns")
+        if wire.t is not None and abs(seconds_to_ns(_seconds_field(wire.t)) - wire.t_ns) > T_AGREEMENT_NS:
+            raise EventError(f"t and t_ns disagree: t={wire.t} s but t_ns={wire.t_ns} (give one, or both within 1 µs)")
+        return wire.t_ns
+    if wire.t is None:
+        raise EventError("t: field required (seconds; or t_ns, integer nanoseconds)")
+    return seconds_to_ns(_seconds_field(wire.t))
+
+
+def _seconds_field(t: Any) -> Decimal | int | float:
+    if t.__class__ in (Decimal, int, float):  # not bool, not str
+        return t
+    got = {bool: "a boolean", str: "a string"}.get(t.__class__, type(t).__name__)
+    raise EventError(f"t: expected a number, got {got} (got {t!r})")
+
+
+def _from_wire(wire: _EgoWire | _ObjectsWire) -> EgoEvent | ObjectsEvent:
+    t_ns = _time_of(wire)
+    if type(wire) is _EgoWire:
+        return EgoEvent(t_ns, wire.speed, wire.steering_angle, wire.acceleration)
+    return ObjectsEvent(wire.source, t_ns, wire.objects, wire.seq)
 
 
 _AT = re.compile(r" - at `\$(?P<path>[^`]*)`$")
@@ -141,7 +246,9 @@ def _value_at(raw: str | bytes | None, data: object, path: str) -> str | None:
 def parse_event_json(text: str | bytes) -> EgoEvent | ObjectsEvent:
     """Validate one JSON Lines record; raise :class:`EventError` with a readable reason."""
     try:
-        return _DECODER.decode(text)
+        return _from_wire(_DECODER.decode(text))
+    except EventError:
+        raise
     except (msgspec.DecodeError, ValueError) as error:
         raise EventError(_describe(error, raw=text)) from None
 
@@ -153,6 +260,8 @@ def parse_event(data: object) -> EgoEvent | ObjectsEvent:
     if not isinstance(data, Mapping):
         raise EventError("an event must be a JSON object")
     try:
-        return msgspec.convert(data, Event, strict=True)
+        return _from_wire(msgspec.convert(data, _EgoWire | _ObjectsWire, strict=True))
+    except EventError:
+        raise
     except (msgspec.ValidationError, ValueError) as error:
         raise EventError(_describe(error, data=data)) from None

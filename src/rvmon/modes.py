@@ -31,10 +31,11 @@ class ModeController:
         for monitor in self._held.values():
             monitor.reset()
 
-    def step(self, t: float, statuses: dict[str, str], witnesses: dict[str, str]) -> ModeChange | None:
-        """Advance to instant t with every requirement's latest verdict; return the change, if any."""
+    def step(self, t_ns: int, statuses: dict[str, str], witnesses: dict[str, str]) -> ModeChange | None:
+        """Advance to instant ``t_ns`` with every requirement's latest verdict; return the change, if any."""
+        t = t_ns / 1e9
         values = {f"{status}({req})": statuses.get(req) == status for req in statuses for status in _STATUSES}
-        held_now = {key: monitor.update(t, values) for key, monitor in self._held.items()}
+        held_now = {key: monitor.update_ns(t_ns, values) for key, monitor in self._held.items()}
         for tr in self._order:
             if tr.source is not None and tr.source != self.mode:
                 continue
@@ -51,7 +52,7 @@ class ModeController:
                 because["witness"] = f"{tr.status} continuously since {start:.4f} s, {t - start:.4f} s >= {tr.held_for:g} s"
             elif tr.requirement in witnesses:
                 because["witness"] = witnesses[tr.requirement]
-            change = ModeChange(t, self.mode, tr.target, because)
+            change = ModeChange(t, self.mode, tr.target, because, t_ns)
             self.mode = tr.target
             return change
         return None

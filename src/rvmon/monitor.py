@@ -1,10 +1,16 @@
 """The compiled function monitor: explicit state, stepped one event at a time.
 
 State is exactly the latest accepted list per source, the latest ego state
-(with its ROI) and the time of the last accepted event. Each accepted
-``objects`` event evaluates every requirement that uses its source and yields
-one verdict per requirement. The monitor never says ``consistent`` without
-fresh evidence from every source it compares and from the ego state.
+(with its ROI), the time of the first and of the last instant (event or timer
+tick) and the latest verdicts. Each accepted ``objects`` event evaluates every
+requirement that uses its source and yields one verdict per requirement; every
+instant, event or tick, steps the temporal requirements and Mode Control. The
+monitor never says ``consistent`` without fresh evidence from every source it
+compares and from the ego state. Time is integer nanoseconds throughout.
+
+Every verdict carries the :class:`Evaluation` it was computed from (the ego
+state, its ROI and the lists), so that a consumer that runs later, buffered or
+reordered, draws exactly what was evaluated; records are immutable.
 """
 
 from __future__ import annotations
@@ -12,16 +18,17 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from itertools import combinations
+from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 from rvmon import ir
-from rvmon.events import EgoEvent, EventError, ObjectsEvent, parse_event
+from rvmon.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
 from rvmon.matching import MatchRule, Side, compare
 from rvmon.modes import ModeController
 from rvmon.object_list import CONFIDENCE, ClassTable, ObjectList
-from rvmon.safe_zone import RegionOfInterest, SafeZone
+from rvmon.safe_zone import RegionOfInterest, RoiError, SafeZone
 from rvmon.temporal_requirements import CompiledTemporal
-from rvmon.verdict import ModeChange, Record, Rejection, Verdict, VerdictValue
+from rvmon.verdict import ModeChange, Record, Rejection, Verdict, VerdictValue, freeze
 
 if TYPE_CHECKING:
     from rvmon.compile import CompiledRequirement
@@ -39,13 +46,30 @@ class LocatedEvent:
     event: EgoEvent | ObjectsEvent
 
 
-@dataclass(frozen=True, slots=True)
-class Snapshot:
-    """What the monitor currently holds, for displays: the ego state, its ROI, the latest lists."""
+class Evaluation:
+    """What one instant of the monitor saw: the ego state, its ROI and the latest lists (immutable).
 
-    ego: EgoEvent | None
-    roi: RegionOfInterest | None
-    lists: dict[str, ObjectList]
+    The ROI depends only on the ego state, so it is computed on first use (and
+    shared with the monitor's own cache); ``roi`` is None without an ego state or
+    when no ROI can be computed from it.
+    """
+
+    __slots__ = ("_roi", "_safe_zone", "ego", "lists")
+
+    def __init__(self, ego: EgoEvent | None, roi: RegionOfInterest | None, lists: Mapping[str, ObjectList], safe_zone: SafeZone):
+        self.ego = ego
+        self.lists: Mapping[str, ObjectList] = MappingProxyType(dict(lists))
+        self._roi = roi
+        self._safe_zone = safe_zone
+
+    @property
+    def roi(self) -> RegionOfInterest | None:
+        if self._roi is None and self.ego is not None:
+            try:
+                self._roi = self._safe_zone.region(self.ego.speed, self.ego.steering_angle)
+            except RoiError:
+                return None
+        return self._roi
 
 
 @dataclass(slots=True)
@@ -90,6 +114,7 @@ class Monitor:
         """Forget all inputs: back to the state right after compilation."""
         self._latest: dict[str, ObjectList] = {}
         self._ego: _EgoState | None = None
+        self._first_t_ns: int | None = None  # the first instant: silence is measured from here
         self._last_t_ns: int | None = None
         self._verdicts: dict[str, str] = {}  # latest verdict of every requirement
         self._witnesses: dict[str, str] = {}
@@ -113,14 +138,15 @@ class Monitor:
         ids = [r.id for r in self.requirements] + [t.requirement.id for t in self.temporal]
         return {i: self._verdicts.get(i, VerdictValue.NO_DATA.value) for i in ids}
 
-    def snapshot(self) -> Snapshot:
-        """The current inputs (read-only use: scenes and reports draw from it)."""
+    def snapshot(self) -> Evaluation:
+        """The current inputs. A verdict's own inputs are ``verdict.evaluated``: use those for what it was computed from."""
         ego = self._ego
-        if ego is None:
-            return Snapshot(None, None, dict(self._latest))
-        if ego.roi is None:
-            ego.roi = self.safe_zone.region(ego.event.speed, ego.event.steering_angle)
-        return Snapshot(ego.event, ego.roi, dict(self._latest))
+        return Evaluation(None if ego is None else ego.event, None if ego is None else ego.roi, self._latest, self.safe_zone)
+
+    def _start(self, t_ns: int) -> None:
+        self._last_t_ns = t_ns
+        if self._first_t_ns is None:
+            self._first_t_ns = t_ns
 
     # stepping --------------------------------------------------------------
     def feed(self, event: EgoEvent | ObjectsEvent | Mapping, line: int | None = None) -> list[Verdict | ModeChange]:
@@ -135,41 +161,49 @@ class Monitor:
                 event = parse_event(event)
             except EventError as error:
                 raise EventRejected(str(error)) from None
-        t_ns = round(event.t * 1_000_000_000)  # to_ns, inlined on the hot path
+        t_ns = event.t_ns
         if self._last_t_ns is not None and t_ns < self._last_t_ns:
             raise EventRejected(f"time goes backwards: t={event.t} s is before the previous event at {_seconds(self._last_t_ns)} s")
         if isinstance(event, EgoEvent):
-            self._last_t_ns = t_ns
+            self._start(t_ns)
             self._ego = _EgoState(event, t_ns, line)
             return []
         if event.source not in self._by_source:
             declared = ", ".join(s.name for s in self.spec.object_sources)
             raise EventRejected(f"unknown source '{event.source}'; the spec declares the object lists: {declared}")
         objects = ObjectList.from_event(event, self._classes, line)
-        self._last_t_ns = t_ns
+        self._start(t_ns)
         self._latest[event.source] = objects
-        trigger = {"source": event.source, "seq": event.seq, "line": line}
-        records: list[Verdict | ModeChange] = [self._evaluate(req, objects, trigger) for req in self._by_source[event.source]]
+        trigger = freeze({"source": event.source, "seq": event.seq, "line": line})
+        evaluation = self.snapshot()
+        records: list[Verdict | ModeChange] = [self._evaluate(req, objects, trigger, evaluation) for req in self._by_source[event.source]]
         for verdict in records:
             self._verdicts[verdict.requirement] = verdict.verdict.value
         if self.temporal or self.modes is not None:
-            records.extend(self._supervise(t_ns, objects.t, trigger))
+            records.extend(self._supervise(t_ns, trigger, evaluation, every=True))
         return records
 
     def tick(self, t: float) -> list[Verdict | ModeChange]:
-        """Time has passed without input (a live timer): say ``no_data`` as soon as it holds.
+        """:meth:`tick_ns` at ``t`` seconds (read by its decimal digits, like an event's ``t``)."""
+        return self.tick_ns(to_ns(t))
 
-        Every consistency requirement whose inputs are missing or stale at ``t``
-        and whose latest verdict is not already ``no_data`` gets a ``no_data``
-        verdict (trigger ``{"timer": true}``); temporal requirements and Mode
-        Control then step at ``t``. The clock moves to ``t``, so an event stamped
-        earlier is rejected afterwards; a ``t`` before the clock changes nothing.
+    def tick_ns(self, t_ns: int) -> list[Verdict | ModeChange]:
+        """Time has passed without input (a live timer): react to silence at ``t_ns``.
+
+        Every consistency requirement whose inputs are missing or stale and whose
+        latest verdict is not already ``no_data`` gets a ``no_data`` verdict
+        (trigger ``{"timer": true}``). Then every temporal requirement and Mode
+        Control step at ``t_ns``, whatever changed: a temporal verdict is
+        reported when it differs from that requirement's latest one, and a mode
+        change whenever one fires. The clock moves to ``t_ns``, so an event
+        stamped earlier is rejected afterwards; a tick before the clock changes
+        nothing.
         """
-        t_ns = round(t * 1_000_000_000)
         if self._last_t_ns is not None and t_ns < self._last_t_ns:
             return []
-        self._last_t_ns = t_ns
-        trigger = {"timer": True}
+        self._start(t_ns)
+        trigger = freeze({"timer": True})
+        evaluation = self.snapshot()
         records: list[Verdict | ModeChange] = []
         for req in self.requirements:
             if self._verdicts.get(req.id) == VerdictValue.NO_DATA.value:
@@ -177,32 +211,39 @@ class Monitor:
             inputs, ego_record, missing, stale, _ = self._freshness(req, t_ns)
             if missing or stale:
                 trace = {"inputs": inputs, "ego": ego_record, "missing": missing, "stale": stale}
-                records.append(Verdict(t, req.id, VerdictValue.NO_DATA, trigger, trace))
+                records.append(Verdict(t_ns / 1e9, req.id, VerdictValue.NO_DATA, trigger, trace, evaluation, t_ns))
                 self._verdicts[req.id] = VerdictValue.NO_DATA.value
-        if records and (self.temporal or self.modes is not None):
-            records.extend(self._supervise(t_ns, t, trigger))
+        if self.temporal or self.modes is not None:
+            records.extend(self._supervise(t_ns, trigger, evaluation, every=False))
         return records
 
-    def _supervise(self, t_ns: int, t: float, trigger: dict) -> list[Verdict | ModeChange]:
-        """Temporal requirements and Mode Control at one instant."""
+    def _supervise(self, t_ns: int, trigger: Mapping, evaluation: Evaluation, every: bool) -> list[Verdict | ModeChange]:
+        """Temporal requirements and Mode Control at one instant (``every``: report each verdict, else only changes)."""
         values, ego_fresh = self._valuation(t_ns)
+        never_received = frozenset(s.name for s in self.spec.object_sources if s.name not in self._latest)
         out: list[Verdict | ModeChange] = []
         for temporal in self.temporal:
-            verdict = temporal.step(t, values, ego_fresh, trigger)
+            verdict = temporal.step(t_ns, values, ego_fresh, trigger, never_received, evaluation)
+            previous = self._verdicts.get(verdict.requirement)
             self._verdicts[verdict.requirement] = verdict.verdict.value
             if "witness" in verdict.trace:
                 self._witnesses[verdict.requirement] = verdict.trace["witness"]
-            out.append(verdict)
+            if every or previous != verdict.verdict.value:
+                out.append(verdict)
         if self.modes is not None:
             statuses = {req.id: self._verdicts.get(req.id, "no_data") for req in self.requirements}
             statuses.update({tr.requirement.id: self._verdicts.get(tr.requirement.id, "no_data") for tr in self.temporal})
-            change = self.modes.step(t, statuses, self._witnesses)
+            change = self.modes.step(t_ns, statuses, self._witnesses)
             if change is not None:
                 out.append(change)
         return out
 
     def _valuation(self, t_ns: int) -> tuple[dict, bool]:
-        """The signals temporal formulas read at this instant (see temporal_requirements)."""
+        """The signals temporal formulas read at this instant (see temporal_requirements).
+
+        A source that has not delivered yet has been silent since the first
+        instant of monitoring: its age counts from there, not from minus infinity.
+        """
         values: dict[str, bool | float] = {}
         for req in self.requirements:
             latest = self._verdicts.get(req.id, "no_data")
@@ -210,9 +251,10 @@ class Monitor:
                 values[f"{status}({req.id})"] = latest == status
         for source in self.spec.object_sources:
             current = self._latest.get(source.name)
-            age_ns = None if current is None else t_ns - current.t_ns
-            values[f"age({source.name})"] = float("inf") if age_ns is None else age_ns / 1e9
-            values[f"silent({source.name})"] = age_ns is None or age_ns >= self._stale_ns[source.name]
+            since = self._first_t_ns if current is None else current.t_ns
+            age_ns = t_ns - since if since is not None else 0
+            values[f"age({source.name})"] = age_ns / 1e9
+            values[f"silent({source.name})"] = current is None or age_ns >= self._stale_ns[source.name]
         ego = self._ego
         ego_fresh = ego is not None and t_ns - ego.t_ns < self._stale_ns["ego"]
         if ego_fresh:
@@ -234,13 +276,13 @@ class Monitor:
                 yield Rejection(line, str(error))
 
     # evaluation ------------------------------------------------------------
-    def _evaluate(self, req: CompiledRequirement, trigger_list: ObjectList, trigger: dict) -> Verdict:
+    def _evaluate(self, req: CompiledRequirement, trigger_list: ObjectList, trigger: Mapping, evaluation: Evaluation) -> Verdict:
         t_ns = trigger_list.t_ns
         try:
             verdict, trace = self._check(req, t_ns)
         except Exception as error:  # fail-safe: an evaluation fault is never green
             verdict, trace = VerdictValue.NO_DATA, {"error": f"internal error while evaluating: {type(error).__name__}: {error}"}
-        return Verdict(trigger_list.t, req.id, verdict, trigger, trace)
+        return Verdict(trigger_list.t, req.id, verdict, trigger, trace, evaluation, t_ns)
 
     @staticmethod
     def _ignored(objects: ObjectList, kept: set[int], rule: MatchRule) -> list[dict]:
@@ -307,7 +349,10 @@ class Monitor:
         ego = self._ego
         assert ego is not None
         if ego.roi is None:
-            ego.roi = self.safe_zone.region(ego.event.speed, ego.event.steering_angle)
+            try:
+                ego.roi = self.safe_zone.region(ego.event.speed, ego.event.steering_angle)
+            except RoiError as error:  # NaN or infinite geometry is never evidence
+                return VerdictValue.NO_DATA, {"inputs": inputs, "ego": ego_record, "missing": [], "stale": [], "error": str(error)}
         roi = ego.roi
         rule = req.rule
         sides, ignored = [], []

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rvmon.events import ObjectsEvent, to_ns
+from rvmon.events import ObjectsEvent
 from rvmon.safe_zone import RegionOfInterest
 
 #: Column order of :attr:`ObjectList.attributes` and of each row.
@@ -90,8 +90,8 @@ class ObjectList:
         ]
         return cls(
             source=event.source,
-            t=float(event.t),
-            t_ns=to_ns(event.t),
+            t=event.t_ns / 1e9,
+            t_ns=event.t_ns,
             seq=event.seq,
             line=line,
             codes=classes.codes([o.class_ for o in objects]),

@@ -11,6 +11,10 @@ Arcs are polygons whose vertices lie exactly on the offset circles, with a
 chord error of at most :data:`CHORD_TOLERANCE`; straight zones are exact
 rectangles. Everything here depends only on the ego state, so the monitor
 computes one :class:`RegionOfInterest` per ego state and reuses it.
+
+An ego state whose ROI is not finite (a speed so large that ``v^2`` overflows,
+say) has no ROI: :class:`RoiError`, which the monitor reports as ``no_data``
+with the reason. NaN geometry never reaches a point test.
 """
 
 from __future__ import annotations
@@ -34,6 +38,12 @@ STRAIGHT_CURVATURE = 1e-9
 _MAX_SEGMENTS = 720
 
 OUTSIDE, CLEAR, FOCUS = 0, 1, 2
+
+
+class RoiError(ValueError):
+    """No ROI can be computed from an ego state (a non-finite result); ``str()`` says which value."""
+
+
 _TWO_PI = 2 * math.pi
 ZONE_NAMES = {CLEAR: "clear", FOCUS: "focus"}
 
@@ -328,4 +338,18 @@ class SafeZone:
         focus_length = zones.focus.length
         clear_hw = vehicle.width / 2 + zones.clear.lateral_margin
         focus_hw = vehicle.width / 2 + zones.focus.lateral_margin
+        for name, value in (
+            ("speed", speed),
+            ("steering angle", steering_angle),
+            ("curvature", curvature),
+            ("stopping distance", d),
+            ("clear zone length", clear_length),
+            ("focus zone length", focus_length),
+            ("clear zone half-width", clear_hw),
+            ("focus zone half-width", focus_hw),
+        ):
+            if not math.isfinite(value):
+                raise RoiError(
+                    f"no ROI for this ego state (speed {speed:g} m/s, steering angle {steering_angle:g} rad): the {name} is {value}"
+                )
         return RegionOfInterest(speed, steering_angle, direction, d, path, clear_length, focus_length, clear_hw, focus_hw)

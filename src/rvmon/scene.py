@@ -2,8 +2,8 @@
 
 It is what the paper's control-centre panel shows: the ROI (clear and focus
 zone), the vehicle, both object lists with each object's match status, and the
-flag colour. Built from the monitor's snapshot right after the verdict and
-the verdict's own trace, so the picture never disagrees with the verdict.
+flag colour. Built from what the verdict was computed from (``verdict.evaluated``)
+and the verdict's own trace, so the picture never disagrees with the verdict.
 Displays (the Foxglove scene in an MCAP, HTML reports) only translate it.
 """
 
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import shapely
 
 from rvmon.ir import Vehicle
-from rvmon.monitor import Snapshot
+from rvmon.monitor import Evaluation
 from rvmon.object_list import CONFIDENCE, HEIGHT, WIDTH, X, Y
 from rvmon.verdict import Verdict
 
@@ -72,8 +72,11 @@ def _statuses(verdict: Verdict) -> dict[tuple[str, str], str]:
     return status
 
 
-def build_scene(verdict: Verdict, snapshot: Snapshot, vehicle: Vehicle, sources: tuple[str, ...]) -> Scene:
-    """The scene of a consistency verdict, from the monitor's state right after it."""
+def build_scene(verdict: Verdict, vehicle: Vehicle, sources: tuple[str, ...], snapshot: Evaluation | None = None) -> Scene:
+    """The scene of a consistency verdict, from the inputs it was evaluated on."""
+    snapshot = snapshot if snapshot is not None else verdict.evaluated
+    if snapshot is None:
+        raise ValueError("the verdict carries no evaluation: pass the inputs it was computed from")
     evaluated = "comparisons" in verdict.trace
     status = _statuses(verdict)
     objects = []

@@ -1,13 +1,14 @@
 """Temporal requirements at runtime: formulas over the core monitor's verdicts.
 
-At every accepted ``objects`` event (the instants of the core monitor), after
-the consistency verdicts, each temporal requirement reads a valuation of the
-core signals and steps its formula automata:
+At every instant of the core monitor (each accepted ``objects`` event, after
+its consistency verdicts, and each timer tick), each temporal requirement reads
+a valuation of the core signals and steps its formula automata:
 
 * ``consistent(R)``, ``inconsistent(R)``, ``no_data(R)``: the latest verdict of the
   consistency requirement R (``no_data`` before its first evaluation);
 * ``silent(S)``: the latest list of source S is missing or stale; ``age(S)``: its
-  age in seconds (infinite when none has arrived);
+  age in seconds; before S's first list, the time since the first instant of
+  monitoring (a source has been silent for 0 s when monitoring starts);
 * ``speed``, ``steering_angle``, ``acceleration``: the latest ego state, if fresh.
 
 A formula that reads the ego state while it is missing or stale gives
@@ -16,11 +17,16 @@ A formula that reads the ego state while it is missing or stale gives
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from rvmon import ir
 from rvmon.temporal import FormulaMonitor, compile_formula, patterns
 from rvmon.verdict import Verdict, VerdictValue
+
+if TYPE_CHECKING:
+    from rvmon.monitor import Evaluation
 
 EGO_SIGNALS = frozenset({"speed", "steering_angle", "acceleration"})
 
@@ -38,23 +44,39 @@ class CompiledTemporal:
     def needs_ego(self) -> bool:
         return bool(self.monitor.signals & EGO_SIGNALS)
 
-    def step(self, t: float, values: dict, ego_fresh: bool, trigger: dict) -> Verdict:
+    def step(
+        self,
+        t_ns: int,
+        values: dict,
+        ego_fresh: bool,
+        trigger: Mapping,
+        never_received: frozenset[str] = frozenset(),
+        evaluation: Evaluation | None = None,
+    ) -> Verdict:
+        """The requirement's verdict at ``t_ns`` (``never_received``: sources without any list yet)."""
         req = self.requirement
+        t = t_ns / 1e9
+
+        def verdict(value: VerdictValue) -> Verdict:
+            return Verdict(t, req.id, value, trigger, trace, evaluation, t_ns)
+
         trace: dict = {"formula": self.monitor.text, "spec_line": req.line}
         if req.semantics != "points":
             trace["semantics"] = req.semantics
         if self.needs_ego and not ego_fresh:
             trace["missing"] = ["ego"]
-            return Verdict(t, req.id, VerdictValue.NO_DATA, trigger, trace)
+            return verdict(VerdictValue.NO_DATA)
         try:
-            holds = self.monitor.update(t, values)
+            holds = self.monitor.update_ns(t_ns, values)
         except Exception as error:  # fail-safe: never satisfied on a fault
             trace["error"] = f"internal error while evaluating: {type(error).__name__}: {error}"
-            return Verdict(t, req.id, VerdictValue.NO_DATA, trigger, trace)
+            return verdict(VerdictValue.NO_DATA)
         if holds:
-            return Verdict(t, req.id, VerdictValue.SATISFIED, trigger, trace)
+            return verdict(VerdictValue.SATISFIED)
         explanation = self.monitor.explain()
-        source_age = values.get(f"age({req.target})") if req.kind == "never_silent" else None
+        source_age = None
+        if req.kind == "never_silent":
+            source_age = None if req.target in never_received else values.get(f"age({req.target})")
         trace["witness"] = patterns.witness(
             req.kind,
             explanation,
@@ -68,4 +90,4 @@ class CompiledTemporal:
         )
         if req.kind == "formula":
             trace["explanation"] = explanation
-        return Verdict(t, req.id, VerdictValue.VIOLATED, trigger, trace)
+        return verdict(VerdictValue.VIOLATED)

@@ -3,14 +3,74 @@
 Both serialise to one JSON object per line with a ``kind`` field, in input
 order, so one stream accounts for every input line. Serialisation is
 deterministic: fixed key order, no NaN, rounded trace numbers.
+
+Records are immutable all the way down: their dicts are :class:`FrozenDict`
+and their lists :class:`FrozenList`, so a sink that edits a record it was handed fails
+loudly instead of changing what other sinks see.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import TYPE_CHECKING, Any
 
 import orjson
+
+if TYPE_CHECKING:
+    from rvmon.monitor import Evaluation
+
+
+class FrozenDict(dict):
+    """A dict that refuses every change (orjson writes it as a plain object)."""
+
+    __slots__ = ()
+
+    def _refuse(self, *args, **kwargs):
+        raise TypeError("records are immutable: copy with dict(...) to change one")
+
+    __setitem__ = __delitem__ = __ior__ = clear = pop = popitem = setdefault = update = _refuse  # type: ignore[assignment]
+
+    def __hash__(self) -> int:  # type: ignore[override]
+        return hash(tuple(self.items()))
+
+    def __copy__(self) -> FrozenDict:
+        return self
+
+    def __deepcopy__(self, memo) -> FrozenDict:
+        return self
+
+
+class FrozenList(list):
+    """A list that refuses every change; equal to the plain list with the same items."""
+
+    __slots__ = ()
+
+    def _refuse(self, *args, **kwargs):
+        raise TypeError("records are immutable: copy with list(...) to change one")
+
+    __setitem__ = __delitem__ = __iadd__ = __imul__ = append = clear = extend = insert = pop = remove = reverse = sort = _refuse  # type: ignore[assignment]
+
+    def __hash__(self) -> int:  # type: ignore[override]
+        return hash(tuple(self))
+
+    def __copy__(self) -> FrozenList:
+        return self
+
+    def __deepcopy__(self, memo) -> FrozenList:
+        return self
+
+
+def freeze(value: Any) -> Any:
+    """Dicts to :class:`FrozenDict`, lists and tuples to :class:`FrozenList`, recursively; frozen parts are shared."""
+    cls = value.__class__
+    if cls is FrozenDict or cls is FrozenList:
+        return value
+    if cls is dict:
+        return FrozenDict({k: freeze(v) for k, v in value.items()})
+    if cls is list or cls is tuple:
+        return FrozenList([freeze(v) for v in value])
+    return value
 
 
 class VerdictValue(StrEnum):
@@ -30,13 +90,25 @@ class VerdictValue(StrEnum):
 
 @dataclass(frozen=True, slots=True)
 class Verdict:
-    """One requirement's verdict at one ``objects`` event, with the trace that explains it."""
+    """One requirement's verdict at one instant, with the trace that explains it.
+
+    ``evaluated`` is what the monitor saw at that instant (ego state, ROI, lists);
+    ``t_ns`` the exact instant (``t`` is its display form in seconds).
+    """
 
     t: float
     requirement: str
     verdict: VerdictValue
     trigger: dict
     trace: dict
+    evaluated: Evaluation | None = field(default=None, compare=False, repr=False)
+    t_ns: int | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "trigger", freeze(self.trigger))
+        object.__setattr__(self, "trace", freeze(self.trace))
+        if self.t_ns is None:
+            object.__setattr__(self, "t_ns", round(self.t * 1e9))
 
     def to_dict(self) -> dict:
         return {
@@ -57,6 +129,9 @@ class Rejection:
     reason: str
     at: dict | None = None  # where in a recording or on the wire: topic, message index, log time, stamp
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "at", freeze(self.at))
+
     def to_dict(self) -> dict:
         record = {"kind": "rejected", "line": self.line, "reason": self.reason}
         if self.at is not None:
@@ -72,6 +147,12 @@ class ModeChange:
     source: str
     target: str
     because: dict
+    t_ns: int | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "because", freeze(self.because))
+        if self.t_ns is None:
+            object.__setattr__(self, "t_ns", round(self.t * 1e9))
 
     def to_dict(self) -> dict:
         return {"kind": "mode", "t": self.t, "from": self.source, "to": self.target, "because": self.because}

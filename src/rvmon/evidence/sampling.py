@@ -65,11 +65,11 @@ class Sampler:
         if sources is None:  # a temporal requirement: nothing to draw
             return
         if value in VIOLATING and previous not in VIOLATING and len(self.episode_scenes) < self._max_episodes:
-            self.episode_scenes.append(build_scene(record, monitor.snapshot(), monitor.spec.vehicle, sources))
+            self.episode_scenes.append(build_scene(record, monitor.spec.vehicle, sources))
         n = self._evaluations
         self._evaluations += 1
         if n % self._stride == 0:
-            self.sample_scenes.append((n, build_scene(record, monitor.snapshot(), monitor.spec.vehicle, sources)))
+            self.sample_scenes.append((n, build_scene(record, monitor.spec.vehicle, sources)))
             if len(self.sample_scenes) > 2 * self._max_samples:
                 self._stride *= 2
                 self.sample_scenes = [(k, s) for k, s in self.sample_scenes if k % self._stride == 0]

@@ -211,14 +211,14 @@ class McapSink:
             t_ns = self._last_ns  # a rejected input has no trusted time: file it at the latest one
             self._add(self._channels[REJECTIONS], t_ns, orjson.dumps(record.to_dict()))
             return
-        t_ns = max(0, round(record.t * 1e9))
+        t_ns = max(0, record.t_ns)
         self._last_ns = max(self._last_ns, t_ns)
         if isinstance(record, ModeChange):
             self._add(self._channels[MODES], t_ns, orjson.dumps(record.to_dict()))
             return
         self._add(self._channels[VERDICTS], t_ns, orjson.dumps(record.to_dict()))
-        if isinstance(record, Verdict) and record.requirement in self._consistency:
-            scene = build_scene(record, self._monitor.snapshot(), self._monitor.spec.vehicle, self._consistency[record.requirement])
+        if isinstance(record, Verdict) and record.requirement in self._consistency and record.evaluated is not None:
+            scene = build_scene(record, self._monitor.spec.vehicle, self._consistency[record.requirement])
             self._add(self._scene, t_ns, scene_update(scene, t_ns, self._frame).encode())
             self.scenes += 1
 

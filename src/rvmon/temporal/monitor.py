@@ -52,7 +52,12 @@ class FormulaMonitor:
         self._t: int | None = None
 
     def update(self, t: float, values: Mapping[str, bool | float]) -> bool:
-        ns = round(t * 1_000_000_000)  # rvmon.events.to_ns, inlined: the per-instant hot path
+        """Step to instant ``t`` (seconds; the monitor itself uses :meth:`update_ns`)."""
+        return self.update_ns(round(t * 1_000_000_000), values)
+
+    def update_ns(self, ns: int, values: Mapping[str, bool | float]) -> bool:
+        """Step to instant ``ns`` (integer nanoseconds, non-decreasing) and return the formula's truth there."""
+        t = ns / 1e9
         if self._t is not None and ns < self._t:
             raise ValueError(f"time goes backwards: {t} s is before the previous instant {self._t / 1e9} s")
         # Check every input before changing any state, so a bad valuation changes nothing.

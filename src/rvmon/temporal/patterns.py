@@ -97,7 +97,7 @@ def witness(
         return f"{LABELS[verdict]} {n} times within {seconds * 1000:g} ms up to {t:.4f} s, more than {times}, spec line {line}"
     if kind == "never_silent":
         if age is None or age == float("inf"):
-            return f"no {target} list received by {t:.4f} s, spec line {line}"
+            return f"no {target} list received by {t:.4f} s, more than {seconds * 1000:g} ms after monitoring started, spec line {line}"
         return f"no {target} list for {age * 1000:.1f} ms at {t:.4f} s, {age * 1000:.1f} ms > {seconds * 1000:g} ms, spec line {line}"
     return f"formula false at {t:.4f} s, spec line {line}"
 

@@ -189,7 +189,7 @@ def objects_part(detections: Detections, msgtype: str, source: str, seq: int, na
         objects.append(DetectedObject(name, x, y, width, height, score, oid))
     t_ns = detections.stamp_ns
     try:
-        return ObjectsPart(t_ns, ObjectsEvent(source, t_ns / 1e9, objects, seq))
+        return ObjectsPart(t_ns, ObjectsEvent(source, t_ns, objects, seq))
     except ValueError as error:  # e.g. an object id twice in one list
         raise ConversionError(str(error)) from None
 

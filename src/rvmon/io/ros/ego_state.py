@@ -49,4 +49,4 @@ class EgoAssembler:
         steering = self._latest["steering_angle"][1]
         if not -_HALF_PI < steering < _HALF_PI:  # the one constraint of an ego record beyond finite numbers
             raise EventError(f"steering_angle: steering angle must lie strictly between -pi/2 and pi/2 rad (got {steering!r})")
-        return EgoEvent(part.stamp_ns / 1e9, self._latest["speed"][1], steering, 0.0 if acceleration is None else acceleration[1])
+        return EgoEvent(part.stamp_ns, self._latest["speed"][1], steering, 0.0 if acceleration is None else acceleration[1])

@@ -90,12 +90,12 @@ def autoware_objects(store: Typestore, event: ObjectsEvent, frame_id: str, offse
                 existence_probability=o.confidence, classification=classification, kinematics=kinematics, shape=shape
             )
         )
-    return t[AUTOWARE_OBJECTS](header=_header(store, round(event.t * 1e9), frame_id), objects=objects)
+    return t[AUTOWARE_OBJECTS](header=_header(store, event.t_ns, frame_id), objects=objects)
 
 
 def vision_detections(store: Typestore, event: ObjectsEvent, frame_id: str, offset_x: float = 0.0):
     t = store.types
-    header = _header(store, round(event.t * 1e9), frame_id)
+    header = _header(store, event.t_ns, frame_id)
     detections = []
     for o in event.objects:
         hypothesis = t["vision_msgs/msg/ObjectHypothesisWithPose"](
@@ -121,7 +121,7 @@ def encode_drive(
     """Serialized messages in log-time order (ties keep event order)."""
     out: list[tuple[int, int, Outgoing]] = []
     for order, event in enumerate(events):
-        t_ns = round(event.t * 1e9)
+        t_ns = event.t_ns
         if isinstance(event, EgoEvent):
             report = store.types[STEERING_REPORT](stamp=_time(store, t_ns), steering_tire_angle=event.steering_angle)
             odo = store.types[ODOMETRY](
