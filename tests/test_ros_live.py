@@ -235,3 +235,28 @@ def test_end_to_end_with_bridge_keys(tmp_path):
     assert rvmon_cli("run", str(MODEL_CAR), str(drive), "-o", str(offline)).returncode == 0
     online = [_without_lines(r) for r in json_lines(out) if not r["trigger"].get("timer")]
     assert online == [_without_lines(r) for r in json_lines(offline)]
+
+
+def test_live_mode_control_reacts_to_a_stopped_publisher_on_timer_ticks(tmp_path):
+    """The publisher stops: with ticks every 20 ms, SR-3 (lidar silent > 300 ms) takes the
+    vehicle to minimal risk within 300 ms + one tick of the last lidar list (plus scheduling slack)."""
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    publisher = subprocess.Popen(
+        [rvmon_exe(), "publish", str(MODEL_CAR), str(DRIVE), "--listen", endpoint, "--wait", "20"], stderr=subprocess.PIPE, text=True
+    )
+    try:
+        live_out = tmp_path / "live.jsonl"
+        live = rvmon_cli(
+            "live", str(MODEL_CAR.parent / "model_car_modes.rv"), "--binding", str(BINDING), "--connect", endpoint,
+            "-o", str(live_out), "--period", "0.02", "--stop-after-silence", "1.0", "--duration", "40",
+        )  # fmt: skip
+        publisher.communicate(timeout=30)
+    finally:
+        publisher.kill()
+    assert live.returncode == 0, live.stderr
+    records = json_lines(live_out)
+    last_lidar = max(r["t"] for r in records if r["kind"] == "verdict" and r["trigger"].get("source") == "lidar")
+    changes = [r for r in records if r["kind"] == "mode"]
+    assert [c["to"] for c in changes] == ["minimal risk"], changes
+    assert changes[0]["because"]["requirement"] == "SR-3"
+    assert 0.3 < changes[0]["t"] - last_lidar <= 0.3 + 0.02 + 0.03

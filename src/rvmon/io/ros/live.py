@@ -182,7 +182,7 @@ class LiveSession:
                 return self._announce(wall_ns)
             horizon = now - self.binding.reorder_window_ns
             records = list(replay(self.monitor, self.ingest.advance(horizon), self.summary))
-            for record in self.monitor.tick(horizon / 1e9):
+            for record in self.monitor.tick_ns(horizon):
                 if isinstance(record, Verdict):
                     self.summary.verdicts[record.verdict] += 1
                 else:
