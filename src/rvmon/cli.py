@@ -17,6 +17,7 @@ from rvmon.automata_export import automata_dot, automata_json
 from rvmon.compile import compile, compile_requirements
 from rvmon.demo import paper_table, render_table
 from rvmon.dsl import SpecError, load_spec
+from rvmon.dsl.loader import load_spec_with_warnings
 from rvmon.io.jsonl import read_events, record_sink, write_records
 from rvmon.io.ros import RecordingDamaged, is_recording
 from rvmon.ir import ATTRIBUTES, Spec
@@ -37,6 +38,7 @@ def _parser() -> argparse.ArgumentParser:
 
     check = sub.add_parser("check", help="check a spec and show what it compiles to")
     check.add_argument("spec", type=Path)
+    check.add_argument("--strict", action="store_true", help="treat warnings as errors (exit 2)")
 
     run = sub.add_parser("run", help="run a spec's monitor over a recorded drive")
     run.add_argument("spec", type=Path)
@@ -155,7 +157,12 @@ def describe_spec(spec: Spec) -> str:
 
 
 def _check(args) -> int:
-    spec = load_spec(args.spec)
+    spec, warnings = load_spec_with_warnings(args.spec)
+    for warning in warnings:
+        print(warning, file=sys.stderr)
+    if warnings and args.strict:
+        print(f"rvmon: {len(warnings)} warning{'s' if len(warnings) > 1 else ''}, and --strict makes them errors", file=sys.stderr)
+        return EXIT_SPEC
     print(describe_spec(spec))
     return EXIT_OK
 

@@ -193,10 +193,12 @@ class Transition:
     source: str | None  # None: from any mode
     target: str
     condition: Condition
-    priority: int | None
+    priority: float | None  # as written; the checker wants a whole number
     pos: Pos
     source_pos: Pos
     target_pos: Pos
+    priority_text: str | None = None
+    priority_pos: Pos | None = None
 
 
 @dataclass(frozen=True, slots=True)

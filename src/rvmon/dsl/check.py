@@ -2,13 +2,19 @@
 
 The checker collects every problem it finds (not just the first), each with
 the position of the offending token, and only builds the IR when there are
-none. Values are converted to SI here and nowhere else.
+none. Values are converted to SI here and nowhere else, and every quantity
+must be finite and inside the physical range of what it states
+(:data:`RANGES`): a spec never compiles to a check that cannot fail.
+Warnings (a hazard no requirement mitigates, a Mode Control that can never
+react) do not stop compilation; ``rvmon check --strict`` treats them as errors.
 """
 
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Iterable
+from dataclasses import dataclass
 
 from pydantic import ValidationError
 
@@ -18,7 +24,8 @@ from rvmon.dsl.diagnostics import Diagnostic, SpecError
 from rvmon.temporal import ast as fast
 from rvmon.temporal import patterns
 from rvmon.temporal.parser import FormulaError, parse_formula
-from rvmon.units import Dimension, UnitError, to_si
+from rvmon.temporal.tautology import is_tautology
+from rvmon.units import SI_UNIT, Dimension, UnitError, to_si
 
 _VEHICLE_KEYS = {
     "length": "length",
@@ -36,6 +43,53 @@ _VEHICLE_DIMENSIONS = {
     "reaction_time": Dimension.TIME,
     "max_deceleration": Dimension.ACCELERATION,
 }
+
+
+@dataclass(frozen=True, slots=True)
+class Range:
+    """The physical range of one kind of quantity, in SI units."""
+
+    low: float
+    high: float
+    low_open: bool = False
+    high_open: bool = False
+
+    def contains(self, value: float) -> bool:
+        above = value > self.low if self.low_open else value >= self.low
+        below = value < self.high if self.high_open else value <= self.high
+        return above and below
+
+    def render(self, unit: str) -> str:
+        return f"{'(' if self.low_open else '['}{self.low:g} {unit}, {self.high:g} {unit}{')' if self.high_open else ']'}"
+
+
+#: What each quantity of a spec may be (SI). Outside: a located error that names the range.
+RANGES: dict[str, Range] = {
+    "vehicle length": Range(0, 50, low_open=True),
+    "vehicle width": Range(0, 10, low_open=True),
+    "wheelbase": Range(0, 50, low_open=True),
+    "rear axle to front bumper": Range(0, 50, low_open=True),
+    "reaction time": Range(0, 10),
+    "maximum deceleration": Range(0, 50, low_open=True),
+    "staleness limit": Range(0, 60, low_open=True),
+    "zone length": Range(0, 1000, low_open=True),
+    "lateral margin": Range(0, 100),
+    "threshold": Range(0, 1000),
+    "duration": Range(0, 86_400, low_open=True),
+    "speed": Range(-150, 150),
+    "steering angle": Range(-math.pi / 2, math.pi / 2, low_open=True, high_open=True),
+    "acceleration": Range(-100, 100),
+}
+_VEHICLE_RANGES = {
+    "length": "vehicle length",
+    "width": "vehicle width",
+    "wheelbase": "wheelbase",
+    "front_overhang": "rear axle to front bumper",
+    "reaction_time": "reaction time",
+    "max_deceleration": "maximum deceleration",
+}
+#: Counts ('at most N times') and priorities are whole numbers up to this.
+MAX_COUNT = 1_000_000
 _SECTION_NAMES = {
     ast.Vehicle: "vehicle",
     ast.Sources: "sources",
@@ -50,22 +104,38 @@ class _Checker:
     def __init__(self, path: str):
         self.path = path
         self.problems: list[Diagnostic] = []
+        self.warnings: list[Diagnostic] = []
 
     # helpers ---------------------------------------------------------------
     def error(self, message: str, pos: ast.Pos, expected: str | None = None) -> None:
         width = pos.end_column - pos.column if pos.end_line == pos.line else 1
         self.problems.append(Diagnostic(message, pos.line, pos.column, max(1, width), expected))
 
-    def si(self, quantity: ast.Quantity, dimension: Dimension, *, positive: bool = False, signed: bool = False) -> float:
+    def warn(self, message: str, pos: ast.Pos, expected: str | None = None) -> None:
+        width = pos.end_column - pos.column if pos.end_line == pos.line else 1
+        self.warnings.append(Diagnostic(message, pos.line, pos.column, max(1, width), expected, "warning"))
+
+    def si(self, quantity: ast.Quantity, dimension: Dimension, what: str) -> float:
+        """The quantity in SI, or NaN after reporting a wrong unit, a non-finite value or one outside ``RANGES[what]``."""
         try:
             value = to_si(quantity.value, quantity.unit, dimension)
         except UnitError as problem:
             self.error(str(problem), quantity.unit_pos, problem.expected)
-            return float("nan")
-        if positive and value <= 0:
-            self.error(f"{quantity.text} must be greater than zero", quantity.pos)
-        elif value < 0 and not signed:
-            self.error(f"{quantity.text} must not be negative", quantity.pos)
+            return math.nan
+        allowed = RANGES[what]
+        unit = SI_UNIT[dimension]
+        if not math.isfinite(value):
+            self.error(f"{quantity.text} is not a finite number", quantity.pos, f"a {what} in {allowed.render(unit)}")
+            return math.nan
+        if not allowed.contains(value):
+            if allowed.low == 0 and allowed.low_open and value <= 0:
+                message = f"{quantity.text} must be greater than zero"
+            elif allowed.low == 0 and value < 0:
+                message = f"{quantity.text} must not be negative"
+            else:
+                message = f"{quantity.text} is outside the physical range of a {what}"
+            self.error(message, quantity.pos, f"a {what} in {allowed.render(unit)}")
+            return math.nan
         return value
 
     def node(self, model: type, pos: ast.Pos, **fields):
@@ -125,6 +195,7 @@ class _Checker:
         names = _Names(requirements, temporal, singles.get(ast.Sources))
         checked_temporal = tuple(t for t in (_check_temporal(self, t, hazards, names) for t in temporal) if t)
         modes = _check_modes(self, singles[ast.ModeControl], names) if ast.ModeControl in singles else None
+        self.traceability(hazards, requirements, temporal)
         if self.problems or vehicle is None or safe_zone is None:
             return None
         return ir.Spec(
@@ -141,6 +212,20 @@ class _Checker:
             modes=modes,
         )
 
+    def traceability(self, hazards: list[ast.Hazard], requirements: list[ast.Requirement], temporal: list[ast.TemporalRequirement]) -> None:
+        """Warnings: a hazard no requirement mitigates, a temporal requirement traced to no hazard."""
+        mitigated = {ref.name for node in [*requirements, *temporal] for ref in node.mitigates}
+        for hazard in hazards:
+            if hazard.id not in mitigated:
+                self.warn(
+                    f"hazard {hazard.id} is mitigated by no requirement: its thresholds are never checked",
+                    hazard.id_pos,
+                    f"'... mitigates {hazard.id}' in a requirement",
+                )
+        for node in temporal:
+            if not node.mitigates:
+                self.warn(f"requirement {node.id} is traced to no hazard", node.id_pos, f"'requirement {node.id} \"...\" mitigates <HAZARD>:'")
+
     def unique(self, hazards: list[ast.Hazard], requirements: list) -> list[ast.Hazard]:
         seen: dict[str, int] = {}
         for node in sorted([*hazards, *requirements], key=lambda n: (n.pos.line, n.pos.column)):
@@ -156,7 +241,7 @@ class _Checker:
             if prop.key in values:
                 self.error(f"'{_VEHICLE_KEYS[prop.key]}' is given twice", prop.pos)
                 continue
-            values[prop.key] = self.si(prop.quantity, _VEHICLE_DIMENSIONS[prop.key], positive=prop.key not in ("reaction_time",))
+            values[prop.key] = self.si(prop.quantity, _VEHICLE_DIMENSIONS[prop.key], _VEHICLE_RANGES[prop.key])
         missing = [label for key, label in _VEHICLE_KEYS.items() if key not in values]
         if missing:
             self.error(f"the vehicle is missing: {', '.join(missing)}", node.pos, ", ".join(f"'{m} <quantity>'" for m in missing))
@@ -175,7 +260,7 @@ class _Checker:
                 self.error(f"{what} is declared twice (first on line {seen[decl.name]})", decl.pos)
                 continue
             seen[decl.name] = decl.pos.line
-            stale = self.si(decl.stale_after, Dimension.TIME, positive=True)
+            stale = self.si(decl.stale_after, Dimension.TIME, "staleness limit")
             source = self.node(ir.Source, decl.pos, name=decl.name, kind=decl.kind, stale_after=stale, line=decl.pos.line)
             if source is not None:
                 out.append(source)
@@ -191,8 +276,8 @@ class _Checker:
             if decl.zone in zones:
                 self.error(f"the {decl.zone} zone is given twice", decl.pos)
                 continue
-            length = self.si(decl.length, Dimension.LENGTH)
-            lateral = self.si(decl.lateral, Dimension.LENGTH)
+            length = self.si(decl.length, Dimension.LENGTH, "zone length")
+            lateral = self.si(decl.lateral, Dimension.LENGTH, "lateral margin")
             zones[decl.zone] = self.node(ir.Zone, decl.pos, length=length, lateral_margin=lateral, line=decl.pos.line)
         for zone, sentence in (
             ("clear", "clear zone extends <length> beyond the stopping distance, <length> to each side"),
@@ -237,7 +322,7 @@ class _Checker:
                         f"the {clause.attribute} threshold is given twice (first on line {thresholds[clause.attribute].line})", clause.pos
                     )
                     continue
-                limit = self.si(clause.limit, Dimension.LENGTH)
+                limit = self.si(clause.limit, Dimension.LENGTH, "threshold")
                 threshold = self.node(ir.Threshold, clause.pos, attribute=clause.attribute, limit=limit, line=clause.pos.line)
                 if threshold is not None:
                     thresholds[clause.attribute] = threshold
@@ -273,6 +358,13 @@ class _Checker:
         hazard_ids = {h.id for h in hazards}
         object_sources = {d.name for d in sources.decls if d.kind == "objects"} if sources else set()
         ok = True
+        if not node.mitigates:
+            self.error(
+                f"requirement {node.id} mitigates no hazard, so it has no threshold to check: any one-to-one pairing would pass",
+                node.id_pos,
+                f"'requirement {node.id} \"...\" mitigates <HAZARD>:' naming a hazard that sets thresholds",
+            )
+            ok = False
         seen_hazards: set[str] = set()
         for ref in node.mitigates:
             if ref.name not in hazard_ids:
@@ -350,7 +442,7 @@ def _check_temporal(checker: _Checker, node: ast.TemporalRequirement, hazards: l
             ok = False
     scope = None
     if node.scope is not None:
-        value = checker.si(node.scope.quantity, _SCOPE_DIMENSIONS[node.scope.signal], signed=True)
+        value = checker.si(node.scope.quantity, _SCOPE_DIMENSIONS[node.scope.signal], node.scope.signal.replace("_", " "))
         if value == value:
             scope = patterns.scope_formula(node.scope.signal, node.scope.comparison, value)
         else:
@@ -358,7 +450,7 @@ def _check_temporal(checker: _Checker, node: ast.TemporalRequirement, hazards: l
     clause = node.clause
     duration = None
     if clause.duration is not None:
-        duration = checker.si(clause.duration, Dimension.TIME, positive=True)
+        duration = checker.si(clause.duration, Dimension.TIME, "duration")
         ok &= duration == duration and duration > 0
     target = clause.target.name if clause.target else None
     if clause.kind in ("tolerated_for", "tolerated_times"):
@@ -368,8 +460,8 @@ def _check_temporal(checker: _Checker, node: ast.TemporalRequirement, hazards: l
         elif target not in names.core:
             checker.unknown("requirement", clause.target, names.core)
             ok = False
-        if clause.kind == "tolerated_times" and clause.times is None:
-            checker.error("the number of times must be a whole number", clause.times_pos, "e.g. 3")
+        if clause.kind == "tolerated_times" and (clause.times is None or clause.times > MAX_COUNT):
+            checker.error(f"the number of times must be a whole number from 0 to {MAX_COUNT}", clause.times_pos, "e.g. 3")
             ok = False
     if clause.kind == "never_silent" and target not in names.object_sources:
         checker.unknown("source", clause.target, names.object_sources)
@@ -388,6 +480,14 @@ def _check_temporal(checker: _Checker, node: ast.TemporalRequirement, hazards: l
             "counting instants ('at most N times', count[...]) has no meaning in the piecewise semantics",
             node.semantics_pos or node.pos,
             "'with points semantics'",
+        )
+        ok = False
+    if ok and formula is not None and is_tautology(parse_formula(formula)):
+        where = clause.formula_pos if clause.kind == "formula" and clause.formula_pos else clause.pos
+        checker.error(
+            f"requirement {node.id} can never be violated: its formula {formula!r} is true at every instant",
+            where,
+            "a formula that some trace makes false",
         )
         ok = False
     if not ok or formula is None:
@@ -436,6 +536,9 @@ def _check_formula(checker: _Checker, text: str, pos: ast.Pos, names: _Names) ->
             elif isinstance(node, fast.Compare) and kind == "bool":
                 checker.problems.append(Diagnostic(f"'{name}' is true or false, not a number", pos.line, column, len(name), name))
                 ok = False
+            elif isinstance(node, fast.Compare) and not math.isfinite(node.value):
+                checker.problems.append(Diagnostic(f"'{name}' is compared with a number that is not finite", pos.line, column, len(name)))
+                ok = False
         for child in fast.children(node):
             visit(child)
 
@@ -481,7 +584,16 @@ def _check_modes(checker: _Checker, node: ast.ModeControl, names: _Names) -> ir.
             checker.error(f"{req.name} is {kind} requirement: it is never '{status}'", tr.condition.pos, " or ".join(allowed))
             ok = False
             continue
-        held = checker.si(tr.condition.held_for, Dimension.TIME, positive=True) if tr.condition.held_for else None
+        held = checker.si(tr.condition.held_for, Dimension.TIME, "duration") if tr.condition.held_for else None
+        if held is not None and held != held:
+            ok = False
+            continue
+        if tr.priority is not None and not (tr.priority.is_integer() and 1 <= tr.priority <= MAX_COUNT):
+            checker.error(
+                f"priority {tr.priority_text} must be a whole number from 1 to {MAX_COUNT}", tr.priority_pos or tr.pos, "e.g. 'with priority 1'"
+            )
+            ok = False
+            continue
         transitions.append(
             ir.Transition(
                 source=tr.source,
@@ -489,7 +601,7 @@ def _check_modes(checker: _Checker, node: ast.ModeControl, names: _Names) -> ir.
                 requirement=req.name,
                 status=status,
                 held_for=held,
-                priority=tr.priority,
+                priority=None if tr.priority is None else int(tr.priority),
                 line=tr.pos.line,
             )
         )
@@ -497,6 +609,12 @@ def _check_modes(checker: _Checker, node: ast.ModeControl, names: _Names) -> ir.
         return None
     _check_conflicts(checker, node, transitions)
     _check_reachable(checker, node, modes, initial.name, transitions)
+    if not any((tr.source is None or tr.source == initial.name) and tr.target != initial.name for tr in transitions):
+        checker.warn(
+            f"the initial mode '{initial.name}' can never be left: Mode Control never reacts",
+            initial.pos,
+            f"a transition 'from {initial.name} to <mode> when ...'",
+        )
     return ir.ModeControl(modes=tuple(modes), initial=initial.name, transitions=tuple(transitions), line=node.pos.line)
 
 
@@ -541,8 +659,13 @@ def _check_reachable(checker: _Checker, node: ast.ModeControl, modes: list[str],
 
 def check(tree: ast.SpecFile, text: str, path: str = "<spec>") -> ir.Spec:
     """Check an AST and build the IR, or raise :class:`SpecError` listing every problem."""
+    return check_with_warnings(tree, text, path)[0]
+
+
+def check_with_warnings(tree: ast.SpecFile, text: str, path: str = "<spec>") -> tuple[ir.Spec, list[Diagnostic]]:
+    """:func:`check`, and the warnings of a spec that compiles (in line order)."""
     checker = _Checker(path)
     spec = checker.check(tree)
     if checker.problems or spec is None:
         raise SpecError(path, text, checker.problems or [Diagnostic("the spec is incomplete", 1, 1)])
-    return spec
+    return spec, sorted(checker.warnings, key=lambda d: (d.line, d.column))

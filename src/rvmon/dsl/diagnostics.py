@@ -18,12 +18,13 @@ class Diagnostic:
     column: int
     width: int = 1
     expected: str | None = None
+    severity: str = "error"  # or "warning"
 
     def render(self, path: str, text: str) -> str:
         lines = text.splitlines()
         if self.line <= 0:  # a problem with the file as a whole
-            return f"{path}: error: {self.message}"
-        head = f"{path}:{self.line}:{self.column}: error: {self.message}"
+            return f"{path}: {self.severity}: {self.message}"
+        head = f"{path}:{self.line}:{self.column}: {self.severity}: {self.message}"
         if not 1 <= self.line <= len(lines):
             return head if self.expected is None else f"{head}\n  expected: {self.expected}"
         source = lines[self.line - 1].expandtabs(1)

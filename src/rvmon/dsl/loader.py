@@ -5,18 +5,29 @@ from __future__ import annotations
 from pathlib import Path
 
 from rvmon import ir
-from rvmon.dsl.check import check
+from rvmon.dsl.check import check_with_warnings
 from rvmon.dsl.diagnostics import Diagnostic, SpecError
 from rvmon.dsl.parser import parse
 
 
 def parse_spec(text: str, path: str = "<spec>") -> ir.Spec:
     """Parse and check spec text; raise :class:`SpecError` with located messages."""
-    return check(parse(text, path), text, path)
+    return parse_spec_with_warnings(text, path)[0]
+
+
+def parse_spec_with_warnings(text: str, path: str = "<spec>") -> tuple[ir.Spec, list[str]]:
+    """:func:`parse_spec`, and its warnings rendered like errors (``file:line:col: warning: ...``)."""
+    spec, warnings = check_with_warnings(parse(text, path), text, path)
+    return spec, [w.render(path, text) for w in warnings]
 
 
 def load_spec(path: str | Path) -> ir.Spec:
     """Read, parse and check a spec file."""
+    return load_spec_with_warnings(path)[0]
+
+
+def load_spec_with_warnings(path: str | Path) -> tuple[ir.Spec, list[str]]:
+    """Read, parse and check a spec file; also return its warnings, rendered."""
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -28,4 +39,4 @@ def load_spec(path: str | Path) -> ir.Spec:
         line = raw[: error.start].count(b"\n") + 1
         column = error.start - (raw.rfind(b"\n", 0, error.start) + 1) + 1
         raise SpecError(str(path), "", [Diagnostic("the spec is not valid UTF-8 text", line, column)]) from None
-    return parse_spec(text, str(path))
+    return parse_spec_with_warnings(text, str(path))

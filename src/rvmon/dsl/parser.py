@@ -211,11 +211,10 @@ class _ToAst(Transformer):
 
     def transition(self, meta, items):
         source, target, condition, *priority = items
+        value, text, where = priority[0] if priority else (None, None, None)
         return (
             "transition",
-            ast.Transition(
-                source.name or None, target.name, condition, priority[0] if priority else None, _pos(meta), source.pos, target.pos
-            ),
+            ast.Transition(source.name or None, target.name, condition, value, _pos(meta), source.pos, target.pos, text, where),
         )
 
     def status(self, meta, items):
@@ -230,7 +229,7 @@ class _ToAst(Transformer):
         return ast.Condition(ast.Ref(str(rid), _pos(rid)), status, duration, _pos(meta))
 
     def priority(self, meta, items):
-        return int(float(items[0]))
+        return float(items[0]), str(items[0]), _pos(items[0])
 
     def id_list(self, meta, items):
         return tuple(ast.Ref(str(t), _pos(t)) for t in items)
