@@ -108,6 +108,7 @@ class ConfidenceFloor:
     value: float
     text: str
     pos: Pos
+    value_pos: Pos | None = None
 
 
 HazardClause = ClassEqual | Tolerance | ConfidenceFloor

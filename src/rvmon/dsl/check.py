@@ -224,7 +224,9 @@ class _Checker:
                 )
         for node in temporal:
             if not node.mitigates:
-                self.warn(f"requirement {node.id} is traced to no hazard", node.id_pos, f"'requirement {node.id} \"...\" mitigates <HAZARD>:'")
+                self.warn(
+                    f"requirement {node.id} is traced to no hazard", node.id_pos, f"'requirement {node.id} \"...\" mitigates <HAZARD>:'"
+                )
 
     def unique(self, hazards: list[ast.Hazard], requirements: list) -> list[ast.Hazard]:
         seen: dict[str, int] = {}
@@ -330,7 +332,9 @@ class _Checker:
                 if floor is not None:
                     self.error(f"the confidence floor is given twice (first on line {floor[1]})", clause.pos)
                 elif not 0.0 <= clause.value <= 1.0:
-                    self.error(f"confidence {clause.text} is outside [0, 1]", clause.pos, "a number between 0 and 1, e.g. 0.30")
+                    self.error(
+                        f"confidence {clause.text} is outside [0, 1]", clause.value_pos or clause.pos, "a number between 0 and 1, e.g. 0.30"
+                    )
                 else:
                     floor = (clause.value, clause.pos.line)
         if class_line is None and not thresholds:
@@ -590,7 +594,9 @@ def _check_modes(checker: _Checker, node: ast.ModeControl, names: _Names) -> ir.
             continue
         if tr.priority is not None and not (tr.priority.is_integer() and 1 <= tr.priority <= MAX_COUNT):
             checker.error(
-                f"priority {tr.priority_text} must be a whole number from 1 to {MAX_COUNT}", tr.priority_pos or tr.pos, "e.g. 'with priority 1'"
+                f"priority {tr.priority_text} must be a whole number from 1 to {MAX_COUNT}",
+                tr.priority_pos or tr.pos,
+                "e.g. 'with priority 1'",
             )
             ok = False
             continue

@@ -133,7 +133,7 @@ class _ToAst(Transformer):
         return ast.Tolerance(attribute, limit, _pos(meta))
 
     def confidence_floor(self, meta, items):
-        return ast.ConfidenceFloor(float(items[0]), str(items[0]), _pos(meta))
+        return ast.ConfidenceFloor(float(items[0]), str(items[0]), _pos(meta), _pos(items[0]))
 
     # requirements ----------------------------------------------------------
     def requirement(self, meta, items):
