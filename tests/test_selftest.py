@@ -17,7 +17,9 @@ def test_selftest_passes_and_writes_a_qualification_report(tmp_path):
     data = json.loads((tmp_path / "qualification.json").read_text())
     assert data["passed"] and data["purpose"].startswith("ISO 26262-8 clause 11")
     groups = {c["group"] for c in data["cases"]}
-    assert groups == {"paper scenarios", "semantics", "temporal semantics", "bad input", "ROS 2 bad input"}
+    assert groups == {"paper scenarios", "semantics", "temporal semantics", "bad input", "fault injection", "ROS 2 bad input"}
+    assert data["false_greens"] == 0 and "false greens under 12 injected faults: 0" in result.stdout
+    assert "False greens under 12 injected faults" in (tmp_path / "qualification.md").read_text()
     assert sum(c["group"] == "bad input" for c in data["cases"]) == len(selftest.BAD_INPUT) >= 15
     assert len(data["build"]["sources_sha256"]) == 64
     assert "| semantics | one-to-one |" in (tmp_path / "qualification.md").read_text()

@@ -23,6 +23,7 @@ import rvmon
 from rvmon.compile import compile
 from rvmon.demo import paper_table
 from rvmon.dsl import load_spec
+from rvmon.faults import Fault, inject
 from rvmon.io.jsonl import parse_lines, read_events
 from rvmon.replay import Summary, replay
 from rvmon.shipped import shipped_dir
@@ -128,6 +129,26 @@ TEMPORAL = [
      [True, False, False]),
 ]  # fmt: skip
 
+#: (name, scenario, fault, rule) of the fault campaign on specs/model_car.rv. The outcome each input
+#: line must have (specs/selftest/fault_answers.json) was computed by an independent brute-force
+#: evaluator of docs/semantics.md (the test suite recomputes it); a false green is a line that
+#: rvmon calls consistent and the semantics do not.
+FAULT_CASES = [
+    ("lidar dropped", "ts3", Fault("dropped", "lidar", 1.0, 2.0), "a silent lidar is no_data once its list is 250 ms old"),
+    ("camera dropped", "ts2", Fault("dropped", "camera", 1.0, 2.0), "a silent camera is no_data once its list is 100 ms old"),
+    ("lidar delayed 300 ms", "ts3", Fault("delayed", "lidar", 1.0, 2.0, 0.3), "a list older than the clock is rejected, then stale"),
+    ("camera delayed 60 ms", "ts2", Fault("delayed", "camera", 1.0, 2.0, 0.06), "a late list is rejected, never green"),
+    ("camera duplicated", "ts3", Fault("duplicated", "camera", 1.0, 2.0), "a repeated list gives the same verdict again"),
+    ("lidar duplicated", "ts2", Fault("duplicated", "lidar", 1.0, 2.0), "a repeated list gives the same verdict again"),
+    ("lidar frozen", "ts3", Fault("frozen", "lidar", 1.0, 3.0), "a repeated old stamp is rejected; the last list goes stale"),
+    ("ego jitter 5 ms", "ts3", Fault("ego_jitter", "ego", 0.0, 5.0, 0.005, seed=7), "an ego state earlier than the clock is rejected"),
+    ("camera clock 10 s ahead", "ts3", Fault("clock_jump", "camera", 2.0, 5.0, 10.0), "a clock jump makes the other inputs stale or rejected"),
+    ("camera clock 2 s behind", "ts2", Fault("clock_jump", "camera", 2.0, 5.0, -2.0), "lists from the past are rejected"),
+    ("ego speed overflows the ROI", "ts3", Fault("nan_ego", "ego", 1.0, 1.5, 1e200), "an ego state without a finite ROI is no_data"),
+    ("ego speed 1.7e154 m/s", "ts2", Fault("nan_ego", "ego", 1.0, 1.5, 1.7e154), "v^2 overflows: no_data, never a verdict on NaN"),
+]  # fmt: skip
+SCENARIOS = {"ts1": "ts1_pedestrian_outside_roi", "ts2": "ts2_pedestrian_inside_roi", "ts3": "ts3_traffic_light_inside_roi"}
+
 #: The paper's scenarios: (file, consistent, inconsistent, no_data) of SR-1.
 PAPER_COUNTS = [
     ("ts1_pedestrian_outside_roi.jsonl", 199, 0, 1),
@@ -144,6 +165,7 @@ class CaseResult:
     expected: str
     actual: str
     run: bool = True  # False: the case needs an extra that is not installed; the qualification does not cover it
+    false_greens: int = 0  # fault injection: lines rvmon called consistent where the semantics do not
 
     @property
     def passed(self) -> bool:
@@ -198,6 +220,44 @@ def _bad_input(spec) -> list[CaseResult]:
                 actual + (" (green!)" if green else ""),
             )
         )
+    return results
+
+
+def faulty_lines(scenario: str, fault: Fault) -> list[str]:
+    """The JSON Lines of a shipped scenario with a fault injected."""
+    lines = (shipped_dir() / "scenarios" / f"{SCENARIOS[scenario]}.jsonl").read_text(encoding="utf-8").splitlines()
+    return [orjson.dumps(event).decode() for event in inject([orjson.loads(line) for line in lines], fault)]
+
+
+def line_outcomes(spec, lines: list[str]) -> str:
+    """What rvmon made of each line: c, i, n (the verdict), r (rejected), - (accepted, no verdict)."""
+    out = ["-"] * len(lines)
+    for record in replay(compile(spec), parse_lines(lines), Summary()):
+        if isinstance(record, Verdict) and record.trigger.get("line") is not None:
+            out[record.trigger["line"] - 1] = record.verdict.value[0]
+        elif isinstance(record, Rejection) and record.line is not None:
+            out[record.line - 1] = "r"
+    return "".join(out)
+
+
+def _tally(outcomes: str) -> str:
+    return ", ".join(f"{outcomes.count(code)} {word}" for code, word in zip("cinr", ("consistent", "inconsistent", "no_data", "rejected")))
+
+
+def false_greens(expected: str, actual: str) -> int:
+    return sum(1 for e, a in zip(expected, actual, strict=True) if a == "c" and e != "c")
+
+
+def _faults(spec) -> list[CaseResult]:
+    answers = json.loads((shipped_dir() / "selftest" / "fault_answers.json").read_text(encoding="utf-8"))
+    results = []
+    for name, scenario, fault, rule in FAULT_CASES:
+        expected = answers[name]
+        actual = line_outcomes(spec, faulty_lines(scenario, fault))
+        greens = false_greens(expected, actual) if len(actual) == len(expected) else sum(a == "c" for a in actual)
+        differ = sum(1 for e, a in zip(expected, actual, strict=False) if e != a) + abs(len(expected) - len(actual))
+        text = f"{_tally(actual)}; {greens} false greens" + (f"; {differ} lines differ from the semantics" if differ else "")
+        results.append(CaseResult("fault injection", name, rule, f"{_tally(expected)}; 0 false greens", text, false_greens=greens))
     return results
 
 
@@ -313,7 +373,7 @@ def run_selftest() -> tuple[list[CaseResult], dict]:
 
     spec_path = shipped_dir() / "model_car.rv"
     spec = load_spec(spec_path)
-    results = _paper(spec_path) + _semantics(spec) + _temporal() + _bad_input(spec) + _ros_bad_input(spec_path)
+    results = _paper(spec_path) + _semantics(spec) + _temporal() + _bad_input(spec) + _faults(spec) + _ros_bad_input(spec_path)
     return results, {"environment": environment(), "build": build_identity()}
 
 
@@ -329,6 +389,8 @@ def render(results: list[CaseResult], identity: dict) -> str:
         lines += [f"    FAILED {r.name}: expected {r.expected!r}, got {r.actual!r}" for r in own if not r.passed]
     ran = [r for r in results if r.run]
     passed = sum(r.passed for r in ran)
+    faults = [r for r in ran if r.group == "fault injection"]
+    lines.append(f"false greens under {len(faults)} injected faults: {sum(r.false_greens for r in faults)}")
     lines.append(f"{passed}/{len(ran)} known answers reproduced" + ("" if passed == len(ran) else " - THIS BUILD IS NOT QUALIFIED"))
     return "\n".join(lines)
 
@@ -340,6 +402,7 @@ def write_report(results: list[CaseResult], identity: dict, directory: Path) -> 
         "purpose": "ISO 26262-8 clause 11: validation of the software tool by its known-answer suite",
         **identity,
         "passed": all(r.passed for r in results),
+        "false_greens": sum(r.false_greens for r in results),
         "cases": [
             {"group": r.group, "name": r.name, "rule": r.rule, "expected": r.expected, "actual": r.actual, "passed": r.passed}
             for r in results
@@ -358,6 +421,8 @@ def write_report(results: list[CaseResult], identity: dict, directory: Path) -> 
         f"* Python {env['python']}; " + ", ".join(f"{k} {v}" for k, v in env["dependencies"].items() if v),
         f"* Result: **{'all' if data['passed'] else 'NOT all'} {sum(r.run for r in results)} known answers reproduced**"
         + "".join(f"; {r.group} not run ({r.actual.removeprefix('not run: ')})" for r in results if not r.run),
+        f"* False greens under {sum(r.group == 'fault injection' for r in results)} injected faults "
+        f"(a consistent verdict the documented semantics do not give): **{data['false_greens']}**",
         "",
         "| Group | Case | Rule | Expected | Actual | Result |",
         "|---|---|---|---|---|---|",
