@@ -17,8 +17,9 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "specs" / "selftest" / "fault_answers.json"
 sys.path.insert(0, str(ROOT))
 
-from rvmon.selftest import FAULT_CASES, faulty_lines  # noqa: E402
 from tests.oracle import outcomes  # noqa: E402
+
+from rvmon.selftest import FAULT_CASES, faulty_lines  # noqa: E402
 
 
 def answers() -> str:

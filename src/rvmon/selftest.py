@@ -142,7 +142,7 @@ FAULT_CASES = [
     ("lidar duplicated", "ts2", Fault("duplicated", "lidar", 1.0, 2.0), "a repeated list gives the same verdict again"),
     ("lidar frozen", "ts3", Fault("frozen", "lidar", 1.0, 3.0), "a repeated old stamp is rejected; the last list goes stale"),
     ("ego jitter 5 ms", "ts3", Fault("ego_jitter", "ego", 0.0, 5.0, 0.005, seed=7), "an ego state earlier than the clock is rejected"),
-    ("camera clock 10 s ahead", "ts3", Fault("clock_jump", "camera", 2.0, 5.0, 10.0), "a clock jump makes the other inputs stale or rejected"),
+    ("camera clock 10 s ahead", "ts3", Fault("clock_jump", "camera", 2.0, 5.0, 10.0), "other inputs go stale or are rejected"),
     ("camera clock 2 s behind", "ts2", Fault("clock_jump", "camera", 2.0, 5.0, -2.0), "lists from the past are rejected"),
     ("ego speed overflows the ROI", "ts3", Fault("nan_ego", "ego", 1.0, 1.5, 1e200), "an ego state without a finite ROI is no_data"),
     ("ego speed 1.7e154 m/s", "ts2", Fault("nan_ego", "ego", 1.0, 1.5, 1.7e154), "v^2 overflows: no_data, never a verdict on NaN"),
@@ -241,7 +241,8 @@ def line_outcomes(spec, lines: list[str]) -> str:
 
 
 def _tally(outcomes: str) -> str:
-    return ", ".join(f"{outcomes.count(code)} {word}" for code, word in zip("cinr", ("consistent", "inconsistent", "no_data", "rejected")))
+    words = {"c": "consistent", "i": "inconsistent", "n": "no_data", "r": "rejected"}
+    return ", ".join(f"{outcomes.count(code)} {word}" for code, word in words.items())
 
 
 def false_greens(expected: str, actual: str) -> int:
