@@ -139,20 +139,25 @@ def seconds_to_ns(t: Decimal | float | int | str) -> int:
     A float is read by its shortest decimal form (``repr``), so ``0.107`` is
     107000000 ns, not the binary float's 106999999.99999999 ns.
     """
-    if isinstance(t, float):
-        if not math.isfinite(t):
-            raise EventError("t: must be a finite number")
-        t = repr(t)
-    try:
-        exact = Decimal(t)
-        if exact.is_finite() and exact.adjusted() > 12:  # beyond 10^13 s: never build a huge integer
-            raise EventError(_OUT_OF_RANGE.format(field="t"))
-        ns = int((exact * _NS).to_integral_value())
-    except EventError:
-        raise
-    except (InvalidOperation, ValueError, OverflowError):
-        raise EventError(f"t: must be a finite number of seconds (got {t!r})") from None
-    _check_range(ns, "t")
+    cls = t.__class__
+    if cls is int:
+        ns = t * 1_000_000_000
+    else:
+        if cls is float:
+            if not math.isfinite(t):
+                raise EventError("t: must be a finite number")
+            t = repr(t)
+        try:
+            exact = t if cls is Decimal else Decimal(t)
+            if not exact.is_finite():
+                raise EventError(f"t: must be a finite number of seconds (got {t!r})")
+            if exact.adjusted() > 12:  # beyond 10^13 s: never build a huge integer
+                raise EventError(_OUT_OF_RANGE.format(field="t"))
+            ns = int((exact * _NS).to_integral_value())
+        except InvalidOperation:
+            raise EventError(f"t: must be a finite number of seconds (got {t!r})") from None
+    if not -MAX_ABS_T_NS <= ns <= MAX_ABS_T_NS:
+        raise EventError(_OUT_OF_RANGE.format(field="t"))
     return ns
 
 
@@ -185,8 +190,12 @@ def _seconds_field(t: Any) -> Decimal | int | float:
 
 
 def _from_wire(wire: _EgoWire | _ObjectsWire) -> EgoEvent | ObjectsEvent:
-    t_ns = _time_of(wire)
-    if type(wire) is _EgoWire:
+    t = wire.t
+    if wire.t_ns is None and t.__class__ is Decimal and t.is_finite() and t.adjusted() <= 9:
+        t_ns = int((t * _NS).to_integral_value())  # the common case, inlined: decimal seconds below 10^10 s
+    else:
+        t_ns = _time_of(wire)
+    if wire.__class__ is _EgoWire:
         return EgoEvent(t_ns, wire.speed, wire.steering_angle, wire.acceleration)
     return ObjectsEvent(wire.source, t_ns, wire.objects, wire.seq)
 

@@ -28,7 +28,7 @@ from rvmon.modes import ModeController
 from rvmon.object_list import CONFIDENCE, ClassTable, ObjectList
 from rvmon.safe_zone import RegionOfInterest, RoiError, SafeZone
 from rvmon.temporal_requirements import CompiledTemporal
-from rvmon.verdict import ModeChange, Record, Rejection, Verdict, VerdictValue, freeze
+from rvmon.verdict import FrozenDict, ModeChange, Record, Rejection, Verdict, VerdictValue
 
 if TYPE_CHECKING:
     from rvmon.compile import CompiledRequirement
@@ -78,6 +78,9 @@ class _EgoState:
     t_ns: int
     line: int | None
     roi: RegionOfInterest | None = None
+
+
+_TIMER = FrozenDict(timer=True)
 
 
 def _seconds(ns: int) -> float:
@@ -172,10 +175,14 @@ class Monitor:
             declared = ", ".join(s.name for s in self.spec.object_sources)
             raise EventRejected(f"unknown source '{event.source}'; the spec declares the object lists: {declared}")
         objects = ObjectList.from_event(event, self._classes, line)
-        self._start(t_ns)
-        self._latest[event.source] = objects
-        trigger = freeze({"source": event.source, "seq": event.seq, "line": line})
-        evaluation = self.snapshot()
+        self._last_t_ns = t_ns
+        if self._first_t_ns is None:
+            self._first_t_ns = t_ns
+        latest = self._latest
+        latest[event.source] = objects
+        trigger = FrozenDict(source=event.source, seq=event.seq, line=line)
+        ego = self._ego
+        evaluation = Evaluation(None if ego is None else ego.event, None if ego is None else ego.roi, latest, self.safe_zone)
         records: list[Verdict | ModeChange] = [self._evaluate(req, objects, trigger, evaluation) for req in self._by_source[event.source]]
         for verdict in records:
             self._verdicts[verdict.requirement] = verdict.verdict.value
@@ -202,7 +209,7 @@ class Monitor:
         if self._last_t_ns is not None and t_ns < self._last_t_ns:
             return []
         self._start(t_ns)
-        trigger = freeze({"timer": True})
+        trigger = _TIMER
         evaluation = self.snapshot()
         records: list[Verdict | ModeChange] = []
         for req in self.requirements:

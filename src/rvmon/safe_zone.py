@@ -27,6 +27,7 @@ import numpy as np
 import shapely
 
 from rvmon import ir
+from rvmon.verdict import FrozenDict
 
 #: Largest distance between an arc and the polygon chord approximating it (metres).
 CHORD_TOLERANCE = 1e-4
@@ -288,15 +289,15 @@ class RegionOfInterest:
             self._description = self._describe()
         return self._description
 
-    def _describe(self) -> dict:
-        return {
-            "direction": self.direction,
-            "stopping_distance": round(self.stopping_distance, 6),
-            "path_start_x": round(self.path.x0, 6),
-            "curvature": round(self.path.curvature, 6),
-            "clear": {"length": round(self.clear_length, 6), "half_width": round(self.clear_half_width, 6)},
-            "focus": {"length": round(self.focus_length, 6), "half_width": round(self.focus_half_width, 6)},
-        }
+    def _describe(self) -> FrozenDict:
+        return FrozenDict(
+            direction=self.direction,
+            stopping_distance=round(self.stopping_distance, 6),
+            path_start_x=round(self.path.x0, 6),
+            curvature=round(self.path.curvature, 6),
+            clear=FrozenDict(length=round(self.clear_length, 6), half_width=round(self.clear_half_width, 6)),
+            focus=FrozenDict(length=round(self.focus_length, 6), half_width=round(self.focus_half_width, 6)),
+        )
 
 
 class SafeZone:

@@ -88,27 +88,62 @@ class VerdictValue(StrEnum):
         return {"consistent": "green", "satisfied": "green", "inconsistent": "red", "violated": "red", "no_data": "black"}[self.value]
 
 
-@dataclass(frozen=True, slots=True)
 class Verdict:
-    """One requirement's verdict at one instant, with the trace that explains it.
+    """One requirement's verdict at one instant, with the trace that explains it (immutable).
 
     ``evaluated`` is what the monitor saw at that instant (ego state, ROI, lists);
-    ``t_ns`` the exact instant (``t`` is its display form in seconds).
+    ``t_ns`` the exact instant (``t`` is its display form in seconds). The trace
+    is frozen on first access: a sink that only serialises it never pays for it.
     """
 
-    t: float
-    requirement: str
-    verdict: VerdictValue
-    trigger: dict
-    trace: dict
-    evaluated: Evaluation | None = field(default=None, compare=False, repr=False)
-    t_ns: int | None = field(default=None, compare=False, repr=False)
+    __slots__ = ("_frozen", "_trace", "evaluated", "requirement", "t", "t_ns", "trigger", "verdict")
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "trigger", freeze(self.trigger))
-        object.__setattr__(self, "trace", freeze(self.trace))
-        if self.t_ns is None:
-            object.__setattr__(self, "t_ns", round(self.t * 1e9))
+    def __init__(
+        self,
+        t: float,
+        requirement: str,
+        verdict: VerdictValue,
+        trigger: dict,
+        trace: dict,
+        evaluated: Evaluation | None = None,
+        t_ns: int | None = None,
+    ):
+        setter = object.__setattr__
+        setter(self, "t", t)
+        setter(self, "requirement", requirement)
+        setter(self, "verdict", verdict)
+        setter(self, "trigger", trigger if trigger.__class__ is FrozenDict else freeze(trigger))
+        setter(self, "_trace", trace)  # owned by this record: the monitor builds a fresh one per verdict
+        setter(self, "_frozen", None)
+        setter(self, "evaluated", evaluated)
+        setter(self, "t_ns", round(t * 1e9) if t_ns is None else t_ns)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"records are immutable: cannot set '{name}'")
+
+    def __delattr__(self, name: str) -> None:
+        raise AttributeError(f"records are immutable: cannot delete '{name}'")
+
+    @property
+    def trace(self) -> FrozenDict:
+        frozen = self._frozen
+        if frozen is None:
+            frozen = freeze(self._trace)
+            object.__setattr__(self, "_frozen", frozen)
+        return frozen
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Verdict):
+            return NotImplemented
+        return (self.t, self.requirement, self.verdict, self.trigger, self._trace) == (
+            other.t, other.requirement, other.verdict, other.trigger, other._trace,
+        )  # fmt: skip
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        fields = f"t={self.t!r}, requirement={self.requirement!r}, verdict={self.verdict!r}"
+        return f"Verdict({fields}, trigger={self.trigger!r}, trace={self._trace!r})"
 
     def to_dict(self) -> dict:
         return {
@@ -118,6 +153,17 @@ class Verdict:
             "verdict": self.verdict.value,
             "trigger": self.trigger,
             "trace": self.trace,
+        }
+
+    def _serialisable(self) -> dict:
+        """:meth:`to_dict` without freezing the trace: for the serialiser only, never handed out."""
+        return {
+            "kind": "verdict",
+            "t": self.t,
+            "requirement": self.requirement,
+            "verdict": self.verdict.value,
+            "trigger": self.trigger,
+            "trace": self._trace,
         }
 
 
@@ -167,9 +213,10 @@ def to_json(record: Record) -> str:
     orjson writes floats in their shortest round-trip form, so the same record
     always gives the same bytes.
     """
-    return orjson.dumps(record.to_dict()).decode()
+    return to_json_bytes(record)[:-1].decode()
 
 
 def to_json_bytes(record: Record) -> bytes:
     """:func:`to_json` as UTF-8 bytes with the line's newline, for sinks."""
-    return orjson.dumps(record.to_dict(), option=orjson.OPT_APPEND_NEWLINE)
+    data = record._serialisable() if record.__class__ is Verdict else record.to_dict()
+    return orjson.dumps(data, option=orjson.OPT_APPEND_NEWLINE)
