@@ -166,6 +166,8 @@ def test_records_are_immutable_all_the_way_down(monitor):
         v.trace["comparisons"].append({})
     with pytest.raises(TypeError):
         v.to_dict()["trigger"]["source"] = "radar"
+    with pytest.raises(AttributeError, match="immutable"):
+        v.verdict = rvmon.VerdictValue.CONSISTENT
     assert v.trace["comparisons"][0]["sources"] == ["camera", "lidar"]  # still equal to plain lists
     (w,) = monitor.feed(objects("camera", 0.03, obj("c1", 1.2, 0.0)))
     assert w.trace["roi"] == v.trace["roi"]
