@@ -94,3 +94,27 @@ def test_mode_changes_and_rejections_get_their_channels(tmp_path):
     assert [(m["from"], m["to"]) for m in modes][:2] == [("nominal", "degraded"), ("degraded", "nominal")]
     [rejected] = [json.loads(m.data) for m in messages["/rvmon/rejections"]]
     assert rejected["line"] == 101 and "invalid JSON" in rejected["reason"]
+
+
+def test_a_buffered_mcap_sink_draws_each_verdicts_own_lists(tmp_path):
+    """Records collected first and written after the whole run: every scene still shows
+    the lists its verdict was computed from, not the monitor's final state."""
+    import rvmon
+    from rvmon.io.jsonl import read_events
+    from rvmon.io.mcap_out import write_mcap
+    from rvmon.replay import Summary, replay
+
+    monitor = rvmon.compile(rvmon.load_spec(MODEL_CAR))
+    records = list(replay(monitor, read_events(SPECS / "scenarios" / "ts3_traffic_light_inside_roi.jsonl"), Summary()))
+    out = tmp_path / "buffered.mcap"
+    write_mcap(records, out, monitor)
+    _, messages = _read(out)
+    scenes = [SceneUpdate.FromString(m.data) for m in messages["/rvmon/scene"]]
+    verdicts = [r for r in records if isinstance(r, rvmon.Verdict)]
+    assert len(scenes) == len(verdicts)
+    for scene, verdict in zip(scenes[1:], verdicts[1:], strict=True):
+        lidar = {e.id: e for e in scene.entities}["SR-1/lidar objects"]
+        [stamp] = [i["stamp"] for i in verdict.trace["inputs"] if i["source"] == "lidar"]
+        [cube] = lidar.cubes
+        assert abs(cube.pose.position.x - verdict.evaluated.lists["lidar"].rows[0][1]) < 1e-9
+        assert verdict.evaluated.lists["lidar"].t == stamp
