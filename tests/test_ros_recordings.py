@@ -184,7 +184,7 @@ def test_an_object_topic_of_a_type_rvmon_cannot_read_is_named(tmp_path):
 
 def test_binding_structure_errors_are_located(tmp_path):
     cases = {
-        "reorder window: 50\ntopics: {/a: {source: camera}}\n": ("1:17", "a time needs its unit: write '50 s'"),
+        "reorder window: 50\ntopics: {/a: {source: camera}}\n": ("1:17", "a time needs its unit: write '50 ms'"),
         "reorder window: 50 km\ntopics: {/a: {source: camera}}\n": ("1:17", "wrong unit 'km'"),
         "topics: {/a: {source: camera, colour: red}}\n": ("1:31", "unknown key 'colour'"),
         "vehicle frame: base_link\n": ("1:1", "'topics' is missing"),

@@ -140,9 +140,27 @@ def test_unknown_keyword_points_at_it_and_suggests(model_car_text):
 
 def test_missing_unit(model_car_text):
     message = _error(_variant(model_car_text, "width 0.30 m,", "width 0.30,"))
-    assert "missing unit" in message
-    assert "expected: a unit" in message
-    _located(message, 4, 28)
+    assert "missing unit: 0.30 needs its unit, e.g. 0.30 m" in message
+    assert "expected: a unit of length" in message
+    _located(message, 4, 24)  # at the number, not at what follows it
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "suggestion"),
+    [
+        ("stale after 250 ms", "stale after 250", "250 ms"),
+        ("maximum deceleration 2.0 m/s^2", "maximum deceleration 2.0", "2.0 m/s^2"),
+        ("position may differ by at most 0.25 m", "position may differ by at most 0.25", "0.25 m"),
+        ("reaction time 0.10 s", "reaction time 0.10", "0.10 s"),
+    ],
+)
+def test_a_missing_unit_at_the_end_of_a_line_is_reported_at_the_number(model_car_text, old, new, suggestion):
+    text = _variant(model_car_text, old, new)
+    message = _error(text)
+    line = next(k for k, row in enumerate(text.splitlines(), start=1) if row.endswith(new) or new + "," in row)
+    column = text.splitlines()[line - 1].index(new) + len(new) - len(new.split()[-1]) + 1
+    assert f"missing unit: {new.split()[-1]} needs its unit, e.g. {suggestion}" in message, message
+    _located(message, line, column)
 
 
 def test_wrong_unit(model_car_text):

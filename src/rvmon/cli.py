@@ -134,7 +134,8 @@ def describe_spec(spec: Spec) -> str:
     lines.append(f"  focus zone: {z.focus.length:g} m beyond, half-width {v.width / 2 + z.focus.lateral_margin:g} m")
     for s in spec.sources:
         label = "ego state" if s.kind == "ego" else f"{s.name} object list"
-        lines.append(f"  source {label}: stale after {s.stale_after * 1000:g} ms")
+        limit = f", at most {s.max_objects} objects per list" if s.kind == "objects" else ""
+        lines.append(f"  source {label}: stale after {s.stale_after * 1000:g} ms{limit}")
     for req in compile_requirements(spec):
         rule = req.rule
         parts = ["class equal"] if rule.class_equal_line is not None else []

@@ -26,23 +26,32 @@ from typing import Annotated, Any
 import msgspec
 import orjson
 
-NonNegative = Annotated[float, msgspec.Meta(ge=0)]
+#: The ranges of every field (docs/formats.md); a value outside is a rejection that names the range.
+MAX_COORDINATE = 10_000.0  # metres from the rear axle
+MAX_SIZE = 1_000.0  # metres
+MAX_INT = (1 << 63) - 1  # seq and integer ids: 64-bit, as every consumer of the output can hold them
+Coordinate = Annotated[float, msgspec.Meta(ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
+Size = Annotated[float, msgspec.Meta(ge=0, le=MAX_SIZE)]
+Range = Annotated[float, msgspec.Meta(ge=0, le=MAX_COORDINATE * 2)]
 Probability = Annotated[float, msgspec.Meta(ge=0, le=1)]
 SteeringAngle = Annotated[float, msgspec.Meta(gt=-math.pi / 2, lt=math.pi / 2)]
-ClassName = Annotated[str, msgspec.Meta(min_length=1)]
+ClassName = Annotated[str, msgspec.Meta(min_length=1, max_length=256)]
+ObjectId = Annotated[str, msgspec.Meta(max_length=256)] | Annotated[int, msgspec.Meta(ge=-MAX_INT, le=MAX_INT)]
+Sequence = Annotated[int, msgspec.Meta(ge=0, le=MAX_INT)]
+SourceName = Annotated[str, msgspec.Meta(min_length=1, max_length=256)]
 
 
 class DetectedObject(msgspec.Struct, frozen=True, rename={"class_": "class"}):
     """One detection in the vehicle frame (ISO 8855, origin at the rear-axle centre)."""
 
     class_: ClassName
-    x: float
-    y: float
-    width: NonNegative
-    height: NonNegative
+    x: Coordinate
+    y: Coordinate
+    width: Size
+    height: Size
     confidence: Probability
-    id: str | int | None = None
-    distance: NonNegative | None = None
+    id: ObjectId | None = None
+    distance: Range | None = None
 
 
 class EventError(ValueError):
@@ -121,9 +130,9 @@ class _EgoWire(msgspec.Struct, frozen=True, tag_field="kind", tag="ego"):
 
 
 class _ObjectsWire(msgspec.Struct, frozen=True, tag_field="kind", tag="objects"):
-    source: str
+    source: SourceName
     objects: list[DetectedObject]
-    seq: int | None = None
+    seq: Sequence | None = None
     t: Any = None  # a number as written: int, or Decimal from the decoder's float hook
     t_ns: int | None = None
 

@@ -38,10 +38,15 @@ class Vehicle(_Node):
         return self.front_overhang - self.length
 
 
+#: Objects per list unless the spec says otherwise ("..., at most N objects").
+DEFAULT_MAX_OBJECTS = 1000
+
+
 class Source(_Node):
     name: str
     kind: Literal["objects", "ego"]
     stale_after: float = Field(gt=0, description="seconds")
+    max_objects: int = Field(default=DEFAULT_MAX_OBJECTS, ge=1, description="a longer list is rejected")
     line: int
 
     @property

@@ -11,9 +11,13 @@ closest pairs, which also makes the trace deterministic.
 
 Only pairs with an end inside the ROI can matter, and a partner must lie
 within the position (or distance) threshold, so candidates come from a window
-query on an x-sorted (or distance-sorted) index instead of all n x m pairs.
-When the compatible pairs are disjoint (the usual case) the matching is
-forced; otherwise the assignment is solved exactly with scipy.
+query on an x-sorted (or distance-sorted) index instead of all n x m pairs;
+long lists (more than :data:`VECTORISE_PAIRS` candidate pairs) are tested in
+a few numpy passes instead. When the compatible pairs are disjoint (the usual
+case) the matching is forced; otherwise the assignment is solved exactly with
+scipy over the objects that have a compatible pair, so its cost is bounded by
+the list-size limit of the spec (1000 objects by default: at most a
+1000 x 1000 assignment, decided in well under a second).
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from rvmon.ir import ATTRIBUTES
-from rvmon.object_list import DISTANCE, HEIGHT, WIDTH, Kept, ObjectList, X, Y
+from rvmon.object_list import DISTANCE, HEIGHT, VECTORISE_FROM, WIDTH, Kept, ObjectList, X, Y
 from rvmon.safe_zone import ZONE_NAMES
 
 #: Absolute slack (metres) in threshold comparisons, so "at most 0.15 m" admits 1.35 - 1.20.
@@ -33,6 +37,8 @@ THRESHOLD_TOLERANCE = 1e-9
 _SCORE = 1e6  # one more inside object covered outweighs any closeness tie-break
 _ZONE_LABELS = {0: "outside", **ZONE_NAMES}
 _INF = math.inf
+#: From this many candidate pairs on, compatibility is computed as numpy matrices.
+VECTORISE_PAIRS = 4096
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,6 +90,84 @@ def _within(diff: tuple[float, ...], limits: tuple[float, ...]) -> bool:
     return diff[0] <= limits[0] + tol and diff[1] <= limits[1] + tol and diff[2] <= limits[2] + tol and diff[3] <= limits[3] + tol
 
 
+class Pairs:
+    """The compatible pairs of a comparison: (row of a, row of b) -> attribute differences.
+
+    Kept as parallel lists; look-ups by row or column are grouped once, on first use.
+    """
+
+    __slots__ = ("_by_col", "_by_row", "cols", "diffs", "rows")
+
+    def __init__(self, rows: list[int], cols: list[int], diffs: list[tuple]):
+        self.rows, self.cols, self.diffs = rows, cols, diffs
+        self._by_row: dict[int, dict[int, tuple]] | None = None
+        self._by_col: dict[int, dict[int, tuple]] | None = None
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def disjoint(self) -> bool:
+        return len(set(self.rows)) == len(set(self.cols)) == len(self.rows)
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n = len(self.rows)
+        return np.asarray(self.rows, dtype=np.intp), np.asarray(self.cols, dtype=np.intp), np.asarray(self.diffs).reshape(n, 4)
+
+    def of_row(self, i: int) -> dict[int, tuple]:
+        if self._by_row is None:
+            self._by_row = {}
+            for r, c, d in zip(self.rows, self.cols, self.diffs, strict=True):
+                self._by_row.setdefault(r, {})[c] = d
+        return self._by_row.get(i, {})
+
+    def of_col(self, j: int) -> dict[int, tuple]:
+        if self._by_col is None:
+            self._by_col = {}
+            for r, c, d in zip(self.rows, self.cols, self.diffs, strict=True):
+                self._by_col.setdefault(c, {})[r] = d
+        return self._by_col.get(j, {})
+
+
+class ArrayPairs:
+    """:class:`Pairs` as numpy arrays, for long lists: no Python object per pair.
+
+    Look-ups by row or column sort the pairs once and slice them.
+    """
+
+    __slots__ = ("_order", "cols", "diffs", "rows")
+
+    def __init__(self, rows: np.ndarray, cols: np.ndarray, diffs: np.ndarray):
+        self.rows, self.cols, self.diffs = rows, cols, diffs
+        self._order: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def disjoint(self) -> bool:
+        n = len(self.rows)
+        return len(np.unique(self.rows)) == n and len(np.unique(self.cols)) == n
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.rows, self.cols, self.diffs
+
+    def _group(self, by: str, key: int) -> dict[int, tuple]:
+        if by not in self._order:
+            keys = self.rows if by == "row" else self.cols
+            order = np.argsort(keys, kind="stable")
+            self._order[by] = (order, keys[order])
+        order, sorted_keys = self._order[by]
+        lo, hi = np.searchsorted(sorted_keys, key, "left"), np.searchsorted(sorted_keys, key, "right")
+        picked = order[lo:hi]
+        others = (self.cols if by == "row" else self.rows)[picked].tolist()
+        return dict(zip(others, map(tuple, self.diffs[picked].tolist()), strict=True))
+
+    def of_row(self, i: int) -> dict[int, tuple]:
+        return self._group("row", i)
+
+    def of_col(self, j: int) -> dict[int, tuple]:
+        return self._group("col", j)
+
+
 def compare(rule: MatchRule, a: Side, b: Side) -> tuple[bool, dict]:
     """Check two sides against each other; return (consistent, trace of the comparison)."""
     inside_a, inside_b = a.inside(), b.inside()
@@ -92,7 +176,10 @@ def compare(rule: MatchRule, a: Side, b: Side) -> tuple[bool, dict]:
     if not inside_a and not inside_b:
         return True, trace
 
-    pairs = _compatible_pairs(rule, a, b, inside_a, inside_b)
+    if (len(inside_a) + len(inside_b)) * max(len(a.kept.index), len(b.kept.index)) >= VECTORISE_PAIRS:
+        pairs = _compatible_pairs_vectorised(rule, a, b, inside_a, inside_b)
+    else:
+        pairs = _compatible_pairs(rule, a, b, inside_a, inside_b)
     match_of_a, match_of_b = _match(rule, pairs, set(inside_a), set(inside_b))
     for i, j in sorted(match_of_a.items()):
         trace["matched"].append(
@@ -100,19 +187,19 @@ def compare(rule: MatchRule, a: Side, b: Side) -> tuple[bool, dict]:
                 names[0]: a.objects.ids[i],
                 names[1]: b.objects.ids[j],
                 "zones": {names[0]: _ZONE_LABELS[a.zones[i]], names[1]: _ZONE_LABELS[b.zones[j]]},
-                "difference": _rounded(pairs[i, j]),
+                "difference": _rounded(difference(a.objects.rows[i], b.objects.rows[j])),
             }
         )
     lonely_a = [i for i in inside_a if i not in match_of_a]
     lonely_b = [j for j in inside_b if j not in match_of_b]
     for i in lonely_a:
-        trace["unmatched"].append(_unmatched(rule, a, b, i, {j: d for (p, j), d in pairs.items() if p == i}, match_of_b))
+        trace["unmatched"].append(_unmatched(rule, a, b, i, pairs.of_row(i), match_of_b))
     for j in lonely_b:
-        trace["unmatched"].append(_unmatched(rule, b, a, j, {i: d for (i, q), d in pairs.items() if q == j}, match_of_a))
+        trace["unmatched"].append(_unmatched(rule, b, a, j, pairs.of_col(j), match_of_a))
     return not (lonely_a or lonely_b), trace
 
 
-def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_b: list[int]) -> dict[tuple[int, int], tuple]:
+def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_b: list[int]) -> Pairs:
     """Every (row of a, row of b) pair with an end inside that satisfies the rule, with its differences."""
     rows_a, rows_b = a.objects.rows, b.objects.rows
     codes_a, codes_b = a.objects.codes, b.objects.codes
@@ -136,29 +223,68 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
             diff = difference(rows_a[i], q)
             if _within(diff, limits):
                 pairs[i, j] = diff
-    return pairs
+    return Pairs([i for i, _ in pairs], [j for _, j in pairs], list(pairs.values()))
 
 
-def _match(rule: MatchRule, pairs: dict[tuple[int, int], tuple], inside_a: set[int], inside_b: set[int]) -> tuple[dict, dict]:
+def _compatible_pairs_vectorised(rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_b: list[int]) -> ArrayPairs:
+    """:func:`_compatible_pairs` in numpy passes over the kept rows (the same pairs, the same differences)."""
+    kept_a, kept_b = np.asarray(a.kept.index, dtype=np.intp), np.asarray(b.kept.index, dtype=np.intp)
+    if not len(kept_a) or not len(kept_b):
+        return ArrayPairs(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros((0, 4)))
+    rows_a, rows_b = a.objects.attributes[kept_a], b.objects.attributes[kept_b]
+    relevant = np.zeros((len(kept_a), len(kept_b)), dtype=bool)
+    ins_a = np.isin(kept_a, inside_a)
+    ins_b = np.isin(kept_b, inside_b)
+    relevant[ins_a, :] = True
+    relevant[:, ins_b] = True
+    limits, tol = rule.limits, THRESHOLD_TOLERANCE
+    if rule.class_equal_line is not None:
+        codes_a = np.asarray(a.objects.codes, dtype=np.int64)[kept_a]
+        codes_b = np.asarray(b.objects.codes, dtype=np.int64)[kept_b]
+        relevant &= codes_a[:, None] == codes_b[None, :]
+    d_distance = np.abs(rows_a[:, DISTANCE, None] - rows_b[None, :, DISTANCE])
+    d_width = np.abs(rows_a[:, WIDTH, None] - rows_b[None, :, WIDTH])
+    d_height = np.abs(rows_a[:, HEIGHT, None] - rows_b[None, :, HEIGHT])
+    d_position = np.hypot(rows_a[:, X, None] - rows_b[None, :, X], rows_a[:, Y, None] - rows_b[None, :, Y])
+    relevant &= (d_distance <= limits[0] + tol) & (d_position <= limits[1] + tol)
+    relevant &= (d_width <= limits[2] + tol) & (d_height <= limits[3] + tol)
+    ii, jj = np.nonzero(relevant)
+    diffs = np.column_stack([d_distance[ii, jj], d_position[ii, jj], d_width[ii, jj], d_height[ii, jj]])
+    return ArrayPairs(kept_a[ii], kept_b[jj], diffs)
+
+
+def _match(rule: MatchRule, pairs: Pairs | ArrayPairs, inside_a: set[int], inside_b: set[int]) -> tuple[dict, dict]:
     """Partners {row: col} and {col: row} of a best matching over the compatible pairs."""
-    if not pairs:
+    if not len(pairs):
         return {}, {}
-    rows = sorted({i for i, _ in pairs})
-    cols = sorted({j for _, j in pairs})
-    if len(rows) == len(cols) == len(pairs):
+    if pairs.disjoint():
         # Disjoint compatible pairs (the usual case): the only matching there is.
-        return {i: j for i, j in pairs}, {j: i for i, j in pairs}
-    row_at = {i: k for k, i in enumerate(rows)}
-    col_at = {j: k for k, j in enumerate(cols)}
-    scale = [1 / limit if 0 < limit < _INF else 0.0 for limit in rule.limits]
-    score = np.zeros((len(rows), len(cols)))
-    for (i, j), diff in pairs.items():
-        covered = (i in inside_a) + (j in inside_b)
-        closeness = sum(d * s for d, s in zip(diff, scale, strict=True))
-        score[row_at[i], col_at[j]] = covered * _SCORE - closeness
+        rows, cols = list(pairs.rows), list(pairs.cols)
+        rows, cols = [int(i) for i in rows], [int(j) for j in cols]
+        return dict(zip(rows, cols, strict=True)), dict(zip(cols, rows, strict=True))
+    rows, cols, diffs = pairs.arrays()
+    unique_rows, r_index = np.unique(rows, return_inverse=True)
+    unique_cols, c_index = np.unique(cols, return_inverse=True)
+    inside_rows = np.isin(rows, np.fromiter(inside_a, dtype=np.intp, count=len(inside_a)))
+    inside_cols = np.isin(cols, np.fromiter(inside_b, dtype=np.intp, count=len(inside_b)))
+    scale = np.array([1 / limit if 0 < limit < _INF else 0.0 for limit in rule.limits])
+    score = np.zeros((len(unique_rows), len(unique_cols)))
+    score[r_index, c_index] = (inside_rows.astype(np.float64) + inside_cols) * _SCORE - diffs @ scale
     r, c = linear_sum_assignment(score, maximize=True)
-    chosen = [(rows[x], cols[y]) for x, y in zip(r.tolist(), c.tolist(), strict=True) if score[x, y] > 0]
+    keep = score[r, c] > 0
+    chosen = list(zip(unique_rows[r[keep]].tolist(), unique_cols[c[keep]].tolist(), strict=True))
     return {i: j for i, j in chosen}, {j: i for i, j in chosen}
+
+
+def _nearest(row: tuple, other: Side) -> int:
+    """The kept object of ``other`` nearest to ``row`` by position (the lowest index among equals)."""
+    index = other.kept.index
+    if len(index) < VECTORISE_FROM:
+        rows = other.objects.rows
+        return min(index, key=lambda j: (math.hypot(row[X] - rows[j][X], row[Y] - rows[j][Y]), j))
+    attributes = other.objects.attributes[index]
+    distances = np.hypot(row[X] - attributes[:, X], row[Y] - attributes[:, Y])
+    return index[int(np.argmin(distances))]
 
 
 def _micro(value: float) -> float:
@@ -197,8 +323,8 @@ def _unmatched(rule: MatchRule, own: Side, other: Side, k: int, compatible: dict
         entry["nearest"] = None
         entry["reason"] = f"the {other_list.source} list has no object to match"
         return entry
-    diffs = {j: difference(row, other_list.rows[j]) for j in other.kept.index}
-    m = min(diffs, key=lambda j: (diffs[j][1], j))
+    m = _nearest(row, other)
+    diffs = {m: difference(row, other_list.rows[m])}
     violations = []
     if rule.class_equal_line is not None and obj.codes[k] != other_list.codes[m]:
         values = {obj.source: obj.classes[k], other_list.source: other_list.classes[m]}

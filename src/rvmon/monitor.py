@@ -108,6 +108,7 @@ class Monitor:
         self._classes = classes
         self._stale_ns = {s.name: s.stale_after_ns for s in spec.sources}
         self._stale_line = {s.name: s.line for s in spec.sources}
+        self._max_objects = {s.name: s.max_objects for s in spec.object_sources}
         self._by_source: dict[str, tuple[CompiledRequirement, ...]] = {
             s.name: tuple(r for r in requirements if s.name in r.sources) for s in spec.object_sources
         }
@@ -174,6 +175,12 @@ class Monitor:
         if event.source not in self._by_source:
             declared = ", ".join(s.name for s in self.spec.object_sources)
             raise EventRejected(f"unknown source '{event.source}'; the spec declares the object lists: {declared}")
+        if len(event.objects) > self._max_objects[event.source]:
+            limit = self._max_objects[event.source]
+            raise EventRejected(
+                f"the {event.source} list has {len(event.objects)} objects, more than the limit of {limit} "
+                f"(spec line {self._stale_line[event.source]}: '..., at most N objects' sets it)"
+            )
         objects = ObjectList.from_event(event, self._classes, line)
         self._last_t_ns = t_ns
         if self._first_t_ns is None:
@@ -281,6 +288,8 @@ class Monitor:
                 yield from self.feed(item, line)
             except EventRejected as error:
                 yield Rejection(line, str(error))
+            except Exception as error:  # contained: one event never ends the run
+                yield Rejection(line, f"internal error on this event, which is not evaluated: {type(error).__name__}: {error}")
 
     # evaluation ------------------------------------------------------------
     def _evaluate(self, req: CompiledRequirement, trigger_list: ObjectList, trigger: Mapping, evaluation: Evaluation) -> Verdict:

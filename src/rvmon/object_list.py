@@ -78,6 +78,7 @@ class ObjectList:
     _classes: tuple[str, ...] | None = field(default=None, repr=False)
     _zones: tuple[RegionOfInterest, list[int]] | None = field(default=None, repr=False)
     _kept: dict[float | None, Kept] = field(default_factory=dict, repr=False)
+    _attributes: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def from_event(cls, event: ObjectsEvent, classes: ClassTable, line: int | None = None) -> ObjectList:
@@ -119,8 +120,12 @@ class ObjectList:
 
     @property
     def attributes(self) -> np.ndarray:
-        """The rows as an (n, 6) matrix, for vectorised work on long lists."""
-        return np.array(self.rows, dtype=np.float64).reshape(len(self.rows), 6)
+        """The rows as an (n, 6) matrix, for vectorised work on long lists (built once, read-only)."""
+        if self._attributes is None:
+            matrix = np.array(self.rows, dtype=np.float64).reshape(len(self.rows), 6)
+            matrix.flags.writeable = False
+            self._attributes = matrix
+        return self._attributes
 
     def kept(self, floor: float | None) -> Kept:
         """Detections at or above a confidence floor (computed once per floor)."""

@@ -86,6 +86,8 @@ def replay(
                 verdicts = monitor.feed(item.event, item.line)
             except EventRejected as error:
                 item = Rejection(item.line, str(error))
+            except Exception as error:  # contained: one line never ends the run
+                item = Rejection(item.line, f"internal error on this line, which is not evaluated: {type(error).__name__}: {error}")
             else:
                 summary.accepted += 1
                 if isinstance(item.event, EgoEvent):

@@ -52,6 +52,18 @@ def units_of(dimension: Dimension) -> list[str]:
     return [name for name, (dim, _) in UNITS.items() if dim is dimension]
 
 
+def usual_unit(dimension: Dimension, value: float) -> str:
+    """The unit a bare number most likely meant: ``250`` as a time is 250 ms, ``0.5`` is 0.5 s."""
+    magnitude = abs(value)
+    if dimension is Dimension.TIME:
+        return "ms" if magnitude >= 10 else "s"
+    if dimension is Dimension.SPEED:
+        return "km/h" if magnitude > 60 else "m/s"
+    if dimension is Dimension.ANGLE:
+        return "deg" if magnitude > 3.2 else "rad"
+    return SI_UNIT[dimension]
+
+
 class UnitError(ValueError):
     """A unit that is unknown or of the wrong dimension; ``expected`` says what fits."""
 
@@ -89,7 +101,7 @@ def _quantity(dimension: Dimension) -> BeforeValidator:
         if isinstance(value, (int, float)):
             if value == 0:
                 return 0.0
-            raise ValueError(f"a {dimension.value} needs its unit: write '{value} {units_of(dimension)[0]}'")
+            raise ValueError(f"a {dimension.value} needs its unit: write '{value} {usual_unit(dimension, value)}'")
         match = _QUANTITY.match(value)
         if match is None:
             raise ValueError(f"expected a {dimension.value} with its unit, e.g. '50 {units_of(dimension)[-1]}' (got {value!r})")

@@ -56,6 +56,9 @@ class SourceDecl:
     kind: str  # "objects" | "ego"
     stale_after: Quantity
     pos: Pos
+    max_objects: float | None = None  # as written: "at most N objects"
+    max_objects_text: str | None = None
+    max_objects_pos: Pos | None = None
 
 
 @dataclass(frozen=True, slots=True)

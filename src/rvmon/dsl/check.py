@@ -90,6 +90,8 @@ _VEHICLE_RANGES = {
 }
 #: Counts ('at most N times') and priorities are whole numbers up to this.
 MAX_COUNT = 1_000_000
+#: The largest objects-per-list limit a spec may set: the matching's cost grows with its square.
+MAX_OBJECTS_LIMIT = 10_000
 _SECTION_NAMES = {
     ast.Vehicle: "vehicle",
     ast.Sources: "sources",
@@ -263,7 +265,19 @@ class _Checker:
                 continue
             seen[decl.name] = decl.pos.line
             stale = self.si(decl.stale_after, Dimension.TIME, "staleness limit")
-            source = self.node(ir.Source, decl.pos, name=decl.name, kind=decl.kind, stale_after=stale, line=decl.pos.line)
+            limit = ir.DEFAULT_MAX_OBJECTS
+            if decl.max_objects is not None:
+                if not (decl.max_objects.is_integer() and 1 <= decl.max_objects <= MAX_OBJECTS_LIMIT):
+                    self.error(
+                        f"at most {decl.max_objects_text} objects: the limit must be a whole number from 1 to {MAX_OBJECTS_LIMIT}",
+                        decl.max_objects_pos or decl.pos,
+                        f"e.g. 'at most {ir.DEFAULT_MAX_OBJECTS} objects'",
+                    )
+                    continue
+                limit = int(decl.max_objects)
+            source = self.node(
+                ir.Source, decl.pos, name=decl.name, kind=decl.kind, stale_after=stale, max_objects=limit, line=decl.pos.line
+            )
             if source is not None:
                 out.append(source)
         if "ego" not in seen:

@@ -10,6 +10,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+BOM = "\ufeff"
+
+
+def normalise(text: str) -> str:
+    """One definition of a line for every message: Python's line boundaries
+    (``\\n``, ``\\r\\n``, ``\\r``, NEL, the Unicode separators, ...) all become ``\\n``,
+    and a leading byte-order mark is dropped. The parser and every diagnostic
+    then count lines and columns the same way."""
+    text = text.removeprefix(BOM)
+    lines = text.splitlines()
+    ends_with_break = bool(lines) and len((text + "x").splitlines()) > len(lines)
+    return "\n".join(lines) + ("\n" if ends_with_break else "")
+
 
 @dataclass(frozen=True, slots=True)
 class Diagnostic:
@@ -20,8 +33,8 @@ class Diagnostic:
     expected: str | None = None
     severity: str = "error"  # or "warning"
 
-    def render(self, path: str, text: str) -> str:
-        lines = text.splitlines()
+    def render(self, path: str, text: str, lines: list[str] | None = None) -> str:
+        lines = text.split("\n") if lines is None else lines
         if self.line <= 0:  # a problem with the file as a whole
             return f"{path}: {self.severity}: {self.message}"
         head = f"{path}:{self.line}:{self.column}: {self.severity}: {self.message}"
@@ -45,4 +58,5 @@ class SpecError(Exception):
         super().__init__(self.render())
 
     def render(self) -> str:
-        return "\n".join(d.render(self.path, self.text) for d in self.diagnostics)
+        lines = self.text.split("\n")
+        return "\n".join(d.render(self.path, self.text, lines) for d in self.diagnostics)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from rvmon import ir
 from rvmon.dsl.check import check_with_warnings
-from rvmon.dsl.diagnostics import Diagnostic, SpecError
+from rvmon.dsl.diagnostics import Diagnostic, SpecError, normalise
 from rvmon.dsl.parser import parse
 
 
@@ -17,6 +17,7 @@ def parse_spec(text: str, path: str = "<spec>") -> ir.Spec:
 
 def parse_spec_with_warnings(text: str, path: str = "<spec>") -> tuple[ir.Spec, list[str]]:
     """:func:`parse_spec`, and its warnings rendered like errors (``file:line:col: warning: ...``)."""
+    text = normalise(text)
     spec, warnings = check_with_warnings(parse(text, path), text, path)
     return spec, [w.render(path, text) for w in warnings]
 

@@ -19,19 +19,21 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 
 from rvmon.dsl import ast
 from rvmon.dsl.diagnostics import Diagnostic, SpecError
+from rvmon.units import Dimension, units_of, usual_unit
 
 #: Human names for the grammar's named terminals, used in "expected ..." hints.
 _TERMINAL_NAMES = {
     "STRING": 'a quoted text such as "Model car"',
     "VERSION": "a version number such as 1.0",
     "NUMBER": "a number",
-    "UNIT": "a unit (m, cm, mm, s, ms, m/s, km/h, m/s^2, deg, rad)",
+    "QUANTITY": "a number with its unit, e.g. 0.60 m or 100 ms",
     "ASIL": "an ASIL: QM, A, B, C or D",
     "ID": "an identifier such as H-01 or SR-1",
     "NAME": "a lower-case name such as camera",
     "$END": "the end of the file",
 }
 
+_QUANTITY_PARTS = re.compile(r"(?P<number>[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?)[ \t]*(?P<unit>\S+)")
 _WORD = re.compile(r"[A-Za-z0-9_'\-./^%]+|\S")
 
 
@@ -51,9 +53,46 @@ def _pos(meta_or_token) -> ast.Pos:
     return ast.Pos(meta_or_token.line, meta_or_token.column, meta_or_token.end_line, meta_or_token.end_column)
 
 
+class _Located(Exception):
+    """A problem found while building the AST, at a token: becomes a located diagnostic."""
+
+    def __init__(self, message: str, line: int, column: int, width: int = 1, expected: str | None = None):
+        super().__init__(message)
+        self.diagnostic = Diagnostic(message, line, column, max(1, width), expected)
+
+
+_ESCAPES = '\\" \\\\ \\/ \\b \\f \\n \\r \\t \\uXXXX'
+
+
 def _string(token: Token) -> str:
-    # The STRING terminal is a JSON-compatible string literal: decode it as data.
-    return json.loads(str(token))
+    """A quoted text: JSON string syntax, decoded as data (never evaluated)."""
+    raw = str(token)
+    for k, char in enumerate(raw):
+        if char < " " or char == "\x7f":
+            raise _Located(
+                f"a text cannot contain the control character {char!r}",
+                token.line,
+                token.column + k,
+                1,
+                f"an escape such as \\t, or {_ESCAPES}",
+            )
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError as error:
+        bad = raw[error.pos : error.pos + 6]
+        raise _Located(
+            f"invalid escape in a text: {bad!r} ({error.msg.lower()})", token.line, token.column + error.pos, 2, f"one of {_ESCAPES}"
+        ) from None
+    for k, char in enumerate(value):
+        if "\ud800" <= char <= "\udfff":
+            raise _Located(
+                "a text cannot contain a lone surrogate (\\ud800-\\udfff without its pair)",
+                token.line,
+                token.column,
+                len(raw),
+                "a whole character, e.g. \\u00e9",
+            )
+    return value
 
 
 @v_args(meta=True)
@@ -68,8 +107,11 @@ class _ToAst(Transformer):
         return ast.Header(_string(name), str(version), _pos(meta))
 
     def quantity(self, meta, items):
-        number, unit = items
-        return ast.Quantity(float(number), str(unit), f"{number} {unit}", _pos(meta), _pos(unit))
+        (token,) = items
+        number, unit = _QUANTITY_PARTS.fullmatch(str(token)).group("number", "unit")
+        offset = len(str(token)) - len(unit)
+        unit_pos = ast.Pos(token.line, token.column + offset, token.line, token.column + len(str(token)))
+        return ast.Quantity(float(number), unit, f"{number} {unit}", _pos(token), unit_pos)
 
     # vehicle ---------------------------------------------------------------
     def vehicle(self, meta, items):
@@ -94,8 +136,10 @@ class _ToAst(Transformer):
         return ast.Sources(tuple(items), _pos(meta))
 
     def object_source(self, meta, items):
-        name, stale = items
-        return ast.SourceDecl(str(name), "objects", stale, _pos(meta))
+        name, stale, *limit = items
+        if not limit:
+            return ast.SourceDecl(str(name), "objects", stale, _pos(meta))
+        return ast.SourceDecl(str(name), "objects", stale, _pos(meta), float(limit[0]), str(limit[0]), _pos(limit[0]))
 
     def ego_source(self, meta, items):
         return ast.SourceDecl("ego", "ego", items[0], _pos(meta))
@@ -252,8 +296,10 @@ def parse(text: str, path: str = "<spec>") -> ast.SpecFile:
         raise SpecError(path, text, [_describe(error, text)]) from None
     try:
         return _ToAst().transform(tree)
-    except VisitError as error:  # pragma: no cover - a transformer bug, not a user error
-        raise SpecError(path, text, [Diagnostic(f"internal error while reading the spec: {error.orig_exc}", 1, 1)]) from None
+    except VisitError as error:
+        if isinstance(error.orig_exc, _Located):
+            raise SpecError(path, text, [error.orig_exc.diagnostic]) from None
+        raise  # a transformer bug: the CLI reports it as an internal error
 
 
 def _expected_words(names: set[str]) -> list[str]:
@@ -274,13 +320,13 @@ def _expected_words(names: set[str]) -> list[str]:
 def _describe(error: UnexpectedInput, text: str) -> Diagnostic:
     """Turn a lark error into a diagnostic a safety engineer can act on."""
     if isinstance(error, UnexpectedEOF):
-        lines = text.splitlines() or [""]
+        lines = text.rstrip("\n").split("\n")
         expected = _expected_words(set(error.expected))
         return Diagnostic("the spec ends too early", len(lines), len(lines[-1]) + 1, 1, ", ".join(expected))
     if isinstance(error, UnexpectedToken):
         names = set(error.expected) | set(getattr(error, "accepts", None) or ())
         if error.token.type == "$END":
-            lines = text.splitlines() or [""]
+            lines = text.rstrip("\n").split("\n")
             hint = ", ".join(_expected_words(names))
             return Diagnostic("the spec ends too early", len(lines), len(lines[-1]) + 1, 1, hint)
         start = error.token.start_pos
@@ -307,8 +353,19 @@ def _describe(error: UnexpectedInput, text: str) -> Diagnostic:
     expected = _expected_words(names)
     hint = ", ".join(expected) if expected else None
 
-    if names == {"UNIT"}:
-        return Diagnostic("missing unit: every quantity needs its unit, e.g. 0.60 m or 100 ms", line, column, width, hint)
+    if "QUANTITY" in names and re.fullmatch(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?", found):
+        dimension = _dimension_before(text, word_start)
+        suggestion = f"{found} {usual_unit(dimension, float(found))}"
+        return Diagnostic(
+            f"missing unit: {found} needs its unit, e.g. {suggestion}",
+            line,
+            column,
+            width,
+            f"a unit of {dimension.value}: {', '.join(units_of(dimension))}",
+        )
+    structural = _structure(found, {w.strip("'") for w in expected if w.startswith("'")})
+    if structural is not None:
+        return Diagnostic(structural[0], line, column, width, structural[1])
     keywords = [w.strip("'") for w in expected if w.startswith("'")]
     if found in _all_keywords():
         return Diagnostic(f"'{found}' cannot appear here", line, column, width, hint)
@@ -319,6 +376,45 @@ def _describe(error: UnexpectedInput, text: str) -> Diagnostic:
             message += f"; did you mean '{close[0]}'?"
         return Diagnostic(message, line, column, width, hint)
     return Diagnostic(f"unexpected '{found}'", line, column, width, hint)
+
+
+#: Each section's clauses: their first keywords, and an example for the message.
+_SECTIONS = {
+    "vehicle": ({"length", "width", "wheelbase", "rear", "reaction", "maximum"}, "'length 0.60 m'"),
+    "sources": ({"ego"}, "'camera object list, stale after 100 ms'"),
+    "safe zone": ({"clear", "focus"}, "'clear zone extends 0.20 m beyond the stopping distance, 0.05 m to each side'"),
+    "classes": ({"treat"}, '\'treat "car" and "vehicle" as the same class\''),
+    "hazard": ({"class", "distance", "position", "width", "height", "ignore"}, "'position may differ by at most 0.25 m'"),
+    "mode control": ({"modes", "initially", "from"}, "'from nominal to degraded when SR-2 is violated'"),
+}
+_SECTION_STARTS = {"vehicle", "sources", "safe", "classes", "hazard", "requirement", "mode"}
+
+
+def _structure(found: str, expected: set[str]) -> tuple[str, str] | None:
+    """A message about the spec's structure: a clause outside its section, or a section without clauses."""
+    for section, (clauses, example) in _SECTIONS.items():
+        if expected and expected <= clauses | {","} and found in _SECTION_STARTS:
+            return f"the {section} section ends before its first clause: it needs at least one", example
+    homes = [section for section, (clauses, _) in _SECTIONS.items() if found in clauses]
+    if homes and found not in expected:
+        where = " or ".join(f"a {h} section" for h in homes)
+        what = "a threshold" if homes == ["hazard"] else f"'{found} ...'"
+        return f"{what} belongs inside {where}, and this is not one", _SECTIONS[homes[-1]][1]
+    return None
+
+
+#: What the words before a quantity say it measures (the vehicle's and zones' lengths otherwise).
+_DIMENSION_CUES = (
+    (re.compile(r"(stale\s+after|reaction\s+time|for\s+at\s+most|more\s+than|within|\bfor)\s*$"), Dimension.TIME),
+    (re.compile(r"deceleration\s*$|acceleration\s+is\s+(above|below)\s*$"), Dimension.ACCELERATION),
+    (re.compile(r"speed\s+is\s+(above|below)\s*$"), Dimension.SPEED),
+    (re.compile(r"angle\s+is\s+(above|below)\s*$"), Dimension.ANGLE),
+)
+
+
+def _dimension_before(text: str, offset: int) -> Dimension:
+    before = text[max(0, offset - 60) : offset]
+    return next((dimension for cue, dimension in _DIMENSION_CUES if cue.search(before)), Dimension.LENGTH)
 
 
 @cache

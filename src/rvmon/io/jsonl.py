@@ -1,4 +1,10 @@
-"""JSON Lines events in, JSON Lines records out (the embedded default format)."""
+"""JSON Lines events in, JSON Lines records out (the embedded default format).
+
+Every line is accounted for: an event, a blank line, or a rejection with its
+reason. A line must be valid UTF-8 throughout (also inside keys that rvmon
+ignores) and at most :data:`MAX_LINE_BYTES` long; a longer line is rejected
+without ever being held in memory whole.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +18,19 @@ from rvmon.events import EventError, parse_event_json
 from rvmon.monitor import LocatedEvent
 from rvmon.verdict import Record, Rejection, to_json_bytes
 
+#: The longest input line (bytes): room for about 50 000 objects, far beyond the default list limit.
+MAX_LINE_BYTES = 8 * 1024 * 1024
+_CHUNK = 1024 * 1024
+
+
+class _TooLong:
+    """A line longer than the limit: only its length is kept."""
+
+    __slots__ = ("limit", "size")
+
+    def __init__(self, size: int, limit: int):
+        self.size, self.limit = size, limit
+
 
 class Blank:
     """An empty line: not an event, but counted so that every line is accounted for."""
@@ -22,25 +41,52 @@ class Blank:
         self.line = line
 
 
-def parse_lines(lines: Iterable[bytes | str]) -> Iterator[LocatedEvent | Rejection | Blank]:
+def parse_lines(lines: Iterable[bytes | str | _TooLong]) -> Iterator[LocatedEvent | Rejection | Blank]:
     """Validate JSON Lines one by one; line numbers start at 1."""
     for number, raw in enumerate(lines, start=1):
+        if raw.__class__ is _TooLong:
+            yield Rejection(number, f"the line is {raw.size} bytes long, more than the limit of {raw.limit} bytes")
+            continue
         if raw[:1] not in (b"{", "{") and not raw.strip():  # an object line is never blank
             yield Blank(number)
             continue
+        if raw.__class__ is bytes and not raw.isascii():
+            try:
+                raw.decode("utf-8")
+            except UnicodeDecodeError as error:
+                yield Rejection(number, f"the line is not valid UTF-8 (byte {error.start + 1}: {raw[error.start : error.start + 1]!r})")
+                continue
         try:
             yield LocatedEvent(number, parse_event_json(raw))
         except EventError as error:
             yield Rejection(number, str(error))
 
 
+def bounded_lines(handle: IO[bytes], limit: int = MAX_LINE_BYTES) -> Iterator[bytes | _TooLong]:
+    """The lines of a binary stream; a line longer than ``limit`` is skipped in chunks and reported by its size."""
+    while True:
+        line = handle.readline(limit + 1)
+        if not line:
+            return
+        if len(line) <= limit:  # the newline counts
+            yield line
+            continue
+        size = len(line)
+        while not line.endswith(b"\n"):
+            line = handle.readline(_CHUNK)
+            if not line:
+                break
+            size += len(line)
+        yield _TooLong(size, limit)
+
+
 def read_events(path: str | Path) -> Iterator[LocatedEvent | Rejection | Blank]:
     """Read a JSON Lines event file (``-`` for standard input), lazily, line by line."""
     if str(path) == "-":
-        yield from parse_lines(sys.stdin.buffer)
+        yield from parse_lines(bounded_lines(sys.stdin.buffer))
         return
     with open(path, "rb") as handle:
-        yield from parse_lines(handle)
+        yield from parse_lines(bounded_lines(handle))
 
 
 @contextmanager

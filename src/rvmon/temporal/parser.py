@@ -1,7 +1,13 @@
-"""Formula text -> AST, with located errors (column within the formula text)."""
+"""Formula text -> AST, with located errors (column within the formula text).
+
+A formula nests at most :data:`MAX_DEPTH` operators deep, every number in it is
+finite and every interval bound at most :data:`MAX_BOUND_NS`: past either, a
+located error, so that no formula can exhaust the stack or overflow a clock.
+"""
 
 from __future__ import annotations
 
+import math
 from functools import cache
 from importlib import resources
 
@@ -37,6 +43,12 @@ _NAMES = {
     "COMPARATOR": "a comparison (<, <=, >, >=, ==, !=)",
     "$END": "the end of the formula",
 }
+
+
+#: How deep operators may nest in one formula (the tree is checked iteratively before it is built).
+MAX_DEPTH = 100
+#: The largest finite interval bound: one day, in nanoseconds.
+MAX_BOUND_NS = 86_400 * 1_000_000_000
 
 
 class _Bound:
@@ -81,11 +93,11 @@ class _ToAst(Transformer):
 
     def compare(self, meta, items):
         signal, op, number = items
-        return ast.Compare(meta.column, str(signal), str(op), float(number))
+        return ast.Compare(meta.column, str(signal), str(op), _finite(number))
 
     def count(self, meta, items):
         interval, operand, op, number = items
-        return ast.Count(meta.column, interval, operand, str(op), float(number))
+        return ast.Count(meta.column, interval, operand, str(op), _finite(number))
 
     def atom(self, meta, items):
         return ast.Atom(meta.column, str(items[0]))
@@ -99,9 +111,13 @@ class _ToAst(Transformer):
     def quantity(self, meta, items):
         number, unit = items
         try:
-            seconds = to_si(float(number), str(unit), Dimension.TIME)
+            seconds = to_si(_finite(number), str(unit), Dimension.TIME)
         except UnitError as error:
             raise FormulaError(str(error), unit.column, error.expected) from None
+        if not abs(seconds) * 1e9 <= MAX_BOUND_NS:
+            raise FormulaError(
+                f"{number} {unit} is longer than the largest interval bound, 1 day", number.column, "at most 86400 s, or inf"
+            )
         return _Bound(round(seconds * 1e9), meta.column)
 
     def infinity(self, meta, items):
@@ -127,12 +143,31 @@ class _ToAst(Transformer):
         return interval
 
 
+def _finite(number: Token) -> float:
+    value = float(number)
+    if not math.isfinite(value):
+        raise FormulaError(f"{number} is not a finite number", number.column)
+    return value
+
+
+def _check_depth(tree, text: str) -> None:
+    """Refuse trees deeper than MAX_DEPTH, walking them without recursion."""
+    stack = [(tree, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            column = getattr(getattr(node, "meta", None), "column", 1) if not getattr(node.meta, "empty", True) else 1
+            raise FormulaError(f"the formula nests more than {MAX_DEPTH} operators deep", column, "a flatter formula", text)
+        stack.extend((child, depth + 1) for child in getattr(node, "children", ()) if hasattr(child, "children"))
+
+
 def parse_formula(text: str) -> ast.Node:
     """Parse a formula or raise :class:`FormulaError` naming the column."""
     try:
         tree = _parser().parse(text)
     except UnexpectedInput as error:
         raise _describe(error, text) from None
+    _check_depth(tree, text)
     try:
         return _ToAst().transform(tree)
     except Exception as error:  # VisitError wraps our FormulaError
