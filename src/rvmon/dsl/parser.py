@@ -83,15 +83,9 @@ def _string(token: Token) -> str:
         raise _Located(
             f"invalid escape in a text: {bad!r} ({error.msg.lower()})", token.line, token.column + error.pos, 2, f"one of {_ESCAPES}"
         ) from None
-    for k, char in enumerate(value):
-        if "\ud800" <= char <= "\udfff":
-            raise _Located(
-                "a text cannot contain a lone surrogate (\\ud800-\\udfff without its pair)",
-                token.line,
-                token.column,
-                len(raw),
-                "a whole character, e.g. \\u00e9",
-            )
+    if any("\ud800" <= char <= "\udfff" for char in value):
+        message = "a text cannot contain a lone surrogate (\\ud800-\\udfff without its pair)"
+        raise _Located(message, token.line, token.column, len(raw), "a whole character, e.g. \\u00e9")
     return value
 
 
