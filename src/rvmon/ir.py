@@ -143,7 +143,11 @@ class Spec(_Node):
         return next(s for s in self.sources if s.name == name)
 
     def hazard(self, hazard_id: str) -> Hazard:
-        return next(h for h in self.hazards if h.id == hazard_id)
+        index = self.__dict__.get("_hazard_index")
+        if index is None:  # built once: specs with thousands of hazards stay linear
+            index = {h.id: h for h in self.hazards}
+            object.__setattr__(self, "_hazard_index", index)
+        return index[hazard_id]
 
     @property
     def ego(self) -> Source:

@@ -22,7 +22,7 @@ from rvmon import ir
 from rvmon.dsl import ast
 from rvmon.dsl.diagnostics import Diagnostic, SpecError
 from rvmon.temporal import ast as fast
-from rvmon.temporal import patterns
+from rvmon.temporal import compile_formula, patterns
 from rvmon.temporal.parser import FormulaError, parse_formula
 from rvmon.temporal.tautology import is_tautology
 from rvmon.units import SI_UNIT, Dimension, UnitError, to_si
@@ -112,6 +112,13 @@ class _Checker:
     def error(self, message: str, pos: ast.Pos, expected: str | None = None) -> None:
         width = pos.end_column - pos.column if pos.end_line == pos.line else 1
         self.problems.append(Diagnostic(message, pos.line, pos.column, max(1, width), expected))
+
+    def _hazard_ids(self, hazards: list[ast.Hazard]) -> frozenset[str]:
+        """The declared hazard ids, computed once per hazard list (a set: look-ups stay O(1) in big specs)."""
+        cached = getattr(self, "_ids", None)
+        if cached is None or cached[0] is not hazards:
+            cached = self._ids = (hazards, frozenset(h.id for h in hazards))
+        return cached[1]
 
     def warn(self, message: str, pos: ast.Pos, expected: str | None = None) -> None:
         width = pos.end_column - pos.column if pos.end_line == pos.line else 1
@@ -373,7 +380,7 @@ class _Checker:
         )
 
     def requirement(self, node: ast.Requirement, hazards: list[ast.Hazard], sources: ast.Sources | None) -> ir.Requirement | None:
-        hazard_ids = {h.id for h in hazards}
+        hazard_ids = self._hazard_ids(hazards)
         object_sources = {d.name for d in sources.decls if d.kind == "objects"} if sources else set()
         ok = True
         if not node.mitigates:
@@ -429,9 +436,10 @@ class _Names:
     """What a temporal sentence or a mode transition may refer to."""
 
     def __init__(self, requirements: list[ast.Requirement], temporal: list[ast.TemporalRequirement], sources: ast.Sources | None):
-        self.core = [r.id for r in requirements]
-        self.temporal = [t.id for t in temporal]
-        self.object_sources = [d.name for d in sources.decls if d.kind == "objects"] if sources else []
+        # ordered sets (dicts): membership in O(1), the declared order for messages
+        self.core = dict.fromkeys(r.id for r in requirements)
+        self.temporal = dict.fromkeys(t.id for t in temporal)
+        self.object_sources = dict.fromkeys(d.name for d in sources.decls if d.kind == "objects") if sources else {}
 
     def signals(self) -> dict[str, str]:
         """Signal name -> 'bool' or 'number', as formulas may read them."""
@@ -455,7 +463,7 @@ _TEMPORAL_STATUSES = ("satisfied", "violated", "no_data")
 def _check_temporal(checker: _Checker, node: ast.TemporalRequirement, hazards: list[ast.Hazard], names: _Names):
     ok = True
     for ref in node.mitigates:
-        if ref.name not in {h.id for h in hazards}:
+        if ref.name not in checker._hazard_ids(hazards):
             checker.unknown("hazard", ref, [h.id for h in hazards])
             ok = False
     scope = None
@@ -500,6 +508,8 @@ def _check_temporal(checker: _Checker, node: ast.TemporalRequirement, hazards: l
             "'with points semantics'",
         )
         ok = False
+    if ok and formula is not None and not _compiles(checker, formula, node.semantics, clause.formula_pos or clause.pos):
+        ok = False
     if ok and formula is not None and is_tautology(parse_formula(formula)):
         where = clause.formula_pos if clause.kind == "formula" and clause.formula_pos else clause.pos
         checker.error(
@@ -525,6 +535,19 @@ def _check_temporal(checker: _Checker, node: ast.TemporalRequirement, hazards: l
         semantics=node.semantics,
         line=node.pos.line,
     )
+
+
+def _compiles(checker: _Checker, formula: str, semantics: str, pos: ast.Pos) -> bool:
+    """Compile the formula as :func:`rvmon.compile` will, so that a spec ``check`` accepts always compiles."""
+    try:
+        compile_formula(formula, semantics)
+    except FormulaError as error:
+        checker.error(f"the formula cannot be compiled: {error.message}", pos, error.expected)
+        return False
+    except (ValueError, OverflowError, RecursionError, MemoryError) as error:
+        checker.error(f"the formula cannot be compiled: {error}", pos)
+        return False
+    return True
 
 
 def _check_formula(checker: _Checker, text: str, pos: ast.Pos, names: _Names) -> str | None:
@@ -603,7 +626,7 @@ def _check_modes(checker: _Checker, node: ast.ModeControl, names: _Names) -> ir.
             ok = False
             continue
         held = checker.si(tr.condition.held_for, Dimension.TIME, "duration") if tr.condition.held_for else None
-        if held is not None and held != held:
+        if held is not None and (held != held or not _compiles(checker, patterns.held(status, req.name, held), "points", tr.condition.pos)):
             ok = False
             continue
         if tr.priority is not None and not (tr.priority.is_integer() and 1 <= tr.priority <= MAX_COUNT):
@@ -644,29 +667,54 @@ def _exclusive(a: ir.Transition, b: ir.Transition) -> bool:
 
 
 def _check_conflicts(checker: _Checker, node: ast.ModeControl, transitions: list[ir.Transition]) -> None:
-    for k, a in enumerate(transitions):
-        for b in transitions[k + 1 :]:
-            if a.source != b.source or _exclusive(a, b):
-                continue
-            if a.priority is not None and b.priority is not None and a.priority != b.priority:
-                continue
+    """Report each transition that can fire at once with an earlier one from the same mode (the first such).
+
+    Linear in the number of transitions: an earlier transition is remembered only
+    as the first of its kind (source, priority, requirement, status, held), and
+    only those of the same requirement can be exclusive, so each search stops
+    after a handful of steps.
+    """
+    positions = {t.pos.line: t.pos for t in node.transitions}
+    # source -> priority (None: no priority; "all": any) -> first transition of each kind, in spec order
+    firsts: dict[str | None, dict[object, dict[tuple, ir.Transition]]] = {}
+
+    def first_conflict(kinds: dict[tuple, ir.Transition], b: ir.Transition) -> ir.Transition | None:
+        return next((t for t in kinds.values() if not _exclusive(t, b)), None)
+
+    for b in transitions:
+        buckets = firsts.setdefault(b.source, {})
+        if b.priority is None:
+            found = [first_conflict(buckets.get("all", {}), b)]
+        else:
+            found = [first_conflict(buckets.get(None, {}), b), first_conflict(buckets.get(b.priority, {}), b)]
+        a = min((t for t in found if t is not None), key=lambda t: t.line, default=None)
+        if a is not None:
             where = "any mode" if a.source is None else f"'{a.source}'"
-            pos = next(t.pos for t in node.transitions if t.pos.line == b.line)
             checker.error(
                 f"the transitions on lines {a.line} and {b.line} leave {where} and can fire at once",
-                pos,
+                positions.get(b.line, node.pos),
                 "distinct priorities: '... with priority 1' (1 is tried first)",
             )
+        kind = (b.requirement, b.status, b.held_for)
+        buckets.setdefault(b.priority, {}).setdefault(kind, b)
+        buckets.setdefault("all", {}).setdefault(kind, b)
 
 
 def _check_reachable(checker: _Checker, node: ast.ModeControl, modes: list[str], initial: str, transitions: list[ir.Transition]) -> None:
+    """Every mode must be reachable from the initial one (linear: one pass over an adjacency list)."""
+    leaving: dict[str | None, list[str]] = {}
+    for tr in transitions:
+        leaving.setdefault(tr.source, []).append(tr.target)
     reached, frontier = {initial}, [initial]
+    for target in leaving.get(None, []):  # from any mode: reachable as soon as any mode is
+        if target not in reached:
+            reached.add(target)
+            frontier.append(target)
     while frontier:
-        mode = frontier.pop()
-        for tr in transitions:
-            if (tr.source is None or tr.source == mode) and tr.target not in reached:
-                reached.add(tr.target)
-                frontier.append(tr.target)
+        for target in leaving.get(frontier.pop(), []):
+            if target not in reached:
+                reached.add(target)
+                frontier.append(target)
     mentions = list(node.modes) or [
         *node.initial,
         *(ast.Ref(name, pos) for tr in node.transitions for name, pos in ((tr.source, tr.source_pos), (tr.target, tr.target_pos)) if name),
