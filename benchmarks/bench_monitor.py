@@ -125,6 +125,25 @@ def bench_size(per_list: int, n_lists: int, workdir: Path, layout: str = "scene"
     }
 
 
+def bench_worst_list(size: int = 1000) -> dict:
+    """The hostile list at the default limit: ``size`` same-class objects 1 µm apart, every pair
+    compatible, compared with itself (matching decides over size x size compatible pairs)."""
+    spec = rvmon.load_spec(SPEC)
+    crowd = [
+        {"id": f"o{k}", "class": "pedestrian", "x": 1.0 + k * 1e-6, "y": 0.0, "width": 0.3, "height": 0.9, "confidence": 0.9}
+        for k in range(size)
+    ]
+    times = []
+    for _ in range(3):
+        monitor = rvmon.compile(spec)
+        monitor.feed({"kind": "ego", "t": 0.0, "speed": 0.0, "steering_angle": 0.0})
+        monitor.feed({"kind": "objects", "source": "camera", "t": 0.01, "objects": crowd})
+        start = time.perf_counter()
+        (verdict,) = monitor.feed({"kind": "objects", "source": "lidar", "t": 0.02, "objects": crowd})
+        times.append(time.perf_counter() - start)
+    return {"size": size, "seconds": min(times), "verdict": verdict.verdict.value}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--events", type=int, default=4000, help="object-list events per drive")
@@ -141,6 +160,10 @@ def main() -> int:
                 f"{r['objects_per_list']:>12} {r['events_per_s']:>10.0f} {r['p50_us']:>8.1f} {r['p99_us']:>8.1f} "
                 f"{r['naive_events_per_s']:>11.0f} {r['ratio']:>5.1f}x {r['agree']}"
             )
+    worst = bench_worst_list()
+    print(
+        f"worst list at the default limit: {worst['size']} objects, all pairs compatible: {worst['seconds'] * 1000:.0f} ms ({worst['verdict']})"
+    )
     return 0
 
 
