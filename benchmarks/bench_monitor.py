@@ -161,9 +161,8 @@ def main() -> int:
                 f"{r['naive_events_per_s']:>11.0f} {r['ratio']:>5.1f}x {r['agree']}"
             )
     worst = bench_worst_list()
-    print(
-        f"worst list at the default limit: {worst['size']} objects, all pairs compatible: {worst['seconds'] * 1000:.0f} ms ({worst['verdict']})"
-    )
+    milliseconds = worst["seconds"] * 1000
+    print(f"worst list at the default limit: {worst['size']} objects, every pair compatible: {milliseconds:.0f} ms ({worst['verdict']})")
     return 0
 
 
