@@ -41,26 +41,49 @@ def load_located(text: str, path: str) -> tuple[Any, Marks]:
         mark = error.problem_mark or error.context_mark
         line, column = (mark.line + 1, mark.column + 1) if mark is not None else (0, 0)
         raise SpecError(path, text, [Diagnostic(f"not valid YAML: {error.problem or error.context}", line, column)]) from None
+    except yaml.reader.ReaderError as error:  # a character YAML does not allow, e.g. NUL
+        before = text[: error.position]
+        line, column = before.count("\n") + 1, error.position - (before.rfind("\n") + 1) + 1
+        message = f"not valid YAML: the character {chr(error.character)!r} is not allowed in YAML text"
+        raise SpecError(path, text, [Diagnostic(message, line, column)]) from None
+    except RecursionError:
+        raise SpecError(path, text, [Diagnostic("not valid YAML here: nested too deeply", 0, 0)]) from None
     marks: Marks = {}
     if node is None:
         return None, marks
     try:
-        return _plain(node, (), marks), marks
+        return _plain(node, (), marks, [MAX_NODES]), marks
     except NotPlainData as error:
         raise SpecError(path, text, [Diagnostic(str(error), error.mark.line + 1, error.mark.column + 1)]) from None
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        line, column = (mark.line + 1, mark.column + 1) if mark is not None else (0, 0)
+        raise SpecError(
+            path, text, [Diagnostic(f"not valid YAML data: {getattr(error, 'problem', None) or error}", line, column)]
+        ) from None
 
+
+#: At most this many values in one configuration file: aliases cannot multiply a small text into a huge one.
+MAX_NODES = 100_000
 
 #: The only tags a configuration file may carry: JSON's data types.
 PLAIN_TAGS = {f"tag:yaml.org,2002:{name}" for name in ("str", "int", "float", "bool", "null", "seq", "map")}
 
 
 class NotPlainData(ValueError):
-    def __init__(self, node: yaml.Node):
-        super().__init__(f"not plain data: the tag {node.tag} is not allowed here (only strings, numbers, booleans, null, lists, mappings)")
+    def __init__(self, node: yaml.Node, message: str | None = None):
+        super().__init__(
+            message or f"not plain data: the tag {node.tag} is not allowed here (only strings, numbers, booleans, null, lists, mappings)"
+        )
         self.mark = node.start_mark
 
 
-def _plain(node: yaml.Node, where: tuple, marks: Marks) -> Any:
+def _plain(node: yaml.Node, where: tuple, marks: Marks, budget: list[int]) -> Any:
+    budget[0] -= 1
+    if budget[0] < 0:
+        raise NotPlainData(node, f"more than {MAX_NODES} values (aliases that repeat a part count each time): not a configuration file")
+    if len(where) > 64:
+        raise NotPlainData(node, "nested more than 64 levels deep: not a configuration file")
     marks[where] = (node.start_mark.line + 1, node.start_mark.column + 1)
     if node.tag not in PLAIN_TAGS:
         raise NotPlainData(node)
@@ -69,10 +92,10 @@ def _plain(node: yaml.Node, where: tuple, marks: Marks) -> Any:
         for key_node, value_node in node.value:
             key = str(_scalar(key_node))
             marks[(*where, key, "<key>")] = (key_node.start_mark.line + 1, key_node.start_mark.column + 1)
-            out[key] = _plain(value_node, (*where, key), marks)
+            out[key] = _plain(value_node, (*where, key), marks, budget)
         return out
     if isinstance(node, yaml.SequenceNode):
-        return [_plain(item, (*where, i), marks) for i, item in enumerate(node.value)]
+        return [_plain(item, (*where, i), marks, budget) for i, item in enumerate(node.value)]
     return _scalar(node)
 
 
