@@ -98,7 +98,7 @@ def test_counts_add_up_with_blank_lines(tmp_path):
     result = run_cli("run", str(MODEL_CAR), str(events), "-o", str(tmp_path / "out.jsonl"))
     assert result.returncode == 3
     assert (
-        "5 lines: 2 accepted (1 ego, 1 object lists), 1 rejected, 2 blank; 1 verdicts: 0 consistent, 0 inconsistent, 1 no_data"
+        "5 lines: 2 accepted (1 ego, 1 object list), 1 rejected, 2 blank; 1 verdict: 0 consistent, 0 inconsistent, 1 no_data"
         in result.stderr
     )
     assert len((tmp_path / "out.jsonl").read_text().splitlines()) == 2

@@ -535,3 +535,24 @@ def test_compressed_rosbag2_directories(tmp_path, mode):
     records, summary = run_recording(path)
     assert summary.rejected == 0
     assert verdicts(records) == verdicts(run_jsonl(SCENARIOS / "ts2_pedestrian_inside_roi.jsonl"))
+
+
+def test_the_summary_says_which_reorder_window_would_have_kept_late_messages(tmp_path):
+    import re
+
+    from .test_cli import rvmon_cli
+
+    messages = outgoing("ts1_pedestrian_outside_roi")
+    lidar = [k for k, m in enumerate(messages) if m.topic == LIDAR.topic]
+    path = bag(tmp_path, _shuffled_log_times(messages, {lidar[10]: 300_000_000}))
+    from .conftest import MODEL_CAR
+
+    result = rvmon_cli("run", str(MODEL_CAR), str(path), "-o", str(tmp_path / "out.jsonl"))
+    assert result.returncode == 3
+    match = re.search(
+        r"1 message arrived too late for the reorder window \(50 ms\); a window of ([\d.]+) ms would have kept it", result.stderr
+    )
+    assert match, result.stderr
+    wider = write_binding(tmp_path, BINDING.read_text().replace("reorder window: 50 ms", f"reorder window: {float(match[1]) + 0.001} ms"))
+    again = rvmon_cli("run", str(MODEL_CAR), str(path), "--binding", str(wider), "-o", str(tmp_path / "out2.jsonl"))
+    assert again.returncode == 0 and "too late" not in again.stderr, again.stderr

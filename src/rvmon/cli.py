@@ -215,6 +215,8 @@ def _run(args) -> int:
     text = summary.render()
     if recorded and drive.unread:
         text += f"; {drive.unread} messages on other topics not read"
+    if recorded and (note := drive.ingest.reorder_note()):
+        text += f"; {note}"
     print(text, file=sys.stderr)
     return EXIT_REJECTED if summary.rejected else EXIT_OK
 
@@ -246,6 +248,8 @@ def _live(args) -> int:
     text = session.summary.render()
     if session.ignored:
         text += f"; {session.ignored} samples on other keys ignored"
+    if note := session.ingest.reorder_note():
+        text += f"; {note}"
     print(text, file=sys.stderr)
     return EXIT_REJECTED if session.summary.rejected else EXIT_OK
 

@@ -29,6 +29,18 @@ class ReorderWindow(Generic[T]):
     _arrivals: int = 0
     _newest_ns: int | None = None
     released_ns: int | None = None  # stamp of the newest released item
+    too_late: int = 0  # items refused as too late
+    needed_ns: int = 0  # the smallest window that would have kept every refused item
+
+    def note(self) -> str | None:
+        """What the summary says when items were too late, or None."""
+        if not self.too_late:
+            return None
+        return (
+            f"{self.too_late} message{'s' if self.too_late != 1 else ''} arrived too late for the reorder window "
+            f"({self.window_ns / 1e6:g} ms); a window of {self.needed_ns / 1e6:g} ms would have kept "
+            f"{'them' if self.too_late != 1 else 'it'}"
+        )
 
     def push(self, stamp_ns: int, item: T) -> list[T]:
         """Add an item; return what the window now releases (in stamp order).
@@ -37,6 +49,9 @@ class ReorderWindow(Generic[T]):
         """
         if self.released_ns is not None and stamp_ns < self.released_ns:
             late_ms = (self.released_ns - stamp_ns) / 1e6
+            self.too_late += 1
+            newest = self._newest_ns if self._newest_ns is not None else self.released_ns
+            self.needed_ns = max(self.needed_ns, max(newest, self.released_ns + self.window_ns) - stamp_ns)
             raise TooLate(
                 f"stamp {stamp_ns / 1e9} s arrived after a message stamped {late_ms:g} ms later was already released "
                 f"(reorder window {self.window_ns / 1e6:g} ms)"

@@ -60,16 +60,23 @@ class Summary:
 
     def render(self) -> str:
         v = self.to_dict()["verdicts"]
+        unit = self.unit if self.lines != 1 else self.unit.removesuffix("s")
         text = (
-            f"{self.lines} {self.unit}: {self.accepted} accepted ({self.ego_events} ego, {self.object_events} object lists), "
-            f"{self.rejected} rejected, {self.blank} blank; "
-            f"{v['total']} verdicts: {v['consistent']} consistent, {v['inconsistent']} inconsistent, {v['no_data']} no_data"
+            f"{self.lines} {unit}: {self.accepted} accepted ({self.ego_events} ego, {_count(self.object_events, 'object list')}), "
+            f"{self.rejected} rejected"
         )
+        if self.unit == "lines" or self.blank:  # recordings have no blank lines
+            text += f", {self.blank} blank"
+        text += f"; {_count(v['total'], 'verdict')}: {v['consistent']} consistent, {v['inconsistent']} inconsistent, {v['no_data']} no_data"
         if v["satisfied"] or v["violated"]:
             text += f", {v['satisfied']} satisfied, {v['violated']} violated"
         if self.mode is not None or self.mode_changes:
-            text += f"; {self.mode_changes} mode changes, final mode: {self.mode}"
+            text += f"; {_count(self.mode_changes, 'mode change')}, final mode: {self.mode}"
         return text
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
 
 
 def replay(

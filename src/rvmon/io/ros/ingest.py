@@ -178,6 +178,10 @@ class Ingest:
             return [Rejection(raw.index, f"out of order: {error}", _position(raw, part.stamp_ns))]
         return self._finish(released)
 
+    def reorder_note(self) -> str | None:
+        """The summary's note on messages the reorder window refused (which window would have kept them)."""
+        return self._window.note()
+
     def advance(self, stamp_ns: int) -> list[Item]:
         """Commit to ``stamp_ns`` (a live timer): release what is held up to it; later
         messages stamped before it are rejected as out of order."""
