@@ -260,3 +260,18 @@ def test_live_mode_control_reacts_to_a_stopped_publisher_on_timer_ticks(tmp_path
     assert [c["to"] for c in changes] == ["minimal risk"], changes
     assert changes[0]["because"]["requirement"] == "SR-3"
     assert 0.3 < changes[0]["t"] - last_lidar <= 0.3 + 0.02 + 0.03
+
+
+def test_live_with_nothing_reachable_warns_and_require_data_fails():
+    result = rvmon_cli(
+        "live", str(MODEL_CAR), "--connect", f"tcp/127.0.0.1:{_free_port()}", "--duration", "1.0", "--warn-after", "0.3", "--require-data"
+    )
+    assert result.returncode == 1, result.stderr
+    assert "warning: nothing has arrived after 0.3 s" in result.stderr
+    assert "--require-data" in result.stderr
+
+
+def test_publish_says_when_no_subscriber_matched():
+    result = rvmon_cli("publish", str(MODEL_CAR), str(DRIVE), "--listen", f"tcp/127.0.0.1:{_free_port()}", "--wait", "0.3", "--rate", "50")
+    assert result.returncode == 0, result.stderr
+    assert "warning: no subscriber matched" in result.stderr and "published 700 messages" in result.stderr

@@ -31,79 +31,125 @@ class UsageError(Exception):
     """Bad usage the user can fix; exit status 2."""
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="rvmon", description="Runtime verification of redundant AI perception.")
-    parser.add_argument("--version", action="version", version=f"rvmon {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
+_EPILOG = """\
+exit status:
+  0  success
+  1  an input could not be read (or, for campaign and selftest, a result differs from its expectation)
+  2  a bad spec, binding or campaign, or bad usage
+  3  some input lines or messages were rejected (each reported, and kept in the output)
+  70 an internal error (reported without a traceback)
 
-    check = sub.add_parser("check", help="check a spec and show what it compiles to")
-    check.add_argument("spec", type=Path)
+examples:
+  rvmon check specs/model_car.rv
+  rvmon run specs/model_car.rv specs/scenarios/ts2_pedestrian_inside_roi.jsonl -o verdicts.jsonl
+"""
+
+
+class _Help(argparse.HelpFormatter):
+    """Help texts with their defaults, where an option has one worth saying."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "(default" in text or not action.option_strings or action.default in (None, False, [], argparse.SUPPRESS):
+            return text
+        return text + " (default: %(default)s)"
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rvmon",
+        description="Runtime verification of redundant AI perception: a function monitor compiled from a safety spec.",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"rvmon {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def command(name: str, text: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".", formatter_class=_Help)
+
+    def spec_argument(p: argparse.ArgumentParser) -> None:
+        p.add_argument("spec", type=Path, help="the spec file (.rv)")
+
+    def binding_argument(p: argparse.ArgumentParser) -> None:
+        p.add_argument("-b", "--binding", type=Path, help="topic binding (default: <spec>.binding.yaml beside the spec)")
+
+    check = command("check", "check a spec and show what it compiles to")
+    spec_argument(check)
     check.add_argument("--strict", action="store_true", help="treat warnings as errors (exit 2)")
 
-    run = sub.add_parser("run", help="run a spec's monitor over a recorded drive")
-    run.add_argument("spec", type=Path)
+    run = command("run", "run a spec's monitor over a recorded drive")
+    spec_argument(run)
     run.add_argument("events", help="JSON Lines events (- for standard input), a rosbag2 directory, or an .mcap / .db3 file")
-    run.add_argument("-o", "--output", help="write verdict records here: JSON Lines, or an MCAP file for Foxglove if it ends in .mcap")
-    run.add_argument("-b", "--binding", type=Path, help="topic binding for recordings (default: <spec>.binding.yaml beside the spec)")
+    run.add_argument(
+        "-o",
+        "--output",
+        help="write verdict records here: JSON Lines, or an MCAP file for Foxglove if it ends in .mcap (default: standard output)",
+    )
+    binding_argument(run)
     run.add_argument("-q", "--quiet", action="store_true", help="do not report each rejected line on stderr")
 
-    compile_ = sub.add_parser("compile", help="write the monitor automata of a spec's temporal requirements")
-    compile_.add_argument("spec", type=Path)
+    compile_ = command("compile", "write the monitor automata of a spec's temporal requirements")
+    spec_argument(compile_)
     form = compile_.add_mutually_exclusive_group()
     form.add_argument("--dot", action="store_true", help="Graphviz DOT (the default)")
     form.add_argument("--json", action="store_true", help="a machine-readable description")
     compile_.add_argument("-o", "--output", help="write here instead of standard output")
 
-    live = sub.add_parser("live", help="monitor live ROS 2 topics over Eclipse Zenoh (rmw_zenoh)")
-    live.add_argument("spec", type=Path)
-    live.add_argument("-b", "--binding", type=Path, help="topic binding (default: <spec>.binding.yaml beside the spec)")
+    live = command("live", "monitor live ROS 2 topics over Eclipse Zenoh (rmw_zenoh)")
+    spec_argument(live)
+    binding_argument(live)
     _endpoints(live)
     live.add_argument("-o", "--output", help="also write every record here (JSON Lines)")
     live.add_argument(
         "--key-style",
         choices=["rmw_zenoh", "bridge"],
         default="rmw_zenoh",
-        help="rmw_zenoh keys (<domain>/<topic>/<type>/<hash>, the default) or zenoh-bridge-ros2dds keys (<topic>)",
+        help="rmw_zenoh keys (<domain>/<topic>/<type>/<hash>) or zenoh-bridge-ros2dds keys (<topic>)",
     )
     live.add_argument("--key-prefix", default="", help="with --key-style bridge: the bridge's namespace, if it has one")
     live.add_argument(
         "--prefix", default="rvmon", help="publish records under <prefix>/verdicts/<requirement>, <prefix>/modes, <prefix>/rejections"
     )
-    live.add_argument("--period", type=float, default=0.01, help="timer period in seconds (default 0.01)")
-    live.add_argument("--duration", type=float, help="stop after this many seconds")
+    live.add_argument("--period", type=float, default=0.01, help="timer period in seconds")
+    live.add_argument("--duration", type=float, help="stop after this many seconds (default: run until interrupted)")
     live.add_argument("--stop-after-silence", type=float, metavar="SECONDS", help="stop once nothing has arrived for this long")
     live.add_argument("--max-messages", type=int, help="stop after this many messages")
+    live.add_argument(
+        "--warn-after", type=float, default=3.0, metavar="SECONDS", help="warn on stderr when nothing has arrived after this long"
+    )
+    live.add_argument("--require-data", action="store_true", help="exit 1 when nothing at all arrived")
 
-    publish = sub.add_parser("publish", help="replay a recording onto live ROS 2 topics over Zenoh, keyed as rmw_zenoh keys them")
-    publish.add_argument("spec", type=Path)
-    publish.add_argument("recording")
-    publish.add_argument("-b", "--binding", type=Path, help="topic binding (default: <spec>.binding.yaml beside the spec)")
+    publish = command("publish", "replay a recording onto live ROS 2 topics over Zenoh, keyed as rmw_zenoh keys them")
+    spec_argument(publish)
+    publish.add_argument("recording", help="a rosbag2 directory, or an .mcap / .db3 file")
+    binding_argument(publish)
     _endpoints(publish)
-    publish.add_argument("--rate", type=float, default=1.0, help="playback speed (default 1.0: the recorded pace)")
-    publish.add_argument("--wait", type=float, default=10.0, help="seconds to wait for subscribers before publishing")
+    publish.add_argument("--rate", type=float, default=1.0, help="playback speed (1.0: the recorded pace)")
+    publish.add_argument("--wait", type=float, default=10.0, help="seconds to wait for a subscriber before publishing")
     publish.add_argument(
         "--key-style", choices=["rmw_zenoh", "bridge"], default="rmw_zenoh", help="keys as rmw_zenoh or zenoh-bridge-ros2dds make them"
     )
     publish.add_argument("--key-prefix", default="", help="with --key-style bridge: a namespace before the topic")
 
-    campaign = sub.add_parser("campaign", help="run a test campaign: scenarios x hypotheses, as the paper's Table I")
-    campaign.add_argument("campaign", type=Path)
+    campaign = command("campaign", "run a test campaign: scenarios x hypotheses, as the paper's Table I")
+    campaign.add_argument("campaign", type=Path, help="the campaign file (YAML)")
     campaign.add_argument("-o", "--output", type=Path, help="write campaign.md and campaign.json here (default: <campaign>-results)")
     campaign.add_argument("--evidence", type=Path, metavar="DIR", help="also write an evidence bundle of the campaign's runs")
 
-    evidence = sub.add_parser("evidence", help="run the monitor and write an evidence bundle an assessor can archive")
-    evidence.add_argument("spec", type=Path)
+    evidence = command("evidence", "run the monitor and write an evidence bundle an assessor can archive")
+    spec_argument(evidence)
     evidence.add_argument("inputs", nargs="+", type=Path, help="recorded drives: JSON Lines, rosbag2 directories, .mcap or .db3 files")
-    evidence.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
-    evidence.add_argument("-b", "--binding", type=Path, help="topic binding for recordings (default: <spec>.binding.yaml beside the spec)")
+    evidence.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="the bundle directory (new, or empty)")
+    binding_argument(evidence)
 
-    verify = sub.add_parser("verify", help="check an evidence bundle: every hash, the verdict chain, and a byte-for-byte re-run")
-    verify.add_argument("bundle", type=Path)
+    verify = command("verify", "check an evidence bundle: every hash, the verdict chain, and a byte-for-byte re-run")
+    verify.add_argument("bundle", type=Path, help="the bundle directory")
 
-    selftest = sub.add_parser("selftest", help="run the built-in known-answer suite against this build (tool qualification)")
+    selftest = command("selftest", "run the built-in known-answer suite against this build (tool qualification)")
     selftest.add_argument("-o", "--output", type=Path, metavar="DIR", help="write qualification.json and qualification.md here")
 
-    sub.add_parser("demo", help="run the paper's test scenarios TS 1-3 and print its Table I")
+    command("demo", "run the paper's test scenarios TS 1-3 and print its Table I")
     return parser
 
 
@@ -244,6 +290,8 @@ def _live(args) -> int:
             silence_s=args.stop_after_silence,
             max_messages=args.max_messages,
             status=sys.stderr.isatty(),
+            warn_after_s=args.warn_after,
+            warn=lambda text: print(f"rvmon: warning: {text}", file=sys.stderr, flush=True),
         )
     text = session.summary.render()
     if session.ignored:
@@ -251,6 +299,10 @@ def _live(args) -> int:
     if note := session.ingest.reorder_note():
         text += f"; {note}"
     print(text, file=sys.stderr)
+    if args.require_data and session.received == 0:
+        where = ", ".join(args.connect + args.listen)
+        print(f"rvmon: nothing arrived on the bound topics ({where}), and --require-data asks for data", file=sys.stderr)
+        return EXIT_IO
     return EXIT_REJECTED if session.summary.rejected else EXIT_OK
 
 
@@ -270,6 +322,7 @@ def _publish(args) -> int:
         wait_s=args.wait,
         key_style=args.key_style,
         key_prefix=args.key_prefix,
+        warn=lambda text: print(f"rvmon: warning: {text}", file=sys.stderr, flush=True),
     )
     print(f"published {sent} messages", file=sys.stderr)
     return EXIT_OK

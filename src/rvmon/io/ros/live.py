@@ -243,8 +243,14 @@ def run_live(
     silence_s: float | None = None,
     max_messages: int | None = None,
     status: bool = False,
+    warn_after_s: float | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> None:
-    """Subscribe, evaluate and publish until the duration, the silence limit or the message count is reached."""
+    """Subscribe, evaluate and publish until the duration, the silence limit or the message count is reached.
+
+    When nothing has arrived after ``warn_after_s``, ``warn`` says so once (what
+    was subscribed, and where), since a monitor that hears nothing only says black.
+    """
     import orjson
     import zenoh
 
@@ -276,6 +282,7 @@ def run_live(
         subscribers = [z.declare_subscriber(key, on_sample) for key in session.subscriptions()]
         started = time.monotonic()
         last_status = 0.0
+        warned = False
         while not done.wait(period_s):
             with output_lock:
                 publish(session.on_timer(time.time_ns()))
@@ -283,6 +290,13 @@ def run_live(
             if status and now - last_status > 0.1:
                 last_status = now
                 print("\r" + status_line(session)[:160].ljust(100), end="", file=sys.stderr, flush=True)
+            if not warned and warn is not None and warn_after_s is not None and session.received == 0 and now - started >= warn_after_s:
+                warned = True
+                where = ", ".join([*(f"connect {e}" for e in connect), *(f"listen {e}" for e in listen)])
+                warn(
+                    f"nothing has arrived after {warn_after_s:g} s ({where}; keys {', '.join(session.subscriptions())}): "
+                    "is the stack running, and is this the right endpoint and domain?"
+                )
             if duration_s is not None and now - started >= duration_s:
                 break
             if silence_s is not None and session.last_arrival_ns is not None and time.time_ns() - session.last_arrival_ns > silence_s * 1e9:

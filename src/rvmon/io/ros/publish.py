@@ -30,9 +30,11 @@ def publish_recording(
     wait_s: float = 10.0,
     key_style: str = "rmw_zenoh",
     key_prefix: str = "",
+    warn=None,
 ) -> int:
     """Publish every bound message once; returns how many were sent. Waits up to ``wait_s``
-    for a subscriber on every topic first, so that nothing is sent into the void."""
+    for a subscriber on every topic first, so that nothing is sent into the void; ``warn``
+    is told which topics no subscriber matched by then (their messages go out all the same)."""
     import zenoh
 
     check_against_spec(loaded, spec)
@@ -54,6 +56,9 @@ def publish_recording(
         deadline = time.monotonic() + wait_s
         while not all(p.matching_status.matching for p in publishers.values()) and time.monotonic() < deadline:
             time.sleep(0.02)
+        unmatched = [topic for topic, p in publishers.items() if not p.matching_status.matching]
+        if unmatched and warn is not None:
+            warn(f"no subscriber matched {', '.join(sorted(unmatched))} within {wait_s:g} s: publishing anyway, nobody may be listening")
         start_wall, first_log = time.monotonic(), None
         for raw in recording.messages(set(types)):
             if first_log is None:
