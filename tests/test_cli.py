@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import argparse
 import subprocess
 import sys
 from pathlib import Path
@@ -78,3 +79,22 @@ def test_version_and_usage_errors():
 def test_shipped_scenarios_are_reproducible():
     result = subprocess.run([sys.executable, str(SPECS.parent / "tools" / "make_scenarios.py"), "--check"], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+
+
+def test_the_help_explains_every_command_and_option():
+    from rvmon.cli import _parser
+
+    parser = _parser()
+    top = parser.format_help()
+    assert "exit status:" in top and "examples:" in top and "  70 an internal error" in top
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    documented = {choice.dest for choice in commands._choices_actions}
+    assert documented == set(commands.choices), "every command has a one-line description"
+    for name, sub in commands.choices.items():
+        assert sub.description, name
+        for action in sub._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            assert action.help, f"{name} {action.option_strings or action.dest} has no help"
+    live_help = commands.choices["live"].format_help()
+    assert "(default: 0.01)" in live_help and "(default: rmw_zenoh)" in live_help

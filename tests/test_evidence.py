@@ -276,3 +276,24 @@ def test_a_progress_bar_only_on_a_terminal(monkeypatch):
     with bar:
         advance(1000)
     assert bar.tasks[0].completed == 1000
+
+
+def test_a_failing_evidence_run_leaves_nothing_behind_and_can_be_retried(tmp_path):
+    from .conftest import SPECS
+    from .test_cli import rvmon_cli
+
+    out = tmp_path / "mbundle"
+    inputs = [str(SPECS / "scenarios" / "degrade_and_recover.jsonl"), str(SPECS / "recordings" / "moving_vehicle.mcap")]
+    first = rvmon_cli("evidence", str(SPECS / "model_car_modes.rv"), *inputs, "-o", str(out))
+    assert first.returncode == 2 and "recordings need a topic binding" in first.stderr, first.stderr
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if "partial" in p.name]
+    bad_binding = tmp_path / "bad.yaml"
+    bad_binding.write_text("reorder window: 50\n")
+    second = rvmon_cli("evidence", str(SPECS / "model_car_modes.rv"), *inputs, "-o", str(out), "--binding", str(bad_binding))
+    assert second.returncode == 2 and "bad.yaml:1:" in second.stderr, second.stderr
+    assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["bad.yaml"]
+    retry = rvmon_cli(
+        "evidence", str(SPECS / "model_car_modes.rv"), *inputs, "-o", str(out), "--binding", str(SPECS / "model_car.binding.yaml")
+    )
+    assert retry.returncode == 0, retry.stderr
+    assert (out / "evidence.json").is_file() and rvmon_cli("verify", str(out)).returncode == 0

@@ -352,7 +352,6 @@ def _evidence(args) -> int:
             print(f"rvmon: cannot read input: {path}: no such file", file=sys.stderr)
             return EXIT_IO
     _fresh_dir(args.output)
-    load_spec(args.spec)  # a bad spec fails before anything is written
     options = BundleOptions(
         args.spec.resolve(), [(p.name, p.resolve()) for p in args.inputs], args.binding.resolve() if args.binding else None
     )
@@ -362,13 +361,16 @@ def _evidence(args) -> int:
 
 
 def _bundle_with_progress(options, directory: Path):
-    from rvmon.evidence.bundle import write_bundle
+    from rvmon.evidence.bundle import BundleInputError, write_bundle_atomically
 
     bar, advance = _progress()
-    if bar is None:
-        return write_bundle(options, directory)
-    with bar:
-        return write_bundle(options, directory, progress=advance)
+    try:
+        if bar is None:
+            return write_bundle_atomically(options, directory)
+        with bar:
+            return write_bundle_atomically(options, directory, progress=advance)
+    except BundleInputError as error:
+        raise UsageError(str(error)) from None
 
 
 def _print_evidence(evidence: dict, directory: Path) -> None:

@@ -127,6 +127,64 @@ class _Recorder:
         return [log, self.evidence.indicators, self.evidence.sampler]
 
 
+class BundleInputError(ValueError):
+    """An input of a bundle that cannot be used; found before anything is written."""
+
+
+def with_default_binding(options: BundleOptions) -> BundleOptions:
+    """The options with the binding ``rvmon run`` would use for recordings (beside the spec)."""
+    if options.binding is None and any(is_recording(path) for _, path in options.inputs):
+        default = default_binding_path(options.spec)
+        if default.is_file():
+            return BundleOptions(options.spec, options.inputs, default, options.campaign)
+    return options
+
+
+def validate(options: BundleOptions) -> None:
+    """Everything a bundle reads, checked before anything is written: the spec, the binding, and
+    that every recording opens and binds (a located error, RecordingDamaged or BundleInputError)."""
+    from rvmon.io.ros.binding import load_binding
+    from rvmon.io.ros.drive import open_drive
+
+    spec = load_spec(options.spec)
+    for _, path in options.inputs:
+        if not path.exists():
+            raise BundleInputError(f"cannot read the input {path}: no such file")
+    recordings = [path for _, path in options.inputs if is_recording(path)]
+    if not recordings:
+        return
+    if options.binding is None:
+        raise BundleInputError(
+            f"recordings need a topic binding: none given with --binding, and {default_binding_path(options.spec)} does not exist"
+        )
+    binding = load_binding(options.binding)
+    for path in recordings:
+        open_drive(path, spec, binding)
+
+
+def write_bundle_atomically(
+    options: BundleOptions, out: Path, env: dict | None = None, progress=None
+) -> tuple[dict, CampaignResult | None]:
+    """:func:`write_bundle` into a new directory, all or nothing: the inputs are validated first, the
+    bundle is written beside ``out`` and moved there when complete; a failure leaves nothing behind."""
+    import shutil
+    import tempfile
+
+    options = with_default_binding(options)
+    validate(options)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    try:
+        result = write_bundle(options, partial, env, progress)
+        if out.exists():
+            out.rmdir()  # empty: the caller refuses a non-empty one
+        partial.rename(out)
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
+    return result
+
+
 def write_bundle(options: BundleOptions, out: Path, env: dict | None = None, progress=None) -> tuple[dict, CampaignResult | None]:
     """Run and write the bundle into ``out`` (created); returns the evidence.json content
     and, for a campaign, its result."""
@@ -135,10 +193,7 @@ def write_bundle(options: BundleOptions, out: Path, env: dict | None = None, pro
 
     env = env or environment()
     out.mkdir(parents=True, exist_ok=True)
-    if options.binding is None and any(is_recording(path) for _, path in options.inputs):
-        default = default_binding_path(options.spec)  # as rvmon run finds it
-        if default.is_file():
-            options = BundleOptions(options.spec, options.inputs, default, options.campaign)
+    options = with_default_binding(options)  # as rvmon run finds it
     spec = load_spec(options.spec)
     spec_raw = sha256_file(options.spec)
     spec_canonical = canonical_spec(spec)
