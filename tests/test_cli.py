@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import shutil
-import argparse
 import subprocess
 import sys
 from pathlib import Path
@@ -96,5 +96,5 @@ def test_the_help_explains_every_command_and_option():
             if isinstance(action, argparse._HelpAction):
                 continue
             assert action.help, f"{name} {action.option_strings or action.dest} has no help"
-    live_help = commands.choices["live"].format_help()
+    live_help = " ".join(commands.choices["live"].format_help().split())
     assert "(default: 0.01)" in live_help and "(default: rmw_zenoh)" in live_help
