@@ -11,7 +11,11 @@ from functools import cache
 from pathlib import Path
 
 import rvmon
+from rvmon.evidence.campaign import parse_campaign
 from rvmon.io.jsonl import bounded_lines, parse_lines
+from rvmon.io.ros import RecordingDamaged
+from rvmon.io.ros.binding import load_binding, parse_binding
+from rvmon.io.ros.drive import open_drive
 from rvmon.replay import Summary, replay
 from rvmon.verdict import to_json_bytes
 
@@ -57,23 +61,15 @@ def _config(parse, data: bytes) -> None:
 
 
 def binding(data: bytes) -> None:
-    from rvmon.io.ros.binding import parse_binding
-
     _config(lambda text: parse_binding(text, "fuzz.yaml"), data)
 
 
 def campaign(data: bytes) -> None:
-    from rvmon.evidence.campaign import parse_campaign
-
     _config(lambda text: parse_campaign(text, SPECS / "campaigns" / "fuzz.yaml"), data)
 
 
 def recording(data: bytes) -> None:
     """An MCAP file: its messages accounted for, or RecordingDamaged."""
-    from rvmon.io.ros import RecordingDamaged
-    from rvmon.io.ros.binding import load_binding
-    from rvmon.io.ros.drive import open_drive
-
     parsed = rvmon.load_spec(SPECS / "model_car.rv")
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "fuzz.mcap"
