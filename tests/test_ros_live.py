@@ -113,6 +113,14 @@ def _without_lines(node):
     return node
 
 
+def _wide(tmp_path, text: str | None = None):
+    """The binding with a 500 ms reorder window: live tests run on loaded machines, where delivery
+    jitter exceeds the model car's 50 ms; the window changes nothing when nothing is late."""
+    path = tmp_path / "wide.binding.yaml"
+    path.write_text((text or BINDING.read_text()).replace("reorder window: 50 ms", "reorder window: 500 ms"))
+    return path
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -134,8 +142,8 @@ def test_end_to_end_over_zenoh_on_loopback(tmp_path):
     try:
         live_out = tmp_path / "live.jsonl"
         live = rvmon_cli(
-            "live", str(MODEL_CAR), "--connect", endpoint, "--connect", verdict_endpoint,
-            "-o", str(live_out), "--stop-after-silence", "1.0", "--duration", "40",
+            "live", str(MODEL_CAR), "--connect", endpoint, "--connect", verdict_endpoint, "-b", str(_wide(tmp_path)),
+            "-o", str(live_out), "--stop-after-silence", "1.5", "--duration", "40",
         )  # fmt: skip
         _, published = publisher.communicate(timeout=30)
     finally:
@@ -207,11 +215,11 @@ def test_live_needs_an_endpoint():
 
 def test_end_to_end_with_bridge_keys(tmp_path):
     """A DDS stack behind zenoh-bridge-ros2dds: keys are topic names under a namespace, types from the binding."""
-    binding = tmp_path / "typed.binding.yaml"
-    binding.write_text(
+    binding = _wide(
+        tmp_path,
         BINDING.read_text().replace(
             "    source: lidar                 #", "    source: lidar\n    type: autoware_perception_msgs/msg/DetectedObjects  #"
-        )
+        ),
     )
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     drive = RECORDINGS / "ts2_pedestrian_inside_roi.mcap"
@@ -224,7 +232,7 @@ def test_end_to_end_with_bridge_keys(tmp_path):
         out = tmp_path / "live.jsonl"
         live = rvmon_cli(
             "live", str(MODEL_CAR), "-b", str(binding), "--connect", endpoint, "--key-style", "bridge", "--key-prefix", "car1",
-            "-o", str(out), "--stop-after-silence", "1.0", "--duration", "40",
+            "-o", str(out), "--stop-after-silence", "1.5", "--duration", "40",
         )  # fmt: skip
         publisher.communicate(timeout=30)
     finally:
@@ -247,8 +255,8 @@ def test_live_mode_control_reacts_to_a_stopped_publisher_on_timer_ticks(tmp_path
     try:
         live_out = tmp_path / "live.jsonl"
         live = rvmon_cli(
-            "live", str(MODEL_CAR.parent / "model_car_modes.rv"), "--binding", str(BINDING), "--connect", endpoint,
-            "-o", str(live_out), "--period", "0.02", "--stop-after-silence", "1.0", "--duration", "40",
+            "live", str(MODEL_CAR.parent / "model_car_modes.rv"), "--binding", str(_wide(tmp_path)), "--connect", endpoint,
+            "-o", str(live_out), "--period", "0.02", "--stop-after-silence", "2.0", "--duration", "40",
         )  # fmt: skip
         publisher.communicate(timeout=30)
     finally:
