@@ -283,3 +283,20 @@ def test_publish_says_when_no_subscriber_matched():
     result = rvmon_cli("publish", str(MODEL_CAR), str(DRIVE), "--listen", f"tcp/127.0.0.1:{_free_port()}", "--wait", "0.3", "--rate", "50")
     assert result.returncode == 0, result.stderr
     assert "warning: no subscriber matched" in result.stderr and "published 700 messages" in result.stderr
+
+
+def test_a_wide_reorder_window_is_not_taken_for_silence_at_start_up(tmp_path):
+    """The window holds the first messages for 500 ms: the monitor starts with the first released
+    input, so SR-3 (lidar silent > 300 ms) does not fire while the window fills."""
+    spec = load_spec(MODEL_CAR.parent / "model_car_modes.rv")
+    session = LiveSession(compile(spec), spec, load_binding(_wide(tmp_path)))
+    records, next_tick = [], None
+    for key, payload, log_ns in _samples():
+        while next_tick is not None and next_tick < log_ns:
+            records += session.on_timer(next_tick)
+            next_tick += 10_000_000
+        records += session.on_sample(key, payload, log_ns)
+        next_tick = next_tick or log_ns
+    records += session.close()
+    assert not [r for r in records if r.__class__.__name__ == "ModeChange"]
+    assert session.monitor.mode == "nominal"

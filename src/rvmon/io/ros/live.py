@@ -182,6 +182,10 @@ class LiveSession:
                 return self._announce(wall_ns)
             horizon = now - self.binding.reorder_window_ns
             records = list(replay(self.monitor, self.ingest.advance(horizon), self.summary))
+            if self.monitor.clock is None:
+                # The window has released nothing yet: the monitor has not started, and ticks
+                # before the first input would count the window's own delay as silence.
+                return records
             for record in self.monitor.tick_ns(horizon):
                 if isinstance(record, Verdict):
                     self.summary.verdicts[record.verdict] += 1
