@@ -91,7 +91,7 @@ _VEHICLE_RANGES = {
 #: Counts ('at most N times') and priorities are whole numbers up to this.
 MAX_COUNT = 1_000_000
 #: The largest objects-per-list limit a spec may set: the matching's cost grows with its square.
-MAX_OBJECTS_LIMIT = 10_000
+MAX_OBJECTS_LIMIT = 2_000
 _SECTION_NAMES = {
     ast.Vehicle: "vehicle",
     ast.Sources: "sources",
