@@ -172,18 +172,10 @@ def test_campaign_mutants_are_loaded_or_located(seed, edits):
 RECORDING = (SPECS / "recordings" / "ts2_pedestrian_inside_roi.mcap").read_bytes()
 
 
-@pytest.fixture(scope="module")
-def ros_setup():
-    from rvmon.io.ros.binding import load_binding
-
-    return rvmon.load_spec(MODEL_CAR), load_binding(SPECS / "model_car.binding.yaml")
-
-
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.integers(0, 2**32), st.sampled_from(["flip", "truncate", "zero"]))
-def test_damaged_recordings_give_records_or_a_damage_report(tmp_path_factory, ros_setup, seed, damage):
-    from rvmon.io.ros import RecordingDamaged
-    from rvmon.io.ros.drive import open_drive
+def test_damaged_recordings_give_records_or_a_damage_report(seed, damage):
+    from . import fuzz_targets
 
     rng = random.Random(seed)
     data = bytearray(RECORDING)
@@ -195,18 +187,7 @@ def test_damaged_recordings_give_records_or_a_damage_report(tmp_path_factory, ro
     else:
         start = rng.randrange(len(data))
         data[start : start + rng.randint(1, 4096)] = bytes(min(4096, len(data) - start))
-    path = tmp_path_factory.mktemp("fuzz") / "damaged.mcap"
-    path.write_bytes(bytes(data))
-    spec, binding = ros_setup
-    try:
-        drive = open_drive(path, spec, binding)
-        summary = Summary(unit="messages")
-        records = list(replay(rvmon.compile(spec), drive.items(), summary))
-    except (RecordingDamaged, rvmon.SpecError):
-        return
-    assert summary.lines == summary.accepted + summary.rejected + summary.blank
-    for record in records:
-        to_json_bytes(record)
+    fuzz_targets.recording(bytes(data))
 
 
 CORPUS = sorted(p for p in (SPECS.parent / "tests" / "corpus").rglob("*") if p.is_file())

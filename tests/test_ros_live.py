@@ -52,17 +52,21 @@ def _samples(path=DRIVE):
         yield publication_key(0, raw.topic, msgtype, store.hash_rihs01(msgtype)), bytes(raw.data), raw.log_ns
 
 
-def test_a_session_fed_in_arrival_order_with_timer_ticks_agrees_with_the_offline_run(tmp_path):
-    """Deterministic: arrival at log time, a tick every 10 ms of log time, no network."""
-    session = _session()
+def _in_arrival_order(session: LiveSession, samples) -> list:
+    """Deterministic: each sample arrives at its log time, a timer tick every 10 ms of log time, no network."""
     records, next_tick = [], None
-    for key, payload, log_ns in _samples():
+    for key, payload, log_ns in samples:
         while next_tick is not None and next_tick < log_ns:
             records += session.on_timer(next_tick)
             next_tick += 10_000_000
         records += session.on_sample(key, payload, log_ns)
         next_tick = next_tick or log_ns
-    records += session.close()
+    return records + session.close()
+
+
+def test_a_session_fed_in_arrival_order_with_timer_ticks_agrees_with_the_offline_run(tmp_path):
+    session = _session()
+    records = _in_arrival_order(session, _samples())
     offline = tmp_path / "offline.jsonl"
     assert rvmon_cli("run", str(MODEL_CAR), str(DRIVE), "-o", str(offline)).returncode == 0
     online = [r.to_dict() for r in records if not r.trigger.get("timer")]
@@ -290,13 +294,6 @@ def test_a_wide_reorder_window_is_not_taken_for_silence_at_start_up(tmp_path):
     input, so SR-3 (lidar silent > 300 ms) does not fire while the window fills."""
     spec = load_spec(MODEL_CAR.parent / "model_car_modes.rv")
     session = LiveSession(compile(spec), spec, load_binding(_wide(tmp_path)))
-    records, next_tick = [], None
-    for key, payload, log_ns in _samples():
-        while next_tick is not None and next_tick < log_ns:
-            records += session.on_timer(next_tick)
-            next_tick += 10_000_000
-        records += session.on_sample(key, payload, log_ns)
-        next_tick = next_tick or log_ns
-    records += session.close()
+    records = _in_arrival_order(session, _samples())
     assert not [r for r in records if r.__class__.__name__ == "ModeChange"]
     assert session.monitor.mode == "nominal"
