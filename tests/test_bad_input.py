@@ -115,4 +115,7 @@ def test_binary_garbage_is_rejected_not_fatal(tmp_path):
     events.write_bytes(b"\xff\xfe\x00garbage\n" + json.dumps(ego(0.0)).encode() + b"\n")
     result = run_cli("run", str(MODEL_CAR), str(events))
     assert result.returncode == 3
-    assert ":1: rejected: invalid JSON" in result.stderr
+    assert ":1: rejected: the line is not valid UTF-8 (byte 1: b'\\xff')" in result.stderr
+    events.write_bytes(b"garbage\x01\n" + json.dumps(ego(0.0)).encode() + b"\n")
+    result = run_cli("run", str(MODEL_CAR), str(events))
+    assert result.returncode == 3 and ":1: rejected: invalid JSON" in result.stderr
