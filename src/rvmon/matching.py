@@ -26,7 +26,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from rvmon.ir import ATTRIBUTES
 from rvmon.object_list import DISTANCE, HEIGHT, VECTORISE_FROM, WIDTH, Kept, ObjectList, X, Y
@@ -270,6 +269,8 @@ def _match(rule: MatchRule, pairs: Pairs | ArrayPairs, inside_a: set[int], insid
     scale = np.array([1 / limit if 0 < limit < _INF else 0.0 for limit in rule.limits])
     score = np.zeros((len(unique_rows), len(unique_cols)))
     score[r_index, c_index] = (inside_rows.astype(np.float64) + inside_cols) * _SCORE - diffs @ scale
+    from scipy.optimize import linear_sum_assignment  # imported on first use: 0.3 s that most commands never need
+
     r, c = linear_sum_assignment(score, maximize=True)
     keep = score[r, c] > 0
     chosen = list(zip(unique_rows[r[keep]].tolist(), unique_cols[c[keep]].tolist(), strict=True))
