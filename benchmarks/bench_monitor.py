@@ -37,7 +37,10 @@ SPEC = Path(__file__).resolve().parents[1] / "specs" / "model_car.rv"
 #: Where the inside objects stand: a staggered grid in the ROI, 0.35 m apart (a
 #: busy but physical scene: pedestrians are 0.3 m wide), or 0.1 m apart (a crowd
 #: in which every object has several compatible partners: the assignment path).
-SPACING = {"scene": 0.35, "crowd": 0.10}
+SPACING = {"scene": 0.35, "crowd": 0.10, "inside": 0.22, "inside crowd": 0.10}
+#: The share of each list inside the ROI: a quarter in the street scene; all of it in the
+#: "inside" layouts (a crowded crossing: the scene where the monitor matters most).
+INSIDE = {"scene": 0.25, "crowd": 0.25, "inside": 1.0, "inside crowd": 1.0}
 
 
 def synthetic_drive(n_lists: int, per_list: int, seed: int = 7, layout: str = "scene") -> list[dict]:
@@ -51,8 +54,11 @@ def synthetic_drive(n_lists: int, per_list: int, seed: int = 7, layout: str = "s
         events.append(
             (t, 0, {"kind": "ego", "t": t, "speed": round(float(speed), 3), "steering_angle": round(float(0.1 * np.sin(t / 3)), 3)})
         )
-    n_inside = per_list // 4
-    truth_inside = [(0.75 + spacing * (i // 3), spacing * (i % 3 - 1)) for i in range(n_inside)]
+    n_inside = int(per_list * INSIDE[layout])
+    if INSIDE[layout] < 1:
+        truth_inside = [(0.75 + spacing * (i // 3), spacing * (i % 3 - 1)) for i in range(n_inside)]
+    else:  # rows of four across the focus zone
+        truth_inside = [(1.0 + spacing * (i // 4) / 1.5, min(spacing, 0.17) * (i % 4 - 1.5)) for i in range(n_inside)]
     for source, rate, order in (("camera", 30.0, 1), ("lidar", 10.0, 2)):
         for seq in range(int(duration * rate)):
             t = round(seq / rate + 0.003 * order, 4)
@@ -149,12 +155,15 @@ def main() -> int:
     parser.add_argument("--events", type=int, default=4000, help="object-list events per drive")
     parser.add_argument("--sizes", type=int, nargs="+", default=[0, 5, 20, 50])
     parser.add_argument("--crowd", type=int, nargs="*", default=[20], help="sizes to repeat with the crowd layout")
+    parser.add_argument("--inside", type=int, nargs="*", default=[20], help="sizes to repeat with every object inside the ROI")
     args = parser.parse_args()
     print(f"rvmon {rvmon.__version__}, {os.cpu_count()} cores, {args.events} object-list events per drive")
     header = f"{'objects/list':>12} {'events/s':>10} {'p50 us':>8} {'p99 us':>8} {'naive ev/s':>11} {'ratio':>6} agree"
     print(header)
     with tempfile.TemporaryDirectory() as tmp:
-        for size, layout in [(s, "scene") for s in args.sizes] + [(s, "crowd") for s in args.crowd]:
+        runs = [(s, "scene") for s in args.sizes] + [(s, "crowd") for s in args.crowd]
+        runs += [(s, "inside") for s in args.inside] + [(s, "inside crowd") for s in args.inside]
+        for size, layout in runs:
             r = bench_size(size, args.events, Path(tmp), layout)
             print(
                 f"{r['objects_per_list']:>12} {r['events_per_s']:>10.0f} {r['p50_us']:>8.1f} {r['p99_us']:>8.1f} "

@@ -54,24 +54,12 @@ class NaiveMonitor:
         in_a = [area.intersects(shapely.Point(o["x"], o["y"])) for o in a]
         in_b = [area.intersects(shapely.Point(o["x"], o["y"])) for o in b]
         edges = {i: [j for j in range(len(b)) if (in_a[i] or in_b[j]) and self.ok(a[i], b[j])] for i in range(len(a))}
-        match_b: dict[int, int] = {}
-
-        def augment(i: int, seen: set[int]) -> bool:
-            for j in edges[i]:
-                if j not in seen:
-                    seen.add(j)
-                    if j not in match_b or augment(match_b[j], seen):
-                        match_b[j] = i
-                        return True
-            return False
-
-        # Inside camera objects first, then the rest, so inside lidar objects can still be reached.
-        for i in sorted(range(len(a)), key=lambda i: not in_a[i]):
-            augment(i, set())
-        matched_a = set(match_b.values())
-        if any(in_a[i] and i not in matched_a for i in range(len(a))):
+        # A matching that covers every inside object of both lists exists exactly when one covers
+        # the inside objects of a and one covers those of b (Mendelsohn-Dulmage): two Kuhn passes.
+        if not _covers([i for i in range(len(a)) if in_a[i]], edges):
             return "inconsistent"
-        if any(in_b[j] and j not in match_b for j in range(len(b))):
+        reverse = {j: [i for i in range(len(a)) if j in edges[i]] for j in range(len(b))}
+        if not _covers([j for j in range(len(b)) if in_b[j]], reverse):
             return "inconsistent"
         return "consistent"
 
@@ -87,3 +75,19 @@ class NaiveMonitor:
             "height": abs(p["height"] - q["height"]),
         }
         return all(diffs[k] <= v + EPS for k, v in self.limits.items())
+
+
+def _covers(rows: list[int], edges: dict[int, list[int]]) -> bool:
+    """Kuhn's augmenting paths: can every row in ``rows`` get a distinct partner?"""
+    match: dict[int, int] = {}
+
+    def augment(i: int, seen: set[int]) -> bool:
+        for j in edges[i]:
+            if j not in seen:
+                seen.add(j)
+                if j not in match or augment(match[j], seen):
+                    match[j] = i
+                    return True
+        return False
+
+    return all(augment(i, set()) for i in rows)
