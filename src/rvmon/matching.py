@@ -108,10 +108,6 @@ class Pairs:
     def disjoint(self) -> bool:
         return len(set(self.rows)) == len(set(self.cols)) == len(self.rows)
 
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        n = len(self.rows)
-        return np.asarray(self.rows, dtype=np.intp), np.asarray(self.cols, dtype=np.intp), np.asarray(self.diffs).reshape(n, 4)
-
     def of_row(self, i: int) -> dict[int, tuple]:
         if self._by_row is None:
             self._by_row = {}
@@ -145,9 +141,6 @@ class ArrayPairs:
     def disjoint(self) -> bool:
         n = len(self.rows)
         return len(np.unique(self.rows)) == n and len(np.unique(self.cols)) == n
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.rows, self.cols, self.diffs
 
     def _group(self, by: str, key: int) -> dict[int, tuple]:
         if by not in self._order:
@@ -258,23 +251,41 @@ def _match(rule: MatchRule, pairs: Pairs | ArrayPairs, inside_a: set[int], insid
         return {}, {}
     if pairs.disjoint():
         # Disjoint compatible pairs (the usual case): the only matching there is.
-        rows, cols = list(pairs.rows), list(pairs.cols)
-        rows, cols = [int(i) for i in rows], [int(j) for j in cols]
+        rows, cols = (pairs.rows.tolist(), pairs.cols.tolist()) if isinstance(pairs, ArrayPairs) else (pairs.rows, pairs.cols)
         return dict(zip(rows, cols, strict=True)), dict(zip(cols, rows, strict=True))
-    rows, cols, diffs = pairs.arrays()
-    unique_rows, r_index = np.unique(rows, return_inverse=True)
-    unique_cols, c_index = np.unique(cols, return_inverse=True)
-    inside_rows = np.isin(rows, np.fromiter(inside_a, dtype=np.intp, count=len(inside_a)))
-    inside_cols = np.isin(cols, np.fromiter(inside_b, dtype=np.intp, count=len(inside_b)))
-    scale = np.array([1 / limit if 0 < limit < _INF else 0.0 for limit in rule.limits])
-    score = np.zeros((len(unique_rows), len(unique_cols)))
-    score[r_index, c_index] = (inside_rows.astype(np.float64) + inside_cols) * _SCORE - diffs @ scale
+    scale = [1 / limit if 0 < limit < _INF else 0.0 for limit in rule.limits]
+    if isinstance(pairs, ArrayPairs):
+        unique_rows, unique_cols, score = _score_arrays(pairs, inside_a, inside_b, scale)
+    else:
+        unique_rows, unique_cols, score = _score_lists(pairs, inside_a, inside_b, scale)
     from scipy.optimize import linear_sum_assignment  # imported on first use: 0.3 s that most commands never need
 
     r, c = linear_sum_assignment(score, maximize=True)
-    keep = score[r, c] > 0
-    chosen = list(zip(unique_rows[r[keep]].tolist(), unique_cols[c[keep]].tolist(), strict=True))
+    chosen = [(unique_rows[x], unique_cols[y]) for x, y in zip(r.tolist(), c.tolist(), strict=True) if score[x, y] > 0]
     return {i: j for i, j in chosen}, {j: i for i, j in chosen}
+
+
+def _score_lists(pairs: Pairs, inside_a: set[int], inside_b: set[int], scale: list[float]) -> tuple[list, list, np.ndarray]:
+    """The assignment's score matrix, built in Python: cheaper than numpy's fixed costs for short lists."""
+    rows, cols = sorted(set(pairs.rows)), sorted(set(pairs.cols))
+    row_at = {i: k for k, i in enumerate(rows)}
+    col_at = {j: k for k, j in enumerate(cols)}
+    score = np.zeros((len(rows), len(cols)))
+    for i, j, diff in zip(pairs.rows, pairs.cols, pairs.diffs, strict=True):
+        covered = (i in inside_a) + (j in inside_b)
+        score[row_at[i], col_at[j]] = covered * _SCORE - sum(d * s for d, s in zip(diff, scale, strict=True))
+    return rows, cols, score
+
+
+def _score_arrays(pairs: ArrayPairs, inside_a: set[int], inside_b: set[int], scale: list[float]) -> tuple[list, list, np.ndarray]:
+    """The assignment's score matrix from the pair arrays of a long list."""
+    unique_rows, r_index = np.unique(pairs.rows, return_inverse=True)
+    unique_cols, c_index = np.unique(pairs.cols, return_inverse=True)
+    inside_rows = np.isin(pairs.rows, np.fromiter(inside_a, dtype=np.intp, count=len(inside_a)))
+    inside_cols = np.isin(pairs.cols, np.fromiter(inside_b, dtype=np.intp, count=len(inside_b)))
+    score = np.zeros((len(unique_rows), len(unique_cols)))
+    score[r_index, c_index] = (inside_rows.astype(np.float64) + inside_cols) * _SCORE - pairs.diffs @ np.asarray(scale)
+    return unique_rows.tolist(), unique_cols.tolist(), score
 
 
 def _nearest(row: tuple, other: Side) -> int:
