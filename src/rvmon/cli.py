@@ -88,6 +88,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     binding_argument(run)
     run.add_argument("-q", "--quiet", action="store_true", help="do not report each rejected line on stderr")
+    run.add_argument("--explain", action="store_true", help="write one plain-text line per record, saying why, instead of JSON Lines")
 
     compile_ = command("compile", "write the monitor automata of a spec's temporal requirements")
     spec_argument(compile_)
@@ -251,7 +252,13 @@ def _run(args) -> int:
         print(f"{source}:{where}: rejected: {rejection.reason}" if where is not None else f"{source}: {rejection.reason}", file=sys.stderr)
 
     records = replay(monitor, items, summary, report)
-    if args.output and str(args.output).endswith(".mcap"):
+    if args.explain:
+        from rvmon.explain import explain_all
+
+        with record_sink(args.output) as out:
+            for line in explain_all(records):
+                out.write(line.encode("utf-8") + b"\n")
+    elif args.output and str(args.output).endswith(".mcap"):
         from rvmon.io.mcap_out import write_mcap
 
         write_mcap(records, args.output, monitor, frame)

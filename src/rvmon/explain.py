@@ -1,0 +1,92 @@
+"""Records in plain words, one line each, for people reading a run (``rvmon run --explain``).
+
+Every line starts with the flag colour, the time and the requirement, then says
+why, from the record's own trace::
+
+    black 0.0040 s SR-1: no data: camera missing
+    red 0.0200 s SR-1: camera c3 (pedestrian, focus zone) has no lidar partner; nearest l1 is 0.361 m away
+        (class bicycle vs pedestrian, spec line 14; position 0.361 m > 0.25 m, spec line 16; ...)
+    mode 2.2125 s: nominal -> degraded because SR-2 is violated (inconsistent continuously from ...)
+
+The JSON Lines records stay the evidence; this is a reading aid derived from them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator, Mapping
+
+from rvmon.verdict import ModeChange, Record, Rejection, Verdict
+
+_LIMIT_NAMES = {"distance": "distance", "position": "position", "width": "width", "height": "height"}
+
+
+def explain(record: Record) -> str:
+    """One line that says what the record means."""
+    if isinstance(record, Rejection):
+        where = f"line {record.line}" if record.line is not None else "input"
+        return f"rejected {where}: {record.reason}"
+    if isinstance(record, ModeChange):
+        because = record.because
+        witness = f" ({because['witness']})" if "witness" in because else ""
+        return (
+            f"mode {record.t:.4f} s: {record.source} -> {record.target} because {because['requirement']} is {because['verdict']}{witness}"
+        )
+    return f"{record.verdict.colour} {record.t:.4f} s {record.requirement}: {_why(record)}"
+
+
+def explain_all(records: Iterable[Record]) -> Iterator[str]:
+    for record in records:
+        yield explain(record)
+
+
+def _why(verdict: Verdict) -> str:
+    trace = verdict.trace
+    value = verdict.verdict.value
+    if value in ("satisfied", "violated", "no_data") and "formula" in trace:
+        if "witness" in trace:
+            return f"{value}: {trace['witness']}"
+        if "missing" in trace:
+            return f"{value}: the formula reads the ego state, which is missing or stale"
+        if "error" in trace:
+            return f"{value}: {trace['error']}"
+        return f"{value}: {trace['formula']}"
+    if value == "no_data":
+        return "no data: " + _no_data(trace)
+    comparisons = trace.get("comparisons", ())
+    if value == "consistent":
+        inside = sum(sum(c["inside"].values()) for c in comparisons)
+        pairs = sum(len(c["matched"]) for c in comparisons)
+        if not inside:
+            return "consistent: no object inside the ROI"
+        return f"consistent: every object inside the ROI is matched ({pairs} pair{'s' if pairs != 1 else ''})"
+    reasons = [_unmatched(c, u) for c in comparisons for u in c["unmatched"]]
+    return "; ".join(reasons) if reasons else "inconsistent"
+
+
+def _no_data(trace: Mapping) -> str:
+    parts = [f"{name} missing" for name in trace.get("missing", ())]
+    for stale in trace.get("stale", ()):
+        age, limit, line = stale["age"] * 1000, stale["stale_after"] * 1000, stale["spec_line"]
+        parts.append(f"{stale['source']} stale ({age:.1f} ms old, stale after {limit:g} ms, spec line {line})")
+    if "error" in trace:
+        parts.append(trace["error"])
+    return ", ".join(parts) or "no evidence"
+
+
+def _unmatched(comparison: Mapping, lonely: Mapping) -> str:
+    other = next(s for s in comparison["sources"] if s != lonely["source"])
+    head = f"{lonely['source']} {lonely['id']} ({lonely['class']}, {lonely['zone']} zone) has no {other} partner"
+    nearest = lonely.get("nearest")
+    if nearest is None:
+        return f"{head}; {lonely['reason']}"
+    violations = nearest.get("violations", ())
+    if not violations:
+        return f"{head}; {lonely['reason']}"
+    words = []
+    for v in violations:
+        if v["attribute"] == "class":
+            words.append(f"class {v['values'][other]} vs {v['values'][lonely['source']]}, spec line {v['spec_line']}")
+        else:
+            words.append(f"{_LIMIT_NAMES[v['attribute']]} {v['difference']:.3f} m > {v['limit']:g} m, spec line {v['spec_line']}")
+    distance = nearest["difference"]["position"]
+    return f"{head}; nearest {nearest['id']} is {distance:.3f} m away ({'; '.join(words)})"

@@ -1,0 +1,42 @@
+"""``rvmon run --explain``: one plain line per record, saying why, from the record's own trace."""
+
+from __future__ import annotations
+
+import rvmon
+from rvmon.explain import explain
+
+from .conftest import SPECS, ego, obj, objects
+from .test_cli import rvmon_cli
+
+
+def test_a_red_verdict_names_the_lonely_object_its_nearest_candidate_and_each_violated_limit(monitor):
+    monitor.feed(ego(0.0))
+    monitor.feed(objects("camera", 0.01, obj("c3", 1.0, 0.0)))
+    (v,) = monitor.feed(objects("lidar", 0.02, obj("l1", 1.3, 0.2, cls="bicycle")))
+    line = explain(v)
+    assert line.startswith("red 0.0200 s SR-1: camera c3 (pedestrian, focus zone) has no lidar partner; nearest l1 is 0.361 m away (")
+    assert "class bicycle vs pedestrian, spec line 14" in line and "position 0.361 m > 0.25 m, spec line 16" in line
+
+
+def test_black_green_mode_and_rejection_lines(monitor):
+    (black,) = monitor.feed(objects("camera", 0.0))
+    assert explain(black) == "black 0.0000 s SR-1: no data: lidar missing, ego missing"
+    monitor.feed(ego(0.01))
+    (empty,) = monitor.feed(objects("lidar", 0.02, obj("l1", 2.5, 0.0)))
+    assert explain(empty) == "green 0.0200 s SR-1: consistent: no object inside the ROI"
+    monitor.feed(objects("camera", 0.03, obj("c1", 1.2, 0.0)))
+    (green,) = monitor.feed(objects("lidar", 0.04, obj("l1", 1.21, 0.0)))
+    assert explain(green) == "green 0.0400 s SR-1: consistent: every object inside the ROI is matched (1 pair)"
+    monitor.feed(objects("lidar", 0.3))
+    (stale,) = monitor.feed(objects("camera", 0.31))
+    assert explain(stale) == "black 0.3100 s SR-1: no data: ego stale (300.0 ms old, stale after 200 ms, spec line 9)"
+    assert explain(rvmon.Rejection(7, "invalid JSON: x")) == "rejected line 7: invalid JSON: x"
+
+
+def test_the_command_line_explains_a_run():
+    result = rvmon_cli("run", str(SPECS / "model_car_modes.rv"), str(SPECS / "scenarios" / "degrade_and_recover.jsonl"), "--explain")
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0] == "black 0.0040 s SR-1: no data: camera missing"
+    assert "mode 2.2125 s: nominal -> degraded because SR-2 is violated (inconsistent continuously from 2.0123 s" in result.stdout
+    assert any(line.startswith("red 2.2125 s SR-2: violated: inconsistent continuously") for line in lines)
