@@ -60,3 +60,13 @@ def test_the_summary_speaks_plain_english():
     one = '{"kind":"objects","source":"camera","t":0,"objects":[]}\n'
     result = rvmon_cli("run", str(SPECS / "model_car.rv"), "-", stdin=one)
     assert "1 line: 1 accepted (0 ego, 1 object list), 0 rejected, 0 blank; 1 verdict: 0 consistent" in result.stderr, result.stderr
+
+
+def test_the_explain_example_lines_are_real():
+    result = rvmon_cli("run", str(SPECS / "model_car_modes.rv"), str(SPECS / "scenarios" / "degrade_and_recover.jsonl"), "--explain")
+    text = (ROOT / "docs" / "formats.md").read_text()
+    block = text[text.index("rvmon run --explain") :]
+    block = block[block.index("```") + 3 : block.index("```", block.index("```") + 3)]
+    real = set(result.stdout.splitlines())
+    from_this_run = [line for line in block.strip().splitlines() if "2.2125" in line or line.startswith("black 0.0040")]
+    assert len(from_this_run) == 3 and all(line in real for line in from_this_run), from_this_run
