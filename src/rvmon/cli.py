@@ -15,7 +15,6 @@ from pathlib import Path
 from rvmon import __version__
 from rvmon.automata_export import automata_dot, automata_json
 from rvmon.compile import compile, compile_requirements
-from rvmon.demo import paper_table, render_table
 from rvmon.dsl import SpecError, load_spec
 from rvmon.dsl.loader import load_spec_with_warnings
 from rvmon.io.jsonl import read_events, record_sink, write_records
@@ -455,6 +454,8 @@ def _compile(args) -> int:
 
 
 def _demo(args) -> int:
+    from rvmon.demo import paper_table, render_table  # the campaign machinery: only the demo needs it
+
     result = paper_table()
     print(render_table(result))
     return EXIT_OK if result.passed else 1
