@@ -137,3 +137,23 @@ def test_vectorised_and_per_pair_matching_agree(monkeypatch, seed):
     vectorised = run(0)
     assert [v["verdict"] for v in per_pair] == [v["verdict"] for v in vectorised]
     assert json.dumps(per_pair) == json.dumps(vectorised)
+
+
+def test_the_two_matching_paths_agree_at_the_limits(monkeypatch):
+    """numpy's hypot puts this pair at 0.250000001 m, inside the 0.25 m limit plus its 1e-9 m
+    tolerance; Python's at 0.2500000010000001 m, just outside. Python's arithmetic is the single
+    definition: numpy only narrows, so both paths say inconsistent, with the same bytes."""
+    spec = rvmon.load_spec(MODEL_CAR)
+    camera = [obj("c1", 0.806, -0.1253)]
+    lidar = [obj("l1", 0.6797355957629752, 0.09047140849211047)]
+
+    def run(threshold: int) -> list[dict]:
+        monkeypatch.setattr(matching, "VECTORISE_PAIRS", threshold)
+        monitor = rvmon.compile(spec)
+        monitor.feed(ego(0.0))
+        monitor.feed(objects("camera", 0.01, *camera))
+        return [v.to_dict() for v in monitor.feed(objects("lidar", 0.02, *lidar))]
+
+    per_pair, vectorised = run(10**9), run(0)
+    assert [v["verdict"] for v in per_pair] == ["inconsistent"]
+    assert json.dumps(vectorised) == json.dumps(per_pair)

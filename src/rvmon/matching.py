@@ -38,6 +38,9 @@ _ZONE_LABELS = {0: "outside", **ZONE_NAMES}
 _INF = math.inf
 #: From this many candidate pairs on, compatibility is computed as numpy matrices.
 VECTORISE_PAIRS = 4096
+#: numpy's and Python's hypot may differ in the last bit: values this close to a limit or a tie
+#: are decided again with Python's arithmetic, the single definition of the check.
+_NEAR_TIE = 1e-12
 
 
 @dataclass(frozen=True, slots=True)
@@ -238,8 +241,16 @@ def _compatible_pairs_vectorised(rule: MatchRule, a: Side, b: Side, inside_a: li
     d_width = np.abs(rows_a[:, WIDTH, None] - rows_b[None, :, WIDTH])
     d_height = np.abs(rows_a[:, HEIGHT, None] - rows_b[None, :, HEIGHT])
     d_position = np.hypot(rows_a[:, X, None] - rows_b[None, :, X], rows_a[:, Y, None] - rows_b[None, :, Y])
-    relevant &= (d_distance <= limits[0] + tol) & (d_position <= limits[1] + tol)
-    relevant &= (d_width <= limits[2] + tol) & (d_height <= limits[3] + tol)
+    wide, narrow = tol + _NEAR_TIE, tol - _NEAR_TIE
+    sure = (d_distance <= limits[0] + narrow) & (d_position <= limits[1] + narrow)
+    sure &= (d_width <= limits[2] + narrow) & (d_height <= limits[3] + narrow)
+    maybe = (d_distance <= limits[0] + wide) & (d_position <= limits[1] + wide)
+    maybe &= (d_width <= limits[2] + wide) & (d_height <= limits[3] + wide)
+    borderline = relevant & maybe & ~sure
+    relevant &= sure
+    rows_a_list, rows_b_list = a.objects.rows, b.objects.rows
+    for x, y in zip(*np.nonzero(borderline), strict=True):  # within 1e-12 m of a limit: Python decides, as the short path does
+        relevant[x, y] = _within(difference(rows_a_list[kept_a[x]], rows_b_list[kept_b[y]]), limits)
     ii, jj = np.nonzero(relevant)
     diffs = np.column_stack([d_distance[ii, jj], d_position[ii, jj], d_width[ii, jj], d_height[ii, jj]])
     return ArrayPairs(kept_a[ii], kept_b[jj], diffs)
@@ -296,7 +307,9 @@ def _nearest(row: tuple, other: Side) -> int:
         return min(index, key=lambda j: (math.hypot(row[X] - rows[j][X], row[Y] - rows[j][Y]), j))
     attributes = other.objects.attributes[index]
     distances = np.hypot(row[X] - attributes[:, X], row[Y] - attributes[:, Y])
-    return index[int(np.argmin(distances))]
+    near = np.flatnonzero(distances <= distances.min() + _NEAR_TIE).tolist()  # numpy narrows, Python decides ties
+    rows = other.objects.rows
+    return min((index[k] for k in near), key=lambda j: (math.hypot(row[X] - rows[j][X], row[Y] - rows[j][Y]), j))
 
 
 def _micro(value: float) -> float:
@@ -324,9 +337,11 @@ def _unmatched(rule: MatchRule, own: Side, other: Side, k: int, compatible: dict
     other_list = other.objects
     if compatible:
         # Every candidate that satisfies the thresholds is the partner of another object.
-        m = min(compatible, key=lambda j: (compatible[j][1], j))
+        # Python's arithmetic decides and reports, so both pair paths give the same bytes.
+        exact = {j: difference(row, other_list.rows[j]) for j in compatible}
+        m = min(exact, key=lambda j: (exact[j][1], j))
         taken_by = partner_of_other.get(m)
-        entry["nearest"] = {"id": other_list.ids[m], "difference": _rounded(compatible[m]), "violations": []}
+        entry["nearest"] = {"id": other_list.ids[m], "difference": _rounded(exact[m]), "violations": []}
         entry["reason"] = "every compatible candidate is matched to another object" + (
             f" (the nearest to {obj.ids[taken_by]})" if taken_by is not None else ""
         )
