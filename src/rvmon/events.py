@@ -165,8 +165,7 @@ def seconds_to_ns(t: Decimal | float | int | str) -> int:
             ns = int((exact * _NS).to_integral_value())
         except InvalidOperation:
             raise EventError(f"t: must be a finite number of seconds (got {t!r})") from None
-    if not -MAX_ABS_T_NS <= ns <= MAX_ABS_T_NS:
-        raise EventError(_OUT_OF_RANGE.format(field="t"))
+    _check_range(ns, "t")
     return ns
 
 

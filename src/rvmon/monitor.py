@@ -182,14 +182,10 @@ class Monitor:
                 f"(spec line {self._stale_line[event.source]}: '..., at most N objects' sets it)"
             )
         objects = ObjectList.from_event(event, self._classes, line)
-        self._last_t_ns = t_ns
-        if self._first_t_ns is None:
-            self._first_t_ns = t_ns
-        latest = self._latest
-        latest[event.source] = objects
+        self._start(t_ns)
+        self._latest[event.source] = objects
         trigger = FrozenDict(source=event.source, seq=event.seq, line=line)
-        ego = self._ego
-        evaluation = Evaluation(None if ego is None else ego.event, None if ego is None else ego.roi, latest, self.safe_zone)
+        evaluation = self.snapshot()
         records: list[Verdict | ModeChange] = [self._evaluate(req, objects, trigger, evaluation) for req in self._by_source[event.source]]
         for verdict in records:
             self._verdicts[verdict.requirement] = verdict.verdict.value

@@ -96,7 +96,7 @@ class Verdict:
     is frozen on first access: a sink that only serialises it never pays for it.
     """
 
-    __slots__ = ("_frozen", "_trace", "evaluated", "requirement", "t", "t_ns", "trigger", "verdict")
+    __slots__ = ("_frozen", "_trace", "evaluated", "requirement", "t_ns", "trigger", "verdict")
 
     def __init__(
         self,
@@ -109,7 +109,6 @@ class Verdict:
         t_ns: int | None = None,
     ):
         setter = object.__setattr__
-        setter(self, "t", t)
         setter(self, "requirement", requirement)
         setter(self, "verdict", verdict)
         setter(self, "trigger", trigger if trigger.__class__ is FrozenDict else freeze(trigger))
@@ -117,6 +116,11 @@ class Verdict:
         setter(self, "_frozen", None)
         setter(self, "evaluated", evaluated)
         setter(self, "t_ns", round(t * 1e9) if t_ns is None else t_ns)
+
+    @property
+    def t(self) -> float:
+        """Seconds, for display: the double nearest to the exact instant ``t_ns``."""
+        return self.t_ns / 1e9
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"records are immutable: cannot set '{name}'")

@@ -202,7 +202,7 @@ class LiveSession:
         names = [s.name for s in self.monitor.spec.object_sources] + ["ego"]
         trace = {"missing": names, "note": "nothing received yet; t is the wall clock"}
         records: list[Record] = [
-            Verdict(wall_ns / 1e9, r.id, VerdictValue.NO_DATA, {"timer": True}, trace) for r in self.monitor.requirements
+            Verdict(wall_ns / 1e9, r.id, VerdictValue.NO_DATA, {"timer": True}, trace, None, wall_ns) for r in self.monitor.requirements
         ]
         for record in records:
             self.summary.verdicts[record.verdict] += 1
