@@ -107,18 +107,12 @@ class _Checker:
         self.path = path
         self.problems: list[Diagnostic] = []
         self.warnings: list[Diagnostic] = []
+        self.hazard_ids: frozenset[str] = frozenset()  # the declared hazards, set in check(): O(1) look-ups in big specs
 
     # helpers ---------------------------------------------------------------
     def error(self, message: str, pos: ast.Pos, expected: str | None = None) -> None:
         width = pos.end_column - pos.column if pos.end_line == pos.line else 1
         self.problems.append(Diagnostic(message, pos.line, pos.column, max(1, width), expected))
-
-    def _hazard_ids(self, hazards: list[ast.Hazard]) -> frozenset[str]:
-        """The declared hazard ids, computed once per hazard list (a set: look-ups stay O(1) in big specs)."""
-        cached = getattr(self, "_ids", None)
-        if cached is None or cached[0] is not hazards:
-            cached = self._ids = (hazards, frozenset(h.id for h in hazards))
-        return cached[1]
 
     def warn(self, message: str, pos: ast.Pos, expected: str | None = None) -> None:
         width = pos.end_column - pos.column if pos.end_line == pos.line else 1
@@ -199,6 +193,7 @@ class _Checker:
         sources = self.sources(singles[ast.Sources]) if ast.Sources in singles else ()
         safe_zone = self.safe_zone(singles[ast.SafeZone]) if ast.SafeZone in singles else None
         class_map = self.synonyms(synonyms)
+        self.hazard_ids = frozenset(h.id for h in hazards)
         checked_hazards = tuple(h for h in (self.hazard(h) for h in self.unique(hazards, [*requirements, *temporal])) if h)
         checked_requirements = tuple(r for r in (self.requirement(r, hazards, singles.get(ast.Sources)) for r in requirements) if r)
         names = _Names(requirements, temporal, singles.get(ast.Sources))
@@ -380,7 +375,7 @@ class _Checker:
         )
 
     def requirement(self, node: ast.Requirement, hazards: list[ast.Hazard], sources: ast.Sources | None) -> ir.Requirement | None:
-        hazard_ids = self._hazard_ids(hazards)
+        hazard_ids = self.hazard_ids
         object_sources = {d.name for d in sources.decls if d.kind == "objects"} if sources else set()
         ok = True
         if not node.mitigates:
@@ -463,7 +458,7 @@ _TEMPORAL_STATUSES = ("satisfied", "violated", "no_data")
 def _check_temporal(checker: _Checker, node: ast.TemporalRequirement, hazards: list[ast.Hazard], names: _Names):
     ok = True
     for ref in node.mitigates:
-        if ref.name not in checker._hazard_ids(hazards):
+        if ref.name not in checker.hazard_ids:
             checker.unknown("hazard", ref, [h.id for h in hazards])
             ok = False
     scope = None
