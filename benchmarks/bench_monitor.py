@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import rvmon
 from naive import NaiveMonitor
 from rvmon.io.jsonl import read_events, write_records
-from rvmon.replay import Summary, replay
+from rvmon.io.replay import Summary, replay
 
 SPEC = Path(__file__).resolve().parents[1] / "specs" / "model_car.rv"
 

@@ -26,12 +26,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import rvmon
 from bench_monitor import SPEC, synthetic_drive
 from rvmon.io.jsonl import read_events, write_records
+from rvmon.io.replay import Summary, replay
 from rvmon.io.ros.binding import load_binding
 from rvmon.io.ros.convert import AUTOWARE_OBJECTS, ODOMETRY, STEERING_REPORT, VISION_DETECTIONS
 from rvmon.io.ros.drive import open_drive
 from rvmon.io.ros.encode import Publisher, encode_drive, write_rosbag
 from rvmon.io.ros.types import build_typestore
-from rvmon.replay import Summary, replay
 
 BINDING = SPEC.with_name("model_car.binding.yaml")
 PUBLISHERS = {

@@ -12,8 +12,8 @@ import math
 
 import shapely
 
-from rvmon import ir
-from rvmon.safe_zone import SafeZone
+from rvmon.dsl import ir
+from rvmon.monitor.safe_zone import SafeZone
 
 EPS = 1e-9
 

@@ -13,11 +13,11 @@ from pathlib import Path
 import rvmon
 from rvmon.evidence.campaign import parse_campaign
 from rvmon.io.jsonl import bounded_lines, parse_lines
+from rvmon.io.replay import Summary, replay
 from rvmon.io.ros import RecordingDamaged
 from rvmon.io.ros.binding import load_binding, parse_binding
 from rvmon.io.ros.drive import open_drive
-from rvmon.replay import Summary, replay
-from rvmon.verdict import to_json_bytes
+from rvmon.monitor.records import to_json_bytes
 
 SPECS = Path(__file__).resolve().parents[1] / "specs"
 

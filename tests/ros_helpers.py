@@ -5,17 +5,17 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from rvmon.compile import compile
 from rvmon.dsl import load_spec
 from rvmon.io.jsonl import read_events
+from rvmon.io.replay import Summary, replay
 from rvmon.io.ros.binding import load_binding
 from rvmon.io.ros.convert import AUTOWARE_OBJECTS, ODOMETRY, STEERING_REPORT, VISION_DETECTIONS
 from rvmon.io.ros.drive import open_drive
 from rvmon.io.ros.encode import Outgoing, Publisher, encode_drive, write_rosbag
 from rvmon.io.ros.types import build_typestore
-from rvmon.monitor import LocatedEvent
-from rvmon.replay import Summary, replay
-from rvmon.verdict import Rejection, Verdict
+from rvmon.monitor.engine import compile_spec
+from rvmon.monitor.markers import LocatedEvent
+from rvmon.monitor.records import Rejection, Verdict
 
 from .conftest import MODEL_CAR, SPECS
 
@@ -59,14 +59,14 @@ def bag_with_stores(tmp_path: Path, messages: list[Outgoing], store_of, name: st
 
 def run_recording(path: Path, binding: Path = BINDING, spec: Path = MODEL_CAR) -> tuple[list, Summary]:
     parsed = load_spec(spec)
-    monitor = compile(parsed)
+    monitor = compile_spec(parsed)
     summary = Summary(unit="messages")
     drive = open_drive(path, parsed, load_binding(binding))
     return list(replay(monitor, drive.items(), summary)), summary
 
 
 def run_jsonl(path: Path, spec: Path = MODEL_CAR) -> list:
-    return list(replay(compile(load_spec(spec)), read_events(path), Summary()))
+    return list(replay(compile_spec(load_spec(spec)), read_events(path), Summary()))
 
 
 def verdicts(records: list) -> list[tuple]:

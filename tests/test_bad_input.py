@@ -9,7 +9,7 @@ import subprocess
 
 import pytest
 
-from rvmon.cli import main
+from rvmon.cli.commands import main
 
 from .conftest import MODEL_CAR, ego, obj, objects
 

@@ -82,7 +82,7 @@ def test_shipped_scenarios_are_reproducible():
 
 
 def test_the_help_explains_every_command_and_option():
-    from rvmon.cli import _parser
+    from rvmon.cli.commands import _parser
 
     parser = _parser()
     top = parser.format_help()

@@ -7,7 +7,7 @@ import re
 
 import rvmon
 from rvmon.io.jsonl import read_events
-from rvmon.replay import Summary, replay
+from rvmon.io.replay import Summary, replay
 
 from .conftest import SPECS
 from .test_cli import rvmon_cli

@@ -267,7 +267,7 @@ def test_the_gsn_fragment_follows_gsn2x_structure(bundle):
 
 
 def test_a_progress_bar_only_on_a_terminal(monkeypatch):
-    from rvmon import cli
+    from rvmon.cli import commands as cli
 
     monkeypatch.setattr(sys.stderr, "isatty", lambda: False, raising=False)
     assert cli._progress() == (None, None)

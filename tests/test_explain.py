@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import rvmon
-from rvmon.explain import explain
+from rvmon.views.explain import explain
 
 from .conftest import SPECS, ego, obj, objects
 from .test_cli import rvmon_cli

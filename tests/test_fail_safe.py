@@ -7,9 +7,9 @@ from __future__ import annotations
 import pytest
 
 import rvmon
-from rvmon.monitor import EventRejected
-from rvmon.scene import build_scene
-from rvmon.verdict import ModeChange, Verdict
+from rvmon.monitor.engine import EventRejected
+from rvmon.monitor.records import ModeChange, Verdict
+from rvmon.views.scene import build_scene
 
 from .conftest import SPECS, ego, obj, objects
 
@@ -93,7 +93,7 @@ def test_an_ego_state_without_a_finite_roi_is_no_data_with_the_reason(monitor, s
 
 
 def test_the_safe_zone_itself_refuses_non_finite_geometry(monitor):
-    with pytest.raises(rvmon.safe_zone.RoiError, match="stopping distance is inf"):
+    with pytest.raises(rvmon.monitor.safe_zone.RoiError, match="stopping distance is inf"):
         monitor.safe_zone.region(1e200, 0.0)
 
 
@@ -139,7 +139,7 @@ def test_json_lines_t_is_read_by_its_digits(tmp_path):
         '{"kind":"objects","source":"camera","t":1714000000.357,"objects":[]}',
         '{"kind":"objects","source":"camera","t_ns":1714000000356999999,"objects":[]}',
     ]
-    events = [rvmon.events.parse_event_json(line) for line in lines]
+    events = [rvmon.monitor.events.parse_event_json(line) for line in lines]
     assert events[1].t_ns == 1_714_000_000_107_000_000 and events[3].t_ns - events[1].t_ns == 250_000_000
     monitor = rvmon.compile(rvmon.load_spec(SPECS / "model_car.rv"))
     verdicts = [r for e in events[:4] for r in monitor.feed(e)]
@@ -150,8 +150,8 @@ def test_json_lines_t_is_read_by_its_digits(tmp_path):
 
 def test_t_and_t_ns_must_agree():
     with pytest.raises(rvmon.EventError, match="disagree"):
-        rvmon.events.parse_event_json('{"kind":"ego","t":1.0,"t_ns":1000002000,"speed":0,"steering_angle":0}')
-    both = rvmon.events.parse_event_json('{"kind":"ego","t":1.0,"t_ns":1000000999,"speed":0,"steering_angle":0}')
+        rvmon.monitor.events.parse_event_json('{"kind":"ego","t":1.0,"t_ns":1000002000,"speed":0,"steering_angle":0}')
+    both = rvmon.monitor.events.parse_event_json('{"kind":"ego","t":1.0,"t_ns":1000000999,"speed":0,"steering_angle":0}')
     assert both.t_ns == 1_000_000_999
 
 
@@ -195,7 +195,7 @@ def test_an_explicit_id_equal_to_an_automatic_one_is_rejected(monitor):
 # --- time in ROS 2 recordings and live ------------------------------------------------------
 def _epoch_events(gap_ns: int) -> list:
     """The boundary drive with an ego state every 20 ms (the ROS ego state is assembled from two topics)."""
-    from rvmon.events import EgoEvent, parse_event
+    from rvmon.monitor.events import EgoEvent, parse_event
 
     lidar = EPOCH + 107_000_000
     lines = [parse_event(e) for e in _boundary_lines(lidar, lidar + gap_ns, exact_decimal=False)]

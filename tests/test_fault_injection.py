@@ -10,8 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import rvmon
-from rvmon import selftest
-from rvmon.faults import FAULTS, Fault, inject
+from rvmon.evidence import selftest
+from rvmon.evidence.faults import FAULTS, Fault, inject
 
 from . import oracle
 from .conftest import MODEL_CAR, SPECS
@@ -66,7 +66,7 @@ def test_inject_leaves_its_input_alone_and_refuses_unknown_faults():
 
 def test_a_monitor_that_ignored_staleness_would_be_caught(monkeypatch):
     """The campaign can fail: with staleness off, dropped lists would be green."""
-    monkeypatch.setattr(rvmon.ir.Source, "stale_after_ns", property(lambda self: 10**15))
+    monkeypatch.setattr(rvmon.dsl.ir.Source, "stale_after_ns", property(lambda self: 10**15))
     spec = rvmon.load_spec(MODEL_CAR)
     name, scenario, fault, _ = selftest.FAULT_CASES[0]
     actual = selftest.line_outcomes(spec, selftest.faulty_lines(scenario, fault))

@@ -16,9 +16,9 @@ from hypothesis import strategies as st
 import rvmon
 from rvmon.evidence.campaign import parse_campaign
 from rvmon.io.jsonl import parse_lines
+from rvmon.io.replay import Summary, replay
 from rvmon.io.ros.binding import parse_binding
-from rvmon.replay import Summary, replay
-from rvmon.verdict import to_json_bytes
+from rvmon.monitor.records import to_json_bytes
 
 from .conftest import MODEL_CAR, SPECS
 

@@ -8,7 +8,7 @@ import time
 import pytest
 
 import rvmon
-from rvmon import matching
+from rvmon.monitor import matching
 
 from .conftest import MODEL_CAR, ego, obj, objects
 from .test_cli import rvmon_cli
@@ -59,21 +59,21 @@ def test_an_overlong_line_is_rejected_without_being_held(tmp_path, monkeypatch):
     drive.write_text(GOOD_EGO + "\n" + '{"kind":"objects","pad":"' + "x" * 5000 + '"}\n' + GOOD_LIST + "\n")
     lines = list(jsonl.parse_lines(jsonl.bounded_lines(drive.open("rb"), limit=1000)))
     assert isinstance(lines[1], rvmon.Rejection) and "more than the limit of 1000 bytes" in lines[1].reason
-    assert isinstance(lines[2], rvmon.monitor.LocatedEvent)
+    assert isinstance(lines[2], rvmon.LocatedEvent)
 
 
 def test_an_internal_error_on_one_event_is_contained(monitor, monkeypatch):
     from rvmon.io.jsonl import parse_lines
-    from rvmon.replay import Summary, replay
+    from rvmon.io.replay import Summary, replay
 
-    real = rvmon.object_list.ObjectList.from_event
+    real = rvmon.monitor.objects.ObjectList.from_event
 
     def flaky(event, classes, line=None):
         if event.t_ns == 10_000_000:
             raise ZeroDivisionError("boom")
         return real(event, classes, line)
 
-    monkeypatch.setattr(rvmon.object_list.ObjectList, "from_event", staticmethod(flaky))
+    monkeypatch.setattr(rvmon.monitor.objects.ObjectList, "from_event", staticmethod(flaky))
     lines = [GOOD_EGO, GOOD_LIST, json.dumps(objects("lidar", 0.02, obj("l1", 1.2, 0.0)))]
     summary = Summary()
     records = list(replay(monitor, parse_lines(lines), summary))

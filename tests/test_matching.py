@@ -147,7 +147,7 @@ def test_three_sources_are_compared_pairwise(model_car_text):
 
 def test_long_lists_take_the_vectorised_zone_path(monitor):
     # 100 objects per list (beyond VECTORISE_FROM): the same verdicts as for the short lists
-    from rvmon.object_list import VECTORISE_FROM
+    from rvmon.monitor.objects import VECTORISE_FROM
 
     far = [obj(f"f{i}", 5.0 + 0.1 * i, -3.0 + 0.05 * i, cls="car") for i in range(99)]
     assert len(far) + 1 > VECTORISE_FROM

@@ -8,7 +8,7 @@ import pytest
 
 import rvmon
 import rvmon.temporal
-from rvmon.verdict import ModeChange
+from rvmon.monitor.records import ModeChange
 
 from .conftest import SPECS, ego, obj, objects
 
@@ -124,7 +124,7 @@ def test_formula_escape_errors_point_into_the_string(model_car_text, formula, to
 
 
 def test_compile_writes_dot_and_json(tmp_path, capsys):
-    from rvmon.cli import main
+    from rvmon.cli.commands import main
 
     assert main(["compile", str(MODES_SPEC), "--json", "-o", str(tmp_path / "a.json")]) == 0
     data = json.loads((tmp_path / "a.json").read_text())
@@ -138,7 +138,7 @@ def test_compile_writes_dot_and_json(tmp_path, capsys):
 
 
 def test_check_prints_the_formula_of_each_sentence(capsys):
-    from rvmon.cli import main
+    from rvmon.cli.commands import main
 
     assert main(["check", str(MODES_SPEC)]) == 0
     out = capsys.readouterr().out

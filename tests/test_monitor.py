@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 import rvmon
-from rvmon import matching
+from rvmon.monitor import matching
 
 from .conftest import ego, obj, objects
 
@@ -69,7 +69,7 @@ def test_internal_error_gives_no_data(monitor, monkeypatch):
     def broken(*args, **kwargs):
         raise RuntimeError("boom")
 
-    monkeypatch.setattr("rvmon.monitor.compare", broken)
+    monkeypatch.setattr("rvmon.monitor.engine.compare", broken)
     monitor.feed(ego(0.0))
     monitor.feed(objects("camera", 0.0))
     (v,) = monitor.feed(objects("lidar", 0.01))

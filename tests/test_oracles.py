@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rvmon
-from rvmon.safe_zone import CLEAR, FOCUS, OUTSIDE, SafeZone
+from rvmon.monitor.safe_zone import CLEAR, FOCUS, OUTSIDE, SafeZone
 
 from .conftest import MODEL_CAR, ego, objects
 

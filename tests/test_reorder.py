@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rvmon.reorder import ReorderWindow, TooLate
+from rvmon.io.reorder import ReorderWindow, TooLate
 
 
 def test_releases_in_stamp_order_once_the_window_has_passed():

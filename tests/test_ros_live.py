@@ -13,13 +13,13 @@ import subprocess
 
 import pytest
 
-from rvmon.compile import compile
 from rvmon.dsl import SpecError, load_spec
 from rvmon.io.ros.binding import load_binding
 from rvmon.io.ros.live import LiveSession, demangle, mangle, parse_key, publication_key, topic_key
 from rvmon.io.ros.recording import open_recording
 from rvmon.io.ros.types import build_typestore
-from rvmon.verdict import Verdict
+from rvmon.monitor.engine import compile_spec
+from rvmon.monitor.records import Verdict
 
 from .conftest import MODEL_CAR
 from .ros_helpers import BINDING, RECORDINGS, json_lines
@@ -40,7 +40,7 @@ def test_keys_follow_rmw_zenoh():
 
 def _session() -> LiveSession:
     spec = load_spec(MODEL_CAR)
-    return LiveSession(compile(spec), spec, load_binding(BINDING))
+    return LiveSession(compile_spec(spec), spec, load_binding(BINDING))
 
 
 def _samples(path=DRIVE):
@@ -181,7 +181,7 @@ def test_bridge_keys_are_topic_names_and_need_typed_bindings(tmp_path):
     )
     typed = tmp_path / "typed.yaml"
     typed.write_text(text)
-    session = LiveSession(compile(spec), spec, load_binding(typed), key_style="bridge", key_prefix="car1")
+    session = LiveSession(compile_spec(spec), spec, load_binding(typed), key_style="bridge", key_prefix="car1")
     assert "car1/perception/lidar/objects" in session.subscriptions()
     samples = list(_samples(RECORDINGS / "ts2_pedestrian_inside_roi.mcap"))
     records = []
@@ -191,7 +191,7 @@ def test_bridge_keys_are_topic_names_and_need_typed_bindings(tmp_path):
     assert session.summary.lines == 700 and session.summary.rejected == 0
     assert {r.verdict.value for r in records if isinstance(r, Verdict)} == {"inconsistent", "no_data"}
     with pytest.raises(SpecError, match="needs 'type:' with bridge keys"):
-        LiveSession(compile(spec), spec, load_binding(BINDING), key_style="bridge")
+        LiveSession(compile_spec(spec), spec, load_binding(BINDING), key_style="bridge")
 
 
 def test_an_unknown_live_type_is_named_before_any_work(tmp_path):
@@ -199,7 +199,7 @@ def test_an_unknown_live_type_is_named_before_any_work(tmp_path):
     path = tmp_path / "b.yaml"
     path.write_text(BINDING.read_text().replace("type: vision_msgs/msg/Detection3DArray", "type: my_msgs/msg/Blobs"))
     with pytest.raises(SpecError) as caught:
-        LiveSession(compile(spec), spec, load_binding(path))
+        LiveSession(compile_spec(spec), spec, load_binding(path))
     assert "b.yaml:7:3: error: unknown message type my_msgs/msg/Blobs on /perception/camera/detections" in caught.value.render()
 
 
@@ -293,7 +293,7 @@ def test_a_wide_reorder_window_is_not_taken_for_silence_at_start_up(tmp_path):
     """The window holds the first messages for 500 ms: the monitor starts with the first released
     input, so SR-3 (lidar silent > 300 ms) does not fire while the window fills."""
     spec = load_spec(MODEL_CAR.parent / "model_car_modes.rv")
-    session = LiveSession(compile(spec), spec, load_binding(_wide(tmp_path)))
+    session = LiveSession(compile_spec(spec), spec, load_binding(_wide(tmp_path)))
     records = _in_arrival_order(session, _samples())
     assert not [r for r in records if r.__class__.__name__ == "ModeChange"]
     assert session.monitor.mode == "nominal"

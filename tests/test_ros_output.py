@@ -102,7 +102,7 @@ def test_a_buffered_mcap_sink_draws_each_verdicts_own_lists(tmp_path):
     import rvmon
     from rvmon.io.jsonl import read_events
     from rvmon.io.mcap_out import write_mcap
-    from rvmon.replay import Summary, replay
+    from rvmon.io.replay import Summary, replay
 
     monitor = rvmon.compile(rvmon.load_spec(MODEL_CAR))
     records = list(replay(monitor, read_events(SPECS / "scenarios" / "ts3_traffic_light_inside_roi.jsonl"), Summary()))

@@ -12,12 +12,12 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from rvmon.dsl import SpecError
-from rvmon.events import DetectedObject, ObjectsEvent
 from rvmon.io.ros.binding import parse_binding
 from rvmon.io.ros.convert import AUTOWARE_OBJECTS, VISION_DETECTIONS, decoder_for
 from rvmon.io.ros.encode import Outgoing, autoware_objects, vision_detections
 from rvmon.io.ros.types import build_typestore
-from rvmon.verdict import Verdict
+from rvmon.monitor.events import DetectedObject, ObjectsEvent
+from rvmon.monitor.records import Verdict
 
 from .ros_helpers import (
     BINDING,

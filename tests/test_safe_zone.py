@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from rvmon.safe_zone import CLEAR, FOCUS, OUTSIDE, SafeZone
+from rvmon.monitor.safe_zone import CLEAR, FOCUS, OUTSIDE, SafeZone
 
 
 @pytest.fixture

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import json
 
-from rvmon import selftest
-from rvmon.matching import MatchRule
+from rvmon.evidence import selftest
+from rvmon.monitor.matching import MatchRule
 
 from .test_cli import rvmon_cli
 

@@ -7,7 +7,7 @@ import pytest
 
 import rvmon
 from rvmon.dsl.loader import parse_spec_with_warnings
-from rvmon.events import parse_event
+from rvmon.monitor.events import parse_event
 
 from .conftest import MODEL_CAR, SPECS, ego, obj, objects
 from .test_cli import rvmon_cli

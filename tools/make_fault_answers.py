@@ -19,7 +19,7 @@ sys.path.insert(0, str(ROOT))
 
 from tests.oracle import outcomes  # noqa: E402
 
-from rvmon.selftest import FAULT_CASES, faulty_lines  # noqa: E402
+from rvmon.evidence.selftest import FAULT_CASES, faulty_lines  # noqa: E402
 
 
 def answers() -> str:

@@ -25,7 +25,7 @@ from rvmon.io.ros.convert import AUTOWARE_OBJECTS, ODOMETRY, STEERING_REPORT, VI
 from rvmon.io.ros.encode import Outgoing, Publisher, encode_drive, write_rosbag
 from rvmon.io.ros.recording import open_recording
 from rvmon.io.ros.types import build_typestore
-from rvmon.monitor import LocatedEvent
+from rvmon.monitor.markers import LocatedEvent
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "specs" / "scenarios"

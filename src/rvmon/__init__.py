@@ -1,25 +1,59 @@
 """rvmon: runtime verification of redundant AI perception (the dependability cage's function monitor).
 
-The pipeline: spec text -> AST -> checked IR -> compiled :class:`Monitor` ->
-verdict records -> sinks. The public API::
+The pipeline: spec text -> AST -> checked IR (:mod:`rvmon.dsl`) -> plan and
+engines (:mod:`rvmon.monitor`) -> records -> sinks (:mod:`rvmon.io`,
+:mod:`rvmon.evidence`, :mod:`rvmon.views`). The public API::
 
     spec = rvmon.load_spec("specs/model_car.rv")
     monitor = rvmon.compile(spec)
     for record in monitor.run(rvmon.read_events("drive.jsonl")):
         ...
+
+The facade is lazy: ``import rvmon`` loads nothing but the version, and each
+name below is imported on first use, so ``rvmon check`` never pays for numpy,
+shapely or scipy.
 """
 
-from rvmon.compile import compile
-from rvmon.dsl import Diagnostic, SpecError, load_spec, parse_spec
-from rvmon.events import DetectedObject, EgoEvent, EventError, ObjectsEvent, parse_event
-from rvmon.io.jsonl import Blank, read_events
-from rvmon.monitor import EventRejected, LocatedEvent, Monitor
-from rvmon.replay import Summary, replay
-from rvmon.verdict import Record, Rejection, Verdict, VerdictValue, to_json
+from __future__ import annotations
 
-__version__ = "0.1.0"
+import importlib
+from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING, Any
+
+try:
+    __version__ = version("rvmon")
+except PackageNotFoundError:  # a source tree on sys.path without an install
+    __version__ = "0.0.0+unknown"
+
+#: Public name -> (module, attribute) it is imported from on first use.
+_EXPORTS = {
+    "Absorbed": ("rvmon.monitor.markers", "Absorbed"),
+    "Blank": ("rvmon.monitor.markers", "Blank"),
+    "DetectedObject": ("rvmon.monitor.events", "DetectedObject"),
+    "Diagnostic": ("rvmon.diagnostics", "Diagnostic"),
+    "EgoEvent": ("rvmon.monitor.events", "EgoEvent"),
+    "EventError": ("rvmon.monitor.events", "EventError"),
+    "EventRejected": ("rvmon.monitor.engine", "EventRejected"),
+    "LocatedEvent": ("rvmon.monitor.markers", "LocatedEvent"),
+    "Monitor": ("rvmon.monitor.engine", "Monitor"),
+    "ObjectsEvent": ("rvmon.monitor.events", "ObjectsEvent"),
+    "Record": ("rvmon.monitor.records", "Record"),
+    "Rejection": ("rvmon.monitor.records", "Rejection"),
+    "SpecError": ("rvmon.diagnostics", "SpecError"),
+    "Summary": ("rvmon.io.replay", "Summary"),
+    "Verdict": ("rvmon.monitor.records", "Verdict"),
+    "VerdictValue": ("rvmon.monitor.records", "VerdictValue"),
+    "compile": ("rvmon.monitor.engine", "compile_spec"),
+    "load_spec": ("rvmon.dsl.loader", "load_spec"),
+    "parse_event": ("rvmon.monitor.events", "parse_event"),
+    "parse_spec": ("rvmon.dsl.loader", "parse_spec"),
+    "read_events": ("rvmon.io.jsonl", "read_events"),
+    "replay": ("rvmon.io.replay", "replay"),
+    "to_json": ("rvmon.monitor.records", "to_json"),
+}
 
 __all__ = [
+    "Absorbed",
     "Blank",
     "DetectedObject",
     "Diagnostic",
@@ -44,3 +78,29 @@ __all__ = [
     "replay",
     "to_json",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module, attribute = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module 'rvmon' has no attribute '{name}'") from None
+    value = getattr(importlib.import_module(module), attribute)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__
+
+
+if TYPE_CHECKING:
+    from rvmon.diagnostics import Diagnostic, SpecError
+    from rvmon.dsl.loader import load_spec, parse_spec
+    from rvmon.io.jsonl import read_events
+    from rvmon.io.replay import Summary, replay
+    from rvmon.monitor.engine import EventRejected, Monitor
+    from rvmon.monitor.engine import compile_spec as compile
+    from rvmon.monitor.events import DetectedObject, EgoEvent, EventError, ObjectsEvent, parse_event
+    from rvmon.monitor.markers import Absorbed, Blank, LocatedEvent
+    from rvmon.monitor.records import Record, Rejection, Verdict, VerdictValue, to_json

@@ -18,9 +18,8 @@ from dataclasses import dataclass
 
 from pydantic import ValidationError
 
-from rvmon import ir
-from rvmon.dsl import ast
-from rvmon.dsl.diagnostics import Diagnostic, SpecError
+from rvmon.diagnostics import Diagnostic, SpecError
+from rvmon.dsl import ast, ir
 from rvmon.temporal import ast as fast
 from rvmon.temporal import compile_formula, patterns
 from rvmon.temporal.parser import FormulaError, parse_formula

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rvmon import ir
+from rvmon.diagnostics import Diagnostic, SpecError, normalise
+from rvmon.dsl import ir
 from rvmon.dsl.check import check_with_warnings
-from rvmon.dsl.diagnostics import Diagnostic, SpecError, normalise
 from rvmon.dsl.parser import parse
 
 

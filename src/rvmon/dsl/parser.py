@@ -2,7 +2,7 @@
 
 The grammar lives in ``grammar.lark`` beside this module; a lark ``Transformer``
 turns the parse tree into the typed nodes of :mod:`rvmon.dsl.ast`. Parse errors
-are translated into :class:`~rvmon.dsl.diagnostics.Diagnostic` objects that say,
+are translated into :class:`~rvmon.diagnostics.Diagnostic` objects that say,
 in the words of the language, what was found and what was expected.
 """
 
@@ -17,8 +17,8 @@ from importlib import resources
 from lark import Lark, Token, Transformer, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken, VisitError
 
+from rvmon.diagnostics import Diagnostic, SpecError
 from rvmon.dsl import ast
-from rvmon.dsl.diagnostics import Diagnostic, SpecError
 from rvmon.units import Dimension, units_of, usual_unit
 
 #: Human names for the grammar's named terminals, used in "expected ..." hints.

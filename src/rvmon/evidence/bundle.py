@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 
-from rvmon import __version__, ir
-from rvmon.dsl import load_spec
+from rvmon import __version__
+from rvmon.dsl import ir, load_spec
 from rvmon.evidence.campaign import CampaignResult, load_campaign, result_json, run_campaign
 from rvmon.evidence.chain import ChainWriter, genesis, verify_chain
 from rvmon.evidence.indicators import Indicators

@@ -32,12 +32,11 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from rvmon import ir
-from rvmon.dsl import load_spec
-from rvmon.dsl.diagnostics import Diagnostic, SpecError
+from rvmon.diagnostics import Diagnostic, SpecError
+from rvmon.dsl import ir, load_spec
 from rvmon.evidence.hypotheses import Hypothesis, HypothesisError, Outcome, evaluate, parse_hypothesis
 from rvmon.evidence.run import InputRun, Observer, run_input
-from rvmon.located_yaml import Marks, load_located, read_config, validation_diagnostics
+from rvmon.io.config import Marks, load_located, read_config, validation_diagnostics
 from rvmon.units import Duration
 
 

@@ -15,8 +15,8 @@ import re
 from collections import Counter
 from dataclasses import dataclass, field
 
-from rvmon.monitor import Monitor
-from rvmon.verdict import ModeChange, Record, Rejection, Verdict
+from rvmon.monitor.engine import Monitor
+from rvmon.monitor.records import ModeChange, Record, Rejection, Verdict
 
 VIOLATING = ("inconsistent", "violated")
 

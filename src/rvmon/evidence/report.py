@@ -19,8 +19,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from matplotlib.patches import Polygon, Rectangle
 
-from rvmon import ir
-from rvmon.scene import IGNORED, MATCHED, OUTSIDE, UNEVALUATED, UNMATCHED, Scene
+from rvmon.dsl import ir
+from rvmon.views.scene import IGNORED, MATCHED, OUTSIDE, UNEVALUATED, UNMATCHED, Scene
 
 COLOURS = {
     "consistent": "#1faa4d",

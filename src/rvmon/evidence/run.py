@@ -11,15 +11,15 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rvmon import ir
-from rvmon.compile import compile
-from rvmon.events import EgoEvent
+from rvmon.dsl import ir
 from rvmon.evidence.hypotheses import RunView
 from rvmon.io.jsonl import read_events
+from rvmon.io.replay import Summary, replay
 from rvmon.io.ros import is_recording
-from rvmon.monitor import LocatedEvent, Monitor
-from rvmon.replay import Summary, replay
-from rvmon.verdict import ModeChange, Record, Verdict
+from rvmon.monitor.engine import Monitor, compile_spec
+from rvmon.monitor.events import EgoEvent
+from rvmon.monitor.markers import LocatedEvent
+from rvmon.monitor.records import ModeChange, Record, Verdict
 
 Observer = Callable[[Record, Monitor], None]
 
@@ -94,7 +94,7 @@ def run_input(
     progress: Callable[[int], None] | None = None,
 ) -> InputRun:
     """Run a fresh monitor over one input; every record goes to every observer, in order."""
-    monitor = compile(spec)
+    monitor = compile_spec(spec)
     items, unit, drive = input_items(path, spec, binding)
     summary = Summary(unit=unit)
     odometer = Odometer()

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from rvmon.monitor import Monitor
-from rvmon.scene import Scene, build_scene
-from rvmon.verdict import ModeChange, Record, Verdict
+from rvmon.monitor.engine import Monitor
+from rvmon.monitor.records import ModeChange, Record, Verdict
+from rvmon.views.scene import Scene, build_scene
 
 VIOLATING = ("inconsistent", "violated")
 

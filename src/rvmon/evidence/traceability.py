@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import yaml
 
-from rvmon import __version__, ir
+from rvmon import __version__
+from rvmon.dsl import ir
 
 
 def _requirements(spec: ir.Spec):

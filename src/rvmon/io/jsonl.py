@@ -14,9 +14,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO
 
-from rvmon.events import EventError, parse_event_json
-from rvmon.monitor import LocatedEvent
-from rvmon.verdict import Record, Rejection, to_json_bytes
+from rvmon.monitor.events import EventError, parse_event_json
+from rvmon.monitor.markers import Blank, LocatedEvent
+from rvmon.monitor.records import Record, Rejection, to_json_bytes
 
 #: The longest input line (bytes): room for about 50 000 objects, far beyond the default list limit.
 MAX_LINE_BYTES = 8 * 1024 * 1024
@@ -30,15 +30,6 @@ class _TooLong:
 
     def __init__(self, size: int, limit: int):
         self.size, self.limit = size, limit
-
-
-class Blank:
-    """An empty line: not an event, but counted so that every line is accounted for."""
-
-    __slots__ = ("line",)
-
-    def __init__(self, line: int):
-        self.line = line
 
 
 def parse_lines(lines: Iterable[bytes | str | _TooLong]) -> Iterator[LocatedEvent | Rejection | Blank]:

@@ -36,9 +36,9 @@ from foxglove.messages import (
 from mcap.writer import CompressionType, Writer
 
 from rvmon import __version__
-from rvmon.monitor import Monitor
-from rvmon.scene import IGNORED, MATCHED, OUTSIDE, UNEVALUATED, UNMATCHED, Scene, build_scene
-from rvmon.verdict import ModeChange, Record, Rejection, Verdict
+from rvmon.monitor.engine import Monitor
+from rvmon.monitor.records import ModeChange, Record, Rejection, Verdict
+from rvmon.views.scene import IGNORED, MATCHED, OUTSIDE, UNEVALUATED, UNMATCHED, Scene, build_scene
 
 VERDICTS, MODES, REJECTIONS, SCENE = "/rvmon/verdicts", "/rvmon/modes", "/rvmon/rejections", "/rvmon/scene"
 

@@ -27,9 +27,9 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from rvmon import ir
-from rvmon.dsl.diagnostics import Diagnostic, SpecError
-from rvmon.located_yaml import load_located, read_config, validation_diagnostics
+from rvmon.diagnostics import Diagnostic, SpecError
+from rvmon.dsl import ir
+from rvmon.io.config import load_located, read_config, validation_diagnostics
 from rvmon.units import Angle, Duration, Length
 
 

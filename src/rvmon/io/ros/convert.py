@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 from rosbags.typesys.store import Typestore
 
-from rvmon.events import DetectedObject, ObjectsEvent
 from rvmon.io.ros.binding import Binding, TopicBinding, Transform
 from rvmon.io.ros.cdr_fast import EGO_READERS, OBJECT_READERS, CdrError, Detections
+from rvmon.monitor.events import DetectedObject, ObjectsEvent
 
 AUTOWARE_OBJECTS = "autoware_perception_msgs/msg/DetectedObjects"
 AUTOWARE_AUTO_OBJECTS = "autoware_auto_perception_msgs/msg/DetectedObjects"  # Autoware.Auto's, the same fields

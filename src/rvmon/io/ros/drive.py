@@ -6,13 +6,13 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from rvmon import ir
+from rvmon.dsl import ir
 from rvmon.io.ros import RecordingDamaged
 from rvmon.io.ros.binding import LoadedBinding, check_against_spec
 from rvmon.io.ros.ingest import Ingest, Item, check_topics
 from rvmon.io.ros.recording import Recording, open_recording
 from rvmon.io.ros.types import build_typestore
-from rvmon.verdict import Rejection
+from rvmon.monitor.records import Rejection
 
 
 @dataclass

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import math
 
-from rvmon.events import EgoEvent, EventError
 from rvmon.io.ros.convert import EgoPart
+from rvmon.monitor.events import EgoEvent, EventError
 
 REQUIRED = ("speed", "steering_angle")
 _HALF_PI = math.pi / 2

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 from rosbags.typesys.store import Typestore
 
-from rvmon.events import EgoEvent, ObjectsEvent
 from rvmon.io.ros.convert import AUTOWARE_LABELS, AUTOWARE_OBJECTS, ODOMETRY, STEERING_REPORT, VISION_DETECTIONS
+from rvmon.monitor.events import EgoEvent, ObjectsEvent
 
 
 @dataclass(frozen=True)

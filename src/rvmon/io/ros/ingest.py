@@ -6,7 +6,7 @@ same verdicts for the same messages:
     raw CDR --decode--> message --convert--> part --reorder window--> ego assembly --> event
 
 Every message ends up as exactly one item: an event (``LocatedEvent``, its
-``line`` the message's arrival index) or a :class:`~rvmon.verdict.Rejection`
+``line`` the message's arrival index) or a :class:`~rvmon.monitor.records.Rejection`
 that says why, with the topic, arrival index, log time and stamp.
 """
 
@@ -16,9 +16,9 @@ from collections.abc import Iterable, Iterator, Mapping
 
 from rosbags.typesys.store import Typestore
 
-from rvmon import ir
-from rvmon.dsl.diagnostics import Diagnostic
-from rvmon.events import EventError
+from rvmon.diagnostics import Diagnostic
+from rvmon.dsl import ir
+from rvmon.io.reorder import ReorderWindow, TooLate
 from rvmon.io.ros.binding import LoadedBinding, TopicBinding
 from rvmon.io.ros.cdr_fast import layouts_match
 from rvmon.io.ros.convert import (
@@ -36,10 +36,9 @@ from rvmon.io.ros.convert import (
 from rvmon.io.ros.ego_state import EgoAssembler, EgoIncomplete, EgoPending
 from rvmon.io.ros.recording import RawMessage
 from rvmon.io.ros.types import build_typestore
-from rvmon.monitor import LocatedEvent
-from rvmon.reorder import ReorderWindow, TooLate
-from rvmon.replay import Absorbed
-from rvmon.verdict import Rejection
+from rvmon.monitor.events import EventError
+from rvmon.monitor.markers import Absorbed, LocatedEvent
+from rvmon.monitor.records import Rejection
 
 Item = LocatedEvent | Rejection | Absorbed
 

@@ -15,7 +15,7 @@ give the same verdicts live and offline.
 A timer runs besides arrivals. It moves the sensing-time clock on (wall time
 plus the smallest delivery delay seen), commits the reorder window up to that
 clock minus the window, and asks the monitor whether its inputs went stale
-(:meth:`rvmon.monitor.Monitor.tick`): a stack that falls silent is reported
+(:meth:`rvmon.monitor.engine.Monitor.tick`): a stack that falls silent is reported
 ``no_data`` within the staleness limit plus the reorder window plus one timer
 period, even when nothing arrives at all.
 
@@ -32,14 +32,14 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from rvmon import ir
+from rvmon.dsl import ir
+from rvmon.io.replay import Summary, replay
 from rvmon.io.ros.binding import LoadedBinding, check_against_spec
 from rvmon.io.ros.ingest import Ingest, Item, topic_problem
 from rvmon.io.ros.recording import RawMessage
 from rvmon.io.ros.types import build_typestore
-from rvmon.monitor import Monitor
-from rvmon.replay import Summary, replay
-from rvmon.verdict import ModeChange, Record, Rejection, Verdict, VerdictValue
+from rvmon.monitor.engine import Monitor
+from rvmon.monitor.records import ModeChange, Record, Rejection, Verdict, VerdictValue
 
 _MANGLED = re.compile(r"^(?P<package>[A-Za-z0-9_]+)::(?P<kind>msg|srv|action)::dds_::(?P<name>[A-Za-z0-9_]+)_$")
 

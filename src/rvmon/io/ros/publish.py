@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from rvmon import ir
+from rvmon.dsl import ir
 from rvmon.io.ros.binding import LoadedBinding, check_against_spec
 from rvmon.io.ros.ingest import check_topics
 from rvmon.io.ros.live import publication_key, zenoh_config

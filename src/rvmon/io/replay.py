@@ -6,22 +6,12 @@ from collections import Counter
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 
-from rvmon.events import EgoEvent
-from rvmon.io.jsonl import Blank
-from rvmon.monitor import EventRejected, LocatedEvent, Monitor
-from rvmon.verdict import ModeChange, Record, Rejection
+from rvmon.monitor.engine import EventRejected, Monitor
+from rvmon.monitor.events import EgoEvent
+from rvmon.monitor.markers import Absorbed, Blank, LocatedEvent
+from rvmon.monitor.records import ModeChange, Record, Rejection
 
 _VERDICT_KEYS = ("consistent", "inconsistent", "no_data", "satisfied", "violated")
-
-
-class Absorbed:
-    """An accepted input that completes no event by itself (e.g. the first part of an ego
-    state assembled from several topics): counted as accepted, it yields no record."""
-
-    __slots__ = ("line",)
-
-    def __init__(self, line: int | None):
-        self.line = line
 
 
 @dataclass

@@ -16,7 +16,7 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
-from rvmon.dsl.diagnostics import Diagnostic, SpecError
+from rvmon.diagnostics import Diagnostic, SpecError
 
 Marks = dict[tuple, tuple[int, int]]
 

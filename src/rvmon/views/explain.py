@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Mapping
 
-from rvmon.verdict import ModeChange, Record, Rejection, Verdict
+from rvmon.monitor.records import ModeChange, Record, Rejection, Verdict
 
 _LIMIT_NAMES = {"distance": "distance", "position": "position", "width": "width", "height": "height"}
 

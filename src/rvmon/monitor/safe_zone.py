@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 
-from rvmon import ir
-from rvmon.verdict import FrozenDict
+from rvmon.dsl import ir
+from rvmon.monitor.records import FrozenDict
 
 #: Largest distance between an arc and the polygon chord approximating it (metres).
 CHORD_TOLERANCE = 1e-4
@@ -209,7 +209,7 @@ class RegionOfInterest:
         """:meth:`classify` for object rows (distance, x, y, ...), without numpy.
 
         For the list sizes of perception (tens of objects) a comprehension beats
-        the fixed cost of numpy calls; :func:`rvmon.object_list.zones_of`
+        the fixed cost of numpy calls; :func:`rvmon.monitor.objects.zones_of`
         switches to the vectorised form for long lists.
         """
         x0, reach_squared, zone_of = self.path.x0, self._reach_squared, self.zone_of

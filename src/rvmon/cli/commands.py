@@ -13,15 +13,16 @@ import sys
 from pathlib import Path
 
 from rvmon import __version__
-from rvmon.automata_export import automata_dot, automata_json
-from rvmon.compile import compile, compile_requirements
 from rvmon.dsl import SpecError, load_spec
+from rvmon.dsl.ir import ATTRIBUTES, Spec
 from rvmon.dsl.loader import load_spec_with_warnings
 from rvmon.io.jsonl import read_events, record_sink, write_records
+from rvmon.io.replay import Summary, replay
 from rvmon.io.ros import RecordingDamaged, is_recording
-from rvmon.ir import ATTRIBUTES, Spec
-from rvmon.replay import Summary, replay
-from rvmon.verdict import to_json_bytes
+from rvmon.monitor.engine import compile_spec
+from rvmon.monitor.plan import compile_requirements
+from rvmon.monitor.records import to_json_bytes
+from rvmon.views.automata import automata_dot, automata_json
 
 EXIT_OK, EXIT_IO, EXIT_SPEC, EXIT_REJECTED, EXIT_INTERNAL = 0, 1, 2, 3, 70
 
@@ -225,7 +226,7 @@ def _binding(args, spec_path: Path, what: str = "a recording"):
 
 def _run(args) -> int:
     spec = load_spec(args.spec)
-    monitor = compile(spec)
+    monitor = compile_spec(spec)
     source = args.events
     summary = Summary()
     recorded = source != "-" and is_recording(source)
@@ -252,7 +253,7 @@ def _run(args) -> int:
 
     records = replay(monitor, items, summary, report)
     if args.explain:
-        from rvmon.explain import explain_all
+        from rvmon.views.explain import explain_all
 
         with record_sink(args.output) as out:
             for line in explain_all(records):
@@ -277,7 +278,7 @@ def _live(args) -> int:
     from rvmon.io.ros.live import LiveSession, run_live
 
     spec = load_spec(args.spec)
-    session = LiveSession(compile(spec), spec, _binding(args, args.spec, "live topics"), args.key_style, args.key_prefix)
+    session = LiveSession(compile_spec(spec), spec, _binding(args, args.spec, "live topics"), args.key_style, args.key_prefix)
     if not args.connect and not args.listen:
         raise UsageError("say where the ROS 2 system is: --connect tcp/HOST:7447 (its router) or --listen ENDPOINT")
     with record_sink(args.output or os.devnull) as out:
@@ -433,7 +434,7 @@ def _verify(args) -> int:
 
 
 def _selftest(args) -> int:
-    from rvmon.selftest import render, run_selftest, write_report
+    from rvmon.evidence.selftest import render, run_selftest, write_report
 
     results, identity = run_selftest()
     print(render(results, identity))
@@ -444,7 +445,7 @@ def _selftest(args) -> int:
 
 
 def _compile(args) -> int:
-    monitor = compile(load_spec(args.spec))
+    monitor = compile_spec(load_spec(args.spec))
     text = automata_json(monitor) if args.json else automata_dot(monitor)
     if args.output:
         Path(args.output).write_text(text, encoding="utf-8")
@@ -454,7 +455,7 @@ def _compile(args) -> int:
 
 
 def _demo(args) -> int:
-    from rvmon.demo import paper_table, render_table  # the campaign machinery: only the demo needs it
+    from rvmon.cli.demo import paper_table, render_table  # the campaign machinery: only the demo needs it
 
     result = paper_table()
     print(render_table(result))

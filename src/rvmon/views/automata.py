@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from rvmon.monitor import Monitor
+from rvmon.monitor.engine import Monitor
 
 
 def automata_json(monitor: Monitor) -> str:

@@ -8,9 +8,9 @@ then those from the current mode; within each group by declared priority
 
 from __future__ import annotations
 
-from rvmon import ir
+from rvmon.dsl import ir
+from rvmon.monitor.records import ModeChange
 from rvmon.temporal import FormulaMonitor, compile_formula, patterns
-from rvmon.verdict import ModeChange
 
 
 class ModeController:

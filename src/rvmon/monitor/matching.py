@@ -27,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rvmon.ir import ATTRIBUTES
-from rvmon.object_list import DISTANCE, HEIGHT, VECTORISE_FROM, WIDTH, Kept, ObjectList, X, Y
-from rvmon.safe_zone import ZONE_NAMES
+from rvmon.dsl.ir import ATTRIBUTES
+from rvmon.monitor.objects import DISTANCE, HEIGHT, VECTORISE_FROM, WIDTH, Kept, ObjectList, X, Y
+from rvmon.monitor.safe_zone import ZONE_NAMES
 
 #: Absolute slack (metres) in threshold comparisons, so "at most 0.15 m" admits 1.35 - 1.20.
 THRESHOLD_TOLERANCE = 1e-9

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from rvmon.evidence.campaign import CampaignResult, load_campaign, matrix_lines, run_campaign
-from rvmon.shipped import shipped_dir
+from rvmon.shipped_specs import shipped_dir
 
 
 def paper_campaign_path() -> Path:

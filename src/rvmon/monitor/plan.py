@@ -1,4 +1,9 @@
-"""IR -> monitor: resolve each requirement's hazards into one matching rule."""
+"""Checked IR -> plan: what a monitor evaluates, resolved once and free of state.
+
+A plan holds the spec and, per consistency requirement, the one matching rule
+its hazards combine into. Engines (:class:`~rvmon.monitor.engine.Monitor` for
+streams, :mod:`rvmon.monitor.batch` for files) build their state from a plan.
+"""
 
 from __future__ import annotations
 
@@ -6,13 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rvmon import ir
-from rvmon.matching import MatchRule
-from rvmon.modes import ModeController
-from rvmon.monitor import Monitor
-from rvmon.object_list import ClassTable
-from rvmon.safe_zone import SafeZone
-from rvmon.temporal_requirements import CompiledTemporal
+from rvmon.dsl import ir
+from rvmon.monitor.matching import MatchRule
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,13 +62,14 @@ def compile_requirements(spec: ir.Spec) -> tuple[CompiledRequirement, ...]:
     )
 
 
-def compile(spec: ir.Spec) -> Monitor:
-    """Compile a checked spec into a fresh :class:`~rvmon.monitor.Monitor` with empty state."""
-    return Monitor(
-        spec=spec,
-        requirements=compile_requirements(spec),
-        safe_zone=SafeZone(spec.vehicle, spec.safe_zone),
-        classes=ClassTable(spec.class_synonyms),
-        temporal=tuple(CompiledTemporal.build(t) for t in spec.temporal),
-        modes=ModeController(spec.modes) if spec.modes is not None else None,
-    )
+@dataclass(frozen=True, slots=True)
+class Plan:
+    """A compiled spec: the checked IR and the resolved consistency requirements."""
+
+    spec: ir.Spec
+    requirements: tuple[CompiledRequirement, ...]
+
+
+def compile_plan(spec: ir.Spec) -> Plan:
+    """Resolve a checked spec into a :class:`Plan`."""
+    return Plan(spec, compile_requirements(spec))

@@ -20,14 +20,14 @@ from pathlib import Path
 import orjson
 
 import rvmon
-from rvmon.compile import compile
-from rvmon.demo import paper_table
+from rvmon.cli.demo import paper_table
 from rvmon.dsl import load_spec
-from rvmon.faults import Fault, inject
+from rvmon.evidence.faults import Fault, inject
 from rvmon.io.jsonl import parse_lines, read_events
-from rvmon.replay import Summary, replay
-from rvmon.shipped import shipped_dir
-from rvmon.verdict import ModeChange, Rejection, Verdict
+from rvmon.io.replay import Summary, replay
+from rvmon.monitor.engine import compile_spec
+from rvmon.monitor.records import ModeChange, Rejection, Verdict
+from rvmon.shipped_specs import shipped_dir
 
 
 def _ego(t, speed=0.0, steering=0.0):
@@ -175,7 +175,7 @@ class CaseResult:
 def _semantics(spec) -> list[CaseResult]:
     results = []
     for name, rule, events, expected in SEMANTICS:
-        monitor = compile(spec)
+        monitor = compile_spec(spec)
         verdicts = [r.verdict.value for event in events for r in monitor.feed(event) if isinstance(r, Verdict)]
         results.append(CaseResult("semantics", name, rule, " ".join(expected), " ".join(verdicts)))
     return results
@@ -201,7 +201,7 @@ def _bad_input(spec) -> list[CaseResult]:
     good = orjson.dumps(_ego(0.0)).decode()
     for name, line, words in BAD_INPUT:
         summary = Summary()
-        records = list(replay(compile(spec), parse_lines([good, line]), summary))
+        records = list(replay(compile_spec(spec), parse_lines([good, line]), summary))
         rejected = [r for r in records if isinstance(r, Rejection)]
         ok = (
             len(rejected) == 1
@@ -232,7 +232,7 @@ def faulty_lines(scenario: str, fault: Fault) -> list[str]:
 def line_outcomes(spec, lines: list[str]) -> str:
     """What rvmon made of each line: c, i, n (the verdict), r (rejected), - (accepted, no verdict)."""
     out = ["-"] * len(lines)
-    for record in replay(compile(spec), parse_lines(lines), Summary()):
+    for record in replay(compile_spec(spec), parse_lines(lines), Summary()):
         if isinstance(record, Verdict) and record.trigger.get("line") is not None:
             out[record.trigger["line"] - 1] = record.verdict.value[0]
         elif isinstance(record, Rejection) and record.line is not None:
@@ -283,7 +283,7 @@ def _ros_bad_input(spec_path: Path) -> list[CaseResult]:
 
     def run(path: Path, binding_path: Path = binding) -> list:
         drive = open_drive(path, spec, load_binding(binding_path))
-        return [r for r in replay(compile(spec), drive.items(), Summary()) if isinstance(r, Rejection)]
+        return [r for r in replay(compile_spec(spec), drive.items(), Summary()) if isinstance(r, Rejection)]
 
     cases = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -328,7 +328,7 @@ def _paper(spec_path: Path) -> list[CaseResult]:
     spec = load_spec(spec_path)
     for name, *counts in PAPER_COUNTS:
         tally: Counter = Counter()
-        for record in replay(compile(spec), read_events(shipped_dir() / "scenarios" / name), Summary()):
+        for record in replay(compile_spec(spec), read_events(shipped_dir() / "scenarios" / name), Summary()):
             if isinstance(record, Verdict):
                 tally[record.verdict.value] += 1
         actual = f"{tally['consistent']} consistent, {tally['inconsistent']} inconsistent, {tally['no_data']} no_data"
@@ -343,7 +343,7 @@ def _paper(spec_path: Path) -> list[CaseResult]:
     modes_spec = load_spec(shipped_dir() / "model_car_modes.rv")
     changes = [
         r
-        for r in replay(compile(modes_spec), read_events(shipped_dir() / "scenarios" / "degrade_and_recover.jsonl"), Summary())
+        for r in replay(compile_spec(modes_spec), read_events(shipped_dir() / "scenarios" / "degrade_and_recover.jsonl"), Summary())
         if isinstance(r, ModeChange)
     ]
     actual = " ".join(f"{c.target}@{c.t:g}" for c in changes)

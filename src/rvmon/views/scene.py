@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import shapely
 
-from rvmon.ir import Vehicle
-from rvmon.monitor import Evaluation
-from rvmon.object_list import CONFIDENCE, HEIGHT, WIDTH, X, Y
-from rvmon.verdict import Verdict
+from rvmon.dsl.ir import Vehicle
+from rvmon.monitor.engine import Evaluation
+from rvmon.monitor.objects import CONFIDENCE, HEIGHT, WIDTH, X, Y
+from rvmon.monitor.records import Verdict
 
 #: Match statuses, in drawing order.
 MATCHED, UNMATCHED, IGNORED, OUTSIDE, UNEVALUATED = "matched", "unmatched", "ignored", "outside", "unevaluated"

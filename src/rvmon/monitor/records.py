@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 import orjson
 
 if TYPE_CHECKING:
-    from rvmon.monitor import Evaluation
+    from rvmon.monitor.engine import Evaluation
 
 
 class FrozenDict(dict):

@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rvmon.events import ObjectsEvent
-from rvmon.safe_zone import RegionOfInterest
+from rvmon.monitor.events import ObjectsEvent
+from rvmon.monitor.safe_zone import RegionOfInterest
 
 #: Column order of :attr:`ObjectList.attributes` and of each row.
 DISTANCE, X, Y, WIDTH, HEIGHT, CONFIDENCE = range(6)

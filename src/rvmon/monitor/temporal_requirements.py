@@ -21,12 +21,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from rvmon import ir
+from rvmon.dsl import ir
+from rvmon.monitor.records import Verdict, VerdictValue
 from rvmon.temporal import FormulaMonitor, compile_formula, patterns
-from rvmon.verdict import Verdict, VerdictValue
 
 if TYPE_CHECKING:
-    from rvmon.monitor import Evaluation
+    from rvmon.monitor.engine import Evaluation
 
 EGO_SIGNALS = frozenset({"speed", "steering_angle", "acceleration"})
 

@@ -19,31 +19,21 @@ from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from itertools import combinations
 from types import MappingProxyType
-from typing import TYPE_CHECKING
 
-from rvmon import ir
-from rvmon.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
-from rvmon.matching import MatchRule, Side, compare
-from rvmon.modes import ModeController
-from rvmon.object_list import CONFIDENCE, ClassTable, ObjectList
-from rvmon.safe_zone import RegionOfInterest, RoiError, SafeZone
-from rvmon.temporal_requirements import CompiledTemporal
-from rvmon.verdict import FrozenDict, ModeChange, Record, Rejection, Verdict, VerdictValue
-
-if TYPE_CHECKING:
-    from rvmon.compile import CompiledRequirement
+from rvmon.dsl import ir
+from rvmon.monitor.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
+from rvmon.monitor.markers import LocatedEvent
+from rvmon.monitor.matching import MatchRule, Side, compare
+from rvmon.monitor.modes import ModeController
+from rvmon.monitor.objects import CONFIDENCE, ClassTable, ObjectList
+from rvmon.monitor.plan import CompiledRequirement, Plan, compile_plan
+from rvmon.monitor.records import FrozenDict, ModeChange, Record, Rejection, Verdict, VerdictValue
+from rvmon.monitor.safe_zone import RegionOfInterest, RoiError, SafeZone
+from rvmon.monitor.temporal_requirements import CompiledTemporal
 
 
 class EventRejected(ValueError):
     """The monitor refused an event; its state is unchanged. ``str()`` is the reason."""
-
-
-@dataclass(frozen=True, slots=True)
-class LocatedEvent:
-    """An event together with the input line it came from."""
-
-    line: int | None
-    event: EgoEvent | ObjectsEvent
 
 
 class Evaluation:
@@ -89,28 +79,22 @@ def _seconds(ns: int) -> float:
 
 
 class Monitor:
-    """Steps events through the compiled requirements; build one with :func:`rvmon.compile`."""
+    """Steps events through a compiled plan; build one with :func:`rvmon.compile`."""
 
-    def __init__(
-        self,
-        spec: ir.Spec,
-        requirements: tuple[CompiledRequirement, ...],
-        safe_zone: SafeZone,
-        classes: ClassTable,
-        temporal: tuple[CompiledTemporal, ...] = (),
-        modes: ModeController | None = None,
-    ):
+    def __init__(self, plan: Plan):
+        spec = plan.spec
+        self.plan = plan
         self.spec = spec
-        self.requirements = requirements
-        self.temporal = temporal
-        self.modes = modes
-        self.safe_zone = safe_zone
-        self._classes = classes
+        self.requirements = plan.requirements
+        self.temporal = tuple(CompiledTemporal.build(t) for t in spec.temporal)
+        self.modes = ModeController(spec.modes) if spec.modes is not None else None
+        self.safe_zone = SafeZone(spec.vehicle, spec.safe_zone)
+        self._classes = ClassTable(spec.class_synonyms)
         self._stale_ns = {s.name: s.stale_after_ns for s in spec.sources}
         self._stale_line = {s.name: s.line for s in spec.sources}
         self._max_objects = {s.name: s.max_objects for s in spec.object_sources}
         self._by_source: dict[str, tuple[CompiledRequirement, ...]] = {
-            s.name: tuple(r for r in requirements if s.name in r.sources) for s in spec.object_sources
+            s.name: tuple(r for r in self.requirements if s.name in r.sources) for s in spec.object_sources
         }
         self.reset()
 
@@ -381,3 +365,8 @@ class Monitor:
             comparisons.append(comparison)
         trace = {"inputs": inputs, "ego": ego_record, "roi": roi.describe(), "ignored": ignored, "comparisons": comparisons}
         return (VerdictValue.CONSISTENT if consistent else VerdictValue.INCONSISTENT), trace
+
+
+def compile_spec(spec: ir.Spec) -> Monitor:
+    """Compile a checked spec into a fresh :class:`Monitor` with empty state (``rvmon.compile``)."""
+    return Monitor(compile_plan(spec))

@@ -1,0 +1,46 @@
+"""The items of an input stream, as every reader yields them and every engine consumes them.
+
+A stream accounts for every input line or message: a :class:`LocatedEvent`
+(an event with where it came from), a :class:`Blank` line, an :class:`Absorbed`
+input that completes no event by itself, or a
+:class:`~rvmon.monitor.records.Rejection` with its reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rvmon.monitor.events import EgoEvent, ObjectsEvent
+from rvmon.monitor.records import Rejection
+
+
+@dataclass(frozen=True, slots=True)
+class LocatedEvent:
+    """An event together with the input line it came from."""
+
+    line: int | None
+    event: EgoEvent | ObjectsEvent
+
+
+class Blank:
+    """An empty line: not an event, but counted so that every line is accounted for."""
+
+    __slots__ = ("line",)
+
+    def __init__(self, line: int):
+        self.line = line
+
+
+class Absorbed:
+    """An accepted input that completes no event by itself (e.g. the first part of an ego
+    state assembled from several topics): counted as accepted, it yields no record."""
+
+    __slots__ = ("line",)
+
+    def __init__(self, line: int | None):
+        self.line = line
+
+
+StreamItem = LocatedEvent | Blank | Absorbed | Rejection
+
+__all__ = ["Absorbed", "Blank", "LocatedEvent", "Rejection", "StreamItem"]
