@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from rvmon.evidence import selftest
-from rvmon.monitor.matching import MatchRule
+from rvmon.monitor.plan import MatchRule
 
 from .test_cli import rvmon_cli
 

@@ -17,13 +17,7 @@ shapely or scipy.
 from __future__ import annotations
 
 import importlib
-from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING, Any
-
-try:
-    __version__ = version("rvmon")
-except PackageNotFoundError:  # a source tree on sys.path without an install
-    __version__ = "0.0.0+unknown"
 
 #: Public name -> (module, attribute) it is imported from on first use.
 _EXPORTS = {
@@ -80,7 +74,20 @@ __all__ = [
 ]
 
 
+def _version() -> str:
+    """The installed distribution's version (pyproject.toml is its one source)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("rvmon")
+    except PackageNotFoundError:  # a source tree on sys.path without an install
+        return "0.0.0+unknown"
+
+
 def __getattr__(name: str) -> Any:
+    if name == "__version__":  # read on first use: importlib.metadata costs 50 ms at start-up
+        globals()[name] = value = _version()
+        return value
     try:
         module, attribute = _EXPORTS[name]
     except KeyError:

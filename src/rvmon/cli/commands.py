@@ -12,17 +12,11 @@ import os
 import sys
 from pathlib import Path
 
-from rvmon import __version__
 from rvmon.dsl import SpecError, load_spec
 from rvmon.dsl.ir import ATTRIBUTES, Spec
 from rvmon.dsl.loader import load_spec_with_warnings
-from rvmon.io.jsonl import read_events, record_sink, write_records
-from rvmon.io.replay import Summary, replay
 from rvmon.io.ros import RecordingDamaged, is_recording
-from rvmon.monitor.engine import compile_spec
 from rvmon.monitor.plan import compile_requirements
-from rvmon.monitor.records import to_json_bytes
-from rvmon.views.automata import automata_dot, automata_json
 
 EXIT_OK, EXIT_IO, EXIT_SPEC, EXIT_REJECTED, EXIT_INTERNAL = 0, 1, 2, 3, 70
 
@@ -55,6 +49,19 @@ class _Help(argparse.HelpFormatter):
         return text + " (default: %(default)s)"
 
 
+class _Version(argparse.Action):
+    """``--version``: the version is read from the package metadata only when asked for."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import rvmon
+
+        print(f"rvmon {rvmon.__version__}")
+        parser.exit()
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rvmon",
@@ -62,7 +69,7 @@ def _parser() -> argparse.ArgumentParser:
         epilog=_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--version", action="version", version=f"rvmon {__version__}")
+    parser.add_argument("--version", action=_Version, help="show the version and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def command(name: str, text: str) -> argparse.ArgumentParser:
@@ -225,6 +232,10 @@ def _binding(args, spec_path: Path, what: str = "a recording"):
 
 
 def _run(args) -> int:
+    from rvmon.io.jsonl import read_events, record_sink, write_records
+    from rvmon.io.replay import Summary, replay
+    from rvmon.monitor.engine import compile_spec
+
     spec = load_spec(args.spec)
     monitor = compile_spec(spec)
     source = args.events
@@ -275,7 +286,10 @@ def _run(args) -> int:
 
 
 def _live(args) -> int:
+    from rvmon.io.jsonl import record_sink
     from rvmon.io.ros.live import LiveSession, run_live
+    from rvmon.monitor.engine import compile_spec
+    from rvmon.monitor.records import to_json_bytes
 
     spec = load_spec(args.spec)
     session = LiveSession(compile_spec(spec), spec, _binding(args, args.spec, "live topics"), args.key_style, args.key_prefix)
@@ -445,6 +459,9 @@ def _selftest(args) -> int:
 
 
 def _compile(args) -> int:
+    from rvmon.monitor.engine import compile_spec
+    from rvmon.views.automata import automata_dot, automata_json
+
     monitor = compile_spec(load_spec(args.spec))
     text = automata_json(monitor) if args.json else automata_dot(monitor)
     if args.output:

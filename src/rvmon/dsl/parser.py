@@ -12,11 +12,11 @@ import difflib
 import json
 import re
 from functools import cache
-from importlib import resources
 
 from lark import Lark, Token, Transformer, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken, VisitError
 
+from rvmon import grammars
 from rvmon.diagnostics import Diagnostic, SpecError
 from rvmon.dsl import ast
 from rvmon.units import Dimension, units_of, usual_unit
@@ -39,8 +39,7 @@ _WORD = re.compile(r"[A-Za-z0-9_'\-./^%]+|\S")
 
 @cache
 def _parser() -> Lark:
-    grammar = resources.files("rvmon.dsl").joinpath("grammar.lark").read_text(encoding="utf-8")
-    return Lark(grammar, parser="lalr", lexer="contextual", propagate_positions=True)
+    return grammars.load("rvmon.dsl", "grammar.lark")
 
 
 def _count(token: Token) -> int | None:

@@ -23,10 +23,10 @@ from types import MappingProxyType
 from rvmon.dsl import ir
 from rvmon.monitor.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
 from rvmon.monitor.markers import LocatedEvent
-from rvmon.monitor.matching import MatchRule, Side, compare
+from rvmon.monitor.matching import Side, compare
 from rvmon.monitor.modes import ModeController
 from rvmon.monitor.objects import CONFIDENCE, ClassTable, ObjectList
-from rvmon.monitor.plan import CompiledRequirement, Plan, compile_plan
+from rvmon.monitor.plan import CompiledRequirement, MatchRule, Plan, compile_plan
 from rvmon.monitor.records import FrozenDict, ModeChange, Record, Rejection, Verdict, VerdictValue
 from rvmon.monitor.safe_zone import RegionOfInterest, RoiError, SafeZone
 from rvmon.monitor.temporal_requirements import CompiledTemporal

@@ -29,10 +29,9 @@ import numpy as np
 
 from rvmon.dsl.ir import ATTRIBUTES
 from rvmon.monitor.objects import DISTANCE, HEIGHT, VECTORISE_FROM, WIDTH, Kept, ObjectList, X, Y
+from rvmon.monitor.plan import THRESHOLD_TOLERANCE, MatchRule
 from rvmon.monitor.safe_zone import ZONE_NAMES
 
-#: Absolute slack (metres) in threshold comparisons, so "at most 0.15 m" admits 1.35 - 1.20.
-THRESHOLD_TOLERANCE = 1e-9
 _SCORE = 1e6  # one more inside object covered outweighs any closeness tie-break
 _ZONE_LABELS = {0: "outside", **ZONE_NAMES}
 _INF = math.inf
@@ -41,22 +40,6 @@ VECTORISE_PAIRS = 4096
 #: numpy's and Python's hypot may differ in the last bit: values this close to a limit or a tie
 #: are decided again with Python's arithmetic, the single definition of the check.
 _NEAR_TIE = 1e-12
-
-
-@dataclass(frozen=True, slots=True)
-class MatchRule:
-    """The thresholds a pair must satisfy, with the spec lines that set them."""
-
-    class_equal_line: int | None
-    limits: tuple[float, ...]  # per ATTRIBUTES; inf where the spec sets no threshold
-    limit_lines: tuple[int | None, ...]
-    confidence_floor: float | None
-    confidence_floor_line: int | None
-
-    @property
-    def window(self) -> float:
-        """How far in x a partner can be: the position limit (inf when there is none)."""
-        return self.limits[1] + THRESHOLD_TOLERANCE
 
 
 @dataclass(frozen=True, slots=True)

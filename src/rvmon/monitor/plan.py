@@ -7,12 +7,29 @@ streams, :mod:`rvmon.monitor.batch` for files) build their state from a plan.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from rvmon.dsl import ir
-from rvmon.monitor.matching import MatchRule
+
+#: Absolute slack (metres) in threshold comparisons, so "at most 0.15 m" admits 1.35 - 1.20.
+THRESHOLD_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True, slots=True)
+class MatchRule:
+    """The thresholds a pair must satisfy, with the spec lines that set them."""
+
+    class_equal_line: int | None
+    limits: tuple[float, ...]  # per ATTRIBUTES; inf where the spec sets no threshold
+    limit_lines: tuple[int | None, ...]
+    confidence_floor: float | None
+    confidence_floor_line: int | None
+
+    @property
+    def window(self) -> float:
+        """How far in x a partner can be: the position limit (inf when there is none)."""
+        return self.limits[1] + THRESHOLD_TOLERANCE
 
 
 @dataclass(frozen=True, slots=True)
@@ -31,7 +48,7 @@ def compile_rule(hazards: list[ir.Hazard]) -> MatchRule:
     is the one a trace cites. For the confidence floor the *lowest* floor binds:
     ignoring fewer detections means more objects must be matched, the safe side.
     """
-    limits = np.full(len(ir.ATTRIBUTES), np.inf)
+    limits = [math.inf] * len(ir.ATTRIBUTES)
     lines: list[int | None] = [None] * len(ir.ATTRIBUTES)
     class_line: int | None = None
     floor: float | None = None

@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from rvmon.temporal import ast
 from rvmon.temporal.automata import AtomOp, CompareOp, Operator, SignalError, build_network
 from rvmon.temporal.dense import DenseNetwork
-from rvmon.temporal.dense_offline import evaluate as evaluate_dense
 from rvmon.temporal.kernels import compile_kernel
-from rvmon.temporal.offline import evaluate as evaluate_offline
 from rvmon.temporal.parser import FormulaError, parse_formula
+
+if TYPE_CHECKING:
+    import numpy as np
 
 SEMANTICS = ("points", "piecewise")
 
@@ -82,6 +82,11 @@ class FormulaMonitor:
         return value
 
     def evaluate(self, times, signals: Mapping[str, np.ndarray]) -> np.ndarray:
+        import numpy as np  # the offline evaluators are numpy's; the online monitor never needs it
+
+        from rvmon.temporal.dense_offline import evaluate as evaluate_dense
+        from rvmon.temporal.offline import evaluate as evaluate_offline
+
         t = np.round(np.asarray(times, dtype=np.float64) * 1e9).astype(np.int64)
         if len(t) and (np.diff(t) < 0).any():
             raise ValueError("times must be non-decreasing")

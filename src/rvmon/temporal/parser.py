@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import math
 from functools import cache
-from importlib import resources
 
 from lark import Lark, Token, Transformer, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
+from rvmon import grammars
 from rvmon.temporal import ast
 from rvmon.units import Dimension, UnitError, to_si
 
@@ -30,8 +30,7 @@ class FormulaError(ValueError):
 
 @cache
 def _parser() -> Lark:
-    grammar = resources.files("rvmon.temporal").joinpath("formula.lark").read_text(encoding="utf-8")
-    return Lark(grammar, parser="lalr", lexer="contextual", propagate_positions=True)
+    return grammars.load("rvmon.temporal", "formula.lark")
 
 
 _NAMES = {
