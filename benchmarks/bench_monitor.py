@@ -35,12 +35,21 @@ SPEC = Path(__file__).resolve().parents[1] / "specs" / "model_car.rv"
 
 
 #: Where the inside objects stand: a staggered grid in the ROI, 0.35 m apart (a
-#: busy but physical scene: pedestrians are 0.3 m wide), or 0.1 m apart (a crowd
-#: in which every object has several compatible partners: the assignment path).
-SPACING = {"scene": 0.35, "crowd": 0.10, "inside": 0.22, "inside crowd": 0.10}
+#: busy but physical scene: pedestrians are 0.3 m wide), a grid of rows of four
+#: 0.23 m apart filling the focus zone (every object inside, a checkerboard of two
+#: classes, so objects of one class are 0.33 m apart: one compatible partner each), or 0.1 m apart (a crowd in
+#: which every object has several compatible partners: the assignment path).
+SPACING = {"scene": 0.35, "crowd": 0.10, "inside": 0.23, "inside crowd": 0.10}
 #: The share of each list inside the ROI: a quarter in the street scene; all of it in the
 #: "inside" layouts (a crowded crossing: the scene where the monitor matters most).
 INSIDE = {"scene": 0.25, "crowd": 0.25, "inside": 1.0, "inside crowd": 1.0}
+
+
+def _class(i: int, layout: str) -> str:
+    """Two classes; in the "inside" grid a checkerboard, so that objects of one class stand diagonally, 0.33 m apart."""
+    if layout == "inside":
+        return "car" if (i // 4 + i % 4) % 2 else "pedestrian"
+    return "pedestrian" if i % 3 else "car"
 
 
 def synthetic_drive(n_lists: int, per_list: int, seed: int = 7, layout: str = "scene") -> list[dict]:
@@ -57,8 +66,10 @@ def synthetic_drive(n_lists: int, per_list: int, seed: int = 7, layout: str = "s
     n_inside = int(per_list * INSIDE[layout])
     if INSIDE[layout] < 1:
         truth_inside = [(0.75 + spacing * (i // 3), spacing * (i % 3 - 1)) for i in range(n_inside)]
-    else:  # rows of four across the focus zone
-        truth_inside = [(1.0 + spacing * (i // 4) / 1.5, min(spacing, 0.17) * (i % 4 - 1.5)) for i in range(n_inside)]
+    elif layout == "inside":  # rows of four across the focus zone
+        truth_inside = [(0.95 + spacing * (i // 4), spacing * (i % 4 - 1.5)) for i in range(n_inside)]
+    else:  # a crowd: rows of four, 0.067 m x 0.1 m apart
+        truth_inside = [(1.0 + spacing * (i // 4) / 1.5, spacing * (i % 4 - 1.5)) for i in range(n_inside)]
     for source, rate, order in (("camera", 30.0, 1), ("lidar", 10.0, 2)):
         for seq in range(int(duration * rate)):
             t = round(seq / rate + 0.003 * order, 4)
@@ -71,7 +82,7 @@ def synthetic_drive(n_lists: int, per_list: int, seed: int = 7, layout: str = "s
                 objs.append(
                     {
                         "id": f"{source[0]}{i}",
-                        "class": "pedestrian" if i % 3 else "car",
+                        "class": _class(i, layout),
                         "x": round(x + float(rng.normal(0, 0.01)), 4),
                         "y": round(y + float(rng.normal(0, 0.01)), 4),
                         "width": round(0.3 + float(rng.normal(0, 0.01)), 4),

@@ -41,12 +41,12 @@ def _inside(obj: dict, speed: float) -> bool:
 
 
 def _compatible(p: dict, q: dict) -> bool:
-    dp = math.hypot(p["x"], p["y"]) if p.get("distance") is None else p["distance"]
-    dq = math.hypot(q["x"], q["y"]) if q.get("distance") is None else q["distance"]
+    dp = math.sqrt(p["x"] * p["x"] + p["y"] * p["y"]) if p.get("distance") is None else p["distance"]
+    dq = math.sqrt(q["x"] * q["x"] + q["y"] * q["y"]) if q.get("distance") is None else q["distance"]
     return (
         p["class"].strip().casefold() == q["class"].strip().casefold()
         and abs(dp - dq) <= LIMITS["distance"] + TOLERANCE
-        and math.hypot(p["x"] - q["x"], p["y"] - q["y"]) <= LIMITS["position"] + TOLERANCE
+        and math.sqrt((p["x"] - q["x"]) ** 2 + (p["y"] - q["y"]) ** 2) <= LIMITS["position"] + TOLERANCE
         and abs(p["width"] - q["width"]) <= LIMITS["width"] + TOLERANCE
         and abs(p["height"] - q["height"]) <= LIMITS["height"] + TOLERANCE
     )

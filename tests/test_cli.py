@@ -56,7 +56,7 @@ def test_run_reads_standard_input_and_writes_standard_output():
 
 def test_ts3_ignores_the_cameras_ghost_detections():
     records = list(rvmon.compile(rvmon.load_spec(MODEL_CAR)).run(rvmon.read_events(SCENARIOS[2])))
-    ghosts = [r for r in records if isinstance(r, rvmon.Verdict) and r.trace.get("ignored")]
+    ghosts = [r for r in records if isinstance(r, rvmon.Verdict) and getattr(r.trace, "ignored", ())]
     assert ghosts and all(r.verdict.value == "consistent" for r in ghosts)
 
 

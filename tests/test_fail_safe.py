@@ -50,7 +50,7 @@ def test_timer_ticks_step_temporal_requirements_and_mode_control(modes_monitor):
     assert change.t_ns - last_lidar_ns > 300_000_000  # "more than 300 ms": not at exactly 300 ms
     # a tick reports a temporal verdict when it changes, not at every tick
     assert [r.verdict.value for r in sr3] == ["violated"] and sr3[0].t_ns == change.t_ns
-    assert "320.0 ms > 300 ms" in sr3[0].trace["witness"]
+    assert "320.0 ms > 300 ms" in sr3[0].trace.witness
     assert modes_monitor.mode == "minimal risk"
 
 
@@ -89,7 +89,7 @@ def test_an_ego_state_without_a_finite_roi_is_no_data_with_the_reason(monitor, s
     monitor.feed(objects("camera", 0.01, obj("c1", 1.0, 0.0)))
     (v,) = monitor.feed(objects("lidar", 0.02, obj("l1", 1.5, 0.4, cls="car")))
     assert v.verdict.value == "no_data"
-    assert "no ROI for this ego state" in v.trace["error"]
+    assert "no ROI for this ego state" in v.trace.error
 
 
 def test_the_safe_zone_itself_refuses_non_finite_geometry(monitor):
@@ -143,7 +143,7 @@ def test_json_lines_t_is_read_by_its_digits(tmp_path):
     assert events[1].t_ns == 1_714_000_000_107_000_000 and events[3].t_ns - events[1].t_ns == 250_000_000
     monitor = rvmon.compile(rvmon.load_spec(SPECS / "model_car.rv"))
     verdicts = [r for e in events[:4] for r in monitor.feed(e)]
-    assert verdicts[-1].verdict.value == "no_data" and verdicts[-1].trace["stale"][0]["source"] == "lidar"
+    assert verdicts[-1].verdict.value == "no_data" and verdicts[-1].trace.stale[0].source == "lidar"
     with pytest.raises(EventRejected, match="time goes backwards"):
         monitor.feed(events[4])
 
@@ -160,17 +160,19 @@ def test_records_are_immutable_all_the_way_down(monitor):
     monitor.feed(ego(0.0))
     monitor.feed(objects("camera", 0.01, obj("c1", 1.2, 0.0)))
     (v,) = monitor.feed(objects("lidar", 0.02, obj("l1", 1.2, 0.0)))
+    with pytest.raises(AttributeError):
+        v.trace.roi.clear.length = 99.0  # typed trace records are frozen
+    with pytest.raises(AttributeError):
+        v.trace.comparisons.append(None)  # and hold tuples
     with pytest.raises(TypeError):
-        v.trace["roi"]["clear"]["length"] = 99.0
-    with pytest.raises(TypeError):
-        v.trace["comparisons"].append({})
-    with pytest.raises(TypeError):
-        v.to_dict()["trigger"]["source"] = "radar"
+        v.trigger["source"] = "radar"
     with pytest.raises(AttributeError, match="immutable"):
         v.verdict = rvmon.VerdictValue.CONSISTENT
-    assert v.trace["comparisons"][0]["sources"] == ["camera", "lidar"]  # still equal to plain lists
+    plain = v.to_dict()  # a plain copy, as written to JSON: changing it changes nothing else
+    plain["trace"]["roi"]["clear"]["length"] = 99.0
+    assert v.trace.roi.clear.length == 0.2 and v.to_dict()["trace"]["comparisons"][0]["sources"] == ["camera", "lidar"]
     (w,) = monitor.feed(objects("camera", 0.03, obj("c1", 1.2, 0.0)))
-    assert w.trace["roi"] == v.trace["roi"]
+    assert w.trace.roi == v.trace.roi
 
 
 def test_a_buffered_consumer_draws_what_each_verdict_was_computed_from(monitor, model_car_spec):

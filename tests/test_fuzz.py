@@ -101,7 +101,7 @@ def _account(lines: list) -> None:
     assert summary.lines == len(lines) == summary.accepted + summary.rejected + summary.blank
     for record in records:
         to_json_bytes(record)  # every record can be written
-    assert not any(isinstance(r, rvmon.Verdict) and r.verdict.value == "consistent" and r.trace.get("error") for r in records)
+    assert not any(isinstance(r, rvmon.Verdict) and r.verdict.value == "consistent" and getattr(r.trace, "error", None) for r in records)
 
 
 @FUZZ

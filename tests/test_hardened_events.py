@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 
 import pytest
@@ -105,7 +106,7 @@ def test_the_worst_list_at_the_limit_decides_quickly(monitor):
     monitor.feed(objects("camera", 0.01, *crowd))
     start = time.perf_counter()
     (v,) = monitor.feed(objects("lidar", 0.02, *crowd))
-    assert v.verdict.value == "consistent" and len(v.trace["comparisons"][0]["matched"]) == 1000
+    assert v.verdict.value == "consistent" and len(v.trace.comparisons[0].pairs) == 1000
     assert time.perf_counter() - start < 10  # about 0.4 s here; the figure lives in benchmarks/bench_monitor.py
 
 
@@ -140,9 +141,10 @@ def test_vectorised_and_per_pair_matching_agree(monkeypatch, seed):
 
 
 def test_the_two_matching_paths_agree_at_the_limits(monkeypatch):
-    """numpy's hypot puts this pair at 0.250000001 m, inside the 0.25 m limit plus its 1e-9 m
-    tolerance; Python's at 0.2500000010000001 m, just outside. Python's arithmetic is the single
-    definition: numpy only narrows, so both paths say inconsistent, with the same bytes."""
+    """This pair lies within a few ulp of the 0.25 m limit plus its 1e-9 m tolerance (math.hypot and
+    numpy.hypot put it on different sides). The position difference is defined as sqrt(dx*dx + dy*dy),
+    correctly rounded operation by operation, so the loop and the numpy block agree bit for bit: the
+    same verdict, the one the definition gives, and the same bytes."""
     spec = rvmon.load_spec(MODEL_CAR)
     camera = [obj("c1", 0.806, -0.1253)]
     lidar = [obj("l1", 0.6797355957629752, 0.09047140849211047)]
@@ -155,5 +157,7 @@ def test_the_two_matching_paths_agree_at_the_limits(monkeypatch):
         return [v.to_dict() for v in monitor.feed(objects("lidar", 0.02, *lidar))]
 
     per_pair, vectorised = run(10**9), run(0)
-    assert [v["verdict"] for v in per_pair] == ["inconsistent"]
+    dx, dy = camera[0]["x"] - lidar[0]["x"], camera[0]["y"] - lidar[0]["y"]
+    expected = "consistent" if math.sqrt(dx * dx + dy * dy) <= 0.25 + 1e-9 else "inconsistent"
+    assert [v["verdict"] for v in per_pair] == [expected]
     assert json.dumps(vectorised) == json.dumps(per_pair)

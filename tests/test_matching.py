@@ -12,7 +12,8 @@ P = "pedestrian"
 
 
 def comparison(verdict):
-    (c,) = verdict.trace["comparisons"]
+    """The verdict's one comparison, as written to JSON (docs/formats.md)."""
+    (c,) = verdict.to_dict()["trace"]["comparisons"]
     return c
 
 
@@ -23,7 +24,7 @@ def test_both_empty_is_consistent(monitor):
 def test_objects_outside_the_roi_do_not_matter(monitor):
     v = verdict_after(monitor, [], [obj("l1", 2.1, 0.05)])
     assert v.verdict.value == "consistent"
-    assert comparison(v)["inside"] == {"camera": 0, "lidar": 0}
+    assert comparison(v)["inside"] == [0, 0]
 
 
 def test_object_inside_seen_by_one_sensor_only_is_inconsistent(monitor):
@@ -37,10 +38,30 @@ def test_object_inside_seen_by_one_sensor_only_is_inconsistent(monitor):
 def test_agreeing_pair_inside_is_consistent_with_differences(monitor):
     v = verdict_after(monitor, [obj("c1", 1.2, 0.05)], [obj("l1", 1.25, 0.05, width=0.35)])
     assert v.verdict.value == "consistent"
-    (m,) = comparison(v)["matched"]
-    assert (m["camera"], m["lidar"]) == ("c1", "l1")
+    c = comparison(v)
+    (m,) = c["pairs"]
+    assert m == {"ids": ["c1", "l1"], "zones": ["focus", "focus"]}  # lean: ids and zones
+    largest = {x["attribute"]: x for x in c["largest"]}
+    assert largest["position"]["difference"] == pytest.approx(0.05)
+    assert largest["width"]["difference"] == pytest.approx(0.05)
+    assert (largest["width"]["limit"], largest["width"]["spec_line"], largest["width"]["pair"]) == (0.1, 17, ["c1", "l1"])
+
+
+def test_a_full_trace_has_every_pairs_differences(model_car_spec):
+    monitor = rvmon.compile(model_car_spec, trace="full")
+    v = verdict_after(monitor, [obj("c1", 1.2, 0.05)], [obj("l1", 1.25, 0.05, width=0.35)])
+    (m,) = comparison(v)["pairs"]
+    assert m["ids"] == ["c1", "l1"]
     assert m["difference"]["position"] == pytest.approx(0.05)
     assert m["difference"]["width"] == pytest.approx(0.05)
+
+
+def test_a_red_verdict_always_has_every_pairs_differences(monitor):
+    camera = [obj("c1", 1.20, 0.00), obj("c2", 1.20, 0.10)]
+    v = verdict_after(monitor, camera, [obj("l1", 1.20, 0.05)])
+    assert v.verdict.value == "inconsistent"
+    (m,) = comparison(v)["pairs"]
+    assert set(m["difference"]) == {"distance", "position", "width", "height"}
 
 
 @pytest.mark.parametrize(
@@ -98,7 +119,7 @@ def test_matching_is_one_to_one(monitor):
     v = verdict_after(monitor, camera, [obj("l1", 1.20, 0.05)])
     assert v.verdict.value == "inconsistent"
     c = comparison(v)
-    assert len(c["matched"]) == 1
+    assert len(c["pairs"]) == 1
     (u,) = c["unmatched"]
     assert u["source"] == "camera"
     assert "matched to another object" in u["reason"]
@@ -111,7 +132,7 @@ def test_matching_finds_the_assignment_a_greedy_choice_would_miss(monitor):
     lidar = [obj("l1", 1.20, -0.05), obj("l2", 1.20, 0.20)]
     v = verdict_after(monitor, camera, lidar)
     assert v.verdict.value == "consistent"
-    pairs = {(m["camera"], m["lidar"]) for m in comparison(v)["matched"]}
+    pairs = {tuple(m["ids"]) for m in comparison(v)["pairs"]}
     assert pairs == {("c1", "l2"), ("c2", "l1")}
 
 
@@ -119,15 +140,15 @@ def test_partner_just_outside_the_roi_matches(monitor):
     # the focus zone ends at x = 1.68: seen just inside by the camera, just outside by the lidar
     v = verdict_after(monitor, [obj("c1", 1.66, 0.0)], [obj("l1", 1.71, 0.0)])
     assert v.verdict.value == "consistent"
-    (m,) = comparison(v)["matched"]
-    assert m["zones"] == {"camera": "focus", "lidar": "outside"}
+    (m,) = comparison(v)["pairs"]
+    assert m["zones"] == ["focus", "outside"]
 
 
 def test_low_confidence_detections_are_ignored_and_listed(monitor):
     v = verdict_after(monitor, [obj("c1", 1.2, 0.0, confidence=0.29)], [])
     assert v.verdict.value == "consistent"
-    (ignored,) = v.trace["ignored"]
-    assert ignored == {"source": "camera", "id": "c1", "confidence": 0.29, "floor": 0.3, "spec_line": 19}
+    (ignored,) = v.trace.ignored
+    assert (ignored.source, ignored.id, ignored.confidence, ignored.floor, ignored.spec_line) == ("camera", "c1", 0.29, 0.3, 19)
     # exactly at the floor is kept
     assert verdict_after(monitor, [obj("c1", 1.2, 0.0, confidence=0.30)], []).verdict.value == "inconsistent"
 
@@ -142,7 +163,7 @@ def test_three_sources_are_compared_pairwise(model_car_text):
     monitor.feed({"kind": "objects", "source": "lidar", "t": 0.02, "objects": [obj("l1", 1.2, 0.0)]})
     (v,) = monitor.feed({"kind": "objects", "source": "radar", "t": 0.03, "objects": []})
     assert v.verdict.value == "inconsistent"
-    assert [c["sources"] for c in v.trace["comparisons"]] == [["camera", "lidar"], ["camera", "radar"], ["lidar", "radar"]]
+    assert [c.sources for c in v.trace.comparisons] == [("camera", "lidar"), ("camera", "radar"), ("lidar", "radar")]
 
 
 def test_long_lists_take_the_vectorised_zone_path(monitor):

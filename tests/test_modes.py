@@ -45,8 +45,8 @@ def test_temporal_verdicts_are_in_the_same_stream():
     sr2 = [r for r in out if isinstance(r, rvmon.Verdict) and r.requirement == "SR-2"]
     assert {r.verdict.value for r in sr2} == {"satisfied", "violated"}
     violated = next(r for r in sr2 if r.verdict.value == "violated")
-    assert violated.trace["formula"] == "not (inconsistent(SR-1) since(200 ms, inf) inconsistent(SR-1))"
-    assert violated.trace["witness"].endswith("> 200 ms, spec line 23")
+    assert violated.trace.formula == "not (inconsistent(SR-1) since(200 ms, inf) inconsistent(SR-1))"
+    assert violated.trace.witness.endswith("> 200 ms, spec line 23")
     record = json.loads(rvmon.to_json(next(r for r in out if isinstance(r, ModeChange))))
     assert list(record) == ["kind", "t", "from", "to", "because"]
 
@@ -73,7 +73,7 @@ def test_an_ego_signal_without_a_fresh_ego_state_is_no_data(model_car_text):
     monitor = rvmon.compile(rvmon.parse_spec(text, "x.rv"))
     out = monitor.feed(objects("camera", 0.0, obj("c1", 1.2, 0.0)))
     (sr9,) = [r for r in out if r.requirement == "SR-9"]
-    assert sr9.verdict.value == "no_data" and sr9.trace["missing"] == ["ego"]
+    assert sr9.verdict.value == "no_data" and sr9.trace.missing == ("ego",)
 
 
 BASE = MODES_SPEC.read_text()

@@ -13,10 +13,10 @@ from .conftest import ego, obj, objects
 def test_no_data_until_every_source_and_the_ego_state_arrived(monitor):
     (v,) = monitor.feed(objects("camera", 0.0))
     assert v.verdict.value == "no_data"
-    assert set(v.trace["missing"]) == {"lidar", "ego"}
+    assert set(v.trace.missing) == {"lidar", "ego"}
     monitor.feed(ego(0.01))
     (v,) = monitor.feed(objects("camera", 0.02))
-    assert v.trace["missing"] == ["lidar"]
+    assert v.trace.missing == ("lidar",)
     (v,) = monitor.feed(objects("lidar", 0.03))
     assert v.verdict.value == "consistent"
 
@@ -29,8 +29,8 @@ def test_staleness_limit_is_exclusive(monitor):
     assert v.verdict.value == "consistent"
     (v,) = monitor.feed(objects("camera", 0.25))  # lidar exactly 250 ms old: stale
     assert v.verdict.value == "no_data"
-    (stale,) = v.trace["stale"]
-    assert (stale["source"], stale["age"], stale["stale_after"], stale["spec_line"]) == ("lidar", 0.25, 0.25, 8)
+    (stale,) = v.trace.stale
+    assert (stale.source, stale.age, stale.stale_after, stale.spec_line) == ("lidar", 0.25, 0.25, 8)
 
 
 def test_stale_ego_state_gives_no_data(monitor):
@@ -38,7 +38,7 @@ def test_stale_ego_state_gives_no_data(monitor):
     monitor.feed(objects("lidar", 0.15))
     (v,) = monitor.feed(objects("camera", 0.2))
     assert v.verdict.value == "no_data"
-    assert v.trace["stale"][0]["source"] == "ego"
+    assert v.trace.stale[0].source == "ego"
 
 
 def test_a_silent_sensor_is_black_not_an_empty_list(monitor):
@@ -74,7 +74,7 @@ def test_internal_error_gives_no_data(monitor, monkeypatch):
     monitor.feed(objects("camera", 0.0))
     (v,) = monitor.feed(objects("lidar", 0.01))
     assert v.verdict.value == "no_data"
-    assert "boom" in v.trace["error"]
+    assert "boom" in v.trace.error
     assert matching.compare is not broken
 
 
@@ -84,7 +84,7 @@ def test_reset_forgets_everything(monitor):
     monitor.reset()
     (v,) = monitor.feed(objects("lidar", 0.0))
     assert v.verdict.value == "no_data"
-    assert set(v.trace["missing"]) == {"camera", "ego"}
+    assert set(v.trace.missing) == {"camera", "ego"}
 
 
 def test_verdict_record_format(monitor):
@@ -108,7 +108,7 @@ def test_a_timer_tick_says_no_data_once_the_inputs_go_stale(monitor):
     assert monitor.tick(0.11) == []  # camera 90 ms old (stale after 100 ms): still fresh
     [black] = monitor.tick(0.12)  # exactly 100 ms: stale
     assert black.verdict.value == "no_data" and black.trigger == {"timer": True}
-    assert [s["source"] for s in black.trace["stale"]] == ["camera"]
+    assert [s.source for s in black.trace.stale] == ["camera"]
     assert monitor.tick(0.5) == []  # already black: no repetition
     with pytest.raises(rvmon.EventRejected, match="time goes backwards"):
         monitor.feed(objects("camera", 0.3, obj("c1", 5.0, 0.0)))  # the clock moved on with the tick
@@ -118,4 +118,4 @@ def test_a_tick_before_the_clock_changes_nothing(monitor):
     monitor.feed(ego(1.0))
     assert monitor.tick(0.5) == []
     [black] = monitor.tick(1.0)  # nothing from the sensors yet
-    assert black.trace["missing"] == ["camera", "lidar"]
+    assert black.trace.missing == ("camera", "lidar")

@@ -90,7 +90,7 @@ def test_silence_is_noticed_by_the_timer_even_with_nothing_arriving():
             break
     [verdict] = black
     assert verdict.verdict.value == "no_data" and verdict.trigger == {"timer": True}
-    assert [s["source"] for s in verdict.trace["stale"]] == ["camera"]  # the camera is the first to go stale (100 ms)
+    assert [s.source for s in verdict.trace.stale] == ["camera"]  # the camera is the first to go stale (100 ms)
     # wall-clock delay after the last arrival: within staleness limit + reorder window + one timer period (+ latencies)
     assert k * 10 <= 100 + 50 + 10
 
@@ -98,7 +98,7 @@ def test_silence_is_noticed_by_the_timer_even_with_nothing_arriving():
 def test_before_anything_arrives_the_monitor_is_black_once():
     session = _session()
     [first] = session.on_timer(1_000_000_000)
-    assert first.verdict.value == "no_data" and first.trace["missing"] == ["camera", "lidar", "ego"]
+    assert first.verdict.value == "no_data" and first.trace.missing == ("camera", "lidar", "ego")
     assert session.on_timer(1_010_000_000) == []
 
 

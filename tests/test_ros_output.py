@@ -114,7 +114,7 @@ def test_a_buffered_mcap_sink_draws_each_verdicts_own_lists(tmp_path):
     assert len(scenes) == len(verdicts)
     for scene, verdict in zip(scenes[1:], verdicts[1:], strict=True):
         lidar = {e.id: e for e in scene.entities}["SR-1/lidar objects"]
-        [stamp] = [i["stamp"] for i in verdict.trace["inputs"] if i["source"] == "lidar"]
+        [stamp] = [i.stamp for i in verdict.trace.inputs if i.source == "lidar"]
         [cube] = lidar.cubes
         assert abs(cube.pose.position.x - verdict.evaluated.lists["lidar"].rows[0][1]) < 1e-9
         assert verdict.evaluated.lists["lidar"].t == stamp

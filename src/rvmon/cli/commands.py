@@ -96,6 +96,13 @@ def _parser() -> argparse.ArgumentParser:
     binding_argument(run)
     run.add_argument("-q", "--quiet", action="store_true", help="do not report each rejected line on stderr")
     run.add_argument("--explain", action="store_true", help="write one plain-text line per record, saying why, instead of JSON Lines")
+    run.add_argument(
+        "--trace",
+        choices=("lean", "full"),
+        default="lean",
+        help="lean (default): a consistent verdict lists its pairs and the largest difference per attribute; "
+        "full: every pair's differences too (red and no-data verdicts always have them)",
+    )
 
     compile_ = command("compile", "write the monitor automata of a spec's temporal requirements")
     spec_argument(compile_)
@@ -237,7 +244,7 @@ def _run(args) -> int:
     from rvmon.monitor.engine import compile_spec
 
     spec = load_spec(args.spec)
-    monitor = compile_spec(spec)
+    monitor = compile_spec(spec, args.trace)
     source = args.events
     summary = Summary()
     recorded = source != "-" and is_recording(source)

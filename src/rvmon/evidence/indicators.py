@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 from rvmon.monitor.engine import Monitor
 from rvmon.monitor.records import ModeChange, Record, Rejection, Verdict
+from rvmon.monitor.trace import CheckedTrace, NoDataTrace, TemporalTrace, to_builtins
 
 VIOLATING = ("inconsistent", "violated")
 
@@ -24,23 +25,23 @@ VIOLATING = ("inconsistent", "violated")
 def witness(verdict: Verdict) -> dict:
     """What a violating verdict says went wrong: which objects, which thresholds, by how much, which spec line."""
     trace = verdict.trace
-    if "witness" in trace:  # a temporal requirement
-        return {"t": verdict.t, "requirement": verdict.requirement, "text": trace["witness"]}
+    if isinstance(trace, TemporalTrace):
+        return {"t": verdict.t, "requirement": verdict.requirement, "text": trace.witness}
     objects = []
-    for comparison in trace.get("comparisons", ()):
-        for lonely in comparison["unmatched"]:
-            nearest = lonely.get("nearest") or {}
+    for comparison in trace.comparisons if isinstance(trace, CheckedTrace) else ():
+        for lonely in comparison.unmatched:
+            nearest = lonely.nearest
             objects.append(
                 {
-                    "source": lonely["source"],
-                    "id": lonely["id"],
-                    "class": lonely["class"],
-                    "x": lonely["x"],
-                    "y": lonely["y"],
-                    "zone": lonely["zone"],
-                    "reason": lonely["reason"],
-                    "nearest": nearest.get("id"),
-                    "violations": nearest.get("violations", []),
+                    "source": lonely.source,
+                    "id": lonely.id,
+                    "class": lonely.class_,
+                    "x": lonely.x,
+                    "y": lonely.y,
+                    "zone": lonely.zone,
+                    "reason": lonely.reason,
+                    "nearest": None if nearest is None else nearest.id,
+                    "violations": [] if nearest is None else to_builtins(nearest.violations),
                 }
             )
     return {"t": verdict.t, "requirement": verdict.requirement, "objects": objects}
@@ -115,10 +116,10 @@ class Indicators:
         if stats.last is not None:
             stats.seconds[stats.last[1]] += max(0.0, v.t - stats.last[0])
         stats.last = (v.t, value)
-        if value == "no_data":
-            for entry in v.trace.get("stale", ()):
-                self.stale[entry["source"]] += 1
-            for name in v.trace.get("missing", ()):
+        if value == "no_data" and isinstance(v.trace, NoDataTrace):
+            for entry in v.trace.stale:
+                self.stale[entry.source] += 1
+            for name in v.trace.missing:
                 self.missing[name] += 1
         if value in VIOLATING:
             if stats.open is None:

@@ -37,7 +37,7 @@ from mcap.writer import CompressionType, Writer
 
 from rvmon import __version__
 from rvmon.monitor.engine import Monitor
-from rvmon.monitor.records import ModeChange, Record, Rejection, Verdict
+from rvmon.monitor.records import ModeChange, Record, Rejection, Verdict, to_json_bytes
 from rvmon.views.scene import IGNORED, MATCHED, OUTSIDE, UNEVALUATED, UNMATCHED, Scene, build_scene
 
 VERDICTS, MODES, REJECTIONS, SCENE = "/rvmon/verdicts", "/rvmon/modes", "/rvmon/rejections", "/rvmon/scene"
@@ -209,14 +209,14 @@ class McapSink:
     def write(self, record: Record) -> None:
         if isinstance(record, Rejection):
             t_ns = self._last_ns  # a rejected input has no trusted time: file it at the latest one
-            self._add(self._channels[REJECTIONS], t_ns, orjson.dumps(record.to_dict()))
+            self._add(self._channels[REJECTIONS], t_ns, to_json_bytes(record)[:-1])
             return
         t_ns = max(0, record.t_ns)
         self._last_ns = max(self._last_ns, t_ns)
         if isinstance(record, ModeChange):
-            self._add(self._channels[MODES], t_ns, orjson.dumps(record.to_dict()))
+            self._add(self._channels[MODES], t_ns, to_json_bytes(record)[:-1])
             return
-        self._add(self._channels[VERDICTS], t_ns, orjson.dumps(record.to_dict()))
+        self._add(self._channels[VERDICTS], t_ns, to_json_bytes(record)[:-1])
         if isinstance(record, Verdict) and record.requirement in self._consistency and record.evaluated is not None:
             scene = build_scene(record, self._monitor.spec.vehicle, self._consistency[record.requirement])
             self._add(self._scene, t_ns, scene_update(scene, t_ns, self._frame).encode())

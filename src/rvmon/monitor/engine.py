@@ -21,6 +21,7 @@ from itertools import combinations
 from types import MappingProxyType
 
 from rvmon.dsl import ir
+from rvmon.monitor import trace as tr
 from rvmon.monitor.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
 from rvmon.monitor.markers import LocatedEvent
 from rvmon.monitor.matching import Side, compare
@@ -81,8 +82,11 @@ def _seconds(ns: int) -> float:
 class Monitor:
     """Steps events through a compiled plan; build one with :func:`rvmon.compile`."""
 
-    def __init__(self, plan: Plan):
+    def __init__(self, plan: Plan, trace: str = "lean"):
+        if trace not in tr.TRACE_LEVELS:
+            raise ValueError(f"trace must be one of {', '.join(tr.TRACE_LEVELS)}, not {trace!r}")
         spec = plan.spec
+        self.full_traces = trace == "full"
         self.plan = plan
         self.spec = spec
         self.requirements = plan.requirements
@@ -204,7 +208,7 @@ class Monitor:
                 continue
             inputs, ego_record, missing, stale, _ = self._freshness(req, t_ns)
             if missing or stale:
-                trace = {"inputs": inputs, "ego": ego_record, "missing": missing, "stale": stale}
+                trace = tr.NoDataTrace(inputs, ego_record, missing, stale)
                 records.append(Verdict(t_ns / 1e9, req.id, VerdictValue.NO_DATA, trigger, trace, evaluation, t_ns))
                 self._verdicts[req.id] = VerdictValue.NO_DATA.value
         if self.temporal or self.modes is not None:
@@ -220,8 +224,8 @@ class Monitor:
             verdict = temporal.step(t_ns, values, ego_fresh, trigger, never_received, evaluation)
             previous = self._verdicts.get(verdict.requirement)
             self._verdicts[verdict.requirement] = verdict.verdict.value
-            if "witness" in verdict.trace:
-                self._witnesses[verdict.requirement] = verdict.trace["witness"]
+            if verdict.trace.witness is not None:
+                self._witnesses[verdict.requirement] = verdict.trace.witness
             if every or previous != verdict.verdict.value:
                 out.append(verdict)
         if self.modes is not None:
@@ -277,24 +281,18 @@ class Monitor:
         try:
             verdict, trace = self._check(req, t_ns)
         except Exception as error:  # fail-safe: an evaluation fault is never green
-            verdict, trace = VerdictValue.NO_DATA, {"error": f"internal error while evaluating: {type(error).__name__}: {error}"}
+            reason = f"internal error while evaluating: {type(error).__name__}: {error}"
+            verdict, trace = VerdictValue.NO_DATA, tr.NoDataTrace((), None, (), (), reason)
         return Verdict(trigger_list.t, req.id, verdict, trigger, trace, evaluation, t_ns)
 
     @staticmethod
-    def _ignored(objects: ObjectList, kept: set[int], rule: MatchRule) -> list[dict]:
-        return [
-            {
-                "source": objects.source,
-                "id": objects.ids[k],
-                "confidence": objects.rows[k][CONFIDENCE],
-                "floor": rule.confidence_floor,
-                "spec_line": rule.confidence_floor_line,
-            }
-            for k in range(len(objects))
-            if k not in kept
-        ]
+    def _ignored(objects: ObjectList, kept: set[int], rule: MatchRule) -> list[tr.Ignored]:
+        floor, line, ids, rows, source = rule.confidence_floor, rule.confidence_floor_line, objects.ids, objects.rows, objects.source
+        return [tr.Ignored(source, ids[k], rows[k][CONFIDENCE], floor, line) for k in range(len(rows)) if k not in kept]
 
-    def _freshness(self, req: CompiledRequirement, t_ns: int) -> tuple[list, dict | None, list, list, list[ObjectList]]:
+    def _freshness(
+        self, req: CompiledRequirement, t_ns: int
+    ) -> tuple[tuple[tr.InputList, ...], tr.EgoInput | None, tuple[str, ...], tuple[tr.StaleInput, ...], list[ObjectList]]:
         """(fresh input records, ego record, missing, stale, fresh lists) of a requirement at ``t_ns``."""
         inputs, missing, stale = [], [], []
         lists: list[ObjectList] = []
@@ -304,18 +302,13 @@ class Monitor:
                 missing.append(name)
                 continue
             age = t_ns - current.t_ns
-            record = {
-                "source": name,
-                "stamp": current.t,
-                "seq": current.seq,
-                "line": current.line,
-                "age": age / 1e9,
-                "objects": len(current.rows),
-            }
             if age >= self._stale_ns[name]:
-                stale.append(record | {"stale_after": _seconds(self._stale_ns[name]), "spec_line": self._stale_line[name]})
+                limit = _seconds(self._stale_ns[name])
+                stale.append(
+                    tr.StaleInput(name, current.t, current.line, age / 1e9, limit, self._stale_line[name], current.seq, len(current.rows))
+                )
             else:
-                inputs.append(record)
+                inputs.append(tr.InputList(name, current.t, current.seq, current.line, age / 1e9, len(current.rows)))
                 lists.append(current)
         ego = self._ego
         ego_record = None
@@ -323,32 +316,29 @@ class Monitor:
             missing.append("ego")
         else:
             age = t_ns - ego.t_ns
-            ego_record = {
-                "stamp": ego.event.t,
-                "line": ego.line,
-                "age": age / 1e9,
-                "speed": ego.event.speed,
-                "steering_angle": ego.event.steering_angle,
-            }
+            event = ego.event
             if age >= self._stale_ns["ego"]:
+                limit = _seconds(self._stale_ns["ego"])
+                line = self._stale_line["ego"]
                 stale.append(
-                    {"source": "ego"} | ego_record | {"stale_after": _seconds(self._stale_ns["ego"]), "spec_line": self._stale_line["ego"]}
+                    tr.StaleInput("ego", event.t, ego.line, age / 1e9, limit, line, speed=event.speed, steering_angle=event.steering_angle)
                 )
-                ego_record = None
-        return inputs, ego_record, missing, stale, lists
+            else:
+                ego_record = tr.EgoInput(event.t, ego.line, age / 1e9, event.speed, event.steering_angle)
+        return tuple(inputs), ego_record, tuple(missing), tuple(stale), lists
 
-    def _check(self, req: CompiledRequirement, t_ns: int) -> tuple[VerdictValue, dict]:
+    def _check(self, req: CompiledRequirement, t_ns: int) -> tuple[VerdictValue, tr.CheckedTrace | tr.NoDataTrace]:
         inputs, ego_record, missing, stale, lists = self._freshness(req, t_ns)
         if missing or stale:
-            return VerdictValue.NO_DATA, {"inputs": inputs, "ego": ego_record, "missing": missing, "stale": stale}
+            return VerdictValue.NO_DATA, tr.NoDataTrace(inputs, ego_record, missing, stale)
 
         ego = self._ego
-        assert ego is not None
+        assert ego is not None and ego_record is not None
         if ego.roi is None:
             try:
                 ego.roi = self.safe_zone.region(ego.event.speed, ego.event.steering_angle)
             except RoiError as error:  # NaN or infinite geometry is never evidence
-                return VerdictValue.NO_DATA, {"inputs": inputs, "ego": ego_record, "missing": [], "stale": [], "error": str(error)}
+                return VerdictValue.NO_DATA, tr.NoDataTrace(inputs, ego_record, (), (), str(error))
         roi = ego.roi
         rule = req.rule
         sides, ignored = [], []
@@ -357,16 +347,21 @@ class Monitor:
             if len(kept.index) < len(objects.rows):
                 ignored.extend(self._ignored(objects, set(kept.index), rule))
             sides.append(Side(objects, kept, objects.zones(roi)))
-        consistent = True
-        comparisons = []
-        for a, b in (sides,) if len(sides) == 2 else combinations(sides, 2):
-            ok, comparison = compare(rule, a, b)
-            consistent &= ok
-            comparisons.append(comparison)
-        trace = {"inputs": inputs, "ego": ego_record, "roi": roi.describe(), "ignored": ignored, "comparisons": comparisons}
+        full = self.full_traces
+        pairs_of_sides = (sides,) if len(sides) == 2 else list(combinations(sides, 2))
+        results = [compare(rule, a, b, full) for a, b in pairs_of_sides]
+        consistent = all(ok for ok, _ in results)
+        comparisons = [comparison for _, comparison in results]
+        if not consistent and not full:  # a red verdict carries every pair's differences, in each comparison
+            comparisons = [c if not ok else compare(rule, *s, True)[1] for (ok, c), s in zip(results, pairs_of_sides, strict=True)]
+        trace = tr.CheckedTrace(inputs, ego_record, roi.describe(), tuple(ignored), tuple(comparisons))
         return (VerdictValue.CONSISTENT if consistent else VerdictValue.INCONSISTENT), trace
 
 
-def compile_spec(spec: ir.Spec) -> Monitor:
-    """Compile a checked spec into a fresh :class:`Monitor` with empty state (``rvmon.compile``)."""
-    return Monitor(compile_plan(spec))
+def compile_spec(spec: ir.Spec, trace: str = "lean") -> Monitor:
+    """Compile a checked spec into a fresh :class:`Monitor` with empty state (``rvmon.compile``).
+
+    ``trace="full"`` records every matched pair's differences in consistent
+    verdicts too (see :mod:`rvmon.monitor.trace`).
+    """
+    return Monitor(compile_plan(spec), trace)

@@ -9,15 +9,20 @@ exactly when the best score equals the number of inside objects (a
 consequence of the Mendelsohn-Dulmage theorem). Ties are broken towards the
 closest pairs, which also makes the trace deterministic.
 
-Only pairs with an end inside the ROI can matter, and a partner must lie
-within the position (or distance) threshold, so candidates come from a window
-query on an x-sorted (or distance-sorted) index instead of all n x m pairs;
-long lists (more than :data:`VECTORISE_PAIRS` candidate pairs) are tested in
-a few numpy passes instead. When the compatible pairs are disjoint (the usual
-case) the matching is forced; otherwise the assignment is solved exactly with
-scipy over the objects that have a compatible pair, so its cost is bounded by
-the list-size limit of the spec (1000 objects by default: at most a
-1000 x 1000 assignment, decided in well under a second).
+Only pairs with an end inside the ROI can matter: inside-A x kept-B, and
+kept-A outside the ROI x inside-B. Their compatibility is a boolean matrix
+from broadcast differences (numpy; a plain loop for the few pairs of short
+lists, with the same arithmetic). One arithmetic defines every difference:
+``|a - b|`` for distance, width and height, ``sqrt(dx*dx + dy*dy)`` for
+position, each operation IEEE double and correctly rounded, so numpy and
+Python give the same bits and every path the same verdicts and bytes.
+
+When every object has at most one compatible partner the matching is forced;
+otherwise the isolated pairs are kept and the rest is assigned exactly with
+scipy, so the cost is bounded by the list-size limit of the spec (1000
+objects by default: at most a 1000 x 1000 assignment, well under a second).
+Among equally good matchings scipy's ``linear_sum_assignment`` decides, over
+rows and columns in list order: deterministic.
 """
 
 from __future__ import annotations
@@ -28,18 +33,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from rvmon.dsl.ir import ATTRIBUTES
+from rvmon.monitor import trace as tr
 from rvmon.monitor.objects import DISTANCE, HEIGHT, VECTORISE_FROM, WIDTH, Kept, ObjectList, X, Y
 from rvmon.monitor.plan import THRESHOLD_TOLERANCE, MatchRule
+from rvmon.monitor.records import FrozenDict
 from rvmon.monitor.safe_zone import ZONE_NAMES
 
 _SCORE = 1e6  # one more inside object covered outweighs any closeness tie-break
 _ZONE_LABELS = {0: "outside", **ZONE_NAMES}
 _INF = math.inf
-#: From this many candidate pairs on, compatibility is computed as numpy matrices.
-VECTORISE_PAIRS = 4096
-#: numpy's and Python's hypot may differ in the last bit: values this close to a limit or a tie
-#: are decided again with Python's arithmetic, the single definition of the check.
-_NEAR_TIE = 1e-12
+#: From this many pairs to test in a block on, compatibility is one numpy broadcast (measured crossover).
+VECTORISE_PAIRS = 128
+#: From this many compatible pairs on, they stay numpy arrays: no Python object per pair.
+ARRAY_PAIRS = 4096
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,18 +62,20 @@ class Side:
             return []
         return [k for k in self.kept.index if zones[k]]
 
-    def candidates(self, x: float, window: float) -> list[int]:
-        return self.kept.near_x(x, window) if window < _INF else self.kept.index
+
+def position_difference(dx: float, dy: float) -> float:
+    """The position difference of two objects ``dx, dy`` apart: ``sqrt(dx*dx + dy*dy)``.
+
+    The one definition (see the module docstring): every operation correctly
+    rounded, so numpy's ``np.sqrt(dx * dx + dy * dy)`` gives the same bits.
+    """
+    return math.sqrt(dx * dx + dy * dy)
 
 
 def difference(p: tuple, q: tuple) -> tuple[float, float, float, float]:
     """(distance, position, width, height) differences of two object rows."""
-    return (
-        abs(p[DISTANCE] - q[DISTANCE]),
-        math.hypot(p[X] - q[X], p[Y] - q[Y]),
-        abs(p[WIDTH] - q[WIDTH]),
-        abs(p[HEIGHT] - q[HEIGHT]),
-    )
+    dx, dy = p[X] - q[X], p[Y] - q[Y]
+    return (abs(p[DISTANCE] - q[DISTANCE]), math.sqrt(dx * dx + dy * dy), abs(p[WIDTH] - q[WIDTH]), abs(p[HEIGHT] - q[HEIGHT]))
 
 
 def _within(diff: tuple[float, ...], limits: tuple[float, ...]) -> bool:
@@ -76,210 +84,273 @@ def _within(diff: tuple[float, ...], limits: tuple[float, ...]) -> bool:
 
 
 class Pairs:
-    """The compatible pairs of a comparison: (row of a, row of b) -> attribute differences.
+    """The compatible pairs of a comparison: rows of a, rows of b and their (distance, position,
+    width, height) differences, as parallel lists (short lists) or numpy arrays (``vectorised``)."""
 
-    Kept as parallel lists; look-ups by row or column are grouped once, on first use.
-    """
+    __slots__ = ("cols", "diffs", "rows", "vectorised")
 
-    __slots__ = ("_by_col", "_by_row", "cols", "diffs", "rows")
-
-    def __init__(self, rows: list[int], cols: list[int], diffs: list[tuple]):
-        self.rows, self.cols, self.diffs = rows, cols, diffs
-        self._by_row: dict[int, dict[int, tuple]] | None = None
-        self._by_col: dict[int, dict[int, tuple]] | None = None
+    def __init__(self, rows, cols, diffs, vectorised: bool = False):
+        self.rows, self.cols, self.diffs, self.vectorised = rows, cols, diffs, vectorised
 
     def __len__(self) -> int:
         return len(self.rows)
 
-    def disjoint(self) -> bool:
-        return len(set(self.rows)) == len(set(self.cols)) == len(self.rows)
-
     def of_row(self, i: int) -> dict[int, tuple]:
-        if self._by_row is None:
-            self._by_row = {}
-            for r, c, d in zip(self.rows, self.cols, self.diffs, strict=True):
-                self._by_row.setdefault(r, {})[c] = d
-        return self._by_row.get(i, {})
+        """{col: differences} of the pairs of row i (for the trace of an unmatched object)."""
+        if self.vectorised:
+            picked = np.flatnonzero(self.rows == i)
+            return dict(zip(self.cols[picked].tolist(), map(tuple, self.diffs[picked].tolist()), strict=True))
+        return {c: d for r, c, d in zip(self.rows, self.cols, self.diffs, strict=True) if r == i}
 
     def of_col(self, j: int) -> dict[int, tuple]:
-        if self._by_col is None:
-            self._by_col = {}
-            for r, c, d in zip(self.rows, self.cols, self.diffs, strict=True):
-                self._by_col.setdefault(c, {})[r] = d
-        return self._by_col.get(j, {})
+        """{row: differences} of the pairs of column j."""
+        if self.vectorised:
+            picked = np.flatnonzero(self.cols == j)
+            return dict(zip(self.rows[picked].tolist(), map(tuple, self.diffs[picked].tolist()), strict=True))
+        return {r: d for r, c, d in zip(self.rows, self.cols, self.diffs, strict=True) if c == j}
 
 
-class ArrayPairs:
-    """:class:`Pairs` as numpy arrays, for long lists: no Python object per pair.
+def compare(rule: MatchRule, a: Side, b: Side, full: bool = False) -> tuple[bool, tr.Comparison]:
+    """Check two sides against each other; return (consistent, the comparison's trace record).
 
-    Look-ups by row or column sort the pairs once and slice them.
+    ``full``: every pair's differences in the trace even when consistent (an
+    inconsistent comparison always has them).
     """
-
-    __slots__ = ("_order", "cols", "diffs", "rows")
-
-    def __init__(self, rows: np.ndarray, cols: np.ndarray, diffs: np.ndarray):
-        self.rows, self.cols, self.diffs = rows, cols, diffs
-        self._order: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-
-    def __len__(self) -> int:
-        return len(self.rows)
-
-    def disjoint(self) -> bool:
-        n = len(self.rows)
-        return len(np.unique(self.rows)) == n and len(np.unique(self.cols)) == n
-
-    def _group(self, by: str, key: int) -> dict[int, tuple]:
-        if by not in self._order:
-            keys = self.rows if by == "row" else self.cols
-            order = np.argsort(keys, kind="stable")
-            self._order[by] = (order, keys[order])
-        order, sorted_keys = self._order[by]
-        lo, hi = np.searchsorted(sorted_keys, key, "left"), np.searchsorted(sorted_keys, key, "right")
-        picked = order[lo:hi]
-        others = (self.cols if by == "row" else self.rows)[picked].tolist()
-        return dict(zip(others, map(tuple, self.diffs[picked].tolist()), strict=True))
-
-    def of_row(self, i: int) -> dict[int, tuple]:
-        return self._group("row", i)
-
-    def of_col(self, j: int) -> dict[int, tuple]:
-        return self._group("col", j)
-
-
-def compare(rule: MatchRule, a: Side, b: Side) -> tuple[bool, dict]:
-    """Check two sides against each other; return (consistent, trace of the comparison)."""
     inside_a, inside_b = a.inside(), b.inside()
-    names = (a.objects.source, b.objects.source)
-    trace: dict = {"sources": list(names), "inside": {names[0]: len(inside_a), names[1]: len(inside_b)}, "matched": [], "unmatched": []}
+    sources = (a.objects.source, b.objects.source)
+    inside = (len(inside_a), len(inside_b))
     if not inside_a and not inside_b:
-        return True, trace
-
-    if (len(inside_a) + len(inside_b)) * max(len(a.kept.index), len(b.kept.index)) >= VECTORISE_PAIRS:
-        pairs = _compatible_pairs_vectorised(rule, a, b, inside_a, inside_b)
-    else:
-        pairs = _compatible_pairs(rule, a, b, inside_a, inside_b)
-    match_of_a, match_of_b = _match(rule, pairs, set(inside_a), set(inside_b))
-    for i, j in sorted(match_of_a.items()):
-        trace["matched"].append(
-            {
-                names[0]: a.objects.ids[i],
-                names[1]: b.objects.ids[j],
-                "zones": {names[0]: _ZONE_LABELS[a.zones[i]], names[1]: _ZONE_LABELS[b.zones[j]]},
-                "difference": _rounded(difference(a.objects.rows[i], b.objects.rows[j])),
-            }
-        )
+        return True, tr.Comparison(sources, inside, (), (), ())
+    rows_out = [i for i in a.kept.index if not a.zones[i]] if inside_b else []
+    pairs = _compatible_pairs(rule, a, b, inside_a, inside_b, rows_out)
+    rows, cols, diffs = _matched(rule, pairs, inside_a, inside_b)
+    match_of_a, match_of_b = dict(zip(rows, cols, strict=True)), dict(zip(cols, rows, strict=True))
     lonely_a = [i for i in inside_a if i not in match_of_a]
     lonely_b = [j for j in inside_b if j not in match_of_b]
-    for i in lonely_a:
-        trace["unmatched"].append(_unmatched(rule, a, b, i, pairs.of_row(i), match_of_b))
-    for j in lonely_b:
-        trace["unmatched"].append(_unmatched(rule, b, a, j, pairs.of_col(j), match_of_a))
-    return not (lonely_a or lonely_b), trace
-
-
-def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_b: list[int]) -> Pairs:
-    """Every (row of a, row of b) pair with an end inside that satisfies the rule, with its differences."""
-    rows_a, rows_b = a.objects.rows, b.objects.rows
-    codes_a, codes_b = a.objects.codes, b.objects.codes
-    same_class = rule.class_equal_line is not None
-    limits, window = rule.limits, rule.window
-    pairs: dict[tuple[int, int], tuple] = {}
-    for i in inside_a:
-        p, code = rows_a[i], codes_a[i]
-        for j in b.candidates(p[X], window):
-            if same_class and codes_b[j] != code:
-                continue
-            diff = difference(p, rows_b[j])
-            if _within(diff, limits):
-                pairs[i, j] = diff
-    checked = set(inside_a)  # pairs with an inside row of a were all tried above
-    for j in inside_b:
-        q, code = rows_b[j], codes_b[j]
-        for i in a.candidates(q[X], window):
-            if i in checked or (same_class and codes_a[i] != code):
-                continue
-            diff = difference(rows_a[i], q)
-            if _within(diff, limits):
-                pairs[i, j] = diff
-    return Pairs([i for i, _ in pairs], [j for _, j in pairs], list(pairs.values()))
-
-
-def _compatible_pairs_vectorised(rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_b: list[int]) -> ArrayPairs:
-    """:func:`_compatible_pairs` in numpy passes over the kept rows (the same pairs, the same differences)."""
-    kept_a, kept_b = np.asarray(a.kept.index, dtype=np.intp), np.asarray(b.kept.index, dtype=np.intp)
-    if not len(kept_a) or not len(kept_b):
-        return ArrayPairs(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros((0, 4)))
-    rows_a, rows_b = a.objects.attributes[kept_a], b.objects.attributes[kept_b]
-    relevant = np.zeros((len(kept_a), len(kept_b)), dtype=bool)
-    ins_a = np.isin(kept_a, inside_a)
-    ins_b = np.isin(kept_b, inside_b)
-    relevant[ins_a, :] = True
-    relevant[:, ins_b] = True
-    limits, tol = rule.limits, THRESHOLD_TOLERANCE
-    if rule.class_equal_line is not None:
-        codes_a = np.asarray(a.objects.codes, dtype=np.int64)[kept_a]
-        codes_b = np.asarray(b.objects.codes, dtype=np.int64)[kept_b]
-        relevant &= codes_a[:, None] == codes_b[None, :]
-    d_distance = np.abs(rows_a[:, DISTANCE, None] - rows_b[None, :, DISTANCE])
-    d_width = np.abs(rows_a[:, WIDTH, None] - rows_b[None, :, WIDTH])
-    d_height = np.abs(rows_a[:, HEIGHT, None] - rows_b[None, :, HEIGHT])
-    d_position = np.hypot(rows_a[:, X, None] - rows_b[None, :, X], rows_a[:, Y, None] - rows_b[None, :, Y])
-    wide, narrow = tol + _NEAR_TIE, tol - _NEAR_TIE
-    sure = (d_distance <= limits[0] + narrow) & (d_position <= limits[1] + narrow)
-    sure &= (d_width <= limits[2] + narrow) & (d_height <= limits[3] + narrow)
-    maybe = (d_distance <= limits[0] + wide) & (d_position <= limits[1] + wide)
-    maybe &= (d_width <= limits[2] + wide) & (d_height <= limits[3] + wide)
-    borderline = relevant & maybe & ~sure
-    relevant &= sure
-    rows_a_list, rows_b_list = a.objects.rows, b.objects.rows
-    for x, y in zip(*np.nonzero(borderline), strict=True):  # within 1e-12 m of a limit: Python decides, as the short path does
-        relevant[x, y] = _within(difference(rows_a_list[kept_a[x]], rows_b_list[kept_b[y]]), limits)
-    ii, jj = np.nonzero(relevant)
-    diffs = np.column_stack([d_distance[ii, jj], d_position[ii, jj], d_width[ii, jj], d_height[ii, jj]])
-    return ArrayPairs(kept_a[ii], kept_b[jj], diffs)
-
-
-def _match(rule: MatchRule, pairs: Pairs | ArrayPairs, inside_a: set[int], inside_b: set[int]) -> tuple[dict, dict]:
-    """Partners {row: col} and {col: row} of a best matching over the compatible pairs."""
-    if not len(pairs):
-        return {}, {}
-    if pairs.disjoint():
-        # Disjoint compatible pairs (the usual case): the only matching there is.
-        rows, cols = (pairs.rows.tolist(), pairs.cols.tolist()) if isinstance(pairs, ArrayPairs) else (pairs.rows, pairs.cols)
-        return dict(zip(rows, cols, strict=True)), dict(zip(cols, rows, strict=True))
-    scale = [1 / limit if 0 < limit < _INF else 0.0 for limit in rule.limits]
-    if isinstance(pairs, ArrayPairs):
-        unique_rows, unique_cols, score = _score_arrays(pairs, inside_a, inside_b, scale)
+    consistent = not (lonely_a or lonely_b)
+    ids_a, ids_b, zones_a, zones_b = a.objects.ids, b.objects.ids, a.zones, b.zones
+    labels = _ZONE_LABELS
+    if full or not consistent:
+        pair_records = tuple(
+            tr.Pair((ids_a[i], ids_b[j]), (labels[zones_a[i]], labels[zones_b[j]]), _differences(d))
+            for i, j, d in zip(rows, cols, diffs, strict=True)
+        )
     else:
-        unique_rows, unique_cols, score = _score_lists(pairs, inside_a, inside_b, scale)
+        pair_records = tuple(
+            tr.Pair((ids_a[i], ids_b[j]), (labels[zones_a[i]], labels[zones_b[j]])) for i, j in zip(rows, cols, strict=True)
+        )
+    unmatched = [_unmatched(rule, a, b, i, pairs.of_row(i), match_of_b) for i in lonely_a]
+    unmatched += [_unmatched(rule, b, a, j, pairs.of_col(j), match_of_a) for j in lonely_b]
+    largest = _largest(rule, rows, cols, diffs, ids_a, ids_b)
+    return consistent, tr.Comparison(sources, inside, pair_records, largest, tuple(unmatched))
+
+
+def _largest(rule: MatchRule, rows: list[int], cols: list[int], diffs: list, ids_a: tuple, ids_b: tuple) -> tuple[tr.Largest, ...]:
+    """Per attribute, the largest difference over the matched pairs (the first such pair in list order)."""
+    if not rows:
+        return ()
+    out = []
+    for k, values in enumerate(zip(*diffs, strict=True)):
+        top = max(values)
+        at = values.index(top)
+        limit = rule.limits[k]
+        out.append(
+            tr.Largest(ATTRIBUTES[k], _micro(top), limit if limit < _INF else None, rule.limit_lines[k], (ids_a[rows[at]], ids_b[cols[at]]))
+        )
+    return tuple(out)
+
+
+def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_b: list[int], rows_out: list[int]) -> Pairs:
+    """Every (row of a, row of b) pair with an end inside that satisfies the rule, with its differences.
+
+    Two blocks: inside-A x kept-B, and kept-A outside the ROI x inside-B. A
+    block of at least :data:`VECTORISE_PAIRS` pairs is one numpy broadcast; a
+    smaller one a loop over window-query candidates (a partner lies within the
+    position limit in x). Both give the same pairs with the same differences.
+    """
+    found = []
+    if inside_a:
+        if len(inside_a) * len(b.kept.index) >= VECTORISE_PAIRS:
+            found.append(_block(rule, a.objects, b.objects, inside_a, b.kept.index))
+        else:
+            found.append(_loop(rule, a, b, inside_a, None, False))
+    if rows_out and inside_b:
+        if len(rows_out) * len(inside_b) >= VECTORISE_PAIRS:
+            found.append(_block(rule, a.objects, b.objects, rows_out, inside_b))
+        else:
+            found.append(_loop(rule, b, a, inside_b, set(rows_out), True))
+    total = sum(len(rows) for rows, _, _ in found)
+    if total >= ARRAY_PAIRS:
+        arrays = [tuple(np.asarray(part) for part in block) for block in found]
+        rows, cols, diffs = (np.concatenate(parts) for parts in zip(*arrays, strict=True))
+        return Pairs(rows, cols, diffs.reshape(-1, 4), vectorised=True)
+    rows, cols, diffs = [], [], []
+    for block_rows, block_cols, block_diffs in found:
+        is_array = isinstance(block_rows, np.ndarray)
+        rows += block_rows.tolist() if is_array else block_rows
+        cols += block_cols.tolist() if is_array else block_cols
+        diffs += block_diffs.tolist() if is_array else block_diffs
+    return Pairs(rows, cols, diffs)
+
+
+def _loop(rule: MatchRule, own: Side, other: Side, mine: list[int], allowed: set[int] | None, swapped: bool) -> tuple[list, list, list]:
+    """Compatible pairs of ``mine`` (objects of ``own``) with the candidates of ``other`` (those in ``allowed``).
+
+    ``swapped``: ``own`` is side b, so pairs are reported as (row of other, row of own).
+    """
+    rows_own, rows_other = own.objects.rows, other.objects.rows
+    codes_own, codes_other = own.objects.codes, other.objects.codes
+    same_class = rule.class_equal_line is not None
+    limits = rule.limits
+    window = limits[1] + THRESHOLD_TOLERANCE
+    rows, cols, diffs = [], [], []
+    for i in mine:
+        p, code = rows_own[i], codes_own[i]
+        for j in other.kept.near_x(p[X], window):
+            if (allowed is not None and j not in allowed) or (same_class and codes_other[j] != code):
+                continue
+            diff = difference(rows_other[j], p) if swapped else difference(p, rows_other[j])
+            if _within(diff, limits):
+                rows.append(j if swapped else i)
+                cols.append(i if swapped else j)
+                diffs.append(diff)
+    return rows, cols, diffs
+
+
+def _block_limits(rule: MatchRule) -> np.ndarray:
+    """The limits of a block's (distance, position, |dy|, width, height) planes, tolerance included; |dy| is unbounded."""
+    limits = rule.derived.get("block")
+    if limits is None:
+        tol = THRESHOLD_TOLERANCE
+        values = [rule.limits[0] + tol, rule.limits[1] + tol, _INF, rule.limits[2] + tol, rule.limits[3] + tol]
+        limits = rule.derived["block"] = np.array(values).reshape(5, 1, 1)
+    return limits
+
+
+def _block(rule: MatchRule, a: ObjectList, b: ObjectList, rows: list[int], cols: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The compatible pairs of rows x cols: their indices and (k, 4) differences, in row-major order.
+
+    One (5, rows, cols) difference matrix over the columns (distance, x, y,
+    width, height); the x plane becomes the position difference in place.
+    """
+    ca, cb = a.columns, b.columns
+    rows_all, cols_all = len(rows) == len(a), len(cols) == len(b)
+    row_index, col_index = np.asarray(rows, np.intp), np.asarray(cols, np.intp)
+    pa = ca if rows_all else ca[:, row_index]
+    pb = cb if cols_all else cb[:, col_index]
+    d = pa[:, :, None] - pb[:, None, :]
+    np.abs(d, out=d)
+    dx, dy = d[1], d[2]
+    np.multiply(dx, dx, out=dx)
+    dx += dy * dy
+    np.sqrt(dx, out=dx)
+    ok = (d <= _block_limits(rule)).all(axis=0)
+    if rule.class_equal_line is not None:
+        codes_a = a.code_array if rows_all else a.code_array[row_index]
+        codes_b = b.code_array if cols_all else b.code_array[col_index]
+        ok &= codes_a[:, None] == codes_b[None, :]
+    ii, jj = np.nonzero(ok)
+    diffs = d[:, ii, jj][(0, 1, 3, 4), :].T
+    return row_index[ii], col_index[jj], diffs
+
+
+def _matched(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[int]) -> tuple[list[int], list[int], list]:
+    """The pairs of a best matching, in increasing row order: (rows, cols, differences)."""
+    if not len(pairs):
+        return [], [], []
+    if pairs.vectorised:
+        rows, cols, diffs = pairs.rows, pairs.cols, pairs.diffs
+        chosen = _best_positions_arrays(rule, pairs, inside_a, inside_b)
+        if chosen is not None:
+            rows, cols, diffs = rows[chosen], cols[chosen], diffs[chosen]
+        order = np.argsort(rows, kind="stable")
+        return rows[order].tolist(), cols[order].tolist(), diffs[order].tolist()
+    positions = _best_positions_lists(rule, pairs, set(inside_a), set(inside_b))
+    picked = sorted((pairs.rows[k], pairs.cols[k], pairs.diffs[k]) for k in positions)
+    return [r for r, _, _ in picked], [c for _, c, _ in picked], [d for _, _, d in picked]
+
+
+def _scale(rule: MatchRule) -> list[float]:
+    """Per attribute, 1 / limit: the closeness tie-break weighs each difference against its limit."""
+    return [1 / limit if 0 < limit < _INF else 0.0 for limit in rule.limits]
+
+
+def _best_positions_lists(rule: MatchRule, pairs: Pairs, inside_a: set[int], inside_b: set[int]) -> list[int]:
+    """Positions of the chosen pairs: the isolated ones (forced), and an exact assignment of the rest."""
+    degree_r: dict[int, int] = {}
+    degree_c: dict[int, int] = {}
+    for i in pairs.rows:
+        degree_r[i] = degree_r.get(i, 0) + 1
+    for j in pairs.cols:
+        degree_c[j] = degree_c.get(j, 0) + 1
+    if len(degree_r) == len(degree_c) == len(pairs.rows):
+        return list(range(len(pairs.rows)))  # disjoint pairs (the usual case): the only matching there is
+    forced, rest = [], []
+    for k, (i, j) in enumerate(zip(pairs.rows, pairs.cols, strict=True)):
+        (forced if degree_r[i] == 1 and degree_c[j] == 1 else rest).append(k)
+    rows = sorted({pairs.rows[k] for k in rest})
+    cols = sorted({pairs.cols[k] for k in rest})
+    row_at = {i: x for x, i in enumerate(rows)}
+    col_at = {j: y for y, j in enumerate(cols)}
+    scale = _scale(rule)
+    score = np.zeros((len(rows), len(cols)))
+    position = {}
+    for k in rest:
+        i, j, diff = pairs.rows[k], pairs.cols[k], pairs.diffs[k]
+        covered = (i in inside_a) + (j in inside_b)
+        closeness = ((diff[0] * scale[0] + diff[1] * scale[1]) + diff[2] * scale[2]) + diff[3] * scale[3]
+        score[row_at[i], col_at[j]] = covered * _SCORE - closeness
+        position[row_at[i], col_at[j]] = k
+    return forced + [position[x, y] for x, y in _assign(score)]
+
+
+def _best_positions_arrays(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[int]) -> np.ndarray | None:
+    """:func:`_best_positions_lists` on pair arrays (None: every pair is chosen); the same arithmetic, elementwise."""
+    rows, cols, diffs = pairs.rows, pairs.cols, pairs.diffs
+    degree_r = np.bincount(rows)[rows]
+    degree_c = np.bincount(cols)[cols]
+    isolated = (degree_r == 1) & (degree_c == 1)
+    if isolated.all():
+        return None
+    rest = np.flatnonzero(~isolated)
+    rows_rest, cols_rest = rows[rest], cols[rest]
+    n_rows, n_cols = int(rows.max()) + 1, int(cols.max()) + 1
+    unique_rows, r_index = _compact(rows_rest, n_rows)
+    unique_cols, c_index = _compact(cols_rest, n_cols)
+    covered = _mask(inside_a, n_rows)[rows_rest].astype(np.float64) + _mask(inside_b, n_cols)[cols_rest]
+    scale, d = _scale(rule), diffs[rest]
+    closeness = ((d[:, 0] * scale[0] + d[:, 1] * scale[1]) + d[:, 2] * scale[2]) + d[:, 3] * scale[3]
+    score = np.zeros((len(unique_rows), len(unique_cols)))
+    score[r_index, c_index] = covered * _SCORE - closeness
+    position = np.full(score.shape, -1, dtype=np.intp)
+    position[r_index, c_index] = rest
+    chosen = _assign(score)
+    picked = [position[x, y] for x, y in chosen]
+    return np.concatenate([np.flatnonzero(isolated), np.asarray(picked, dtype=np.intp)])
+
+
+def _compact(values: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct values (sorted) and each value's position among them: ``np.unique`` for small integers."""
+    present = np.zeros(size, dtype=bool)
+    present[values] = True
+    return np.flatnonzero(present), (np.cumsum(present) - 1)[values]
+
+
+def _mask(indices: list[int], size: int) -> np.ndarray:
+    """A boolean array of ``size`` that is true at ``indices`` (those below ``size``)."""
+    mask = np.zeros(size, dtype=bool)
+    mask[[k for k in indices if k < size]] = True
+    return mask
+
+
+def _assign(score: np.ndarray) -> list[tuple[int, int]]:
+    """The cells of a maximum-score assignment that are real pairs (score > 0)."""
+    if not score.size:
+        return []
     from scipy.optimize import linear_sum_assignment  # imported on first use: 0.3 s that most commands never need
 
     r, c = linear_sum_assignment(score, maximize=True)
-    chosen = [(unique_rows[x], unique_cols[y]) for x, y in zip(r.tolist(), c.tolist(), strict=True) if score[x, y] > 0]
-    return {i: j for i, j in chosen}, {j: i for i, j in chosen}
-
-
-def _score_lists(pairs: Pairs, inside_a: set[int], inside_b: set[int], scale: list[float]) -> tuple[list, list, np.ndarray]:
-    """The assignment's score matrix, built in Python: cheaper than numpy's fixed costs for short lists."""
-    rows, cols = sorted(set(pairs.rows)), sorted(set(pairs.cols))
-    row_at = {i: k for k, i in enumerate(rows)}
-    col_at = {j: k for k, j in enumerate(cols)}
-    score = np.zeros((len(rows), len(cols)))
-    for i, j, diff in zip(pairs.rows, pairs.cols, pairs.diffs, strict=True):
-        covered = (i in inside_a) + (j in inside_b)
-        score[row_at[i], col_at[j]] = covered * _SCORE - sum(d * s for d, s in zip(diff, scale, strict=True))
-    return rows, cols, score
-
-
-def _score_arrays(pairs: ArrayPairs, inside_a: set[int], inside_b: set[int], scale: list[float]) -> tuple[list, list, np.ndarray]:
-    """The assignment's score matrix from the pair arrays of a long list."""
-    unique_rows, r_index = np.unique(pairs.rows, return_inverse=True)
-    unique_cols, c_index = np.unique(pairs.cols, return_inverse=True)
-    inside_rows = np.isin(pairs.rows, np.fromiter(inside_a, dtype=np.intp, count=len(inside_a)))
-    inside_cols = np.isin(pairs.cols, np.fromiter(inside_b, dtype=np.intp, count=len(inside_b)))
-    score = np.zeros((len(unique_rows), len(unique_cols)))
-    score[r_index, c_index] = (inside_rows.astype(np.float64) + inside_cols) * _SCORE - pairs.diffs @ np.asarray(scale)
-    return unique_rows.tolist(), unique_cols.tolist(), score
+    return [(x, y) for x, y in zip(r.tolist(), c.tolist(), strict=True) if score[x, y] > 0]
 
 
 def _nearest(row: tuple, other: Side) -> int:
@@ -287,12 +358,10 @@ def _nearest(row: tuple, other: Side) -> int:
     index = other.kept.index
     if len(index) < VECTORISE_FROM:
         rows = other.objects.rows
-        return min(index, key=lambda j: (math.hypot(row[X] - rows[j][X], row[Y] - rows[j][Y]), j))
+        return min(index, key=lambda j: (position_difference(row[X] - rows[j][X], row[Y] - rows[j][Y]), j))
     attributes = other.objects.attributes[index]
-    distances = np.hypot(row[X] - attributes[:, X], row[Y] - attributes[:, Y])
-    near = np.flatnonzero(distances <= distances.min() + _NEAR_TIE).tolist()  # numpy narrows, Python decides ties
-    rows = other.objects.rows
-    return min((index[k] for k in near), key=lambda j: (math.hypot(row[X] - rows[j][X], row[Y] - rows[j][Y]), j))
+    dx, dy = row[X] - attributes[:, X], row[Y] - attributes[:, Y]
+    return index[int(np.argmin(np.sqrt(dx * dx + dy * dy)))]  # argmin: the first, i.e. lowest, index among equals
 
 
 def _micro(value: float) -> float:
@@ -300,56 +369,41 @@ def _micro(value: float) -> float:
     return int(value * 1e6 + 0.5) / 1e6
 
 
-def _rounded(diff: tuple) -> dict:
-    """Differences for a trace, to the micrometre (keys in ATTRIBUTES order)."""
-    return {"distance": _micro(diff[0]), "position": _micro(diff[1]), "width": _micro(diff[2]), "height": _micro(diff[3])}
+def _differences(diff) -> tr.Differences:
+    """Differences for a trace, to the micrometre."""
+    return tr.Differences(_micro(diff[0]), _micro(diff[1]), _micro(diff[2]), _micro(diff[3]))
 
 
-def _unmatched(rule: MatchRule, own: Side, other: Side, k: int, compatible: dict[int, tuple], partner_of_other: dict[int, int]) -> dict:
+def _unmatched(
+    rule: MatchRule, own: Side, other: Side, k: int, compatible: dict[int, tuple], partner_of_other: dict[int, int]
+) -> tr.Unmatched:
     """Why object k of ``own`` has no partner: its nearest candidate and what it violates."""
     obj = own.objects
     row = obj.rows[k]
-    entry: dict = {
-        "source": obj.source,
-        "id": obj.ids[k],
-        "class": obj.classes[k],
-        "x": round(row[X], 6),
-        "y": round(row[Y], 6),
-        "zone": _ZONE_LABELS[own.zones[k]],
-    }
     other_list = other.objects
+
+    def record(nearest: tr.Nearest | None, reason: str) -> tr.Unmatched:
+        return tr.Unmatched(
+            obj.source, obj.ids[k], obj.classes[k], round(row[X], 6), round(row[Y], 6), _ZONE_LABELS[own.zones[k]], nearest, reason
+        )
+
     if compatible:
         # Every candidate that satisfies the thresholds is the partner of another object.
-        # Python's arithmetic decides and reports, so both pair paths give the same bytes.
-        exact = {j: difference(row, other_list.rows[j]) for j in compatible}
-        m = min(exact, key=lambda j: (exact[j][1], j))
+        m = min(compatible, key=lambda j: (compatible[j][1], j))
         taken_by = partner_of_other.get(m)
-        entry["nearest"] = {"id": other_list.ids[m], "difference": _rounded(exact[m]), "violations": []}
-        entry["reason"] = "every compatible candidate is matched to another object" + (
-            f" (the nearest to {obj.ids[taken_by]})" if taken_by is not None else ""
-        )
-        return entry
+        nearest = tr.Nearest(other_list.ids[m], _differences(compatible[m]), ())
+        reason = "every compatible candidate is matched to another object"
+        return record(nearest, reason + (f" (the nearest to {obj.ids[taken_by]})" if taken_by is not None else ""))
     if not other.kept.index:
-        entry["nearest"] = None
-        entry["reason"] = f"the {other_list.source} list has no object to match"
-        return entry
+        return record(None, f"the {other_list.source} list has no object to match")
     m = _nearest(row, other)
-    diffs = {m: difference(row, other_list.rows[m])}
+    diff = difference(row, other_list.rows[m])
     violations = []
     if rule.class_equal_line is not None and obj.codes[k] != other_list.codes[m]:
-        values = {obj.source: obj.classes[k], other_list.source: other_list.classes[m]}
-        violations.append({"attribute": "class", "values": values, "spec_line": rule.class_equal_line})
-    for attribute, value, limit, line in zip(ATTRIBUTES, diffs[m], rule.limits, rule.limit_lines, strict=True):
+        values = FrozenDict({obj.source: obj.classes[k], other_list.source: other_list.classes[m]})
+        violations.append(tr.Violation("class", rule.class_equal_line, values=values))
+    for attribute, value, limit, line in zip(ATTRIBUTES, diff, rule.limits, rule.limit_lines, strict=True):
         if value > limit + THRESHOLD_TOLERANCE:
-            violations.append(
-                {
-                    "attribute": attribute,
-                    "difference": round(value, 6),
-                    "limit": round(limit, 6),
-                    "excess": round(value - limit, 6),
-                    "spec_line": line,
-                }
-            )
-    entry["nearest"] = {"id": other_list.ids[m], "difference": _rounded(diffs[m]), "violations": violations}
-    entry["reason"] = f"no object of the {other_list.source} list satisfies every threshold"
-    return entry
+            violations.append(tr.Violation(attribute, line, round(value, 6), round(limit, 6), round(value - limit, 6)))
+    nearest = tr.Nearest(other_list.ids[m], _differences(diff), tuple(violations))
+    return record(nearest, f"no object of the {other_list.source} list satisfies every threshold")

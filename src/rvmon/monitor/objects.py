@@ -59,7 +59,9 @@ class Kept:
     xs: list[float]  # their x values, for bisection
 
     def near_x(self, x: float, reach: float) -> list[int]:
-        """Kept indices whose x lies within ``reach`` of ``x``."""
+        """Kept indices whose x lies within ``reach`` of ``x`` (all of them for an infinite reach)."""
+        if reach == math.inf:
+            return self.index
         return self.by_x[bisect_left(self.xs, x - reach) : bisect_right(self.xs, x + reach)]
 
 
@@ -79,14 +81,16 @@ class ObjectList:
     _zones: tuple[RegionOfInterest, list[int]] | None = field(default=None, repr=False)
     _kept: dict[float | None, Kept] = field(default_factory=dict, repr=False)
     _attributes: np.ndarray | None = field(default=None, repr=False)
+    _code_array: np.ndarray | None = field(default=None, repr=False)
+    _columns: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def from_event(cls, event: ObjectsEvent, classes: ClassTable, line: int | None = None) -> ObjectList:
         objects = event.objects
-        hypot = math.hypot
+        sqrt = math.sqrt
         rows = [
-            # distance defaults to the range from the rear-axle centre
-            (hypot(o.x, o.y) if o.distance is None else o.distance, o.x, o.y, o.width, o.height, o.confidence)
+            # distance defaults to the range from the rear-axle centre, sqrt(x*x + y*y) (docs/semantics.md)
+            (sqrt(o.x * o.x + o.y * o.y) if o.distance is None else o.distance, o.x, o.y, o.width, o.height, o.confidence)
             for o in objects
         ]
         return cls(
@@ -126,6 +130,24 @@ class ObjectList:
             matrix.flags.writeable = False
             self._attributes = matrix
         return self._attributes
+
+    @property
+    def columns(self) -> np.ndarray:
+        """Distance, x, y, width and height as a contiguous (5, n) matrix: the matching's broadcasts (built once, read-only)."""
+        if self._columns is None:
+            matrix = np.array(self.rows, dtype=np.float64).reshape(len(self.rows), 6)[:, :5].T.copy()
+            matrix.flags.writeable = False
+            self._columns = matrix
+        return self._columns
+
+    @property
+    def code_array(self) -> np.ndarray:
+        """The class codes as an integer array (built once, read-only)."""
+        if self._code_array is None:
+            codes = np.array(self.codes, dtype=np.int64)
+            codes.flags.writeable = False
+            self._code_array = codes
+        return self._code_array
 
     def kept(self, floor: float | None) -> Kept:
         """Detections at or above a confidence floor (computed once per floor)."""

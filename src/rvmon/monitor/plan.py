@@ -8,7 +8,7 @@ streams, :mod:`rvmon.monitor.batch` for files) build their state from a plan.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from rvmon.dsl import ir
 
@@ -25,11 +25,8 @@ class MatchRule:
     limit_lines: tuple[int | None, ...]
     confidence_floor: float | None
     confidence_floor_line: int | None
-
-    @property
-    def window(self) -> float:
-        """How far in x a partner can be: the position limit (inf when there is none)."""
-        return self.limits[1] + THRESHOLD_TOLERANCE
+    #: What the matching derives from the rule once (its limits as arrays): never part of its meaning.
+    derived: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)

@@ -4,9 +4,11 @@ Both serialise to one JSON object per line with a ``kind`` field, in input
 order, so one stream accounts for every input line. Serialisation is
 deterministic: fixed key order, no NaN, rounded trace numbers.
 
-Records are immutable all the way down: their dicts are :class:`FrozenDict`
-and their lists :class:`FrozenList`, so a sink that edits a record it was handed fails
-loudly instead of changing what other sinks see.
+Records are immutable all the way down: traces are frozen records
+(:mod:`rvmon.monitor.trace`), other dicts are :class:`FrozenDict` and lists
+:class:`FrozenList`, so a sink that edits a record it was handed fails loudly
+instead of changing what other sinks see. One msgspec encoder writes every
+record, traces straight from their typed fields.
 """
 
 from __future__ import annotations
@@ -15,14 +17,15 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import TYPE_CHECKING, Any
 
-import orjson
+import msgspec
 
 if TYPE_CHECKING:
     from rvmon.monitor.engine import Evaluation
+    from rvmon.monitor.trace import Trace
 
 
 class FrozenDict(dict):
-    """A dict that refuses every change (orjson writes it as a plain object)."""
+    """A dict that refuses every change (written as a plain JSON object)."""
 
     __slots__ = ()
 
@@ -92,11 +95,11 @@ class Verdict:
     """One requirement's verdict at one instant, with the trace that explains it (immutable).
 
     ``evaluated`` is what the monitor saw at that instant (ego state, ROI, lists);
-    ``t_ns`` the exact instant (``t`` is its display form in seconds). The trace
-    is frozen on first access: a sink that only serialises it never pays for it.
+    ``t_ns`` the exact instant (``t`` is its display form in seconds); ``trace``
+    a typed, frozen record of :mod:`rvmon.monitor.trace`.
     """
 
-    __slots__ = ("_frozen", "_trace", "evaluated", "requirement", "t_ns", "trigger", "verdict")
+    __slots__ = ("evaluated", "requirement", "t_ns", "trace", "trigger", "verdict")
 
     def __init__(
         self,
@@ -104,7 +107,7 @@ class Verdict:
         requirement: str,
         verdict: VerdictValue,
         trigger: dict,
-        trace: dict,
+        trace: Trace,
         evaluated: Evaluation | None = None,
         t_ns: int | None = None,
     ):
@@ -112,8 +115,7 @@ class Verdict:
         setter(self, "requirement", requirement)
         setter(self, "verdict", verdict)
         setter(self, "trigger", trigger if trigger.__class__ is FrozenDict else freeze(trigger))
-        setter(self, "_trace", trace)  # owned by this record: the monitor builds a fresh one per verdict
-        setter(self, "_frozen", None)
+        setter(self, "trace", trace)
         setter(self, "evaluated", evaluated)
         setter(self, "t_ns", round(t * 1e9) if t_ns is None else t_ns)
 
@@ -128,28 +130,24 @@ class Verdict:
     def __delattr__(self, name: str) -> None:
         raise AttributeError(f"records are immutable: cannot delete '{name}'")
 
-    @property
-    def trace(self) -> FrozenDict:
-        frozen = self._frozen
-        if frozen is None:
-            frozen = freeze(self._trace)
-            object.__setattr__(self, "_frozen", frozen)
-        return frozen
-
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Verdict):
             return NotImplemented
-        return (self.t, self.requirement, self.verdict, self.trigger, self._trace) == (
-            other.t, other.requirement, other.verdict, other.trigger, other._trace,
+        return (self.t_ns, self.requirement, self.verdict, self.trigger, self.trace) == (
+            other.t_ns, other.requirement, other.verdict, other.trigger, other.trace,
         )  # fmt: skip
 
     __hash__ = None  # type: ignore[assignment]
 
     def __repr__(self) -> str:
         fields = f"t={self.t!r}, requirement={self.requirement!r}, verdict={self.verdict!r}"
-        return f"Verdict({fields}, trigger={self.trigger!r}, trace={self._trace!r})"
+        return f"Verdict({fields}, trigger={self.trigger!r}, trace={self.trace!r})"
 
     def to_dict(self) -> dict:
+        """The record as plain data (a fresh copy), exactly as it is written to JSON."""
+        return msgspec.json.decode(to_json_bytes(self))
+
+    def _serialisable(self) -> dict:
         return {
             "kind": "verdict",
             "t": self.t,
@@ -157,17 +155,6 @@ class Verdict:
             "verdict": self.verdict.value,
             "trigger": self.trigger,
             "trace": self.trace,
-        }
-
-    def _serialisable(self) -> dict:
-        """:meth:`to_dict` without freezing the trace: for the serialiser only, never handed out."""
-        return {
-            "kind": "verdict",
-            "t": self.t,
-            "requirement": self.requirement,
-            "verdict": self.verdict.value,
-            "trigger": self.trigger,
-            "trace": self._trace,
         }
 
 
@@ -211,11 +198,14 @@ class ModeChange:
 Record = Verdict | Rejection | ModeChange
 
 
+_ENCODER = msgspec.json.Encoder()
+
+
 def to_json(record: Record) -> str:
     """One record as one line of compact JSON (no trailing newline).
 
-    orjson writes floats in their shortest round-trip form, so the same record
-    always gives the same bytes.
+    Floats are written in their shortest round-trip form and fields in a fixed
+    order, so the same record always gives the same bytes.
     """
     return to_json_bytes(record)[:-1].decode()
 
@@ -223,4 +213,7 @@ def to_json(record: Record) -> str:
 def to_json_bytes(record: Record) -> bytes:
     """:func:`to_json` as UTF-8 bytes with the line's newline, for sinks."""
     data = record._serialisable() if record.__class__ is Verdict else record.to_dict()
-    return orjson.dumps(data, option=orjson.OPT_APPEND_NEWLINE)
+    buffer = bytearray()
+    _ENCODER.encode_into(data, buffer)
+    buffer += b"\n"
+    return bytes(buffer)

@@ -27,7 +27,7 @@ import numpy as np
 import shapely
 
 from rvmon.dsl import ir
-from rvmon.monitor.records import FrozenDict
+from rvmon.monitor.trace import RoiSummary, ZoneExtent
 
 #: Largest distance between an arc and the polygon chord approximating it (metres).
 CHORD_TOLERANCE = 1e-4
@@ -170,7 +170,7 @@ class RegionOfInterest:
         self.clear_half_width = clear_hw
         self.focus_half_width = focus_hw
         self._polygons: tuple[shapely.Geometry, shapely.Geometry] | None = None
-        self._description: dict | None = None
+        self._description: RoiSummary | None = None
         reach = clear_length + focus_length + max(clear_hw, focus_hw) + 1e-6
         self._reach_squared = reach * reach
         tol, nothing = BOUNDARY_TOLERANCE, -math.inf
@@ -280,7 +280,7 @@ class RegionOfInterest:
         """Clear zone union focus zone."""
         return shapely.union(self.clear, self.focus)
 
-    def describe(self) -> dict:
+    def describe(self) -> RoiSummary:
         """A compact, exact description of the ROI for traces (it determines the zones).
 
         Computed once per ROI and shared by every verdict that uses it: read-only.
@@ -289,14 +289,14 @@ class RegionOfInterest:
             self._description = self._describe()
         return self._description
 
-    def _describe(self) -> FrozenDict:
-        return FrozenDict(
+    def _describe(self) -> RoiSummary:
+        return RoiSummary(
             direction=self.direction,
             stopping_distance=round(self.stopping_distance, 6),
             path_start_x=round(self.path.x0, 6),
             curvature=round(self.path.curvature, 6),
-            clear=FrozenDict(length=round(self.clear_length, 6), half_width=round(self.clear_half_width, 6)),
-            focus=FrozenDict(length=round(self.focus_length, 6), half_width=round(self.focus_half_width, 6)),
+            clear=ZoneExtent(length=round(self.clear_length, 6), half_width=round(self.clear_half_width, 6)),
+            focus=ZoneExtent(length=round(self.focus_length, 6), half_width=round(self.focus_half_width, 6)),
         )
 
 

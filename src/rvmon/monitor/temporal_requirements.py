@@ -22,7 +22,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from rvmon.dsl import ir
-from rvmon.monitor.records import Verdict, VerdictValue
+from rvmon.monitor.records import Verdict, VerdictValue, freeze
+from rvmon.monitor.trace import TemporalTrace
 from rvmon.temporal import FormulaMonitor, compile_formula, patterns
 
 if TYPE_CHECKING:
@@ -57,27 +58,24 @@ class CompiledTemporal:
         req = self.requirement
         t = t_ns / 1e9
 
-        def verdict(value: VerdictValue) -> Verdict:
+        def verdict(value: VerdictValue, **details) -> Verdict:
+            trace = TemporalTrace(self.monitor.text, req.line, semantics, **details)
             return Verdict(t, req.id, value, trigger, trace, evaluation, t_ns)
 
-        trace: dict = {"formula": self.monitor.text, "spec_line": req.line}
-        if req.semantics != "points":
-            trace["semantics"] = req.semantics
+        semantics = req.semantics if req.semantics != "points" else None
         if self.needs_ego and not ego_fresh:
-            trace["missing"] = ["ego"]
-            return verdict(VerdictValue.NO_DATA)
+            return verdict(VerdictValue.NO_DATA, missing=("ego",))
         try:
             holds = self.monitor.update_ns(t_ns, values)
         except Exception as error:  # fail-safe: never satisfied on a fault
-            trace["error"] = f"internal error while evaluating: {type(error).__name__}: {error}"
-            return verdict(VerdictValue.NO_DATA)
+            return verdict(VerdictValue.NO_DATA, error=f"internal error while evaluating: {type(error).__name__}: {error}")
         if holds:
             return verdict(VerdictValue.SATISFIED)
         explanation = self.monitor.explain()
         source_age = None
         if req.kind == "never_silent":
             source_age = None if req.target in never_received else values.get(f"age({req.target})")
-        trace["witness"] = patterns.witness(
+        witness = patterns.witness(
             req.kind,
             explanation,
             t,
@@ -89,5 +87,5 @@ class CompiledTemporal:
             age=source_age,
         )
         if req.kind == "formula":
-            trace["explanation"] = explanation
-        return verdict(VerdictValue.VIOLATED)
+            return verdict(VerdictValue.VIOLATED, witness=witness, explanation=freeze(explanation))
+        return verdict(VerdictValue.VIOLATED, witness=witness)

@@ -13,9 +13,10 @@ The JSON Lines records stay the evidence; this is a reading aid derived from the
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator
 
 from rvmon.monitor.records import ModeChange, Record, Rejection, Verdict
+from rvmon.monitor.trace import Comparison, NoDataTrace, TemporalTrace, Unmatched
 
 _LIMIT_NAMES = {"distance": "distance", "position": "position", "width": "width", "height": "height"}
 
@@ -42,51 +43,49 @@ def explain_all(records: Iterable[Record]) -> Iterator[str]:
 def _why(verdict: Verdict) -> str:
     trace = verdict.trace
     value = verdict.verdict.value
-    if value in ("satisfied", "violated", "no_data") and "formula" in trace:
-        if "witness" in trace:
-            return f"{value}: {trace['witness']}"
-        if "missing" in trace:
+    if isinstance(trace, TemporalTrace):
+        if trace.witness is not None:
+            return f"{value}: {trace.witness}"
+        if trace.missing:
             return f"{value}: the formula reads the ego state, which is missing or stale"
-        if "error" in trace:
-            return f"{value}: {trace['error']}"
-        return f"{value}: {trace['formula']}"
-    if value == "no_data":
+        if trace.error is not None:
+            return f"{value}: {trace.error}"
+        return f"{value}: {trace.formula}"
+    if isinstance(trace, NoDataTrace):
         return "no data: " + _no_data(trace)
-    comparisons = trace.get("comparisons", ())
+    comparisons = trace.comparisons
     if value == "consistent":
-        inside = sum(sum(c["inside"].values()) for c in comparisons)
-        pairs = sum(len(c["matched"]) for c in comparisons)
+        inside = sum(sum(c.inside) for c in comparisons)
+        pairs = sum(len(c.pairs) for c in comparisons)
         if not inside:
             return "consistent: no object inside the ROI"
         return f"consistent: every object inside the ROI is matched ({pairs} pair{'s' if pairs != 1 else ''})"
-    reasons = [_unmatched(c, u) for c in comparisons for u in c["unmatched"]]
+    reasons = [_unmatched(c, u) for c in comparisons for u in c.unmatched]
     return "; ".join(reasons) if reasons else "inconsistent"
 
 
-def _no_data(trace: Mapping) -> str:
-    parts = [f"{name} missing" for name in trace.get("missing", ())]
-    for stale in trace.get("stale", ()):
-        age, limit, line = stale["age"] * 1000, stale["stale_after"] * 1000, stale["spec_line"]
-        parts.append(f"{stale['source']} stale ({age:.1f} ms old, stale after {limit:g} ms, spec line {line})")
-    if "error" in trace:
-        parts.append(trace["error"])
+def _no_data(trace: NoDataTrace) -> str:
+    parts = [f"{name} missing" for name in trace.missing]
+    for stale in trace.stale:
+        age, limit, line = stale.age * 1000, stale.stale_after * 1000, stale.spec_line
+        parts.append(f"{stale.source} stale ({age:.1f} ms old, stale after {limit:g} ms, spec line {line})")
+    if trace.error is not None:
+        parts.append(trace.error)
     return ", ".join(parts) or "no evidence"
 
 
-def _unmatched(comparison: Mapping, lonely: Mapping) -> str:
-    other = next(s for s in comparison["sources"] if s != lonely["source"])
-    head = f"{lonely['source']} {lonely['id']} ({lonely['class']}, {lonely['zone']} zone) has no {other} partner"
-    nearest = lonely.get("nearest")
-    if nearest is None:
-        return f"{head}; {lonely['reason']}"
-    violations = nearest.get("violations", ())
-    if not violations:
-        return f"{head}; {lonely['reason']}"
+def _unmatched(comparison: Comparison, lonely: Unmatched) -> str:
+    other = next(s for s in comparison.sources if s != lonely.source)
+    head = f"{lonely.source} {lonely.id} ({lonely.class_}, {lonely.zone} zone) has no {other} partner"
+    nearest = lonely.nearest
+    if nearest is None or not nearest.violations:
+        return f"{head}; {lonely.reason}"
     words = []
-    for v in violations:
-        if v["attribute"] == "class":
-            words.append(f"class {v['values'][other]} vs {v['values'][lonely['source']]}, spec line {v['spec_line']}")
+    for v in nearest.violations:
+        if v.attribute == "class":
+            classes = v.values or {}
+            words.append(f"class {classes[other]} vs {classes[lonely.source]}, spec line {v.spec_line}")
         else:
-            words.append(f"{_LIMIT_NAMES[v['attribute']]} {v['difference']:.3f} m > {v['limit']:g} m, spec line {v['spec_line']}")
-    distance = nearest["difference"]["position"]
-    return f"{head}; nearest {nearest['id']} is {distance:.3f} m away ({'; '.join(words)})"
+            words.append(f"{_LIMIT_NAMES[v.attribute]} {v.difference:.3f} m > {v.limit:g} m, spec line {v.spec_line}")
+    distance = nearest.difference.position
+    return f"{head}; nearest {nearest.id} is {distance:.3f} m away ({'; '.join(words)})"

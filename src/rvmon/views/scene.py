@@ -17,6 +17,7 @@ from rvmon.dsl.ir import Vehicle
 from rvmon.monitor.engine import Evaluation
 from rvmon.monitor.objects import CONFIDENCE, HEIGHT, WIDTH, X, Y
 from rvmon.monitor.records import Verdict
+from rvmon.monitor.trace import CheckedTrace
 
 #: Match statuses, in drawing order.
 MATCHED, UNMATCHED, IGNORED, OUTSIDE, UNEVALUATED = "matched", "unmatched", "ignored", "outside", "unevaluated"
@@ -59,16 +60,18 @@ def _rings(geometry: shapely.Geometry) -> list[list[tuple[float, float]]]:
 def _statuses(verdict: Verdict) -> dict[tuple[str, str], str]:
     """(source, id) -> status; unmatched in any comparison wins over matched in another."""
     status: dict[tuple[str, str], str] = {}
-    comparisons = verdict.trace.get("comparisons", ())
-    for comparison in comparisons:
-        for pair in comparison["matched"]:
-            for source in comparison["sources"]:
-                status[source, pair[source]] = MATCHED
-    for comparison in comparisons:
-        for lonely in comparison["unmatched"]:
-            status[lonely["source"], lonely["id"]] = UNMATCHED
-    for ignored in verdict.trace.get("ignored", ()):
-        status[ignored["source"], ignored["id"]] = IGNORED
+    trace = verdict.trace
+    if not isinstance(trace, CheckedTrace):
+        return status
+    for comparison in trace.comparisons:
+        for pair in comparison.pairs:
+            for source, object_id in zip(comparison.sources, pair.ids, strict=True):
+                status[source, object_id] = MATCHED
+    for comparison in trace.comparisons:
+        for lonely in comparison.unmatched:
+            status[lonely.source, lonely.id] = UNMATCHED
+    for ignored in trace.ignored:
+        status[ignored.source, ignored.id] = IGNORED
     return status
 
 
@@ -77,7 +80,7 @@ def build_scene(verdict: Verdict, vehicle: Vehicle, sources: tuple[str, ...], sn
     snapshot = snapshot if snapshot is not None else verdict.evaluated
     if snapshot is None:
         raise ValueError("the verdict carries no evaluation: pass the inputs it was computed from")
-    evaluated = "comparisons" in verdict.trace
+    evaluated = isinstance(verdict.trace, CheckedTrace)
     status = _statuses(verdict)
     objects = []
     for source in sources:

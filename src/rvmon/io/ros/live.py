@@ -40,6 +40,7 @@ from rvmon.io.ros.recording import RawMessage
 from rvmon.io.ros.types import build_typestore
 from rvmon.monitor.engine import Monitor
 from rvmon.monitor.records import ModeChange, Record, Rejection, Verdict, VerdictValue
+from rvmon.monitor.trace import NoDataTrace
 
 _MANGLED = re.compile(r"^(?P<package>[A-Za-z0-9_]+)::(?P<kind>msg|srv|action)::dds_::(?P<name>[A-Za-z0-9_]+)_$")
 
@@ -200,7 +201,7 @@ class LiveSession:
             return []
         self._announced = True
         names = [s.name for s in self.monitor.spec.object_sources] + ["ego"]
-        trace = {"missing": names, "note": "nothing received yet; t is the wall clock"}
+        trace = NoDataTrace((), None, tuple(names), (), note="nothing received yet; t is the wall clock")
         records: list[Record] = [
             Verdict(wall_ns / 1e9, r.id, VerdictValue.NO_DATA, {"timer": True}, trace, None, wall_ns) for r in self.monitor.requirements
         ]
