@@ -6,6 +6,7 @@ from collections import Counter
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 
+from rvmon.monitor.batch import chunks, prepare
 from rvmon.monitor.engine import EventRejected, Monitor
 from rvmon.monitor.events import EgoEvent
 from rvmon.monitor.markers import Absorbed, Blank, LocatedEvent
@@ -74,8 +75,34 @@ def replay(
     items: Iterable[LocatedEvent | Rejection | Blank | Absorbed],
     summary: Summary,
     on_reject: Callable[[Rejection], None] | None = None,
+    engine: str = "batch",
 ) -> Iterator[Record]:
-    """Run the monitor over located input items, counting each into ``summary``."""
+    """Run the monitor over located input items, counting each into ``summary``.
+
+    ``engine="batch"`` (the default for files) prepares a chunk of items at a
+    time (:mod:`rvmon.monitor.batch`); ``"stream"`` feeds them one by one. The
+    records are the same, byte for byte.
+    """
+    if engine == "stream":
+        yield from _replay(monitor, items, summary, on_reject)
+        return
+    if engine != "batch":
+        raise ValueError(f"engine must be 'batch' or 'stream', not {engine!r}")
+    try:
+        for chunk in chunks(items):
+            prepare(monitor, chunk)
+            yield from _replay(monitor, chunk, summary, on_reject)
+    finally:
+        monitor._prepared.clear()
+        monitor._prebuilt.clear()
+
+
+def _replay(
+    monitor: Monitor,
+    items: Iterable[LocatedEvent | Rejection | Blank | Absorbed],
+    summary: Summary,
+    on_reject: Callable[[Rejection], None] | None,
+) -> Iterator[Record]:
     for item in items:
         summary.lines += 1
         if isinstance(item, LocatedEvent):  # the common case first

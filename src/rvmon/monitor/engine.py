@@ -24,7 +24,7 @@ from rvmon.dsl import ir
 from rvmon.monitor import trace as tr
 from rvmon.monitor.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
 from rvmon.monitor.markers import LocatedEvent
-from rvmon.monitor.matching import Side, compare
+from rvmon.monitor.matching import Side, compare, decide
 from rvmon.monitor.modes import ModeController
 from rvmon.monitor.objects import CONFIDENCE, ClassTable, ObjectList
 from rvmon.monitor.plan import CompiledRequirement, MatchRule, Plan, compile_plan
@@ -109,6 +109,8 @@ class Monitor:
         self._first_t_ns: int | None = None  # the first instant: silence is measured from here
         self._last_t_ns: int | None = None
         self._verdicts: dict[str, str] = {}  # latest verdict of every requirement
+        self._prepared: dict = {}  # comparisons the batch engine prepared (rvmon.monitor.batch)
+        self._prebuilt: dict[int, ObjectList] = {}  # object lists it built, by id of their event
         self._witnesses: dict[str, str] = {}
         for temporal in self.temporal:
             temporal.monitor.reset()
@@ -169,7 +171,9 @@ class Monitor:
                 f"the {event.source} list has {len(event.objects)} objects, more than the limit of {limit} "
                 f"(spec line {self._stale_line[event.source]}: '..., at most N objects' sets it)"
             )
-        objects = ObjectList.from_event(event, self._classes, line)
+        objects = self._prebuilt.pop(id(event), None) if self._prebuilt else None
+        if objects is None or objects.detections is not event.objects or objects.line != line:
+            objects = ObjectList.from_event(event, self._classes, line)
         self._start(t_ns)
         self._latest[event.source] = objects
         trigger = FrozenDict(source=event.source, seq=event.seq, line=line)
@@ -276,6 +280,14 @@ class Monitor:
                 yield Rejection(line, f"internal error on this event, which is not evaluated: {type(error).__name__}: {error}")
 
     # evaluation ------------------------------------------------------------
+    def _compare(self, rule: MatchRule, a: ObjectList, b: ObjectList, roi: RegionOfInterest, roi_key: tuple, full: bool):
+        """One comparison: from the batch engine's precomputed pairs when it prepared this one, else here."""
+        prepared = self._prepared.get((id(a), id(b), roi_key, id(rule))) if self._prepared else None
+        if prepared is not None and prepared.a.objects is a and prepared.b.objects is b:
+            return decide(rule, prepared.a, prepared.b, prepared.inside_a, prepared.inside_b, prepared.pairs, full)
+        kept_a, kept_b = a.kept(rule.confidence_floor), b.kept(rule.confidence_floor)
+        return compare(rule, Side(a, kept_a, a.zones(roi)), Side(b, kept_b, b.zones(roi)), full)
+
     def _evaluate(self, req: CompiledRequirement, trigger_list: ObjectList, trigger: Mapping, evaluation: Evaluation) -> Verdict:
         t_ns = trigger_list.t_ns
         try:
@@ -341,19 +353,22 @@ class Monitor:
                 return VerdictValue.NO_DATA, tr.NoDataTrace(inputs, ego_record, (), (), str(error))
         roi = ego.roi
         rule = req.rule
-        sides, ignored = [], []
+        ignored = []
         for objects in lists:
             kept = objects.kept(rule.confidence_floor)
             if len(kept.index) < len(objects.rows):
                 ignored.extend(self._ignored(objects, set(kept.index), rule))
-            sides.append(Side(objects, kept, objects.zones(roi)))
         full = self.full_traces
-        pairs_of_sides = (sides,) if len(sides) == 2 else list(combinations(sides, 2))
-        results = [compare(rule, a, b, full) for a, b in pairs_of_sides]
+        pairs_of_lists = [tuple(lists)] if len(lists) == 2 else list(combinations(lists, 2))
+        key = (ego.event.speed, ego.event.steering_angle)
+        results = [self._compare(rule, a, b, roi, key, full) for a, b in pairs_of_lists]
         consistent = all(ok for ok, _ in results)
         comparisons = [comparison for _, comparison in results]
         if not consistent and not full:  # a red verdict carries every pair's differences, in each comparison
-            comparisons = [c if not ok else compare(rule, *s, True)[1] for (ok, c), s in zip(results, pairs_of_sides, strict=True)]
+            comparisons = [
+                c if not ok else self._compare(rule, a, b, roi, key, True)[1]
+                for (ok, c), (a, b) in zip(results, pairs_of_lists, strict=True)
+            ]
         trace = tr.CheckedTrace(inputs, ego_record, roi.describe(), tuple(ignored), tuple(comparisons))
         return (VerdictValue.CONSISTENT if consistent else VerdictValue.INCONSISTENT), trace
 

@@ -41,7 +41,7 @@ Sequence = Annotated[int, msgspec.Meta(ge=0, le=MAX_INT)]
 SourceName = Annotated[str, msgspec.Meta(min_length=1, max_length=256)]
 
 
-class DetectedObject(msgspec.Struct, frozen=True, rename={"class_": "class"}):
+class DetectedObject(msgspec.Struct, frozen=True, gc=False, rename={"class_": "class"}):
     """One detection in the vehicle frame (ISO 8855, origin at the rear-axle centre)."""
 
     class_: ClassName
@@ -65,7 +65,7 @@ _OUT_OF_RANGE = "{field}: must be a finite number within 292 years of 0 (64-bit 
 T_AGREEMENT_NS = 1_000
 
 
-class EgoEvent(msgspec.Struct, frozen=True, tag_field="kind", tag="ego"):
+class EgoEvent(msgspec.Struct, frozen=True, gc=False, tag_field="kind", tag="ego"):
     """The ego vehicle's motion state at time ``t_ns``: speed in m/s (negative when
     reversing), front-wheel steering angle in rad (positive to the left)."""
 
@@ -84,7 +84,7 @@ class EgoEvent(msgspec.Struct, frozen=True, tag_field="kind", tag="ego"):
         return self.t_ns / 1e9
 
 
-class ObjectsEvent(msgspec.Struct, frozen=True, tag_field="kind", tag="objects"):
+class ObjectsEvent(msgspec.Struct, frozen=True, gc=False, tag_field="kind", tag="objects"):
     """One perception component's object list, sensed at time ``t_ns``.
 
     Object ids are unique within the list, counting the automatic ``#index`` id
@@ -121,7 +121,7 @@ class ObjectsEvent(msgspec.Struct, frozen=True, tag_field="kind", tag="objects")
 
 
 # The wire form: time as written ("t" decimal seconds or "t_ns" integer), converted to t_ns.
-class _EgoWire(msgspec.Struct, frozen=True, tag_field="kind", tag="ego"):
+class _EgoWire(msgspec.Struct, frozen=True, gc=False, tag_field="kind", tag="ego"):
     speed: float
     steering_angle: SteeringAngle
     acceleration: float = 0.0
@@ -129,7 +129,7 @@ class _EgoWire(msgspec.Struct, frozen=True, tag_field="kind", tag="ego"):
     t_ns: int | None = None
 
 
-class _ObjectsWire(msgspec.Struct, frozen=True, tag_field="kind", tag="objects"):
+class _ObjectsWire(msgspec.Struct, frozen=True, gc=False, tag_field="kind", tag="objects"):
     source: SourceName
     objects: list[DetectedObject]
     seq: Sequence | None = None

@@ -117,12 +117,25 @@ def compare(rule: MatchRule, a: Side, b: Side, full: bool = False) -> tuple[bool
     inconsistent comparison always has them).
     """
     inside_a, inside_b = a.inside(), b.inside()
+    if not inside_a and not inside_b:
+        return decide(rule, a, b, inside_a, inside_b, Pairs([], [], []), full)
+    rows_out = outside_rows(a, inside_b)
+    return decide(rule, a, b, inside_a, inside_b, _compatible_pairs(rule, a, b, inside_a, inside_b, rows_out), full)
+
+
+def outside_rows(a: Side, inside_b: list[int]) -> list[int]:
+    """The kept objects of ``a`` outside the ROI that can matter: partners of inside objects of b."""
+    return [i for i in a.kept.index if not a.zones[i]] if inside_b else []
+
+
+def decide(
+    rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_b: list[int], pairs: Pairs, full: bool
+) -> tuple[bool, tr.Comparison]:
+    """The matching over the compatible pairs and the comparison's trace: shared by every engine."""
     sources = (a.objects.source, b.objects.source)
     inside = (len(inside_a), len(inside_b))
     if not inside_a and not inside_b:
         return True, tr.Comparison(sources, inside, (), (), ())
-    rows_out = [i for i in a.kept.index if not a.zones[i]] if inside_b else []
-    pairs = _compatible_pairs(rule, a, b, inside_a, inside_b, rows_out)
     rows, cols, diffs = _matched(rule, pairs, inside_a, inside_b)
     match_of_a, match_of_b = dict(zip(rows, cols, strict=True)), dict(zip(cols, rows, strict=True))
     lonely_a = [i for i in inside_a if i not in match_of_a]
@@ -173,12 +186,12 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
         if len(inside_a) * len(b.kept.index) >= VECTORISE_PAIRS:
             found.append(_block(rule, a.objects, b.objects, inside_a, b.kept.index))
         else:
-            found.append(_loop(rule, a, b, inside_a, None, False))
+            found.append(loop_pairs(rule, a, b, inside_a, None, False))
     if rows_out and inside_b:
         if len(rows_out) * len(inside_b) >= VECTORISE_PAIRS:
             found.append(_block(rule, a.objects, b.objects, rows_out, inside_b))
         else:
-            found.append(_loop(rule, b, a, inside_b, set(rows_out), True))
+            found.append(loop_pairs(rule, b, a, inside_b, set(rows_out), True))
     total = sum(len(rows) for rows, _, _ in found)
     if total >= ARRAY_PAIRS:
         arrays = [tuple(np.asarray(part) for part in block) for block in found]
@@ -193,7 +206,9 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
     return Pairs(rows, cols, diffs)
 
 
-def _loop(rule: MatchRule, own: Side, other: Side, mine: list[int], allowed: set[int] | None, swapped: bool) -> tuple[list, list, list]:
+def loop_pairs(
+    rule: MatchRule, own: Side, other: Side, mine: list[int], allowed: set[int] | None, swapped: bool
+) -> tuple[list, list, list]:
     """Compatible pairs of ``mine`` (objects of ``own``) with the candidates of ``other`` (those in ``allowed``).
 
     ``swapped``: ``own`` is side b, so pairs are reported as (row of other, row of own).
@@ -217,7 +232,7 @@ def _loop(rule: MatchRule, own: Side, other: Side, mine: list[int], allowed: set
     return rows, cols, diffs
 
 
-def _block_limits(rule: MatchRule) -> np.ndarray:
+def block_limits(rule: MatchRule) -> np.ndarray:
     """The limits of a block's (distance, position, |dy|, width, height) planes, tolerance included; |dy| is unbounded."""
     limits = rule.derived.get("block")
     if limits is None:
@@ -244,7 +259,7 @@ def _block(rule: MatchRule, a: ObjectList, b: ObjectList, rows: list[int], cols:
     np.multiply(dx, dx, out=dx)
     dx += dy * dy
     np.sqrt(dx, out=dx)
-    ok = (d <= _block_limits(rule)).all(axis=0)
+    ok = (d <= block_limits(rule)).all(axis=0)
     if rule.class_equal_line is not None:
         codes_a = a.code_array if rows_all else a.code_array[row_index]
         codes_b = b.code_array if cols_all else b.code_array[col_index]

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rvmon.monitor.events import ObjectsEvent
-from rvmon.monitor.safe_zone import RegionOfInterest
+from rvmon.monitor.safe_zone import RegionOfInterest, classify_many
 
 #: Column order of :attr:`ObjectList.attributes` and of each row.
 DISTANCE, X, Y, WIDTH, HEIGHT, CONFIDENCE = range(6)
@@ -175,3 +175,20 @@ def zones_of(roi: RegionOfInterest, objects: ObjectList) -> list[int]:
     if len(objects) >= VECTORISE_FROM:
         return roi.classify(objects.attributes[:, X], objects.attributes[:, Y]).tolist()
     return roi.classify_rows(objects.rows)
+
+
+def zones_many(wanted: list[tuple[ObjectList, RegionOfInterest]]) -> list[list[int]]:
+    """:func:`zones_of` for many (list, ROI) pairs at once, in one vectorised pass (the batch engine's)."""
+    if not wanted:
+        return []
+    rois = list({id(roi): roi for _, roi in wanted}.values())
+    roi_at = {id(roi): k for k, roi in enumerate(rois)}
+    sizes = [len(objects) for objects, _ in wanted]
+    columns = np.concatenate([objects.columns[1:3] for objects, _ in wanted], axis=1)
+    which = np.repeat(np.array([roi_at[id(roi)] for _, roi in wanted], dtype=np.intp), sizes)
+    zones = classify_many(rois, columns[0], columns[1], which).tolist()
+    out, start = [], 0
+    for size in sizes:
+        out.append(zones[start : start + size])
+        start += size
+    return out

@@ -354,3 +354,79 @@ class SafeZone:
                     f"no ROI for this ego state (speed {speed:g} m/s, steering angle {steering_angle:g} rad): the {name} is {value}"
                 )
         return RegionOfInterest(speed, steering_angle, direction, d, path, clear_length, focus_length, clear_hw, focus_hw)
+
+
+#: A point whose path coordinates lie this close (relative to the geometry's scale) to a
+#: decision of :meth:`RegionOfInterest.zone_of` is placed by zone_of itself: numpy's atan2 and
+#: hypot may differ from Python's in the last bits, and zone_of is the definition.
+_CONFIRM = 1e-12
+
+
+def classify_many(rois: list[RegionOfInterest], x: np.ndarray, y: np.ndarray, which: np.ndarray) -> np.ndarray:
+    """Zones of many points, point k against ``rois[which[k]]``: :meth:`RegionOfInterest.zone_of`
+    for every point, vectorised over points and ROIs alike (the batch engine's zone pass).
+
+    numpy computes the path coordinates of every point; points out of reach are
+    outside exactly (the same arithmetic as the pre-test), and points within a
+    relative 1e-12 of any decision, on paths longer than one turn, or on turns
+    tighter than the half-width, are placed by ``zone_of``. The result is
+    ``zone_of``'s, point for point.
+    """
+    zones = np.zeros(len(x), dtype=np.int8)
+    if not len(x):
+        return zones
+    p = np.array([_parameters(roi) for roi in rois], dtype=np.float64)[which]
+    x0, reach2 = p[:, 0], p[:, 1]
+    dx = x - x0
+    near = dx * dx + y * y <= reach2
+    curved = p[:, 2] > 0
+    clear_end, focus_start, focus_end, clear_hw, focus_hw = p[:, 3], p[:, 4], p[:, 5], p[:, 6], p[:, 7]
+    cx, cy, vx, vy, radius, left, wrap, reverse = p[:, 8], p[:, 9], p[:, 10], p[:, 11], p[:, 12], p[:, 13], p[:, 14], p[:, 15]
+    with np.errstate(invalid="ignore", over="ignore"):
+        ux, uy = x - cx, y - cy
+        angle = np.arctan2(vx * uy - vy * ux, vx * ux + vy * uy)
+        angle = np.where(left > 0, angle, -angle)
+        wrapped = np.where(angle < wrap, angle + _TWO_PI, angle)
+        r = np.hypot(ux, uy)
+        s = np.where(curved, wrapped * radius, np.where(reverse > 0, x0 - x, dx))
+        offset = np.where(curved, np.abs(r - radius), np.abs(y))
+        scale = 1.0 + np.abs(x) + np.abs(y) + np.where(curved, np.abs(cx) + np.abs(cy) + radius, 0.0)
+        eps = _CONFIRM * scale
+        doubt = ~np.isfinite(s) | ~np.isfinite(offset)
+        for value, limit in (
+            (s, -BOUNDARY_TOLERANCE),
+            (s, clear_end),
+            (s, focus_start),
+            (s, focus_end),
+            (offset, clear_hw),
+            (offset, focus_hw),
+        ):
+            doubt |= np.abs(value - limit) <= eps
+        doubt |= curved & (np.abs(angle - wrap) <= _CONFIRM * (1.0 + np.abs(wrap)))
+        doubt |= curved & (p[:, 16] > 0)  # longer than a turn, or tighter than the half-width: zone_of decides
+        forward = s >= -BOUNDARY_TOLERANCE
+        in_clear = forward & (s <= clear_end) & (offset <= clear_hw)
+        in_focus = forward & (focus_start <= s) & (s <= focus_end) & (offset <= focus_hw)
+    zones[near & in_focus] = FOCUS
+    zones[near & in_clear] = CLEAR
+    for k in np.flatnonzero(near & doubt).tolist():
+        zones[k] = rois[which[k]].zone_of(float(x[k]), float(y[k]))
+    return zones
+
+
+def _parameters(roi: RegionOfInterest) -> tuple[float, ...]:
+    """One row of :func:`classify_many`'s parameter table for a ROI (see zone_of)."""
+    clear_end, focus_start, focus_end, clear_hw, focus_hw, circumference, clear_disc, focus_disc = roi._test
+    path = roi.path
+    special = 0.0
+    if roi._curve is None:
+        cx = cy = vx = vy = radius = left = wrap = 0.0
+        curved = 0.0
+    else:
+        cx, cy, vx, vy, radius, is_left, wrap = roi._curve
+        left, curved = (1.0 if is_left else 0.0), 1.0
+        if focus_end >= circumference or clear_end >= circumference or clear_disc >= 0 or focus_disc >= 0:
+            special = 1.0
+    reverse = 1.0 if path.heading0 != 0.0 else 0.0
+    row = (path.x0, roi._reach_squared, curved, clear_end, focus_start, focus_end, clear_hw, focus_hw)
+    return (*row, cx, cy, vx, vy, radius, left, wrap, reverse, special)

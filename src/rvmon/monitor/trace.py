@@ -26,8 +26,13 @@ import msgspec
 TRACE_LEVELS = ("lean", "full")
 
 
-class _Record(msgspec.Struct, frozen=True, omit_defaults=True):
-    """Base of every trace record: frozen, fields in declaration order, unset optionals omitted."""
+class _Record(msgspec.Struct, frozen=True, omit_defaults=True, gc=False):
+    """Base of every trace record: frozen, fields in declaration order, unset optionals omitted.
+
+    Records hold only numbers, strings, tuples and frozen dicts of those, never
+    themselves: they cannot form reference cycles, so the garbage collector
+    need not track them (``gc=False``; a third of the batch engine's time otherwise).
+    """
 
 
 class Differences(_Record):
