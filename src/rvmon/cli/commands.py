@@ -97,6 +97,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("-q", "--quiet", action="store_true", help="do not report each rejected line on stderr")
     run.add_argument("--explain", action="store_true", help="write one plain-text line per record, saying why, instead of JSON Lines")
     run.add_argument(
+        "--engine",
+        choices=("stream", "batch"),
+        default="stream",
+        help="stream (default): one event at a time; batch: a chunk of input prepared columnar. The output is byte-identical",
+    )
+    run.add_argument(
         "--trace",
         choices=("lean", "full"),
         default="lean",
@@ -269,7 +275,7 @@ def _run(args) -> int:
         where = f"message {at['message']} on {at['topic']}" if "topic" in at else rejection.line
         print(f"{source}:{where}: rejected: {rejection.reason}" if where is not None else f"{source}: {rejection.reason}", file=sys.stderr)
 
-    records = replay(monitor, items, summary, report)
+    records = replay(monitor, items, summary, report, engine=args.engine)
     if args.explain:
         from rvmon.views.explain import explain_all
 

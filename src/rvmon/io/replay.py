@@ -75,13 +75,13 @@ def replay(
     items: Iterable[LocatedEvent | Rejection | Blank | Absorbed],
     summary: Summary,
     on_reject: Callable[[Rejection], None] | None = None,
-    engine: str = "batch",
+    engine: str = "stream",
 ) -> Iterator[Record]:
     """Run the monitor over located input items, counting each into ``summary``.
 
-    ``engine="batch"`` (the default for files) prepares a chunk of items at a
-    time (:mod:`rvmon.monitor.batch`); ``"stream"`` feeds them one by one. The
-    records are the same, byte for byte.
+    ``engine="stream"`` feeds them one by one; ``"batch"`` prepares a chunk of
+    items at a time (:mod:`rvmon.monitor.batch`). The records are the same,
+    byte for byte.
     """
     if engine == "stream":
         yield from _replay(monitor, items, summary, on_reject)

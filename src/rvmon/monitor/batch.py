@@ -68,8 +68,9 @@ class _Job:
     key: tuple
 
 
-def chunks(items: Iterable, size: int = CHUNK_ITEMS) -> Iterator[list]:
-    """The items in lists of ``size`` (the last one shorter)."""
+def chunks(items: Iterable, size: int | None = None) -> Iterator[list]:
+    """The items in lists of ``size`` (default :data:`CHUNK_ITEMS`; the last one shorter)."""
+    size = CHUNK_ITEMS if size is None else size
     iterator = iter(items)
     while chunk := list(islice(iterator, size)):
         yield chunk
@@ -244,6 +245,6 @@ def _merged(found: list[tuple[list, list, list]]) -> Pairs:
             rows += block_rows
             cols += block_cols
             diffs += block_diffs
-    if len(rows) >= ARRAY_PAIRS:
+    if rows and len(rows) >= ARRAY_PAIRS:
         return Pairs(np.asarray(rows, np.intp), np.asarray(cols, np.intp), np.asarray(diffs, np.float64).reshape(-1, 4), vectorised=True)
     return Pairs(rows, cols, diffs)

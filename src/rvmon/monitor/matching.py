@@ -193,7 +193,7 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
         else:
             found.append(loop_pairs(rule, b, a, inside_b, set(rows_out), True))
     total = sum(len(rows) for rows, _, _ in found)
-    if total >= ARRAY_PAIRS:
+    if found and total >= ARRAY_PAIRS:
         arrays = [tuple(np.asarray(part) for part in block) for block in found]
         rows, cols, diffs = (np.concatenate(parts) for parts in zip(*arrays, strict=True))
         return Pairs(rows, cols, diffs.reshape(-1, 4), vectorised=True)
