@@ -70,3 +70,12 @@ def test_the_explain_example_lines_are_real():
     real = set(result.stdout.splitlines())
     from_this_run = [line for line in block.strip().splitlines() if "2.2125" in line or line.startswith("black 0.0040")]
     assert len(from_this_run) == 3 and all(line in real for line in from_this_run), from_this_run
+
+
+def test_the_record_examples_are_what_rvmon_writes():
+    """docs/formats.md shows real records of the shipped scenarios; they must stay exact."""
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, str(ROOT / "tools" / "make_doc_examples.py"), "--check"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr

@@ -1,0 +1,49 @@
+"""The package's layering: the core never imports the edges, and the spec language stays light."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "rvmon"
+CORE = ["monitor", "dsl", "temporal"]
+EDGES = ("rvmon.io", "rvmon.evidence", "rvmon.views", "rvmon.cli")
+
+
+def _imports(path: Path) -> list[str]:
+    names = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names.append(node.module)
+        elif isinstance(node, ast.Import):
+            names.extend(alias.name for alias in node.names)
+    return names
+
+
+@pytest.mark.parametrize("package", CORE)
+def test_the_core_never_imports_the_edges(package):
+    offending = [
+        f"{path.relative_to(SRC)}: {name}"
+        for path in sorted((SRC / package).rglob("*.py"))
+        for name in _imports(path)
+        if name.startswith(EDGES)
+    ]
+    assert offending == []
+
+
+def test_the_spec_language_and_the_facade_import_neither_numpy_nor_scipy():
+    code = "import sys, rvmon, rvmon.dsl; rvmon.load_spec; print(sorted(m for m in ('numpy', 'scipy', 'shapely') if m in sys.modules))"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "[]"
+
+
+def test_the_facade_is_the_documented_api():
+    import rvmon
+
+    assert rvmon.compile.__name__ == "compile_spec" and rvmon.__version__ != "0.0.0+unknown"
+    for name in rvmon.__all__:
+        assert getattr(rvmon, name) is not None
