@@ -2,14 +2,22 @@
 
     python benchmarks/bench_monitor.py [--events 4000] [--sizes 0 5 20 50]
 
-For each list size: a synthetic drive (camera 30 Hz, lidar 10 Hz, ego 50 Hz,
-the car moving and steering slightly, a quarter of the objects inside the
-ROI with a matching partner) is written as JSON Lines, then
+For each layout: a synthetic drive (camera 30 Hz, lidar 10 Hz, ego 50 Hz,
+the car moving and steering slightly) is written as JSON Lines, then
 
-* throughput: object-list events per second, parse to verdict file;
+* throughput: object-list events per second, parse to verdict file, with the
+  streaming engine and with the batch engine (whose output must be the same
+  bytes);
 * latency: p50 / p99 of ``Monitor.feed`` per object-list event (pre-parsed);
 * baseline: the straightforward pure-Python check of ``naive.py`` on the
-  same file, its throughput, and the ratio.
+  same file, its throughput, and the ratio; the verdicts must agree.
+
+Layouts: a street scene (a quarter of each list inside the ROI, each seen by
+both sensors), a crowd (the same, 0.1 m apart), every object inside the ROI
+(a checkerboard grid 0.23 m apart: one compatible partner each), every
+object inside 0.1 m apart (several partners each), and 50 inside with a
+tenth of them missing from the lidar list (red verdicts with full traces).
+The issue's targets are printed beside the figures.
 """
 
 from __future__ import annotations
@@ -17,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -39,16 +48,18 @@ SPEC = Path(__file__).resolve().parents[1] / "specs" / "model_car.rv"
 #: 0.23 m apart filling the focus zone (every object inside, a checkerboard of two
 #: classes, so objects of one class are 0.33 m apart: one compatible partner each), or 0.1 m apart (a crowd in
 #: which every object has several compatible partners: the assignment path).
-SPACING = {"scene": 0.35, "crowd": 0.10, "inside": 0.23, "inside crowd": 0.10}
+SPACING = {"scene": 0.35, "crowd": 0.10, "inside": 0.23, "inside crowd": 0.10, "inside missing": 0.17}
 #: The share of each list inside the ROI: a quarter in the street scene; all of it in the
 #: "inside" layouts (a crowded crossing: the scene where the monitor matters most).
-INSIDE = {"scene": 0.25, "crowd": 0.25, "inside": 1.0, "inside crowd": 1.0}
+INSIDE = {"scene": 0.25, "crowd": 0.25, "inside": 1.0, "inside crowd": 1.0, "inside missing": 1.0}
 
 
 def _class(i: int, layout: str) -> str:
     """Two classes; in the "inside" grid a checkerboard, so that objects of one class stand diagonally, 0.33 m apart."""
     if layout == "inside":
         return "car" if (i // 4 + i % 4) % 2 else "pedestrian"
+    if layout == "inside missing":
+        return "car" if (i // 5 + i % 5) % 2 else "pedestrian"
     return "pedestrian" if i % 3 else "car"
 
 
@@ -68,6 +79,8 @@ def synthetic_drive(n_lists: int, per_list: int, seed: int = 7, layout: str = "s
         truth_inside = [(0.75 + spacing * (i // 3), spacing * (i % 3 - 1)) for i in range(n_inside)]
     elif layout == "inside":  # rows of four across the focus zone
         truth_inside = [(0.95 + spacing * (i // 4), spacing * (i % 4 - 1.5)) for i in range(n_inside)]
+    elif layout == "inside missing":  # rows of five, 0.09 m deep: 50 objects fill the focus zone
+        truth_inside = [(0.95 + 0.09 * (i // 5), spacing * (i % 5 - 2)) for i in range(n_inside)]
     else:  # a crowd: rows of four, 0.067 m x 0.1 m apart
         truth_inside = [(1.0 + spacing * (i // 4) / 1.5, spacing * (i % 4 - 1.5)) for i in range(n_inside)]
     for source, rate, order in (("camera", 30.0, 1), ("lidar", 10.0, 2)):
@@ -75,6 +88,8 @@ def synthetic_drive(n_lists: int, per_list: int, seed: int = 7, layout: str = "s
             t = round(seq / rate + 0.003 * order, 4)
             objs = []
             for i in range(per_list):
+                if layout == "inside missing" and source == "lidar" and i % 10 == 9:
+                    continue  # a tenth of the objects: the lidar misses them
                 if i < n_inside:
                     x, y = truth_inside[i]
                 else:
@@ -102,15 +117,18 @@ def bench_size(per_list: int, n_lists: int, workdir: Path, layout: str = "scene"
     n_objects = sum(e["kind"] == "objects" for e in events)
     spec = rvmon.load_spec(SPEC)
 
-    # throughput: parse -> verdicts -> file
-    best = float("inf")
+    # throughput: parse -> verdicts -> file, both engines (interleaved, best of three each)
+    best = {"stream": float("inf"), "batch": float("inf")}
+    outputs = {}
     for _ in range(3):
-        monitor = rvmon.compile(spec)
-        start = time.perf_counter()
-        with open(workdir / "out.jsonl", "wb") as out:
-            write_records(replay(monitor, read_events(path), Summary()), out)
-        best = min(best, time.perf_counter() - start)
-    rate = n_objects / best
+        for engine in best:
+            monitor = rvmon.compile(spec)
+            start = time.perf_counter()
+            with open(workdir / f"out_{engine}.jsonl", "wb") as out:
+                write_records(replay(monitor, read_events(path), Summary(), engine=engine), out)
+            best[engine] = min(best[engine], time.perf_counter() - start)
+            outputs[engine] = (workdir / f"out_{engine}.jsonl").read_bytes()
+    rate, batch_rate = n_objects / best["stream"], n_objects / best["batch"]
 
     # latency of feed() per object-list event, inputs already parsed
     parsed = [rvmon.parse_event(e) for e in events]
@@ -130,10 +148,12 @@ def bench_size(per_list: int, n_lists: int, workdir: Path, layout: str = "scene"
     start = time.perf_counter()
     naive_verdicts = [v for v in (naive.feed_line(line) for line in lines) if v is not None]
     naive_rate = n_objects / (time.perf_counter() - start)
-    ours = [json.loads(line)["verdict"] for line in (workdir / "out.jsonl").read_text().splitlines()]
+    ours = [json.loads(line)["verdict"] for line in outputs["stream"].decode().splitlines()]
     return {
         "objects_per_list": f"{per_list}" if layout == "scene" else f"{per_list} {layout}",
         "events_per_s": rate,
+        "batch_events_per_s": batch_rate,
+        "identical": outputs["batch"] == outputs["stream"],
         "p50_us": p50,
         "p99_us": p99,
         "naive_events_per_s": naive_rate,
@@ -161,6 +181,20 @@ def bench_worst_list(size: int = 1000) -> dict:
     return {"size": size, "seconds": min(times), "verdict": verdict.verdict.value}
 
 
+#: The issue's targets (object lists per second, streaming, file to file) by layout.
+TARGETS = {"20": 30_000, "20 inside": 15_000, "50 inside missing": 5_000, "20 inside crowd": 8_000}
+
+
+def bench_check(repeats: int = 5) -> float:
+    """Seconds of the whole `rvmon check specs/model_car.rv` process (best of ``repeats``)."""
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "rvmon", "check", str(SPEC)], check=True, capture_output=True)
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--events", type=int, default=4000, help="object-list events per drive")
@@ -169,20 +203,27 @@ def main() -> int:
     parser.add_argument("--inside", type=int, nargs="*", default=[20], help="sizes to repeat with every object inside the ROI")
     args = parser.parse_args()
     print(f"rvmon {rvmon.__version__}, {os.cpu_count()} cores, {args.events} object-list events per drive")
-    header = f"{'objects/list':>12} {'events/s':>10} {'p50 us':>8} {'p99 us':>8} {'naive ev/s':>11} {'ratio':>6} agree"
+    header = (
+        f"{'objects/list':>18} {'stream/s':>9} {'batch/s':>9} {'p50 us':>7} {'p99 us':>7} {'naive/s':>8} {'ratio':>6} "
+        f"{'target':>7} {'of it':>6} agree same-bytes"
+    )
     print(header)
     with tempfile.TemporaryDirectory() as tmp:
         runs = [(s, "scene") for s in args.sizes] + [(s, "crowd") for s in args.crowd]
-        runs += [(s, "inside") for s in args.inside] + [(s, "inside crowd") for s in args.inside]
+        runs += [(s, "inside") for s in args.inside] + [(s, "inside crowd") for s in args.inside] + [(50, "inside missing")]
         for size, layout in runs:
             r = bench_size(size, args.events, Path(tmp), layout)
+            target = TARGETS.get(r["objects_per_list"])
+            share = f"{r['events_per_s'] / target:>5.0%}" if target else f"{'':>5}"
             print(
-                f"{r['objects_per_list']:>12} {r['events_per_s']:>10.0f} {r['p50_us']:>8.1f} {r['p99_us']:>8.1f} "
-                f"{r['naive_events_per_s']:>11.0f} {r['ratio']:>5.1f}x {r['agree']}"
+                f"{r['objects_per_list']:>18} {r['events_per_s']:>9.0f} {r['batch_events_per_s']:>9.0f} {r['p50_us']:>7.1f} "
+                f"{r['p99_us']:>7.1f} {r['naive_events_per_s']:>8.0f} {r['ratio']:>5.1f}x {target or '':>7} {share} "
+                f"{r['agree']} {r['identical']}"
             )
     worst = bench_worst_list()
     milliseconds = worst["seconds"] * 1000
     print(f"worst list at the default limit: {worst['size']} objects, every pair compatible: {milliseconds:.0f} ms ({worst['verdict']})")
+    print(f"rvmon check specs/model_car.rv, whole process: {bench_check():.2f} s (target < 0.30 s)")
     return 0
 
 

@@ -34,7 +34,8 @@ import numpy as np
 from rvmon.monitor.events import EgoEvent
 from rvmon.monitor.markers import LocatedEvent
 from rvmon.monitor.matching import ARRAY_PAIRS, VECTORISE_PAIRS, Pairs, Side, block_limits, loop_pairs, outside_rows
-from rvmon.monitor.objects import ObjectList, zones_many
+from rvmon.monitor.objects import ObjectList, X, zones_many
+from rvmon.monitor.plan import THRESHOLD_TOLERANCE
 from rvmon.monitor.safe_zone import RegionOfInterest, RoiError
 
 if TYPE_CHECKING:
@@ -140,17 +141,20 @@ def _solve(monitor: Monitor, jobs: list[_Job]) -> None:
         inside_a, inside_b = a.inside(), b.inside()
         ready.append((job, a, b, inside_a, inside_b))
         rows_out = outside_rows(a, inside_b)
-        # Small blocks take the streaming path's window-query loop; the rest one pass for the chunk.
+        # Blocks with few window-query candidates take the streaming path's loop; the rest one pass for the chunk.
+        window = job.rule.limits[1] + THRESHOLD_TOLERANCE
         if inside_a and b.kept.index:
-            if len(inside_a) * len(b.kept.index) >= VECTORISE_PAIRS:
+            candidates = [b.kept.near_x(job.a.rows[i][X], window) for i in inside_a]
+            if sum(map(len, candidates)) >= VECTORISE_PAIRS:
                 blocks.append((job, job.a, inside_a, job.b, b.kept.index))
             else:
-                found.setdefault(id(job), []).append(loop_pairs(job.rule, a, b, inside_a, None, False))
+                found.setdefault(id(job), []).append(loop_pairs(job.rule, a, b, inside_a, candidates, None, False))
         if rows_out:
-            if len(rows_out) * len(inside_b) >= VECTORISE_PAIRS:
+            candidates = [a.kept.near_x(job.b.rows[j][X], window) for j in inside_b]
+            if sum(map(len, candidates)) >= VECTORISE_PAIRS:
                 blocks.append((job, job.a, rows_out, job.b, inside_b))
             else:
-                found.setdefault(id(job), []).append(loop_pairs(job.rule, b, a, inside_b, set(rows_out), True))
+                found.setdefault(id(job), []).append(loop_pairs(job.rule, b, a, inside_b, candidates, set(rows_out), True))
     for job, pairs in _pairs_of_blocks(blocks):
         found.setdefault(id(job), []).append(pairs)
     for job, a, b, inside_a, inside_b in ready:

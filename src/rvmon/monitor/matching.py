@@ -42,8 +42,8 @@ from rvmon.monitor.safe_zone import ZONE_NAMES
 _SCORE = 1e6  # one more inside object covered outweighs any closeness tie-break
 _ZONE_LABELS = {0: "outside", **ZONE_NAMES}
 _INF = math.inf
-#: From this many pairs to test in a block on, compatibility is one numpy broadcast (measured crossover).
-VECTORISE_PAIRS = 128
+#: From this many window-query candidates in a block on, compatibility is one numpy broadcast (measured crossover).
+VECTORISE_PAIRS = 512
 #: From this many compatible pairs on, they stay numpy arrays: no Python object per pair.
 ARRAY_PAIRS = 4096
 
@@ -176,22 +176,29 @@ def _largest(rule: MatchRule, rows: list[int], cols: list[int], diffs: list, ids
 def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_b: list[int], rows_out: list[int]) -> Pairs:
     """Every (row of a, row of b) pair with an end inside that satisfies the rule, with its differences.
 
-    Two blocks: inside-A x kept-B, and kept-A outside the ROI x inside-B. A
-    block of at least :data:`VECTORISE_PAIRS` pairs is one numpy broadcast; a
-    smaller one a loop over window-query candidates (a partner lies within the
-    position limit in x). Both give the same pairs with the same differences.
+    Two blocks: inside-A x kept-B, and kept-A outside the ROI x inside-B.
+    Candidates come from a window query on the x-sorted index (a partner lies
+    within the position limit in x); a block with at least
+    :data:`VECTORISE_PAIRS` candidates is one numpy broadcast over the block,
+    a smaller one a loop over its candidates. Both give the same pairs with
+    the same differences.
     """
+    window = rule.limits[1] + THRESHOLD_TOLERANCE
     found = []
     if inside_a:
-        if len(inside_a) * len(b.kept.index) >= VECTORISE_PAIRS:
+        rows_a = a.objects.rows
+        candidates = [b.kept.near_x(rows_a[i][X], window) for i in inside_a]
+        if sum(map(len, candidates)) >= VECTORISE_PAIRS:
             found.append(_block(rule, a.objects, b.objects, inside_a, b.kept.index))
         else:
-            found.append(loop_pairs(rule, a, b, inside_a, None, False))
+            found.append(loop_pairs(rule, a, b, inside_a, candidates, None, False))
     if rows_out and inside_b:
-        if len(rows_out) * len(inside_b) >= VECTORISE_PAIRS:
+        rows_b = b.objects.rows
+        candidates = [a.kept.near_x(rows_b[j][X], window) for j in inside_b]
+        if sum(map(len, candidates)) >= VECTORISE_PAIRS:
             found.append(_block(rule, a.objects, b.objects, rows_out, inside_b))
         else:
-            found.append(loop_pairs(rule, b, a, inside_b, set(rows_out), True))
+            found.append(loop_pairs(rule, b, a, inside_b, candidates, set(rows_out), True))
     total = sum(len(rows) for rows, _, _ in found)
     if found and total >= ARRAY_PAIRS:
         arrays = [tuple(np.asarray(part) for part in block) for block in found]
@@ -207,9 +214,9 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
 
 
 def loop_pairs(
-    rule: MatchRule, own: Side, other: Side, mine: list[int], allowed: set[int] | None, swapped: bool
+    rule: MatchRule, own: Side, other: Side, mine: list[int], candidates: list[list[int]], allowed: set[int] | None, swapped: bool
 ) -> tuple[list, list, list]:
-    """Compatible pairs of ``mine`` (objects of ``own``) with the candidates of ``other`` (those in ``allowed``).
+    """Compatible pairs of ``mine`` (objects of ``own``) with their ``candidates`` in ``other`` (those in ``allowed``).
 
     ``swapped``: ``own`` is side b, so pairs are reported as (row of other, row of own).
     """
@@ -217,11 +224,10 @@ def loop_pairs(
     codes_own, codes_other = own.objects.codes, other.objects.codes
     same_class = rule.class_equal_line is not None
     limits = rule.limits
-    window = limits[1] + THRESHOLD_TOLERANCE
     rows, cols, diffs = [], [], []
-    for i in mine:
+    for i, near in zip(mine, candidates, strict=True):
         p, code = rows_own[i], codes_own[i]
-        for j in other.kept.near_x(p[X], window):
+        for j in near:
             if (allowed is not None and j not in allowed) or (same_class and codes_other[j] != code):
                 continue
             diff = difference(rows_other[j], p) if swapped else difference(p, rows_other[j])
