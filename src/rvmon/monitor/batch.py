@@ -33,7 +33,7 @@ import numpy as np
 
 from rvmon.monitor.events import EgoEvent
 from rvmon.monitor.markers import LocatedEvent
-from rvmon.monitor.matching import ARRAY_PAIRS, VECTORISE_PAIRS, Pairs, Side, block_limits, loop_pairs, outside_rows
+from rvmon.monitor.matching import ARRAY_PAIRS, VECTORISE_PAIRS, Pairs, Side, block_limits, loop_pairs, near_x_among, outside_rows
 from rvmon.monitor.objects import ObjectList, X, zones_many
 from rvmon.monitor.plan import THRESHOLD_TOLERANCE
 from rvmon.monitor.safe_zone import RegionOfInterest, RoiError
@@ -148,13 +148,13 @@ def _solve(monitor: Monitor, jobs: list[_Job]) -> None:
             if sum(map(len, candidates)) >= VECTORISE_PAIRS:
                 blocks.append((job, job.a, inside_a, job.b, b.kept.index))
             else:
-                found.setdefault(id(job), []).append(loop_pairs(job.rule, a, b, inside_a, candidates, None, False))
+                found.setdefault(id(job), []).append(loop_pairs(job.rule, a, b, inside_a, candidates))
         if rows_out:
-            candidates = [a.kept.near_x(job.b.rows[j][X], window) for j in inside_b]
+            candidates = near_x_among(job.a.rows, rows_out, job.b.rows, inside_b, window)
             if sum(map(len, candidates)) >= VECTORISE_PAIRS:
                 blocks.append((job, job.a, rows_out, job.b, inside_b))
             else:
-                found.setdefault(id(job), []).append(loop_pairs(job.rule, b, a, inside_b, candidates, set(rows_out), True))
+                found.setdefault(id(job), []).append(loop_pairs(job.rule, a, b, rows_out, candidates))
     for job, pairs in _pairs_of_blocks(blocks):
         found.setdefault(id(job), []).append(pairs)
     for job, a, b, inside_a, inside_b in ready:

@@ -28,6 +28,7 @@ rows and columns in list order: deterministic.
 from __future__ import annotations
 
 import math
+from bisect import bisect_left, bisect_right
 from dataclasses import dataclass
 
 import numpy as np
@@ -191,14 +192,13 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
         if sum(map(len, candidates)) >= VECTORISE_PAIRS:
             found.append(_block(rule, a.objects, b.objects, inside_a, b.kept.index))
         else:
-            found.append(loop_pairs(rule, a, b, inside_a, candidates, None, False))
+            found.append(loop_pairs(rule, a, b, inside_a, candidates))
     if rows_out and inside_b:
-        rows_b = b.objects.rows
-        candidates = [a.kept.near_x(rows_b[j][X], window) for j in inside_b]
+        candidates = near_x_among(a.objects.rows, rows_out, b.objects.rows, inside_b, window)
         if sum(map(len, candidates)) >= VECTORISE_PAIRS:
             found.append(_block(rule, a.objects, b.objects, rows_out, inside_b))
         else:
-            found.append(loop_pairs(rule, b, a, inside_b, candidates, set(rows_out), True))
+            found.append(loop_pairs(rule, a, b, rows_out, candidates))
     total = sum(len(rows) for rows, _, _ in found)
     if found and total >= ARRAY_PAIRS:
         arrays = [tuple(np.asarray(part) for part in block) for block in found]
@@ -213,28 +213,39 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
     return Pairs(rows, cols, diffs)
 
 
-def loop_pairs(
-    rule: MatchRule, own: Side, other: Side, mine: list[int], candidates: list[list[int]], allowed: set[int] | None, swapped: bool
-) -> tuple[list, list, list]:
-    """Compatible pairs of ``mine`` (objects of ``own``) with their ``candidates`` in ``other`` (those in ``allowed``).
+def near_x_among(rows_own: list, mine: list[int], rows_other: list, theirs: list[int], reach: float) -> list[list[int]]:
+    """For each of ``mine``, the objects of ``theirs`` whose x lies within ``reach`` of its x (a window query)."""
+    ordered = sorted([(rows_other[j][X], j) for j in theirs])
+    xs, index = [x for x, _ in ordered], [j for _, j in ordered]
+    return [index[bisect_left(xs, rows_own[i][X] - reach) : bisect_right(xs, rows_own[i][X] + reach)] for i in mine]
 
-    ``swapped``: ``own`` is side b, so pairs are reported as (row of other, row of own).
-    """
+
+def loop_pairs(rule: MatchRule, own: Side, other: Side, mine: list[int], candidates: list[list[int]]) -> tuple[list, list, list]:
+    """Compatible pairs of ``mine`` (objects of ``own``, side a) with their ``candidates`` in ``other`` (side b)."""
     rows_own, rows_other = own.objects.rows, other.objects.rows
     codes_own, codes_other = own.objects.codes, other.objects.codes
     same_class = rule.class_equal_line is not None
-    limits = rule.limits
+    tol = THRESHOLD_TOLERANCE
+    limit_distance, limit_position, limit_width, limit_height = (limit + tol for limit in rule.limits)
+    sqrt = math.sqrt
     rows, cols, diffs = [], [], []
+    # difference() and _within() inlined, position first (it rejects most candidates): the same arithmetic.
     for i, near in zip(mine, candidates, strict=True):
-        p, code = rows_own[i], codes_own[i]
+        p = rows_own[i]
+        code, p_distance, px, py, p_width, p_height = codes_own[i], p[0], p[1], p[2], p[3], p[4]
         for j in near:
-            if (allowed is not None and j not in allowed) or (same_class and codes_other[j] != code):
+            if same_class and codes_other[j] != code:
                 continue
-            diff = difference(rows_other[j], p) if swapped else difference(p, rows_other[j])
-            if _within(diff, limits):
-                rows.append(j if swapped else i)
-                cols.append(i if swapped else j)
-                diffs.append(diff)
+            q = rows_other[j]
+            dx, dy = px - q[1], py - q[2]
+            position = sqrt(dx * dx + dy * dy)
+            if position > limit_position:
+                continue
+            distance, width, height = abs(p_distance - q[0]), abs(p_width - q[3]), abs(p_height - q[4])
+            if distance <= limit_distance and width <= limit_width and height <= limit_height:
+                rows.append(i)
+                cols.append(j)
+                diffs.append((distance, position, width, height))
     return rows, cols, diffs
 
 
