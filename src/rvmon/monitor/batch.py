@@ -33,8 +33,18 @@ import numpy as np
 
 from rvmon.monitor.events import EgoEvent
 from rvmon.monitor.markers import LocatedEvent
-from rvmon.monitor.matching import ARRAY_PAIRS, VECTORISE_PAIRS, Pairs, Side, block_limits, loop_pairs, near_x_among, outside_rows
-from rvmon.monitor.objects import ObjectList, X, zones_many
+from rvmon.monitor.matching import (
+    ARRAY_PAIRS,
+    VECTORISE_PAIRS,
+    Pairs,
+    Side,
+    block_limits,
+    candidates_of,
+    loop_pairs,
+    near_x_among,
+    outside_rows,
+)
+from rvmon.monitor.objects import ObjectList, zones_many
 from rvmon.monitor.plan import THRESHOLD_TOLERANCE
 from rvmon.monitor.safe_zone import RegionOfInterest, RoiError
 
@@ -144,7 +154,7 @@ def _solve(monitor: Monitor, jobs: list[_Job]) -> None:
         # Blocks with few window-query candidates take the streaming path's loop; the rest one pass for the chunk.
         window = job.rule.limits[1] + THRESHOLD_TOLERANCE
         if inside_a and b.kept.index:
-            candidates = [b.kept.near_x(job.a.rows[i][X], window) for i in inside_a]
+            candidates = candidates_of(job.rule, job.a, b.kept, inside_a, window)
             if sum(map(len, candidates)) >= VECTORISE_PAIRS:
                 blocks.append((job, job.a, inside_a, job.b, b.kept.index))
             else:

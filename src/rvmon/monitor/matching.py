@@ -79,11 +79,6 @@ def difference(p: tuple, q: tuple) -> tuple[float, float, float, float]:
     return (abs(p[DISTANCE] - q[DISTANCE]), math.sqrt(dx * dx + dy * dy), abs(p[WIDTH] - q[WIDTH]), abs(p[HEIGHT] - q[HEIGHT]))
 
 
-def _within(diff: tuple[float, ...], limits: tuple[float, ...]) -> bool:
-    tol = THRESHOLD_TOLERANCE
-    return diff[0] <= limits[0] + tol and diff[1] <= limits[1] + tol and diff[2] <= limits[2] + tol and diff[3] <= limits[3] + tol
-
-
 class Pairs:
     """The compatible pairs of a comparison: rows of a, rows of b and their (distance, position,
     width, height) differences, as parallel lists (short lists) or numpy arrays (``vectorised``)."""
@@ -187,8 +182,7 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
     window = rule.limits[1] + THRESHOLD_TOLERANCE
     found = []
     if inside_a:
-        rows_a = a.objects.rows
-        candidates = [b.kept.near_x(rows_a[i][X], window) for i in inside_a]
+        candidates = candidates_of(rule, a.objects, b.kept, inside_a, window)
         if sum(map(len, candidates)) >= VECTORISE_PAIRS:
             found.append(_block(rule, a.objects, b.objects, inside_a, b.kept.index))
         else:
@@ -213,6 +207,15 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
     return Pairs(rows, cols, diffs)
 
 
+def candidates_of(rule: MatchRule, own: ObjectList, kept: Kept, mine: list[int], reach: float) -> list[list[int]]:
+    """For each of ``mine``, the kept objects of the other list within ``reach`` in x (and of its class, when the rule says so)."""
+    rows = own.rows
+    if rule.class_equal_line is not None:  # only objects of the same class can be partners
+        codes = own.codes
+        return [kept.near_x_of_class(rows[i][X], reach, codes[i]) for i in mine]
+    return [kept.near_x(rows[i][X], reach) for i in mine]
+
+
 def near_x_among(rows_own: list, mine: list[int], rows_other: list, theirs: list[int], reach: float) -> list[list[int]]:
     """For each of ``mine``, the objects of ``theirs`` whose x lies within ``reach`` of its x (a window query)."""
     ordered = sorted([(rows_other[j][X], j) for j in theirs])
@@ -229,7 +232,7 @@ def loop_pairs(rule: MatchRule, own: Side, other: Side, mine: list[int], candida
     limit_distance, limit_position, limit_width, limit_height = (limit + tol for limit in rule.limits)
     sqrt = math.sqrt
     rows, cols, diffs = [], [], []
-    # difference() and _within() inlined, position first (it rejects most candidates): the same arithmetic.
+    # difference() and the thresholds inlined, position first (it rejects most candidates): the same arithmetic.
     for i, near in zip(mine, candidates, strict=True):
         p = rows_own[i]
         code, p_distance, px, py, p_width, p_height = codes_own[i], p[0], p[1], p[2], p[3], p[4]

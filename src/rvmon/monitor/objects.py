@@ -52,17 +52,28 @@ class ClassTable:
 
 @dataclass(frozen=True, slots=True)
 class Kept:
-    """The detections at or above one confidence floor, with an x-sorted index."""
+    """The detections at or above one confidence floor, with x-sorted indexes: of all, and per class code."""
 
     index: list[int]
     by_x: list[int]  # kept indices in increasing x
     xs: list[float]  # their x values, for bisection
+    by_class: dict[int, tuple[list[float], list[int]]]  # class code -> (xs, indices) in increasing x
 
     def near_x(self, x: float, reach: float) -> list[int]:
         """Kept indices whose x lies within ``reach`` of ``x`` (all of them for an infinite reach)."""
         if reach == math.inf:
             return self.index
         return self.by_x[bisect_left(self.xs, x - reach) : bisect_right(self.xs, x + reach)]
+
+    def near_x_of_class(self, x: float, reach: float, code: int) -> list[int]:
+        """:meth:`near_x` among the kept objects of one class code."""
+        xs, indices = self.by_class.get(code, _NONE)
+        if reach == math.inf:
+            return indices
+        return indices[bisect_left(xs, x - reach) : bisect_right(xs, x + reach)]
+
+
+_NONE: tuple[list[float], list[int]] = ([], [])
 
 
 @dataclass(slots=True, eq=False)
@@ -156,7 +167,13 @@ class ObjectList:
             rows = self.rows
             index = list(range(len(rows))) if floor is None else [k for k, row in enumerate(rows) if row[CONFIDENCE] >= floor]
             ordered = sorted([(rows[k][X], k) for k in index])
-            kept = self._kept[floor] = Kept(index, [k for _, k in ordered], [x for x, _ in ordered])
+            codes = self.codes
+            by_class: dict[int, tuple[list[float], list[int]]] = {}
+            for x, k in ordered:
+                xs, indices = by_class.setdefault(codes[k], ([], []))
+                xs.append(x)
+                indices.append(k)
+            kept = self._kept[floor] = Kept(index, [k for _, k in ordered], [x for x, _ in ordered], by_class)
         return kept
 
     def zones(self, roi: RegionOfInterest) -> list[int]:
