@@ -57,9 +57,9 @@ class FormulaMonitor:
 
     def update_ns(self, ns: int, values: Mapping[str, bool | float]) -> bool:
         """Step to instant ``ns`` (integer nanoseconds, non-decreasing) and return the formula's truth there."""
-        t = ns / 1e9
-        if self._t is not None and ns < self._t:
-            raise ValueError(f"time goes backwards: {t} s is before the previous instant {self._t / 1e9} s")
+        last = self._t
+        if last is not None and ns < last:
+            raise ValueError(f"time goes backwards: {ns / 1e9} s is before the previous instant {last / 1e9} s")
         # Check every input before changing any state, so a bad valuation changes nothing.
         for name, numeric in self._signal_kinds:
             try:
@@ -67,17 +67,20 @@ class FormulaMonitor:
             except KeyError:
                 raise SignalError(f"the valuation has no signal '{name}'") from None
             cls = value.__class__
-            if numeric:
-                if (cls is not float and (cls is bool or not isinstance(value, (int, float)))) or value != value:
+            if cls is float:
+                if not numeric or value != value:  # NaN is no number
+                    raise SignalError(f"signal '{name}' must be {'a number' if numeric else 'a boolean'}, got {value!r}")
+            elif cls is bool:
+                if numeric:
                     raise SignalError(f"signal '{name}' must be a number, got {value!r}")
-            elif cls is not bool:
-                raise SignalError(f"signal '{name}' must be a boolean, got {value!r}")
-        if self._dense is not None:
-            value = self._dense.update(ns, values)
+            elif not numeric or not isinstance(value, (int, float)) or value != value:
+                raise SignalError(f"signal '{name}' must be {'a number' if numeric else 'a boolean'}, got {value!r}")
+        dense = self._dense
+        if dense is not None:
+            value = dense.update(ns, values)
             self.network[-1].value = value
-            self._t = ns
-            return value
-        value = self._kernel(ns, values)
+        else:
+            value = self._kernel(ns, values)
         self._t = ns
         return value
 
