@@ -1,6 +1,6 @@
 """Write (or with --check, verify) the prebuilt LALR tables of the shipped grammars.
 
-    python tools/make_parsers.py [--check]
+python tools/make_parsers.py [--check]
 """
 
 from __future__ import annotations
