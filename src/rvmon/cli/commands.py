@@ -203,6 +203,11 @@ def describe_spec(spec: Spec) -> str:
         label = "ego state" if s.kind == "ego" else f"{s.name} object list"
         limit = f", at most {s.max_objects} objects per list" if s.kind == "objects" else ""
         lines.append(f"  source {label}: stale after {s.stale_after * 1000:g} ms{limit}")
+    if spec.time_alignment:
+        lines.append(
+            f"  time alignment (line {spec.time_alignment_line}): every list is moved from its stamp to the evaluation time "
+            "by the ego motion (constant turn rate between ego states)"
+        )
     for req in compile_requirements(spec):
         rule = req.rule
         parts = ["class equal"] if rule.class_equal_line is not None else []

@@ -62,8 +62,17 @@ class SourceDecl:
 
 
 @dataclass(frozen=True, slots=True)
+class Alignment:
+    """'lists are aligned to the evaluation time by the ego motion' (in the sources section)."""
+
+    pos: Pos
+    name = ""
+    kind = "alignment"
+
+
+@dataclass(frozen=True, slots=True)
 class Sources:
-    decls: tuple[SourceDecl, ...]
+    decls: tuple[SourceDecl | Alignment, ...]
     pos: Pos
 
 

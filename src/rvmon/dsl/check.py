@@ -159,6 +159,7 @@ class _Checker:
 
     # sections --------------------------------------------------------------
     def check(self, tree: ast.SpecFile) -> ir.Spec | None:
+        self.alignment_line: int | None = None
         singles: dict[type, ast.Section] = {}
         hazards: list[ast.Hazard] = []
         requirements: list[ast.Requirement] = []
@@ -213,6 +214,7 @@ class _Checker:
             requirements=checked_requirements,
             temporal=checked_temporal,
             modes=modes,
+            time_alignment_line=self.alignment_line,
         )
 
     def traceability(self, hazards: list[ast.Hazard], requirements: list[ast.Requirement], temporal: list[ast.TemporalRequirement]) -> None:
@@ -260,6 +262,11 @@ class _Checker:
         out: list[ir.Source] = []
         seen: dict[str, int] = {}
         for decl in node.decls:
+            if isinstance(decl, ast.Alignment):
+                if self.alignment_line is not None:
+                    self.error(f"time alignment is declared twice (first on line {self.alignment_line})", decl.pos)
+                self.alignment_line = decl.pos.line
+                continue
             if decl.name in seen:
                 what = "the ego state" if decl.kind == "ego" else f"source '{decl.name}'"
                 self.error(f"{what} is declared twice (first on line {seen[decl.name]})", decl.pos)

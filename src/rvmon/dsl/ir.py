@@ -138,6 +138,14 @@ class Spec(_Node):
     requirements: tuple[Requirement, ...]
     temporal: tuple[TemporalRequirement, ...] = ()
     modes: ModeControl | None = None
+    time_alignment_line: int | None = Field(
+        default=None, description="spec line of 'lists are aligned to the evaluation time by the ego motion' (None: off)"
+    )
+
+    @property
+    def time_alignment(self) -> bool:
+        """Whether lists are moved from their stamps to the evaluation time by the ego motion."""
+        return self.time_alignment_line is not None
 
     def source(self, name: str) -> Source:
         return next(s for s in self.sources if s.name == name)

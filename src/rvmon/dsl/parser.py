@@ -137,6 +137,9 @@ class _ToAst(Transformer):
     def ego_source(self, meta, items):
         return ast.SourceDecl("ego", "ego", items[0], _pos(meta))
 
+    def alignment(self, meta, items):
+        return ast.Alignment(_pos(meta))
+
     # safe zone -------------------------------------------------------------
     def safe_zone(self, meta, items):
         return ast.SafeZone(tuple(items), _pos(meta))

@@ -22,6 +22,7 @@ from types import MappingProxyType
 
 from rvmon.dsl import ir
 from rvmon.monitor import trace as tr
+from rvmon.monitor.alignment import EgoHistory
 from rvmon.monitor.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
 from rvmon.monitor.markers import LocatedEvent
 from rvmon.monitor.matching import Side, compare, decide
@@ -74,6 +75,11 @@ class _EgoState:
 _TIMER = FrozenDict(timer=True)
 
 
+def _micro(value: float) -> float:
+    """A trace number to the micrometre (or microradian)."""
+    return round(value, 6) + 0.0  # + 0.0: no negative zero in the output
+
+
 def _seconds(ns: int) -> float:
     # Integer nanoseconds / 1e9 is the double nearest the decimal: it prints short.
     return ns / 1e9
@@ -94,6 +100,10 @@ class Monitor:
         self.modes = ModeController(spec.modes) if spec.modes is not None else None
         self.safe_zone = SafeZone(spec.vehicle, spec.safe_zone)
         self._classes = ClassTable(spec.class_synonyms)
+        self._history = None
+        if spec.time_alignment:  # ego states back to the oldest list that can still be fresh
+            horizon = max(s.stale_after_ns for s in spec.object_sources)
+            self._history = EgoHistory(horizon, spec.vehicle.wheelbase)
         self._stale_ns = {s.name: s.stale_after_ns for s in spec.sources}
         self._stale_line = {s.name: s.line for s in spec.sources}
         self._max_objects = {s.name: s.max_objects for s in spec.object_sources}
@@ -116,6 +126,8 @@ class Monitor:
             temporal.monitor.reset()
         if self.modes is not None:
             self.modes.reset()
+        if self._history is not None:
+            self._history.clear()
 
     @property
     def mode(self) -> str | None:
@@ -161,6 +173,8 @@ class Monitor:
         if isinstance(event, EgoEvent):
             self._start(t_ns)
             self._ego = _EgoState(event, t_ns, line)
+            if self._history is not None:
+                self._history.add(event)
             return []
         if event.source not in self._by_source:
             declared = ", ".join(s.name for s in self.spec.object_sources)
@@ -319,6 +333,11 @@ class Monitor:
                 stale.append(
                     tr.StaleInput(name, current.t, current.line, age / 1e9, limit, self._stale_line[name], current.seq, len(current.rows))
                 )
+            elif self._history is not None and age > 0:  # time alignment: moved to t_ns by the ego motion
+                shift = self._history.shift(current.t_ns, t_ns)
+                moved = tr.Alignment(shift.gap_ns / 1e9, _micro(shift.dx), _micro(shift.dy), _micro(shift.dyaw))
+                inputs.append(tr.InputList(name, current.t, current.seq, current.line, age / 1e9, len(current.rows), moved))
+                lists.append(current.aligned(shift))
             else:
                 inputs.append(tr.InputList(name, current.t, current.seq, current.line, age / 1e9, len(current.rows)))
                 lists.append(current)

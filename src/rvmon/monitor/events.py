@@ -39,6 +39,10 @@ ClassName = Annotated[str, msgspec.Meta(min_length=1, max_length=256)]
 ObjectId = Annotated[str, msgspec.Meta(max_length=256)] | Annotated[int, msgspec.Meta(ge=-MAX_INT, le=MAX_INT)]
 Sequence = Annotated[int, msgspec.Meta(ge=0, le=MAX_INT)]
 SourceName = Annotated[str, msgspec.Meta(min_length=1, max_length=256)]
+MAX_SPEED = 1_000.0  # m/s, an object's velocity component
+Velocity = Annotated[float, msgspec.Meta(ge=-MAX_SPEED, le=MAX_SPEED)]
+MAX_YAW_RATE = 20.0  # rad/s
+YawRate = Annotated[float, msgspec.Meta(ge=-MAX_YAW_RATE, le=MAX_YAW_RATE)]
 
 
 class DetectedObject(msgspec.Struct, frozen=True, gc=False, rename={"class_": "class"}):
@@ -52,6 +56,8 @@ class DetectedObject(msgspec.Struct, frozen=True, gc=False, rename={"class_": "c
     confidence: Probability
     id: ObjectId | None = None
     distance: Range | None = None
+    vx: Velocity | None = None  # velocity over ground, in the vehicle frame at the list's stamp (m/s)
+    vy: Velocity | None = None
 
 
 class EventError(ValueError):
@@ -67,12 +73,14 @@ T_AGREEMENT_NS = 1_000
 
 class EgoEvent(msgspec.Struct, frozen=True, gc=False, tag_field="kind", tag="ego"):
     """The ego vehicle's motion state at time ``t_ns``: speed in m/s (negative when
-    reversing), front-wheel steering angle in rad (positive to the left)."""
+    reversing), front-wheel steering angle in rad (positive to the left), and
+    optionally the measured yaw rate in rad/s (positive to the left)."""
 
     t_ns: int
     speed: float
     steering_angle: SteeringAngle
     acceleration: float = 0.0
+    yaw_rate: float | None = None
 
     @property
     def kind(self) -> str:
@@ -125,6 +133,7 @@ class _EgoWire(msgspec.Struct, frozen=True, gc=False, tag_field="kind", tag="ego
     speed: float
     steering_angle: SteeringAngle
     acceleration: float = 0.0
+    yaw_rate: YawRate | None = None
     t: Any = None  # a number as written: int, or Decimal from the decoder's float hook
     t_ns: int | None = None
 
@@ -204,7 +213,7 @@ def _from_wire(wire: _EgoWire | _ObjectsWire) -> EgoEvent | ObjectsEvent:
     else:
         t_ns = _time_of(wire)
     if wire.__class__ is _EgoWire:
-        return EgoEvent(t_ns, wire.speed, wire.steering_angle, wire.acceleration)
+        return EgoEvent(t_ns, wire.speed, wire.steering_angle, wire.acceleration, wire.yaw_rate)
     return ObjectsEvent(wire.source, t_ns, wire.objects, wire.seq)
 
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rvmon.monitor.alignment import Shift, moved
 from rvmon.monitor.events import ObjectsEvent
 from rvmon.monitor.safe_zone import RegionOfInterest, classify_many
 
@@ -118,6 +119,11 @@ class ObjectList:
 
     def __len__(self) -> int:
         return len(self.rows)
+
+    def aligned(self, shift: Shift) -> ObjectList:
+        """This list moved to the evaluation time (rvmon.monitor.alignment); ids, classes and stamp stay."""
+        rows = [moved(row, o.vx, o.vy, o.distance is not None, shift) for row, o in zip(self.rows, self.detections, strict=True)]
+        return ObjectList(self.source, self.t, self.t_ns, self.seq, self.line, self.codes, rows, self.detections, self.class_table)
 
     @property
     def ids(self) -> tuple[str, ...]:

@@ -104,6 +104,15 @@ class Comparison(_Record):
     unmatched: tuple[Unmatched, ...]
 
 
+class Alignment(_Record):
+    """How a list was moved to the evaluation time: the gap, and the vehicle's motion over it."""
+
+    gap: float  # seconds
+    dx: float  # metres, in the vehicle frame at the list's stamp
+    dy: float
+    dyaw: float  # rad
+
+
 class InputList(_Record):
     """A fresh object list a verdict was computed from."""
 
@@ -113,6 +122,7 @@ class InputList(_Record):
     line: int | None
     age: float
     objects: int
+    aligned: Alignment | None = None  # with time alignment on (docs/semantics.md)
 
 
 class EgoInput(_Record):

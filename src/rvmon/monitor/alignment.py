@@ -1,0 +1,115 @@
+"""Time alignment: object lists moved from their stamps to the evaluation time by the ego motion.
+
+At speed, lists stamped at different instants describe the world from
+different vehicle poses: at 20 m/s a lidar list 100 ms old is 2 m behind the
+camera list it is compared with. With ``lists are aligned to the evaluation
+time by the ego motion`` in the spec, each list is expressed in the vehicle
+frame (ISO 8855, rear-axle centre) at the evaluation time ``t_e`` — the stamp
+of the list that triggered the evaluation — before the zones and thresholds
+are tested. The model (docs/semantics.md):
+
+* The ego motion between a list's stamp ``t_0`` and ``t_e`` is piecewise
+  constant-turn-rate: from each ego state until the next one (or ``t_e``),
+  speed ``v`` and yaw rate ``w`` of that state hold; ``w`` is the measured
+  yaw rate, else the kinematic bicycle model's ``v * tan(steering) /
+  wheelbase``. Over ``dt`` the rear axle moves, in the frame at the segment's
+  start, by ``(v/w * sin(w dt), v/w * (1 - cos(w dt)))`` (``(v dt, 0)`` when
+  ``|w dt| < 1e-9``) and turns by ``w dt``; the segments compose into the
+  shift ``(dx, dy, dyaw)`` of the vehicle over the gap. Before the first ego
+  state known, the first state's motion is assumed.
+* An object at ``p`` in the frame at ``t_0`` is, at ``t_e``, at
+  ``R(-dyaw) (p + v_obj * gap - (dx, dy))``: static unless it carries a
+  velocity over ground ``(vx, vy)`` (vehicle frame at ``t_0``), then moved at
+  that constant velocity.
+* Its distance: the new range ``sqrt(x*x + y*y)`` by default; a distance the
+  object gives changes by the change of range. Width and height stay.
+
+Alignment never extends a list's life: staleness is judged on the stamp.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+from rvmon.monitor.events import EgoEvent
+
+#: Turns smaller than this over a segment are driven as straight lines (rad).
+STRAIGHT_TURN = 1e-9
+
+
+@dataclass(frozen=True, slots=True)
+class Shift:
+    """The vehicle's motion from a list's stamp to the evaluation time, in the frame at the stamp."""
+
+    gap_ns: int
+    dx: float
+    dy: float
+    dyaw: float
+
+
+class EgoHistory:
+    """The ego states of the last ``horizon_ns`` (at most ``capacity``), for the motion over a gap."""
+
+    def __init__(self, horizon_ns: int, wheelbase: float, capacity: int = 100_000):
+        self._states: deque[EgoEvent] = deque(maxlen=capacity)
+        self._horizon_ns = horizon_ns
+        self._wheelbase = wheelbase
+
+    def clear(self) -> None:
+        self._states.clear()
+
+    def add(self, event: EgoEvent) -> None:
+        states = self._states
+        states.append(event)
+        # Keep one state older than the horizon: it is in force at the start of the oldest gap.
+        while len(states) > 1 and states[1].t_ns <= event.t_ns - self._horizon_ns:
+            states.popleft()
+
+    def yaw_rate(self, state: EgoEvent) -> float:
+        if state.yaw_rate is not None:
+            return state.yaw_rate
+        return state.speed * math.tan(state.steering_angle) / self._wheelbase
+
+    def shift(self, t0_ns: int, t1_ns: int) -> Shift:
+        """The vehicle's motion from ``t0_ns`` to ``t1_ns`` (``t0_ns <= t1_ns``)."""
+        x = y = yaw = 0.0
+        states = self._states
+        if t1_ns <= t0_ns or not states:
+            return Shift(max(0, t1_ns - t0_ns), x, y, yaw)
+        k, last = 0, len(states) - 1
+        t = t0_ns
+        while t < t1_ns:
+            while k < last and states[k + 1].t_ns <= t:  # the state in force at t (else the first one known)
+                k += 1
+            end = min(states[k + 1].t_ns, t1_ns) if k < last else t1_ns
+            state = states[k]
+            dt = (end - t) / 1e9
+            v, w = state.speed, self.yaw_rate(state)
+            turn = w * dt
+            if abs(turn) < STRAIGHT_TURN:
+                sx, sy = v * dt, 0.0
+            else:
+                sx, sy = v / w * math.sin(turn), v / w * (1.0 - math.cos(turn))
+            cos, sin = math.cos(yaw), math.sin(yaw)
+            x += cos * sx - sin * sy
+            y += sin * sx + cos * sy
+            yaw += turn
+            t = end
+        return Shift(t1_ns - t0_ns, x, y, yaw)
+
+
+def moved(row: tuple, vx: float | None, vy: float | None, given_distance: bool, shift: Shift) -> tuple:
+    """An object row (distance, x, y, width, height, confidence) at the evaluation time."""
+    gap = shift.gap_ns / 1e9
+    px, py = row[1] + (vx or 0.0) * gap, row[2] + (vy or 0.0) * gap
+    ux, uy = px - shift.dx, py - shift.dy
+    cos, sin = math.cos(shift.dyaw), math.sin(shift.dyaw)
+    x, y = cos * ux + sin * uy, -sin * ux + cos * uy
+    new_range = math.sqrt(x * x + y * y)
+    if given_distance:
+        distance = row[0] + (new_range - math.sqrt(row[1] * row[1] + row[2] * row[2]))
+    else:
+        distance = new_range
+    return (distance, x, y, row[3], row[4], row[5])
