@@ -185,6 +185,31 @@ def bench_worst_list(size: int = 1000) -> dict:
 TARGETS = {"20": 30_000, "20 inside": 15_000, "50 inside missing": 5_000, "20 inside crowd": 8_000}
 
 
+def bench_alignment(n_lists: int, workdir: Path, per_list: int = 20) -> tuple[float, float]:
+    """Object lists per second on the all-inside drive, without and with time alignment (same drive, same spec else)."""
+    text = SPEC.read_text(encoding="utf-8")
+    clause = "  lists are aligned to the evaluation time by the ego motion\n"
+    specs = {
+        "plain": rvmon.parse_spec(text, "model_car.rv"),
+        "aligned": rvmon.parse_spec(
+            text.replace("  ego state, stale after 200 ms\n", "  ego state, stale after 200 ms\n" + clause), "aligned.rv"
+        ),
+    }
+    events = synthetic_drive(n_lists, per_list, layout="inside")
+    path = workdir / "drive_aligned.jsonl"
+    path.write_text("".join(json.dumps(e) + "\n" for e in events))
+    n_objects = sum(e["kind"] == "objects" for e in events)
+    best = dict.fromkeys(specs, float("inf"))
+    for _ in range(3):
+        for name, spec in specs.items():
+            monitor = rvmon.compile(spec)
+            start = time.perf_counter()
+            with open(workdir / "out_aligned.jsonl", "wb") as out:
+                write_records(replay(monitor, read_events(path), Summary()), out)
+            best[name] = min(best[name], time.perf_counter() - start)
+    return n_objects / best["plain"], n_objects / best["aligned"]
+
+
 def bench_check(repeats: int = 5) -> float:
     """Seconds of the whole `rvmon check specs/model_car.rv` process (best of ``repeats``)."""
     best = float("inf")
@@ -220,6 +245,8 @@ def main() -> int:
                 f"{r['p99_us']:>7.1f} {r['naive_events_per_s']:>8.0f} {r['ratio']:>5.1f}x {target or '':>7} {share} "
                 f"{r['agree']} {r['identical']}"
             )
+        plain, aligned = bench_alignment(args.events, Path(tmp))
+        print(f"time alignment, 20 all inside: {plain:.0f} -> {aligned:.0f} lists/s ({plain / aligned - 1:+.0%} time per list)")
     worst = bench_worst_list()
     milliseconds = worst["seconds"] * 1000
     print(f"worst list at the default limit: {worst['size']} objects, every pair compatible: {milliseconds:.0f} ms ({worst['verdict']})")

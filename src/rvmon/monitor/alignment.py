@@ -100,16 +100,28 @@ class EgoHistory:
         return Shift(t1_ns - t0_ns, x, y, yaw)
 
 
+class Mover:
+    """Moves object rows (distance, x, y, width, height, confidence) by one :class:`Shift`."""
+
+    __slots__ = ("_cos", "_dx", "_dy", "_gap", "_sin")
+
+    def __init__(self, shift: Shift):
+        self._gap = shift.gap_ns / 1e9
+        self._dx, self._dy = shift.dx, shift.dy
+        self._cos, self._sin = math.cos(shift.dyaw), math.sin(shift.dyaw)
+
+    def move(self, row: tuple, vx: float | None, vy: float | None, given_distance: bool) -> tuple:
+        """The row at the evaluation time: predicted over the gap when it has a velocity, then seen from the moved vehicle."""
+        x0, y0 = row[1], row[2]
+        ux = x0 + vx * self._gap - self._dx if vx is not None else x0 - self._dx
+        uy = y0 + vy * self._gap - self._dy if vy is not None else y0 - self._dy
+        cos, sin = self._cos, self._sin
+        x, y = cos * ux + sin * uy, cos * uy - sin * ux
+        new_range = math.sqrt(x * x + y * y)
+        distance = row[0] + (new_range - math.sqrt(x0 * x0 + y0 * y0)) if given_distance else new_range
+        return (distance, x, y, row[3], row[4], row[5])
+
+
 def moved(row: tuple, vx: float | None, vy: float | None, given_distance: bool, shift: Shift) -> tuple:
-    """An object row (distance, x, y, width, height, confidence) at the evaluation time."""
-    gap = shift.gap_ns / 1e9
-    px, py = row[1] + (vx or 0.0) * gap, row[2] + (vy or 0.0) * gap
-    ux, uy = px - shift.dx, py - shift.dy
-    cos, sin = math.cos(shift.dyaw), math.sin(shift.dyaw)
-    x, y = cos * ux + sin * uy, -sin * ux + cos * uy
-    new_range = math.sqrt(x * x + y * y)
-    if given_distance:
-        distance = row[0] + (new_range - math.sqrt(row[1] * row[1] + row[2] * row[2]))
-    else:
-        distance = new_range
-    return (distance, x, y, row[3], row[4], row[5])
+    """One object row at the evaluation time (see :class:`Mover`)."""
+    return Mover(shift).move(row, vx, vy, given_distance)

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rvmon.monitor.alignment import Shift, moved
+from rvmon.monitor.alignment import Mover, Shift
 from rvmon.monitor.events import ObjectsEvent
 from rvmon.monitor.safe_zone import RegionOfInterest, classify_many
 
@@ -122,8 +122,11 @@ class ObjectList:
 
     def aligned(self, shift: Shift) -> ObjectList:
         """This list moved to the evaluation time (rvmon.monitor.alignment); ids, classes and stamp stay."""
-        rows = [moved(row, o.vx, o.vy, o.distance is not None, shift) for row, o in zip(self.rows, self.detections, strict=True)]
-        return ObjectList(self.source, self.t, self.t_ns, self.seq, self.line, self.codes, rows, self.detections, self.class_table)
+        mover = Mover(shift)
+        rows = [mover.move(row, o.vx, o.vy, o.distance is not None) for row, o in zip(self.rows, self.detections, strict=True)]
+        moved_list = ObjectList(self.source, self.t, self.t_ns, self.seq, self.line, self.codes, rows, self.detections, self.class_table)
+        moved_list._ids, moved_list._classes = self._ids, self._classes
+        return moved_list
 
     @property
     def ids(self) -> tuple[str, ...]:
