@@ -128,3 +128,17 @@ def test_ego_and_object_velocities_are_validated():
     obj = {"class": "car", "x": 1.0, "y": 0.0, "width": 1.0, "height": 1.0, "confidence": 0.9, "vx": "fast"}
     with pytest.raises(rvmon.EventError, match=r"objects\.0\.vx"):
         rvmon.parse_event({"kind": "objects", "source": "camera", "t": 0, "objects": [obj]})
+
+
+def test_a_ros_yaw_rate_joins_the_ego_state_while_it_is_fresh():
+    from rvmon.io.ros.convert import EgoPart
+    from rvmon.io.ros.ego_state import EgoAssembler, EgoPending
+
+    assembler = EgoAssembler(100_000_000)
+    with pytest.raises(EgoPending):
+        assembler.add(EgoPart(0, {"speed": 20.0, "yaw_rate": 0.1}))
+    assert assembler.add(EgoPart(10_000_000, {"steering_angle": 0.02})).yaw_rate == 0.1
+    assembler.add(EgoPart(90_000_000, {"speed": 20.0}))
+    assert assembler.add(EgoPart(150_000_000, {"steering_angle": 0.02})).yaw_rate is None  # 150 ms old: not used
+    with pytest.raises(rvmon.EventError, match="yaw_rate"):
+        assembler.add(EgoPart(160_000_000, {"speed": 20.0, "yaw_rate": 99.0}))

@@ -117,20 +117,21 @@ def test_vision_reader_agrees_with_rosbags(msg):
     _agree(vision_detections(data), vision_rows(STORE.deserialize_cdr(data, VISION_DETECTIONS)))
 
 
-@given(st.floats(allow_nan=False, width=64), text, text, st.integers(0, 2**31 - 1))
-def test_ego_readers_agree_with_rosbags(speed, frame, child, sec):
+@given(st.floats(allow_nan=False, width=64), st.floats(allow_nan=False, width=64), text, text, st.integers(0, 2**31 - 1))
+def test_ego_readers_agree_with_rosbags(speed, yaw_rate, frame, child, sec):
     odo = T[ODOMETRY](
         header=_header(sec, 7, frame),
         child_frame_id=child,
         pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=_pose(1.0, 2.0), covariance=_cov(3.0)),
         twist=T["geometry_msgs/msg/TwistWithCovariance"](
             twist=T["geometry_msgs/msg/Twist"](
-                linear=T["geometry_msgs/msg/Vector3"](x=speed, y=0.0, z=0.0), angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+                linear=T["geometry_msgs/msg/Vector3"](x=speed, y=0.0, z=0.0),
+                angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=yaw_rate),
             ),
             covariance=_cov(4.0),
         ),
     )
-    assert odometry_speed(bytes(STORE.serialize_cdr(odo, ODOMETRY))) == (sec * 10**9 + 7, speed)
+    assert odometry_speed(bytes(STORE.serialize_cdr(odo, ODOMETRY))) == (sec * 10**9 + 7, speed, yaw_rate)
     report = T[STEERING_REPORT](stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=9), steering_tire_angle=0.25)
     assert steering_angle(bytes(STORE.serialize_cdr(report, STEERING_REPORT))) == (sec * 10**9 + 9, 0.25)
 

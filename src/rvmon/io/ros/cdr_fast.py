@@ -178,8 +178,8 @@ def vision_detections(data: bytes | memoryview) -> Detections:
     return Detections(sec * 1_000_000_000 + nanosec, frame_id, rows, problems)
 
 
-def odometry_speed(data: bytes | memoryview) -> tuple[int, float]:
-    """(stamp, twist.twist.linear.x) of ``nav_msgs/msg/Odometry``."""
+def odometry_speed(data: bytes | memoryview) -> tuple[int, float, float]:
+    """(stamp, twist.twist.linear.x, twist.twist.angular.z) of ``nav_msgs/msg/Odometry``."""
     _check_header(data)
     u32 = _U32.unpack_from
     try:
@@ -187,11 +187,12 @@ def odometry_speed(data: bytes | memoryview) -> tuple[int, float]:
         (size,) = u32(data, 12)  # header.frame_id
         pos = _a4(16 + size)
         (size,) = u32(data, pos)  # child_frame_id
-        pos = _a8(pos + 4 + size) + _POSE_WITH_COVARIANCE
-        (speed,) = _F64.unpack_from(data, _a8(pos))
+        pos = _a8(_a8(pos + 4 + size) + _POSE_WITH_COVARIANCE)
+        (speed,) = _F64.unpack_from(data, pos)
+        (yaw_rate,) = _F64.unpack_from(data, pos + 5 * 8)  # linear x, y, z, angular x, y, z
     except struct.error as error:
         raise CdrError(f"truncated or malformed Odometry ({error})") from None
-    return sec * 1_000_000_000 + nanosec, speed
+    return sec * 1_000_000_000 + nanosec, speed, yaw_rate
 
 
 def steering_angle(data: bytes | memoryview) -> tuple[int, float]:
@@ -209,9 +210,10 @@ OBJECT_READERS: dict[str, Callable[[bytes | memoryview], Detections]] = {
     "autoware_perception_msgs/msg/DetectedObjects": autoware_detections,
     "vision_msgs/msg/Detection3DArray": vision_detections,
 }
-EGO_READERS: dict[str, tuple[str, Callable[[bytes | memoryview], tuple[int, float]]]] = {
-    "nav_msgs/msg/Odometry": ("speed", odometry_speed),
-    "autoware_vehicle_msgs/msg/SteeringReport": ("steering_angle", steering_angle),
+#: msgtype -> (the ego quantities it carries, a reader of (stamp, *their values)).
+EGO_READERS: dict[str, tuple[tuple[str, ...], Callable[[bytes | memoryview], tuple]]] = {
+    "nav_msgs/msg/Odometry": (("speed", "yaw_rate"), odometry_speed),
+    "autoware_vehicle_msgs/msg/SteeringReport": (("steering_angle",), steering_angle),
 }
 
 

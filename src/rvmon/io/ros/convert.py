@@ -41,12 +41,12 @@ AUTOWARE_LABELS = (
 
 #: Default field paths of the ego quantities per known type.
 EGO_FIELDS: dict[str, dict[str, str]] = {
-    ODOMETRY: {"speed": "twist.twist.linear.x"},
+    ODOMETRY: {"speed": "twist.twist.linear.x", "yaw_rate": "twist.twist.angular.z"},
     TWIST_STAMPED: {"speed": "twist.linear.x"},
     STEERING_REPORT: {"steering_angle": "steering_tire_angle", "stamp": "stamp"},
     VELOCITY_REPORT: {"speed": "longitudinal_velocity"},
 }
-EGO_QUANTITIES = ("speed", "steering_angle", "acceleration")
+EGO_QUANTITIES = ("speed", "steering_angle", "acceleration", "yaw_rate")
 #: Object-list types and the family whose fields they have.
 FAMILY = {AUTOWARE_OBJECTS: "autoware", AUTOWARE_AUTO_OBJECTS: "autoware", VISION_DETECTIONS: "vision"}
 OBJECT_TYPES = tuple(FAMILY)
@@ -62,7 +62,7 @@ class DecodeError(ValueError):
 
 @dataclass(frozen=True, slots=True)
 class EgoPart:
-    """Some of the ego state at one stamp: a speed, a steering angle, or both."""
+    """Some of the ego state at one stamp: a speed (and yaw rate), a steering angle, or both."""
 
     stamp_ns: int
     values: dict[str, float]
@@ -244,13 +244,13 @@ def _fast(read: Callable, msgtype: str) -> Callable:
 def ego_decoder(entry: TopicBinding, msgtype: str, store: Typestore, fast: bool) -> Decoder:
     """Ego quantities at the fields the binding (or the type's defaults) name."""
     if fast and msgtype in EGO_READERS and not entry.fields:
-        quantity, read = EGO_READERS[msgtype]
-        path = EGO_FIELDS[msgtype][quantity]
+        quantities, read = EGO_READERS[msgtype]
+        paths = [EGO_FIELDS[msgtype][quantity] for quantity in quantities]
         fast_read = _fast(read, msgtype)
 
         def decode_fast(data: bytes | memoryview, seq: int) -> EgoPart:
-            stamp, value = fast_read(data)
-            return EgoPart(stamp, {quantity: _finite(value, path)})
+            stamp, *values = fast_read(data)
+            return EgoPart(stamp, {q: _finite(v, path) for q, v, path in zip(quantities, values, paths, strict=True)})
 
         return decode_fast
     fields = {**EGO_FIELDS.get(msgtype, {}), **entry.fields}

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 from rvmon.io.ros.convert import EgoPart
-from rvmon.monitor.events import EgoEvent, EventError
+from rvmon.monitor.events import MAX_YAW_RATE, EgoEvent, EventError
 
 REQUIRED = ("speed", "steering_angle")
 _HALF_PI = math.pi / 2
@@ -46,7 +46,15 @@ class EgoAssembler:
                     f"(stale after {self.stale_after_ns / 1e6:g} ms)"
                 )
         acceleration = self._latest.get("acceleration")
+        yaw_rate = self._latest.get("yaw_rate")  # optional: used by time alignment when fresh
+        if yaw_rate is not None and part.stamp_ns - yaw_rate[0] >= self.stale_after_ns:
+            yaw_rate = None
         steering = self._latest["steering_angle"][1]
         if not -_HALF_PI < steering < _HALF_PI:  # the one constraint of an ego record beyond finite numbers
             raise EventError(f"steering_angle: steering angle must lie strictly between -pi/2 and pi/2 rad (got {steering!r})")
-        return EgoEvent(part.stamp_ns, self._latest["speed"][1], steering, 0.0 if acceleration is None else acceleration[1])
+        if yaw_rate is not None and not -MAX_YAW_RATE <= yaw_rate[1] <= MAX_YAW_RATE:
+            raise EventError(f"yaw_rate: expected a number within +-{MAX_YAW_RATE:g} rad/s (got {yaw_rate[1]!r})")
+        speed = self._latest["speed"][1]
+        return EgoEvent(
+            part.stamp_ns, speed, steering, 0.0 if acceleration is None else acceleration[1], None if yaw_rate is None else yaw_rate[1]
+        )
