@@ -1,0 +1,213 @@
+"""Write (or with --check, verify) the highway scenarios of specs/passenger_car.rv from a traffic simulation.
+
+    pip install -e '.[sim]'            # highway-env
+    python tools/make_highway.py [--check]
+
+highway-env (headless, seeded) drives the ego vehicle at about 25 m/s among
+other vehicles; every 20 ms the ground truth (every vehicle's position,
+heading and speed) is recorded. Two perception sources are derived from it,
+in the ego's vehicle frame (ISO 8855, rear-axle centre):
+
+* lidar, 10 Hz: position noise sigma = 0.01 m + 0.001 * range per axis, size
+  noise 0.03 m, velocity noise 0.1 m/s, range 150 m;
+* camera, 30 Hz (ground truth interpolated to its stamps): position noise
+  sigma = 0.02 m + 0.0015 * range per axis, otherwise the same.
+
+Both report each vehicle's velocity over ground (vx, vy), so time alignment
+predicts them over the gap. Faults are injected at fixed times, each on the
+nearest vehicle inside the ROI (computed with rvmon's Safe Zone), and listed in
+``specs/scenarios/highway.faults.json``: the camera misses a vehicle for 0.5 s,
+the lidar calls a car a truck for 0.3 s, the camera falls silent for 0.5 s.
+The generator is seeded: the same highway-env version gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import rvmon
+
+ROOT = Path(__file__).resolve().parents[1]
+SPEC = ROOT / "specs" / "passenger_car.rv"
+OUT = ROOT / "specs" / "scenarios" / "highway.jsonl"
+FAULTS = ROOT / "specs" / "scenarios" / "highway.faults.json"
+SEED, SECONDS, STEP_NS = 11, 20.0, 20_000_000
+REAR_AXLE_BEHIND_CENTRE = 1.4  # passenger_car.rv: 4.8 m long, front bumper 3.8 m ahead of the rear axle
+HEIGHT = 1.5
+#: (kind, source, start s, duration s)
+FAULT_PLAN = [("missed vehicle", "camera", 6.0, 0.5), ("misclassification", "lidar", 11.0, 0.3), ("silent sensor", "camera", 15.0, 0.5)]
+
+
+def simulate() -> list[dict]:
+    """Ground truth every 20 ms: the ego's pose and speed and every other vehicle's, in ISO axes (y left)."""
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers the environments)
+
+    config = {"simulation_frequency": 50, "policy_frequency": 50, "duration": SECONDS + 1, "vehicles_count": 30, "lanes_count": 3}
+    env = gym.make("highway-v0", render_mode=None, config=config)
+    env.reset(seed=SEED)
+    road, ego = env.unwrapped.road, env.unwrapped.vehicle
+    frames = []
+    for k in range(int(SECONDS * 1e9 // STEP_NS)):
+        others = [
+            (id(v), float(v.position[0]), -float(v.position[1]), -float(v.heading), float(v.speed), float(v.WIDTH))
+            for v in road.vehicles
+            if v is not ego
+        ]
+        frames.append(
+            {
+                "t_ns": k * STEP_NS,
+                "ego": (float(ego.position[0]), -float(ego.position[1]), -float(ego.heading), float(ego.speed)),
+                "others": others,
+            }
+        )
+        _, _, terminated, truncated, _ = env.step(_keep_distance(road, ego))
+        if terminated or truncated:
+            raise SystemExit(f"the simulation ended at {k * STEP_NS / 1e9:.2f} s (crash or timeout): choose another seed")
+    env.close()
+    return frames
+
+
+def _keep_distance(road, ego) -> int:
+    """A driver in the ego's lane: slower when the vehicle ahead is within 2 s, faster when free (meta actions)."""
+    front, _ = road.neighbour_vehicles(ego, ego.lane_index)
+    gap = float("inf") if front is None else float(front.position[0] - ego.position[0]) - ego.LENGTH
+    if gap < 2.0 * ego.speed:
+        return 4  # SLOWER
+    if gap > 4.0 * ego.speed and ego.speed < 25.0:
+        return 3  # FASTER
+    return 1  # IDLE
+
+
+def in_vehicle_frame(ego: tuple, other: tuple) -> tuple[float, float, float, float]:
+    """(x, y, vx, vy) of another vehicle's centre in the ego's frame: rear-axle origin, x forward, y left."""
+    ex, ey, eh, _ = ego
+    rx, ry = ex - REAR_AXLE_BEHIND_CENTRE * math.cos(eh), ey - REAR_AXLE_BEHIND_CENTRE * math.sin(eh)
+    dx, dy = other[1] - rx, other[2] - ry
+    cos, sin = math.cos(eh), math.sin(eh)
+    vx, vy = other[4] * math.cos(other[3]), other[4] * math.sin(other[3])
+    return cos * dx + sin * dy, -sin * dx + cos * dy, cos * vx + sin * vy, -sin * vx + cos * vy
+
+
+def interpolate(frames: list[dict], t_ns: int) -> tuple[tuple, dict[int, tuple]]:
+    """The ego and the other vehicles at ``t_ns``, linearly between the 20 ms frames."""
+    k = min(t_ns // STEP_NS, len(frames) - 2)
+    a, b = frames[k], frames[k + 1]
+    w = (t_ns - a["t_ns"]) / STEP_NS
+    mix = [(1 - w) * p + w * q for p, q in zip(a["ego"], b["ego"], strict=True)]
+    after = {o[0]: o for o in b["others"]}
+    others = {
+        o[0]: tuple(o[:1]) + tuple((1 - w) * p + w * q for p, q in zip(o[1:], after.get(o[0], o)[1:], strict=True)) for o in a["others"]
+    }
+    return tuple(mix), others
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--check", action="store_true", help="exit 1 when the shipped scenario differs from a fresh run")
+    args = parser.parse_args()
+    lines, faults = generate()
+    text, fault_text = "".join(lines), json.dumps(faults, indent=1) + "\n"
+    if args.check:
+        stale = [p for p, t in ((OUT, text), (FAULTS, fault_text)) if not p.is_file() or p.read_text(encoding="utf-8") != t]
+        for path in stale:
+            print(f"stale: {path.relative_to(ROOT)} (run python tools/make_highway.py)", file=sys.stderr)
+        return 1 if stale else 0
+    OUT.write_text(text, encoding="utf-8")
+    FAULTS.write_text(fault_text, encoding="utf-8")
+    print(f"wrote {OUT.relative_to(ROOT)} ({len(lines)} lines) and {FAULTS.relative_to(ROOT)}")
+    return 0
+
+
+def generate() -> tuple[list[str], list[dict]]:
+    frames = simulate()
+    spec = rvmon.load_spec(SPEC)
+    safe_zone = rvmon.compile(spec).safe_zone
+    rng = np.random.default_rng(SEED)
+    wheelbase = spec.vehicle.wheelbase
+    events: list[tuple[int, int, dict]] = []
+    for k, frame in enumerate(frames):  # ego state, 50 Hz
+        _, _, heading, speed = frame["ego"]
+        later = frames[min(k + 1, len(frames) - 1)]["ego"][2]
+        yaw_rate = (later - heading) / (STEP_NS / 1e9) if k + 1 < len(frames) else 0.0
+        steering = math.atan(yaw_rate * wheelbase / speed) if speed > 0 else 0.0
+        ego = {
+            "kind": "ego",
+            "t_ns": frame["t_ns"],
+            "speed": round(speed, 4),
+            "steering_angle": round(steering, 6),
+            "yaw_rate": round(yaw_rate, 6),
+        }
+        events.append((frame["t_ns"], 0, ego))
+    targets = _fault_targets(frames, safe_zone)
+    faults = []
+    for (kind, source, start, duration), target in zip(FAULT_PLAN, targets, strict=True):
+        faults.append({"kind": kind, "source": source, "start": start, "end": round(start + duration, 3), "object": target})
+    for source, period_ns, base, per_range, order in (("lidar", 100_000_000, 0.01, 0.001, 1), ("camera", 33_333_333, 0.02, 0.0015, 2)):
+        for k in range(int(SECONDS * 1e9 // period_ns) - 1):
+            t_ns = k * period_ns
+            t = t_ns / 1e9
+            active = [f for f in faults if f["source"] == source and f["start"] <= t < f["end"]]
+            if any(f["kind"] == "silent sensor" for f in active):
+                continue
+            ego, others = interpolate(frames, t_ns)
+            objects = []
+            for key, other in sorted(others.items(), key=lambda item: item[1][1]):
+                x, y, vx, vy = in_vehicle_frame(ego, other)
+                distance = math.hypot(x, y)
+                if distance > 150.0:
+                    continue
+                name = f"v{_stable_id(frames, key)}"
+                if any(f["kind"] == "missed vehicle" and f["object"] == name for f in active):
+                    continue
+                cls = "truck" if any(f["kind"] == "misclassification" and f["object"] == name for f in active) else "car"
+                sigma = base + per_range * distance
+                objects.append(
+                    {
+                        "id": f"{source[0]}{name}",
+                        "class": cls,
+                        "x": round(x + float(rng.normal(0, sigma)), 3),
+                        "y": round(y + float(rng.normal(0, sigma)), 3),
+                        "width": round(other[5] + float(rng.normal(0, 0.03)), 3),
+                        "height": round(HEIGHT + float(rng.normal(0, 0.03)), 3),
+                        "confidence": 0.9,
+                        "vx": round(vx + float(rng.normal(0, 0.1)), 3),
+                        "vy": round(vy + float(rng.normal(0, 0.1)), 3),
+                    }
+                )
+            events.append((t_ns, order, {"kind": "objects", "source": source, "t_ns": t_ns, "seq": k, "objects": objects}))
+    events.sort(key=lambda e: (e[0], e[1]))
+    return [json.dumps(e[2], separators=(",", ":")) + "\n" for e in events], faults
+
+
+def _stable_id(frames: list[dict], key: int) -> int:
+    """A vehicle's index in the first frame: ids that do not depend on memory addresses."""
+    order = {o[0]: k for k, o in enumerate(frames[0]["others"])}
+    return order[key]
+
+
+def _fault_targets(frames: list[dict], safe_zone) -> list[str]:
+    """For each planned fault, the vehicle inside the ROI nearest to the ego at its start."""
+    names = []
+    for _, _, start, _ in FAULT_PLAN:
+        ego, others = interpolate(frames, round(start * 1e9))
+        roi = safe_zone.region(ego[3], 0.0)
+        inside = []
+        for key, other in others.items():
+            x, y, _, _ = in_vehicle_frame(ego, other)
+            if roi.zone_of(x, y):
+                inside.append((math.hypot(x, y), f"v{_stable_id(frames, key)}"))
+        if not inside:
+            raise SystemExit(f"no vehicle inside the ROI at {start} s: choose another seed or time")
+        names.append(min(inside)[1])
+    return names
+
+
+if __name__ == "__main__":
+    sys.exit(main())
