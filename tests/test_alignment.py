@@ -142,3 +142,12 @@ def test_a_ros_yaw_rate_joins_the_ego_state_while_it_is_fresh():
     assert assembler.add(EgoPart(150_000_000, {"steering_angle": 0.02})).yaw_rate is None  # 150 ms old: not used
     with pytest.raises(rvmon.EventError, match="yaw_rate"):
         assembler.add(EgoPart(160_000_000, {"speed": 20.0, "yaw_rate": 99.0}))
+
+
+def test_an_autoware_twist_is_turned_into_the_vehicle_frame():
+    """Autoware's kinematics twist is in the object's own frame: an object heading left (yaw 90 deg) at
+    10 m/s moves along +y."""
+    from rvmon.io.ros.cdr_fast import object_velocity
+
+    vx, vy = object_velocity(10.0, 0.0, 0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4))
+    assert (vx, vy) == (pytest.approx(0.0, abs=1e-12), pytest.approx(10.0))

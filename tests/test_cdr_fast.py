@@ -24,10 +24,9 @@ def _header(sec, nanosec, frame):
     return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id=frame)
 
 
-def _pose(x, y):
-    return T["geometry_msgs/msg/Pose"](
-        position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.5), orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
-    )
+def _pose(x, y, yaw: float = 0.0):
+    orientation = T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+    return T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.5), orientation=orientation)
 
 
 def _cov(seed: float):
@@ -43,12 +42,15 @@ def autoware_messages(draw):
             for _ in range(draw(st.integers(0, 3)))
         ]
         kinematics = T["autoware_perception_msgs/msg/DetectedObjectKinematics"](
-            pose_with_covariance=T["geometry_msgs/msg/PoseWithCovariance"](pose=_pose(draw(numbers), draw(numbers)), covariance=_cov(1.5)),
+            pose_with_covariance=T["geometry_msgs/msg/PoseWithCovariance"](
+                pose=_pose(draw(numbers), draw(numbers), draw(st.floats(-4, 4))), covariance=_cov(1.5)
+            ),
             has_position_covariance=draw(st.booleans()),
             orientation_availability=draw(st.integers(0, 2)),
             twist_with_covariance=T["geometry_msgs/msg/TwistWithCovariance"](
                 twist=T["geometry_msgs/msg/Twist"](
-                    linear=T["geometry_msgs/msg/Vector3"](x=1.0, y=2.0, z=3.0), angular=T["geometry_msgs/msg/Vector3"](x=4.0, y=5.0, z=6.0)
+                    linear=T["geometry_msgs/msg/Vector3"](x=draw(numbers), y=draw(numbers), z=3.0),
+                    angular=T["geometry_msgs/msg/Vector3"](x=4.0, y=5.0, z=6.0),
                 ),
                 covariance=_cov(2.5),
             ),

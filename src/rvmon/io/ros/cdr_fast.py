@@ -14,6 +14,7 @@ differential property test checks both paths on random messages.
 
 from __future__ import annotations
 
+import math
 import struct
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -26,12 +27,21 @@ _F32 = struct.Struct("<f")
 _F64 = struct.Struct("<d")
 _F64X2 = struct.Struct("<dd")
 _F64X3 = struct.Struct("<ddd")
+_F64X4 = struct.Struct("<dddd")
 _BBOX = struct.Struct("<10d")
 
 # byte sizes of the skipped fixed-size blocks
 _POSE_WITH_COVARIANCE = (3 + 4 + 36) * 8
 _TWIST_WITH_COVARIANCE = (6 + 36) * 8
 _POSE = (3 + 4) * 8
+
+
+def object_velocity(twist_x: float, twist_y: float, qx: float, qy: float, qz: float, qw: float) -> tuple[float, float]:
+    """An Autoware object's velocity in the message frame: its twist is in the object's own frame,
+    so it is turned by the object's yaw (from its orientation quaternion)."""
+    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    cos, sin = math.cos(yaw), math.sin(yaw)
+    return cos * twist_x - sin * twist_y, sin * twist_x + cos * twist_y
 
 
 class CdrError(ValueError):
@@ -42,7 +52,8 @@ class CdrError(ValueError):
 class Detections:
     """What an object-list message says, before any rvmon interpretation.
 
-    ``rows`` are (class key, confidence, x, y, width, height, id or None); the
+    ``rows`` are (class key, confidence, x, y, width, height, id or None, vx, vy), the
+    velocity over ground where the message gives one (else None); the
     class key is Autoware's integer label or a vision_msgs class_id string.
     ``problems`` name objects that cannot be used (no classification).
     """
@@ -119,8 +130,12 @@ def autoware_detections(data: bytes | memoryview) -> Detections:
                     best_label, best_p = label, p
             pos = _a8(pos)
             x, y = f64x2(data, pos)
+            qx, qy, qz, qw = _F64X4.unpack_from(data, pos + 24)
             pos += _POSE_WITH_COVARIANCE + 2  # then has_position_covariance, orientation_availability
-            pos = _a8(pos) + _TWIST_WITH_COVARIANCE + 3  # then has_twist, has_twist_covariance, shape.type
+            pos = _a8(pos)
+            twist_x, twist_y = f64x2(data, pos)
+            has_twist = data[pos + _TWIST_WITH_COVARIANCE]
+            pos += _TWIST_WITH_COVARIANCE + 3  # then has_twist, has_twist_covariance, shape.type
             pos = _a4(pos)
             (n_points,) = u32(data, pos)
             pos = _a8(pos + 4 + 12 * n_points)
@@ -128,7 +143,8 @@ def autoware_detections(data: bytes | memoryview) -> Detections:
             pos += 24
             if best_label < 0:
                 problems.append(f"objects.{k}.classification: empty; an object needs at least one class")
-            rows.append((best_label, best_p, x, y, width, height, None))
+            vx, vy = object_velocity(twist_x, twist_y, qx, qy, qz, qw) if has_twist else (None, None)
+            rows.append((best_label, best_p, x, y, width, height, None, vx, vy))
     except (struct.error, IndexError, UnicodeDecodeError) as error:
         raise CdrError(f"truncated or malformed DetectedObjects ({error})") from None
     return Detections(sec * 1_000_000_000 + nanosec, frame_id, rows, problems)
@@ -172,7 +188,7 @@ def vision_detections(data: bytes | memoryview) -> Detections:
             pos += 4 + size
             if best_class is None:
                 problems.append(f"detections.{k}.results: empty; a detection needs at least one hypothesis")
-            rows.append((best_class, best_score, x, y, width, height, det_id))
+            rows.append((best_class, best_score, x, y, width, height, det_id, None, None))
     except (struct.error, IndexError, UnicodeDecodeError) as error:
         raise CdrError(f"truncated or malformed Detection3DArray ({error})") from None
     return Detections(sec * 1_000_000_000 + nanosec, frame_id, rows, problems)

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 from rosbags.typesys.store import Typestore
 
 from rvmon.io.ros.binding import Binding, TopicBinding, Transform
-from rvmon.io.ros.cdr_fast import EGO_READERS, OBJECT_READERS, CdrError, Detections
-from rvmon.monitor.events import DetectedObject, ObjectsEvent
+from rvmon.io.ros.cdr_fast import EGO_READERS, OBJECT_READERS, CdrError, Detections, object_velocity
+from rvmon.monitor.events import MAX_SPEED, DetectedObject, ObjectsEvent
 
 AUTOWARE_OBJECTS = "autoware_perception_msgs/msg/DetectedObjects"
 AUTOWARE_AUTO_OBJECTS = "autoware_auto_perception_msgs/msg/DetectedObjects"  # Autoware.Auto's, the same fields
@@ -140,8 +140,13 @@ def autoware_rows(msg) -> Detections:
                 best_label, best_p = c.label, c.probability
         if best_label < 0:
             problems.append(f"objects.{k}.classification: empty; an object needs at least one class")
-        position, dims = obj.kinematics.pose_with_covariance.pose.position, obj.shape.dimensions
-        rows.append((best_label, float(best_p), position.x, position.y, dims.y, dims.z, None))
+        kinematics, dims = obj.kinematics, obj.shape.dimensions
+        pose = kinematics.pose_with_covariance.pose
+        vx = vy = None
+        if kinematics.has_twist:
+            q, twist = pose.orientation, kinematics.twist_with_covariance.twist.linear
+            vx, vy = object_velocity(twist.x, twist.y, q.x, q.y, q.z, q.w)
+        rows.append((best_label, float(best_p), pose.position.x, pose.position.y, dims.y, dims.z, None, vx, vy))
     return Detections(stamp_ns(msg.header.stamp), msg.header.frame_id, rows, problems)
 
 
@@ -159,7 +164,7 @@ def vision_rows(msg) -> Detections:
         if best_class is None:
             problems.append(f"detections.{k}.results: empty; a detection needs at least one hypothesis")
         center, size = det.bbox.center.position, det.bbox.size
-        rows.append((best_class, best_score, center.x, center.y, size.y, size.z, getattr(det, "id", "") or None))
+        rows.append((best_class, best_score, center.x, center.y, size.y, size.z, getattr(det, "id", "") or None, None, None))
     return Detections(stamp_ns(msg.header.stamp), msg.header.frame_id, rows, problems)
 
 
@@ -178,15 +183,21 @@ def objects_part(detections: Detections, msgtype: str, source: str, seq: int, na
         c, s, tx, ty = math.cos(transform.yaw), math.sin(transform.yaw), transform.x, transform.y
     objects = []
     isfinite = math.isfinite
-    for k, (key, score, x, y, width, height, oid) in enumerate(detections.rows):
+    for k, (key, score, x, y, width, height, oid, vx, vy) in enumerate(detections.rows):
         if not (isfinite(x) and isfinite(y) and 0 <= width < math.inf and 0 <= height < math.inf and 0 <= score <= 1):
             _raise_for_row(msgtype, k, score, x, y, width, height)
         name = names.get(key, key if isinstance(key, str) else f"label_{key}")
         if not name:
             raise ConversionError(f"{_PATHS[FAMILY[msgtype]][0]}.{k}: the class name is empty")
+        if vx is not None:
+            if not (abs(vx) <= MAX_SPEED and abs(vy) <= MAX_SPEED):
+                where = f"objects.{k}.kinematics.twist_with_covariance.twist.linear"
+                raise ConversionError(f"{where}: the velocity must be finite and within +-{MAX_SPEED:g} m/s (got {vx!r}, {vy!r})")
+            if transform is not None:
+                vx, vy = c * vx - s * vy, s * vx + c * vy
         if transform is not None:
             x, y = tx + c * x - s * y, ty + s * x + c * y
-        objects.append(DetectedObject(name, x, y, width, height, score, oid))
+        objects.append(DetectedObject(name, x, y, width, height, score, oid, None, vx, vy))
     t_ns = detections.stamp_ns
     try:
         return ObjectsPart(t_ns, ObjectsEvent(source, t_ns, objects, seq))
