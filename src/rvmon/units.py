@@ -21,6 +21,7 @@ class Dimension(StrEnum):
     SPEED = "speed"
     ACCELERATION = "acceleration"
     ANGLE = "angle"
+    PIXELS = "pixels"
 
 
 #: unit spelling -> (dimension, factor to the SI unit of that dimension)
@@ -36,6 +37,7 @@ UNITS: dict[str, tuple[Dimension, float]] = {
     "m/s^2": (Dimension.ACCELERATION, 1.0),
     "rad": (Dimension.ANGLE, 1.0),
     "deg": (Dimension.ANGLE, math.pi / 180.0),
+    "px": (Dimension.PIXELS, 1.0),
 }
 
 SI_UNIT: dict[Dimension, str] = {
@@ -44,6 +46,7 @@ SI_UNIT: dict[Dimension, str] = {
     Dimension.SPEED: "m/s",
     Dimension.ACCELERATION: "m/s^2",
     Dimension.ANGLE: "rad",
+    Dimension.PIXELS: "px",
 }
 
 

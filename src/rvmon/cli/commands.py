@@ -8,6 +8,7 @@ traceback).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
@@ -199,8 +200,16 @@ def describe_spec(spec: Spec) -> str:
     z = spec.safe_zone
     lines.append(f"  clear zone: stopping distance + {z.clear.length:g} m, half-width {v.width / 2 + z.clear.lateral_margin:g} m")
     lines.append(f"  focus zone: {z.focus.length:g} m beyond, half-width {v.width / 2 + z.focus.lateral_margin:g} m")
+    for c in spec.cameras:
+        lines.append(
+            f"  camera {c.name}: f = {c.fx:g} x {c.fy:g} px, principal point ({c.cx:g}, {c.cy:g}) px, "
+            f"image {c.width:g} x {c.height:g} px, at ({c.x:g}, {c.y:g}, {c.z:g}) m, "
+            f"yaw {math.degrees(c.yaw):g} deg, pitch {math.degrees(c.pitch):g} deg, roll {math.degrees(c.roll):g} deg"
+        )
     for s in spec.sources:
         label = "ego state" if s.kind == "ego" else f"{s.name} object list"
+        if s.camera is not None:
+            label = f"{s.name} image boxes with depth from camera {s.camera}"
         limit = f", at most {s.max_objects} objects per list" if s.kind == "objects" else ""
         lines.append(f"  source {label}: stale after {s.stale_after * 1000:g} ms{limit}")
     if spec.time_alignment:

@@ -59,6 +59,27 @@ class SourceDecl:
     max_objects: float | None = None  # as written: "at most N objects"
     max_objects_text: str | None = None
     max_objects_pos: Pos | None = None
+    camera: str | None = None  # image boxes with depth from this camera
+    camera_pos: Pos | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class CameraDecl:
+    """A pinhole camera: intrinsics in pixels, mounting in the vehicle frame."""
+
+    name: str
+    focal: tuple[Quantity, Quantity]  # fx, fy
+    principal: tuple[Quantity, Quantity]  # cx, cy
+    image: tuple[Quantity, Quantity]  # width, height
+    position: tuple[Quantity, Quantity, Quantity]  # x, y, z
+    angles: tuple[Quantity, Quantity, Quantity]  # yaw, pitch, roll
+    pos: Pos
+
+
+@dataclass(frozen=True, slots=True)
+class Cameras:
+    decls: tuple[CameraDecl, ...]
+    pos: Pos
 
 
 @dataclass(frozen=True, slots=True)
@@ -222,7 +243,7 @@ class ModeControl:
     pos: Pos
 
 
-Section = Vehicle | Sources | SafeZone | Classes | Hazard | Requirement | TemporalRequirement | ModeControl
+Section = Vehicle | Cameras | Sources | SafeZone | Classes | Hazard | Requirement | TemporalRequirement | ModeControl
 
 
 @dataclass(frozen=True, slots=True)

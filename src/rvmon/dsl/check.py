@@ -78,6 +78,11 @@ RANGES: dict[str, Range] = {
     "speed": Range(-150, 150),
     "steering angle": Range(-math.pi / 2, math.pi / 2, low_open=True, high_open=True),
     "acceleration": Range(-100, 100),
+    "focal length": Range(0, 100_000, low_open=True),
+    "principal point": Range(0, 100_000),
+    "image size": Range(0, 100_000, low_open=True),
+    "camera position": Range(-100, 100),
+    "camera angle": Range(-math.pi, math.pi),
 }
 _VEHICLE_RANGES = {
     "length": "vehicle length",
@@ -93,12 +98,13 @@ MAX_COUNT = 1_000_000
 MAX_OBJECTS_LIMIT = 2_000
 _SECTION_NAMES = {
     ast.Vehicle: "vehicle",
+    ast.Cameras: "cameras",
     ast.Sources: "sources",
     ast.SafeZone: "safe zone",
     ast.Classes: "classes",
     ast.ModeControl: "mode control",
 }
-_OPTIONAL_SECTIONS = (ast.Classes, ast.ModeControl)
+_OPTIONAL_SECTIONS = (ast.Classes, ast.ModeControl, ast.Cameras)
 
 
 class _Checker:
@@ -190,6 +196,8 @@ class _Checker:
             )
 
         vehicle = self.vehicle(singles[ast.Vehicle]) if ast.Vehicle in singles else None
+        cameras = self.cameras(singles[ast.Cameras]) if ast.Cameras in singles else ()
+        self.camera_names = {c.name for c in cameras}
         sources = self.sources(singles[ast.Sources]) if ast.Sources in singles else ()
         safe_zone = self.safe_zone(singles[ast.SafeZone]) if ast.SafeZone in singles else None
         class_map = self.synonyms(synonyms)
@@ -207,6 +215,7 @@ class _Checker:
             version=tree.header.version,
             path=self.path,
             vehicle=vehicle,
+            cameras=cameras,
             sources=sources,
             safe_zone=safe_zone,
             class_synonyms=class_map,
@@ -283,8 +292,18 @@ class _Checker:
                     )
                     continue
                 limit = int(decl.max_objects)
+            if decl.camera is not None and decl.camera not in self.camera_names:
+                self.unknown_camera(decl)
+                continue
             source = self.node(
-                ir.Source, decl.pos, name=decl.name, kind=decl.kind, stale_after=stale, max_objects=limit, line=decl.pos.line
+                ir.Source,
+                decl.pos,
+                name=decl.name,
+                kind=decl.kind,
+                stale_after=stale,
+                max_objects=limit,
+                camera=decl.camera,
+                line=decl.pos.line,
             )
             if source is not None:
                 out.append(source)
@@ -293,6 +312,35 @@ class _Checker:
         if sum(1 for d in node.decls if d.kind == "objects") < 2:
             self.error("at least two object-list sources are needed to compare", node.pos, "'<name> object list, stale after <time>'")
         return tuple(out)
+
+    def cameras(self, node: ast.Cameras) -> tuple[ir.Camera, ...]:
+        out, seen = [], {}
+        for decl in node.decls:
+            if decl.name in seen:
+                self.error(f"camera '{decl.name}' is declared twice (first on line {seen[decl.name]})", decl.pos)
+                continue
+            seen[decl.name] = decl.pos.line
+            fx, fy = (self.si(q, Dimension.PIXELS, "focal length") for q in decl.focal)
+            width, height = (self.si(q, Dimension.PIXELS, "image size") for q in decl.image)
+            cx, cy = (self.si(q, Dimension.PIXELS, "principal point") for q in decl.principal)
+            x, y, z = (self.si(q, Dimension.LENGTH, "camera position") for q in decl.position)
+            yaw, pitch, roll = (self.si(q, Dimension.ANGLE, "camera angle") for q in decl.angles)
+            for value, limit, quantity, axis in ((cx, width, decl.principal[0], "width"), (cy, height, decl.principal[1], "height")):
+                if value == value and limit == limit and value > limit:
+                    message = f"the principal point lies outside the image ({value:g} px > the image {axis} of {limit:g} px)"
+                    self.error(message, quantity.pos)
+            camera = self.node(
+                ir.Camera, decl.pos, name=decl.name, fx=fx, fy=fy, cx=cx, cy=cy, width=width, height=height,
+                x=x, y=y, z=z, yaw=yaw, pitch=pitch, roll=roll, line=decl.pos.line,
+            )  # fmt: skip
+            if camera is not None:
+                out.append(camera)
+        return tuple(out)
+
+    def unknown_camera(self, decl: ast.SourceDecl) -> None:
+        known = sorted(self.camera_names)
+        hint = f"a camera declared in the 'cameras:' section ({', '.join(known)})" if known else "a 'cameras:' section declaring it"
+        self.error(f"source '{decl.name}': no camera '{decl.camera}' is declared", decl.camera_pos or decl.pos, hint)
 
     def safe_zone(self, node: ast.SafeZone) -> ir.SafeZone | None:
         zones: dict[str, ir.Zone] = {}

@@ -42,11 +42,31 @@ class Vehicle(_Node):
 DEFAULT_MAX_OBJECTS = 1000
 
 
+class Camera(_Node):
+    """A pinhole camera (docs/semantics.md): intrinsics in pixels, mounting in the vehicle frame (m, rad)."""
+
+    name: str
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: float = Field(description="image width, px")
+    height: float = Field(description="image height, px")
+    x: float
+    y: float
+    z: float
+    yaw: float
+    pitch: float
+    roll: float
+    line: int
+
+
 class Source(_Node):
     name: str
     kind: Literal["objects", "ego"]
     stale_after: float = Field(gt=0, description="seconds")
     max_objects: int = Field(default=DEFAULT_MAX_OBJECTS, ge=1, description="a longer list is rejected")
+    camera: str | None = Field(default=None, description="image boxes with depth from this camera (None: bird's-eye lists)")
     line: int
 
     @property
@@ -131,6 +151,7 @@ class Spec(_Node):
     version: str
     path: str
     vehicle: Vehicle
+    cameras: tuple[Camera, ...] = ()
     sources: tuple[Source, ...]
     safe_zone: SafeZone
     class_synonyms: dict[str, str] = Field(default_factory=dict, description="class -> canonical class")
@@ -146,6 +167,9 @@ class Spec(_Node):
     def time_alignment(self) -> bool:
         """Whether lists are moved from their stamps to the evaluation time by the ego motion."""
         return self.time_alignment_line is not None
+
+    def camera(self, name: str) -> Camera:
+        return next(c for c in self.cameras if c.name == name)
 
     def source(self, name: str) -> Source:
         return next(s for s in self.sources if s.name == name)

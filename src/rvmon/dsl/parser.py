@@ -134,6 +134,23 @@ class _ToAst(Transformer):
             return ast.SourceDecl(str(name), "objects", stale, _pos(meta))
         return ast.SourceDecl(str(name), "objects", stale, _pos(meta), float(limit[0]), str(limit[0]), _pos(limit[0]))
 
+    def box_source(self, meta, items):
+        name, camera, stale, *limit = items
+        decl = ast.SourceDecl(str(name), "objects", stale, _pos(meta), camera=str(camera), camera_pos=_pos(camera))
+        if limit:
+            return ast.SourceDecl(
+                decl.name, "objects", stale, decl.pos, float(limit[0]), str(limit[0]), _pos(limit[0]), decl.camera, decl.camera_pos
+            )
+        return decl
+
+    # cameras ---------------------------------------------------------------
+    def cameras(self, meta, items):
+        return ast.Cameras(tuple(items), _pos(meta))
+
+    def camera_decl(self, meta, items):
+        name, fx, fy, cx, cy, width, height, x, y, z, yaw, pitch, roll = items
+        return ast.CameraDecl(str(name), (fx, fy), (cx, cy), (width, height), (x, y, z), (yaw, pitch, roll), _pos(meta))
+
     def ego_source(self, meta, items):
         return ast.SourceDecl("ego", "ego", items[0], _pos(meta))
 

@@ -91,7 +91,7 @@ def prepare(monitor: Monitor, chunk: list) -> None:
     """Prepare the comparisons ``monitor`` will make over ``chunk`` (it must be fed the chunk next)."""
     monitor._prepared.clear()
     monitor._prebuilt.clear()
-    if monitor.spec.time_alignment:  # each evaluation moves the lists anew: nothing to prepare ahead
+    if monitor.spec.time_alignment or monitor.spec.cameras:  # lists moved per evaluation, or placed on arrival
         return
     jobs = _predict(monitor, chunk)
     if jobs:

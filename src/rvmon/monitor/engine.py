@@ -23,6 +23,7 @@ from types import MappingProxyType
 from rvmon.dsl import ir
 from rvmon.monitor import trace as tr
 from rvmon.monitor.alignment import EgoHistory
+from rvmon.monitor.camera import CameraModel
 from rvmon.monitor.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
 from rvmon.monitor.markers import LocatedEvent
 from rvmon.monitor.matching import Side, compare, decide
@@ -107,6 +108,7 @@ class Monitor:
         self._stale_ns = {s.name: s.stale_after_ns for s in spec.sources}
         self._stale_line = {s.name: s.line for s in spec.sources}
         self._max_objects = {s.name: s.max_objects for s in spec.object_sources}
+        self._cameras = {s.name: CameraModel(spec.camera(s.camera)) for s in spec.object_sources if s.camera is not None}
         self._by_source: dict[str, tuple[CompiledRequirement, ...]] = {
             s.name: tuple(r for r in self.requirements if s.name in r.sources) for s in spec.object_sources
         }
@@ -179,12 +181,14 @@ class Monitor:
         if event.source not in self._by_source:
             declared = ", ".join(s.name for s in self.spec.object_sources)
             raise EventRejected(f"unknown source '{event.source}'; the spec declares the object lists: {declared}")
-        if len(event.objects) > self._max_objects[event.source]:
+        count = len(event.objects) if event.boxes is None else len(event.boxes)
+        if count > self._max_objects[event.source]:
             limit = self._max_objects[event.source]
             raise EventRejected(
-                f"the {event.source} list has {len(event.objects)} objects, more than the limit of {limit} "
+                f"the {event.source} list has {count} objects, more than the limit of {limit} "
                 f"(spec line {self._stale_line[event.source]}: '..., at most N objects' sets it)"
             )
+        event = self._placed(event)
         objects = self._prebuilt.pop(id(event), None) if self._prebuilt else None
         if objects is None or objects.detections is not event.objects or objects.line != line:
             objects = ObjectList.from_event(event, self._classes, line)
@@ -198,6 +202,22 @@ class Monitor:
         if self.temporal or self.modes is not None:
             records.extend(self._supervise(t_ns, trigger, evaluation, every=True))
         return records
+
+    def _placed(self, event: ObjectsEvent) -> ObjectsEvent:
+        """A list of image boxes as objects in the vehicle frame (rvmon.monitor.camera); bird's-eye lists as they are."""
+        camera = self._cameras.get(event.source)
+        if camera is None:
+            if event.boxes is not None:
+                raise EventRejected(f"the {event.source} list is a bird's-eye list (objects with x, y), but this one gives image boxes")
+            return event
+        if event.boxes is None:
+            name = camera.camera.name
+            raise EventRejected(f"the {event.source} list gives image boxes with depth from camera {name} ('boxes'), not objects")
+        for k, detection in enumerate(event.boxes):
+            problem = camera.problem(detection)
+            if problem is not None:
+                raise EventRejected(f"boxes.{k}: {problem}")
+        return ObjectsEvent(event.source, event.t_ns, [camera.place(d) for d in event.boxes], event.seq, event.boxes)
 
     def tick(self, t: float) -> list[Verdict | ModeChange]:
         """:meth:`tick_ns` at ``t`` seconds (read by its decimal digits, like an event's ``t``)."""

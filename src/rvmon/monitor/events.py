@@ -60,6 +60,30 @@ class DetectedObject(msgspec.Struct, frozen=True, gc=False, rename={"class_": "c
     vy: Velocity | None = None
 
 
+Pixels = Annotated[float, msgspec.Meta(ge=-100_000, le=100_000)]
+PixelSize = Annotated[float, msgspec.Meta(gt=0, le=100_000)]
+Depth = Annotated[float, msgspec.Meta(gt=0, le=MAX_COORDINATE)]
+
+
+class ImageBox(msgspec.Struct, frozen=True, gc=False):
+    """A detection's box in the image: pixels, origin at the image's top-left corner, x right, y down."""
+
+    left: Pixels
+    top: Pixels
+    width: PixelSize
+    height: PixelSize
+
+
+class ImageDetection(msgspec.Struct, frozen=True, gc=False, rename={"class_": "class"}):
+    """A 2.5D detection: an image box and the depth of the object along the camera's optical axis (m)."""
+
+    class_: ClassName
+    box: ImageBox
+    depth: Depth
+    confidence: Probability
+    id: ObjectId | None = None
+
+
 class EventError(ValueError):
     """An input that cannot become an event; the message names the field and the problem."""
 
@@ -104,6 +128,7 @@ class ObjectsEvent(msgspec.Struct, frozen=True, gc=False, tag_field="kind", tag=
     t_ns: int
     objects: list[DetectedObject]
     seq: int | None = None
+    boxes: list[ImageDetection] | None = None  # a 2.5D source's detections, before the camera model places them
 
     @property
     def kind(self) -> str:
@@ -115,7 +140,7 @@ class ObjectsEvent(msgspec.Struct, frozen=True, gc=False, tag_field="kind", tag=
         return self.t_ns / 1e9
 
     def __post_init__(self) -> None:
-        ids = [f"#{k}" if o.id is None else str(o.id) for k, o in enumerate(self.objects)]
+        ids = [f"#{k}" if o.id is None else str(o.id) for k, o in enumerate(self.boxes if self.boxes is not None else self.objects)]
         if len(set(ids)) != len(ids):
             seen: set[str] = set()
             k = next(k for k, i in enumerate(ids) if i in seen or seen.add(i))
@@ -140,8 +165,9 @@ class _EgoWire(msgspec.Struct, frozen=True, gc=False, tag_field="kind", tag="ego
 
 class _ObjectsWire(msgspec.Struct, frozen=True, gc=False, tag_field="kind", tag="objects"):
     source: SourceName
-    objects: list[DetectedObject]
+    objects: list[DetectedObject] | None = None
     seq: Sequence | None = None
+    boxes: list[ImageDetection] | None = None
     t: Any = None  # a number as written: int, or Decimal from the decoder's float hook
     t_ns: int | None = None
 
@@ -214,6 +240,12 @@ def _from_wire(wire: _EgoWire | _ObjectsWire) -> EgoEvent | ObjectsEvent:
         t_ns = _time_of(wire)
     if wire.__class__ is _EgoWire:
         return EgoEvent(t_ns, wire.speed, wire.steering_angle, wire.acceleration, wire.yaw_rate)
+    if wire.objects is None:
+        if wire.boxes is None:
+            raise EventError("objects: field required (or boxes, from a source of image boxes)")
+        return ObjectsEvent(wire.source, t_ns, [], wire.seq, wire.boxes)
+    if wire.boxes is not None:
+        raise EventError("objects and boxes: give one (bird's-eye objects, or image boxes with depth), not both")
     return ObjectsEvent(wire.source, t_ns, wire.objects, wire.seq)
 
 

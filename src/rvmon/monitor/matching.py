@@ -31,6 +31,7 @@ import math
 from bisect import bisect_left, bisect_right
 from dataclasses import dataclass
 
+import msgspec
 import numpy as np
 
 from rvmon.dsl.ir import ATTRIBUTES
@@ -418,9 +419,13 @@ def _unmatched(
     other_list = other.objects
 
     def record(nearest: tr.Nearest | None, reason: str) -> tr.Unmatched:
-        return tr.Unmatched(
-            obj.source, obj.ids[k], obj.classes[k], round(row[X], 6), round(row[Y], 6), _ZONE_LABELS[own.zones[k]], nearest, reason
-        )
+        zone = _ZONE_LABELS[own.zones[k]]
+        unmatched = tr.Unmatched(obj.source, obj.ids[k], obj.classes[k], round(row[X], 6), round(row[Y], 6), zone, nearest, reason)
+        if obj.boxes is None:
+            return unmatched
+        detection = obj.boxes[k]
+        box = (detection.box.left, detection.box.top, detection.box.width, detection.box.height)
+        return msgspec.structs.replace(unmatched, box=box, depth=detection.depth)
 
     if compatible:
         # Every candidate that satisfies the thresholds is the partner of another object.

@@ -88,6 +88,7 @@ class ObjectList:
     rows: list[tuple[float, float, float, float, float, float]]  # distance, x, y, width, height, confidence
     detections: list  # the validated objects, for ids and class names in traces (built on demand)
     class_table: ClassTable
+    boxes: list | None = None  # a 2.5D source's image detections, by index (rvmon.monitor.camera)
     _ids: tuple[str, ...] | None = field(default=None, repr=False)
     _classes: tuple[str, ...] | None = field(default=None, repr=False)
     _zones: tuple[RegionOfInterest, list[int]] | None = field(default=None, repr=False)
@@ -115,6 +116,7 @@ class ObjectList:
             rows=rows,
             detections=objects,
             class_table=classes,
+            boxes=event.boxes,
         )
 
     def __len__(self) -> int:
@@ -124,7 +126,9 @@ class ObjectList:
         """This list moved to the evaluation time (rvmon.monitor.alignment); ids, classes and stamp stay."""
         mover = Mover(shift)
         rows = [mover.move(row, o.vx, o.vy, o.distance is not None) for row, o in zip(self.rows, self.detections, strict=True)]
-        moved_list = ObjectList(self.source, self.t, self.t_ns, self.seq, self.line, self.codes, rows, self.detections, self.class_table)
+        moved_list = ObjectList(
+            self.source, self.t, self.t_ns, self.seq, self.line, self.codes, rows, self.detections, self.class_table, self.boxes
+        )
         moved_list._ids, moved_list._classes = self._ids, self._classes
         return moved_list
 

@@ -92,6 +92,8 @@ class Unmatched(_Record):
     zone: str
     nearest: Nearest | None  # None: the other list has no object to match
     reason: str
+    box: tuple[float, float, float, float] | None = None  # a 2.5D detection's image box: left, top, width, height (px)
+    depth: float | None = None  # and its depth (m); x and y above are derived from both
 
 
 class Comparison(_Record):

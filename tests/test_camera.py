@@ -1,0 +1,134 @@
+"""2.5D camera detections: image boxes with depth placed in the vehicle frame by a pinhole camera."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import rvmon
+from rvmon.monitor.camera import CameraModel
+from rvmon.monitor.events import ImageBox, ImageDetection
+
+from .conftest import SPECS
+
+CAMERA_SPEC = (
+    (SPECS / "passenger_car.rv")
+    .read_text()
+    .replace(
+        "sources:\n  camera object list, stale after 100 ms\n",
+        "cameras:\n"
+        "  camera front: focal lengths 1000 px and 1000 px, principal point 960 px and 540 px, image 1920 px by 1080 px,\n"
+        "    mounted at 1.50 m, 0.00 m, 1.40 m, yaw 0 deg, pitch 0 deg, roll 0 deg\n"
+        "sources:\n  camera image boxes with depth from camera front, stale after 100 ms\n",
+    )
+)
+SPEC = rvmon.parse_spec(CAMERA_SPEC, "camera.rv")
+
+
+def project(camera, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """The forward pinhole projection, written independently: (u, v, depth) of a vehicle-frame point."""
+    cy_, sy_, cp, sp, cr, sr = (f(a) for a in (camera.yaw, camera.pitch, camera.roll) for f in (math.cos, math.sin))
+    rz = np.array([[cy_, -sy_, 0], [sy_, cy_, 0], [0, 0, 1]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    body = (rz @ ry @ rx).T @ (np.array([x, y, z]) - np.array([camera.x, camera.y, camera.z]))
+    depth, right, down = body[0], -body[1], -body[2]
+    return camera.cx + camera.fx * right / depth, camera.cy + camera.fy * down / depth, depth
+
+
+def detection(u: float, v: float, depth: float, width_px: float = 30.0, height_px: float = 80.0) -> ImageDetection:
+    box = ImageBox(u - width_px / 2, v - height_px / 2, width_px, height_px)
+    return ImageDetection("pedestrian", box, depth, 0.9, "c1")
+
+
+def test_the_principal_point_at_a_depth_is_straight_ahead_of_the_camera():
+    model = CameraModel(SPEC.camera("front"))
+    placed = model.place(detection(960, 540, 20.0, 30.0, 85.0))
+    assert (placed.x, placed.y) == (pytest.approx(21.5), pytest.approx(0.0))
+    assert (placed.width, placed.height) == (pytest.approx(0.6), pytest.approx(1.7))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.floats(5, 80), st.floats(-10, 10), st.floats(0, 2.5),
+    st.floats(-0.6, 0.6), st.floats(-0.2, 0.2), st.floats(-0.1, 0.1), st.floats(-1.0, 1.0),
+)  # fmt: skip
+def test_placing_inverts_the_projection(x, y, z, yaw, pitch, roll, mount_y):
+    camera = SPEC.camera("front").model_copy(update={"yaw": yaw, "pitch": pitch, "roll": roll, "y": mount_y})
+    u, v, depth = project(camera, x, y, z)
+    if depth <= 0.5:
+        return
+    placed = CameraModel(camera).place(detection(u, v, depth))
+    assert (placed.x, placed.y) == (pytest.approx(x, abs=1e-6), pytest.approx(y, abs=1e-6))
+
+
+def feed_pair(camera_boxes: list[dict], lidar_objects: list[dict]):
+    monitor = rvmon.compile(SPEC)
+    monitor.feed({"kind": "ego", "t": 0.0, "speed": 0.0, "steering_angle": 0.0})
+    monitor.feed({"kind": "objects", "source": "lidar", "t": 0.01, "objects": lidar_objects})
+    return monitor.feed({"kind": "objects", "source": "camera", "t": 0.02, "boxes": camera_boxes})
+
+
+def box_for(x: float, y: float, width: float = 0.6, height: float = 1.7) -> dict:
+    camera = SPEC.camera("front")
+    u, v, depth = (float(value) for value in project(camera, x, y, camera.z))
+    w, h = width * camera.fx / depth, height * camera.fy / depth
+    return {
+        "id": "c1",
+        "class": "pedestrian",
+        "box": {"left": u - w / 2, "top": v - h / 2, "width": w, "height": h},
+        "depth": depth,
+        "confidence": 0.9,
+    }
+
+
+LIDAR = {"id": "l1", "class": "pedestrian", "x": 20.0, "y": 0.5, "width": 0.6, "height": 1.7, "confidence": 0.9}
+
+
+def test_a_camera_box_and_a_lidar_object_of_the_same_pedestrian_agree():
+    (v,) = feed_pair([box_for(20.1, 0.45)], [LIDAR])
+    assert v.verdict.value == "consistent"
+
+
+def test_an_unmatched_box_is_traced_with_the_box_and_what_it_became():
+    (v,) = feed_pair([box_for(20.1, 0.45)], [])
+    assert v.verdict.value == "inconsistent"
+    (lonely,) = v.trace.comparisons[0].unmatched
+    assert lonely.id == "c1" and lonely.depth == pytest.approx(18.6, abs=0.01)
+    assert lonely.box is not None and (lonely.x, lonely.y) == (pytest.approx(20.1, abs=1e-6), pytest.approx(0.45, abs=1e-6))
+
+
+@pytest.mark.parametrize(
+    ("boxes", "objects", "reason"),
+    [
+        (
+            [{"class": "car", "box": {"left": 1900, "top": 500, "width": 60, "height": 40}, "depth": 10.0, "confidence": 0.9}],
+            None,
+            "leaves the",
+        ),
+        ([{"class": "car", "box": {"left": 100, "top": 500, "width": 60, "height": 40}, "depth": 0.0, "confidence": 0.9}], None, "depth"),
+        ([{"class": "car", "box": {"left": 100, "top": 500, "width": 0, "height": 40}, "depth": 5.0, "confidence": 0.9}], None, "width"),
+        (None, [LIDAR], "gives image boxes with depth from camera front"),
+    ],
+)
+def test_bad_boxes_are_rejected_with_the_reason(boxes, objects, reason):
+    monitor = rvmon.compile(SPEC)
+    event = {"kind": "objects", "source": "camera", "t": 0.0}
+    event |= {"boxes": boxes} if boxes is not None else {"objects": objects}
+    with pytest.raises((rvmon.EventRejected, rvmon.EventError), match=reason):
+        monitor.feed(event)
+
+
+def test_a_birds_eye_source_refuses_boxes():
+    monitor = rvmon.compile(SPEC)
+    with pytest.raises(rvmon.EventRejected, match="bird's-eye list"):
+        monitor.feed({"kind": "objects", "source": "lidar", "t": 0.0, "boxes": [box_for(20.0, 0.0)]})
+
+
+def test_an_undeclared_camera_is_a_located_error():
+    with pytest.raises(rvmon.SpecError, match="no camera 'rear' is declared"):
+        rvmon.parse_spec(CAMERA_SPEC.replace("from camera front", "from camera rear"), "rear.rv")
