@@ -132,3 +132,48 @@ def test_a_birds_eye_source_refuses_boxes():
 def test_an_undeclared_camera_is_a_located_error():
     with pytest.raises(rvmon.SpecError, match="no camera 'rear' is declared"):
         rvmon.parse_spec(CAMERA_SPEC.replace("from camera front", "from camera rear"), "rear.rv")
+
+
+TWO_DETECTORS = CAMERA_SPEC.replace(
+    "  camera image boxes with depth from camera front, stale after 100 ms\n  lidar object list, stale after 200 ms\n",
+    "  day image boxes with depth from camera front, stale after 100 ms\n"
+    "  night image boxes with depth from camera front, stale after 100 ms\n",
+).replace(
+    "  ignore detections with confidence below 0.30\n",
+    "  ignore detections with confidence below 0.30\n  boxes must overlap with an IoU of at least 0.5\n",
+)
+TWO_DETECTORS = TWO_DETECTORS.replace("using camera and lidar", "using day and night")
+
+
+def two_detectors(day_box: dict, night_box: dict):
+    monitor = rvmon.compile(rvmon.parse_spec(TWO_DETECTORS, "two.rv"))
+    monitor.feed({"kind": "ego", "t": 0.0, "speed": 0.0, "steering_angle": 0.0})
+    monitor.feed({"kind": "objects", "source": "day", "t": 0.01, "boxes": [day_box]})
+    (v,) = monitor.feed({"kind": "objects", "source": "night", "t": 0.02, "boxes": [night_box]})
+    return v
+
+
+def shifted(box: dict, pixels: float) -> dict:
+    return box | {"box": box["box"] | {"left": box["box"]["left"] + pixels}}
+
+
+def test_two_detectors_on_one_image_must_overlap_in_the_image():
+    day = box_for(20.0, 0.45)
+    assert two_detectors(day, shifted(day, 3.0)).verdict.value == "consistent"  # IoU about 0.9
+    v = two_detectors(day, shifted(day, 20.0))  # 20 px is 0.37 m at 18.5 m: within 1 m, but an IoU of about 0.24
+    assert v.verdict.value == "inconsistent"
+    violations = [x for u in v.trace.comparisons[0].unmatched for x in u.nearest.violations]
+    assert len(violations) == 2  # each box's nearest partner fails on the overlap alone
+    violation = violations[0]
+    iou_line = 1 + TWO_DETECTORS.splitlines().index("  boxes must overlap with an IoU of at least 0.5")
+    assert (violation.attribute, violation.limit, violation.spec_line) == ("iou", 0.5, iou_line)
+    assert violation.value == pytest.approx(0.24, abs=0.03)
+    from rvmon.views.explain import explain
+
+    assert "IoU of 0.2" in explain(v)
+
+
+def test_the_iou_bound_is_checked_in_the_spec():
+    bad = TWO_DETECTORS.replace("an IoU of at least 0.5", "an IoU of at least 1.5")
+    with pytest.raises(rvmon.SpecError, match=r"an IoU of 1.5 is outside \(0, 1\]"):
+        rvmon.parse_spec(bad, "bad.rv")

@@ -144,7 +144,17 @@ class ConfidenceFloor:
     value_pos: Pos | None = None
 
 
-HazardClause = ClassEqual | Tolerance | ConfidenceFloor
+@dataclass(frozen=True, slots=True)
+class IouFloor:
+    """'boxes must overlap with an IoU of at least N': image boxes of one camera, compared in the image."""
+
+    value: float
+    text: str
+    pos: Pos
+    value_pos: Pos | None = None
+
+
+HazardClause = ClassEqual | Tolerance | ConfidenceFloor | IouFloor
 
 
 @dataclass(frozen=True, slots=True)

@@ -383,8 +383,20 @@ class _Checker:
         class_line: int | None = None
         thresholds: dict[str, ir.Threshold] = {}
         floor: tuple[float, int] | None = None
+        iou: tuple[float, int] | None = None
         for clause in node.clauses:
-            if isinstance(clause, ast.ClassEqual):
+            if isinstance(clause, ast.IouFloor):
+                if iou is not None:
+                    self.error(f"the IoU bound is given twice (first on line {iou[1]})", clause.pos)
+                elif not 0.0 < clause.value <= 1.0:
+                    self.error(
+                        f"an IoU of {clause.text} is outside (0, 1]",
+                        clause.value_pos or clause.pos,
+                        "a number above 0 and at most 1, e.g. 0.5",
+                    )
+                else:
+                    iou = (clause.value, clause.pos.line)
+            elif isinstance(clause, ast.ClassEqual):
                 if class_line is not None:
                     self.error(f"'class must be equal' is given twice (first on line {class_line})", clause.pos)
                 class_line = clause.pos.line
@@ -407,7 +419,7 @@ class _Checker:
                     )
                 else:
                     floor = (clause.value, clause.pos.line)
-        if class_line is None and not thresholds:
+        if class_line is None and not thresholds and iou is None:
             self.error(
                 f"hazard {node.id} sets no threshold: any two objects would match",
                 node.id_pos,
@@ -425,6 +437,8 @@ class _Checker:
             thresholds=ordered,
             confidence_floor=floor[0] if floor else None,
             confidence_floor_line=floor[1] if floor else None,
+            iou_floor=iou[0] if iou else None,
+            iou_floor_line=iou[1] if iou else None,
             line=node.pos.line,
         )
 

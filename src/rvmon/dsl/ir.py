@@ -99,6 +99,8 @@ class Hazard(_Node):
     thresholds: tuple[Threshold, ...] = ()
     confidence_floor: float | None = Field(default=None, ge=0, le=1)
     confidence_floor_line: int | None = None
+    iou_floor: float | None = Field(default=None, gt=0, le=1, description="the least IoU of two image boxes of one camera")
+    iou_floor_line: int | None = None
     line: int
 
 

@@ -192,6 +192,9 @@ class _ToAst(Transformer):
     def confidence_floor(self, meta, items):
         return ast.ConfidenceFloor(float(items[0]), str(items[0]), _pos(meta), _pos(items[0]))
 
+    def iou_floor(self, meta, items):
+        return ast.IouFloor(float(items[0]), str(items[0]), _pos(meta), _pos(items[0]))
+
     # requirements ----------------------------------------------------------
     def requirement(self, meta, items):
         rid, title, *rest = items
@@ -394,13 +397,14 @@ def _describe(error: UnexpectedInput, text: str) -> Diagnostic:
 #: Each section's clauses: their first keywords, and an example for the message.
 _SECTIONS = {
     "vehicle": ({"length", "width", "wheelbase", "rear", "reaction", "maximum"}, "'length 0.60 m'"),
-    "sources": ({"ego"}, "'camera object list, stale after 100 ms'"),
+    "cameras": ({"camera"}, "'camera front: focal lengths 1000 px and 1000 px, principal point 960 px and 540 px, ...'"),
+    "sources": ({"ego", "lists"}, "'camera object list, stale after 100 ms'"),
     "safe zone": ({"clear", "focus"}, "'clear zone extends 0.20 m beyond the stopping distance, 0.05 m to each side'"),
     "classes": ({"treat"}, '\'treat "car" and "vehicle" as the same class\''),
-    "hazard": ({"class", "distance", "position", "width", "height", "ignore"}, "'position may differ by at most 0.25 m'"),
+    "hazard": ({"class", "distance", "position", "width", "height", "ignore", "boxes"}, "'position may differ by at most 0.25 m'"),
     "mode control": ({"modes", "initially", "from"}, "'from nominal to degraded when SR-2 is violated'"),
 }
-_SECTION_STARTS = {"vehicle", "sources", "safe", "classes", "hazard", "requirement", "mode"}
+_SECTION_STARTS = {"vehicle", "cameras", "sources", "safe", "classes", "hazard", "requirement", "mode"}
 
 
 def _structure(found: str, expected: set[str]) -> tuple[str, str] | None:

@@ -192,6 +192,8 @@ class Monitor:
         objects = self._prebuilt.pop(id(event), None) if self._prebuilt else None
         if objects is None or objects.detections is not event.objects or objects.line != line:
             objects = ObjectList.from_event(event, self._classes, line)
+        if event.boxes is not None:
+            objects.camera = self._cameras[event.source].camera.name
         self._start(t_ns)
         self._latest[event.source] = objects
         trigger = FrozenDict(source=event.source, seq=event.seq, line=line)

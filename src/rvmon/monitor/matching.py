@@ -120,6 +120,21 @@ def compare(rule: MatchRule, a: Side, b: Side, full: bool = False) -> tuple[bool
     return decide(rule, a, b, inside_a, inside_b, _compatible_pairs(rule, a, b, inside_a, inside_b, rows_out), full)
 
 
+def iou_applies(rule: MatchRule, a: ObjectList, b: ObjectList) -> bool:
+    """Whether the rule's IoU bound applies: both lists are image boxes of one camera."""
+    return rule.iou_floor is not None and a.camera is not None and a.camera == b.camera
+
+
+def iou(p, q) -> float:
+    """Intersection over union of two image boxes (left, top, width, height in px)."""
+    w = min(p.left + p.width, q.left + q.width) - max(p.left, q.left)
+    h = min(p.top + p.height, q.top + q.height) - max(p.top, q.top)
+    if w <= 0 or h <= 0:
+        return 0.0
+    inter = w * h
+    return inter / (p.width * p.height + q.width * q.height - inter)
+
+
 def outside_rows(a: Side, inside_b: list[int]) -> list[int]:
     """The kept objects of ``a`` outside the ROI that can matter: partners of inside objects of b."""
     return [i for i in a.kept.index if not a.zones[i]] if inside_b else []
@@ -181,16 +196,18 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
     the same differences.
     """
     window = rule.limits[1] + THRESHOLD_TOLERANCE
+    boxes = iou_applies(rule, a.objects, b.objects)  # the image-plane test is the loop's
+    vectorise = VECTORISE_PAIRS if not boxes else math.inf
     found = []
     if inside_a:
         candidates = candidates_of(rule, a.objects, b.kept, inside_a, window)
-        if sum(map(len, candidates)) >= VECTORISE_PAIRS:
+        if sum(map(len, candidates)) >= vectorise:
             found.append(_block(rule, a.objects, b.objects, inside_a, b.kept.index))
         else:
             found.append(loop_pairs(rule, a, b, inside_a, candidates))
     if rows_out and inside_b:
         candidates = near_x_among(a.objects.rows, rows_out, b.objects.rows, inside_b, window)
-        if sum(map(len, candidates)) >= VECTORISE_PAIRS:
+        if sum(map(len, candidates)) >= vectorise:
             found.append(_block(rule, a.objects, b.objects, rows_out, inside_b))
         else:
             found.append(loop_pairs(rule, a, b, rows_out, candidates))
@@ -232,6 +249,9 @@ def loop_pairs(rule: MatchRule, own: Side, other: Side, mine: list[int], candida
     tol = THRESHOLD_TOLERANCE
     limit_distance, limit_position, limit_width, limit_height = (limit + tol for limit in rule.limits)
     sqrt = math.sqrt
+    boxes_own = boxes_other = None
+    if iou_applies(rule, own.objects, other.objects):
+        boxes_own, boxes_other, iou_floor = own.objects.boxes, other.objects.boxes, rule.iou_floor
     rows, cols, diffs = [], [], []
     # difference() and the thresholds inlined, position first (it rejects most candidates): the same arithmetic.
     for i, near in zip(mine, candidates, strict=True):
@@ -247,6 +267,8 @@ def loop_pairs(rule: MatchRule, own: Side, other: Side, mine: list[int], candida
                 continue
             distance, width, height = abs(p_distance - q[0]), abs(p_width - q[3]), abs(p_height - q[4])
             if distance <= limit_distance and width <= limit_width and height <= limit_height:
+                if boxes_own is not None and iou(boxes_own[i].box, boxes_other[j].box) < iou_floor:
+                    continue
                 rows.append(i)
                 cols.append(j)
                 diffs.append((distance, position, width, height))
@@ -445,5 +467,12 @@ def _unmatched(
     for attribute, value, limit, line in zip(ATTRIBUTES, diff, rule.limits, rule.limit_lines, strict=True):
         if value > limit + THRESHOLD_TOLERANCE:
             violations.append(tr.Violation(attribute, line, round(value, 6), round(limit, 6), round(value - limit, 6)))
+    if iou_applies(rule, obj, other_list):
+        overlap = iou(obj.boxes[k].box, other_list.boxes[m].box)
+        if overlap < rule.iou_floor:
+            floor = rule.iou_floor
+            violations.append(
+                tr.Violation("iou", rule.iou_floor_line, limit=floor, excess=round(floor - overlap, 6), value=round(overlap, 6))
+            )
     nearest = tr.Nearest(other_list.ids[m], _differences(diff), tuple(violations))
     return record(nearest, f"no object of the {other_list.source} list satisfies every threshold")

@@ -89,6 +89,7 @@ class ObjectList:
     detections: list  # the validated objects, for ids and class names in traces (built on demand)
     class_table: ClassTable
     boxes: list | None = None  # a 2.5D source's image detections, by index (rvmon.monitor.camera)
+    camera: str | None = None  # and the camera they come from
     _ids: tuple[str, ...] | None = field(default=None, repr=False)
     _classes: tuple[str, ...] | None = field(default=None, repr=False)
     _zones: tuple[RegionOfInterest, list[int]] | None = field(default=None, repr=False)
@@ -127,7 +128,17 @@ class ObjectList:
         mover = Mover(shift)
         rows = [mover.move(row, o.vx, o.vy, o.distance is not None) for row, o in zip(self.rows, self.detections, strict=True)]
         moved_list = ObjectList(
-            self.source, self.t, self.t_ns, self.seq, self.line, self.codes, rows, self.detections, self.class_table, self.boxes
+            self.source,
+            self.t,
+            self.t_ns,
+            self.seq,
+            self.line,
+            self.codes,
+            rows,
+            self.detections,
+            self.class_table,
+            self.boxes,
+            self.camera,
         )
         moved_list._ids, moved_list._classes = self._ids, self._classes
         return moved_list

@@ -25,6 +25,8 @@ class MatchRule:
     limit_lines: tuple[int | None, ...]
     confidence_floor: float | None
     confidence_floor_line: int | None
+    iou_floor: float | None = None  # image boxes of one camera must overlap at least this much
+    iou_floor_line: int | None = None
     #: What the matching derives from the rule once (its limits as arrays): never part of its meaning.
     derived: dict = field(default_factory=dict, compare=False, repr=False)
 
@@ -50,6 +52,8 @@ def compile_rule(hazards: list[ir.Hazard]) -> MatchRule:
     class_line: int | None = None
     floor: float | None = None
     floor_line: int | None = None
+    iou: float | None = None
+    iou_line: int | None = None
     for hazard in hazards:
         if hazard.class_equal_line is not None and class_line is None:
             class_line = hazard.class_equal_line
@@ -60,7 +64,9 @@ def compile_rule(hazards: list[ir.Hazard]) -> MatchRule:
                 lines[k] = threshold.line
         if hazard.confidence_floor is not None and (floor is None or hazard.confidence_floor < floor):
             floor, floor_line = hazard.confidence_floor, hazard.confidence_floor_line
-    return MatchRule(class_line, tuple(float(v) for v in limits), tuple(lines), floor, floor_line)
+        if hazard.iou_floor is not None and (iou is None or hazard.iou_floor > iou):  # the largest bound binds
+            iou, iou_line = hazard.iou_floor, hazard.iou_floor_line
+    return MatchRule(class_line, tuple(float(v) for v in limits), tuple(lines), floor, floor_line, iou, iou_line)
 
 
 def compile_requirements(spec: ir.Spec) -> tuple[CompiledRequirement, ...]:

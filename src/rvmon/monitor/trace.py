@@ -71,6 +71,7 @@ class Violation(_Record):
     limit: float | None = None
     excess: float | None = None
     values: dict[str, str] | None = None  # class: {source: class} of both objects (frozen)
+    value: float | None = None  # iou: the boxes' IoU (limit: the least IoU, excess: how far below it)
 
 
 class Nearest(_Record):

@@ -82,7 +82,9 @@ def _unmatched(comparison: Comparison, lonely: Unmatched) -> str:
         return f"{head}; {lonely.reason}"
     words = []
     for v in nearest.violations:
-        if v.attribute == "class":
+        if v.attribute == "iou":
+            words.append(f"boxes overlap with an IoU of {v.value:.2f} < {v.limit:g}, spec line {v.spec_line}")
+        elif v.attribute == "class":
             classes = v.values or {}
             words.append(f"class {classes[other]} vs {classes[lonely.source]}, spec line {v.spec_line}")
         else:
