@@ -185,29 +185,54 @@ def bench_worst_list(size: int = 1000) -> dict:
 TARGETS = {"20": 30_000, "20 inside": 15_000, "50 inside missing": 5_000, "20 inside crowd": 8_000}
 
 
-def bench_alignment(n_lists: int, workdir: Path, per_list: int = 20) -> tuple[float, float]:
-    """Object lists per second on the all-inside drive, without and with time alignment (same drive, same spec else)."""
+#: The model car's camera for the 2.5D rows: 300 px focal length, 1280 x 720 px, 0.30 m ahead of the rear axle, 0.20 m up.
+CAMERA = {"fx": 300.0, "fy": 300.0, "cx": 640.0, "cy": 360.0, "x": 0.30, "y": 0.0, "z": 0.20}
+_CAMERA_SECTION = (
+    "cameras:\n  camera front: focal lengths 300 px and 300 px, principal point 640 px and 360 px, image 1280 px by 720 px,\n"
+    "    mounted at 0.30 m, 0.00 m, 0.20 m, yaw 0 deg, pitch 0 deg, roll 0 deg\n"
+)
+
+
+def as_boxes(event: dict) -> dict:
+    """A camera list of the synthetic drive as the 2.5D detector would give it: boxes at the object's depth."""
+    boxes = []
+    for o in event["objects"]:
+        depth = o["x"] - CAMERA["x"]
+        u = CAMERA["cx"] + CAMERA["fx"] * -(o["y"] - CAMERA["y"]) / depth
+        w, h = o["width"] * CAMERA["fx"] / depth, o["height"] * CAMERA["fy"] / depth
+        box = {"left": u - w / 2, "top": CAMERA["cy"] - h / 2, "width": w, "height": h}
+        boxes.append({"id": o["id"], "class": o["class"], "box": box, "depth": depth, "confidence": o["confidence"]})
+    return {k: v for k, v in event.items() if k != "objects"} | {"boxes": boxes}
+
+
+def bench_alignment(n_lists: int, workdir: Path, per_list: int = 20) -> dict[str, float]:
+    """Object lists per second on the all-inside drive: bird's-eye lists, with time alignment, and 2.5D camera
+    boxes with alignment (the same objects; only the camera's form and the spec differ)."""
     text = SPEC.read_text(encoding="utf-8")
+    ego = "  ego state, stale after 200 ms\n"
     clause = "  lists are aligned to the evaluation time by the ego motion\n"
-    specs = {
-        "plain": rvmon.parse_spec(text, "model_car.rv"),
-        "aligned": rvmon.parse_spec(
-            text.replace("  ego state, stale after 200 ms\n", "  ego state, stale after 200 ms\n" + clause), "aligned.rv"
-        ),
-    }
+    aligned = text.replace(ego, ego + clause)
+    boxes = aligned.replace("sources:\n", _CAMERA_SECTION + "sources:\n").replace(
+        "  camera object list, stale after 100 ms\n", "  camera image boxes with depth from camera front, stale after 100 ms\n"
+    )
     events = synthetic_drive(n_lists, per_list, layout="inside")
-    path = workdir / "drive_aligned.jsonl"
-    path.write_text("".join(json.dumps(e) + "\n" for e in events))
+    drives = {"plain": events, "aligned": events, "2.5D aligned": [as_boxes(e) if e.get("source") == "camera" else e for e in events]}
+    specs = {"plain": text, "aligned": aligned, "2.5D aligned": boxes}
     n_objects = sum(e["kind"] == "objects" for e in events)
     best = dict.fromkeys(specs, float("inf"))
+    paths = {}
+    for name, drive in drives.items():
+        paths[name] = workdir / f"drive_{name.replace(' ', '_')}.jsonl"
+        paths[name].write_text("".join(json.dumps(e) + "\n" for e in drive))
+    compiled = {name: rvmon.parse_spec(spec_text, f"{name}.rv") for name, spec_text in specs.items()}
     for _ in range(3):
-        for name, spec in specs.items():
+        for name, spec in compiled.items():
             monitor = rvmon.compile(spec)
             start = time.perf_counter()
             with open(workdir / "out_aligned.jsonl", "wb") as out:
-                write_records(replay(monitor, read_events(path), Summary()), out)
+                write_records(replay(monitor, read_events(paths[name]), Summary()), out)
             best[name] = min(best[name], time.perf_counter() - start)
-    return n_objects / best["plain"], n_objects / best["aligned"]
+    return {name: n_objects / seconds for name, seconds in best.items()}
 
 
 def bench_check(repeats: int = 5) -> float:
@@ -245,8 +270,11 @@ def main() -> int:
                 f"{r['p99_us']:>7.1f} {r['naive_events_per_s']:>8.0f} {r['ratio']:>5.1f}x {target or '':>7} {share} "
                 f"{r['agree']} {r['identical']}"
             )
-        plain, aligned = bench_alignment(args.events, Path(tmp))
-        print(f"time alignment, 20 all inside: {plain:.0f} -> {aligned:.0f} lists/s ({plain / aligned - 1:+.0%} time per list)")
+        rates = bench_alignment(args.events, Path(tmp))
+        plain = rates["plain"]
+        for name in ("aligned", "2.5D aligned"):
+            slower = plain / rates[name] - 1
+            print(f"20 all inside, {name}: {rates[name]:.0f} lists/s ({slower:+.0%} time per list beside {plain:.0f}; target at most +25%)")
     worst = bench_worst_list()
     milliseconds = worst["seconds"] * 1000
     print(f"worst list at the default limit: {worst['size']} objects, every pair compatible: {milliseconds:.0f} ms ({worst['verdict']})")

@@ -59,12 +59,12 @@ class CameraModel:
         return None
 
     def place(self, detection: ImageDetection) -> DetectedObject:
-        """The detection in the vehicle frame (see the module docstring)."""
+        """The detection in the vehicle frame (see the module docstring; the rotation applied to the ray
+        ``(1, -a, -b) * d`` with ``a = (u - cx) / fx``, ``b = (v - cy) / fy``)."""
         box, cam, d = detection.box, self.camera, detection.depth
-        u, v = box.left + box.width / 2, box.top + box.height / 2
-        ox, oy = (u - cam.cx) / cam.fx * d, (v - cam.cy) / cam.fy * d
-        body = (d, -ox, -oy)
-        r = self.rotation
-        x = r[0][0] * body[0] + r[0][1] * body[1] + r[0][2] * body[2] + cam.x
-        y = r[1][0] * body[0] + r[1][1] * body[1] + r[1][2] * body[2] + cam.y
+        a = (box.left + box.width / 2 - cam.cx) / cam.fx
+        b = (box.top + box.height / 2 - cam.cy) / cam.fy
+        (r00, r01, r02), (r10, r11, r12), _ = self.rotation
+        x = cam.x + d * (r00 - r01 * a - r02 * b)
+        y = cam.y + d * (r10 - r11 * a - r12 * b)
         return DetectedObject(detection.class_, x, y, box.width * d / cam.fx, box.height * d / cam.fy, detection.confidence, detection.id)
