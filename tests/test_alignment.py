@@ -7,7 +7,7 @@ import math
 import pytest
 
 import rvmon
-from rvmon.monitor.alignment import EgoHistory, Shift, moved
+from rvmon.monitor.alignment import EgoHistory, Mover, Shift
 from rvmon.monitor.events import EgoEvent
 
 from .conftest import SPECS
@@ -48,9 +48,9 @@ def test_a_measured_yaw_rate_wins_over_the_steering_angle():
 
 def test_a_static_object_is_seen_where_the_moved_vehicle_sees_it():
     row = (30.0, 30.0, 1.0, 0.5, 1.7, 0.9)
-    distance, x, y, *_ = moved(row, None, None, False, Shift(100_000_000, 2.0, 0.0, 0.0))
+    distance, x, y, *_ = Mover(Shift(100_000_000, 2.0, 0.0, 0.0)).move(row, None, None, False)
     assert (x, y, distance) == (pytest.approx(28.0), pytest.approx(1.0), pytest.approx(math.hypot(28.0, 1.0)))
-    distance, x, *_ = moved(row, 15.0, None, True, Shift(100_000_000, 2.0, 0.0, 0.0))  # moving at 15 m/s
+    distance, x, *_ = Mover(Shift(100_000_000, 2.0, 0.0, 0.0)).move(row, 15.0, None, True)  # moving at 15 m/s
     assert x == pytest.approx(29.5) and distance == pytest.approx(30.0 + math.hypot(29.5, 1.0) - math.hypot(30.0, 1.0))
 
 

@@ -94,8 +94,8 @@ def test_random_text_is_a_located_spec_error(text):
     _spec_outcome(text)
 
 
-def _account(lines: list) -> None:
-    monitor = rvmon.compile(rvmon.load_spec(MODEL_CAR.parent / "model_car_modes.rv"))
+def _account(lines: list, spec=None) -> None:
+    monitor = rvmon.compile(spec if spec is not None else rvmon.load_spec(MODEL_CAR.parent / "model_car_modes.rv"))
     summary = Summary()
     records = list(replay(monitor, parse_lines(lines), summary))
     assert summary.lines == len(lines) == summary.accepted + summary.rejected + summary.blank
@@ -145,6 +145,58 @@ def test_any_json_value_in_any_field_is_accounted_for(k, field, value):
     except (ValueError, TypeError):
         return
     _account([*DRIVE_LINES[:k], line, *DRIVE_LINES[k + 1 :]])
+
+
+#: The passenger car with a camera of image boxes and time alignment: the 2.5D and alignment fields.
+CAMERA_SPEC = rvmon.parse_spec(
+    (SPECS / "passenger_car.rv")
+    .read_text()
+    .replace(
+        "sources:\n  camera object list,",
+        "cameras:\n  camera front: focal lengths 1000 px and 1000 px, principal point 960 px and 540 px, image 1920 px by 1080 px,\n"
+        "    mounted at 1.5 m, 0 m, 1.4 m, yaw 0 deg, pitch 0 deg, roll 0 deg\n"
+        "sources:\n  camera image boxes with depth from camera front,",
+    ),
+    "camera.rv",
+)
+_BOX = {"id": "c1", "class": "car", "box": {"left": 900.0, "top": 500.0, "width": 80.0, "height": 60.0}, "depth": 20.0, "confidence": 0.9}
+_LIDAR = {"id": "l1", "class": "car", "x": 21.5, "y": 0.5, "width": 1.8, "height": 1.5, "confidence": 0.9, "vx": 20.0, "vy": 0.0}
+BOX_EVENTS = [
+    event
+    for k in range(6)
+    for event in (
+        {"kind": "ego", "t": k * 0.03, "speed": 20.0, "steering_angle": 0.01, "yaw_rate": 0.05},
+        {"kind": "objects", "source": "lidar", "t": k * 0.03 + 0.01, "objects": [_LIDAR]},
+        {"kind": "objects", "source": "camera", "t": k * 0.03 + 0.02, "boxes": [_BOX]},
+    )
+]
+_BOX_FIELDS = [
+    ("yaw_rate",), ("boxes",), ("boxes", 0, "box"), ("boxes", 0, "box", "left"), ("boxes", 0, "box", "width"),
+    ("boxes", 0, "depth"), ("boxes", 0, "class"), ("objects", 0, "vx"), ("objects", 0, "vy"), ("objects",),
+]  # fmt: skip
+
+
+@FUZZ
+@given(st.integers(0, len(BOX_EVENTS) - 1), st.sampled_from(_BOX_FIELDS), _json_values())
+def test_any_json_value_in_a_box_or_alignment_field_is_accounted_for(k, path, value):
+    event = json.loads(json.dumps(BOX_EVENTS[k]))
+    node = event
+    for key in path[:-1]:
+        if (
+            not isinstance(node, (dict, list))
+            or (isinstance(node, dict) and key not in node)
+            or (isinstance(node, list) and key >= len(node))
+        ):
+            return
+        node = node[key]
+    if not isinstance(node, dict):
+        return
+    node[path[-1]] = value
+    try:
+        lines = [json.dumps(e) for e in BOX_EVENTS[:k]] + [json.dumps(event)] + [json.dumps(e) for e in BOX_EVENTS[k + 1 :]]
+    except (ValueError, TypeError):
+        return
+    _account(lines, CAMERA_SPEC)
 
 
 def _config_outcome(parse, text: str) -> None:

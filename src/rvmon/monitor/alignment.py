@@ -78,10 +78,13 @@ class EgoHistory:
         states = self._states
         if t1_ns <= t0_ns or not states:
             return Shift(max(0, t1_ns - t0_ns), x, y, yaw)
-        k, last = 0, len(states) - 1
+        last = len(states) - 1
+        k = last  # the state in force at t0 (else the first one known): searched from the newest, as gaps are short
+        while k > 0 and states[k].t_ns > t0_ns:
+            k -= 1
         t = t0_ns
         while t < t1_ns:
-            while k < last and states[k + 1].t_ns <= t:  # the state in force at t (else the first one known)
+            while k < last and states[k + 1].t_ns <= t:
                 k += 1
             end = min(states[k + 1].t_ns, t1_ns) if k < last else t1_ns
             state = states[k]
@@ -121,7 +124,3 @@ class Mover:
         distance = row[0] + (new_range - math.sqrt(x0 * x0 + y0 * y0)) if given_distance else new_range
         return (distance, x, y, row[3], row[4], row[5])
 
-
-def moved(row: tuple, vx: float | None, vy: float | None, given_distance: bool, shift: Shift) -> tuple:
-    """One object row at the evaluation time (see :class:`Mover`)."""
-    return Mover(shift).move(row, vx, vy, given_distance)
