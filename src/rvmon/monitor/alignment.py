@@ -123,4 +123,3 @@ class Mover:
         new_range = math.sqrt(x * x + y * y)
         distance = row[0] + (new_range - math.sqrt(x0 * x0 + y0 * y0)) if given_distance else new_range
         return (distance, x, y, row[3], row[4], row[5])
-
