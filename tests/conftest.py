@@ -11,6 +11,17 @@ SPECS = ROOT / "specs"
 MODEL_CAR = SPECS / "model_car.rv"
 
 
+def passenger_car_birds_eye() -> str:
+    """specs/passenger_car.rv with two bird's-eye object lists and no camera or IoU bound (its 2.5D parts removed)."""
+    text = (SPECS / "passenger_car.rv").read_text()
+    birds_eye = (
+        text[: text.index("cameras:")]
+        + "sources:\n  camera object list, stale after 100 ms\n  lidar object list, stale after 200 ms\n"
+        + text[text.index("  ego state,") :]
+    )
+    return birds_eye.replace("  boxes must overlap with an IoU of at least 0.5\n", "")
+
+
 def ego(t: float, speed: float = 0.0, steering: float = 0.0, **extra) -> dict:
     return {"kind": "ego", "t": t, "speed": speed, "steering_angle": steering, **extra}
 

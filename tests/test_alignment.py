@@ -10,11 +10,11 @@ import rvmon
 from rvmon.monitor.alignment import EgoHistory, Mover, Shift
 from rvmon.monitor.events import EgoEvent
 
-from .conftest import SPECS
+from .conftest import SPECS, passenger_car_birds_eye
 
-CAR = SPECS / "passenger_car.rv"
-ALIGNED = rvmon.load_spec(CAR)
-UNALIGNED = rvmon.parse_spec(CAR.read_text().replace("  lists are aligned to the evaluation time by the ego motion\n", ""), "unaligned.rv")
+CAR_TEXT = passenger_car_birds_eye()
+ALIGNED = rvmon.parse_spec(CAR_TEXT, "passenger_car.rv")
+UNALIGNED = rvmon.parse_spec(CAR_TEXT.replace("  lists are aligned to the evaluation time by the ego motion\n", ""), "unaligned.rv")
 
 
 def history(states: list[tuple[float, float, float]], wheelbase: float = 2.9) -> EgoHistory:
@@ -113,7 +113,7 @@ def test_the_trace_states_the_gap_and_the_shift_and_staleness_stays_on_the_stamp
 
 
 def test_the_clause_is_checked_and_described():
-    text = CAR.read_text().replace("ego motion\n", "ego motion\n  lists are aligned to the evaluation time by the ego motion\n")
+    text = CAR_TEXT.replace("ego motion\n", "ego motion\n  lists are aligned to the evaluation time by the ego motion\n")
     with pytest.raises(rvmon.SpecError, match="time alignment is declared twice"):
         rvmon.parse_spec(text, "twice.rv")
     from rvmon.cli.commands import describe_spec

@@ -49,6 +49,8 @@ def test_every_shipped_recording(recording, tmp_path):
     for engine in ("stream", "batch"):
         out = tmp_path / f"{engine}.jsonl"
         spec, binding = ROOT / "specs" / "model_car_modes.rv", ROOT / "specs" / "model_car.binding.yaml"
+        if recording.name == "highway.mcap":
+            spec, binding = ROOT / "specs" / "passenger_car.rv", ROOT / "specs" / "passenger_car.binding.yaml"
         command = ["rvmon", "run", str(spec), str(recording), "--binding", str(binding), "--engine", engine, "-o", str(out), "-q"]
         result = subprocess.run(command, capture_output=True, text=True)
         assert result.returncode in (0, 3), result.stderr

@@ -13,18 +13,15 @@ import rvmon
 from rvmon.monitor.camera import CameraModel
 from rvmon.monitor.events import ImageBox, ImageDetection
 
-from .conftest import SPECS
+from .conftest import passenger_car_birds_eye
 
-CAMERA_SPEC = (
-    (SPECS / "passenger_car.rv")
-    .read_text()
-    .replace(
-        "sources:\n  camera object list, stale after 100 ms\n",
-        "cameras:\n"
-        "  camera front: focal lengths 1000 px and 1000 px, principal point 960 px and 540 px, image 1920 px by 1080 px,\n"
-        "    mounted at 1.50 m, 0.00 m, 1.40 m, yaw 0 deg, pitch 0 deg, roll 0 deg\n"
-        "sources:\n  camera image boxes with depth from camera front, stale after 100 ms\n",
-    )
+BIRDS_EYE = passenger_car_birds_eye()  # each test adds the camera parts it checks
+CAMERA_SPEC = BIRDS_EYE.replace(
+    "sources:\n  camera object list, stale after 100 ms\n",
+    "cameras:\n"
+    "  camera front: focal lengths 1000 px and 1000 px, principal point 960 px and 540 px, image 1920 px by 1080 px,\n"
+    "    mounted at 1.50 m, 0.00 m, 1.40 m, yaw 0 deg, pitch 0 deg, roll 0 deg\n"
+    "sources:\n  camera image boxes with depth from camera front, stale after 100 ms\n",
 )
 SPEC = rvmon.parse_spec(CAMERA_SPEC, "camera.rv")
 
@@ -177,3 +174,91 @@ def test_the_iou_bound_is_checked_in_the_spec():
     bad = TWO_DETECTORS.replace("an IoU of at least 0.5", "an IoU of at least 1.5")
     with pytest.raises(rvmon.SpecError, match=r"an IoU of 1.5 is outside \(0, 1\]"):
         rvmon.parse_spec(bad, "bad.rv")
+
+
+# ---- a lidar list projected into the camera ---------------------------------------------------------
+
+PROJECTED_SPEC = CAMERA_SPEC.replace(
+    "  lidar object list, stale after 200 ms\n", "  lidar object list projected into camera front, stale after 200 ms\n"
+).replace("  ignore detections with confidence", "  boxes must overlap with an IoU of at least 0.5\n  ignore detections with confidence")
+PROJECTED = rvmon.parse_spec(PROJECTED_SPEC, "projected.rv")
+
+
+def upright_box(camera, x: float, y: float, width: float, height: float) -> tuple[float, float, float, float]:
+    """The oracle: the bounding box of the upright rectangle's four corners, by the matrix projection above."""
+    us, vs = [], []
+    for side in (y - width / 2, y + width / 2):
+        for up in (0.0, height):
+            u, v, _ = project(camera, x, side, up)
+            us.append(u)
+            vs.append(v)
+    left, top = float(max(min(us), 0.0)), float(max(min(vs), 0.0))
+    return left, top, float(min(max(us), camera.width)) - left, float(min(max(vs), camera.height)) - top
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    x=st.floats(3, 80),
+    y=st.floats(-6, 6),
+    width=st.floats(0.3, 3),
+    height=st.floats(0.3, 4),
+    yaw=st.floats(-0.3, 0.3),
+    pitch=st.floats(-0.2, 0.2),
+    roll=st.floats(-0.1, 0.1),
+)
+def test_projection_puts_the_upright_rectangle_where_the_matrix_model_does(x, y, width, height, yaw, pitch, roll):
+    camera = PROJECTED.camera("front").model_copy(update={"yaw": yaw, "pitch": pitch, "roll": roll})
+    obj = rvmon.DetectedObject("car", x, y, width, height, 0.9)
+    projected = CameraModel(camera).project(obj)
+    left, top, w, h = upright_box(camera, x, y, width, height)
+    if w <= 0 or h <= 0:
+        assert projected.box is None
+        return
+    box = projected.box
+    assert (box.left, box.top, box.width, box.height) == tuple(pytest.approx(value, abs=1e-6) for value in (left, top, w, h))
+    assert projected.depth == pytest.approx(project(camera, x, y, height / 2)[2], abs=1e-9)
+
+
+def test_an_object_behind_the_camera_has_no_box():
+    model = CameraModel(PROJECTED.camera("front"))
+    assert model.project(rvmon.DetectedObject("car", -5.0, 0.0, 1.8, 1.5, 0.9)).box is None
+    assert model.project(rvmon.DetectedObject("car", 20.0, 60.0, 1.8, 1.5, 0.9)).box is None  # far to the left of the image
+
+
+def lidar_of(x: float, y: float, **extra) -> dict:
+    return {"id": "l1", "class": "pedestrian", "x": x, "y": y, "width": 0.6, "height": 1.7, "confidence": 0.9} | extra
+
+
+def feed_projected(camera_box: dict, lidar: dict):
+    monitor = rvmon.compile(PROJECTED)
+    monitor.feed({"kind": "ego", "t": 0.0, "speed": 0.0, "steering_angle": 0.0})
+    monitor.feed({"kind": "objects", "source": "lidar", "t": 0.01, "objects": [lidar]})
+    return monitor.feed({"kind": "objects", "source": "camera", "t": 0.02, "boxes": [camera_box]})
+
+
+def camera_box_of(x: float, y: float, width: float = 0.6, height: float = 1.7) -> dict:
+    """The camera's box of an upright pedestrian: the same rectangle the projection uses."""
+    left, top, w, h = upright_box(PROJECTED.camera("front"), x, y, width, height)
+    depth = float(project(PROJECTED.camera("front"), x, y, height / 2)[2])
+    box = {"left": left, "top": top, "width": w, "height": h}
+    return {"id": "c1", "class": "pedestrian", "box": box, "depth": depth, "confidence": 0.9}
+
+
+def test_a_projected_lidar_object_overlapping_the_camera_box_is_consistent():
+    (v,) = feed_projected(camera_box_of(20.0, 0.5), lidar_of(20.05, 0.5))
+    assert v.verdict.value == "consistent"
+
+
+def test_a_projected_lidar_object_that_overlaps_too_little_is_a_violated_iou_threshold():
+    # 0.45 m apart sideways at 20 m: within the 1 m position limit, but the 0.6 m wide boxes overlap by a quarter
+    (v,) = feed_projected(camera_box_of(20.0, 0.5), lidar_of(20.0, 0.05))
+    assert v.verdict.value == "inconsistent"
+    (lonely,) = [u for u in v.trace.comparisons[0].unmatched if u.source == "camera"]
+    (violation,) = lonely.nearest.violations
+    assert violation.attribute == "iou" and violation.limit == 0.5 and violation.value < 0.5
+    assert violation.spec_line == PROJECTED.hazards[0].iou_floor_line
+
+
+def test_a_projected_source_needs_a_declared_camera():
+    with pytest.raises(rvmon.SpecError, match="no camera 'rear' is declared"):
+        rvmon.parse_spec(PROJECTED_SPEC.replace("projected into camera front", "projected into camera rear"), "rear.rv")

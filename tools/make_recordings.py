@@ -8,6 +8,12 @@ vision_msgs where Autoware has no class for the object, TS 3's traffic light),
 the ego state as Odometry plus SteeringReport. Messages are logged after a
 pipeline latency, so log order differs from stamp order.
 
+The passenger car's highway drive (specs/scenarios/highway.jsonl, for
+specs/passenger_car.rv and its binding) becomes highway.mcap: the 2.5D camera
+as vision_msgs/Detection2DArray with a sensor_msgs/CameraInfo per image, the
+lidar as DetectedObjects with each object's velocity, delivered 80 ms after
+sensing (the camera 30 ms), the ego state as Odometry with its yaw rate.
+
     python tools/make_recordings.py            # rewrite the files
     python tools/make_recordings.py --check    # fail if the files' messages differ
 """
@@ -20,8 +26,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+from rvmon.dsl import load_spec
 from rvmon.io.jsonl import read_events
-from rvmon.io.ros.convert import AUTOWARE_OBJECTS, ODOMETRY, STEERING_REPORT, VISION_DETECTIONS
+from rvmon.io.ros.convert import AUTOWARE_OBJECTS, CAMERA_INFO, ODOMETRY, STEERING_REPORT, VISION_2D, VISION_DETECTIONS
 from rvmon.io.ros.encode import Outgoing, Publisher, encode_drive, write_rosbag
 from rvmon.io.ros.recording import open_recording
 from rvmon.io.ros.types import build_typestore
@@ -30,7 +37,7 @@ from rvmon.monitor.markers import LocatedEvent
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "specs" / "scenarios"
 OUT = ROOT / "specs" / "recordings"
-NAMES = ["ts1_pedestrian_outside_roi", "ts2_pedestrian_inside_roi", "ts3_traffic_light_inside_roi", "moving_vehicle"]
+NAMES = ["ts1_pedestrian_outside_roi", "ts2_pedestrian_inside_roi", "ts3_traffic_light_inside_roi", "moving_vehicle", "highway"]
 
 CAMERA = Publisher("/perception/camera/detections", VISION_DETECTIONS, "camera_link", latency_ns=25_000_000, offset_x=0.25)
 LIDAR = Publisher("/perception/lidar/objects", AUTOWARE_OBJECTS, "base_link", latency_ns=40_000_000)
@@ -39,9 +46,18 @@ ODOM = Publisher("/localization/kinematic_state", ODOMETRY, latency_ns=2_000_000
 STEER = Publisher("/vehicle/status/steering_status", STEERING_REPORT, latency_ns=2_000_000)
 
 
+FRONT_CAMERA = Publisher("/perception/camera/front/detections", VISION_2D, "camera_front", latency_ns=30_000_000)
+FRONT_INFO = Publisher("/sensing/camera/front/camera_info", CAMERA_INFO, "camera_front", latency_ns=30_000_000)
+ROAD_LIDAR = Publisher("/perception/lidar/objects", AUTOWARE_OBJECTS, "base_link", latency_ns=80_000_000)
+
+
 def messages(name: str) -> list[Outgoing]:
     store = build_typestore()
     events = [item.event for item in read_events(SCENARIOS / f"{name}.jsonl") if isinstance(item, LocatedEvent)]
+    if name == "highway":
+        camera = load_spec(ROOT / "specs" / "passenger_car.rv").camera("front")
+        publishers = {"camera": FRONT_CAMERA, "lidar": ROAD_LIDAR}
+        return encode_drive(store, events, publishers, ODOM, STEER, {"camera": (FRONT_INFO, camera)})
     lidar = LIDAR_VISION if name.startswith("ts3") else LIDAR
     return encode_drive(store, events, {"camera": CAMERA, "lidar": lidar}, ODOM, STEER)
 

@@ -210,6 +210,8 @@ def describe_spec(spec: Spec) -> str:
         label = "ego state" if s.kind == "ego" else f"{s.name} object list"
         if s.camera is not None:
             label = f"{s.name} image boxes with depth from camera {s.camera}"
+        elif s.projected_into is not None:
+            label = f"{s.name} object list, projected into camera {s.projected_into} for image-plane thresholds"
         limit = f", at most {s.max_objects} objects per list" if s.kind == "objects" else ""
         lines.append(f"  source {label}: stale after {s.stale_after * 1000:g} ms{limit}")
     if spec.time_alignment:
@@ -221,6 +223,8 @@ def describe_spec(spec: Spec) -> str:
         rule = req.rule
         parts = ["class equal"] if rule.class_equal_line is not None else []
         parts += [f"{a} within {lim:g} m" for a, lim in zip(ATTRIBUTES, rule.limits, strict=True) if lim != float("inf")]
+        if rule.iou_floor is not None:
+            parts.append(f"image boxes of one camera with IoU >= {rule.iou_floor:g}")
         floor = f", ignoring confidence < {rule.confidence_floor:g}" if rule.confidence_floor is not None else ""
         hazards = ", ".join(f"{h} ASIL {spec.hazard(h).asil}" for h in req.hazards)
         sources = " and ".join(req.sources)

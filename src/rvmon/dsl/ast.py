@@ -61,6 +61,7 @@ class SourceDecl:
     max_objects_pos: Pos | None = None
     camera: str | None = None  # image boxes with depth from this camera
     camera_pos: Pos | None = None
+    projected: bool = False  # a bird's-eye list projected into ``camera`` (image-plane thresholds apply)
 
 
 @dataclass(frozen=True, slots=True)

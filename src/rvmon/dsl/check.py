@@ -302,7 +302,8 @@ class _Checker:
                 kind=decl.kind,
                 stale_after=stale,
                 max_objects=limit,
-                camera=decl.camera,
+                camera=None if decl.projected else decl.camera,
+                projected_into=decl.camera if decl.projected else None,
                 line=decl.pos.line,
             )
             if source is not None:

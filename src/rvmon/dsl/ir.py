@@ -67,6 +67,7 @@ class Source(_Node):
     stale_after: float = Field(gt=0, description="seconds")
     max_objects: int = Field(default=DEFAULT_MAX_OBJECTS, ge=1, description="a longer list is rejected")
     camera: str | None = Field(default=None, description="image boxes with depth from this camera (None: bird's-eye lists)")
+    projected_into: str | None = Field(default=None, description="a bird's-eye list projected into this camera for image-plane thresholds")
     line: int
 
     @property

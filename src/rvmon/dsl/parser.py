@@ -143,6 +143,11 @@ class _ToAst(Transformer):
             )
         return decl
 
+    def projected_source(self, meta, items):
+        name, camera, stale, *limit = items
+        number, text, pos = (float(limit[0]), str(limit[0]), _pos(limit[0])) if limit else (None, None, None)
+        return ast.SourceDecl(str(name), "objects", stale, _pos(meta), number, text, pos, str(camera), _pos(camera), projected=True)
+
     # cameras ---------------------------------------------------------------
     def cameras(self, meta, items):
         return ast.Cameras(tuple(items), _pos(meta))

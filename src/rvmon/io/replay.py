@@ -29,6 +29,7 @@ class Summary:
     blank: int = 0
     ego_events: int = 0
     object_events: int = 0
+    calibrations: int = 0  # camera calibration messages that agree with the spec (recordings)
     verdicts: Counter = field(default_factory=Counter)
     mode_changes: int = 0
     mode: str | None = None
@@ -43,7 +44,8 @@ class Summary:
             "accepted": self.accepted,
             "rejected": self.rejected,
             "blank": self.blank,
-            "events": {"ego": self.ego_events, "objects": self.object_events},
+            "events": {"ego": self.ego_events, "objects": self.object_events}
+            | ({"calibrations": self.calibrations} if self.calibrations else {}),
             "verdicts": {"total": self.verdicts_emitted, **{k: self.verdicts.get(k, 0) for k in _VERDICT_KEYS}},
             "mode_changes": self.mode_changes,
             "mode": self.mode,
@@ -53,7 +55,9 @@ class Summary:
         v = self.to_dict()["verdicts"]
         unit = self.unit if self.lines != 1 else self.unit.removesuffix("s")
         text = (
-            f"{self.lines} {unit}: {self.accepted} accepted ({self.ego_events} ego, {_count(self.object_events, 'object list')}), "
+            f"{self.lines} {unit}: {self.accepted} accepted ({self.ego_events} ego, "
+            + (f"{_count(self.calibrations, 'camera calibration')}, " if self.calibrations else "")
+            + f"{_count(self.object_events, 'object list')}), "
             f"{self.rejected} rejected"
         )
         if self.unit == "lines" or self.blank:  # recordings have no blank lines
@@ -131,7 +135,10 @@ def _replay(
             continue
         elif isinstance(item, Absorbed):
             summary.accepted += 1
-            summary.ego_events += 1
+            if item.kind == "calibration":
+                summary.calibrations += 1
+            else:
+                summary.ego_events += 1
             continue
         summary.rejected += 1
         if on_reject is not None:

@@ -19,6 +19,15 @@ along the optical axis) is placed at the box centre's ray scaled to ``d``::
 
 and its width and height are the box's at that depth: ``width * d / fx``,
 ``height * d / fy``. The monitor uses the vehicle frame's x and y.
+
+The inverse, :meth:`CameraModel.project`, puts a bird's-eye object into the
+image, so that image-plane thresholds apply across sensors: the object
+stands on the road (z = 0 in the vehicle frame) as the upright rectangle
+``x``, ``y +- width / 2``, ``0 .. height``; its box is the bounding box of
+the four projected corners, clipped to the image, and its depth that of the
+rectangle's centre. An object with a corner less than
+:data:`MIN_PROJECTION_DEPTH` in front of the camera, or whose box lies
+outside the image, has no box (an IoU of 0 with any box).
 """
 
 from __future__ import annotations
@@ -26,10 +35,12 @@ from __future__ import annotations
 import math
 
 from rvmon.dsl import ir
-from rvmon.monitor.events import DetectedObject, ImageDetection
+from rvmon.monitor.events import DetectedObject, ImageBox, ImageDetection
 
 #: A box may reach this far (pixels) past the image border: its edges are rounded pixels.
 BORDER_TOLERANCE = 0.5
+#: Corners nearer than this to the camera plane (m) are not projected: the box would be unbounded.
+MIN_PROJECTION_DEPTH = 0.1
 
 
 class CameraModel:
@@ -68,3 +79,30 @@ class CameraModel:
         x = cam.x + d * (r00 - r01 * a - r02 * b)
         y = cam.y + d * (r10 - r11 * a - r12 * b)
         return DetectedObject(detection.class_, x, y, box.width * d / cam.fx, box.height * d / cam.fy, detection.confidence, detection.id)
+
+    def optical(self, x: float, y: float, z: float) -> tuple[float, float, float]:
+        """A vehicle-frame point in the optical frame (x right, y down, z forward)."""
+        cam, r = self.camera, self.rotation
+        px, py, pz = x - cam.x, y - cam.y, z - cam.z
+        forward = r[0][0] * px + r[1][0] * py + r[2][0] * pz  # R^T (p - t): the body frame
+        left = r[0][1] * px + r[1][1] * py + r[2][1] * pz
+        up = r[0][2] * px + r[1][2] * py + r[2][2] * pz
+        return -left, -up, forward
+
+    def project(self, obj: DetectedObject) -> ImageDetection:
+        """A bird's-eye object as an image detection of this camera (see the module docstring);
+        its ``box`` is None when no part of it is in front of the camera and inside the image."""
+        cam = self.camera
+        us, vs = [], []
+        for side in (obj.y - obj.width / 2, obj.y + obj.width / 2):
+            for up in (0.0, obj.height):
+                ox, oy, oz = self.optical(obj.x, side, up)
+                if oz < MIN_PROJECTION_DEPTH:
+                    return ImageDetection(obj.class_, None, max(oz, 0.0), obj.confidence, obj.id)  # type: ignore[arg-type]
+                us.append(cam.cx + cam.fx * ox / oz)
+                vs.append(cam.cy + cam.fy * oy / oz)
+        depth = self.optical(obj.x, obj.y, obj.height / 2)[2]
+        left, right = max(min(us), 0.0), min(max(us), cam.width)
+        top, bottom = max(min(vs), 0.0), min(max(vs), cam.height)
+        box = ImageBox(left, top, right - left, bottom - top) if right > left and bottom > top else None
+        return ImageDetection(obj.class_, box, depth, obj.confidence, obj.id)  # type: ignore[arg-type]

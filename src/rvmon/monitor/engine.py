@@ -109,6 +109,7 @@ class Monitor:
         self._stale_line = {s.name: s.line for s in spec.sources}
         self._max_objects = {s.name: s.max_objects for s in spec.object_sources}
         self._cameras = {s.name: CameraModel(spec.camera(s.camera)) for s in spec.object_sources if s.camera is not None}
+        self._projections = {s.name: CameraModel(spec.camera(s.projected_into)) for s in spec.object_sources if s.projected_into}
         self._by_source: dict[str, tuple[CompiledRequirement, ...]] = {
             s.name: tuple(r for r in self.requirements if s.name in r.sources) for s in spec.object_sources
         }
@@ -194,6 +195,9 @@ class Monitor:
             objects = ObjectList.from_event(event, self._classes, line)
         if event.boxes is not None:
             objects.camera = self._cameras[event.source].camera.name
+        elif self._projections and (projection := self._projections.get(event.source)) is not None:
+            objects.boxes = [projection.project(o) for o in event.objects]
+            objects.camera = projection.camera.name
         self._start(t_ns)
         self._latest[event.source] = objects
         trigger = FrozenDict(source=event.source, seq=event.seq, line=line)

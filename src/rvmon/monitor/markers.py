@@ -35,10 +35,11 @@ class Absorbed:
     """An accepted input that completes no event by itself (e.g. the first part of an ego
     state assembled from several topics): counted as accepted, it yields no record."""
 
-    __slots__ = ("line",)
+    __slots__ = ("kind", "line")
 
-    def __init__(self, line: int | None):
+    def __init__(self, line: int | None, kind: str = "ego"):
         self.line = line
+        self.kind = kind  # "ego" (part of an ego state) or "calibration" (a camera calibration that agrees with the spec)
 
 
 StreamItem = LocatedEvent | Blank | Absorbed | Rejection

@@ -126,7 +126,10 @@ def iou_applies(rule: MatchRule, a: ObjectList, b: ObjectList) -> bool:
 
 
 def iou(p, q) -> float:
-    """Intersection over union of two image boxes (left, top, width, height in px)."""
+    """Intersection over union of two image boxes (left, top, width, height in px); 0 when either is
+    missing (a projected object outside the image: no overlap can be shown)."""
+    if p is None or q is None:
+        return 0.0
     w = min(p.left + p.width, q.left + q.width) - max(p.left, q.left)
     h = min(p.top + p.height, q.top + q.height) - max(p.top, q.top)
     if w <= 0 or h <= 0:
@@ -446,8 +449,10 @@ def _unmatched(
         if obj.boxes is None:
             return unmatched
         detection = obj.boxes[k]
-        box = (detection.box.left, detection.box.top, detection.box.width, detection.box.height)
-        return msgspec.structs.replace(unmatched, box=box, depth=detection.depth)
+        if detection.box is None:
+            return msgspec.structs.replace(unmatched, depth=round(detection.depth, 6))
+        box = (round(detection.box.left, 6), round(detection.box.top, 6), round(detection.box.width, 6), round(detection.box.height, 6))
+        return msgspec.structs.replace(unmatched, box=box, depth=round(detection.depth, 6))
 
     if compatible:
         # Every candidate that satisfies the thresholds is the partner of another object.

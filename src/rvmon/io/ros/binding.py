@@ -52,6 +52,7 @@ class TopicBinding(_Model):
     type: str | None = Field(None, description="the expected message type; checked against the recording")
     labels: dict[str, str] = Field(default_factory=dict, description="class label or id -> spec class name")
     fields: dict[str, str] = Field(default_factory=dict, description="ego quantity -> field path in the message")
+    depth: str | None = Field(None, min_length=1, description="Detection2DArray: the field path of a detection's depth")
 
 
 class Binding(_Model):

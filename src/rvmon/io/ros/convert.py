@@ -2,7 +2,10 @@
 
 One converter per supported message type, chosen by the binding: object lists
 from ``autoware_perception_msgs/msg/DetectedObjects`` and
-``vision_msgs/msg/Detection3DArray``; parts of the ego state from
+``vision_msgs/msg/Detection3DArray``; 2.5D image boxes from
+``vision_msgs/msg/Detection2DArray`` (pixel boxes, with the depth at a field
+the binding names); camera calibrations from ``sensor_msgs/msg/CameraInfo``,
+checked against the spec's camera; parts of the ego state from
 ``nav_msgs/msg/Odometry``, ``geometry_msgs/msg/TwistStamped``,
 ``autoware_vehicle_msgs/msg/SteeringReport``, ``autoware_vehicle_msgs/msg/VelocityReport`` or any message whose fields the
 binding names. Sensing time is always the message's own stamp
@@ -21,13 +24,20 @@ from dataclasses import dataclass
 
 from rosbags.typesys.store import Typestore
 
+from rvmon.dsl import ir
 from rvmon.io.ros.binding import Binding, TopicBinding, Transform
 from rvmon.io.ros.cdr_fast import EGO_READERS, OBJECT_READERS, CdrError, Detections, object_velocity
-from rvmon.monitor.events import MAX_SPEED, DetectedObject, ObjectsEvent
+from rvmon.monitor.events import MAX_SPEED, DetectedObject, ImageBox, ImageDetection, ObjectsEvent
 
 AUTOWARE_OBJECTS = "autoware_perception_msgs/msg/DetectedObjects"
 AUTOWARE_AUTO_OBJECTS = "autoware_auto_perception_msgs/msg/DetectedObjects"  # Autoware.Auto's, the same fields
 VISION_DETECTIONS = "vision_msgs/msg/Detection3DArray"
+VISION_2D = "vision_msgs/msg/Detection2DArray"
+CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
+#: Where a Detection2D's depth is read by default: its best hypothesis's position z (the optical axis).
+DEFAULT_DEPTH_FIELD = "results.pose.pose.position.z"
+#: How far (px) a CameraInfo's focal lengths and principal point may lie from the spec's camera.
+INTRINSICS_TOLERANCE_PX = 0.5
 ODOMETRY = "nav_msgs/msg/Odometry"
 TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
 STEERING_REPORT = "autoware_vehicle_msgs/msg/SteeringReport"
@@ -48,7 +58,7 @@ EGO_FIELDS: dict[str, dict[str, str]] = {
 }
 EGO_QUANTITIES = ("speed", "steering_angle", "acceleration", "yaw_rate")
 #: Object-list types and the family whose fields they have.
-FAMILY = {AUTOWARE_OBJECTS: "autoware", AUTOWARE_AUTO_OBJECTS: "autoware", VISION_DETECTIONS: "vision"}
+FAMILY = {AUTOWARE_OBJECTS: "autoware", AUTOWARE_AUTO_OBJECTS: "autoware", VISION_DETECTIONS: "vision", VISION_2D: "vision2d"}
 OBJECT_TYPES = tuple(FAMILY)
 
 
@@ -74,7 +84,15 @@ class ObjectsPart:
     event: ObjectsEvent
 
 
-Converted = EgoPart | ObjectsPart
+@dataclass(frozen=True, slots=True)
+class CalibrationPart:
+    """A camera calibration message, already compared with the spec's camera: ``problem`` says how it disagrees."""
+
+    stamp_ns: int
+    problem: str | None
+
+
+Converted = EgoPart | ObjectsPart | CalibrationPart
 Decoder = Callable[[bytes | memoryview, int], Converted]  # (CDR bytes, sequence number) -> part
 
 
@@ -118,6 +136,14 @@ _PATHS = {
         "kinematics.pose_with_covariance.pose.position.y",
         "shape.dimensions.y",
         "shape.dimensions.z",
+    ),
+    "vision2d": (
+        "detections",
+        "results.hypothesis.score",
+        "bbox.center.position.x",
+        "bbox.center.position.y",
+        "bbox.size_x",
+        "bbox.size_y",
     ),
     "vision": (
         "detections",
@@ -166,6 +192,92 @@ def vision_rows(msg) -> Detections:
         center, size = det.bbox.center.position, det.bbox.size
         rows.append((best_class, best_score, center.x, center.y, size.y, size.z, getattr(det, "id", "") or None, None, None))
     return Detections(stamp_ns(msg.header.stamp), msg.header.frame_id, rows, problems)
+
+
+def _best_result(results):
+    """The best-scoring hypothesis (the first of equals), or None; vision_msgs 2.x/3.x or 4.x layout."""
+    best, best_score = None, -1.0
+    for result in results:
+        hypothesis = getattr(result, "hypothesis", None)
+        score = hypothesis.score if hypothesis is not None else result.score
+        if best is None or score > best_score:
+            best, best_score = result, score
+    return best
+
+
+def image_part(msg, source: str, seq: int, names: Mapping, depth_path: str) -> ObjectsPart:
+    """A deserialized ``Detection2DArray`` as a list of 2.5D detections (rvmon.monitor.camera).
+
+    The box centre and size are pixels; ``bbox.center.theta`` must be 0 (the
+    monitor's boxes are axis-aligned). The depth is read at ``depth_path``
+    (``results.`` means the best hypothesis) and must be a positive distance
+    along the optical axis in metres.
+    """
+    detections = []
+    _, path_score, path_u, path_v, path_w, path_h = _PATHS["vision2d"]
+    for k, det in enumerate(msg.detections):
+        where = f"detections.{k}"
+        best = _best_result(det.results)
+        if best is None:
+            raise ConversionError(f"{where}.results: empty; a detection needs at least one hypothesis")
+        hypothesis = getattr(best, "hypothesis", best)
+        class_id, score = (hypothesis.class_id if hasattr(hypothesis, "class_id") else str(hypothesis.id)), hypothesis.score
+        bbox = det.bbox
+        u, v, w, h = (
+            _finite(value, f"{where}.{path}")
+            for value, path in zip(
+                (bbox.center.position.x, bbox.center.position.y, bbox.size_x, bbox.size_y), (path_u, path_v, path_w, path_h), strict=True
+            )
+        )
+        if w <= 0 or h <= 0:
+            raise ConversionError(f"{where}.bbox: a box needs a positive size in pixels (got {w!r} x {h!r})")
+        if _finite(bbox.center.theta, f"{where}.bbox.center.theta") != 0:
+            raise ConversionError(f"{where}.bbox.center.theta: rotated boxes are not compared (got {bbox.center.theta!r} rad; 0 expected)")
+        if not 0 <= _finite(score, f"{where}.{path_score}") <= 1:
+            raise ConversionError(f"{where}.{path_score}: a confidence must lie in [0, 1] (got {score!r})")
+        depth = _depth(det, best, depth_path, where)
+        name = names.get(class_id, class_id)
+        if not name:
+            raise ConversionError(f"{where}.results.hypothesis.class_id: the class name is empty")
+        box = ImageBox(u - w / 2, v - h / 2, w, h)
+        detections.append(ImageDetection(name, box, depth, float(score), getattr(det, "id", "") or None))
+    t_ns = stamp_ns(msg.header.stamp)
+    try:
+        return ObjectsPart(t_ns, ObjectsEvent(source, t_ns, [], seq, detections))
+    except ValueError as error:  # e.g. an id twice in one list
+        raise ConversionError(str(error)) from None
+
+
+def _depth(det, best, path: str, where: str) -> float:
+    head, _, rest = path.partition(".")
+    try:
+        value = read_path(best, rest) if head == "results" else read_path(det, path)
+    except AttributeError:
+        raise ConversionError(f"{where}: no field {path} for the depth") from None
+    if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ConversionError(f"{where}.{path}: the depth must be a positive distance in metres (got {value!r})")
+    return float(value)
+
+
+def calibration_part(msg, camera: ir.Camera) -> CalibrationPart:
+    """A ``CameraInfo`` compared with the spec's camera: image size exactly, ``k``'s focal lengths and
+    principal point within :data:`INTRINSICS_TOLERANCE_PX`."""
+    k = msg.k
+    recorded = {"fx": k[0], "fy": k[4], "cx": k[2], "cy": k[5]}
+    differ = [
+        f"{name} {value:g} px (spec: {getattr(camera, name):g} px)"
+        for name, value in recorded.items()
+        if not abs(value - getattr(camera, name)) <= INTRINSICS_TOLERANCE_PX
+    ]
+    if (msg.width, msg.height) != (camera.width, camera.height):
+        differ.append(f"image {msg.width} x {msg.height} px (spec: {camera.width:g} x {camera.height:g} px)")
+    problem = None
+    if differ:
+        problem = (
+            f"the camera calibration disagrees with camera {camera.name} of the spec (line {camera.line}) "
+            f"beyond {INTRINSICS_TOLERANCE_PX:g} px: {', '.join(differ)}"
+        )
+    return CalibrationPart(stamp_ns(msg.header.stamp), problem)
 
 
 def objects_part(detections: Detections, msgtype: str, source: str, seq: int, names: Mapping, binding: Binding) -> ObjectsPart:
@@ -280,14 +392,33 @@ def ego_decoder(entry: TopicBinding, msgtype: str, store: Typestore, fast: bool)
     return decode
 
 
-def decoder_for(entry: TopicBinding, msgtype: str, binding: Binding, store: Typestore, fast: bool = True) -> Decoder:
+def decoder_for(
+    entry: TopicBinding, msgtype: str, binding: Binding, store: Typestore, fast: bool = True, camera: ir.Camera | None = None
+) -> Decoder:
     """CDR bytes -> a part, for one bound topic. ``fast`` selects the field-skipping
-    readers of :mod:`rvmon.io.ros.cdr_fast` (only valid for the shipped layouts)."""
+    readers of :mod:`rvmon.io.ros.cdr_fast` (only valid for the shipped layouts);
+    ``camera`` is the spec's camera of a source of image boxes."""
     if entry.source == "ego":
         return ego_decoder(entry, msgtype, store, fast)
+    if msgtype == CAMERA_INFO:
+        if camera is None:
+            raise ValueError(f"{entry.source} is not a source of image boxes")
+        deserialize_info = _deserializer(store, msgtype)
+        return lambda data, seq: calibration_part(deserialize_info(data), camera)
     if msgtype not in OBJECT_TYPES:
         raise ValueError(f"no object-list decoder for {msgtype}")
     names = label_names(entry, msgtype)
+    if msgtype == VISION_2D:
+        deserialize_2d, source, depth_path = _deserializer(store, msgtype), entry.source, entry.depth or DEFAULT_DEPTH_FIELD
+
+        def decode_2d(data: bytes | memoryview, seq: int) -> ObjectsPart:
+            msg = deserialize_2d(data)
+            try:
+                return image_part(msg, source, seq, names, depth_path)
+            except (AttributeError, TypeError) as error:  # a recorded layout without the fields rvmon reads
+                raise DecodeError(f"{msgtype} does not have the fields rvmon reads: {error}") from None
+
+        return decode_2d
     if fast and msgtype in OBJECT_READERS:
         extract = _fast(OBJECT_READERS[msgtype], msgtype)
     else:

@@ -22,9 +22,12 @@ from rvmon.io.reorder import ReorderWindow, TooLate
 from rvmon.io.ros.binding import LoadedBinding, TopicBinding
 from rvmon.io.ros.cdr_fast import layouts_match
 from rvmon.io.ros.convert import (
+    CAMERA_INFO,
     EGO_FIELDS,
     EGO_QUANTITIES,
     OBJECT_TYPES,
+    VISION_2D,
+    CalibrationPart,
     ConversionError,
     DecodeError,
     Decoder,
@@ -64,7 +67,9 @@ def _field_exists(store: Typestore, typename: str, path: str) -> bool:
     return True
 
 
-def topic_problem(topic: str, entry: TopicBinding, msgtype: str, store: Typestore) -> tuple[tuple, str, str | None] | None:
+def topic_problem(
+    topic: str, entry: TopicBinding, msgtype: str, store: Typestore, spec: ir.Spec | None = None
+) -> tuple[tuple, str, str | None] | None:
     """Why ``topic`` of ``msgtype`` cannot feed its binding entry: (binding key, message, expected), or None."""
     where = ("topics", topic, "<key>")
     if entry.type is not None and entry.type != msgtype:
@@ -72,6 +77,14 @@ def topic_problem(topic: str, entry: TopicBinding, msgtype: str, store: Typestor
     if msgtype not in store.fielddefs:
         return where, f"unknown message type {msgtype} on {topic}: no definition shipped or recorded", None
     if entry.source != "ego":
+        camera = _camera_of(spec, entry.source)
+        if msgtype in (CAMERA_INFO, VISION_2D) and spec is not None and camera is None:
+            what = "a camera calibration" if msgtype == CAMERA_INFO else "image boxes"
+            return where, f"{msgtype} on {topic} is {what}, but '{entry.source}' is a bird's-eye object list in the spec", None
+        if msgtype == CAMERA_INFO:
+            return None
+        if camera is not None and msgtype != VISION_2D:
+            return where, f"'{entry.source}' gives image boxes with depth in the spec, but {topic} carries {msgtype}", VISION_2D
         if msgtype not in OBJECT_TYPES:
             return where, f"{msgtype} on {topic} is not an object list rvmon reads", " or ".join(OBJECT_TYPES)
         return None
@@ -88,7 +101,17 @@ def topic_problem(topic: str, entry: TopicBinding, msgtype: str, store: Typestor
     return None
 
 
-def check_topics(loaded: LoadedBinding, available: Mapping[str, str], store: Typestore, origin: str) -> dict[str, str]:
+def _camera_of(spec: ir.Spec | None, source: str) -> ir.Camera | None:
+    """The spec's camera of a source of image boxes (None for a bird's-eye source or without a spec)."""
+    if spec is None:
+        return None
+    declared = next((s for s in spec.object_sources if s.name == source), None)
+    return None if declared is None or declared.camera is None else spec.camera(declared.camera)
+
+
+def check_topics(
+    loaded: LoadedBinding, available: Mapping[str, str], store: Typestore, origin: str, spec: ir.Spec | None = None
+) -> dict[str, str]:
     """Each bound topic exists in ``available`` (topic -> type) with a type rvmon can read.
 
     Returns topic -> message type. Raises a located binding error naming every
@@ -102,11 +125,15 @@ def check_topics(loaded: LoadedBinding, available: Mapping[str, str], store: Typ
             listed = ", ".join(sorted(available)) or "none"
             problems.append(loaded.error(("topics", topic, "<key>"), f"topic {topic} is not in {origin}", f"one of its topics: {listed}"))
             continue
-        problem = topic_problem(topic, entry, msgtype, store)
+        problem = topic_problem(topic, entry, msgtype, store, spec)
         if problem is not None:
             problems.append(loaded.error(*problem))
             continue
         types[topic] = msgtype
+    for source in [s.name for s in spec.object_sources] if spec is not None else []:
+        fed = [t for t in loaded.binding.topics_of(source) if types.get(t, "") != CAMERA_INFO]
+        if loaded.binding.topics_of(source) and not fed:
+            problems.append(loaded.error(("topics",), f"only a camera calibration feeds '{source}'", "a topic with its detections"))
     if not problems:
         problems.extend(_ego_coverage(loaded, types))
     if problems:
@@ -132,6 +159,7 @@ class Ingest:
 
     def __init__(self, loaded: LoadedBinding, spec: ir.Spec, store: Typestore, types: Mapping[str, str]):
         self._binding = loaded.binding
+        self._spec = spec
         self._store = store
         self._shipped = build_typestore()
         self._types: dict[str, str] = {}
@@ -147,7 +175,9 @@ class Ingest:
     def _add(self, topic: str, msgtype: str) -> None:
         self._types[topic] = msgtype
         fast = layouts_match(self._store, msgtype, self._shipped)  # the fast readers know the shipped layouts only
-        self._decoders[topic] = decoder_for(self._binding.topics[topic], msgtype, self._binding, self._store, fast)
+        entry = self._binding.topics[topic]
+        camera = _camera_of(self._spec, entry.source)
+        self._decoders[topic] = decoder_for(entry, msgtype, self._binding, self._store, fast, camera)
         self._seq[topic] = 0
 
     def type_of(self, topic: str) -> str | None:
@@ -155,11 +185,15 @@ class Ingest:
 
     def bind(self, topic: str, msgtype: str) -> str | None:
         """Learn a live topic's type (from its key expression); returns why it cannot be read, or None."""
-        problem = topic_problem(topic, self._binding.topics[topic], msgtype, self._store)
+        problem = topic_problem(topic, self._binding.topics[topic], msgtype, self._store, self._spec)
         if problem is not None:
             return problem[1]
         self._add(topic, msgtype)
         return None
+
+    def decode(self, raw: RawMessage) -> EgoPart | ObjectsPart | CalibrationPart:
+        """One message as a part, without changing any state (raises DecodeError or ConversionError)."""
+        return self._decoders[raw.topic](raw.data, self._seq[raw.topic])
 
     def push(self, raw: RawMessage) -> list[Item]:
         """One arrived message; returns what becomes ready (possibly nothing yet)."""
@@ -195,11 +229,17 @@ class Ingest:
             yield from self.push(raw)
         yield from self.flush()
 
-    def _finish(self, held: list[tuple[RawMessage, EgoPart | ObjectsPart]]) -> list[Item]:
+    def _finish(self, held: list[tuple[RawMessage, EgoPart | ObjectsPart | CalibrationPart]]) -> list[Item]:
         out: list[Item] = []
         for raw, part in held:
             if type(part) is ObjectsPart:
                 out.append(LocatedEvent(raw.index, part.event))
+                continue
+            if type(part) is CalibrationPart:  # checked against the spec's camera, nothing to monitor
+                if part.problem is None:
+                    out.append(Absorbed(raw.index, "calibration"))
+                else:
+                    out.append(Rejection(raw.index, part.problem, _position(raw, part.stamp_ns)))
                 continue
             try:
                 out.append(LocatedEvent(raw.index, self._ego.add(part)))

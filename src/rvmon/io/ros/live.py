@@ -114,7 +114,7 @@ class LiveSession:
         problems = [
             loaded.error(*problem)
             for topic, entry in loaded.binding.topics.items()
-            if entry.type is not None and (problem := topic_problem(topic, entry, entry.type, store)) is not None
+            if entry.type is not None and (problem := topic_problem(topic, entry, entry.type, store, spec)) is not None
         ]
         if problems:
             raise loaded.fail(problems)
