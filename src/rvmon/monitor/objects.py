@@ -60,6 +60,16 @@ class Kept:
     xs: list[float]  # their x values, for bisection
     by_class: dict[int, tuple[list[float], list[int]]]  # class code -> (xs, indices) in increasing x
 
+    def reordered(self, rows: list[tuple]) -> Kept:
+        """The same kept objects, their x order taken from ``rows`` (the list moved by time alignment)."""
+
+        def by_new_x(indices: list[int]) -> tuple[list[float], list[int]]:
+            ordered = sorted([(rows[k][X], k) for k in indices])
+            return [x for x, _ in ordered], [k for _, k in ordered]
+
+        xs, by_x = by_new_x(self.by_x)
+        return Kept(self.index, by_x, xs, {code: by_new_x(indices) for code, (_, indices) in self.by_class.items()})
+
     def near_x(self, x: float, reach: float) -> list[int]:
         """Kept indices whose x lies within ``reach`` of ``x`` (all of them for an infinite reach)."""
         if reach == math.inf:
@@ -97,6 +107,7 @@ class ObjectList:
     _attributes: np.ndarray | None = field(default=None, repr=False)
     _code_array: np.ndarray | None = field(default=None, repr=False)
     _columns: np.ndarray | None = field(default=None, repr=False)
+    _origin: ObjectList | None = field(default=None, repr=False)  # the list this one was moved from (aligned())
 
     @classmethod
     def from_event(cls, event: ObjectsEvent, classes: ClassTable, line: int | None = None) -> ObjectList:
@@ -141,6 +152,7 @@ class ObjectList:
             self.camera,
         )
         moved_list._ids, moved_list._classes = self._ids, self._classes
+        moved_list._origin = self  # its kept objects are the same: only their x order is sorted anew
         return moved_list
 
     @property
@@ -187,7 +199,9 @@ class ObjectList:
     def kept(self, floor: float | None) -> Kept:
         """Detections at or above a confidence floor (computed once per floor)."""
         kept = self._kept.get(floor)
-        if kept is None:
+        if kept is None and self._origin is not None:
+            kept = self._kept[floor] = self._origin.kept(floor).reordered(self.rows)
+        elif kept is None:
             rows = self.rows
             index = list(range(len(rows))) if floor is None else [k for k, row in enumerate(rows) if row[CONFIDENCE] >= floor]
             ordered = sorted([(rows[k][X], k) for k in index])
