@@ -59,3 +59,24 @@ def test_the_report_renders_its_timelines_and_pictures(tmp_path):
     # nothing on the page asks the network for anything
     html = (out / "report.html").read_text()
     assert not re.search(r'(src|href)="https?://', html)
+
+
+def test_the_fleet_report_renders_in_a_browser(tmp_path):
+    pytest.importorskip("distributed")
+    from rvmon.fleet.manifest import discover
+    from rvmon.fleet.report import write_report
+    from rvmon.fleet.runner import FleetOptions, run_fleet
+
+    spec = SPECS / "model_car.rv"
+    drives = discover([SPECS / "scenarios" / "moving_vehicle.jsonl", SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"])
+    out = tmp_path / "fleet"
+    result = run_fleet(spec, spec.read_text(), None, drives, FleetOptions(out, workers=1), None, "test")
+    write_report(out, result)
+    url = (out / "report.html").resolve().as_uri()
+    dom = _chromium(tmp_path, "--virtual-time-budget=5000", "--dump-dom", url)
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    match = re.search(r'data-rendered="(\d+)/(\d+) timeline:(\d+)', dom.stdout)
+    assert match, "the page's load-time check did not run"
+    drawn, figures, rates = map(int, match.groups())
+    assert drawn == figures == rates == 1
+    assert "moving_vehicle" in dom.stdout and "red / h" in dom.stdout

@@ -165,8 +165,14 @@ def _parser() -> argparse.ArgumentParser:
     evidence.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="the bundle directory (new, or empty)")
     binding_argument(evidence)
 
-    verify = command("verify", "check an evidence bundle: every hash, the verdict chain, and a byte-for-byte re-run")
-    verify.add_argument("bundle", type=Path, help="the bundle directory")
+    verify = command("verify", "check an evidence bundle or a fleet directory: every hash, and a byte-for-byte re-run")
+    verify.add_argument("bundle", type=Path, help="the bundle directory, or the results directory of rvmon fleet")
+    verify.add_argument("--rerun", type=int, default=0, metavar="N", help="fleet: also re-run a seeded sample of N drives")
+    verify.add_argument("--seed", type=int, default=0, help="fleet: the seed of the --rerun sample")
+
+    from rvmon.cli.fleet import add_fleet_command
+
+    add_fleet_command(command, spec_argument, binding_argument)
 
     selftest = command("selftest", "run the built-in known-answer suite against this build (tool qualification)")
     selftest.add_argument("-o", "--output", type=Path, metavar="DIR", help="write qualification.json and qualification.md here")
@@ -464,6 +470,10 @@ def _verify(args) -> int:
     if not (args.bundle / "evidence.json").is_file():
         print(f"rvmon: {args.bundle} is not an evidence bundle (no evidence.json)", file=sys.stderr)
         return EXIT_IO
+    if '"kind": "rvmon fleet evidence"' in (args.bundle / "evidence.json").read_text(encoding="utf-8"):
+        from rvmon.cli.fleet import verify_fleet
+
+        return verify_fleet(args.bundle, args.rerun, args.seed)
     result = verify_bundle(args.bundle)
     for note in result.notes:
         print(f"note: {note}", file=sys.stderr)
@@ -476,6 +486,12 @@ def _verify(args) -> int:
     for problem in result.problems:
         print(f"  {problem}", file=sys.stderr)
     return 1
+
+
+def _fleet(args) -> int:
+    from rvmon.cli.fleet import run_fleet_command
+
+    return run_fleet_command(args)
 
 
 def _selftest(args) -> int:
@@ -521,6 +537,7 @@ def main(argv: list[str] | None = None) -> int:
             "campaign": _campaign,
             "evidence": _evidence,
             "verify": _verify,
+            "fleet": _fleet,
             "selftest": _selftest,
             "compile": _compile,
             "demo": _demo,
@@ -539,6 +556,8 @@ def main(argv: list[str] | None = None) -> int:
         missing = error.name or ""
         if args.command in ("live", "publish"):
             extra = "live"
+        elif args.command == "fleet":
+            extra = "fleet"
         elif missing.split(".")[0] in ("matplotlib", "rich"):
             extra = "evidence"
         else:

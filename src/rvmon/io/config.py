@@ -78,6 +78,9 @@ class NotPlainData(ValueError):
         self.mark = node.start_mark
 
 
+TIMESTAMP_TAG = "tag:yaml.org,2002:timestamp"
+
+
 def _plain(node: yaml.Node, where: tuple, marks: Marks, budget: list[int]) -> Any:
     budget[0] -= 1
     if budget[0] < 0:
@@ -85,6 +88,8 @@ def _plain(node: yaml.Node, where: tuple, marks: Marks, budget: list[int]) -> An
     if len(where) > 64:
         raise NotPlainData(node, "nested more than 64 levels deep: not a configuration file")
     marks[where] = (node.start_mark.line + 1, node.start_mark.column + 1)
+    if node.tag == TIMESTAMP_TAG and isinstance(node, yaml.ScalarNode):
+        return node.value  # a date as written (2026-05-01): text, validated by the model that reads it
     if node.tag not in PLAIN_TAGS:
         raise NotPlainData(node)
     if isinstance(node, yaml.MappingNode):

@@ -32,9 +32,9 @@ class _TooLong:
         self.size, self.limit = size, limit
 
 
-def parse_lines(lines: Iterable[bytes | str | _TooLong]) -> Iterator[LocatedEvent | Rejection | Blank]:
-    """Validate JSON Lines one by one; line numbers start at 1."""
-    for number, raw in enumerate(lines, start=1):
+def parse_lines(lines: Iterable[bytes | str | _TooLong], first_line: int = 1) -> Iterator[LocatedEvent | Rejection | Blank]:
+    """Validate JSON Lines one by one; line numbers start at ``first_line`` (1: a whole file)."""
+    for number, raw in enumerate(lines, start=first_line):
         if raw.__class__ is _TooLong:
             yield Rejection(number, f"the line is {raw.size} bytes long, more than the limit of {raw.limit} bytes")
             continue

@@ -15,6 +15,7 @@ reordered, draws exactly what was evaluated; records are immutable.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from itertools import combinations
@@ -131,6 +132,34 @@ class Monitor:
             self.modes.reset()
         if self._history is not None:
             self._history.clear()
+
+    def state_key(self) -> str:
+        """A digest of everything the monitor remembers that can reach a later record: the latest list of
+        each source and the ego state (by stamp and line), the clock, the latest verdicts and witnesses,
+        the ego history of time alignment, the temporal automata and Mode Control. Two monitors with
+        equal keys write the same bytes for the same further input (rvmon.fleet checks its chunk
+        boundaries with it). Caches are left out: they change speed, never output."""
+        latest = tuple(sorted((name, lst.t_ns, lst.line, lst.seq) for name, lst in self._latest.items()))
+        ego = None if self._ego is None else (self._ego.t_ns, self._ego.line)
+        everyone_seen = all(s.name in self._latest for s in self.spec.object_sources)
+        history = None if self._history is None else tuple(e.t_ns for e in self._history._states)
+        temporal = tuple(t.monitor.state_key() for t in self.temporal)
+        modes = None
+        if self.modes is not None:
+            held = self.modes._held  # by transition, in spec order (its keys are object ids)
+            modes = (self.modes.mode, tuple(held[id(tr)].state_key() for tr in self.modes.control.transitions if id(tr) in held))
+        state = (
+            latest,
+            ego,
+            None if everyone_seen else self._first_t_ns,  # read only for a source that has never delivered
+            self._last_t_ns,
+            tuple(sorted(self._verdicts.items())),
+            tuple(sorted(self._witnesses.items())),
+            history,
+            temporal,
+            modes,
+        )
+        return hashlib.sha256(repr(state).encode()).hexdigest()
 
     @property
     def mode(self) -> str | None:

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+from collections import deque
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 from rvmon.temporal import ast
 from rvmon.temporal.automata import AtomOp, CompareOp, Operator, SignalError, build_network
 from rvmon.temporal.dense import DenseNetwork
+from rvmon.temporal.dense import _snapshot as _dense_snapshot
 from rvmon.temporal.kernels import compile_kernel
 from rvmon.temporal.parser import FormulaError, parse_formula
 
@@ -101,6 +104,15 @@ class FormulaMonitor:
     def value(self) -> bool:
         return self.network[-1].value
 
+    def state_key(self) -> tuple:
+        """Everything the automata remember, as plain values: two monitors with equal keys give the same
+        verdicts and explanations from here on (rvmon.fleet compares them at chunk boundaries)."""
+        ops = tuple(
+            tuple(_frozen(getattr(op, f.name)) for f in dataclasses.fields(op) if f.name not in ("node", "inputs")) for op in self.network
+        )
+        dense = None if self._dense is None else _frozen((_dense_snapshot(self._dense._stateful), self._dense._t, self._dense._values))
+        return (self._t, ops, dense)
+
     def memory(self) -> int:
         """Timestamps and bits held by all automata together."""
         if self._dense is not None:
@@ -167,6 +179,17 @@ class FormulaMonitor:
             for i in op.inputs:
                 lines.append(f"{indent}{prefix}{i} -> {prefix}{k};")
         return lines
+
+
+def _frozen(value):
+    """A hashable, repr-stable copy of an automaton's state value."""
+    if isinstance(value, dict):
+        return tuple(sorted((k, _frozen(v)) for k, v in value.items()))
+    if isinstance(value, (list, tuple, deque)):
+        return tuple(_frozen(v) for v in value)
+    if hasattr(value, "items") and not isinstance(value, dict):  # _Windows
+        return _frozen(value.items)
+    return value
 
 
 def _walk(node: ast.Node):

@@ -1,0 +1,137 @@
+"""Which drives a fleet run reads: files, directories of recordings, or a ``fleet.yaml`` manifest.
+
+A manifest is YAML loaded as data (safe loading, located errors like the other
+configuration files)::
+
+    drives:
+      - path: drives/2026-05-01-a.mcap      # relative to the manifest
+        id: may-01-a                        # optional; default: the file name without its suffix
+        vehicle: AV-3
+        date: 2026-05-01
+        km: 42.5
+        weather: rain
+        software: 1.4.2
+
+Every metadata key is optional. A directory given on the command line is
+searched (sorted, recursively) for ``.jsonl`` files, ``.mcap`` / ``.db3``
+files and rosbag2 directories (a ``metadata.yaml`` inside).
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import re
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from rvmon.diagnostics import Diagnostic, SpecError
+from rvmon.io.config import load_located, read_config, validation_diagnostics
+
+MANIFEST_SUFFIXES = (".yaml", ".yml")
+DRIVE_SUFFIXES = (".jsonl", ".mcap", ".db3")
+METADATA = ("vehicle", "date", "km", "weather", "software")
+
+
+class DriveEntry(BaseModel):
+    """One drive of a manifest: where it is and what is known about it."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    path: str = Field(min_length=1)
+    id: str | None = Field(None, min_length=1, max_length=200, pattern=r"^[A-Za-z0-9._-]+$")
+    vehicle: str | None = None
+    date: dt.date | None = None
+    km: float | None = Field(None, ge=0, allow_inf_nan=False)
+    weather: str | None = None
+    software: str | None = None
+
+
+class Manifest(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    drives: list[DriveEntry] = Field(min_length=1)
+
+
+class Drive(BaseModel):
+    """A drive to evaluate: an id unique in the run, its path, and its metadata."""
+
+    model_config = ConfigDict(frozen=True)
+
+    id: str
+    path: Path
+    vehicle: str | None = None
+    date: dt.date | None = None
+    km: float | None = None
+    weather: str | None = None
+    software: str | None = None
+
+    def metadata(self) -> dict:
+        return {key: getattr(self, key) for key in METADATA}
+
+
+def load_manifest(path: Path) -> list[Drive]:
+    """A manifest's drives, paths relative to it; located errors for anything else."""
+    text = read_config(path, "fleet manifest")
+    data, marks = load_located(text, str(path))
+    if not isinstance(data, dict):
+        raise SpecError(str(path), text, [Diagnostic("a fleet manifest is a YAML mapping with 'drives:'", *marks.get((), (1, 1)))])
+    try:
+        manifest = Manifest.model_validate(data)
+    except ValidationError as error:
+        raise SpecError(str(path), text, list(validation_diagnostics(error, marks))) from None
+    drives = []
+    for entry in manifest.drives:
+        fields = entry.model_dump(exclude={"path", "id"})
+        drive_path = (path.parent / entry.path).resolve()
+        drives.append(Drive(id=entry.id or _default_id(drive_path), path=drive_path, **fields))
+    return drives
+
+
+def _default_id(path: Path) -> str:
+    stem = path.name[: -len(path.suffix)] if path.suffix in DRIVE_SUFFIXES else path.name
+    return re.sub(r"[^A-Za-z0-9._-]", "_", stem) or "drive"
+
+
+def _is_bag_dir(path: Path) -> bool:
+    return path.is_dir() and (path / "metadata.yaml").is_file()
+
+
+def _search(directory: Path) -> list[Path]:
+    found = []
+    for child in sorted(directory.iterdir()):
+        if _is_bag_dir(child):
+            found.append(child)
+        elif child.is_dir():
+            found.extend(_search(child))
+        elif child.suffix in DRIVE_SUFFIXES and not child.name.startswith("."):
+            found.append(child)
+    return found
+
+
+def discover(inputs: list[Path]) -> list[Drive]:
+    """The drives of the command line, in the order given (directories sorted); ids made unique.
+
+    A path that does not exist is still listed: the run records it as a drive
+    that cannot be read, with the reason, and goes on with the others.
+    """
+    drives: list[Drive] = []
+    for item in inputs:
+        if item.suffix in MANIFEST_SUFFIXES and item.is_file():
+            drives.extend(load_manifest(item))
+        elif item.is_dir() and not _is_bag_dir(item):
+            drives.extend(Drive(id=_default_id(p), path=p.resolve()) for p in _search(item))
+        else:
+            drives.append(Drive(id=_default_id(item), path=item.resolve()))
+    return _unique(drives)
+
+
+def _unique(drives: list[Drive]) -> list[Drive]:
+    """Ids as given; a repeated id gets ``-2``, ``-3``... in input order (a manifest id wins over a file name)."""
+    seen: dict[str, int] = {}
+    out = []
+    for drive in drives:
+        count = seen.get(drive.id, 0) + 1
+        seen[drive.id] = count
+        out.append(drive if count == 1 else drive.model_copy(update={"id": f"{drive.id}-{count}"}))
+    return out

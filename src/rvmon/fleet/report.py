@@ -1,0 +1,162 @@
+"""``report.html`` of a fleet run: safety-performance indicators over the fleet, for an assessor.
+
+Per requirement, red and black episodes (runs of one non-green verdict,
+rvmon.fleet.results) per hour and per km with exact 95 % Poisson (Garwood)
+intervals; the same per vehicle, weather and software version; the worst
+episodes with links to their drive's verdicts; failed drives with the reason;
+a plot of the red rate per drive. Self-contained (inline SVG, no network) and
+byte-identical for the same results, like the evidence bundle's report.
+"""
+
+from __future__ import annotations
+
+import html
+from collections import defaultdict
+from pathlib import Path
+
+from rvmon.evidence.report import _CHECK, _STYLE, _svg, _table
+
+CONFIDENCE = 0.95
+WORST = 15
+
+
+def poisson_interval(count: int, exposure: float, confidence: float = CONFIDENCE) -> tuple[float, float] | None:
+    """The exact (Garwood) interval of a Poisson rate: ``count`` events over ``exposure`` (None without exposure)."""
+    from scipy.stats import chi2
+
+    if exposure <= 0:
+        return None
+    alpha = 1 - confidence
+    low = 0.0 if count == 0 else chi2.ppf(alpha / 2, 2 * count) / 2
+    high = chi2.ppf(1 - alpha / 2, 2 * count + 2) / 2
+    return low / exposure, high / exposure
+
+
+def _e(value) -> str:
+    return html.escape("" if value is None else str(value))
+
+
+def _rate(count: int, exposure: float) -> str:
+    interval = poisson_interval(count, exposure)
+    if interval is None:
+        return "-"
+    return f"{count / exposure:.3g} [{interval[0]:.3g}, {interval[1]:.3g}]"
+
+
+def spi_rows(rows: list[dict], episodes: list[dict], group: str | None = None) -> list[list[str]]:
+    """Per requirement (and group value): red and black episodes per hour and per km with their intervals."""
+    ok = [r for r in rows if r["status"] != "failed"]
+    exposure: dict = defaultdict(lambda: [0.0, 0.0, 0])
+    for r in ok:
+        key = r.get(group) if group else None
+        exposure[key][0] += r["hours"]
+        exposure[key][1] += r["km"] or 0.0
+        exposure[key][2] += 1
+    drive_group = {r["drive"]: (r.get(group) if group else None) for r in ok}
+    counts: dict = defaultdict(lambda: {"red": 0, "black": 0})
+    requirements = sorted({e["requirement"] for e in episodes if e["requirement"]})
+    for e in episodes:
+        if e["kind"] in ("red", "black") and e["drive"] in drive_group:
+            counts[(drive_group[e["drive"]], e["requirement"])][e["kind"]] += 1
+    out = []
+    for key in sorted(exposure, key=lambda k: "" if k is None else str(k)):
+        hours, km, drives = exposure[key]
+        for requirement in requirements:
+            c = counts[(key, requirement)]
+            cells = [_e(key)] if group else []
+            cells += [_e(requirement), str(drives), f"{hours:.3f}", f"{km:.1f}" if km else "-"]
+            cells += [str(c["red"]), _rate(c["red"], hours), _rate(c["red"], km), str(c["black"]), _rate(c["black"], hours)]
+            out.append(cells)
+    return out
+
+
+def _rate_plot(rows: list[dict], episodes: list[dict]) -> str:
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if r["status"] != "failed" and r["hours"] > 0]
+    red = defaultdict(int)
+    for e in episodes:
+        if e["kind"] == "red":
+            red[e["drive"]] += 1
+    figure, axis = plt.subplots(figsize=(7, 2.2))
+    names = [r["drive"] for r in ok]
+    axis.bar(range(len(ok)), [red[r["drive"]] / r["hours"] for r in ok], color="#d62728")
+    axis.set_ylabel("red episodes / h")
+    axis.set_xticks(range(len(ok)), names if len(names) <= 40 else [""] * len(names), rotation=90, fontsize=6)
+    axis.set_title("red episodes per hour, per drive", fontsize=8)
+    return _svg(figure)
+
+
+def write_report(out: Path, result) -> None:
+    rows, episodes = result.rows, result.episodes
+    evidence = result.evidence
+    hours = sum(r["hours"] for r in rows)
+    km = sum(r["km"] or 0.0 for r in rows if r["status"] != "failed")
+    parts = [
+        f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>rvmon fleet report</title><style>{_STYLE}</style></head><body>",
+        "<h1>Fleet report</h1>",
+        f"<p>Spec <code>{_e(evidence['spec']['path'])}</code> (SHA-256 <code>{evidence['spec']['sha256'][:16]}...</code>), "
+        f"rvmon {_e(evidence['rvmon'])}. {len(rows)} drives, {hours:.3f} h"
+        + (f", {km:.1f} km" if km else "")
+        + f"; Merkle root <code>{evidence['merkle_root']}</code> (<code>rvmon verify</code> checks it).</p>",
+        "<h2>Safety-performance indicators</h2>",
+        "<p>An episode is a maximal run of one non-green verdict of a requirement (red: inconsistent or violated; black: "
+        f"no_data). Rates per hour and per km of monitored driving, with exact {CONFIDENCE:.0%} Poisson intervals.</p>",
+    ]
+    head = ["requirement", "drives", "hours", "km", "red", "red / h [95 %]", "red / km [95 %]", "black", "black / h [95 %]"]
+    parts.append(_table(head, spi_rows(rows, episodes)))
+    for group in ("vehicle", "weather", "software"):
+        if any(r.get(group) for r in rows):
+            parts.append(f"<h3>By {group}</h3>")
+            parts.append(_table([group, *head], spi_rows(rows, episodes, group)))
+    parts.append("<h2>Red episodes per drive</h2>")
+    parts.append(f"<figure class='rates'>{_rate_plot(rows, episodes)}</figure>")
+    worst = sorted((e for e in episodes if e["kind"] in ("red", "black")), key=lambda e: (-e["duration"], e["drive"], e["start"]))
+    parts.append(f"<h2>Longest episodes (up to {WORST})</h2>")
+    parts.append(
+        _table(
+            ["drive", "requirement", "kind", "start s", "end s", "duration s", "zone", "classes"],
+            [
+                [
+                    f"<a href='drives/{_e(e['drive'])}/verdicts.jsonl'>{_e(e['drive'])}</a>",
+                    _e(e["requirement"]),
+                    _e(e["kind"]),
+                    f"{e['start']:.3f}",
+                    f"{e['end']:.3f}",
+                    f"{e['duration']:.3f}",
+                    _e(e["zone"] or "-"),
+                    _e(", ".join(e["classes"]) or "-"),
+                ]
+                for e in worst[:WORST]
+            ],
+        )
+    )
+    parts.append("<h2>Drives</h2>")
+    parts.append(
+        _table(
+            ["drive", "status", "vehicle", "date", "km", "weather", "software", "hours", "verdicts", "red", "black", "reason"],
+            [
+                [
+                    f"<a href='drives/{_e(r['drive'])}/summary.json'>{_e(r['drive'])}</a>" if r["status"] != "failed" else _e(r["drive"]),
+                    f"<span class='{'fail' if r['status'] == 'failed' else 'pass'}'>{_e(r['status'])}</span>",
+                    _e(r["vehicle"]),
+                    _e(r["date"]),
+                    _e(r["km"]),
+                    _e(r["weather"]),
+                    _e(r["software"]),
+                    f"{r['hours']:.3f}",
+                    str(r["verdicts"]),
+                    str(r["inconsistent"] + r["violated"]),
+                    str(r["no_data"]),
+                    _e(r["reason"] or ""),
+                ]
+                for r in rows
+            ],
+        )
+    )
+    parts.append(_CHECK.replace("figure.timeline svg", "figure.rates svg").replace("figure.scene svg", "figure.none svg"))
+    parts.append("</body></html>\n")
+    path = out / "report.html"
+    tmp = path.with_name(".report.html.tmp")
+    tmp.write_text("".join(parts), encoding="utf-8")
+    tmp.replace(path)

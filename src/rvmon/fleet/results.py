@@ -1,0 +1,244 @@
+"""A drive's results from its units: the verdict file, its summary, its rows of the Parquet tables.
+
+Runs on a worker once every unit of the drive is done, so that the client only
+handles small per-drive rows. Every file is written under a temporary name and
+renamed when complete.
+
+Tables (schemas in docs/formats.md):
+
+* ``verdicts``: drive, t, t_ns, requirement, verdict, trigger (JSON), trace (the
+  record's compact trace, JSON), zone (the innermost zone of an unmatched
+  object), classes (their classes);
+* ``episodes``: maximal runs of one non-green verdict of a requirement (red:
+  ``inconsistent`` or ``violated``, black: ``no_data``) and the intervals of
+  every mode other than the initial one: drive, requirement, kind, value,
+  start, end, duration, verdicts, zone, classes;
+* ``drives``: one row per drive (see :func:`drive_row`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import msgspec
+
+RED = ("inconsistent", "violated")
+BLACK = ("no_data",)
+_ZONE_RANK = {"clear": 2, "focus": 1}
+_DECODE = msgspec.json.Decoder()
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data)
+    tmp.replace(path)
+
+
+def merge_summaries(metas: list[dict]) -> dict:
+    """The summary of a whole drive from its units' (counts add up; the final mode is the last one known)."""
+    out: dict = {}
+    for meta in metas:
+        part = meta["summary"]
+        for key, value in part.items():
+            if isinstance(value, int) and not isinstance(value, bool):
+                out[key] = out.get(key, 0) + value
+            elif isinstance(value, dict):
+                inner = out.setdefault(key, {})
+                for k, v in value.items():
+                    inner[k] = inner.get(k, 0) + v
+            elif key == "mode":
+                out[key] = value if value is not None else out.get(key)
+            else:
+                out.setdefault(key, value)
+    return out
+
+
+def finish_drive(drive: dict, info: dict, metas: list[dict], cache: str, out: str) -> dict:
+    """Assemble one drive: ``drives/<id>/verdicts.jsonl`` and ``summary.json``, its verdict and episode tables."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    drive_id = drive["id"]
+    failed = next((m["failed"] for m in metas if "failed" in m), None) or info.get("problem")
+    if failed:
+        return drive_row(drive, info, None, None, failed) | {"episodes": []}
+    directory = Path(out) / "drives" / drive_id
+    directory.mkdir(parents=True, exist_ok=True)
+    digest = hashlib.sha256()
+    rows: list[dict] = []
+    tmp = directory / f".verdicts.jsonl.{os.getpid()}.tmp"
+    with open(tmp, "wb") as target:
+        for meta in metas:
+            data = (Path(cache) / meta["part"]).read_bytes()
+            digest.update(data)
+            target.write(data)
+            rows.extend(_verdict_rows(drive_id, data))
+    tmp.replace(directory / "verdicts.jsonl")
+    summary = merge_summaries(metas)
+    _atomic_write(directory / "summary.json", json.dumps(summary, indent=1, sort_keys=True).encode() + b"\n")
+    modes = [change for meta in metas for change in meta.get("modes", [])]
+    first_t = metas[0].get("first_t_ns")
+    last_t = metas[-1].get("last_t_ns")
+    episodes = _episodes(drive_id, rows, modes, last_t)
+    tables = Path(out) / "fleet.parquet"
+    _write_parquet(pa, pq, tables / "verdicts" / f"{drive_id}.parquet", rows, VERDICT_SCHEMA(pa))
+    _write_parquet(pa, pq, tables / "episodes" / f"{drive_id}.parquet", episodes, EPISODE_SCHEMA(pa))
+    row = drive_row(drive, info, summary, digest.hexdigest(), None, first_t, last_t)
+    row["summary_sha256"] = hashlib.sha256((directory / "summary.json").read_bytes()).hexdigest()
+    return row | {"episodes": episodes}
+
+
+def _write_parquet(pa, pq, path: Path, rows: list[dict], schema) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    table = pa.Table.from_pylist(rows, schema=schema)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    pq.write_table(table, tmp)
+    tmp.replace(path)
+
+
+def VERDICT_SCHEMA(pa):  # noqa: N802 - a schema, built where pyarrow is imported
+    return pa.schema(
+        [
+            ("drive", pa.string()),
+            ("t", pa.float64()),
+            ("t_ns", pa.int64()),
+            ("requirement", pa.string()),
+            ("verdict", pa.string()),
+            ("trigger", pa.string()),
+            ("trace", pa.string()),
+            ("zone", pa.string()),
+            ("classes", pa.list_(pa.string())),
+        ]
+    )
+
+
+def EPISODE_SCHEMA(pa):  # noqa: N802
+    return pa.schema(
+        [
+            ("drive", pa.string()),
+            ("requirement", pa.string()),
+            ("kind", pa.string()),
+            ("value", pa.string()),
+            ("start", pa.float64()),
+            ("end", pa.float64()),
+            ("duration", pa.float64()),
+            ("verdicts", pa.int64()),
+            ("zone", pa.string()),
+            ("classes", pa.list_(pa.string())),
+        ]
+    )
+
+
+def _verdict_rows(drive_id: str, data: bytes) -> list[dict]:
+    rows = []
+    for line in data.splitlines():
+        record = _DECODE.decode(line)
+        if record.get("kind") != "verdict":
+            continue
+        trace = record.get("trace") or {}
+        zone, classes = _unmatched(trace)
+        rows.append(
+            {
+                "drive": drive_id,
+                "t": record["t"],
+                "t_ns": round(record["t"] * 1e9),
+                "requirement": record["requirement"],
+                "verdict": record["verdict"],
+                "trigger": msgspec.json.encode(record.get("trigger")).decode(),
+                "trace": msgspec.json.encode(trace).decode(),
+                "zone": zone,
+                "classes": classes,
+            }
+        )
+    return rows
+
+
+def _unmatched(trace: dict) -> tuple[str | None, list[str]]:
+    """The innermost zone and the sorted classes of a trace's unmatched objects."""
+    zone, classes = None, set()
+    for comparison in trace.get("comparisons") or ():
+        for lonely in comparison.get("unmatched") or ():
+            classes.add(lonely.get("class"))
+            if _ZONE_RANK.get(lonely.get("zone"), 0) > _ZONE_RANK.get(zone, 0):
+                zone = lonely.get("zone")
+    return zone, sorted(c for c in classes if c)
+
+
+def _episodes(drive_id: str, rows: list[dict], modes: list[list], last_t_ns: int | None) -> list[dict]:
+    """Red and black runs per requirement, and mode intervals, in time order."""
+    out: list[dict] = []
+    by_requirement: dict[str, list[dict]] = {}
+    for row in rows:
+        by_requirement.setdefault(row["requirement"], []).append(row)
+    end_of_drive = last_t_ns / 1e9 if last_t_ns is not None else None
+    for requirement, verdicts in sorted(by_requirement.items()):
+        current: dict | None = None
+        for row in verdicts:
+            kind = "red" if row["verdict"] in RED else "black" if row["verdict"] in BLACK else None
+            if current is not None and (kind is None or row["verdict"] != current["value"]):
+                current["end"] = row["t"]
+                out.append(_closed(current))
+                current = None
+            if kind is not None and current is None:
+                current = {"drive": drive_id, "requirement": requirement, "kind": kind, "value": row["verdict"], "start": row["t"],
+                           "verdicts": 0, "zone": None, "classes": set()}  # fmt: skip
+            if current is not None:
+                current["verdicts"] += 1
+                current["classes"].update(row["classes"])
+                if _ZONE_RANK.get(row["zone"], 0) > _ZONE_RANK.get(current["zone"], 0):
+                    current["zone"] = row["zone"]
+        if current is not None:
+            current["end"] = max(end_of_drive if end_of_drive is not None else current["start"], current["start"])
+            out.append(_closed(current))
+    for k, (t_ns, _, target) in enumerate(modes):
+        end = modes[k + 1][0] / 1e9 if k + 1 < len(modes) else end_of_drive if end_of_drive is not None else t_ns / 1e9
+        out.append({"drive": drive_id, "requirement": None, "kind": "mode", "value": target, "start": t_ns / 1e9, "end": end,
+                    "duration": round(end - t_ns / 1e9, 9), "verdicts": 0, "zone": None, "classes": []})  # fmt: skip
+    out.sort(key=lambda e: (e["start"], e["kind"], e["requirement"] or ""))
+    return out
+
+
+def _closed(episode: dict) -> dict:
+    episode["duration"] = round(episode["end"] - episode["start"], 9)
+    episode["classes"] = sorted(c for c in episode["classes"] if c)
+    return episode
+
+
+def drive_row(
+    drive: dict,
+    info: dict,
+    summary: dict | None,
+    result_sha256: str | None,
+    problem: str | None,
+    first_t_ns: int | None = None,
+    last_t_ns: int | None = None,
+) -> dict:
+    """One row of the drives table: metadata, hours, km, counts, rates and hashes."""
+    verdicts = (summary or {}).get("verdicts", {})
+    hours = (last_t_ns - first_t_ns) / 3.6e12 if first_t_ns is not None and last_t_ns is not None else 0.0
+    red = verdicts.get("inconsistent", 0) + verdicts.get("violated", 0)
+    status = "failed" if problem else ("rejections" if (summary or {}).get("rejected") else "ok")
+    return {
+        "drive": drive["id"],
+        "path": str(drive["path"]),
+        **{key: drive.get(key) for key in ("vehicle", "date", "km", "weather", "software")},
+        "status": status,
+        "reason": problem,
+        "hours": hours,
+        "lines": (summary or {}).get("lines", 0),
+        "rejected": (summary or {}).get("rejected", 0),
+        "verdicts": verdicts.get("total", 0),
+        "consistent": verdicts.get("consistent", 0),
+        "inconsistent": verdicts.get("inconsistent", 0),
+        "no_data": verdicts.get("no_data", 0),
+        "satisfied": verdicts.get("satisfied", 0),
+        "violated": verdicts.get("violated", 0),
+        "red_per_hour": red / hours if hours > 0 else None,
+        "mode_changes": (summary or {}).get("mode_changes", 0),
+        "input_sha256": info.get("sha256"),
+        "result_sha256": result_sha256,
+    }

@@ -1,0 +1,357 @@
+"""Work units of a fleet run and what a worker does with one.
+
+A unit is a whole drive, or a time chunk of a long JSON Lines drive. A chunk
+owns the lines from one byte offset to the next. Before its first own line the
+worker replays the preceding input of the warm-up horizon
+(:mod:`rvmon.fleet.horizon`) without writing anything, so that the monitor
+holds the state a run over the whole drive would hold there. The worker
+reports the monitor's state key (:meth:`rvmon.monitor.engine.Monitor.state_key`)
+after the warm-up and after its last own line: where a chunk's start key
+differs from the end key of the chunk before it, the warm-up was not enough
+and the client re-runs the rest of that drive from its first line. The
+verdicts are therefore byte-identical to ``rvmon run`` on the whole drive,
+for any spec.
+
+Recordings (rosbag2, MCAP) are one unit each: their message index and reorder
+window run from the first message.
+
+Workers write only their own files, under a name derived from the unit's
+content (spec, binding, input hash, byte range, options, rvmon version):
+a temporary file renamed when complete, the metadata last. A unit whose
+metadata exists is done: an interrupted or extended run computes only what is
+missing.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import msgspec
+
+#: Bytes read per step when hashing, counting lines or scanning back for the warm-up.
+BLOCK = 4 * 1024 * 1024
+
+
+@dataclass(frozen=True)
+class DriveInfo:
+    """What the index pass learned about a drive (on a worker, reading it once)."""
+
+    id: str
+    path: str
+    kind: str  # "jsonl" | "recording" | "missing"
+    sha256: str | None
+    size: int
+    boundaries: tuple[tuple[int, int], ...] = ()  # (byte offset, line number) of each chunk start after the first
+    first_t: float | None = None
+    last_t: float | None = None
+    problem: str | None = None
+
+
+@dataclass(frozen=True)
+class Unit:
+    drive: str
+    path: str
+    kind: str
+    index: int  # chunk number within the drive, from 0
+    count: int  # chunks of the drive
+    start: int  # byte offset of the first own line
+    end: int | None  # byte offset after the last own line (None: the end of the file)
+    first_line: int
+    warmup_ns: int
+    input_sha256: str
+    from_start: bool = False  # replay the warm-up from the file's first line (exact by construction)
+
+    def key(self, context: str) -> str:
+        """The content address of this unit's result under a run context (spec, binding, options, version)."""
+        return hashlib.sha256(json.dumps([context, asdict(self)], sort_keys=True).encode()).hexdigest()
+
+
+class _Stamp(msgspec.Struct):
+    t: float | None = None
+    t_ns: int | None = None
+
+
+_STAMP = msgspec.json.Decoder(_Stamp)
+
+
+def stamp_of(line: bytes) -> float | None:
+    """The stamp of an input line in seconds (for placing chunks and warm-ups only), or None."""
+    try:
+        stamp = _STAMP.decode(line)
+    except (msgspec.DecodeError, msgspec.ValidationError):
+        return None
+    if stamp.t_ns is not None:
+        return stamp.t_ns / 1e9
+    return stamp.t if isinstance(stamp.t, float | int) else None
+
+
+def _is_recording(path: Path) -> bool:
+    return (path.is_dir() and (path / "metadata.yaml").is_file()) or path.suffix in (".mcap", ".db3")
+
+
+def hash_path(path: Path) -> tuple[str, int]:
+    """SHA-256 and size of a file, or of a rosbag2 directory's files (names and bytes, sorted)."""
+    digest, size = hashlib.sha256(), 0
+    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
+    for file in files:
+        if path.is_dir():
+            digest.update(str(file.relative_to(path)).encode() + b"\0")
+        with open(file, "rb") as handle:
+            while block := handle.read(BLOCK):
+                digest.update(block)
+                size += len(block)
+    return digest.hexdigest(), size
+
+
+def index_drive(drive_id: str, path: str, chunk_s: float | None) -> DriveInfo:
+    """Hash a drive and, for a JSON Lines drive longer than ``chunk_s``, place its chunk boundaries.
+
+    Boundaries fall at line starts, about ``chunk_s`` of input apart (by bytes,
+    at the drive's average rate); one pass over the file counts the lines.
+    """
+    p = Path(path)
+    if not p.exists():
+        return DriveInfo(drive_id, path, "missing", None, 0, problem=f"cannot read the drive: {path}: no such file or directory")
+    try:
+        if _is_recording(p):
+            sha, size = hash_path(p)
+            return DriveInfo(drive_id, path, "recording", sha, size)
+        return _index_jsonl(drive_id, p, chunk_s)
+    except OSError as error:
+        return DriveInfo(drive_id, path, "missing", None, 0, problem=f"cannot read the drive: {path}: {error.strerror}")
+
+
+def _index_jsonl(drive_id: str, path: Path, chunk_s: float | None) -> DriveInfo:
+    size = path.stat().st_size
+    first_t, last_t = _first_stamp(path), _last_stamp(path, size)
+    targets: list[int] = []
+    if chunk_s and first_t is not None and last_t is not None and last_t - first_t > chunk_s:
+        pieces = int((last_t - first_t) // chunk_s) + 1
+        targets = [round(size * k / pieces) for k in range(1, pieces)]
+    digest, lines, pos = hashlib.sha256(), 0, 0
+    boundaries: list[tuple[int, int]] = []
+    pending = list(targets)
+    carry_start: int | None = None  # a target inside a line: the boundary is the next line start
+    with open(path, "rb") as handle:
+        while block := handle.read(BLOCK):
+            digest.update(block)
+            end = pos + len(block)
+            start = 0
+            while True:
+                nl = block.find(b"\n", start)
+                if nl < 0:
+                    break
+                lines += 1
+                line_start = pos + nl + 1
+                while pending and pending[0] < line_start:
+                    pending.pop(0)
+                    carry_start = line_start
+                if carry_start is not None:
+                    if line_start < size and (not boundaries or boundaries[-1][0] != line_start):
+                        boundaries.append((line_start, lines + 1))
+                    carry_start = None
+                start = nl + 1
+            pos = end
+    return DriveInfo(drive_id, str(path), "jsonl", digest.hexdigest(), size, tuple(boundaries), first_t, last_t)
+
+
+def _first_stamp(path: Path) -> float | None:
+    with open(path, "rb") as handle:
+        for _ in range(1000):
+            line = handle.readline(1 << 20)
+            if not line:
+                return None
+            if (t := stamp_of(line)) is not None:
+                return t
+    return None
+
+
+def _last_stamp(path: Path, size: int) -> float | None:
+    with open(path, "rb") as handle:
+        handle.seek(max(0, size - (1 << 20)))
+        for line in reversed(handle.read().splitlines()):
+            if (t := stamp_of(line)) is not None:
+                return t
+    return None
+
+
+def plan_units(info: DriveInfo, warmup: int) -> list[Unit]:
+    """The units of one indexed drive, in order."""
+    if info.kind == "recording" or not info.boundaries:
+        return [Unit(info.id, info.path, info.kind, 0, 1, 0, None, 1, warmup, info.sha256 or "")]
+    starts = [(0, 1), *info.boundaries]
+    ends = [offset for offset, _ in info.boundaries] + [None]
+    count = len(starts)
+    return [
+        Unit(info.id, info.path, "jsonl", k, count, offset, end, line, warmup, info.sha256 or "")
+        for k, ((offset, line), end) in enumerate(zip(starts, ends, strict=True))
+    ]
+
+
+# ---- on a worker -------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RunContext:
+    """What every unit of one fleet run shares (sent to workers once per unit; small)."""
+
+    spec_text: str
+    spec_path: str
+    binding_text: str | None
+    binding_path: str | None
+    engine: str
+    trace: str
+    version: str
+
+    def digest(self) -> str:
+        return hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()
+
+
+@functools.lru_cache(maxsize=8)
+def _spec(text: str, path: str):
+    from rvmon.dsl.loader import parse_spec
+
+    return parse_spec(text, path)
+
+
+class _Range:
+    """A binary file between two offsets, with ``readline`` as :func:`rvmon.io.jsonl.bounded_lines` uses it."""
+
+    def __init__(self, handle, start: int, end: int | None):
+        handle.seek(start)
+        self._handle, self._left = handle, (end - start) if end is not None else None
+
+    def readline(self, limit: int = -1) -> bytes:
+        if self._left is not None:
+            if self._left <= 0:
+                return b""
+            limit = self._left if limit < 0 else min(limit, self._left)
+        line = self._handle.readline(limit)
+        if self._left is not None:
+            self._left -= len(line)
+        return line
+
+
+def _warmup_start(handle, start: int, first_line: int, horizon_ns: int) -> tuple[int, int]:
+    """(byte offset, line number) from which the warm-up replays: walking back from ``start`` line by
+    line, just after the first line stamped more than the horizon before the first stamped line at or
+    after ``start`` (unstamped lines are passed over). ``start`` is a line start."""
+    handle.seek(start)
+    t_start = None
+    for _ in range(10_000):
+        line = handle.readline(1 << 20)
+        if not line:
+            break
+        if (t_start := stamp_of(line)) is not None:
+            break
+    if t_start is None:
+        return 0, 1
+    limit = t_start - horizon_ns / 1e9
+    region_start, data, line_no = start, b"", first_line
+    while region_start > 0:
+        new_start = max(0, region_start - BLOCK)
+        handle.seek(new_start)
+        data = handle.read(region_start - new_start) + data
+        region_start = new_start
+        end = len(data)  # data[end - 1] is the newline ending the line just before the part already checked
+        while end > 0:
+            newline = data.rfind(b"\n", 0, end - 1)
+            if newline < 0 and region_start > 0:
+                break  # the line begins before what was read: read further back
+            begin = newline + 1
+            t = stamp_of(data[begin : end - 1])
+            if t is not None and t < limit:
+                return region_start + end, line_no
+            line_no, end = line_no - 1, begin
+        data = data[:end]
+    return 0, 1
+
+
+def run_unit(unit: Unit, context: RunContext, cache: str) -> dict:
+    """Evaluate one unit; write ``<key>.jsonl`` (its records) and then ``<key>.json`` (its metadata) under ``cache``."""
+    key = unit.key(context.digest())
+    meta_path, part_path = Path(cache) / f"{key}.json", Path(cache) / f"{key}.jsonl"
+    if meta_path.is_file():
+        meta = json.loads(meta_path.read_text())
+        meta["cached"] = True
+        return meta
+    try:
+        meta = _evaluate(unit, context, part_path)
+    except Exception as error:  # a drive that cannot be read: recorded with the reason, never half a result
+        meta = {"failed": f"{type(error).__name__}: {error}"}
+    meta |= {"key": key, "drive": unit.drive, "index": unit.index, "cached": False}
+    tmp = meta_path.with_suffix(f".json.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(meta, sort_keys=True))
+    tmp.replace(meta_path)
+    return meta
+
+
+def _evaluate(unit: Unit, context: RunContext, part_path: Path) -> dict:
+    from rvmon.diagnostics import SpecError
+    from rvmon.io.jsonl import bounded_lines, parse_lines, write_records
+    from rvmon.io.replay import Summary, replay
+    from rvmon.monitor.engine import compile_spec
+    from rvmon.monitor.records import ModeChange
+
+    spec = _spec(context.spec_text, context.spec_path)
+    monitor = compile_spec(spec, context.trace)
+    summary = Summary()
+    modes: list[list] = []
+    start_key = None
+    tmp = part_path.with_suffix(f".jsonl.{os.getpid()}.tmp")
+    digest = hashlib.sha256()
+
+    def kept(records):
+        for record in records:
+            if isinstance(record, ModeChange):
+                modes.append([record.t_ns, record.source, record.target])
+            yield record
+
+    with open(tmp, "wb") as out:
+
+        class _Hashing:
+            def write(self, data: bytes) -> int:
+                digest.update(data)
+                return out.write(data)
+
+        if unit.kind == "recording":
+            from rvmon.io.ros import RecordingDamaged
+            from rvmon.io.ros.binding import parse_binding
+            from rvmon.io.ros.drive import open_drive
+
+            if context.binding_text is None:
+                raise ValueError("a recording needs a binding: --binding, or <spec>.binding.yaml beside the spec")
+            try:
+                drive = open_drive(unit.path, spec, parse_binding(context.binding_text, context.binding_path or "<binding>"))
+            except (RecordingDamaged, SpecError) as error:
+                raise ValueError(str(error).splitlines()[0]) from None
+            summary.unit = "messages"
+            write_records(kept(replay(monitor, drive.items(), summary, engine=context.engine)), _Hashing())
+        else:
+            with open(unit.path, "rb") as handle:
+                if unit.index > 0:
+                    offset, line = (0, 1) if unit.from_start else _warmup_start(handle, unit.start, unit.first_line, unit.warmup_ns)
+                    warm = parse_lines(bounded_lines(_Range(handle, offset, unit.start)), first_line=line)
+                    for _ in replay(monitor, warm, Summary(), engine=context.engine):
+                        pass
+                    start_key = monitor.state_key()
+                clock_start = monitor._last_t_ns
+                own = parse_lines(bounded_lines(_Range(handle, unit.start, unit.end)), first_line=unit.first_line)
+                write_records(kept(replay(monitor, own, summary, engine=context.engine)), _Hashing())
+    tmp.replace(part_path)
+    return {
+        "summary": summary.to_dict() | {"unit": summary.unit},
+        "start_key": start_key,
+        "end_key": monitor.state_key() if unit.kind == "jsonl" else None,
+        "first_t_ns": monitor._first_t_ns if unit.index == 0 else (clock_start if unit.kind == "jsonl" else None),
+        "last_t_ns": monitor._last_t_ns,
+        "records_sha256": digest.hexdigest(),
+        "part": part_path.name,
+        "modes": modes,
+        "final_mode": monitor.mode,
+    }
