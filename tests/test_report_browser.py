@@ -80,3 +80,31 @@ def test_the_fleet_report_renders_in_a_browser(tmp_path):
     drawn, figures, rates = map(int, match.groups())
     assert drawn == figures == rates == 1
     assert "moving_vehicle" in dom.stdout and "red / h" in dom.stdout
+
+
+def test_the_calibration_report_renders_in_a_browser(tmp_path):
+    from .calibration_drives import noisy_drive
+    from .test_cli import rvmon_cli
+
+    drive = noisy_drive(tmp_path / "nominal.jsonl", 40.0, seed=0)
+    faulty = tmp_path / "faulty.jsonl"
+    assert rvmon_cli("inject", str(drive), "--fault", "shift=0.5", "--fault", "dropped", "--count", "2", "-o", str(faulty)).returncode == 0
+    out = tmp_path / "cal"
+    args = [
+        "calibrate",
+        str(SPECS / "model_car.rv"),
+        str(drive),
+        "-o",
+        str(out),
+        "--quantile",
+        "0.99",
+        "--faults",
+        str(tmp_path / "faulty.faults.json"),
+    ]
+    result = rvmon_cli(*args)
+    assert result.returncode == 0, result.stderr
+    dom = _chromium(tmp_path, "--virtual-time-budget=5000", "--dump-dom", (out / "report.html").resolve().as_uri())
+    match = re.search(r'data-rendered="(\d+)/(\d+) timeline:(\d+) scene:(\d+)"', dom.stdout)
+    assert match, "the page's load-time check did not run"
+    drawn, figures, distributions, sensitivity = map(int, match.groups())
+    assert drawn == figures == 4 + 1 + 4 and distributions == 4 and sensitivity == 1  # 4 ECDF pairs, 1 sensitivity, 4 ROC

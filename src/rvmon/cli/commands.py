@@ -174,6 +174,10 @@ def _parser() -> argparse.ArgumentParser:
 
     add_fleet_command(command, spec_argument, binding_argument)
 
+    from rvmon.cli.calibrate import add_commands as add_calibration_commands
+
+    add_calibration_commands(command, spec_argument)
+
     selftest = command("selftest", "run the built-in known-answer suite against this build (tool qualification)")
     selftest.add_argument("-o", "--output", type=Path, metavar="DIR", help="write qualification.json and qualification.md here")
 
@@ -494,6 +498,18 @@ def _fleet(args) -> int:
     return run_fleet_command(args)
 
 
+def _calibrate(args) -> int:
+    from rvmon.cli.calibrate import run_calibrate
+
+    return run_calibrate(args)
+
+
+def _inject(args) -> int:
+    from rvmon.cli.calibrate import run_inject
+
+    return run_inject(args)
+
+
 def _selftest(args) -> int:
     from rvmon.evidence.selftest import render, run_selftest, write_report
 
@@ -538,6 +554,8 @@ def main(argv: list[str] | None = None) -> int:
             "evidence": _evidence,
             "verify": _verify,
             "fleet": _fleet,
+            "calibrate": _calibrate,
+            "inject": _inject,
             "selftest": _selftest,
             "compile": _compile,
             "demo": _demo,

@@ -178,11 +178,13 @@ class Spec(_Node):
         return next(s for s in self.sources if s.name == name)
 
     def hazard(self, hazard_id: str) -> Hazard:
-        index = self.__dict__.get("_hazard_index")
-        if index is None:  # built once: specs with thousands of hazards stay linear
-            index = {h.id: h for h in self.hazards}
-            object.__setattr__(self, "_hazard_index", index)
-        return index[hazard_id]
+        cached = self.__dict__.get("_hazard_index")
+        # Built once (specs with thousands of hazards stay linear), for these hazards: a copy made with
+        # model_copy(update={"hazards": ...}) carries the old index along and must not use it.
+        if cached is None or cached[0] is not self.hazards:
+            cached = (self.hazards, {h.id: h for h in self.hazards})
+            object.__setattr__(self, "_hazard_index", cached)
+        return cached[1][hazard_id]
 
     @property
     def ego(self) -> Source:

@@ -95,6 +95,10 @@ class Monitor:
             raise ValueError(f"trace must be one of {', '.join(tr.TRACE_LEVELS)}, not {trace!r}")
         spec = plan.spec
         self.full_traces = trace == "full"
+        #: Called with every checked comparison's inputs and results (requirement id, t_ns, ego event, ROI,
+        #: rule, the compared lists, [(consistent, Comparison)]): for tools that study the matching
+        #: (rvmon.calibration). It only reads; the records do not change.
+        self.observer = None
         self.plan = plan
         self.spec = spec
         self.requirements = plan.requirements
@@ -436,6 +440,8 @@ class Monitor:
         pairs_of_lists = [tuple(lists)] if len(lists) == 2 else list(combinations(lists, 2))
         key = (ego.event.speed, ego.event.steering_angle)
         results = [self._compare(rule, a, b, roi, key, full) for a, b in pairs_of_lists]
+        if self.observer is not None:
+            self.observer(req.id, t_ns, ego.event, roi, rule, pairs_of_lists, results)
         consistent = all(ok for ok, _ in results)
         comparisons = [comparison for _, comparison in results]
         if not consistent and not full:  # a red verdict carries every pair's differences, in each comparison

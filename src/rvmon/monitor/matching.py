@@ -138,6 +138,15 @@ def iou(p, q) -> float:
     return inter / (p.width * p.height + q.width * q.height - inter)
 
 
+def compatible_graph(rule: MatchRule, a: Side, b: Side) -> tuple[list[int], list[int], Pairs]:
+    """The inside objects of both sides and every compatible pair with its differences: what
+    :func:`compare` decides on (for tools that study the matching, e.g. rvmon.calibration)."""
+    inside_a, inside_b = a.inside(), b.inside()
+    if not inside_a and not inside_b:
+        return inside_a, inside_b, Pairs([], [], [])
+    return inside_a, inside_b, _compatible_pairs(rule, a, b, inside_a, inside_b, outside_rows(a, inside_b))
+
+
 def outside_rows(a: Side, inside_b: list[int]) -> list[int]:
     """The kept objects of ``a`` outside the ROI that can matter: partners of inside objects of b."""
     return [i for i in a.kept.index if not a.zones[i]] if inside_b else []

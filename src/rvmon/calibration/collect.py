@@ -1,0 +1,160 @@
+"""One gated run over a drive: the attribute differences of associated objects, and each evaluation's
+compatible graph, from which the verdict at any tighter limits follows exactly.
+
+The drive runs through the spec's own monitor (staleness, ROI, time alignment,
+cameras, the class rule and confidence floor unchanged) with every distance
+limit widened by the gate factor. Each comparison's optimal matching under the
+gate gives the samples: per matched pair with an end inside the ROI, its four
+differences, the class, the zone, the ego speed and the range. Each
+evaluation also keeps its compatible graph under the gate. At limits ``L``
+within the gate a comparison is consistent exactly when a matching of the
+pairs within ``L`` covers every inside object (docs/semantics.md); where the
+graph is a set of disjoint pairs (each object one candidate, the usual case)
+that is ``max over the pairs of each difference <= L``, kept as one vector per
+evaluation, and the other graphs are kept whole and decided by an assignment.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rvmon.dsl import ir
+from rvmon.monitor.matching import Side, compatible_graph
+from rvmon.monitor.objects import DISTANCE
+
+ATTRIBUTES = ir.ATTRIBUTES
+INF = math.inf
+
+
+def gated_spec(spec: ir.Spec, gate: float) -> ir.Spec:
+    """The spec with every threshold's limit multiplied by ``gate`` (unbounded attributes stay unbounded)."""
+    hazards = tuple(
+        h.model_copy(update={"thresholds": tuple(t.model_copy(update={"limit": t.limit * gate}) for t in h.thresholds)})
+        for h in spec.hazards
+    )
+    return spec.model_copy(update={"hazards": hazards})
+
+
+@dataclass
+class Graph:
+    """An evaluation's compatible graph that is not a set of disjoint pairs: decided exactly at each limit."""
+
+    inside_a: list[int]
+    inside_b: list[int]
+    rows: list[int]
+    cols: list[int]
+    diffs: np.ndarray  # (pairs, 4)
+
+
+@dataclass
+class DriveData:
+    """Everything calibration needs from one drive, independent of the limits being tried."""
+
+    drive: str
+    hours: float
+    km: float | None
+    requirements: list[str] = field(default_factory=list)
+    # one entry per consistency verdict, in time order
+    t_ns: list[int] = field(default_factory=list)
+    requirement: list[int] = field(default_factory=list)
+    evaluable: list[bool] = field(default_factory=list)  # False: no_data whatever the limits
+    need: list[tuple] = field(default_factory=list)  # per evaluation: the 4-vector a disjoint-pair graph needs (inf: red always)
+    graphs: dict[int, list[Graph]] = field(default_factory=dict)  # evaluation index -> its other graphs
+    # samples: one row per matched pair with an end inside the ROI
+    samples: list[tuple] = field(default_factory=list)  # (distance, position, width, height, class, zone, speed, range)
+    lonely: int = 0  # inside objects without any partner within the gate
+    inside: list[frozenset] | None = None  # per verdict, the (source, id) inside the ROI (kept when asked)
+
+
+_ZONE = {1: "clear", 2: "focus"}
+
+
+class Collector:
+    """The monitor's observer during a gated run (rvmon.monitor.engine.Monitor.observer)."""
+
+    def __init__(self, data: DriveData, requirements: list[str]):
+        self.data = data
+        self._index = {r: k for k, r in enumerate(requirements)}
+        self._pending: tuple | None = None
+
+    def __call__(self, requirement, t_ns, ego, roi, rule, pairs_of_lists, results) -> None:
+        need = [0.0, 0.0, 0.0, 0.0]
+        graphs: list[Graph] = []
+        seen: set = set()
+        for (a, b), (_, comparison) in zip(pairs_of_lists, results, strict=True):
+            side_a = Side(a, a.kept(rule.confidence_floor), a.zones(roi))
+            side_b = Side(b, b.kept(rule.confidence_floor), b.zones(roi))
+            inside_a, inside_b, pairs = compatible_graph(rule, side_a, side_b)
+            if self.data.inside is not None:
+                seen.update((a.source, a.ids[i]) for i in inside_a)
+                seen.update((b.source, b.ids[j]) for j in inside_b)
+            rows = list(pairs.rows.tolist() if pairs.vectorised else pairs.rows)
+            cols = list(pairs.cols.tolist() if pairs.vectorised else pairs.cols)
+            diffs = np.asarray(pairs.diffs, dtype=np.float64).reshape(-1, 4)
+            if _disjoint(rows, cols):
+                covered = set(rows) >= set(inside_a) and set(cols) >= set(inside_b)
+                if not covered:
+                    need = [INF] * 4
+                elif len(rows):
+                    need = np.maximum(need, diffs.max(axis=0)).tolist()
+            else:
+                graphs.append(Graph(inside_a, inside_b, rows, cols, diffs))
+            self._samples(a, b, side_a, side_b, comparison, ego.speed)
+            self.data.lonely += len(comparison.unmatched)
+        self._pending = (self._index[requirement], t_ns, tuple(need), graphs, frozenset(seen))
+
+    def _samples(self, a, b, side_a, side_b, comparison, speed: float) -> None:
+        index_a = {name: k for k, name in enumerate(a.ids)}
+        index_b = {name: k for k, name in enumerate(b.ids)}
+        classes = a.classes
+        for pair in comparison.pairs:
+            if pair.difference is None:
+                continue
+            i, j = index_a[pair.ids[0]], index_b[pair.ids[1]]
+            zone = _ZONE.get(side_a.zones[i]) or _ZONE.get(side_b.zones[j]) or "outside"
+            d = pair.difference
+            self.data.samples.append((d.distance, d.position, d.width, d.height, classes[i], zone, speed, a.rows[i][DISTANCE]))
+
+    def verdict(self, verdict) -> None:
+        """After each consistency verdict: record its evaluation (the observer saw it, unless it is no_data)."""
+        data = self.data
+        pending, self._pending = self._pending, None
+        data.t_ns.append(verdict.t_ns)
+        data.requirement.append(self._index[verdict.requirement])
+        if data.inside is not None:
+            data.inside.append(pending[4] if pending is not None else frozenset())
+        if pending is None or verdict.verdict.value == "no_data":
+            data.evaluable.append(False)
+            data.need.append((INF,) * 4)
+            return
+        data.evaluable.append(True)
+        data.need.append(pending[2])
+        if pending[3]:
+            data.graphs[len(data.t_ns) - 1] = pending[3]
+
+
+def _disjoint(rows: list[int], cols: list[int]) -> bool:
+    return len(set(rows)) == len(rows) and len(set(cols)) == len(cols)
+
+
+def collect(spec: ir.Spec, drive_id: str, events, gate: float, km: float | None = None, track_inside: bool = False) -> DriveData:
+    """Run one drive (located input items) through the gated spec's monitor and keep what calibration needs."""
+    from rvmon.io.replay import Summary, replay
+    from rvmon.monitor.engine import compile_spec
+    from rvmon.monitor.records import Verdict
+
+    monitor = compile_spec(gated_spec(spec, gate), "full")
+    requirements = [r.id for r in monitor.requirements]
+    data = DriveData(drive_id, 0.0, km, requirements, inside=[] if track_inside else None)
+    collector = Collector(data, requirements)
+    monitor.observer = collector
+    consistency = set(requirements)
+    for record in replay(monitor, events, Summary()):
+        if isinstance(record, Verdict) and record.requirement in consistency:
+            collector.verdict(record)
+    first, last = monitor._first_t_ns, monitor._last_t_ns
+    data.hours = (last - first) / 3.6e12 if first is not None and last is not None else 0.0
+    return data

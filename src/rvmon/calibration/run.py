@@ -1,0 +1,208 @@
+"""``rvmon calibrate``: from nominal drives to proposed limits, their false-alarm rates and what they detect."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import random
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from rvmon.calibration import rates as rates_module
+from rvmon.calibration.collect import ATTRIBUTES, DriveData, collect
+from rvmon.calibration.propose import Options, statistics
+from rvmon.dsl import ir
+
+SCALES = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0)
+
+
+@dataclass
+class Calibration:
+    record: dict
+    spec: ir.Spec
+    nominal: list[DriveData] = field(default_factory=list)
+    held_out: list[DriveData] = field(default_factory=list)
+    samples: list[tuple] = field(default_factory=list)
+
+
+def _sha(path: Path) -> str:
+    from rvmon.fleet.units import hash_path
+
+    return hash_path(path)[0]
+
+
+def _read(path: Path):
+    from rvmon.io.jsonl import read_events
+
+    return read_events(path)
+
+
+def split(drives: list[Path], fraction: float, seed: int) -> tuple[list[Path], list[Path]]:
+    """(calibration drives, held-out drives): a seeded split by drive; never a drive in both."""
+    if fraction <= 0 or len(drives) < 2:
+        return list(drives), []
+    order = sorted(drives)
+    random.Random(seed).shuffle(order)
+    held = max(1, min(len(order) - 1, round(fraction * len(order))))
+    return sorted(order[held:]), sorted(order[:held])
+
+
+def current_limits(spec: ir.Spec) -> np.ndarray:
+    """(requirements, 4): each consistency requirement's binding limits (inf where unbounded)."""
+    from rvmon.monitor.plan import compile_plan
+
+    return np.asarray([list(r.rule.limits) for r in compile_plan(spec).requirements], dtype=np.float64)
+
+
+def calibrate(
+    spec: ir.Spec,
+    spec_text: str,
+    drives: list[Path],
+    options: Options,
+    validate: float = 0.0,
+    seed: int = 0,
+    faults: list[Path] = (),
+    latency: float = 0.2,
+    km: dict[str, float] | None = None,
+) -> Calibration:
+    chosen, held = split(drives, validate, seed)
+    km = km or {}
+    nominal = [collect(spec, p.stem, _read(p), options.gate, km.get(p.stem)) for p in chosen]
+    held_out = [collect(spec, p.stem, _read(p), options.gate, km.get(p.stem)) for p in held]
+    samples = [s for d in nominal for s in d.samples]
+    stats = statistics(samples, options)
+    current = current_limits(spec)
+    proposals = {a: stats[a]["proposal"] for a in ATTRIBUTES}
+    proposed = current.copy()
+    for k, attribute in enumerate(ATTRIBUTES):
+        if proposals[attribute] is not None:
+            proposed[:, k] = proposals[attribute]
+    gate_limits = current * options.gate
+    record = {
+        "kind": "rvmon calibration",
+        "spec": {"path": str(spec.path), "sha256": hashlib.sha256(spec_text.encode()).hexdigest()},
+        "options": {
+            "quantile": options.quantile,
+            "margin": options.margin,
+            "resolution_m": options.resolution,
+            "gate": options.gate,
+            "validate": validate,
+            "seed": seed,
+            "latency_s": latency,
+        },
+        "drives": {
+            "calibration": [{"drive": p.stem, "path": str(p), "sha256": _sha(p)} for p in chosen],
+            "held_out": [{"drive": p.stem, "path": str(p), "sha256": _sha(p)} for p in held],
+        },
+        "samples": len(samples),
+        "lonely_within_gate": sum(d.lonely for d in nominal),
+        "current_limits": _limits_record(spec, current),
+        "statistics": stats,
+        "proposals": proposals,
+        "rates": {
+            "current": rates_module.rates(nominal, current).to_dict(),
+            "proposed": rates_module.rates(nominal, proposed).to_dict(),
+        },
+        "sensitivity": _sensitivity(nominal, proposed, gate_limits),
+    }
+    if held_out:
+        record["rates"]["held_out_current"] = rates_module.rates(held_out, current).to_dict()
+        record["rates"]["held_out_proposed"] = rates_module.rates(held_out, proposed).to_dict()
+    if faults:
+        record["faults"] = _detection(spec, faults, options, proposed, nominal, latency)
+    record["id"] = "cal-" + hashlib.sha256(json.dumps(record, sort_keys=True, default=str).encode()).hexdigest()[:12]
+    return Calibration(record, spec, nominal, held_out, samples)
+
+
+def _limits_record(spec: ir.Spec, limits: np.ndarray) -> dict:
+    from rvmon.monitor.plan import compile_plan
+
+    out = {}
+    for row, requirement in zip(limits, compile_plan(spec).requirements, strict=True):
+        out[requirement.id] = {
+            a: {"limit_m": None if not np.isfinite(v) else float(v), "spec_line": line}
+            for a, v, line in zip(ATTRIBUTES, row.tolist(), requirement.rule.limit_lines, strict=True)
+        }
+    return out
+
+
+def _sensitivity(nominal: list[DriveData], proposed: np.ndarray, gate_limits: np.ndarray) -> dict:
+    """Per attribute: red episodes per hour as its limit runs over SCALES x the proposal (the others at the proposal)."""
+    out = {}
+    for k, attribute in enumerate(ATTRIBUTES):
+        rows = []
+        for scale in SCALES:
+            limits = proposed.copy()
+            limits[:, k] = proposed[:, k] * scale
+            if not np.all(np.isfinite(limits[:, k])):
+                continue
+            result = rates_module.rates(nominal, limits)
+            beyond = bool(np.any(limits[:, k] > gate_limits[:, k] + 1e-12))
+            rows.append({"scale": scale, "limit_m": round(float(limits[0, k]), 6), "beyond_gate": beyond} | result.to_dict())
+        out[attribute] = rows
+    return out
+
+
+def _detection(spec: ir.Spec, label_files: list[Path], options: Options, proposed: np.ndarray, nominal, latency: float) -> dict:
+    """Per fault kind and magnitude: detected (red or black within ``latency`` of its start) among the faults whose
+    object was inside the ROI, at the proposal and along each attribute's sensitivity scales (the ROC points)."""
+    cases = []  # (kind, magnitude, faulty DriveData, start_ns, end_ns)
+    outside = 0
+    for path in label_files:
+        labels = json.loads(path.read_text(encoding="utf-8"))
+        nominal_run = collect(spec, "nominal", _read(Path(labels["drive"])), options.gate, track_inside=True)
+        faulty = collect(spec, "faulty", _read(Path(labels["faulty"])), options.gate)
+        t = np.asarray(nominal_run.t_ns)
+        for fault in labels["faults"]:
+            start, end = round(fault["start"] * 1e9), round(fault["start"] * 1e9 + latency * 1e9)
+            window = np.flatnonzero((t >= start) & (t < round(fault["end"] * 1e9)))
+            inside = any(
+                (fault["source"], fault["object"]) in nominal_run.inside[i] if fault["object"] else bool(nominal_run.inside[i])
+                for i in window
+            )
+            if not inside:
+                outside += 1
+                continue
+            cases.append((fault["kind"], fault["magnitude"], faulty, start, end))
+
+    def detected_at(limits) -> dict[tuple, list[bool]]:
+        out: dict[tuple, list[bool]] = {}
+        masks = {}
+        for kind, magnitude, faulty, start, end in cases:
+            if id(faulty) not in masks:
+                masks[id(faulty)] = (rates_module.red_mask(faulty, limits), np.asarray(faulty.evaluable), np.asarray(faulty.t_ns))
+            red, evaluable, t = masks[id(faulty)]
+            hit = (t >= start) & (t <= end)
+            out.setdefault((kind, magnitude), []).append(bool(np.any(red[hit] | ~evaluable[hit])))
+        return out
+
+    at_proposal = detected_at(proposed)
+    record = {
+        "latency_s": latency,
+        "outside_roi": outside,
+        "at_proposal": [
+            {"kind": k, "magnitude": m, "faults": len(v), "detected": sum(v), "rate": round(sum(v) / len(v), 6)}
+            for (k, m), v in sorted(at_proposal.items(), key=lambda item: (item[0][0], item[0][1] or 0))
+        ],
+        "roc": {},
+    }
+    for k, attribute in enumerate(ATTRIBUTES):
+        points = []
+        for scale in SCALES:
+            limits = proposed.copy()
+            limits[:, k] = proposed[:, k] * scale
+            if not np.all(np.isfinite(limits[:, k])):
+                continue
+            found = detected_at(limits)
+            false_alarms = rates_module.rates(nominal, limits).per_hour
+            points.append(
+                {"scale": scale, "limit_m": round(float(limits[0, k]), 6), "false_alarms_per_hour": false_alarms}
+                | {
+                    f"{kind}={m:g}" if m else kind: round(sum(v) / len(v), 6)
+                    for (kind, m), v in sorted(found.items(), key=lambda i: (i[0][0], i[0][1] or 0))
+                }
+            )
+        record["roc"][attribute] = points
+    return record

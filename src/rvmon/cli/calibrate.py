@@ -1,0 +1,109 @@
+"""``rvmon calibrate`` and ``rvmon inject``: the command-line edge of rvmon.calibration."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+EXIT_OK, EXIT_FAILED, EXIT_SPEC = 0, 1, 2
+
+
+def _fraction(text: str) -> float:
+    value = float(text[:-1]) / 100 if text.endswith("%") else float(text)
+    if not 0 <= value < 1:
+        raise ValueError(f"{text}: a fraction in [0, 1) or a percentage below 100 %")
+    return value
+
+
+def add_commands(command, spec_argument) -> None:
+    calibrate = command("calibrate", "propose thresholds from nominal drives: statistics, limits, false-alarm and detection rates")
+    spec_argument(calibrate)
+    calibrate.add_argument("drives", nargs="+", type=Path, help="nominal drives (JSON Lines)")
+    calibrate.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="writes calibration.json and report.html here")
+    calibrate.add_argument("--quantile", type=float, default=0.999, help="the quantile a limit covers (default 0.999)")
+    calibrate.add_argument("--margin", default="10%", help="added to the quantile (default 10%%)")
+    calibrate.add_argument("--resolution", type=float, default=0.01, metavar="M", help="limits are rounded up to this (m, default 0.01)")
+    calibrate.add_argument("--gate", type=float, default=3.0, help="association gate: this many times the spec's limits (default 3)")
+    calibrate.add_argument("--validate", default="0%", help="hold out this share of the drives (by drive, seeded), e.g. 30%%")
+    calibrate.add_argument("--seed", type=int, default=0, help="the seed of the held-out split")
+    calibrate.add_argument("--faults", nargs="+", type=Path, default=[], metavar="LABELS", help="fault labels written by rvmon inject")
+    calibrate.add_argument("--latency", type=float, default=0.2, metavar="S", help="a fault counts as detected within this (default 0.2 s)")
+    calibrate.add_argument("--write-spec", type=Path, metavar="NEW.rv", help="write the spec with the proposed limits")
+
+    inject = command("inject", "write a copy of a drive with labelled perception faults")
+    inject.add_argument("drive", type=Path, help="a JSON Lines drive")
+    inject.add_argument(
+        "--fault",
+        action="append",
+        required=True,
+        metavar="KIND[=MAGNITUDE]",
+        help="dropped, shift, size, misclassified, ghost, delayed, frozen",
+    )
+    inject.add_argument("-o", "--output", type=Path, required=True, metavar="FAULTY", help="the faulty drive (JSON Lines)")
+    inject.add_argument("--labels", type=Path, help="where the labels go (default: FAULTY with .faults.json)")
+    inject.add_argument("--count", type=int, default=5, help="windows per fault kind (default 5)")
+    inject.add_argument("--duration", type=float, default=0.5, metavar="S", help="each window's length (default 0.5 s)")
+    inject.add_argument("--seed", type=int, default=0)
+
+
+def run_inject(args) -> int:
+    from rvmon.calibration.inject import inject_file, parse_fault, write_labels
+
+    try:
+        faults = [parse_fault(text) for text in args.fault]
+        if args.count < 1 or not args.duration > 0:
+            raise ValueError("--count must be at least 1 and --duration positive")
+        labels = inject_file(args.drive, args.output, faults, args.count, args.duration, args.seed)
+    except ValueError as error:
+        print(f"rvmon: {error}", file=sys.stderr)
+        return EXIT_SPEC
+    labels_path = args.labels or args.output.with_name(args.output.name.removesuffix(".jsonl") + ".faults.json")
+    write_labels(labels_path, args.drive, labels, args.seed)
+    record = json.loads(labels_path.read_text())
+    record["faulty"] = str(args.output)
+    labels_path.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
+    print(f"{len(labels)} faults injected; written: {args.output}, {labels_path}", file=sys.stderr)
+    return EXIT_OK
+
+
+def run_calibrate(args) -> int:
+    from rvmon.calibration.propose import Options
+    from rvmon.calibration.report import write_report
+    from rvmon.calibration.run import calibrate
+    from rvmon.calibration.spec_edit import write_spec
+    from rvmon.dsl import load_spec
+
+    try:
+        margin, validate = _fraction(args.margin), _fraction(args.validate)
+        if not 0.5 <= args.quantile < 1 or not args.gate >= 1 or not args.resolution > 0:
+            raise ValueError("--quantile must lie in [0.5, 1), --gate be at least 1 and --resolution positive")
+    except ValueError as error:
+        print(f"rvmon: {error}", file=sys.stderr)
+        return EXIT_SPEC
+    spec = load_spec(args.spec)
+    missing = [str(p) for p in [*args.drives, *args.faults] if not p.is_file()]
+    if missing:
+        print(f"rvmon: cannot read: {', '.join(missing)}", file=sys.stderr)
+        return EXIT_FAILED
+    spec_text = args.spec.read_text(encoding="utf-8")
+    options = Options(args.quantile, margin, args.resolution, args.gate)
+    result = calibrate(spec, spec_text, args.drives, options, validate, args.seed, args.faults, args.latency)
+    out = args.output
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "calibration.json").write_text(json.dumps(result.record, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    write_report(out / "report.html", result)
+    record = result.record
+    for attribute, proposal in record["proposals"].items():
+        stats = record["statistics"][attribute]
+        text = f"{proposal:g} m" if proposal is not None else stats.get("reason", "no proposal")
+        print(f"  {attribute}: {text} ({stats['overall'].get('n', 0)} pairs)", file=sys.stderr)
+    proposed = record["rates"]["proposed"]
+    episodes = f"{proposed['red_episodes']} red episodes in {proposed['hours']:.3f} h"
+    print(f"{record['id']}: at the proposal {episodes}; written: {out}/calibration.json, report.html", file=sys.stderr)
+    if args.write_spec is not None:
+        text = write_spec(spec_text, spec, record["proposals"], record["id"], options.quantile, options.margin)
+        args.write_spec.write_text(text, encoding="utf-8")
+        load_spec(args.write_spec)  # the written spec checks
+        print(f"written: {args.write_spec}", file=sys.stderr)
+    return EXIT_OK

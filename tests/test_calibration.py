@@ -1,0 +1,134 @@
+"""rvmon calibrate and rvmon inject: known-answer proposals, exact rates without re-running, faults detected."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import rvmon
+from rvmon.calibration import rates as rates_module
+from rvmon.calibration.collect import collect
+from rvmon.calibration.propose import Options
+from rvmon.calibration.run import calibrate, split
+
+from .calibration_drives import SIGMA, WIDTH_SPREAD, noisy_drive
+from .conftest import SPECS
+from .test_cli import rvmon_cli
+
+SPEC_PATH = SPECS / "model_car.rv"
+SPEC = rvmon.load_spec(SPEC_PATH)
+TEXT = SPEC_PATH.read_text()
+
+
+@pytest.fixture(scope="module")
+def drives(tmp_path_factory):
+    base = tmp_path_factory.mktemp("drives")
+    return [noisy_drive(base / f"nominal{k}.jsonl", 40.0, seed=k) for k in range(3)]
+
+
+def test_proposals_sit_at_the_known_quantiles(drives):
+    """Position differences are Rayleigh(sigma): q = sigma * sqrt(-2 ln(1 - q)); widths uniform(0, spread): q * spread.
+    Sampling error: the true quantile lies inside the stated distribution-free 95 % interval."""
+    result = calibrate(SPEC, TEXT, drives, Options(quantile=0.99))
+    stats = result.record["statistics"]
+    truth = {"position": SIGMA * math.sqrt(-2 * math.log(0.01)), "width": 0.99 * WIDTH_SPREAD}
+    for attribute, true_q in truth.items():
+        low, high = stats[attribute]["overall"]["q_interval_95"]
+        assert low <= true_q <= high, (attribute, low, true_q, high)
+        empirical = stats[attribute]["overall"]["q0.99"]
+        assert result.record["proposals"][attribute] == pytest.approx(math.ceil(round(empirical * 1.1 / 0.01, 9)) * 0.01)
+
+
+def test_too_few_samples_propose_nothing_and_say_why(drives):
+    result = calibrate(SPEC, TEXT, drives[:1], Options(quantile=0.9999))
+    assert result.record["proposals"]["position"] is None
+    assert (
+        "too few samples" in result.record["statistics"]["position"]["reason"]
+        and "need at least 100000" in result.record["statistics"]["position"]["reason"]
+    )
+
+
+@pytest.mark.parametrize("scale", [0.4, 0.7, 1.0])
+def test_rates_at_other_limits_equal_a_real_run_with_those_limits(drives, scale):
+    """The red verdicts predicted from the gated run are those of the monitor compiled with the limits
+    (the spec's hazards looked up first: a copy with other limits must not reuse the lookup)."""
+    SPEC.hazard(SPEC.hazards[0].id)
+    data = collect(SPEC, "d", rvmon.read_events(drives[0]), 3.0)
+    limits = np.array([[0.15 * scale, 0.25 * scale, 0.10 * scale, 0.15 * scale]])
+    predicted = rates_module.red_mask(data, limits)
+    hazards = tuple(
+        h.model_copy(update={"thresholds": tuple(t.model_copy(update={"limit": t.limit * scale}) for t in h.thresholds)})
+        for h in SPEC.hazards
+    )
+    real = [
+        r
+        for r in rvmon.compile(SPEC.model_copy(update={"hazards": hazards})).run(rvmon.read_events(drives[0]))
+        if isinstance(r, rvmon.Verdict)
+    ]
+    assert [r.verdict.value == "inconsistent" for r in real] == predicted.tolist()
+    assert predicted.any() or scale == 1.0
+
+
+def test_the_validation_split_never_uses_a_calibration_drive(drives):
+    chosen, held = split(drives, 0.34, seed=3)
+    assert held and not set(chosen) & set(held) and sorted(chosen + held) == sorted(drives)
+    with_split = calibrate(SPEC, TEXT, drives, Options(quantile=0.99), validate=0.34, seed=3)
+    alone = calibrate(SPEC, TEXT, chosen, Options(quantile=0.99))
+    assert with_split.record["proposals"] == alone.record["proposals"]
+    assert {d["drive"] for d in with_split.record["drives"]["held_out"]} == {p.stem for p in held}
+    assert "held_out_proposed" in with_split.record["rates"]
+
+
+def test_injected_faults_above_the_limit_are_detected(drives, tmp_path):
+    faulty = tmp_path / "faulty.jsonl"
+    result = rvmon_cli("inject", str(drives[0]), "--fault", "shift=0.5", "--fault", "dropped", "--fault", "misclassified",
+                       "--fault", "size=0.3", "--fault", "ghost=0.2", "--count", "3", "-o", str(faulty))  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    labels = json.loads((tmp_path / "faulty.faults.json").read_text())
+    assert len(labels["faults"]) == 15 and labels["faulty"] == str(faulty)
+    out = tmp_path / "cal"
+    result = rvmon_cli(
+        "calibrate", str(SPEC_PATH), str(drives[1]), "-o", str(out), "--quantile", "0.99", "--faults", str(tmp_path / "faulty.faults.json")
+    )
+    assert result.returncode == 0, result.stderr
+    record = json.loads((out / "calibration.json").read_text())
+    assert {r["kind"]: r["rate"] for r in record["faults"]["at_proposal"]} == dict.fromkeys(
+        ("dropped", "ghost", "misclassified", "shift", "size"), 1.0
+    )
+    assert set(record["faults"]["roc"]) == {"distance", "position", "width", "height"}
+
+
+def test_inject_is_seeded_and_labels_what_it_changed(drives, tmp_path):
+    runs = []
+    for k in range(2):
+        out = tmp_path / f"f{k}.jsonl"
+        assert rvmon_cli("inject", str(drives[0]), "--fault", "dropped", "--count", "2", "--seed", "7", "-o", str(out)).returncode == 0
+        runs.append(out.read_bytes())
+    assert runs[0] == runs[1] and runs[0] != drives[0].read_bytes()
+    labels = json.loads((tmp_path / "f0.faults.json").read_text())["faults"]
+    lines = [json.loads(line) for line in runs[0].splitlines()]
+    for label in labels:
+        hit = [e for e in lines if e.get("source") == label["source"] and label["start"] <= e["t_ns"] / 1e9 < label["end"]]
+        assert hit and all(o["id"] != label["object"] for e in hit for o in e["objects"])
+
+
+def test_write_spec_changes_each_limit_line_and_cites_the_calibration(drives, tmp_path):
+    out, new = tmp_path / "cal", tmp_path / "new.rv"
+    result = rvmon_cli("calibrate", str(SPEC_PATH), *map(str, drives), "-o", str(out), "--quantile", "0.99", "--write-spec", str(new))
+    assert result.returncode == 0, result.stderr
+    record = json.loads((out / "calibration.json").read_text())
+    written = rvmon.load_spec(new)
+    limits = {t.attribute: t.limit for t in written.hazards[0].thresholds}
+    assert limits == pytest.approx(record["proposals"])
+    changed = [line for line in new.read_text().splitlines() if record["id"] in line]
+    assert len(changed) == 4 and all("(was " in line for line in changed)
+
+
+def test_bad_options_are_refused_without_a_traceback(tmp_path):
+    result = rvmon_cli("calibrate", str(SPEC_PATH), str(tmp_path / "none.jsonl"), "-o", str(tmp_path / "x"), "--validate", "150%")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    result = rvmon_cli("inject", str(tmp_path / "none.jsonl"), "--fault", "melted", "-o", str(tmp_path / "y.jsonl"))
+    assert result.returncode == 2 and "unknown fault 'melted'" in result.stderr
