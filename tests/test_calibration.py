@@ -132,3 +132,23 @@ def test_bad_options_are_refused_without_a_traceback(tmp_path):
     assert result.returncode == 2 and "Traceback" not in result.stderr
     result = rvmon_cli("inject", str(tmp_path / "none.jsonl"), "--fault", "melted", "-o", str(tmp_path / "y.jsonl"))
     assert result.returncode == 2 and "unknown fault 'melted'" in result.stderr
+
+
+def test_an_evidence_bundle_carries_the_calibration_and_verify_checks_it(drives, tmp_path):
+    cal, new, bundle = tmp_path / "cal", tmp_path / "new.rv", tmp_path / "bundle"
+    assert (
+        rvmon_cli("calibrate", str(SPEC_PATH), *map(str, drives), "-o", str(cal), "--quantile", "0.99", "--write-spec", str(new)).returncode
+        == 0
+    )
+    result = rvmon_cli("evidence", str(new), str(drives[0]), "-o", str(bundle), "--calibration", str(cal))
+    assert result.returncode in (0, 3), result.stderr
+    evidence = json.loads((bundle / "evidence.json").read_text())
+    record = json.loads((cal / "calibration.json").read_text())
+    assert evidence["calibration"]["id"] == record["id"] and len(evidence["calibration"]["lines"]) == 4
+    assert all(line["agrees"] for line in evidence["calibration"]["lines"])
+    assert "calibration/report.html" in (bundle / "report.html").read_text()
+    assert rvmon_cli("verify", str(bundle)).returncode == 0
+    copy = bundle / "calibration" / "calibration.json"
+    copy.write_text(copy.read_text().replace('"margin": 0.1', '"margin": 0.2'))
+    checked = rvmon_cli("verify", str(bundle))
+    assert checked.returncode == 1 and "does not match its id" in checked.stderr

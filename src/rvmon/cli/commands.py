@@ -164,6 +164,9 @@ def _parser() -> argparse.ArgumentParser:
     evidence.add_argument("inputs", nargs="+", type=Path, help="recorded drives: JSON Lines, rosbag2 directories, .mcap or .db3 files")
     evidence.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="the bundle directory (new, or empty)")
     binding_argument(evidence)
+    evidence.add_argument(
+        "--calibration", type=Path, metavar="DIR", help="the rvmon calibrate results the spec's limits came from (included and checked)"
+    )
 
     verify = command("verify", "check an evidence bundle or a fleet directory: every hash, and a byte-for-byte re-run")
     verify.add_argument("bundle", type=Path, help="the bundle directory, or the results directory of rvmon fleet")
@@ -414,8 +417,15 @@ def _evidence(args) -> int:
             print(f"rvmon: cannot read input: {path}: no such file", file=sys.stderr)
             return EXIT_IO
     _fresh_dir(args.output)
+    calibration = args.calibration
+    if calibration is not None and not (calibration / "calibration.json" if calibration.is_dir() else calibration).is_file():
+        print(f"rvmon: no calibration.json at {calibration}", file=sys.stderr)
+        return EXIT_IO
     options = BundleOptions(
-        args.spec.resolve(), [(p.name, p.resolve()) for p in args.inputs], args.binding.resolve() if args.binding else None
+        args.spec.resolve(),
+        [(p.name, p.resolve()) for p in args.inputs],
+        args.binding.resolve() if args.binding else None,
+        calibration=calibration.resolve() if calibration else None,
     )
     evidence, _ = _bundle_with_progress(options, args.output)
     _print_evidence(evidence, args.output)

@@ -110,6 +110,7 @@ class BundleOptions:
     inputs: list[tuple[str, Path]]  # (label, path)
     binding: Path | None = None
     campaign: Path | None = None
+    calibration: Path | None = None  # the calibration (directory or calibration.json) the spec's limits came from
 
 
 class _Recorder:
@@ -219,6 +220,10 @@ def write_bundle(options: BundleOptions, out: Path, env: dict | None = None, pro
         e.indicators.finish(e.run.end)
     copies = _copy_sources(options, out)
     evidence = _evidence_json(env, options, spec, spec_raw, spec_canonical, inputs, chain, first_prev, campaign_result, copies, out)
+    if options.calibration is not None:
+        from rvmon.evidence.calibration_link import include
+
+        evidence["calibration"] = include(options.calibration, spec, options.spec.read_text(encoding="utf-8"), out)
     write_report(out / "report.html", evidence, spec, inputs, campaign_result)
     (out / "requirements.lobster").write_text(_dump(lobster_requirements(spec, evidence)), encoding="utf-8")
     (out / "trace.lobster").write_text(_dump(lobster_activities(spec, evidence)), encoding="utf-8")
@@ -389,6 +394,10 @@ def verify_bundle(directory: Path, progress=None) -> Verification:
         path = directory / entry["file"]
         if not path.is_file() or sha256_file(path) != entry["sha256"]:
             result.problems.append(f"{entry['file']}: the {key} differs from the one the evidence was made with")
+    if "calibration" in evidence:
+        from rvmon.evidence.calibration_link import verify as verify_calibration
+
+        verify_calibration(directory, evidence["calibration"], result.problems)
     log = evidence.get("verdict_log", {})
     chain = verify_chain(directory / "verdicts.jsonl", log.get("genesis", ""))
     if not chain.ok:
@@ -430,7 +439,10 @@ def verify_bundle(directory: Path, progress=None) -> Verification:
             if not campaign.is_file() or sha256_file(campaign) != sha256_file(directory / options["campaign"]):
                 result.problems.append(f"campaign: {campaign} is not there or differs from the recorded copy; cannot re-run it")
                 return result
-        write_bundle(BundleOptions(spec_path, inputs, binding, campaign), rerun, env=evidence["environment"], progress=progress)
+        calibration = directory / evidence["calibration"]["file"] if "calibration" in evidence else None
+        write_bundle(
+            BundleOptions(spec_path, inputs, binding, campaign, calibration), rerun, env=evidence["environment"], progress=progress
+        )
         for path in sorted(p for p in directory.rglob("*") if p.is_file()):
             name = path.relative_to(directory).as_posix()
             twin = rerun / name

@@ -151,6 +151,30 @@ def _e(value) -> str:
     return html.escape(str(value))
 
 
+def _calibration(entry: dict) -> str:
+    report = f" (<a href='{_e(entry['report'])}'>its report</a>)" if entry.get("report") else ""
+    rows = [
+        [
+            str(line["line"]),
+            _e(line["attribute"]),
+            f"{line['limit_m']:g}",
+            _e(line["proposal_m"]),
+            _e(line["cites"]),
+            "<span class='pass'>yes</span>" if line["agrees"] else "<span class='fail'>no</span>",
+        ]
+        for line in entry["lines"]
+    ]
+    table = (
+        _table(["spec line", "attribute", "limit (m)", "proposal (m)", "cites", "agrees"], rows)
+        if rows
+        else "<p>No spec line cites it.</p>"
+    )
+    return (
+        f"<h2>Calibration</h2><p>The limits come from calibration <code>{_e(entry['id'])}</code>, "
+        f"<a href='{_e(entry['file'])}'>{_e(entry['file'])}</a>{report}, SHA-256 <code>{_e(entry['sha256'])}</code>.</p>{table}"
+    )
+
+
 def _traceability(spec: ir.Spec, evidence: dict) -> str:
     rows = []
     for req in spec.requirements:
@@ -340,6 +364,8 @@ def write_report(path: Path, evidence: dict, spec: ir.Spec, inputs, campaign_res
         parts.append(f"<p>The first 50 episodes of {', '.join(longer)}; <code>evidence.json</code> lists them all.</p>")
     parts.append("<h2>Traceability</h2>")
     parts.append(_traceability(spec, evidence))
+    if "calibration" in evidence:
+        parts.append(_calibration(evidence["calibration"]))
     h = evidence["health"]
     parts.append("<h2>Monitor health</h2>")
     parts.append(
