@@ -152,3 +152,26 @@ def test_an_evidence_bundle_carries_the_calibration_and_verify_checks_it(drives,
     copy.write_text(copy.read_text().replace('"margin": 0.1', '"margin": 0.2'))
     checked = rvmon_cli("verify", str(bundle))
     assert checked.returncode == 1 and "does not match its id" in checked.stderr
+
+
+def test_faults_in_a_recording_are_written_as_the_same_message_types(tmp_path):
+    from rvmon.io.ros.recording import open_recording
+
+    source = SPECS / "recordings" / "moving_vehicle.mcap"
+    faulty = tmp_path / "faulty.mcap"
+    result = rvmon_cli("inject", str(source), "--spec", str(SPEC_PATH), "--fault", "shift=0.3", "--fault", "dropped", "--count", "2",
+                       "--duration", "0.2", "-o", str(faulty))  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    original, changed = open_recording(source), open_recording(faulty)
+    assert changed.topics == original.topics and changed.counts == original.counts
+    before = {(m.topic, m.log_ns): bytes(m.data) for m in original.messages(set(original.topics))}
+    after = {(m.topic, m.log_ns): bytes(m.data) for m in changed.messages(set(changed.topics))}
+    differ = {key for key in before if before[key] != after[key]}
+    assert differ and {topic for topic, _ in differ} <= {"/perception/camera/detections", "/perception/lidar/objects"}
+    out = tmp_path / "cal"
+    result = rvmon_cli(
+        "calibrate", str(SPEC_PATH), str(source), "-o", str(out), "--quantile", "0.9", "--faults", str(tmp_path / "faulty.faults.json")
+    )
+    assert result.returncode == 0, result.stderr
+    record = json.loads((out / "calibration.json").read_text())
+    assert record["faults"]["at_proposal"] and all(r["rate"] == 1.0 for r in record["faults"]["at_proposal"])

@@ -33,7 +33,16 @@ def _sha(path: Path) -> str:
     return hash_path(path)[0]
 
 
-def _read(path: Path):
+def _read(path: Path, spec: ir.Spec | None = None, binding: Path | None = None):
+    """A drive's located input items: JSON Lines, or a recording through the spec's binding."""
+    from rvmon.io.ros import is_recording
+
+    if is_recording(path):
+        from rvmon.io.ros.binding import default_binding_path, load_binding
+        from rvmon.io.ros.drive import open_drive
+
+        assert spec is not None
+        return open_drive(path, spec, load_binding(binding or default_binding_path(spec.path))).items()
     from rvmon.io.jsonl import read_events
 
     return read_events(path)
@@ -66,11 +75,12 @@ def calibrate(
     faults: list[Path] = (),
     latency: float = 0.2,
     km: dict[str, float] | None = None,
+    binding: Path | None = None,
 ) -> Calibration:
     chosen, held = split(drives, validate, seed)
     km = km or {}
-    nominal = [collect(spec, p.stem, _read(p), options.gate, km.get(p.stem)) for p in chosen]
-    held_out = [collect(spec, p.stem, _read(p), options.gate, km.get(p.stem)) for p in held]
+    nominal = [collect(spec, p.stem, _read(p, spec, binding), options.gate, km.get(p.stem)) for p in chosen]
+    held_out = [collect(spec, p.stem, _read(p, spec, binding), options.gate, km.get(p.stem)) for p in held]
     samples = [s for d in nominal for s in d.samples]
     stats = statistics(samples, options)
     current = current_limits(spec)
@@ -111,9 +121,15 @@ def calibrate(
         record["rates"]["held_out_current"] = rates_module.rates(held_out, current).to_dict()
         record["rates"]["held_out_proposed"] = rates_module.rates(held_out, proposed).to_dict()
     if faults:
-        record["faults"] = _detection(spec, faults, options, proposed, nominal, latency)
+        record["faults"] = _detection(spec, faults, options, proposed, nominal, latency, binding)
     record["id"] = "cal-" + hashlib.sha256(json.dumps(record, sort_keys=True, default=str).encode()).hexdigest()[:12]
     return Calibration(record, spec, nominal, held_out, samples)
+
+
+def _beside(labels: Path, name: str) -> Path:
+    """A drive a labels file names: as written (absolute, or from here), else relative to the labels file."""
+    path = Path(name)
+    return path if path.is_absolute() or path.exists() else labels.parent / path
 
 
 def _limits_record(spec: ir.Spec, limits: np.ndarray) -> dict:
@@ -145,15 +161,18 @@ def _sensitivity(nominal: list[DriveData], proposed: np.ndarray, gate_limits: np
     return out
 
 
-def _detection(spec: ir.Spec, label_files: list[Path], options: Options, proposed: np.ndarray, nominal, latency: float) -> dict:
+def _detection(
+    spec: ir.Spec, label_files: list[Path], options: Options, proposed: np.ndarray, nominal, latency: float, binding: Path | None = None
+) -> dict:
     """Per fault kind and magnitude: detected (red or black within ``latency`` of its start) among the faults whose
     object was inside the ROI, at the proposal and along each attribute's sensitivity scales (the ROC points)."""
     cases = []  # (kind, magnitude, faulty DriveData, start_ns, end_ns)
     outside = 0
     for path in label_files:
         labels = json.loads(path.read_text(encoding="utf-8"))
-        nominal_run = collect(spec, "nominal", _read(Path(labels["drive"])), options.gate, track_inside=True)
-        faulty = collect(spec, "faulty", _read(Path(labels["faulty"])), options.gate)
+        drive, faulty_drive = (_beside(path, labels[key]) for key in ("drive", "faulty"))
+        nominal_run = collect(spec, "nominal", _read(drive, spec, binding), options.gate, track_inside=True)
+        faulty = collect(spec, "faulty", _read(faulty_drive, spec, binding), options.gate)
         t = np.asarray(nominal_run.t_ns)
         for fault in labels["faults"]:
             start, end = round(fault["start"] * 1e9), round(fault["start"] * 1e9 + latency * 1e9)

@@ -19,7 +19,8 @@ def _fraction(text: str) -> float:
 def add_commands(command, spec_argument) -> None:
     calibrate = command("calibrate", "propose thresholds from nominal drives: statistics, limits, false-alarm and detection rates")
     spec_argument(calibrate)
-    calibrate.add_argument("drives", nargs="+", type=Path, help="nominal drives (JSON Lines)")
+    calibrate.add_argument("drives", nargs="+", type=Path, help="nominal drives: JSON Lines, or recordings (with the spec's binding)")
+    calibrate.add_argument("-b", "--binding", type=Path, help="topic binding for recordings (default: <spec>.binding.yaml)")
     calibrate.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="writes calibration.json and report.html here")
     calibrate.add_argument("--quantile", type=float, default=0.999, help="the quantile a limit covers (default 0.999)")
     calibrate.add_argument("--margin", default="10%", help="added to the quantile (default 10%%)")
@@ -32,7 +33,9 @@ def add_commands(command, spec_argument) -> None:
     calibrate.add_argument("--write-spec", type=Path, metavar="NEW.rv", help="write the spec with the proposed limits")
 
     inject = command("inject", "write a copy of a drive with labelled perception faults")
-    inject.add_argument("drive", type=Path, help="a JSON Lines drive")
+    inject.add_argument("drive", type=Path, help="a JSON Lines drive, or a recording (.mcap, .db3, rosbag2 directory) with --spec")
+    inject.add_argument("--spec", type=Path, help="for a recording: the spec whose binding says which topics are object lists")
+    inject.add_argument("-b", "--binding", type=Path, help="for a recording: the topic binding (default: <spec>.binding.yaml)")
     inject.add_argument(
         "--fault",
         action="append",
@@ -40,7 +43,7 @@ def add_commands(command, spec_argument) -> None:
         metavar="KIND[=MAGNITUDE]",
         help="dropped, shift, size, misclassified, ghost, delayed, frozen",
     )
-    inject.add_argument("-o", "--output", type=Path, required=True, metavar="FAULTY", help="the faulty drive (JSON Lines)")
+    inject.add_argument("-o", "--output", type=Path, required=True, metavar="FAULTY", help="the faulty drive, in the input's format")
     inject.add_argument("--labels", type=Path, help="where the labels go (default: FAULTY with .faults.json)")
     inject.add_argument("--count", type=int, default=5, help="windows per fault kind (default 5)")
     inject.add_argument("--duration", type=float, default=0.5, metavar="S", help="each window's length (default 0.5 s)")
@@ -54,17 +57,40 @@ def run_inject(args) -> int:
         faults = [parse_fault(text) for text in args.fault]
         if args.count < 1 or not args.duration > 0:
             raise ValueError("--count must be at least 1 and --duration positive")
-        labels = inject_file(args.drive, args.output, faults, args.count, args.duration, args.seed)
+        if _is_recording(args.drive):
+            labels = _inject_recording(args, faults)
+        else:
+            labels = inject_file(args.drive, args.output, faults, args.count, args.duration, args.seed)
     except ValueError as error:
         print(f"rvmon: {error}", file=sys.stderr)
         return EXIT_SPEC
-    labels_path = args.labels or args.output.with_name(args.output.name.removesuffix(".jsonl") + ".faults.json")
+    stem = args.output.name.removesuffix(".jsonl").removesuffix(".mcap")
+    labels_path = args.labels or args.output.with_name(stem + ".faults.json")
     write_labels(labels_path, args.drive, labels, args.seed)
     record = json.loads(labels_path.read_text())
     record["faulty"] = str(args.output)
     labels_path.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
     print(f"{len(labels)} faults injected; written: {args.output}, {labels_path}", file=sys.stderr)
     return EXIT_OK
+
+
+def _is_recording(path: Path) -> bool:
+    from rvmon.io.ros import is_recording
+
+    return is_recording(path)
+
+
+def _inject_recording(args, faults):
+    from rvmon.calibration.inject_recording import inject_recording
+    from rvmon.dsl import load_spec
+    from rvmon.io.ros.binding import default_binding_path
+
+    if args.spec is None:
+        raise ValueError("a recording needs --spec (its binding says which topics are object lists)")
+    if args.output.suffix != ".mcap":
+        raise ValueError("the faulty recording is written as a bare .mcap file: -o FAULTY.mcap")
+    binding = args.binding or default_binding_path(args.spec)
+    return inject_recording(args.drive, args.output, load_spec(args.spec), binding, faults, args.count, args.duration, args.seed)
 
 
 def run_calibrate(args) -> int:
@@ -82,13 +108,13 @@ def run_calibrate(args) -> int:
         print(f"rvmon: {error}", file=sys.stderr)
         return EXIT_SPEC
     spec = load_spec(args.spec)
-    missing = [str(p) for p in [*args.drives, *args.faults] if not p.is_file()]
+    missing = [str(p) for p in [*args.drives, *args.faults] if not p.exists()]
     if missing:
         print(f"rvmon: cannot read: {', '.join(missing)}", file=sys.stderr)
         return EXIT_FAILED
     spec_text = args.spec.read_text(encoding="utf-8")
     options = Options(args.quantile, margin, args.resolution, args.gate)
-    result = calibrate(spec, spec_text, args.drives, options, validate, args.seed, args.faults, args.latency)
+    result = calibrate(spec, spec_text, args.drives, options, validate, args.seed, args.faults, args.latency, binding=args.binding)
     out = args.output
     out.mkdir(parents=True, exist_ok=True)
     (out / "calibration.json").write_text(json.dumps(result.record, indent=1, sort_keys=True) + "\n", encoding="utf-8")
