@@ -175,3 +175,12 @@ def test_faults_in_a_recording_are_written_as_the_same_message_types(tmp_path):
     assert result.returncode == 0, result.stderr
     record = json.loads((out / "calibration.json").read_text())
     assert record["faults"]["at_proposal"] and all(r["rate"] == 1.0 for r in record["faults"]["at_proposal"])
+
+
+def test_a_manifest_gives_the_km_of_the_per_km_rates(drives, tmp_path):
+    manifest = tmp_path / "fleet.yaml"
+    manifest.write_text("drives:\n" + "".join(f"  - {{path: {p}, km: 0.5}}\n" for p in drives))
+    out = tmp_path / "cal"
+    assert rvmon_cli("calibrate", str(SPEC_PATH), str(manifest), "-o", str(out), "--quantile", "0.99").returncode == 0
+    rates = json.loads((out / "calibration.json").read_text())["rates"]["current"]
+    assert rates["km"] == 1.5 and rates["red_episodes_per_km"] == pytest.approx(rates["red_episodes"] / 1.5)

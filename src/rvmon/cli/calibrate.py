@@ -19,7 +19,12 @@ def _fraction(text: str) -> float:
 def add_commands(command, spec_argument) -> None:
     calibrate = command("calibrate", "propose thresholds from nominal drives: statistics, limits, false-alarm and detection rates")
     spec_argument(calibrate)
-    calibrate.add_argument("drives", nargs="+", type=Path, help="nominal drives: JSON Lines, or recordings (with the spec's binding)")
+    calibrate.add_argument(
+        "drives",
+        nargs="+",
+        type=Path,
+        help="nominal drives: JSON Lines, recordings (with the spec's binding), or a fleet.yaml manifest (gives km)",
+    )
     calibrate.add_argument("-b", "--binding", type=Path, help="topic binding for recordings (default: <spec>.binding.yaml)")
     calibrate.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="writes calibration.json and report.html here")
     calibrate.add_argument("--quantile", type=float, default=0.999, help="the quantile a limit covers (default 0.999)")
@@ -74,6 +79,22 @@ def run_inject(args) -> int:
     return EXIT_OK
 
 
+def _drives(inputs: list[Path]) -> tuple[list[Path], dict[str, float]]:
+    """Drive paths, and the km of those a manifest gives (by drive stem, as calibration names drives)."""
+    from rvmon.fleet.manifest import MANIFEST_SUFFIXES, load_manifest
+
+    drives, km = [], {}
+    for item in inputs:
+        if item.suffix in MANIFEST_SUFFIXES and item.is_file():
+            for drive in load_manifest(item):
+                drives.append(drive.path)
+                if drive.km is not None:
+                    km[drive.path.stem] = drive.km
+        else:
+            drives.append(item)
+    return drives, km
+
+
 def _is_recording(path: Path) -> bool:
     from rvmon.io.ros import is_recording
 
@@ -108,13 +129,14 @@ def run_calibrate(args) -> int:
         print(f"rvmon: {error}", file=sys.stderr)
         return EXIT_SPEC
     spec = load_spec(args.spec)
-    missing = [str(p) for p in [*args.drives, *args.faults] if not p.exists()]
+    drives, km = _drives(args.drives)
+    missing = [str(p) for p in [*drives, *args.faults] if not p.exists()]
     if missing:
         print(f"rvmon: cannot read: {', '.join(missing)}", file=sys.stderr)
         return EXIT_FAILED
     spec_text = args.spec.read_text(encoding="utf-8")
     options = Options(args.quantile, margin, args.resolution, args.gate)
-    result = calibrate(spec, spec_text, args.drives, options, validate, args.seed, args.faults, args.latency, binding=args.binding)
+    result = calibrate(spec, spec_text, drives, options, validate, args.seed, args.faults, args.latency, km, args.binding)
     out = args.output
     out.mkdir(parents=True, exist_ok=True)
     (out / "calibration.json").write_text(json.dumps(result.record, indent=1, sort_keys=True) + "\n", encoding="utf-8")
