@@ -181,6 +181,14 @@ def _parser() -> argparse.ArgumentParser:
 
     add_calibration_commands(command, spec_argument)
 
+    from rvmon.cli.authoring import add_commands as add_authoring_commands
+
+    add_authoring_commands(command)
+
+    from rvmon.cli.authoring import add_diff_command
+
+    add_diff_command(command)
+
     selftest = command("selftest", "run the built-in known-answer suite against this build (tool qualification)")
     selftest.add_argument("-o", "--output", type=Path, metavar="DIR", help="write qualification.json and qualification.md here")
 
@@ -520,6 +528,18 @@ def _inject(args) -> int:
     return run_inject(args)
 
 
+def _fmt(args) -> int:
+    from rvmon.cli.authoring import run_fmt
+
+    return run_fmt(args)
+
+
+def _diff(args) -> int:
+    from rvmon.cli.authoring import run_diff
+
+    return run_diff(args)
+
+
 def _selftest(args) -> int:
     from rvmon.evidence.selftest import render, run_selftest, write_report
 
@@ -566,6 +586,8 @@ def main(argv: list[str] | None = None) -> int:
             "fleet": _fleet,
             "calibrate": _calibrate,
             "inject": _inject,
+            "fmt": _fmt,
+            "diff": _diff,
             "selftest": _selftest,
             "compile": _compile,
             "demo": _demo,

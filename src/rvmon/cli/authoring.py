@@ -1,0 +1,132 @@
+"""``rvmon fmt``, ``rvmon diff`` and ``rvmon roi``: the command-line edge of the authoring tools."""
+
+from __future__ import annotations
+
+import difflib
+import sys
+from pathlib import Path
+
+EXIT_OK, EXIT_CHANGED, EXIT_SPEC = 0, 1, 2
+
+
+def add_commands(command) -> None:
+    fmt = command("fmt", "rewrite spec files in the canonical layout (comments kept)")
+    fmt.add_argument("files", nargs="+", type=Path, help="spec files (.rv)")
+    fmt.add_argument("--check", action="store_true", help="write nothing; print a diff and exit 1 when a file is not formatted")
+    fmt.add_argument("--stdout", action="store_true", help="print the formatted text instead of rewriting the file")
+
+
+def run_fmt(args) -> int:
+    from rvmon.dsl.fmt import format_spec
+
+    changed = 0
+    for path in args.files:
+        text = path.read_text(encoding="utf-8")
+        formatted = format_spec(text, str(path))
+        if args.stdout:
+            sys.stdout.write(formatted)
+            continue
+        if formatted == text:
+            continue
+        changed += 1
+        if args.check:
+            diff = difflib.unified_diff(text.splitlines(True), formatted.splitlines(True), f"{path}", f"{path} (formatted)")
+            sys.stdout.writelines(diff)
+            continue
+        tmp = path.with_name(f".{path.name}.fmt.tmp")
+        tmp.write_text(formatted, encoding="utf-8")
+        tmp.replace(path)
+        print(f"formatted {path}", file=sys.stderr)
+    if args.check and changed:
+        print(f"{changed} of {len(args.files)} files would be reformatted", file=sys.stderr)
+        return EXIT_CHANGED
+    return EXIT_OK
+
+
+def add_diff_command(command) -> None:
+    diff = command("diff", "what changed in meaning between two specs, and which results must be re-run")
+    diff.add_argument("old", type=Path, help="the spec before")
+    diff.add_argument("new", type=Path, help="the spec after")
+    diff.add_argument("--evidence", type=Path, metavar="DIR", help="an evidence bundle or campaign results made with OLD")
+    diff.add_argument(
+        "--rerun", action="store_true", help="with --evidence: re-run the affected results with NEW and show the verdict changes"
+    )
+
+
+def run_diff(args) -> int:
+    from rvmon.dsl import load_spec
+    from rvmon.dsl.diff import affected, diff
+
+    old, new = load_spec(args.old), load_spec(args.new)
+    changes = diff(old, new)
+    if not changes:
+        print(f"{args.old} -> {args.new}: the same meaning (only the layout, comments or order differ)")
+    for change in changes:
+        print(change.render())
+    hit = affected(old, new, changes)
+    if changes:
+        print(f"affects: {', '.join(sorted(hit)) or 'nothing that is evaluated'}")
+    if args.evidence is None:
+        return EXIT_OK if not changes else EXIT_CHANGED
+    stale = _stale_results(args.evidence, hit)
+    if not stale:
+        print(f"{args.evidence}: every result still holds for {args.new}")
+    for line in stale:
+        print(f"must be re-run: {line}")
+    if args.rerun and stale:
+        _rerun(args.evidence, old, new, hit)
+    return EXIT_CHANGED if stale else EXIT_OK
+
+
+def _stale_results(directory: Path, hit: set[str]) -> list[str]:
+    import json
+
+    if (directory / "evidence.json").is_file():
+        evidence = json.loads((directory / "evidence.json").read_text(encoding="utf-8"))
+        requirements = [r for r in evidence.get("requirements", {}) if r in hit]
+        if "mode control" in hit and evidence.get("modes"):
+            requirements.append("mode control")
+        return [f"input {i['label']}: {', '.join(requirements)}" for i in evidence.get("inputs", []) if requirements]
+    if (directory / "campaign.json").is_file():
+        campaign = json.loads((directory / "campaign.json").read_text(encoding="utf-8"))
+        hypotheses = campaign.get("hypotheses", {})
+        return [
+            f"{cell['hypothesis']} on {cell['scenario']} ({hypotheses[cell['hypothesis']]['requirement']})"
+            for cell in campaign.get("cells", [])
+            if hypotheses.get(cell["hypothesis"], {}).get("requirement") in hit
+        ]
+    raise SystemExit(f"rvmon: {directory} has neither evidence.json nor campaign.json")
+
+
+def _rerun(directory: Path, old, new, hit: set[str]) -> None:
+    """Each input of the bundle through both specs: per affected requirement, verdict counts and the first difference."""
+    import json
+    from collections import Counter
+
+    from rvmon.io.jsonl import read_events
+    from rvmon.io.replay import Summary, replay
+    from rvmon.monitor.engine import compile_spec
+    from rvmon.monitor.records import Verdict
+
+    if not (directory / "evidence.json").is_file():
+        print("note: --rerun re-runs evidence bundles; re-run a campaign with rvmon campaign and the new spec", file=sys.stderr)
+        return
+    evidence = json.loads((directory / "evidence.json").read_text(encoding="utf-8"))
+    for entry in evidence.get("inputs", []):
+        path = Path(entry["path"])
+        if not path.is_file():
+            print(f"input {entry['label']}: {path} is not there to re-run", file=sys.stderr)
+            continue
+        runs = []
+        for spec in (old, new):
+            records = replay(compile_spec(spec), read_events(path), Summary())
+            runs.append([(r.t, r.requirement, r.verdict.value) for r in records if isinstance(r, Verdict) and r.requirement in hit])
+        for requirement in sorted({r for _, r, _ in runs[0] + runs[1]}):
+            before = [(t, v) for t, r, v in runs[0] if r == requirement]
+            after = [(t, v) for t, r, v in runs[1] if r == requirement]
+            counts = f"{dict(sorted(Counter(v for _, v in before).items()))} -> {dict(sorted(Counter(v for _, v in after).items()))}"
+            first = next((b for b, a in zip(before, after, strict=False) if b != a), None)
+            where = (
+                "no verdict changes" if before == after else f"first change at t = {first[0] if first else min(len(before), len(after))} s"
+            )
+            print(f"  {entry['label']} {requirement}: {counts}; {where}")

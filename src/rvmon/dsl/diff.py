@@ -1,0 +1,160 @@
+"""``rvmon diff``: what changed in meaning between two specs, and which results it invalidates.
+
+Two specs are compared as checked specs (values in SI units), not as text:
+every threshold, zone, staleness limit, source, camera, class synonym,
+requirement (with the formula it compiles to) and Mode Control transition,
+matched by its name or id. Each change says the old and new value and the
+spec lines. Specs whose checked forms are equal differ only in layout,
+comments or order, and the diff says so.
+
+A change affects requirements: the vehicle, the zones, the cameras, the class
+synonyms and time alignment every requirement; a source the requirements that
+use it; a hazard those that mitigate it; a requirement itself; and a temporal
+requirement or Mode Control whatever reads an affected requirement.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from rvmon.dsl import ir
+
+#: How collections are matched: by this field (else by position).
+KEYS = {"sources": "name", "cameras": "name", "hazards": "id", "requirements": "id", "temporal": "id", "thresholds": "attribute"}
+#: Units of SI fields, for display.
+UNITS = {
+    "stale_after": ("ms", 1000), "limit": ("m", 1), "length": ("m", 1), "lateral_margin": ("m", 1), "width": ("m", 1),
+    "wheelbase": ("m", 1), "front_overhang": ("m", 1), "reaction_time": ("s", 1), "max_deceleration": ("m/s^2", 1),
+    "held_for": ("s", 1), "duration": ("s", 1), "x": ("m", 1), "y": ("m", 1), "z": ("m", 1),
+    "yaw": ("deg", 180 / math.pi), "pitch": ("deg", 180 / math.pi), "roll": ("deg", 180 / math.pi),
+}  # fmt: skip
+_POSITIONS = ("line", "path")
+
+
+@dataclass(frozen=True)
+class Change:
+    where: tuple[str, ...]  # e.g. ("hazards", "H-01", "thresholds", "position", "limit")
+    old: object
+    new: object
+    old_line: int | None
+    new_line: int | None
+
+    def render(self) -> str:
+        field = self.where[-1]
+        lines = f"line {self.old_line}" if self.old_line == self.new_line else f"lines {self.old_line} -> {self.new_line}"
+        if self.old is _MISSING:
+            return f"{_place(self.where)}: added (line {self.new_line})"
+        if self.new is _MISSING:
+            return f"{_place(self.where)}: removed (was line {self.old_line})"
+        return f"{_place(self.where[:-1])}: {field.replace('_', ' ')} {_value(field, self.old)} -> {_value(field, self.new)} ({lines})"
+
+
+_MISSING = type("Missing", (), {"__repr__": lambda self: "missing"})()
+
+
+def _place(where: tuple[str, ...]) -> str:
+    names = {"hazards": "hazard", "requirements": "requirement", "temporal": "requirement", "sources": "source", "cameras": "camera",
+             "thresholds": "threshold", "safe_zone": "safe zone", "modes": "mode control", "class_synonyms": "class synonym"}  # fmt: skip
+    parts, k = [], 0
+    while k < len(where):
+        part = where[k]
+        if part in KEYS and k + 1 < len(where):
+            parts.append(f"{names.get(part, part)} {where[k + 1]}")
+            k += 2
+            continue
+        parts.append(names.get(part, part).replace("_", " "))
+        k += 1
+    return ", ".join(parts) or "spec"
+
+
+def _value(field: str, value) -> str:
+    if isinstance(value, float) and field in UNITS:
+        unit, factor = UNITS[field]
+        return f"{value * factor:g} {unit}"
+    return repr(value) if isinstance(value, str) else str(value)
+
+
+def _strip(value):
+    if isinstance(value, dict):
+        return {k: _strip(v) for k, v in value.items() if k not in _POSITIONS and not k.endswith("_line")}
+    if isinstance(value, list | tuple):
+        return [_strip(v) for v in value]
+    return value
+
+
+def diff(old: ir.Spec, new: ir.Spec) -> list[Change]:
+    """Every change in meaning, in spec order."""
+    out: list[Change] = []
+    _walk(old.model_dump(), new.model_dump(), (), None, None, out)
+    if (old.time_alignment_line is None) != (new.time_alignment_line is None):
+        out.append(Change(("time_alignment",), old.time_alignment, new.time_alignment, old.time_alignment_line, new.time_alignment_line))
+    return out
+
+
+def _line_of(node: dict, field: str | None = None):
+    if field is not None and f"{field}_line" in node:
+        return node[f"{field}_line"]
+    return node.get("line")
+
+
+def _walk(old, new, where: tuple, old_line, new_line, out: list[Change]) -> None:
+    if isinstance(old, dict) and isinstance(new, dict):
+        old_line, new_line = old.get("line", old_line), new.get("line", new_line)
+        for key in [k for k in old if k not in _POSITIONS and not k.endswith("_line")]:
+            if key not in new:
+                continue
+            o, n = old[key], new[key]
+            if _strip(o) == _strip(n):
+                continue
+            if isinstance(o, dict | list | tuple) and isinstance(n, dict | list | tuple) and key != "class_synonyms":
+                _walk(o, n, (*where, key), old_line, new_line, out)
+            else:
+                out.append(Change((*where, key), o, n, _line_of(old, key) or old_line, _line_of(new, key) or new_line))
+        return
+    key = KEYS.get(where[-1]) if where else None
+    if key is not None:
+        old_by, new_by = {item[key]: item for item in old}, {item[key]: item for item in new}
+        for name in list(old_by) + [n for n in new_by if n not in old_by]:
+            o, n = old_by.get(name), new_by.get(name)
+            if o is None:
+                out.append(Change((*where, name), _MISSING, n, None, n.get("line")))
+            elif n is None:
+                out.append(Change((*where, name), o, _MISSING, o.get("line"), None))
+            elif _strip(o) != _strip(n):
+                _walk(o, n, (*where, name), o.get("line"), n.get("line"), out)
+        return
+    if len(old) != len(new) or not all(isinstance(x, dict) for x in (*old, *new)):
+        out.append(Change(where, _strip(old), _strip(new), old_line, new_line))
+        return
+    for k, (o, n) in enumerate(zip(old, new, strict=True)):
+        if _strip(o) != _strip(n):
+            _walk(o, n, (*where, str(k + 1)), o.get("line"), n.get("line"), out)
+
+
+def affected(old: ir.Spec, new: ir.Spec, changes: list[Change]) -> set[str]:
+    """Requirement ids (and ``"mode control"``) whose results the changes can alter."""
+    everything = {r.id for r in (*old.requirements, *new.requirements)} | {t.id for t in (*old.temporal, *new.temporal)}
+    hit: set[str] = set()
+    for change in changes:
+        section = change.where[0]
+        name = change.where[1] if len(change.where) > 1 else None
+        if section in ("vehicle", "safe_zone", "cameras", "class_synonyms", "time_alignment"):
+            hit |= everything
+        elif section == "sources":
+            hit |= {r.id for r in (*old.requirements, *new.requirements) if name in r.sources}
+            hit |= {t.id for t in (*old.temporal, *new.temporal) if t.target == name}
+        elif section == "hazards":
+            hit |= {r.id for r in (*old.requirements, *new.requirements) if name in r.mitigates}
+        elif section in ("requirements", "temporal") and name is not None:
+            hit.add(name)
+        elif section == "modes":
+            hit.add("mode control")
+    for _ in range(len(everything) + 1):  # temporal requirements and modes read other requirements' verdicts
+        more = {t.id for t in (*old.temporal, *new.temporal) if t.target in hit or any(r in t.formula for r in hit)}
+        if (old.modes or new.modes) and any(tr.requirement in hit for m in (old.modes, new.modes) if m for tr in m.transitions):
+            more.add("mode control")
+        if more <= hit:
+            break
+        hit |= more
+    return hit
