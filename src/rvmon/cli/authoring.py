@@ -130,3 +130,51 @@ def _rerun(directory: Path, old, new, hit: set[str]) -> None:
                 "no verdict changes" if before == after else f"first change at t = {first[0] if first else min(len(before), len(after))} s"
             )
             print(f"  {entry['label']} {requirement}: {counts}; {where}")
+
+
+def add_roi_command(command) -> None:
+    roi = command("roi", "draw a spec's clear and focus zones for some ego states (SVG or PNG)")
+    roi.add_argument("spec", type=Path, help="the spec file (.rv)")
+    roi.add_argument("--speed", default=None, help="speeds, comma-separated, with a unit (default m/s): 0,0.5,1.0 or 0,36km/h")
+    roi.add_argument("--steering", default="0", help="steering angles, comma-separated, with a unit (default rad): 0,15deg")
+    roi.add_argument("-o", "--output", type=Path, required=True, help="roi.svg or roi.png")
+
+
+def parse_values(text: str, dimension, default_unit: str) -> list[float]:
+    """``0,0.5,1.0`` or ``0,15deg``: a unit written on any value applies to those without one."""
+    import re
+
+    from rvmon.units import to_si
+
+    parts = [p.strip() for p in text.split(",") if p.strip()]
+    if not parts:
+        raise ValueError("no values given")
+    parsed = []
+    for part in parts:
+        match = re.fullmatch(r"([-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?)\s*(\S*)", part)
+        if match is None:
+            raise ValueError(f"'{part}' is not a number with an optional unit")
+        parsed.append((float(match.group(1)), match.group(2)))
+    unit = next((u for _, u in parsed if u), default_unit)
+    return [to_si(value, u or unit, dimension) for value, u in parsed]
+
+
+def run_roi(args) -> int:
+    from rvmon.dsl import load_spec
+    from rvmon.units import Dimension, UnitError
+    from rvmon.views.roi_picture import default_speeds, roi_figure, save
+
+    spec = load_spec(args.spec)
+    if args.output.suffix not in (".svg", ".png"):
+        print("rvmon: -o must end in .svg or .png", file=sys.stderr)
+        return EXIT_SPEC
+    try:
+        speeds = parse_values(args.speed, Dimension.SPEED, "m/s") if args.speed else default_speeds(spec)
+        steering = parse_values(args.steering, Dimension.ANGLE, "rad")
+    except (ValueError, UnitError) as error:
+        print(f"rvmon: {error}", file=sys.stderr)
+        return EXIT_SPEC
+    figure, drawn = roi_figure(spec, [(v, d) for d in steering for v in speeds])
+    save(figure, args.output)
+    print(f"written: {args.output} ({len(drawn) // 2} ego states)", file=sys.stderr)
+    return EXIT_OK

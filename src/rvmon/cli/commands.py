@@ -85,6 +85,7 @@ def _parser() -> argparse.ArgumentParser:
     check = command("check", "check a spec and show what it compiles to")
     spec_argument(check)
     check.add_argument("--strict", action="store_true", help="treat warnings as errors (exit 2)")
+    check.add_argument("--plot", type=Path, metavar="FILE", help="also draw the zones at a few speeds (.svg or .png; see rvmon roi)")
 
     run = command("run", "run a spec's monitor over a recorded drive")
     spec_argument(run)
@@ -189,6 +190,10 @@ def _parser() -> argparse.ArgumentParser:
 
     add_diff_command(command)
 
+    from rvmon.cli.authoring import add_roi_command
+
+    add_roi_command(command)
+
     selftest = command("selftest", "run the built-in known-answer suite against this build (tool qualification)")
     selftest.add_argument("-o", "--output", type=Path, metavar="DIR", help="write qualification.json and qualification.md here")
 
@@ -271,6 +276,14 @@ def _check(args) -> int:
         print(f"rvmon: {len(warnings)} warning{'s' if len(warnings) > 1 else ''}, and --strict makes them errors", file=sys.stderr)
         return EXIT_SPEC
     print(describe_spec(spec))
+    if args.plot is not None:
+        from rvmon.views.roi_picture import default_speeds, roi_figure, save
+
+        if args.plot.suffix not in (".svg", ".png"):
+            raise UsageError("--plot must end in .svg or .png")
+        figure, _ = roi_figure(spec, [(v, 0.0) for v in default_speeds(spec)])
+        save(figure, args.plot)
+        print(f"written: {args.plot}", file=sys.stderr)
     return EXIT_OK
 
 
@@ -540,6 +553,12 @@ def _diff(args) -> int:
     return run_diff(args)
 
 
+def _roi(args) -> int:
+    from rvmon.cli.authoring import run_roi
+
+    return run_roi(args)
+
+
 def _selftest(args) -> int:
     from rvmon.evidence.selftest import render, run_selftest, write_report
 
@@ -588,6 +607,7 @@ def main(argv: list[str] | None = None) -> int:
             "inject": _inject,
             "fmt": _fmt,
             "diff": _diff,
+            "roi": _roi,
             "selftest": _selftest,
             "compile": _compile,
             "demo": _demo,

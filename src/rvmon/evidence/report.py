@@ -151,6 +151,13 @@ def _e(value) -> str:
     return html.escape(str(value))
 
 
+def _roi_svg(spec: ir.Spec) -> str:
+    from rvmon.views.roi_picture import default_speeds, roi_figure
+
+    figure, _ = roi_figure(spec, [(v, 0.0) for v in default_speeds(spec)])
+    return _svg(figure)
+
+
 def _calibration(entry: dict) -> str:
     report = f" (<a href='{_e(entry['report'])}'>its report</a>)" if entry.get("report") else ""
     rows = [
@@ -362,6 +369,10 @@ def write_report(path: Path, evidence: dict, spec: ir.Spec, inputs, campaign_res
     longer = [rid for rid, entry in evidence["requirements"].items() if len(entry["violation_episodes"]) > 50]
     if longer:
         parts.append(f"<p>The first 50 episodes of {', '.join(longer)}; <code>evidence.json</code> lists them all.</p>")
+    parts.append("<h2>The region of interest</h2>")
+    parts.append(
+        f"<figure class='roi'>{_roi_svg(spec)}<figcaption>the zones at a few speeds (as rvmon roi draws them)</figcaption></figure>"
+    )
     parts.append("<h2>Traceability</h2>")
     parts.append(_traceability(spec, evidence))
     if "calibration" in evidence:
