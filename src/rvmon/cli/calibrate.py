@@ -52,7 +52,7 @@ def add_commands(command, spec_argument) -> None:
     inject.add_argument("--labels", type=Path, help="where the labels go (default: FAULTY with .faults.json)")
     inject.add_argument("--count", type=int, default=5, help="windows per fault kind (default 5)")
     inject.add_argument("--duration", type=float, default=0.5, metavar="S", help="each window's length (default 0.5 s)")
-    inject.add_argument("--seed", type=int, default=0)
+    inject.add_argument("--seed", type=int, default=0, help="the seed of the fault times, sources and objects (default 0)")
 
 
 def run_inject(args) -> int:

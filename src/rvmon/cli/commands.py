@@ -29,7 +29,7 @@ class UsageError(Exception):
 _EPILOG = """\
 exit status:
   0  success
-  1  an input could not be read (or, for campaign and selftest, a result differs from its expectation)
+  1  an input could not be read (or: campaign, selftest: a result differs from its expectation; fmt --check, diff: a change)
   2  a bad spec, binding or campaign, or bad usage
   3  some input lines or messages were rejected (each reported, and kept in the output)
   70 an internal error (reported without a traceback)
@@ -193,6 +193,7 @@ def _parser() -> argparse.ArgumentParser:
     from rvmon.cli.authoring import add_roi_command
 
     add_roi_command(command)
+    command("lsp", "run the language server on standard input and output (for editors; see docs/editors.md)")
 
     selftest = command("selftest", "run the built-in known-answer suite against this build (tool qualification)")
     selftest.add_argument("-o", "--output", type=Path, metavar="DIR", help="write qualification.json and qualification.md here")
@@ -559,6 +560,12 @@ def _roi(args) -> int:
     return run_roi(args)
 
 
+def _lsp(args) -> int:
+    from rvmon.lsp.server import main as serve
+
+    return serve()
+
+
 def _selftest(args) -> int:
     from rvmon.evidence.selftest import render, run_selftest, write_report
 
@@ -608,6 +615,7 @@ def main(argv: list[str] | None = None) -> int:
             "fmt": _fmt,
             "diff": _diff,
             "roi": _roi,
+            "lsp": _lsp,
             "selftest": _selftest,
             "compile": _compile,
             "demo": _demo,
@@ -628,6 +636,8 @@ def main(argv: list[str] | None = None) -> int:
             extra = "live"
         elif args.command == "fleet":
             extra = "fleet"
+        elif args.command == "lsp":
+            extra = "lsp"
         elif missing.split(".")[0] in ("matplotlib", "rich"):
             extra = "evidence"
         else:

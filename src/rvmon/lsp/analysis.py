@@ -1,0 +1,281 @@
+"""What the language server knows about one spec text: pure functions of the text, tested without a client.
+
+Positions are 1-based lines and columns, as in rvmon's messages; the server
+converts to the protocol's 0-based ones.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import lark
+
+from rvmon.diagnostics import Diagnostic, SpecError, normalise
+from rvmon.dsl import ir
+from rvmon.units import UNITS, Dimension
+
+SECTIONS = ("vehicle", "cameras:", "sources:", "safe zone:", "classes:", "hazard", "requirement", "mode control:")
+#: Units by the dimension a clause's quantity needs (for completion after a number).
+_UNITS_BY_DIMENSION: dict[Dimension, list[str]] = {}
+for _unit, (_dimension, _) in UNITS.items():
+    _UNITS_BY_DIMENSION.setdefault(_dimension, []).append(_unit)
+
+
+@dataclass(frozen=True)
+class Token:
+    type: str
+    text: str
+    line: int
+    column: int  # 1-based
+    end_column: int  # exclusive
+    section: str  # the section's rule name (vehicle, sources, hazard, ...)
+    clause: str | None  # the clause's rule name (tolerance, object_source, ...)
+    owner: str | None  # the id of the hazard or requirement it is in
+
+
+def diagnostics(text: str, path: str = "<spec>") -> tuple[list[Diagnostic], ir.Spec | None]:
+    """Errors and warnings as rvmon check gives them, and the checked spec when there are no errors."""
+    from rvmon.dsl.check import check_with_warnings
+    from rvmon.dsl.parser import parse
+
+    text = normalise(text)
+    try:
+        spec, warnings = check_with_warnings(parse(text, path), text, path)
+    except SpecError as error:
+        return list(error.diagnostics), None
+    return list(warnings), spec
+
+
+def tokens(text: str) -> list[Token]:
+    """Every token with its section, clause and owning hazard or requirement (empty when the text does not parse)."""
+    from rvmon.dsl.fmt import _parser
+
+    try:
+        tree = _parser().parse(normalise(text))
+    except lark.exceptions.LarkError:
+        return []
+    out: list[Token] = []
+    for section in tree.children:
+        children = section.children
+        owner = str(children[1]) if str(section.data) in ("hazard", "requirement") and len(children) > 1 else None
+        for child in children:
+            if isinstance(child, lark.Token):
+                out.append(_token(child, str(section.data), None, owner))
+            else:
+                _collect(child, str(section.data), str(child.data), owner, out)
+    return out
+
+
+def _token(token: lark.Token, section: str, clause: str | None, owner: str | None) -> Token:
+    end = token.end_column if token.end_line == token.line else token.column + len(str(token).splitlines()[0])
+    return Token(token.type, str(token), token.line, token.column, end, section, clause, owner)
+
+
+def _collect(node, section: str, clause: str, owner: str | None, out: list[Token]) -> None:
+    for child in node.children:
+        if isinstance(child, lark.Token):
+            out.append(_token(child, section, clause, owner))
+        else:
+            _collect(child, section, clause, owner, out)
+
+
+def at(toks: list[Token], line: int, column: int) -> Token | None:
+    return next((t for t in toks if t.line == line and t.column <= column < t.end_column), None)
+
+
+def _definitions(toks: list[Token]) -> dict[str, Token]:
+    """Hazard and requirement id -> the token that declares it."""
+    out = {}
+    for previous, token in itertools.pairwise(toks):
+        if token.type == "ID" and previous.text in ("hazard", "requirement") and previous.section == token.section:
+            out.setdefault(token.text, token)
+    return out
+
+
+def definition(text: str, line: int, column: int) -> Token | None:
+    toks = tokens(text)
+    token = at(toks, line, column)
+    if token is None or token.type != "ID":
+        return None
+    return _definitions(toks).get(token.text)
+
+
+def references(text: str, line: int, column: int) -> list[Token]:
+    toks = tokens(text)
+    token = at(toks, line, column)
+    if token is None or token.type != "ID":
+        return []
+    return [t for t in toks if t.type == "ID" and t.text == token.text]
+
+
+def symbols(text: str) -> list[tuple[str, str, int, int]]:
+    """(name, kind, first line, last line) per section: the outline."""
+    toks = tokens(text)
+    out: list[tuple[str, str, int, int]] = []
+    sections: list[list[Token]] = []
+    for token in toks:
+        if not sections or token.section != sections[-1][0].section or (token.text in ("hazard", "requirement") and token.type != "ID"):
+            sections.append([token])
+        else:
+            sections[-1].append(token)
+    for group in sections:
+        head = group[0]
+        if head.section in ("hazard", "requirement") and len(group) > 2:
+            name, kind = f"{head.text} {group[1].text} {group[2].text}", head.section
+        else:
+            name, kind = " ".join(t.text for t in group[:3] if t.text != ":"), head.section
+        out.append((name, kind, head.line, group[-1].line))
+    return out
+
+
+def hover(text: str, line: int, column: int) -> str | None:
+    """Markdown for the token under the cursor: a quantity's SI value and use, an id's meaning, a zone's extent."""
+    toks = tokens(text)
+    token = at(toks, line, column)
+    if token is None:
+        return None
+    _, spec = diagnostics(text)
+    if token.type == "QUANTITY":
+        return _hover_quantity(token, spec)
+    if token.type == "ID" and spec is not None:
+        return _hover_id(token.text, spec)
+    if token.section == "safe_zone" and spec is not None:
+        return _hover_zone(spec)
+    return None
+
+
+def _si(token: Token) -> tuple[float, str] | None:
+    from rvmon.units import UnitError, to_si
+
+    number, _, unit = token.text.partition(" ") if " " in token.text else _split_quantity(token.text)
+    entry = UNITS.get(unit.strip())
+    if entry is None:
+        return None
+    try:
+        return to_si(float(number), unit.strip(), entry[0]), entry[0].value
+    except (UnitError, ValueError):
+        return None
+
+
+def _split_quantity(text: str) -> tuple[str, str, str]:
+    k = 0
+    while k < len(text) and (text[k].isdigit() or text[k] in "+-.eE"):
+        k += 1
+    return text[:k], "", text[k:]
+
+
+_SI_UNITS = {"length": "m", "time": "s", "speed": "m/s", "acceleration": "m/s^2", "angle": "rad", "pixels": "px"}
+
+
+def _hover_quantity(token: Token, spec: ir.Spec | None) -> str:
+    si = _si(token)
+    lines = [f"**{token.text}**" + (f" = {si[0]:g} {_SI_UNITS.get(si[1], '')} ({si[1]})" if si else "")]
+    if spec is not None and token.clause == "tolerance" and token.owner:
+        hazard = spec.hazard(token.owner)
+        bound = [r.id for r in spec.requirements if hazard.id in r.mitigates]
+        lines.append(
+            f'a threshold of hazard {hazard.id} "{hazard.title}" (ASIL {hazard.asil}); binds {", ".join(bound) or "no requirement"}'
+        )
+    elif spec is not None and token.clause in ("object_source", "box_source", "projected_source", "ego_source"):
+        source = next((s for s in spec.sources if s.line == token.line), None)
+        if source is not None:
+            lines.append(
+                f"the staleness limit of source {source.name}: a list {source.stale_after * 1000:g} ms old or older is no evidence"
+            )
+    return "\n\n".join(lines)
+
+
+def _hover_id(name: str, spec: ir.Spec) -> str | None:
+    from rvmon.monitor.plan import compile_plan
+
+    if any(h.id == name for h in spec.hazards):
+        h = spec.hazard(name)
+        limits = ", ".join(f"{t.attribute} <= {t.limit:g} m" for t in h.thresholds) or "no distance thresholds"
+        bound = [r.id for r in spec.requirements if name in r.mitigates]
+        return f'**hazard {h.id}** "{h.title}", ASIL {h.asil}: {limits}; mitigated by {", ".join(bound) or "nothing"}'
+    for requirement in compile_plan(spec).requirements:
+        if requirement.id == name:
+            rule = requirement.rule
+            parts = ["class equal"] if rule.class_equal_line is not None else []
+            parts += [f"{a} <= {v:g} m" for a, v in zip(ir.ATTRIBUTES, rule.limits, strict=True) if v != math.inf]
+            sources = " and ".join(requirement.sources)
+            return f"**requirement {name}**: {sources} must match one-to-one inside the ROI: {', '.join(parts)}"
+    for temporal in spec.temporal:
+        if temporal.id == name:
+            from rvmon.temporal import compile_formula
+
+            monitor = compile_formula(temporal.formula, temporal.semantics)
+            return f"**requirement {name}** compiles to `{temporal.formula}` ({len(monitor.network)} automata)"
+    return None
+
+
+def _hover_zone(spec: ir.Spec) -> str:
+    from rvmon.monitor.safe_zone import SafeZone
+    from rvmon.views.roi_picture import default_speeds
+
+    zones = SafeZone(spec.vehicle, spec.safe_zone)
+    rows = ["| speed | stopping distance | clear zone | focus zone |", "|---|---|---|---|"]
+    for speed in default_speeds(spec):
+        roi = zones.region(speed, 0.0)
+        d = roi.describe()
+        rows.append(f"| {speed:g} m/s | {d.stopping_distance:g} m | {d.clear.length:g} m, half-width {d.clear.half_width:g} m | "
+                    f"{d.focus.length:g} m, half-width {d.focus.half_width:g} m |")  # fmt: skip
+    return "**the zones straight ahead**\n\n" + "\n".join(rows)
+
+
+def completions(text: str, line: int, column: int) -> list[str]:
+    """Words that fit at the cursor: section keywords at the left margin, clause openings when indented, units
+    after a number, hazard ids after 'mitigates', source names after 'using', class names after 'treat', else ids."""
+    lines = normalise(text).split("\n")
+    before = lines[line - 1][: column - 1] if 1 <= line <= len(lines) else ""
+    if not before.strip():
+        return list(SECTIONS) if not before else _clause_starters(before)
+    toks = tokens(text)
+    words = before.split()
+    if before.endswith(" ") and _is_number(words[-1]):
+        return _units_for(before)
+    if "mitigates" in words:
+        return sorted({t.text for t in toks if t.type == "ID" and t.section == "hazard"})
+    if "using" in words:
+        return sorted({t.text for t in toks if t.section == "sources" and t.type == "NAME"})
+    if words[0] == "treat":
+        return sorted({t.text for t in toks if t.type == "STRING" and t.section == "classes"})
+    return sorted({t.text for t in toks if t.type == "ID"})
+
+
+def _clause_starters(before: str) -> list[str]:
+    return ["class must be equal", "distance may differ by at most", "position may differ by at most", "width may differ by at most",
+            "height may differ by at most", "ignore detections with confidence below", "boxes must overlap with an IoU of at least",
+            "the perception system must always consistently detect the objects located inside the region of interest using"]  # fmt: skip
+
+
+def _is_number(word: str) -> bool:
+    try:
+        float(word)
+    except ValueError:
+        return False
+    return True
+
+
+def _units_for(before: str) -> list[str]:
+    text = before.lower()
+    if "stale after" in text or "time" in text or "for at most" in text or "within" in text:
+        dimension = Dimension.TIME
+    elif "deceleration" in text:
+        dimension = Dimension.ACCELERATION
+    elif "speed is" in text:
+        dimension = Dimension.SPEED
+    elif "yaw" in text or "pitch" in text or "roll" in text:
+        dimension = Dimension.ANGLE
+    elif "focal" in text or "principal" in text or "image" in text:
+        dimension = Dimension.PIXELS
+    else:
+        dimension = Dimension.LENGTH
+    return sorted(_UNITS_BY_DIMENSION.get(dimension, []))
+
+
+def rename(text: str, line: int, column: int, new_name: str) -> list[Token]:
+    """The tokens to replace to rename the id under the cursor (empty: nothing to rename there)."""
+    return references(text, line, column)

@@ -1,0 +1,96 @@
+"""rvmon lsp as a real client drives it: pytest-lsp starts the server as a subprocess and speaks the protocol."""
+
+from __future__ import annotations
+
+import sys
+
+import pytest
+
+pytest.importorskip("pytest_lsp")
+import pytest_lsp
+from lsprotocol import types
+from pytest_lsp import ClientServerConfig, LanguageClient
+
+from .conftest import SPECS
+
+TEXT = (SPECS / "model_car_modes.rv").read_text()
+URI = "file:///work/model_car_modes.rv"
+
+
+@pytest_lsp.fixture(config=ClientServerConfig(server_command=[sys.executable, "-m", "rvmon", "lsp"]))
+async def client(lsp_client: LanguageClient):
+    await lsp_client.initialize_session(types.InitializeParams(capabilities=types.ClientCapabilities()))
+    yield
+    await lsp_client.shutdown_session()
+
+
+def position_of(text: str, needle: str, offset: int = 0) -> types.Position:
+    for line, content in enumerate(text.splitlines()):
+        if needle in content:
+            return types.Position(line=line, character=content.index(needle) + offset)
+    raise AssertionError(needle)
+
+
+async def open_document(client: LanguageClient, text: str, uri: str = URI) -> list[types.Diagnostic]:
+    client.text_document_did_open(
+        types.DidOpenTextDocumentParams(text_document=types.TextDocumentItem(uri=uri, language_id="rvmon", version=1, text=text))
+    )
+    await client.wait_for_notification(types.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS)
+    return client.diagnostics[uri]
+
+
+@pytest.mark.asyncio
+async def test_diagnostics_are_rvmon_checks_messages_at_their_positions(client: LanguageClient):
+    assert list(await open_document(client, TEXT)) == []
+    bad = TEXT.replace("0.25 m", "0.25 parsecs")
+    client.text_document_did_change(
+        types.DidChangeTextDocumentParams(
+            text_document=types.VersionedTextDocumentIdentifier(uri=URI, version=2),
+            content_changes=[types.TextDocumentContentChangeWholeDocument(text=bad)],
+        )
+    )
+    await client.wait_for_notification(types.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS)
+    (diagnostic,) = client.diagnostics[URI]
+    assert diagnostic.message.startswith("unknown unit 'parsecs'") and diagnostic.severity == types.DiagnosticSeverity.Error
+    assert diagnostic.range.start == position_of(bad, "parsecs")  # at the unit, as rvmon check underlines it
+
+
+@pytest.mark.asyncio
+async def test_hover_gives_si_values_uses_and_compiled_meanings(client: LanguageClient):
+    await open_document(client, TEXT)
+    doc = types.TextDocumentIdentifier(uri=URI)
+    quantity = await client.text_document_hover_async(types.HoverParams(text_document=doc, position=position_of(TEXT, "0.25 m", 1)))
+    assert "0.25 m" in quantity.contents.value and "hazard H-01" in quantity.contents.value and "SR-1" in quantity.contents.value
+    stale = await client.text_document_hover_async(types.HoverParams(text_document=doc, position=position_of(TEXT, "250 ms", 1)))
+    assert "0.25 s" in stale.contents.value and "source lidar" in stale.contents.value
+    requirement = await client.text_document_hover_async(
+        types.HoverParams(text_document=doc, position=position_of(TEXT, "requirement SR-2", len("requirement ") + 1))
+    )
+    assert "compiles to" in requirement.contents.value and "since" in requirement.contents.value
+
+
+@pytest.mark.asyncio
+async def test_completion_definition_references_rename_symbols_and_formatting(client: LanguageClient):
+    await open_document(client, TEXT)
+    doc = types.TextDocumentIdentifier(uri=URI)
+    units = await client.text_document_completion_async(
+        types.CompletionParams(text_document=doc, position=position_of(TEXT, "250 ms", len("250 ")))
+    )
+    assert {"ms", "s"} <= {item.label for item in units.items}
+    where = position_of(TEXT, "when SR-2", len("when ") + 1)
+    definition = await client.text_document_definition_async(types.DefinitionParams(text_document=doc, position=where))
+    assert definition.range.start == position_of(TEXT, "requirement SR-2", len("requirement "))
+    found = await client.text_document_references_async(
+        types.ReferenceParams(text_document=doc, position=where, context=types.ReferenceContext(include_declaration=True))
+    )
+    assert len(found) == TEXT.count("SR-2 ") + TEXT.count("SR-2:")
+    edit = await client.text_document_rename_async(types.RenameParams(text_document=doc, position=where, new_name="SR-20"))
+    assert len(edit.changes[URI]) == len(found) and {e.new_text for e in edit.changes[URI]} == {"SR-20"}
+    outline = await client.text_document_document_symbol_async(types.DocumentSymbolParams(text_document=doc))
+    assert [s.name.split('"')[0].strip() for s in outline if s.name.startswith("requirement")] == [
+        f"requirement SR-{k}" for k in (1, 2, 3, 4)
+    ]
+    edits = await client.text_document_formatting_async(
+        types.DocumentFormattingParams(text_document=doc, options=types.FormattingOptions(tab_size=2, insert_spaces=True))
+    )
+    assert edits and "  length 0.60 m,\n" in edits[0].new_text
