@@ -224,3 +224,4 @@ def test_the_default_local_cluster_starts_and_stops_with_the_command(tmp_path):
     result = fleet(str(MODEL_CAR), str(SCENARIOS / "ts1_pedestrian_outside_roi.jsonl"), "-o", str(tmp_path / "out"), "--workers", "1")
     assert result.returncode == 0, result.stderr
     assert "1 drives" in result.stderr and time.perf_counter() - start < 120
+    assert "Dask dashboard: http://" in result.stderr

@@ -94,3 +94,22 @@ async def test_completion_definition_references_rename_symbols_and_formatting(cl
         types.DocumentFormattingParams(text_document=doc, options=types.FormattingOptions(tab_size=2, insert_spaces=True))
     )
     assert edits and "  length 0.60 m,\n" in edits[0].new_text
+
+
+def test_the_vscode_extension_files_are_valid_and_highlight_the_shipped_specs():
+    import json
+    import re
+
+    from .conftest import ROOT
+
+    folder = ROOT / "editors" / "vscode"
+    package = json.loads((folder / "package.json").read_text())
+    (language,) = package["contributes"]["languages"]
+    assert language["extensions"] == [".rv"] and package["main"] == "./extension.js" and (folder / "extension.js").is_file()
+    grammar = json.loads((folder / "syntaxes" / "rvmon.tmLanguage.json").read_text())
+    patterns = {p["name"]: re.compile(p["match"]) for p in grammar["patterns"]}  # Oniguruma-compatible subset
+    for spec in SPECS.glob("*.rv"):
+        text = spec.read_text()
+        sections = [line for line in text.splitlines() if line and not line.startswith((" ", "#"))]
+        assert all(patterns["keyword.control.section.rvmon"].match(line) for line in sections), spec.name
+        assert patterns["constant.numeric.quantity.rvmon"].search(text) and patterns["string.quoted.double.rvmon"].search(text)

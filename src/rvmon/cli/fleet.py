@@ -59,7 +59,7 @@ def run_fleet_command(args) -> int:
         print("rvmon: no drives found in the inputs", file=sys.stderr)
         return EXIT_FAILED
     options = FleetOptions(args.output, args.chunk or None, args.engine, args.trace, args.scheduler, args.workers)
-    with _Progress(not args.quiet and sys.stderr.isatty()) as progress:
+    with _Progress(not args.quiet and sys.stderr.isatty(), announce=not args.quiet) as progress:
         result = run_fleet(args.spec, spec_text, binding, drives, options, progress.update, rvmon.__version__)
     write_report(args.output, result)
     hours = sum(r["hours"] for r in result.rows)
@@ -79,8 +79,9 @@ def run_fleet_command(args) -> int:
 class _Progress:
     """Drives and units done, lists per second, time left (rich), and the Dask dashboard; quiet when not a terminal."""
 
-    def __init__(self, enabled: bool):
+    def __init__(self, enabled: bool, announce: bool = False):
         self.enabled = enabled
+        self.announce = announce  # say where the dashboard is even without a progress display
         self._progress = None
         self._tasks: dict[str, int] = {}
         self._lists = 0
@@ -104,6 +105,10 @@ class _Progress:
             self._progress.__exit__(*exc)
 
     def update(self, stage: str, done: int, total: int, extra: dict) -> None:
+        if stage == "dashboard":
+            if self.enabled or self.announce:
+                print(f"Dask dashboard: {extra['link']}", file=sys.stderr, flush=True)
+            return
         if self._progress is None:
             return
         if stage not in self._tasks:

@@ -101,6 +101,8 @@ def run_fleet(
     say = progress or (lambda *args: None)
     with dask_client(options.scheduler, options.workers) as client:
         dashboard = getattr(client, "dashboard_link", None)
+        if dashboard:
+            say("dashboard", 0, 0, {"link": dashboard})
         infos: dict[str, DriveInfo] = {}
         futures = [client.submit(index_drive, d.id, str(d.path), options.chunk_s, pure=False, retries=options.retries) for d in drives]
         for k, future in enumerate(as_completed(futures), start=1):
