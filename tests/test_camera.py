@@ -185,11 +185,14 @@ PROJECTED = rvmon.parse_spec(PROJECTED_SPEC, "projected.rv")
 
 
 def upright_box(camera, x: float, y: float, width: float, height: float) -> tuple[float, float, float, float]:
-    """The oracle: the bounding box of the upright rectangle's four corners, by the matrix projection above."""
+    """The oracle: the bounding box of the upright rectangle's four corners, by the matrix projection above
+    (no box, as zero sizes, when a corner is less than 0.1 m in front of the camera: docs/semantics.md)."""
     us, vs = [], []
     for side in (y - width / 2, y + width / 2):
         for up in (0.0, height):
-            u, v, _ = project(camera, x, side, up)
+            u, v, depth = project(camera, x, side, up)
+            if depth < 0.1:
+                return 0.0, 0.0, 0.0, 0.0
             us.append(u)
             vs.append(v)
     left, top = float(max(min(us), 0.0)), float(max(min(vs), 0.0))

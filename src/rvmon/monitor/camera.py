@@ -80,6 +80,34 @@ class CameraModel:
         y = cam.y + d * (r10 - r11 * a - r12 * b)
         return DetectedObject(detection.class_, x, y, box.width * d / cam.fx, box.height * d / cam.fy, detection.confidence, detection.id)
 
+    def place_all(self, detections: list[ImageDetection]) -> tuple[list[DetectedObject], int | None]:
+        """Every detection placed (:meth:`place`), in one pass; or ([], k) for the first detection k that
+        :meth:`problem` refuses."""
+        cam, tol = self.camera, BORDER_TOLERANCE
+        right, bottom = cam.width + tol, cam.height + tol
+        fx, fy, cx, cy, x0, y0 = cam.fx, cam.fy, cam.cx, cam.cy, cam.x, cam.y
+        (r00, r01, r02), (r10, r11, r12), _ = self.rotation
+        out = []
+        for k, detection in enumerate(detections):
+            box, d = detection.box, detection.depth
+            left, top, width, height = box.left, box.top, box.width, box.height
+            if left < -tol or top < -tol or left + width > right or top + height > bottom:
+                return [], k
+            a = (left + width / 2 - cx) / fx
+            b = (top + height / 2 - cy) / fy
+            out.append(
+                DetectedObject(
+                    detection.class_,
+                    x0 + d * (r00 - r01 * a - r02 * b),
+                    y0 + d * (r10 - r11 * a - r12 * b),
+                    width * d / fx,
+                    height * d / fy,
+                    detection.confidence,
+                    detection.id,
+                )
+            )
+        return out, None
+
     def optical(self, x: float, y: float, z: float) -> tuple[float, float, float]:
         """A vehicle-frame point in the optical frame (x right, y down, z forward)."""
         cam, r = self.camera, self.rotation

@@ -252,11 +252,10 @@ class Monitor:
         if event.boxes is None:
             name = camera.camera.name
             raise EventRejected(f"the {event.source} list gives image boxes with depth from camera {name} ('boxes'), not objects")
-        for k, detection in enumerate(event.boxes):
-            problem = camera.problem(detection)
-            if problem is not None:
-                raise EventRejected(f"boxes.{k}: {problem}")
-        return ObjectsEvent(event.source, event.t_ns, [camera.place(d) for d in event.boxes], event.seq, event.boxes)
+        placed, refused = camera.place_all(event.boxes)
+        if refused is not None:
+            raise EventRejected(f"boxes.{refused}: {camera.problem(event.boxes[refused])}")
+        return ObjectsEvent(event.source, event.t_ns, placed, event.seq, event.boxes)
 
     def tick(self, t: float) -> list[Verdict | ModeChange]:
         """:meth:`tick_ns` at ``t`` seconds (read by its decimal digits, like an event's ``t``)."""
