@@ -144,16 +144,21 @@ def _limits_record(spec: ir.Spec, limits: np.ndarray) -> dict:
     return out
 
 
+def _varied(proposed: np.ndarray, k: int):
+    """(scale, limits) with attribute k's limit at SCALES x the proposal and the others at the proposal (finite ones only)."""
+    for scale in SCALES:
+        limits = proposed.copy()
+        limits[:, k] = proposed[:, k] * scale
+        if np.all(np.isfinite(limits[:, k])):
+            yield scale, limits
+
+
 def _sensitivity(nominal: list[DriveData], proposed: np.ndarray, gate_limits: np.ndarray) -> dict:
     """Per attribute: red episodes per hour as its limit runs over SCALES x the proposal (the others at the proposal)."""
     out = {}
     for k, attribute in enumerate(ATTRIBUTES):
         rows = []
-        for scale in SCALES:
-            limits = proposed.copy()
-            limits[:, k] = proposed[:, k] * scale
-            if not np.all(np.isfinite(limits[:, k])):
-                continue
+        for scale, limits in _varied(proposed, k):
             result = rates_module.rates(nominal, limits)
             beyond = bool(np.any(limits[:, k] > gate_limits[:, k] + 1e-12))
             rows.append({"scale": scale, "limit_m": round(float(limits[0, k]), 6), "beyond_gate": beyond} | result.to_dict())
@@ -209,11 +214,7 @@ def _detection(
     }
     for k, attribute in enumerate(ATTRIBUTES):
         points = []
-        for scale in SCALES:
-            limits = proposed.copy()
-            limits[:, k] = proposed[:, k] * scale
-            if not np.all(np.isfinite(limits[:, k])):
-                continue
+        for scale, limits in _varied(proposed, k):
             found = detected_at(limits)
             false_alarms = rates_module.rates(nominal, limits).per_hour
             points.append(

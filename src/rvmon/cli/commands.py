@@ -524,46 +524,26 @@ def _verify(args) -> int:
     return 1
 
 
-def _fleet(args) -> int:
-    from rvmon.cli.fleet import run_fleet_command
-
-    return run_fleet_command(args)
-
-
-def _calibrate(args) -> int:
-    from rvmon.cli.calibrate import run_calibrate
-
-    return run_calibrate(args)
-
-
-def _inject(args) -> int:
-    from rvmon.cli.calibrate import run_inject
-
-    return run_inject(args)
+#: Commands whose code lives in its own module, imported only when the command runs: name -> (module, function).
+_LAZY = {
+    "fleet": ("rvmon.cli.fleet", "run_fleet_command"),
+    "calibrate": ("rvmon.cli.calibrate", "run_calibrate"),
+    "inject": ("rvmon.cli.calibrate", "run_inject"),
+    "fmt": ("rvmon.cli.authoring", "run_fmt"),
+    "diff": ("rvmon.cli.authoring", "run_diff"),
+    "roi": ("rvmon.cli.authoring", "run_roi"),
+    "lsp": ("rvmon.lsp.server", "serve"),
+}
 
 
-def _fmt(args) -> int:
-    from rvmon.cli.authoring import run_fmt
+def _lazy(name: str):
+    def run(args) -> int:
+        import importlib
 
-    return run_fmt(args)
+        module, function = _LAZY[name]
+        return getattr(importlib.import_module(module), function)(args)
 
-
-def _diff(args) -> int:
-    from rvmon.cli.authoring import run_diff
-
-    return run_diff(args)
-
-
-def _roi(args) -> int:
-    from rvmon.cli.authoring import run_roi
-
-    return run_roi(args)
-
-
-def _lsp(args) -> int:
-    from rvmon.lsp.server import main as serve
-
-    return serve()
+    return run
 
 
 def _selftest(args) -> int:
@@ -609,13 +589,7 @@ def main(argv: list[str] | None = None) -> int:
             "campaign": _campaign,
             "evidence": _evidence,
             "verify": _verify,
-            "fleet": _fleet,
-            "calibrate": _calibrate,
-            "inject": _inject,
-            "fmt": _fmt,
-            "diff": _diff,
-            "roi": _roi,
-            "lsp": _lsp,
+            **{name: _lazy(name) for name in _LAZY},
             "selftest": _selftest,
             "compile": _compile,
             "demo": _demo,

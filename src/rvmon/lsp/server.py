@@ -113,6 +113,7 @@ def build() -> LanguageServer:
     return server
 
 
-def main() -> int:
+def serve(args=None) -> int:
+    """``rvmon lsp``: serve on standard input and output until the client exits."""
     build().start_io()
     return 0
