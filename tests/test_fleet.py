@@ -58,12 +58,31 @@ def test_chunked_results_are_byte_identical_to_rvmon_run_on_every_shipped_scenar
         assert produced == run_output(spec, drive, tmp_path), drive.name
 
 
-def test_recordings_are_one_unit_each_and_identical_to_rvmon_run(scheduler, tmp_path):
-    drives = sorted(RECORDINGS.glob("ts*.mcap"))
-    result = fleet(str(MODEL_CAR), *map(str, drives), "-o", str(tmp_path / "out"), "--scheduler", scheduler, "-q")
+@pytest.mark.parametrize(("spec", "chunk"), [(MODEL_CAR, "0.5"), (MODES, "0.4")], ids=["model car", "modes"])
+def test_recordings_in_chunks_are_byte_identical_to_rvmon_run(spec, chunk, scheduler, tmp_path):
+    """The reorder window, the ego assembly and each topic's sequence numbers are rebuilt at every chunk too."""
+    drives = [*sorted(RECORDINGS.glob("ts*.mcap")), RECORDINGS / "moving_vehicle.mcap"]
+    binding = SPECS / "model_car.binding.yaml"
+    args = [str(spec), *map(str, drives), "-b", str(binding), "-o", str(tmp_path / "out"), "--chunk", chunk, "--scheduler", scheduler, "-q"]
+    result = fleet(*args)
     assert result.returncode == 0, result.stderr
+    evidence = json.loads((tmp_path / "out" / "evidence.json").read_text())
+    assert len(evidence["drives"]) == len(drives)
+    units = [json.loads(p.read_text()) for p in (tmp_path / "out" / "cache").glob("*.json")]
+    assert max(u["index"] for u in units) >= 8  # each 5 s recording really is in chunks
     for drive in drives:
-        assert (tmp_path / "out" / "drives" / drive.stem / "verdicts.jsonl").read_bytes() == run_output(MODEL_CAR, drive, tmp_path)
+        expected = subprocess.run(
+            ["rvmon", "run", str(spec), str(drive), "-b", str(binding), "-q", "-o", str(tmp_path / "run.jsonl")], capture_output=True
+        )
+        assert expected.returncode in (0, 3)
+        assert (tmp_path / "out" / "drives" / drive.stem / "verdicts.jsonl").read_bytes() == (tmp_path / "run.jsonl").read_bytes()
+
+
+def test_the_highway_recording_in_two_second_chunks_is_identical(scheduler, tmp_path):
+    drive = RECORDINGS / "highway.mcap"
+    result = fleet(str(PASSENGER), str(drive), "-o", str(tmp_path / "out"), "--chunk", "2", "--scheduler", scheduler, "-q")
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "out" / "drives" / "highway" / "verdicts.jsonl").read_bytes() == run_output(PASSENGER, drive, tmp_path)
 
 
 @pytest.mark.parametrize("chunk", ["2", "5"])

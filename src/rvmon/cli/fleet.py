@@ -69,7 +69,7 @@ def run_fleet_command(args) -> int:
         file=sys.stderr,
     )
     if result.reruns:
-        print(f"note: {result.reruns} chunks were re-run with a longer warm-up (the first did not rebuild the state)", file=sys.stderr)
+        print(f"note: {result.reruns} chunks were re-run (their warm-up did not rebuild the state; see docs/fleet.md)", file=sys.stderr)
     for row in result.failed:
         print(f"rvmon: drive {row['drive']} failed: {row['reason']}", file=sys.stderr)
     rejected = any(r["status"] != "ok" for r in result.rows)

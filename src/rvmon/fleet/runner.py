@@ -104,7 +104,10 @@ def run_fleet(
         if dashboard:
             say("dashboard", 0, 0, {"link": dashboard})
         infos: dict[str, DriveInfo] = {}
-        futures = [client.submit(index_drive, d.id, str(d.path), options.chunk_s, pure=False, retries=options.retries) for d in drives]
+        futures = [
+            client.submit(index_drive, d.id, str(d.path), options.chunk_s, context, warmup, pure=False, retries=options.retries)
+            for d in drives
+        ]
         for k, future in enumerate(as_completed(futures), start=1):
             info = future.result()
             infos[info.id] = info
@@ -193,7 +196,7 @@ def _check_boundaries(client, units, metas, context, cache, options, say) -> int
                 continue
             unit, count = drive_units[k], tries.get((drive_id, k), 0)
             tries[(drive_id, k)] = count + 1
-            if count < WIDENINGS:
+            if count < WIDENINGS and unit.kind == "jsonl":  # a recording resumes at planned points: replay it instead
                 again = replace(unit, warmup_ns=unit.warmup_ns * WIDEN)
             else:
                 again = replace(unit, end=None, from_start=True)

@@ -47,6 +47,8 @@ class DriveInfo:
     sha256: str | None
     size: int
     boundaries: tuple[tuple[int, int], ...] = ()  # (byte offset, line number) of each chunk start after the first
+    # recordings: per chunk after the first, (message index, warm-up message index, its log time, the seq per topic there)
+    resume_points: tuple[tuple[int, int, int, tuple[tuple[str, int], ...]], ...] = ()
     first_t: float | None = None
     last_t: float | None = None
     problem: str | None = None
@@ -65,6 +67,10 @@ class Unit:
     warmup_ns: int
     input_sha256: str
     from_start: bool = False  # replay the warm-up from the file's first line (exact by construction)
+    # recordings: ``start``/``end`` are message indexes; the warm-up resumes at this message, log time and seq per topic
+    warm_index: int = 1
+    warm_ns: int | None = None
+    warm_seq: tuple[tuple[str, int], ...] = ()
 
     def key(self, context: str) -> str:
         """The content address of this unit's result under a run context (spec, binding, options, version)."""
@@ -108,7 +114,7 @@ def hash_path(path: Path) -> tuple[str, int]:
     return digest.hexdigest(), size
 
 
-def index_drive(drive_id: str, path: str, chunk_s: float | None) -> DriveInfo:
+def index_drive(drive_id: str, path: str, chunk_s: float | None, context: RunContext | None = None, warmup: int = 0) -> DriveInfo:
     """Hash a drive and, for a JSON Lines drive longer than ``chunk_s``, place its chunk boundaries.
 
     Boundaries fall at line starts, about ``chunk_s`` of input apart (by bytes,
@@ -120,7 +126,8 @@ def index_drive(drive_id: str, path: str, chunk_s: float | None) -> DriveInfo:
     try:
         if _is_recording(p):
             sha, size = hash_path(p)
-            return DriveInfo(drive_id, path, "recording", sha, size)
+            points = _resume_points(p, chunk_s, context, warmup) if chunk_s and context is not None and context.binding_text else ()
+            return DriveInfo(drive_id, path, "recording", sha, size, resume_points=points)
         return _index_jsonl(drive_id, p, chunk_s)
     except OSError as error:
         return DriveInfo(drive_id, path, "missing", None, 0, problem=f"cannot read the drive: {path}: {error.strerror}")
@@ -160,6 +167,60 @@ def _index_jsonl(drive_id: str, path: Path, chunk_s: float | None) -> DriveInfo:
     return DriveInfo(drive_id, str(path), "jsonl", digest.hexdigest(), size, tuple(boundaries), first_t, last_t)
 
 
+def _resume_points(path: Path, chunk_s: float, context: RunContext, warmup: int) -> tuple:
+    """Where the chunks of a recording begin and their warm-ups resume: one decoding pass over the bound topics.
+
+    A chunk begins at the first message logged ``chunk_s`` after the previous
+    chunk's start; its warm-up resumes at the first message logged the warm-up
+    horizon plus the reorder window earlier. Both fall where the log time
+    strictly increases, so that reading from that log time starts exactly
+    there. A recording with damage, or one that is not long enough, is one unit.
+    """
+    from rvmon.diagnostics import SpecError
+    from rvmon.io.ros import RecordingDamaged
+    from rvmon.io.ros.binding import parse_binding
+    from rvmon.io.ros.convert import ConversionError, DecodeError
+    from rvmon.io.ros.drive import open_drive
+
+    binding = parse_binding(context.binding_text, context.binding_path or "<binding>")
+    try:
+        drive = open_drive(path, _spec(context.spec_text, context.spec_path), binding)
+    except (RecordingDamaged, SpecError, ValueError):
+        return ()
+    if drive.recording.damaged is not None:
+        return ()
+    reach = warmup + drive.ingest._binding.reorder_window_ns
+    chunk_ns = round(chunk_s * 1e9)
+    seq = {topic: 0 for topic in drive.bound}
+    marks: list[tuple[int, int, tuple]] = []  # (index, log_ns, seq) where the log time increases
+    previous_ns = None
+    try:
+        for raw in drive.recording.messages(set(drive.bound)):
+            if previous_ns is None or raw.log_ns > previous_ns:
+                marks.append((raw.index, raw.log_ns, tuple(sorted(seq.items()))))
+            previous_ns = raw.log_ns
+            try:
+                drive.ingest.decode(raw)
+            except (DecodeError, ConversionError):
+                continue
+            seq[raw.topic] += 1
+    except RecordingDamaged:
+        return ()
+    if not marks or marks[-1][1] - marks[0][1] <= chunk_ns:
+        return ()
+    points, next_ns, first = [], marks[0][1] + chunk_ns, marks[0][1]
+    k = 0
+    for index, log_ns, _ in marks:
+        if log_ns < next_ns:
+            continue
+        while k + 1 < len(marks) and marks[k + 1][1] <= log_ns - reach:
+            k += 1
+        warm = marks[k] if marks[k][1] <= log_ns - reach and marks[k][1] > first else (1, None, ())
+        points.append((index, warm[0], warm[1], warm[2]))
+        next_ns = log_ns + chunk_ns
+    return tuple(points)
+
+
 def _first_stamp(path: Path) -> float | None:
     with open(path, "rb") as handle:
         for _ in range(1000):
@@ -182,6 +243,14 @@ def _last_stamp(path: Path, size: int) -> float | None:
 
 def plan_units(info: DriveInfo, warmup: int) -> list[Unit]:
     """The units of one indexed drive, in order."""
+    if info.kind == "recording" and info.resume_points:
+        starts = [(1, 1, None, ()), *info.resume_points]
+        ends = [point[0] for point in info.resume_points] + [None]
+        count = len(starts)
+        return [
+            Unit(info.id, info.path, "recording", k, count, start, end, start, warmup, info.sha256 or "", False, warm, warm_ns, warm_seq)
+            for k, ((start, warm, warm_ns, warm_seq), end) in enumerate(zip(starts, ends, strict=True))
+        ]
     if info.kind == "recording" or not info.boundaries:
         return [Unit(info.id, info.path, info.kind, 0, 1, 0, None, 1, warmup, info.sha256 or "")]
     starts = [(0, 1), *info.boundaries]
@@ -272,6 +341,57 @@ def _warmup_start(handle, start: int, first_line: int, horizon_ns: int) -> tuple
     return 0, 1
 
 
+def _joint_key(monitor, drive) -> str:
+    """The state key of a recording's whole pipeline: the monitor's and the ingest stage's."""
+    return hashlib.sha256((monitor.state_key() + repr(drive.ingest.state_key())).encode()).hexdigest()
+
+
+def _recording_chunk(unit: Unit, drive, monitor, summary, engine: str, write) -> str | None:
+    """A chunk of a recording: the warm-up from its resume point (nothing written), then its own messages.
+    Returns the joint state key after the warm-up (None for the first chunk)."""
+    from rvmon.io.replay import Summary, replay
+    from rvmon.monitor.records import Rejection
+
+    ingest = drive.ingest
+    if unit.from_start:
+        warm_index, warm_ns, warm_seq = 1, None, ()
+    else:
+        warm_index, warm_ns, warm_seq = unit.warm_index, unit.warm_ns, unit.warm_seq
+    ingest.resume(dict(warm_seq))
+    stream = iter(drive.recording.messages(set(drive.bound), warm_ns, warm_index))
+    held: list = []
+
+    def items(until: int | None, last: bool):
+        for raw in stream:
+            if until is not None and raw.index >= until:
+                held.append(raw)
+                return
+            yield from ingest.push(raw)
+        if last:
+            yield from ingest.flush()
+
+    def own():
+        while held:
+            yield from ingest.push(held.pop())
+        try:
+            yield from items(unit.end, unit.end is None)
+        except Exception as damage:  # damage met mid-chunk: as rvmon run reports it
+            from rvmon.io.ros import RecordingDamaged
+
+            if not isinstance(damage, RecordingDamaged):
+                raise
+            yield from ingest.flush()
+            yield Rejection(None, str(damage), {"damage": damage.where, "after_message": damage.after})
+
+    start_key = None
+    if unit.index > 0:
+        for _ in replay(monitor, items(unit.start, False), Summary(unit="messages"), engine=engine):
+            pass
+        start_key = _joint_key(monitor, drive)
+    write(replay(monitor, own(), summary, engine=engine))
+    return start_key
+
+
 def run_unit(unit: Unit, context: RunContext, cache: str) -> dict:
     """Evaluate one unit; write ``<key>.jsonl`` (its records) and then ``<key>.json`` (its metadata) under ``cache``."""
     key = unit.key(context.digest())
@@ -331,7 +451,10 @@ def _evaluate(unit: Unit, context: RunContext, part_path: Path) -> dict:
             except (RecordingDamaged, SpecError) as error:
                 raise ValueError(str(error).splitlines()[0]) from None
             summary.unit = "messages"
-            write_records(kept(replay(monitor, drive.items(), summary, engine=context.engine)), _Hashing())
+            if unit.count == 1:
+                write_records(kept(replay(monitor, drive.items(), summary, engine=context.engine)), _Hashing())
+            else:
+                start_key = _recording_chunk(unit, drive, monitor, summary, context.engine, lambda rs: write_records(kept(rs), _Hashing()))
         else:
             with open(unit.path, "rb") as handle:
                 if unit.index > 0:
@@ -347,7 +470,7 @@ def _evaluate(unit: Unit, context: RunContext, part_path: Path) -> dict:
     return {
         "summary": summary.to_dict() | {"unit": summary.unit},
         "start_key": start_key,
-        "end_key": monitor.state_key() if unit.kind == "jsonl" else None,
+        "end_key": monitor.state_key() if unit.kind == "jsonl" else (_joint_key(monitor, drive) if unit.count > 1 else None),
         "first_t_ns": monitor._first_t_ns if unit.index == 0 else (clock_start if unit.kind == "jsonl" else None),
         "last_t_ns": monitor._last_t_ns,
         "records_sha256": digest.hexdigest(),

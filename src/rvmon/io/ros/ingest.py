@@ -191,6 +191,22 @@ class Ingest:
         self._add(topic, msgtype)
         return None
 
+    def resume(self, seq: dict[str, int]) -> None:
+        """Continue a stream read from its middle: each topic's messages decoded before it (rvmon.fleet)."""
+        self._seq.update({topic: n for topic, n in seq.items() if topic in self._seq})
+
+    @property
+    def seq(self) -> dict[str, int]:
+        return dict(self._seq)
+
+    def state_key(self) -> tuple:
+        """Everything this stage holds that can reach a later item: the held messages (by stamp and arrival),
+        the reorder window's clock, the ego parts and each topic's sequence number."""
+        window = self._window
+        held = tuple(sorted((stamp, raw.index) for stamp, _, (raw, _) in window._heap))
+        ego = tuple(sorted(self._ego._latest.items()))
+        return (held, window.released_ns, window._newest_ns, ego, tuple(sorted(self._seq.items())))
+
     def decode(self, raw: RawMessage) -> EgoPart | ObjectsPart | CalibrationPart:
         """One message as a part, without changing any state (raises DecodeError or ConversionError)."""
         return self._decoders[raw.topic](raw.data, self._seq[raw.topic])

@@ -46,16 +46,21 @@ class Recording:
     definitions: dict[str, tuple[str, str]] = field(default_factory=dict)  # type -> (format, text)
     damaged: RecordingDamaged | None = None  # known before streaming (salvaged files)
 
-    def messages(self, topics: set[str]) -> Iterator[RawMessage]:
-        """The messages on ``topics`` in log-time order; raise :class:`RecordingDamaged` at damage."""
+    def messages(self, topics: set[str], start_ns: int | None = None, first_index: int = 1) -> Iterator[RawMessage]:
+        """The messages on ``topics`` in log-time order; raise :class:`RecordingDamaged` at damage.
+
+        ``start_ns``: begin at the first message logged at or after it, which is message
+        ``first_index`` of the whole stream (rvmon.fleet resumes a recording this way)."""
         if self.storage.endswith("salvaged"):
+            if start_ns is not None:
+                raise ValueError("a salvaged recording is read from its start")
             yield from _stream_mcap(self.path, topics)
             return
-        index = 0
+        index = first_index - 1
         try:
             with Reader(self.path) as reader:
                 wanted = [c for c in reader.connections if c.topic in topics]
-                for connection, log_ns, data in reader.messages(connections=wanted):
+                for connection, log_ns, data in reader.messages(connections=wanted, start=start_ns):
                     index += 1
                     yield RawMessage(index, connection.topic, log_ns, data)
         except Exception as error:  # any library or storage error: the file is damaged here
