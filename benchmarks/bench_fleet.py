@@ -20,6 +20,7 @@ import os
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,6 +44,36 @@ def timed_run(drives, workers: int, out: Path, chunk: float | None, engine: str)
         )
         done = time.perf_counter()
     return ready - started, done - ready, result
+
+
+@contextmanager
+def real_cluster(workers: int):
+    """A ``dask scheduler`` and ``workers`` ``dask worker`` processes on 127.0.0.1, as a user starts them."""
+    import socket
+    import subprocess
+
+    from distributed import Client
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    quiet = {"stderr": subprocess.DEVNULL, "stdout": subprocess.DEVNULL}
+    processes = [
+        subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port)], **quiet)
+    ]
+    for _ in range(workers):
+        worker = [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard"]
+        processes.append(subprocess.Popen(worker, **quiet))
+    try:
+        with Client(address, timeout="60s") as client:
+            client.wait_for_workers(workers, timeout=60)
+        yield address
+    finally:
+        for process in processes:
+            process.terminate()
+        for process in processes:
+            process.wait(timeout=30)
 
 
 def main() -> int:
