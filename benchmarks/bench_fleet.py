@@ -102,6 +102,12 @@ def main() -> int:
         print(
             f"  best: 1 worker {times[1]:.2f} s, 2 workers {times[2]:.2f} s; speed-up 2 over 1: {times[1] / times[2]:.2f}x (target >= 1.7x)"
         )
+        with real_cluster(2) as address:
+            started = time.perf_counter()
+            options = FleetOptions(tmp / "out-real", None, args.engine, scheduler=address)
+            run_fleet(SPEC, SPEC.read_text(), None, drives, options, None, "bench")
+            seconds = time.perf_counter() - started
+        print(f"  a real scheduler and 2 worker processes on 127.0.0.1: {seconds:.2f} s ({times[1] / seconds:.2f}x one local worker)")
         per_drive_hour = times[1] / hours
         empty = [tmp / f"empty{k:03d}.jsonl" for k in range(200)]
         for path in empty:
