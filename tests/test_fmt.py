@@ -96,3 +96,16 @@ def test_a_spec_that_does_not_parse_is_a_located_error(tmp_path):
     spec.write_text('spec "x" version 1\nvehicle "v":\n  length m\n')
     result = rvmon_cli("fmt", str(spec))
     assert result.returncode == 2 and f"{spec}:3:" in result.stderr and "Traceback" not in result.stderr
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.sampled_from(SHIPPED), st.data())
+def test_a_half_typed_spec_formats_or_is_a_located_error(path, data):
+    text = path.read_text()
+    cut = text[: data.draw(st.integers(0, len(text)))]
+    try:
+        formatted = format_spec(cut)
+    except rvmon.SpecError as error:
+        assert error.diagnostics and error.diagnostics[0].line >= 0
+        return
+    assert format_spec(formatted) == formatted

@@ -113,3 +113,27 @@ def test_the_vscode_extension_files_are_valid_and_highlight_the_shipped_specs():
         sections = [line for line in text.splitlines() if line and not line.startswith((" ", "#"))]
         assert all(patterns["keyword.control.section.rvmon"].match(line) for line in sections), spec.name
         assert patterns["constant.numeric.quantity.rvmon"].search(text) and patterns["string.quoted.double.rvmon"].search(text)
+
+
+def test_the_analysis_never_fails_on_any_text_or_position():
+    """An editor sends half-typed text: every request answers (possibly nothing), never raises."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from rvmon.lsp import analysis
+
+    pieces = st.sampled_from([*TEXT.split(" "), "\n", "  ", "0.25", "m", "H-01", "SR-1", '"', "#", ":", ",", "mitigates", "using", "treat"])
+
+    texts = st.one_of(st.lists(pieces, max_size=60).map(" ".join), st.integers(0, len(TEXT)).map(lambda k: TEXT[:k]))  # or half-typed
+
+    @settings(max_examples=150, deadline=None)
+    @given(texts, st.integers(1, 40), st.integers(1, 120))
+    def check(text, line, column):
+        analysis.diagnostics(text)
+        analysis.symbols(text)
+        analysis.hover(text, line, column)
+        analysis.completions(text, line, column)
+        analysis.definition(text, line, column)
+        analysis.references(text, line, column)
+
+    check()
