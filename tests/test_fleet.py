@@ -109,6 +109,7 @@ def test_a_drive_that_cannot_be_read_is_recorded_and_the_others_complete(schedul
     assert drives.loc["gone", "status"] == "failed" and "no such file" in drives.loc["gone", "reason"]
     assert drives.loc["ts2_pedestrian_inside_roi", "status"] == "ok"
     assert not (out / "drives" / "broken").exists()  # nothing half-written is presented
+    assert len(list((out / "cache").glob("*.json"))) == 1  # only the good drive's unit is cached: a failure is tried again
     assert "broken" in (out / "report.html").read_text()
 
 

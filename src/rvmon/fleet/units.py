@@ -405,6 +405,8 @@ def run_unit(unit: Unit, context: RunContext, cache: str) -> dict:
     except Exception as error:  # a drive that cannot be read: recorded with the reason, never half a result
         meta = {"failed": f"{type(error).__name__}: {error}"}
     meta |= {"key": key, "drive": unit.drive, "index": unit.index, "cached": False}
+    if "failed" in meta:  # not cached: the next run tries again (the file may be readable by then)
+        return meta
     tmp = meta_path.with_suffix(f".json.{os.getpid()}.tmp")
     tmp.write_text(json.dumps(meta, sort_keys=True))
     tmp.replace(meta_path)
