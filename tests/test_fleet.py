@@ -245,3 +245,15 @@ def test_the_default_local_cluster_starts_and_stops_with_the_command(tmp_path):
     assert result.returncode == 0, result.stderr
     assert "1 drives" in result.stderr and time.perf_counter() - start < 120
     assert "Dask dashboard: http://" in result.stderr
+
+
+def test_a_recording_read_with_a_binding_elsewhere_re_runs_with_that_binding(scheduler, tmp_path):
+    binding = tmp_path / "elsewhere.binding.yaml"
+    binding.write_text((SPECS / "model_car.binding.yaml").read_text())
+    out = tmp_path / "out"
+    drive = str(RECORDINGS / "ts2_pedestrian_inside_roi.mcap")
+    assert fleet(str(MODES), drive, "-b", str(binding), "-o", str(out), "--scheduler", scheduler, "-q").returncode == 0
+    checked = rvmon_cli("verify", str(out), "--rerun", "1")
+    assert checked.returncode == 0 and "1 re-run byte for byte" in checked.stdout, checked.stderr
+    missing = fleet(str(MODES), drive, "-b", str(tmp_path / "none.yaml"), "-o", str(tmp_path / "x"), "-q")
+    assert missing.returncode == 2 and "cannot read the binding" in missing.stderr and "Traceback" not in missing.stderr

@@ -28,9 +28,9 @@ class Calibration:
 
 
 def _sha(path: Path) -> str:
-    from rvmon.fleet.units import hash_path
+    from rvmon.evidence.bundle import sha256_input  # as evidence bundles hash their inputs
 
-    return hash_path(path)[0]
+    return sha256_input(path)[0]
 
 
 def _read(path: Path, spec: ir.Spec | None = None, binding: Path | None = None):

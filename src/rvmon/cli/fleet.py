@@ -42,14 +42,14 @@ def run_fleet_command(args) -> int:
     if args.workers is not None and args.workers < 1:
         print("rvmon: --workers must be at least 1", file=sys.stderr)
         return EXIT_SPEC
-    if args.chunk < 0:
-        print("rvmon: --chunk must not be negative", file=sys.stderr)
+    if not 0 <= args.chunk < float("inf"):
+        print("rvmon: --chunk must be a number of seconds, 0 or more", file=sys.stderr)
         return EXIT_SPEC
     load_spec(args.spec)  # a located error before any cluster starts
     spec_text = args.spec.read_text(encoding="utf-8")
     binding_path = args.binding or default_binding_path(args.spec)
     binding = None
-    if binding_path.is_file():
+    if args.binding is not None or binding_path.is_file():  # a --binding that cannot be read is a located error
         from rvmon.io.ros.binding import load_binding
 
         load_binding(binding_path)
@@ -178,13 +178,15 @@ def _rerun_sample(directory: Path, evidence: dict, count: int, seed: int, result
 
 
 def _binding_of(spec_path: Path, evidence: dict) -> tuple[str | None, str | None]:
+    """The binding the results were made with, when it is still there unchanged."""
     import hashlib
 
-    from rvmon.io.ros.binding import default_binding_path
-
-    path = default_binding_path(spec_path)
-    if evidence.get("binding_sha256") and path.is_file():
+    recorded = evidence.get("binding")
+    if recorded is None or recorded.get("path") is None:
+        return None, None
+    path = Path(recorded["path"])
+    if path.is_file():
         text = path.read_text(encoding="utf-8")
-        if hashlib.sha256(text.encode()).hexdigest() == evidence["binding_sha256"]:
+        if hashlib.sha256(text.encode()).hexdigest() == recorded["sha256"]:
             return text, str(path)
     return None, None

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass, field
 from pathlib import Path
+
+from rvmon.evidence.bundle import Verification, sha256_file, sha256_input
 
 KIND = "rvmon fleet evidence"
 
@@ -38,7 +39,8 @@ def merkle_root(leaves: list[str]) -> str:
     return level[0].hex()
 
 
-def build(spec_path: str, spec_text: str, binding_text: str | None, options: dict, rows: list[dict], version: str) -> dict:
+def build(spec_path: str, spec_text: str, binding: tuple[str, str | None] | None, options: dict, rows: list[dict], version: str) -> dict:
+    """The evidence record; ``binding`` is (text, path) of the topic binding the recordings were read with."""
     drives = []
     for row in sorted(rows, key=lambda r: r["drive"]):
         entry = {
@@ -56,31 +58,22 @@ def build(spec_path: str, spec_text: str, binding_text: str | None, options: dic
         "kind": KIND,
         "rvmon": version,
         "spec": {"path": spec_path, "sha256": hashlib.sha256(spec_text.encode()).hexdigest()},
-        "binding_sha256": hashlib.sha256(binding_text.encode()).hexdigest() if binding_text is not None else None,
+        "binding": None if binding is None else {"path": binding[1], "sha256": hashlib.sha256(binding[0].encode()).hexdigest()},
         "options": options,
         "drives": drives,
         "merkle_root": merkle_root([d["leaf"] for d in drives]),
     }
 
 
-@dataclass
-class FleetCheck:
-    problems: list[str] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
-
-    @property
-    def ok(self) -> bool:
-        return not self.problems
-
-
 def _sha(path: Path) -> str | None:
-    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+    return sha256_file(path) if path.is_file() else None
 
 
-def check(directory: Path) -> tuple[dict, FleetCheck]:
-    """Recompute every drive's result and summary hashes and the root; name each drive that differs."""
+def check(directory: Path) -> tuple[dict, Verification]:
+    """Recompute every drive's result and summary hashes, its input's when it is reachable, and the root;
+    name each drive that differs."""
     evidence = json.loads((directory / "evidence.json").read_text())
-    result = FleetCheck()
+    result = Verification()
     leaves = []
     for entry in evidence["drives"]:
         recomputed = dict(entry)
@@ -99,9 +92,7 @@ def check(directory: Path) -> tuple[dict, FleetCheck]:
                 result.problems.append(f"drive {entry['id']}: its leaf does not match its hashes")
         source = Path(entry["path"])
         if source.exists() and entry.get("input_sha256"):
-            from rvmon.fleet.units import hash_path
-
-            if hash_path(source)[0] != entry["input_sha256"]:
+            if sha256_input(source)[0] != entry["input_sha256"]:
                 result.problems.append(f"drive {entry['id']}: its input {source} has changed since the run")
         elif entry.get("input_sha256"):
             result.notes.append(f"drive {entry['id']}: its input {source} is not reachable here; its results are checked by hash only")

@@ -27,6 +27,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from rvmon.diagnostics import Diagnostic, SpecError
 from rvmon.io.config import load_located, read_config, validation_diagnostics
+from rvmon.io.ros import is_recording
 
 MANIFEST_SUFFIXES = (".yaml", ".yml")
 DRIVE_SUFFIXES = (".jsonl", ".mcap", ".db3")
@@ -93,14 +94,10 @@ def _default_id(path: Path) -> str:
     return re.sub(r"[^A-Za-z0-9._-]", "_", stem) or "drive"
 
 
-def _is_bag_dir(path: Path) -> bool:
-    return path.is_dir() and (path / "metadata.yaml").is_file()
-
-
 def _search(directory: Path) -> list[Path]:
     found = []
     for child in sorted(directory.iterdir()):
-        if _is_bag_dir(child):
+        if child.is_dir() and is_recording(child):  # a rosbag2 directory
             found.append(child)
         elif child.is_dir():
             found.extend(_search(child))
@@ -119,7 +116,7 @@ def discover(inputs: list[Path]) -> list[Drive]:
     for item in inputs:
         if item.suffix in MANIFEST_SUFFIXES and item.is_file():
             drives.extend(load_manifest(item))
-        elif item.is_dir() and not _is_bag_dir(item):
+        elif item.is_dir() and not is_recording(item):
             drives.extend(Drive(id=_default_id(p), path=p.resolve()) for p in _search(item))
         else:
             drives.append(Drive(id=_default_id(item), path=item.resolve()))
@@ -127,11 +124,14 @@ def discover(inputs: list[Path]) -> list[Drive]:
 
 
 def _unique(drives: list[Drive]) -> list[Drive]:
-    """Ids as given; a repeated id gets ``-2``, ``-3``... in input order (a manifest id wins over a file name)."""
-    seen: dict[str, int] = {}
+    """Ids as given; a repeated one gets the first free ``-2``, ``-3``... in input order."""
+    taken: set[str] = set()
     out = []
     for drive in drives:
-        count = seen.get(drive.id, 0) + 1
-        seen[drive.id] = count
-        out.append(drive if count == 1 else drive.model_copy(update={"id": f"{drive.id}-{count}"}))
+        name, count = drive.id, 1
+        while name in taken:
+            count += 1
+            name = f"{drive.id}-{count}"
+        taken.add(name)
+        out.append(drive if name == drive.id else drive.model_copy(update={"id": name}))
     return out

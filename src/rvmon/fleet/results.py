@@ -68,28 +68,35 @@ def finish_drive(drive: dict, info: dict, metas: list[dict], cache: str, out: st
         return drive_row(drive, info, None, None, failed) | {"episodes": []}
     directory = Path(out) / "drives" / drive_id
     directory.mkdir(parents=True, exist_ok=True)
+    tables = Path(out) / "fleet.parquet"
+    verdict_table = tables / "verdicts" / f"{drive_id}.parquet"
+    verdict_table.parent.mkdir(parents=True, exist_ok=True)
     digest = hashlib.sha256()
-    rows: list[dict] = []
-    tmp = directory / f".verdicts.jsonl.{os.getpid()}.tmp"
-    with open(tmp, "wb") as target:
+    episodes = _Episodes(drive_id)
+    tmp, tmp_table = directory / f".verdicts.jsonl.{os.getpid()}.tmp", verdict_table.with_name(f".{verdict_table.name}.{os.getpid()}.tmp")
+    schema = VERDICT_SCHEMA(pa)
+    # One unit at a time: memory stays bounded by a chunk, however long the drive.
+    with open(tmp, "wb") as target, pq.ParquetWriter(tmp_table, schema) as table:
         for meta in metas:
             data = (Path(cache) / meta["part"]).read_bytes()
             digest.update(data)
             target.write(data)
-            rows.extend(_verdict_rows(drive_id, data))
+            rows = _verdict_rows(drive_id, data)
+            for row in rows:
+                episodes.add(row)
+            table.write_table(pa.Table.from_pylist(rows, schema=schema))
     tmp.replace(directory / "verdicts.jsonl")
+    tmp_table.replace(verdict_table)
     summary = merge_summaries(metas)
     _atomic_write(directory / "summary.json", json.dumps(summary, indent=1, sort_keys=True).encode() + b"\n")
     modes = [change for meta in metas for change in meta.get("modes", [])]
     first_t = metas[0].get("first_t_ns")
     last_t = metas[-1].get("last_t_ns")
-    episodes = _episodes(drive_id, rows, modes, last_t)
-    tables = Path(out) / "fleet.parquet"
-    _write_parquet(pa, pq, tables / "verdicts" / f"{drive_id}.parquet", rows, VERDICT_SCHEMA(pa))
-    _write_parquet(pa, pq, tables / "episodes" / f"{drive_id}.parquet", episodes, EPISODE_SCHEMA(pa))
+    found = episodes.finish(modes, last_t)
+    _write_parquet(pa, pq, tables / "episodes" / f"{drive_id}.parquet", found, EPISODE_SCHEMA(pa))
     row = drive_row(drive, info, summary, digest.hexdigest(), None, first_t, last_t)
     row["summary_sha256"] = hashlib.sha256((directory / "summary.json").read_bytes()).hexdigest()
-    return row | {"episodes": episodes}
+    return row | {"episodes": found}
 
 
 def _write_parquet(pa, pq, path: Path, rows: list[dict], schema) -> None:
@@ -168,38 +175,46 @@ def _unmatched(trace: dict) -> tuple[str | None, list[str]]:
     return zone, sorted(c for c in classes if c)
 
 
-def _episodes(drive_id: str, rows: list[dict], modes: list[list], last_t_ns: int | None) -> list[dict]:
-    """Red and black runs per requirement, and mode intervals, in time order."""
-    out: list[dict] = []
-    by_requirement: dict[str, list[dict]] = {}
-    for row in rows:
-        by_requirement.setdefault(row["requirement"], []).append(row)
-    end_of_drive = last_t_ns / 1e9 if last_t_ns is not None else None
-    for requirement, verdicts in sorted(by_requirement.items()):
-        current: dict | None = None
-        for row in verdicts:
-            kind = "red" if row["verdict"] in RED else "black" if row["verdict"] in BLACK else None
-            if current is not None and (kind is None or row["verdict"] != current["value"]):
-                current["end"] = row["t"]
-                out.append(_closed(current))
-                current = None
-            if kind is not None and current is None:
-                current = {"drive": drive_id, "requirement": requirement, "kind": kind, "value": row["verdict"], "start": row["t"],
-                           "verdicts": 0, "zone": None, "classes": set()}  # fmt: skip
-            if current is not None:
-                current["verdicts"] += 1
-                current["classes"].update(row["classes"])
-                if _ZONE_RANK.get(row["zone"], 0) > _ZONE_RANK.get(current["zone"], 0):
-                    current["zone"] = row["zone"]
+class _Episodes:
+    """Red and black runs per requirement, built verdict by verdict (in time order), and mode intervals."""
+
+    def __init__(self, drive_id: str):
+        self.drive_id = drive_id
+        self.open: dict[str, dict | None] = {}  # requirement -> its current run
+        self.closed: list[dict] = []
+
+    def add(self, row: dict) -> None:
+        requirement, verdict = row["requirement"], row["verdict"]
+        kind = "red" if verdict in RED else "black" if verdict in BLACK else None
+        current = self.open.get(requirement)
+        if current is not None and (kind is None or verdict != current["value"]):
+            current["end"] = row["t"]
+            self.closed.append(_closed(current))
+            current = None
+        if kind is not None and current is None:
+            current = {"drive": self.drive_id, "requirement": requirement, "kind": kind, "value": verdict, "start": row["t"],
+                       "verdicts": 0, "zone": None, "classes": set()}  # fmt: skip
         if current is not None:
-            current["end"] = max(end_of_drive if end_of_drive is not None else current["start"], current["start"])
-            out.append(_closed(current))
-    for k, (t_ns, _, target) in enumerate(modes):
-        end = modes[k + 1][0] / 1e9 if k + 1 < len(modes) else end_of_drive if end_of_drive is not None else t_ns / 1e9
-        out.append({"drive": drive_id, "requirement": None, "kind": "mode", "value": target, "start": t_ns / 1e9, "end": end,
-                    "duration": round(end - t_ns / 1e9, 9), "verdicts": 0, "zone": None, "classes": []})  # fmt: skip
-    out.sort(key=lambda e: (e["start"], e["kind"], e["requirement"] or ""))
-    return out
+            current["verdicts"] += 1
+            current["classes"].update(row["classes"])
+            if _ZONE_RANK.get(row["zone"], 0) > _ZONE_RANK.get(current["zone"], 0):
+                current["zone"] = row["zone"]
+        self.open[requirement] = current
+
+    def finish(self, modes: list[list], last_t_ns: int | None) -> list[dict]:
+        """Every episode, those still open ending at the drive's end, in time order."""
+        out = list(self.closed)
+        end_of_drive = last_t_ns / 1e9 if last_t_ns is not None else None
+        for current in self.open.values():
+            if current is not None:
+                current["end"] = max(end_of_drive if end_of_drive is not None else current["start"], current["start"])
+                out.append(_closed(current))
+        for k, (t_ns, _, target) in enumerate(modes):
+            end = modes[k + 1][0] / 1e9 if k + 1 < len(modes) else end_of_drive if end_of_drive is not None else t_ns / 1e9
+            out.append({"drive": self.drive_id, "requirement": None, "kind": "mode", "value": target, "start": t_ns / 1e9, "end": end,
+                        "duration": round(end - t_ns / 1e9, 9), "verdicts": 0, "zone": None, "classes": []})  # fmt: skip
+        out.sort(key=lambda e: (e["start"], e["kind"], e["requirement"] or ""))
+        return out
 
 
 def _closed(episode: dict) -> dict:

@@ -137,10 +137,10 @@ def run_fleet(
     episodes = [e for r in rows for e in r.pop("episodes")]
     _write_drives_table(out, rows)
     options_record = {"chunk_s": options.chunk_s, "engine": options.engine, "trace": options.trace, "warmup_ns": warmup}
-    record = evidence.build(str(spec_path), spec_text, context.binding_text, options_record, rows, version)
+    record = evidence.build(str(spec_path), spec_text, binding, options_record, rows, version)
     _atomic(out / "evidence.json", json.dumps(record, indent=1, sort_keys=True) + "\n")
-    n_units = sum(len(u) for u in units.values())
-    cached = sum(1 for meta in metas.values() if meta.get("cached"))
+    final = [u for drive_units in units.values() for u in drive_units]  # after the re-runs replaced some
+    n_units, cached = len(final), sum(1 for u in final if metas[u].get("cached"))
     return FleetResult(rows, record, n_units, cached, reruns, time.perf_counter() - started, dashboard, episodes)
 
 

@@ -1,19 +1,17 @@
 """Work units of a fleet run and what a worker does with one.
 
-A unit is a whole drive, or a time chunk of a long JSON Lines drive. A chunk
-owns the lines from one byte offset to the next. Before its first own line the
+A unit is a whole drive, or a time chunk of a long drive. A JSON Lines chunk
+owns the lines from one byte offset to the next; a recording's chunk the
+messages from one index to the next. Before its first own line or message the
 worker replays the preceding input of the warm-up horizon
 (:mod:`rvmon.fleet.horizon`) without writing anything, so that the monitor
-holds the state a run over the whole drive would hold there. The worker
-reports the monitor's state key (:meth:`rvmon.monitor.engine.Monitor.state_key`)
-after the warm-up and after its last own line: where a chunk's start key
+(and, for a recording, the reorder window, the ego assembly and each topic's
+sequence number) holds the state a run over the whole drive would hold there.
+The worker reports the state key (:meth:`rvmon.monitor.engine.Monitor.state_key`)
+after the warm-up and after its last own input: where a chunk's start key
 differs from the end key of the chunk before it, the warm-up was not enough
-and the client re-runs the rest of that drive from its first line. The
-verdicts are therefore byte-identical to ``rvmon run`` on the whole drive,
-for any spec.
-
-Recordings (rosbag2, MCAP) are one unit each: their message index and reorder
-window run from the first message.
+and the client runs that chunk again (rvmon.fleet.runner). The verdicts are
+therefore byte-identical to ``rvmon run`` on the whole drive, for any spec.
 
 Workers write only their own files, under a name derived from the unit's
 content (spec, binding, input hash, byte range, options, rvmon version):
@@ -28,6 +26,7 @@ import functools
 import hashlib
 import json
 import os
+from collections import deque
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -49,8 +48,6 @@ class DriveInfo:
     boundaries: tuple[tuple[int, int], ...] = ()  # (byte offset, line number) of each chunk start after the first
     # recordings: per chunk after the first, (message index, warm-up message index, its log time, the seq per topic there)
     resume_points: tuple[tuple[int, int, int, tuple[tuple[str, int], ...]], ...] = ()
-    first_t: float | None = None
-    last_t: float | None = None
     problem: str | None = None
 
 
@@ -96,36 +93,22 @@ def stamp_of(line: bytes) -> float | None:
     return stamp.t if isinstance(stamp.t, float | int) else None
 
 
-def _is_recording(path: Path) -> bool:
-    return (path.is_dir() and (path / "metadata.yaml").is_file()) or path.suffix in (".mcap", ".db3")
-
-
-def hash_path(path: Path) -> tuple[str, int]:
-    """SHA-256 and size of a file, or of a rosbag2 directory's files (names and bytes, sorted)."""
-    digest, size = hashlib.sha256(), 0
-    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
-    for file in files:
-        if path.is_dir():
-            digest.update(str(file.relative_to(path)).encode() + b"\0")
-        with open(file, "rb") as handle:
-            while block := handle.read(BLOCK):
-                digest.update(block)
-                size += len(block)
-    return digest.hexdigest(), size
-
-
 def index_drive(drive_id: str, path: str, chunk_s: float | None, context: RunContext | None = None, warmup: int = 0) -> DriveInfo:
-    """Hash a drive and, for a JSON Lines drive longer than ``chunk_s``, place its chunk boundaries.
+    """Hash a drive (as evidence bundles hash inputs) and, when it is longer than ``chunk_s``, place its chunks.
 
-    Boundaries fall at line starts, about ``chunk_s`` of input apart (by bytes,
-    at the drive's average rate); one pass over the file counts the lines.
+    JSON Lines boundaries fall at line starts, about ``chunk_s`` of input apart
+    (by bytes, at the drive's average rate), in one pass that also hashes and
+    counts the lines; a recording's in one decoding pass (:func:`_resume_points`).
     """
+    from rvmon.evidence.bundle import sha256_input
+    from rvmon.io.ros import is_recording
+
     p = Path(path)
     if not p.exists():
         return DriveInfo(drive_id, path, "missing", None, 0, problem=f"cannot read the drive: {path}: no such file or directory")
     try:
-        if _is_recording(p):
-            sha, size = hash_path(p)
+        if is_recording(p):
+            sha, size = sha256_input(p)
             points = _resume_points(p, chunk_s, context, warmup) if chunk_s and context is not None and context.binding_text else ()
             return DriveInfo(drive_id, path, "recording", sha, size, resume_points=points)
         return _index_jsonl(drive_id, p, chunk_s)
@@ -164,7 +147,7 @@ def _index_jsonl(drive_id: str, path: Path, chunk_s: float | None) -> DriveInfo:
                     carry_start = None
                 start = nl + 1
             pos = end
-    return DriveInfo(drive_id, str(path), "jsonl", digest.hexdigest(), size, tuple(boundaries), first_t, last_t)
+    return DriveInfo(drive_id, str(path), "jsonl", digest.hexdigest(), size, tuple(boundaries))
 
 
 def _resume_points(path: Path, chunk_s: float, context: RunContext, warmup: int) -> tuple:
@@ -189,16 +172,29 @@ def _resume_points(path: Path, chunk_s: float, context: RunContext, warmup: int)
         return ()
     if drive.recording.damaged is not None:
         return ()
-    reach = warmup + drive.ingest._binding.reorder_window_ns
+    reach = warmup + binding.binding.reorder_window_ns
     chunk_ns = round(chunk_s * 1e9)
     seq = {topic: 0 for topic in drive.bound}
-    marks: list[tuple[int, int, tuple]] = []  # (index, log_ns, seq) where the log time increases
-    previous_ns = None
+    # Places where the log time increases, (index, log_ns, seq): only those within ``reach`` of the newest are
+    # kept, and the latest one older than that (a warm-up start), so memory stays bounded on long recordings.
+    recent: deque[tuple[int, int, tuple]] = deque()
+    candidate: tuple[int, int, tuple] | None = None
+    points: list[tuple] = []
+    first_ns = next_ns = previous_ns = None
     try:
         for raw in drive.recording.messages(set(drive.bound)):
-            if previous_ns is None or raw.log_ns > previous_ns:
-                marks.append((raw.index, raw.log_ns, tuple(sorted(seq.items()))))
-            previous_ns = raw.log_ns
+            log_ns = raw.log_ns
+            if previous_ns is None or log_ns > previous_ns:
+                if first_ns is None:
+                    first_ns, next_ns = log_ns, log_ns + chunk_ns
+                recent.append((raw.index, log_ns, tuple(sorted(seq.items()))))
+                while recent[0][1] <= log_ns - reach:
+                    candidate = recent.popleft()
+                if log_ns >= next_ns:
+                    warm = candidate if candidate is not None and candidate[1] > first_ns else (1, None, ())
+                    points.append((raw.index, *warm))
+                    next_ns = log_ns + chunk_ns
+            previous_ns = log_ns
             try:
                 drive.ingest.decode(raw)
             except (DecodeError, ConversionError):
@@ -206,18 +202,6 @@ def _resume_points(path: Path, chunk_s: float, context: RunContext, warmup: int)
             seq[raw.topic] += 1
     except RecordingDamaged:
         return ()
-    if not marks or marks[-1][1] - marks[0][1] <= chunk_ns:
-        return ()
-    points, next_ns, first = [], marks[0][1] + chunk_ns, marks[0][1]
-    k = 0
-    for index, log_ns, _ in marks:
-        if log_ns < next_ns:
-            continue
-        while k + 1 < len(marks) and marks[k + 1][1] <= log_ns - reach:
-            k += 1
-        warm = marks[k] if marks[k][1] <= log_ns - reach and marks[k][1] > first else (1, None, ())
-        points.append((index, warm[0], warm[1], warm[2]))
-        next_ns = log_ns + chunk_ns
     return tuple(points)
 
 
@@ -350,6 +334,7 @@ def _recording_chunk(unit: Unit, drive, monitor, summary, engine: str, write) ->
     """A chunk of a recording: the warm-up from its resume point (nothing written), then its own messages.
     Returns the joint state key after the warm-up (None for the first chunk)."""
     from rvmon.io.replay import Summary, replay
+    from rvmon.io.ros import RecordingDamaged
     from rvmon.monitor.records import Rejection
 
     ingest = drive.ingest
@@ -375,11 +360,7 @@ def _recording_chunk(unit: Unit, drive, monitor, summary, engine: str, write) ->
             yield from ingest.push(held.pop())
         try:
             yield from items(unit.end, unit.end is None)
-        except Exception as damage:  # damage met mid-chunk: as rvmon run reports it
-            from rvmon.io.ros import RecordingDamaged
-
-            if not isinstance(damage, RecordingDamaged):
-                raise
+        except RecordingDamaged as damage:  # damage met mid-chunk: as rvmon run reports it
             yield from ingest.flush()
             yield Rejection(None, str(damage), {"damage": damage.where, "after_message": damage.after})
 
@@ -426,7 +407,6 @@ def _evaluate(unit: Unit, context: RunContext, part_path: Path) -> dict:
     modes: list[list] = []
     start_key = None
     tmp = part_path.with_suffix(f".jsonl.{os.getpid()}.tmp")
-    digest = hashlib.sha256()
 
     def kept(records):
         for record in records:
@@ -435,12 +415,6 @@ def _evaluate(unit: Unit, context: RunContext, part_path: Path) -> dict:
             yield record
 
     with open(tmp, "wb") as out:
-
-        class _Hashing:
-            def write(self, data: bytes) -> int:
-                digest.update(data)
-                return out.write(data)
-
         if unit.kind == "recording":
             from rvmon.io.ros import RecordingDamaged
             from rvmon.io.ros.binding import parse_binding
@@ -454,9 +428,9 @@ def _evaluate(unit: Unit, context: RunContext, part_path: Path) -> dict:
                 raise ValueError(str(error).splitlines()[0]) from None
             summary.unit = "messages"
             if unit.count == 1:
-                write_records(kept(replay(monitor, drive.items(), summary, engine=context.engine)), _Hashing())
+                write_records(kept(replay(monitor, drive.items(), summary, engine=context.engine)), out)
             else:
-                start_key = _recording_chunk(unit, drive, monitor, summary, context.engine, lambda rs: write_records(kept(rs), _Hashing()))
+                start_key = _recording_chunk(unit, drive, monitor, summary, context.engine, lambda rs: write_records(kept(rs), out))
         else:
             with open(unit.path, "rb") as handle:
                 if unit.index > 0:
@@ -465,18 +439,15 @@ def _evaluate(unit: Unit, context: RunContext, part_path: Path) -> dict:
                     for _ in replay(monitor, warm, Summary(), engine=context.engine):
                         pass
                     start_key = monitor.state_key()
-                clock_start = monitor._last_t_ns
                 own = parse_lines(bounded_lines(_Range(handle, unit.start, unit.end)), first_line=unit.first_line)
-                write_records(kept(replay(monitor, own, summary, engine=context.engine)), _Hashing())
+                write_records(kept(replay(monitor, own, summary, engine=context.engine)), out)
     tmp.replace(part_path)
     return {
         "summary": summary.to_dict() | {"unit": summary.unit},
         "start_key": start_key,
         "end_key": monitor.state_key() if unit.kind == "jsonl" else (_joint_key(monitor, drive) if unit.count > 1 else None),
-        "first_t_ns": monitor._first_t_ns if unit.index == 0 else (clock_start if unit.kind == "jsonl" else None),
+        "first_t_ns": monitor._first_t_ns if unit.index == 0 else None,  # the drive's: only its first chunk knows it
         "last_t_ns": monitor._last_t_ns,
-        "records_sha256": digest.hexdigest(),
         "part": part_path.name,
         "modes": modes,
-        "final_mode": monitor.mode,
     }
