@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import rvmon
 from rvmon.calibration import rates as rates_module
@@ -184,3 +186,32 @@ def test_a_manifest_gives_the_km_of_the_per_km_rates(drives, tmp_path):
     assert rvmon_cli("calibrate", str(SPEC_PATH), str(manifest), "-o", str(out), "--quantile", "0.99").returncode == 0
     rates = json.loads((out / "calibration.json").read_text())["rates"]["current"]
     assert rates["km"] == 1.5 and rates["red_episodes_per_km"] == pytest.approx(rates["red_episodes"] / 1.5)
+
+
+BAD_LINES = [
+    '{"kind":"objects"}',
+    "not json",
+    '{"kind":"objects","source":"camera","t":"x","objects":[]}',
+    "[1,2]",
+    '{"kind":"ego","t":1e400,"speed":0,"steering_angle":0}',
+    "",
+    "\u00ff",
+]
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.sampled_from(BAD_LINES), min_size=1, max_size=8))
+def test_inject_copies_every_line_rvmon_would_reject_and_never_fails_on_it(bad_lines):
+    import tempfile
+    from pathlib import Path
+
+    from rvmon.calibration.inject import inject_file
+
+    with tempfile.TemporaryDirectory() as tmp:
+        good = noisy_drive(Path(tmp) / "d.jsonl", 8.0, seed=1).read_text().splitlines()
+        lines = good[:100] + bad_lines + good[100:]
+        drive, out = Path(tmp) / "mixed.jsonl", Path(tmp) / "out.jsonl"
+        drive.write_text("\n".join(lines) + "\n")
+        labels = inject_file(drive, out, [("dropped", None)], 2, 0.5, seed=3)
+        written = out.read_text().splitlines()
+        assert len(written) == len(lines) and written[100 : 100 + len(bad_lines)] == bad_lines and len(labels) == 2

@@ -16,8 +16,10 @@ evaluation, and the other graphs are kept whole and decided by an assignment.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -65,11 +67,25 @@ class DriveData:
     graphs: dict[int, list[Graph]] = field(default_factory=dict)  # evaluation index -> its other graphs
     # samples: one row per matched pair with an end inside the ROI
     samples: list[tuple] = field(default_factory=list)  # (distance, position, width, height, class, zone, speed, range)
-    lonely: int = 0  # inside objects without any partner within the gate
+    lonely: int = 0  # inside objects left unmatched even under the gate
     inside: list[frozenset] | None = None  # per verdict, the (source, id) inside the ROI (kept when asked)
+
+    @functools.cached_property
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(need, evaluable, requirement) as arrays, for the rates at many limits (once the run is complete)."""
+        need = np.asarray(self.need, dtype=np.float64).reshape(-1, 4)
+        return need, np.asarray(self.evaluable, dtype=bool), np.asarray(self.requirement, dtype=np.int64)
 
 
 _ZONE = {1: "clear", 2: "focus"}
+
+
+class _Seen(NamedTuple):
+    """What the observer saw of one evaluation, until its verdict arrives."""
+
+    need: tuple
+    graphs: list[Graph]
+    inside: frozenset
 
 
 class Collector:
@@ -78,7 +94,7 @@ class Collector:
     def __init__(self, data: DriveData, requirements: list[str]):
         self.data = data
         self._index = {r: k for k, r in enumerate(requirements)}
-        self._pending: tuple | None = None
+        self._pending: _Seen | None = None
 
     def __call__(self, requirement, t_ns, ego, roi, rule, pairs_of_lists, results) -> None:
         need = [0.0, 0.0, 0.0, 0.0]
@@ -104,7 +120,7 @@ class Collector:
                 graphs.append(Graph(inside_a, inside_b, rows, cols, diffs))
             self._samples(a, b, side_a, side_b, comparison, ego.speed)
             self.data.lonely += len(comparison.unmatched)
-        self._pending = (self._index[requirement], t_ns, tuple(need), graphs, frozenset(seen))
+        self._pending = _Seen(tuple(need), graphs, frozenset(seen))
 
     def _samples(self, a, b, side_a, side_b, comparison, speed: float) -> None:
         index_a = {name: k for k, name in enumerate(a.ids)}
@@ -125,15 +141,15 @@ class Collector:
         data.t_ns.append(verdict.t_ns)
         data.requirement.append(self._index[verdict.requirement])
         if data.inside is not None:
-            data.inside.append(pending[4] if pending is not None else frozenset())
+            data.inside.append(pending.inside if pending is not None else frozenset())
         if pending is None or verdict.verdict.value == "no_data":
             data.evaluable.append(False)
             data.need.append((INF,) * 4)
             return
         data.evaluable.append(True)
-        data.need.append(pending[2])
-        if pending[3]:
-            data.graphs[len(data.t_ns) - 1] = pending[3]
+        data.need.append(pending.need)
+        if pending.graphs:
+            data.graphs[len(data.t_ns) - 1] = pending.graphs
 
 
 def _disjoint(rows: list[int], cols: list[int]) -> bool:

@@ -17,7 +17,7 @@ frozen         every list repeats the objects of the window's first list; stamps
 =============  =======================================================================
 
 The labels (kind, source, object, start, end, magnitude) go to a side file.
-Lines that are not JSON objects are copied unchanged.
+Lines that ``rvmon run`` would reject are copied unchanged.
 """
 
 from __future__ import annotations
@@ -144,19 +144,24 @@ def _object_fault(objects: list[dict], label: Label) -> None:
 def inject_file(path: Path, out: Path, faults: list[tuple[str, float | None]], count: int, duration: float, seed: int) -> list[Label]:
     """Write ``out`` (the faulty drive) and return its labels."""
     lines = path.read_bytes().splitlines()
-    events: list[dict | None] = []
-    for line in lines:
-        try:
-            value = json.loads(line)
-        except (ValueError, UnicodeDecodeError):
-            value = None
-        events.append(value if isinstance(value, dict) else None)
+    events = [_event(line) for line in lines]
     labels = plan([e for e in events if e is not None], faults, count, duration, seed)
     faulty = apply(events, labels)
     with open(out, "wb") as handle:
         for raw, event, changed in zip(lines, events, faulty, strict=True):
             handle.write((raw if event is None or changed == event else json.dumps(changed, separators=(",", ":")).encode()) + b"\n")
     return labels
+
+
+def _event(line: bytes) -> dict | None:
+    """A line as a JSON object when ``rvmon run`` accepts it as an event (else None: the line is copied as it is)."""
+    from rvmon.monitor.events import EventError, parse_event_json
+
+    try:
+        parse_event_json(line)
+        return json.loads(line)
+    except (EventError, ValueError, UnicodeDecodeError):
+        return None
 
 
 def write_labels(path: Path, drive: Path, labels: list[Label], seed: int) -> None:

@@ -43,15 +43,6 @@ class Rates:
         }
 
 
-def _arrays(data: DriveData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    cached = getattr(data, "_arrays", None)
-    if cached is None:
-        need = np.asarray(data.need, dtype=np.float64).reshape(-1, 4)
-        cached = (need, np.asarray(data.evaluable, dtype=bool), np.asarray(data.requirement, dtype=np.int64))
-        data._arrays = cached  # type: ignore[attr-defined]
-    return cached
-
-
 def covered(graph: Graph, limits: np.ndarray) -> bool:
     """Whether the pairs within ``limits`` have a matching that covers every inside object."""
     from scipy.optimize import linear_sum_assignment
@@ -75,7 +66,7 @@ def covered(graph: Graph, limits: np.ndarray) -> bool:
 def red_mask(data: DriveData, limits) -> np.ndarray:
     """Which of the drive's verdicts are red at ``limits``: one (distance, position, width, height) vector in m
     for every requirement, or a (requirements, 4) array, one row per requirement."""
-    need, evaluable, requirement = _arrays(data)
+    need, evaluable, requirement = data.arrays
     limits = np.asarray(limits, dtype=np.float64)
     per_verdict = limits[requirement] if limits.ndim == 2 else limits
     red = evaluable & np.any(need > per_verdict + THRESHOLD_TOLERANCE, axis=1) if len(need) else np.zeros(0, dtype=bool)
@@ -88,7 +79,7 @@ def red_mask(data: DriveData, limits) -> np.ndarray:
 
 def episodes(data: DriveData, red: np.ndarray) -> int:
     """Maximal runs of red verdicts per requirement (a non-red verdict of that requirement ends a run)."""
-    _, _, requirement = _arrays(data)
+    _, _, requirement = data.arrays
     count = 0
     for r in range(len(data.requirements)):
         mine = red[requirement == r]

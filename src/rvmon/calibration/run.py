@@ -33,7 +33,7 @@ def _sha(path: Path) -> str:
     return sha256_input(path)[0]
 
 
-def _read(path: Path, spec: ir.Spec | None = None, binding: Path | None = None):
+def _read(path: Path, spec: ir.Spec, binding: Path | None = None):
     """A drive's located input items: JSON Lines, or a recording through the spec's binding."""
     from rvmon.io.ros import is_recording
 
@@ -41,7 +41,6 @@ def _read(path: Path, spec: ir.Spec | None = None, binding: Path | None = None):
         from rvmon.io.ros.binding import default_binding_path, load_binding
         from rvmon.io.ros.drive import open_drive
 
-        assert spec is not None
         return open_drive(path, spec, load_binding(binding or default_binding_path(spec.path))).items()
     from rvmon.io.jsonl import read_events
 
