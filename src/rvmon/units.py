@@ -92,7 +92,13 @@ def to_si(value: float, unit: str, dimension: Dimension) -> float:
 
 # Quantities in configuration files (bindings, campaigns): text with a unit, validated by pydantic.
 
-_QUANTITY = re.compile(r"^\s*(?P<value>[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?)\s*(?P<unit>\S+)\s*$")
+_QUANTITY = re.compile(r"^\s*(?P<value>[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?)\s*(?P<unit>\S*)\s*$")
+
+
+def split_quantity(text: str) -> tuple[str, str] | None:
+    """``"0.25 m"``, ``"0.25m"`` -> ``("0.25", "m")``; a bare number gives an empty unit; anything else None."""
+    match = _QUANTITY.match(text)
+    return None if match is None else (match["value"], match["unit"])
 
 
 def _quantity(dimension: Dimension) -> BeforeValidator:
@@ -105,11 +111,11 @@ def _quantity(dimension: Dimension) -> BeforeValidator:
             if value == 0:
                 return 0.0
             raise ValueError(f"a {dimension.value} needs its unit: write '{value} {usual_unit(dimension, value)}'")
-        match = _QUANTITY.match(value)
-        if match is None:
+        split = split_quantity(value)
+        if split is None or not split[1]:
             raise ValueError(f"expected a {dimension.value} with its unit, e.g. '50 {units_of(dimension)[-1]}' (got {value!r})")
         try:
-            return to_si(float(match["value"]), match["unit"], dimension)
+            return to_si(float(split[0]), split[1], dimension)
         except UnitError as error:
             raise ValueError(f"{error} (expected {error.expected})") from None
 

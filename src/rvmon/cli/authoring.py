@@ -142,19 +142,17 @@ def add_roi_command(command) -> None:
 
 def parse_values(text: str, dimension, default_unit: str) -> list[float]:
     """``0,0.5,1.0`` or ``0,15deg``: a unit written on any value applies to those without one."""
-    import re
-
-    from rvmon.units import to_si
+    from rvmon.units import split_quantity, to_si
 
     parts = [p.strip() for p in text.split(",") if p.strip()]
     if not parts:
         raise ValueError("no values given")
     parsed = []
     for part in parts:
-        match = re.fullmatch(r"([-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?)\s*(\S*)", part)
-        if match is None:
+        split = split_quantity(part)
+        if split is None:
             raise ValueError(f"'{part}' is not a number with an optional unit")
-        parsed.append((float(match.group(1)), match.group(2)))
+        parsed.append((float(split[0]), split[1]))
     unit = next((u for _, u in parsed if u), default_unit)
     return [to_si(value, u or unit, dimension) for value, u in parsed]
 

@@ -17,14 +17,13 @@ again changes nothing.
 from __future__ import annotations
 
 import functools
-import re
 
 import lark
 
 from rvmon.dsl.parser import parse
+from rvmon.units import split_quantity
 
 WIDTH = 100
-_QUANTITY = re.compile(r"^([+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?)[ \t]*(.+)$")
 _NO_SPACE_BEFORE = {",", ":"}
 
 
@@ -45,10 +44,8 @@ def _tokens(node) -> list[lark.Token]:
 
 
 def _text(token: lark.Token) -> str:
-    if token.type == "QUANTITY":
-        match = _QUANTITY.match(str(token))
-        if match:
-            return f"{match.group(1)} {match.group(2)}"
+    if token.type == "QUANTITY" and (split := split_quantity(str(token))) is not None:
+        return f"{split[0]} {split[1]}"
     return str(token)
 
 

@@ -14,9 +14,20 @@ import lark
 
 from rvmon.diagnostics import Diagnostic, SpecError, normalise
 from rvmon.dsl import ir
-from rvmon.units import UNITS, Dimension
+from rvmon.units import UNITS, Dimension, split_quantity
 
 SECTIONS = ("vehicle", "cameras:", "sources:", "safe zone:", "classes:", "hazard", "requirement", "mode control:")
+#: Openings of the indented clauses (hazards and requirements, where a user types most).
+CLAUSES = (
+    "class must be equal",
+    "distance may differ by at most",
+    "position may differ by at most",
+    "width may differ by at most",
+    "height may differ by at most",
+    "ignore detections with confidence below",
+    "boxes must overlap with an IoU of at least",
+    "the perception system must always consistently detect the objects located inside the region of interest using",
+)
 #: Units by the dimension a clause's quantity needs (for completion after a number).
 _UNITS_BY_DIMENSION: dict[Dimension, list[str]] = {}
 for _unit, (_dimension, _) in UNITS.items():
@@ -149,21 +160,14 @@ def hover(text: str, line: int, column: int) -> str | None:
 def _si(token: Token) -> tuple[float, str] | None:
     from rvmon.units import UnitError, to_si
 
-    number, _, unit = token.text.partition(" ") if " " in token.text else _split_quantity(token.text)
-    entry = UNITS.get(unit.strip())
+    split = split_quantity(token.text)
+    entry = UNITS.get(split[1]) if split is not None else None
     if entry is None:
         return None
     try:
-        return to_si(float(number), unit.strip(), entry[0]), entry[0].value
+        return to_si(float(split[0]), split[1], entry[0]), entry[0].value
     except (UnitError, ValueError):
         return None
-
-
-def _split_quantity(text: str) -> tuple[str, str, str]:
-    k = 0
-    while k < len(text) and (text[k].isdigit() or text[k] in "+-.eE"):
-        k += 1
-    return text[:k], "", text[k:]
 
 
 _SI_UNITS = {"length": "m", "time": "s", "speed": "m/s", "acceleration": "m/s^2", "angle": "rad", "pixels": "px"}
@@ -231,7 +235,7 @@ def completions(text: str, line: int, column: int) -> list[str]:
     lines = normalise(text).split("\n")
     before = lines[line - 1][: column - 1] if 1 <= line <= len(lines) else ""
     if not before.strip():
-        return list(SECTIONS) if not before else _clause_starters(before)
+        return list(SECTIONS) if not before else list(CLAUSES)
     toks = tokens(text)
     words = before.split()
     if before.endswith(" ") and _is_number(words[-1]):
@@ -243,12 +247,6 @@ def completions(text: str, line: int, column: int) -> list[str]:
     if words[0] == "treat":
         return sorted({t.text for t in toks if t.type == "STRING" and t.section == "classes"})
     return sorted({t.text for t in toks if t.type == "ID"})
-
-
-def _clause_starters(before: str) -> list[str]:
-    return ["class must be equal", "distance may differ by at most", "position may differ by at most", "width may differ by at most",
-            "height may differ by at most", "ignore detections with confidence below", "boxes must overlap with an IoU of at least",
-            "the perception system must always consistently detect the objects located inside the region of interest using"]  # fmt: skip
 
 
 def _is_number(word: str) -> bool:
