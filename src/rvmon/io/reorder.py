@@ -90,5 +90,10 @@ class ReorderWindow(Generic[T]):
             return []
         return self.release_until(max(stamp for stamp, _, _ in self._heap))
 
+    def state_key(self, arrival=lambda item: None) -> tuple:
+        """The held items (by stamp, and ``arrival(item)``: their order of arrival) and the clock (rvmon.fleet)."""
+        held = tuple(sorted((stamp, arrival(item)) for stamp, _, item in self._heap))
+        return (held, self.released_ns, self._newest_ns)
+
     def __len__(self) -> int:
         return len(self._heap)

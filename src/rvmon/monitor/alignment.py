@@ -60,6 +60,10 @@ class EgoHistory:
     def clear(self) -> None:
         self._states.clear()
 
+    def state_key(self) -> tuple[int, ...]:
+        """The stamps of the ego states kept (rvmon.monitor.engine.Monitor.state_key)."""
+        return tuple(e.t_ns for e in self._states)
+
     def add(self, event: EgoEvent) -> None:
         states = self._states
         states.append(event)

@@ -146,12 +146,9 @@ class Monitor:
         latest = tuple(sorted((name, lst.t_ns, lst.line, lst.seq) for name, lst in self._latest.items()))
         ego = None if self._ego is None else (self._ego.t_ns, self._ego.line)
         everyone_seen = all(s.name in self._latest for s in self.spec.object_sources)
-        history = None if self._history is None else tuple(e.t_ns for e in self._history._states)
+        history = None if self._history is None else self._history.state_key()
         temporal = tuple(t.monitor.state_key() for t in self.temporal)
-        modes = None
-        if self.modes is not None:
-            held = self.modes._held  # by transition, in spec order (its keys are object ids)
-            modes = (self.modes.mode, tuple(held[id(tr)].state_key() for tr in self.modes.control.transitions if id(tr) in held))
+        modes = None if self.modes is None else self.modes.state_key()
         state = (
             latest,
             ego,

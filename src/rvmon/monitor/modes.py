@@ -31,6 +31,11 @@ class ModeController:
         for monitor in self._held.values():
             monitor.reset()
 
+    def state_key(self) -> tuple:
+        """The current mode and the held transitions' automata, in spec order (Monitor.state_key)."""
+        held = self._held
+        return (self.mode, tuple(held[id(tr)].state_key() for tr in self.control.transitions if id(tr) in held))
+
     def step(self, t_ns: int, statuses: dict[str, str], witnesses: dict[str, str]) -> ModeChange | None:
         """Advance to instant ``t_ns`` with every requirement's latest verdict; return the change, if any."""
         t = t_ns / 1e9

@@ -32,6 +32,10 @@ class EgoAssembler:
         self.stale_after_ns = stale_after_ns
         self._latest: dict[str, tuple[int, float]] = {}  # quantity -> (stamp, value)
 
+    def state_key(self) -> tuple:
+        """The latest value of each ego quantity, with its stamp (rvmon.fleet)."""
+        return tuple(sorted(self._latest.items()))
+
     def add(self, part: EgoPart) -> EgoEvent:
         """The ego state as of this part; raises :class:`EgoIncomplete` or ``EventError``."""
         for name, value in part.values.items():

@@ -202,10 +202,8 @@ class Ingest:
     def state_key(self) -> tuple:
         """Everything this stage holds that can reach a later item: the held messages (by stamp and arrival),
         the reorder window's clock, the ego parts and each topic's sequence number."""
-        window = self._window
-        held = tuple(sorted((stamp, raw.index) for stamp, _, (raw, _) in window._heap))
-        ego = tuple(sorted(self._ego._latest.items()))
-        return (held, window.released_ns, window._newest_ns, ego, tuple(sorted(self._seq.items())))
+        window = self._window.state_key(lambda held: held[0].index)  # items are (raw message, part)
+        return (window, self._ego.state_key(), tuple(sorted(self._seq.items())))
 
     def decode(self, raw: RawMessage) -> EgoPart | ObjectsPart | CalibrationPart:
         """One message as a part, without changing any state (raises DecodeError or ConversionError)."""
