@@ -164,6 +164,7 @@ def _event(line: bytes) -> dict | None:
         return None
 
 
-def write_labels(path: Path, drive: Path, labels: list[Label], seed: int) -> None:
-    record = {"drive": str(drive), "seed": seed, "faults": [asdict(label) for label in labels]}
+def write_labels(path: Path, drive: Path, faulty: Path, labels: list[Label], seed: int) -> None:
+    """The side file: the nominal drive, the faulty copy, the seed and every fault."""
+    record = {"drive": str(drive), "faulty": str(faulty), "seed": seed, "faults": [asdict(label) for label in labels]}
     path.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")

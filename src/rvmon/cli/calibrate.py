@@ -57,12 +57,13 @@ def add_commands(command, spec_argument) -> None:
 
 def run_inject(args) -> int:
     from rvmon.calibration.inject import inject_file, parse_fault, write_labels
+    from rvmon.io.ros import is_recording
 
     try:
         faults = [parse_fault(text) for text in args.fault]
         if args.count < 1 or not args.duration > 0:
             raise ValueError("--count must be at least 1 and --duration positive")
-        if _is_recording(args.drive):
+        if is_recording(args.drive):
             labels = _inject_recording(args, faults)
         else:
             labels = inject_file(args.drive, args.output, faults, args.count, args.duration, args.seed)
@@ -71,10 +72,7 @@ def run_inject(args) -> int:
         return EXIT_SPEC
     stem = args.output.name.removesuffix(".jsonl").removesuffix(".mcap")
     labels_path = args.labels or args.output.with_name(stem + ".faults.json")
-    write_labels(labels_path, args.drive, labels, args.seed)
-    record = json.loads(labels_path.read_text())
-    record["faulty"] = str(args.output)
-    labels_path.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
+    write_labels(labels_path, args.drive, args.output, labels, args.seed)
     print(f"{len(labels)} faults injected; written: {args.output}, {labels_path}", file=sys.stderr)
     return EXIT_OK
 
@@ -93,12 +91,6 @@ def _drives(inputs: list[Path]) -> tuple[list[Path], dict[str, float]]:
         else:
             drives.append(item)
     return drives, km
-
-
-def _is_recording(path: Path) -> bool:
-    from rvmon.io.ros import is_recording
-
-    return is_recording(path)
 
 
 def _inject_recording(args, faults):
