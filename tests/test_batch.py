@@ -15,6 +15,7 @@ from rvmon.io.replay import Summary, replay
 from rvmon.monitor import batch
 
 from .conftest import ROOT
+from .test_cli import rvmon_exe
 
 SPECS = [ROOT / "specs" / "model_car.rv", ROOT / "specs" / "model_car_modes.rv"]
 SCENARIOS = sorted((ROOT / "specs" / "scenarios").glob("*.jsonl"))
@@ -51,7 +52,7 @@ def test_every_shipped_recording(recording, tmp_path):
         spec, binding = ROOT / "specs" / "model_car_modes.rv", ROOT / "specs" / "model_car.binding.yaml"
         if recording.name == "highway.mcap":
             spec, binding = ROOT / "specs" / "passenger_car.rv", ROOT / "specs" / "passenger_car.binding.yaml"
-        command = ["rvmon", "run", str(spec), str(recording), "--binding", str(binding), "--engine", engine, "-o", str(out), "-q"]
+        command = [rvmon_exe(), "run", str(spec), str(recording), "--binding", str(binding), "--engine", engine, "-o", str(out), "-q"]
         result = subprocess.run(command, capture_output=True, text=True)
         assert result.returncode in (0, 3), result.stderr
         outputs.append(out.read_bytes())

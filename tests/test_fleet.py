@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
 import signal
 import socket
 import subprocess
@@ -22,7 +21,7 @@ from distributed import Client, LocalCluster
 
 from .conftest import SPECS
 from .fleet_drives import random_drive
-from .test_cli import rvmon_cli
+from .test_cli import rvmon_cli, rvmon_exe
 
 SCENARIOS = SPECS / "scenarios"
 RECORDINGS = SPECS / "recordings"
@@ -37,7 +36,7 @@ def scheduler():
 
 
 def fleet(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([shutil.which("rvmon") or "rvmon", "fleet", *args], capture_output=True, text=True, timeout=600)
+    return subprocess.run([rvmon_exe(), "fleet", *args], capture_output=True, text=True, timeout=600)
 
 
 def run_output(spec, drive, tmp_path) -> bytes:
@@ -72,7 +71,7 @@ def test_recordings_in_chunks_are_byte_identical_to_rvmon_run(spec, chunk, sched
     assert max(u["index"] for u in units) >= 8  # each 5 s recording really is in chunks
     for drive in drives:
         expected = subprocess.run(
-            ["rvmon", "run", str(spec), str(drive), "-b", str(binding), "-q", "-o", str(tmp_path / "run.jsonl")], capture_output=True
+            [rvmon_exe(), "run", str(spec), str(drive), "-b", str(binding), "-q", "-o", str(tmp_path / "run.jsonl")], capture_output=True
         )
         assert expected.returncode in (0, 3)
         assert (tmp_path / "out" / "drives" / drive.stem / "verdicts.jsonl").read_bytes() == (tmp_path / "run.jsonl").read_bytes()
