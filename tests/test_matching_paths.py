@@ -1,7 +1,8 @@
 """Every matching path gives the same verdicts and bytes, and the verdict the definition requires.
 
 The paths: the window-query loop, the numpy block broadcast, the pair arrays
-of long lists, and the batch engine. The reference is independent of all of
+of long lists, the batch engine, and the compiled pair loop (where it is
+built) with lists and with arrays. The reference is independent of all of
 them: every pair tested with the documented arithmetic (``|a - b|`` and
 ``sqrt(dx*dx + dy*dy)``), then an exhaustive search over one-to-one
 matchings for short lists, and two augmenting-path passes
@@ -18,7 +19,7 @@ from hypothesis import strategies as st
 
 import rvmon
 from rvmon.io.replay import Summary, replay
-from rvmon.monitor import matching
+from rvmon.monitor import matching, native
 from rvmon.monitor.markers import LocatedEvent
 from rvmon.monitor.records import to_json_bytes
 
@@ -123,19 +124,26 @@ def _saturates(rows: set[int], edges: dict[int, list[int]]) -> bool:
 def test_every_path_agrees_with_the_definition(case):
     camera, lidar, speed, steering = case
     stream = events(camera, lidar, speed, steering)
-    defaults = (matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS)
+    compiled = run(stream)  # the compiled pair loop where it is built (rvmon.monitor.native)
+    defaults = (matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS, native.kernel)
     try:
+        native.kernel = None
         matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS = 10**9, 10**9
         loop = run(stream)
         matching.VECTORISE_PAIRS = 0
         numpy_blocks = run(stream)
         matching.ARRAY_PAIRS = 0
         arrays = run(stream)
+        batch = run(stream, engine="batch")
+        native.kernel = defaults[2]
+        compiled_arrays = run(stream)
     finally:
-        matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS = defaults
+        matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS, native.kernel = defaults
     assert numpy_blocks == loop
     assert arrays == loop
-    assert run(stream, engine="batch") == loop
+    assert batch == loop
+    assert compiled == loop
+    assert compiled_arrays == loop
 
     # the verdict the definition requires, with rvmon's zones (tested against the geometry elsewhere)
     monitor = rvmon.compile(SPEC)

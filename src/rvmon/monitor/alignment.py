@@ -50,10 +50,14 @@ class Shift:
 
 
 class EgoHistory:
-    """The ego states of the last ``horizon_ns`` (at most ``capacity``), for the motion over a gap."""
+    """The ego states of the last ``horizon_ns`` (at most ``capacity``), for the motion over a gap.
+
+    Each state is kept as its motion ``(t_ns, speed, yaw rate)``, the yaw rate
+    derived once on arrival.
+    """
 
     def __init__(self, horizon_ns: int, wheelbase: float, capacity: int = 100_000):
-        self._states: deque[EgoEvent] = deque(maxlen=capacity)
+        self._states: deque[tuple[int, float, float]] = deque(maxlen=capacity)
         self._horizon_ns = horizon_ns
         self._wheelbase = wheelbase
 
@@ -62,13 +66,13 @@ class EgoHistory:
 
     def state_key(self) -> tuple[int, ...]:
         """The stamps of the ego states kept (rvmon.monitor.engine.Monitor.state_key)."""
-        return tuple(e.t_ns for e in self._states)
+        return tuple(t_ns for t_ns, _, _ in self._states)
 
     def add(self, event: EgoEvent) -> None:
         states = self._states
-        states.append(event)
+        states.append((event.t_ns, event.speed, self.yaw_rate(event)))
         # Keep one state older than the horizon: it is in force at the start of the oldest gap.
-        while len(states) > 1 and states[1].t_ns <= event.t_ns - self._horizon_ns:
+        while len(states) > 1 and states[1][0] <= event.t_ns - self._horizon_ns:
             states.popleft()
 
     def yaw_rate(self, state: EgoEvent) -> float:
@@ -84,24 +88,24 @@ class EgoHistory:
             return Shift(max(0, t1_ns - t0_ns), x, y, yaw)
         last = len(states) - 1
         k = last  # the state in force at t0 (else the first one known): searched from the newest, as gaps are short
-        while k > 0 and states[k].t_ns > t0_ns:
+        while k > 0 and states[k][0] > t0_ns:
             k -= 1
         t = t0_ns
+        sin, cos = math.sin, math.cos
         while t < t1_ns:
-            while k < last and states[k + 1].t_ns <= t:
+            while k < last and states[k + 1][0] <= t:
                 k += 1
-            end = min(states[k + 1].t_ns, t1_ns) if k < last else t1_ns
-            state = states[k]
+            end = min(states[k + 1][0], t1_ns) if k < last else t1_ns
+            _, v, w = states[k]
             dt = (end - t) / 1e9
-            v, w = state.speed, self.yaw_rate(state)
             turn = w * dt
             if abs(turn) < STRAIGHT_TURN:
                 sx, sy = v * dt, 0.0
             else:
-                sx, sy = v / w * math.sin(turn), v / w * (1.0 - math.cos(turn))
-            cos, sin = math.cos(yaw), math.sin(yaw)
-            x += cos * sx - sin * sy
-            y += sin * sx + cos * sy
+                sx, sy = v / w * sin(turn), v / w * (1.0 - cos(turn))
+            c, s = cos(yaw), sin(yaw)
+            x += c * sx - s * sy
+            y += s * sx + c * sy
             yaw += turn
             t = end
         return Shift(t1_ns - t0_ns, x, y, yaw)
@@ -116,6 +120,11 @@ class Mover:
         self._gap = shift.gap_ns / 1e9
         self._dx, self._dy = shift.dx, shift.dy
         self._cos, self._sin = math.cos(shift.dyaw), math.sin(shift.dyaw)
+
+    @property
+    def parameters(self) -> tuple[float, float, float, float, float]:
+        """(gap in s, dx, dy, cos dyaw, sin dyaw): the compiled move's arguments (rvmon.monitor.native)."""
+        return (self._gap, self._dx, self._dy, self._cos, self._sin)
 
     def move(self, row: tuple, vx: float | None, vy: float | None, given_distance: bool) -> tuple:
         """The row at the evaluation time: predicted over the gap when it has a velocity, then seen from the moved vehicle."""

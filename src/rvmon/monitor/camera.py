@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 
 from rvmon.dsl import ir
+from rvmon.monitor import native
 from rvmon.monitor.events import DetectedObject, ImageBox, ImageDetection
 
 #: A box may reach this far (pixels) past the image border: its edges are rounded pixels.
@@ -87,6 +88,9 @@ class CameraModel:
         right, bottom = cam.width + tol, cam.height + tol
         fx, fy, cx, cy, x0, y0 = cam.fx, cam.fy, cam.cx, cam.cy, cam.x, cam.y
         (r00, r01, r02), (r10, r11, r12), _ = self.rotation
+        if native.kernel is not None:
+            parameters = (right, bottom, tol, fx, fy, cx, cy, x0, y0, r00, r01, r02, r10, r11, r12)
+            return native.kernel.place_boxes(detections, DetectedObject, parameters)
         out = []
         for k, detection in enumerate(detections):
             box, d = detection.box, detection.depth

@@ -26,6 +26,8 @@ from typing import Annotated, Any
 import msgspec
 import orjson
 
+from rvmon.monitor import native
+
 #: The ranges of every field (docs/formats.md); a value outside is a rejection that names the range.
 MAX_COORDINATE = 10_000.0  # metres from the rear axle
 MAX_SIZE = 1_000.0  # metres
@@ -140,7 +142,7 @@ class ObjectsEvent(msgspec.Struct, frozen=True, gc=False, tag_field="kind", tag=
         return self.t_ns / 1e9
 
     def __post_init__(self) -> None:
-        ids = [f"#{k}" if o.id is None else str(o.id) for k, o in enumerate(self.boxes if self.boxes is not None else self.objects)]
+        ids = ids_of(self.boxes if self.boxes is not None else self.objects)
         if len(set(ids)) != len(ids):
             seen: set[str] = set()
             k = next(k for k, i in enumerate(ids) if i in seen or seen.add(i))
@@ -151,6 +153,13 @@ class ObjectsEvent(msgspec.Struct, frozen=True, gc=False, tag_field="kind", tag=
                     "give every object an id, or none an id of the form '#<index>'"
                 )
             raise ValueError(f"object id '{ids[k]}' occurs twice in one list (objects.{first} and objects.{k})")
+
+
+def ids_of(detections: list) -> list[str]:
+    """The ids of a list's detections as traces show them: the given id as text, else ``#index``."""
+    if native.kernel is not None:
+        return native.kernel.ids_of(detections)
+    return [f"#{k}" if o.id is None else str(o.id) for k, o in enumerate(detections)]
 
 
 # The wire form: time as written ("t" decimal seconds or "t_ns" integer), converted to t_ns.

@@ -35,6 +35,7 @@ import msgspec
 import numpy as np
 
 from rvmon.dsl.ir import ATTRIBUTES
+from rvmon.monitor import native
 from rvmon.monitor import trace as tr
 from rvmon.monitor.objects import DISTANCE, HEIGHT, VECTORISE_FROM, WIDTH, Kept, ObjectList, X, Y
 from rvmon.monitor.plan import THRESHOLD_TOLERANCE, MatchRule
@@ -43,11 +44,15 @@ from rvmon.monitor.safe_zone import ZONE_NAMES
 
 _SCORE = 1e6  # one more inside object covered outweighs any closeness tie-break
 _ZONE_LABELS = {0: "outside", **ZONE_NAMES}
+_LABELS = tuple(_ZONE_LABELS[code] for code in range(len(_ZONE_LABELS)))  # by zone code, for the compiled records
 _INF = math.inf
 #: From this many window-query candidates in a block on, compatibility is one numpy broadcast (measured crossover).
 VECTORISE_PAIRS = 512
 #: From this many compatible pairs on, they stay numpy arrays: no Python object per pair.
 ARRAY_PAIRS = 4096
+#: Up to this many candidate tests per comparison, the compiled loop tests them all (about 2 ns each);
+#: beyond, the window query and the numpy blocks.
+NATIVE_CANDIDATES = 1 << 16
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,10 +89,13 @@ class Pairs:
     """The compatible pairs of a comparison: rows of a, rows of b and their (distance, position,
     width, height) differences, as parallel lists (short lists) or numpy arrays (``vectorised``)."""
 
-    __slots__ = ("cols", "diffs", "rows", "vectorised")
+    __slots__ = ("_index", "cols", "diffs", "ordered_disjoint", "rows", "vectorised")
 
-    def __init__(self, rows, cols, diffs, vectorised: bool = False):
+    def __init__(self, rows, cols, diffs, vectorised: bool = False, ordered_disjoint: bool = False):
         self.rows, self.cols, self.diffs, self.vectorised = rows, cols, diffs, vectorised
+        #: Known to be in increasing (row, col) order with no row or column twice: the forced matching itself.
+        self.ordered_disjoint = ordered_disjoint
+        self._index: list[dict[int, dict[int, tuple]] | None] = [None, None]
 
     def __len__(self) -> int:
         return len(self.rows)
@@ -97,14 +105,24 @@ class Pairs:
         if self.vectorised:
             picked = np.flatnonzero(self.rows == i)
             return dict(zip(self.cols[picked].tolist(), map(tuple, self.diffs[picked].tolist()), strict=True))
-        return {c: d for r, c, d in zip(self.rows, self.cols, self.diffs, strict=True) if r == i}
+        return self._by(0).get(i, {})
 
     def of_col(self, j: int) -> dict[int, tuple]:
         """{row: differences} of the pairs of column j."""
         if self.vectorised:
             picked = np.flatnonzero(self.cols == j)
             return dict(zip(self.rows[picked].tolist(), map(tuple, self.diffs[picked].tolist()), strict=True))
-        return {r: d for r, c, d in zip(self.rows, self.cols, self.diffs, strict=True) if c == j}
+        return self._by(1).get(j, {})
+
+    def _by(self, end: int) -> dict[int, dict[int, tuple]]:
+        """The pairs grouped by row (end 0) or by column (end 1), in pair order; built once."""
+        if self._index[end] is None:
+            grouped: dict[int, dict[int, tuple]] = {}
+            keys, others = (self.rows, self.cols) if end == 0 else (self.cols, self.rows)
+            for key, other, diff in zip(keys, others, self.diffs, strict=True):
+                grouped.setdefault(key, {})[other] = diff
+            self._index[end] = grouped
+        return self._index[end]
 
 
 def compare(rule: MatchRule, a: Side, b: Side, full: bool = False) -> tuple[bool, tr.Comparison]:
@@ -167,11 +185,16 @@ def decide(
     consistent = not (lonely_a or lonely_b)
     ids_a, ids_b, zones_a, zones_b = a.objects.ids, b.objects.ids, a.zones, b.zones
     labels = _ZONE_LABELS
-    if full or not consistent:
+    compiled = native.kernel is not None and isinstance(rows, list)
+    if compiled and (full or not consistent):
+        pair_records = native.kernel.pair_records(tr.Pair, rows, cols, ids_a, ids_b, zones_a, zones_b, _LABELS, tr.Differences, diffs)
+    elif full or not consistent:
         pair_records = tuple(
             tr.Pair((ids_a[i], ids_b[j]), (labels[zones_a[i]], labels[zones_b[j]]), _differences(d))
             for i, j, d in zip(rows, cols, diffs, strict=True)
         )
+    elif compiled:
+        pair_records = native.kernel.pair_records(tr.Pair, rows, cols, ids_a, ids_b, zones_a, zones_b, _LABELS)
     else:
         pair_records = tuple(
             tr.Pair((ids_a[i], ids_b[j]), (labels[zones_a[i]], labels[zones_b[j]])) for i, j in zip(rows, cols, strict=True)
@@ -187,9 +210,11 @@ def _largest(rule: MatchRule, rows: list[int], cols: list[int], diffs: list, ids
     if not rows:
         return ()
     out = []
-    for k, values in enumerate(zip(*diffs, strict=True)):
-        top = max(values)
-        at = values.index(top)
+    if native.kernel is not None and isinstance(diffs, list):
+        tops = native.kernel.largest(diffs)
+    else:
+        tops = [(top := max(values), values.index(top)) for values in zip(*diffs, strict=True)]
+    for k, (top, at) in enumerate(tops):
         limit = rule.limits[k]
         out.append(
             tr.Largest(ATTRIBUTES[k], _micro(top), limit if limit < _INF else None, rule.limit_lines[k], (ids_a[rows[at]], ids_b[cols[at]]))
@@ -209,6 +234,10 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
     """
     window = rule.limits[1] + THRESHOLD_TOLERANCE
     boxes = iou_applies(rule, a.objects, b.objects)  # the image-plane test is the loop's
+    if native.kernel is not None and not boxes:
+        compiled = _native_pairs(rule, a, b, inside_a, inside_b, rows_out)
+        if compiled is not None:
+            return compiled
     vectorise = VECTORISE_PAIRS if not boxes else math.inf
     found = []
     if inside_a:
@@ -235,6 +264,24 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
         cols += block_cols.tolist() if is_array else block_cols
         diffs += block_diffs.tolist() if is_array else block_diffs
     return Pairs(rows, cols, diffs)
+
+
+def _native_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_b: list[int], rows_out: list[int]) -> Pairs | None:
+    """Both blocks by the compiled pair loop (rvmon.monitor.native): every candidate of a block
+    tested, no window query; None when the blocks are too large for it (the numpy path's case)."""
+    kept_b = b.kept.index
+    if len(inside_a) * len(kept_b) + len(rows_out) * len(inside_b) > NATIVE_CANDIDATES:
+        return None
+    limits = rule.derived.get("native")
+    if limits is None:
+        limits = rule.derived["native"] = tuple(limit + THRESHOLD_TOLERANCE for limit in rule.limits)
+    blocks = ((inside_a, kept_b), (rows_out, inside_b)) if rows_out and inside_b else ((inside_a, kept_b),)
+    same_class = rule.class_equal_line is not None
+    found = native.kernel.pairs(a.objects.rows, a.objects.codes, b.objects.rows, b.objects.codes, blocks, limits, same_class)
+    rows, cols, diffs, disjoint = found
+    if len(rows) >= ARRAY_PAIRS:
+        return Pairs(np.asarray(rows, np.intp), np.asarray(cols, np.intp), np.asarray(diffs, np.float64).reshape(-1, 4), vectorised=True)
+    return Pairs(rows, cols, diffs, ordered_disjoint=disjoint)
 
 
 def candidates_of(rule: MatchRule, own: ObjectList, kept: Kept, mine: list[int], reach: float) -> list[list[int]]:
@@ -335,7 +382,9 @@ def _matched(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[
             rows, cols, diffs = rows[chosen], cols[chosen], diffs[chosen]
         order = np.argsort(rows, kind="stable")
         return rows[order].tolist(), cols[order].tolist(), diffs[order].tolist()
-    positions = _best_positions_lists(rule, pairs, set(inside_a), set(inside_b))
+    if pairs.ordered_disjoint:
+        return pairs.rows, pairs.cols, pairs.diffs
+    positions = _best_positions_lists(rule, pairs, inside_a, inside_b)
     picked = sorted((pairs.rows[k], pairs.cols[k], pairs.diffs[k]) for k in positions)
     return [r for r, _, _ in picked], [c for _, c, _ in picked], [d for _, _, d in picked]
 
@@ -345,8 +394,20 @@ def _scale(rule: MatchRule) -> list[float]:
     return [1 / limit if 0 < limit < _INF else 0.0 for limit in rule.limits]
 
 
-def _best_positions_lists(rule: MatchRule, pairs: Pairs, inside_a: set[int], inside_b: set[int]) -> list[int]:
+def _best_positions_lists(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[int]) -> list[int]:
     """Positions of the chosen pairs: the isolated ones (forced), and an exact assignment of the rest."""
+    if native.kernel is not None:
+        scale = rule.derived.get("scale")
+        if scale is None:
+            scale = rule.derived["scale"] = tuple(_scale(rule))
+        found = native.kernel.conflicts(pairs.rows, pairs.cols, pairs.diffs, inside_a, inside_b, scale, _SCORE)
+        forced, n_rows, n_cols, scores, cells = found
+        if not n_rows:
+            return forced
+        score = np.frombuffer(scores, dtype=np.float64).reshape(n_rows, n_cols)
+        position = np.frombuffer(cells, dtype=np.int64).reshape(n_rows, n_cols)
+        return forced + [int(position[x, y]) for x, y in _assign(score)]
+    inside_a, inside_b = set(inside_a), set(inside_b)
     degree_r: dict[int, int] = {}
     degree_c: dict[int, int] = {}
     for i in pairs.rows:

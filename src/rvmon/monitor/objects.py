@@ -16,8 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rvmon.monitor import native
 from rvmon.monitor.alignment import Mover, Shift
-from rvmon.monitor.events import ObjectsEvent
+from rvmon.monitor.events import ObjectsEvent, ids_of
 from rvmon.monitor.safe_zone import RegionOfInterest, classify_many
 
 #: Column order of :attr:`ObjectList.attributes` and of each row.
@@ -51,24 +52,56 @@ class ClassTable:
         return hit
 
 
-@dataclass(frozen=True, slots=True)
 class Kept:
-    """The detections at or above one confidence floor, with x-sorted indexes: of all, and per class code."""
+    """The detections at or above one confidence floor, with x-sorted indexes: of all, and per class code.
 
-    index: list[int]
-    by_x: list[int]  # kept indices in increasing x
-    xs: list[float]  # their x values, for bisection
-    by_class: dict[int, tuple[list[float], list[int]]]  # class code -> (xs, indices) in increasing x
+    The indexes serve window queries (the numpy path of long lists); they are
+    sorted on first use, since the compiled pair loop of short lists needs
+    only ``index``.
+    """
+
+    __slots__ = ("_by_class", "_by_x", "_rows", "_xs", "codes", "index")
+
+    def __init__(self, index: list[int], rows: list[tuple], codes: list[int]):
+        self.index, self._rows, self.codes = index, rows, codes
+        self._by_x: list[int] | None = None
+        self._xs: list[float] | None = None
+        self._by_class: dict[int, tuple[list[float], list[int]]] | None = None
+
+    @property
+    def by_x(self) -> list[int]:
+        """Kept indices in increasing x."""
+        if self._by_x is None:
+            self._sort()
+        return self._by_x
+
+    @property
+    def xs(self) -> list[float]:
+        """Their x values, for bisection."""
+        if self._xs is None:
+            self._sort()
+        return self._xs
+
+    @property
+    def by_class(self) -> dict[int, tuple[list[float], list[int]]]:
+        """Class code -> (xs, indices) in increasing x."""
+        if self._by_class is None:
+            self._sort()
+        return self._by_class
+
+    def _sort(self) -> None:
+        rows, codes = self._rows, self.codes
+        ordered = sorted([(rows[k][X], k) for k in self.index])
+        by_class: dict[int, tuple[list[float], list[int]]] = {}
+        for x, k in ordered:
+            xs, indices = by_class.setdefault(codes[k], ([], []))
+            xs.append(x)
+            indices.append(k)
+        self._by_x, self._xs, self._by_class = [k for _, k in ordered], [x for x, _ in ordered], by_class
 
     def reordered(self, rows: list[tuple]) -> Kept:
         """The same kept objects, their x order taken from ``rows`` (the list moved by time alignment)."""
-
-        def by_new_x(indices: list[int]) -> tuple[list[float], list[int]]:
-            ordered = sorted([(rows[k][X], k) for k in indices])
-            return [x for x, _ in ordered], [k for _, k in ordered]
-
-        xs, by_x = by_new_x(self.by_x)
-        return Kept(self.index, by_x, xs, {code: by_new_x(indices) for code, (_, indices) in self.by_class.items()})
+        return Kept(self.index, rows, self.codes)
 
     def near_x(self, x: float, reach: float) -> list[int]:
         """Kept indices whose x lies within ``reach`` of ``x`` (all of them for an infinite reach)."""
@@ -85,6 +118,9 @@ class Kept:
 
 
 _NONE: tuple[list[float], list[int]] = ([], [])
+
+
+_UNKNOWN = object()
 
 
 @dataclass(slots=True, eq=False)
@@ -107,6 +143,7 @@ class ObjectList:
     _attributes: np.ndarray | None = field(default=None, repr=False)
     _code_array: np.ndarray | None = field(default=None, repr=False)
     _columns: np.ndarray | None = field(default=None, repr=False)
+    _motion: object = field(default=_UNKNOWN, repr=False)  # see motion
     _origin: ObjectList | None = field(default=None, repr=False)  # the list this one was moved from (aligned())
 
     @classmethod
@@ -137,7 +174,10 @@ class ObjectList:
     def aligned(self, shift: Shift) -> ObjectList:
         """This list moved to the evaluation time (rvmon.monitor.alignment); ids, classes and stamp stay."""
         mover = Mover(shift)
-        rows = [mover.move(row, o.vx, o.vy, o.distance is not None) for row, o in zip(self.rows, self.detections, strict=True)]
+        if native.kernel is not None:
+            rows = native.kernel.move_rows(self.rows, self.motion, mover.parameters)
+        else:
+            rows = [mover.move(row, o.vx, o.vy, o.distance is not None) for row, o in zip(self.rows, self.detections, strict=True)]
         moved_list = ObjectList(
             self.source,
             self.t,
@@ -156,10 +196,19 @@ class ObjectList:
         return moved_list
 
     @property
+    def motion(self) -> list[tuple[float | None, float | None, bool]] | None:
+        """Per object (vx, vy, whether it gives its distance) for alignment; None when every object is
+        static and its distance is the range (computed once)."""
+        if self._motion is _UNKNOWN:
+            motion = [(o.vx, o.vy, o.distance is not None) for o in self.detections]
+            self._motion = motion if any(vx is not None or vy is not None or given for vx, vy, given in motion) else None
+        return self._motion
+
+    @property
     def ids(self) -> tuple[str, ...]:
         """Object ids as strings (``#index`` where the input gave none)."""
         if self._ids is None:
-            self._ids = tuple([f"#{i}" if o.id is None else str(o.id) for i, o in enumerate(self.detections)])
+            self._ids = tuple(ids_of(self.detections))
         return self._ids
 
     @property
@@ -204,14 +253,7 @@ class ObjectList:
         elif kept is None:
             rows = self.rows
             index = list(range(len(rows))) if floor is None else [k for k, row in enumerate(rows) if row[CONFIDENCE] >= floor]
-            ordered = sorted([(rows[k][X], k) for k in index])
-            codes = self.codes
-            by_class: dict[int, tuple[list[float], list[int]]] = {}
-            for x, k in ordered:
-                xs, indices = by_class.setdefault(codes[k], ([], []))
-                xs.append(x)
-                indices.append(k)
-            kept = self._kept[floor] = Kept(index, [k for _, k in ordered], [x for x, _ in ordered], by_class)
+            kept = self._kept[floor] = Kept(index, rows, self.codes)
         return kept
 
     def zones(self, roi: RegionOfInterest) -> list[int]:

@@ -27,6 +27,7 @@ import numpy as np
 import shapely
 
 from rvmon.dsl import ir
+from rvmon.monitor import native
 from rvmon.monitor.trace import RoiSummary, ZoneExtent
 
 #: Largest distance between an arc and the polygon chord approximating it (metres).
@@ -145,6 +146,7 @@ class RegionOfInterest:
     __slots__ = (
         "_curve",
         "_description",
+        "_native",
         "_polygons",
         "_reach_squared",
         "_test",
@@ -190,6 +192,7 @@ class RegionOfInterest:
             clear_hw - radius + tol if clear_length > 0 else nothing,  # the discs of very tight turns
             focus_hw - radius + tol if focus_length > 0 else nothing,
         )
+        self._native = _native_parameters(self)
 
     def classify(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Zone of each point: 1 clear, 2 focus, 0 outside; boundaries belong to the zone.
@@ -212,6 +215,11 @@ class RegionOfInterest:
         the fixed cost of numpy calls; :func:`rvmon.monitor.objects.zones_of`
         switches to the vectorised form for long lists.
         """
+        if native.kernel is not None:
+            zones = native.kernel.zones(rows, self._native)
+            if -1 in zones:  # undecided by the compiled pre-test: zone_of, the definition, decides
+                zones = [self.zone_of(r[1], r[2]) if z < 0 else z for z, r in zip(zones, rows, strict=True)]
+            return zones
         x0, reach_squared, zone_of = self.path.x0, self._reach_squared, self.zone_of
         return [zone_of(r[1], r[2]) if (d := r[1] - x0) * d + r[2] * r[2] <= reach_squared else OUTSIDE for r in rows]
 
@@ -412,6 +420,23 @@ def classify_many(rois: list[RegionOfInterest], x: np.ndarray, y: np.ndarray, wh
     for k in np.flatnonzero(near & doubt).tolist():
         zones[k] = rois[which[k]].zone_of(float(x[k]), float(y[k]))
     return zones
+
+
+def _native_parameters(roi: RegionOfInterest) -> tuple:
+    """The ROI's tests in the form of the compiled ``zones`` (rvmon.monitor.native).
+
+    A curve is ``special`` (every point near it left to zone_of) when a zone
+    comes within a millimetre of a full turn or the turn is tighter than a
+    half-width: the cases where zone_of wraps the arc length or adds a disc.
+    """
+    clear_end, focus_start, focus_end, clear_hw, focus_hw, circumference, clear_disc, focus_disc = roi._test
+    curve = None
+    if roi._curve is not None:
+        cx, cy, vx, vy, radius, left, wrap = roi._curve
+        special = max(clear_end, focus_end) >= circumference - 1e-3 or clear_disc >= -1e-3 or focus_disc >= -1e-3
+        curve = (cx, cy, vx, vy, radius, left, wrap, special)
+    reverse = roi.path.heading0 != 0.0
+    return (roi.path.x0, roi._reach_squared, reverse, clear_end, focus_start, focus_end, clear_hw, focus_hw, curve)
 
 
 def _parameters(roi: RegionOfInterest) -> tuple[float, ...]:

@@ -1,0 +1,833 @@
+/* The monitor's two hot loops, compiled: zone pre-classification and compatible pairs.
+ *
+ * Both are exact re-statements of the Python definitions in safe_zone.py
+ * (RegionOfInterest.zone_of) and matching.py (loop_pairs), which stay the
+ * reference and the fallback when this module is not built:
+ *
+ * - pairs(): the same IEEE double operations in the same order
+ *   (|a - b|, sqrt(dx*dx + dy*dy), compared with limit + tolerance). The
+ *   module is compiled with -ffp-contract=off so that no fused multiply-add
+ *   changes a bit.
+ * - zones(): a straight path needs only subtractions and comparisons, so
+ *   its zones are exact. On a curve, atan2 and hypot may differ from
+ *   Python's in the last bits, so a point whose path coordinates lie within
+ *   a relative 1e-12 of any decision is returned as -1, "undecided", and the
+ *   caller places it with zone_of (the definition). So are all points of
+ *   the rare ROIs that zone_of treats specially (paths longer than one turn,
+ *   turns tighter than the half-width).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+
+#include <stdint.h>
+
+#define CONFIRM 1e-12
+/* The largest object index accepted (lists are bounded far below it by the spec's limit). */
+#define MAX_INDEX 100000000
+
+static PyObject *name_id;
+#define BOUNDARY_TOLERANCE 1e-9
+
+/* Row fields: distance, x, y, width, height, confidence. */
+static int
+row_values(PyObject *row, double *out, Py_ssize_t count)
+{
+    if (!(PyTuple_Check(row) || PyList_Check(row)) || PySequence_Fast_GET_SIZE(row) < count) {
+        PyErr_Format(PyExc_TypeError, "expected a tuple or list of at least %zd numbers", count);
+        return -1;
+    }
+    for (Py_ssize_t k = 0; k < count; k++) {
+        PyObject *item = PySequence_Fast_GET_ITEM(row, k);
+        double value = PyFloat_CheckExact(item) ? PyFloat_AS_DOUBLE(item) : PyFloat_AsDouble(item);
+        if (value == -1.0 && PyErr_Occurred()) {
+            return -1;
+        }
+        out[k] = value;
+    }
+    return 0;
+}
+
+static int
+index_values(PyObject *list, Py_ssize_t *out, Py_ssize_t bound)
+{
+    Py_ssize_t n = PyList_GET_SIZE(list);
+    for (Py_ssize_t k = 0; k < n; k++) {
+        Py_ssize_t value = PyLong_AsSsize_t(PyList_GET_ITEM(list, k));
+        if (value == -1 && PyErr_Occurred()) {
+            return -1;
+        }
+        if (value < 0 || value >= bound) {
+            PyErr_SetString(PyExc_IndexError, "object index out of range");
+            return -1;
+        }
+        out[k] = value;
+    }
+    return 0;
+}
+
+/* A list of the rows' fields [distance, x, y, width, height] as a C array (n x 5). */
+static double *
+rows_matrix(PyObject *rows, Py_ssize_t *n)
+{
+    *n = PyList_GET_SIZE(rows);
+    double *matrix = PyMem_Malloc(sizeof(double) * 5 * (*n > 0 ? *n : 1));
+    if (matrix == NULL) {
+        PyErr_NoMemory();
+        return NULL;
+    }
+    for (Py_ssize_t k = 0; k < *n; k++) {
+        if (row_values(PyList_GET_ITEM(rows, k), matrix + 5 * k, 5) < 0) {
+            PyMem_Free(matrix);
+            return NULL;
+        }
+    }
+    return matrix;
+}
+
+static long *
+codes_array(PyObject *codes, Py_ssize_t n)
+{
+    if (PyList_GET_SIZE(codes) != n) {
+        PyErr_SetString(PyExc_ValueError, "one class code per row");
+        return NULL;
+    }
+    long *out = PyMem_Malloc(sizeof(long) * (n > 0 ? n : 1));
+    if (out == NULL) {
+        PyErr_NoMemory();
+        return NULL;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        out[k] = PyLong_AsLong(PyList_GET_ITEM(codes, k));
+        if (out[k] == -1 && PyErr_Occurred()) {
+            PyMem_Free(out);
+            return NULL;
+        }
+    }
+    return out;
+}
+
+typedef struct {
+    Py_ssize_t row, col;
+    double diff[4];
+} Pair;
+
+typedef struct {
+    Pair *items;
+    Py_ssize_t size, capacity;
+} PairBuffer;
+
+static int
+push(PairBuffer *buffer, Pair pair)
+{
+    if (buffer->size == buffer->capacity) {
+        Py_ssize_t capacity = buffer->capacity ? 2 * buffer->capacity : 64;
+        Pair *items = PyMem_Realloc(buffer->items, sizeof(Pair) * capacity);
+        if (items == NULL) {
+            PyErr_NoMemory();
+            return -1;
+        }
+        buffer->capacity = capacity;
+        buffer->items = items;
+    }
+    buffer->items[buffer->size++] = pair;
+    return 0;
+}
+
+/* The compatible pairs of one block, mine x theirs, in the order of mine, then theirs. */
+static int
+block(const double *a, const long *ca, Py_ssize_t na, const double *b, const long *cb, Py_ssize_t nb, PyObject *mine,
+      PyObject *theirs, const double *limit, int same_class, PairBuffer *out)
+{
+    if (!PyList_Check(mine) || !PyList_Check(theirs)) {
+        PyErr_SetString(PyExc_TypeError, "a block is two lists of object indices");
+        return -1;
+    }
+    Py_ssize_t n_mine = PyList_GET_SIZE(mine), n_theirs = PyList_GET_SIZE(theirs);
+    Py_ssize_t *im = PyMem_Malloc(sizeof(Py_ssize_t) * (n_mine + n_theirs + 1));
+    if (im == NULL) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    Py_ssize_t *it = im + n_mine;
+    int status = -1;
+    if (index_values(mine, im, na) < 0 || index_values(theirs, it, nb) < 0) {
+        goto done;
+    }
+    for (Py_ssize_t x = 0; x < n_mine; x++) {
+        Py_ssize_t i = im[x];
+        const double *p = a + 5 * i;
+        for (Py_ssize_t y = 0; y < n_theirs; y++) {
+            Py_ssize_t j = it[y];
+            if (same_class && ca[i] != cb[j]) {
+                continue;
+            }
+            const double *q = b + 5 * j;
+            double dx = p[1] - q[1], dy = p[2] - q[2];
+            double position = sqrt(dx * dx + dy * dy);
+            if (!(position <= limit[1])) {
+                continue;
+            }
+            double distance = fabs(p[0] - q[0]), width = fabs(p[3] - q[3]), height = fabs(p[4] - q[4]);
+            if (distance <= limit[0] && width <= limit[2] && height <= limit[3]) {
+                Pair pair = {i, j, {distance, position, width, height}};
+                if (push(out, pair) < 0) {
+                    goto done;
+                }
+            }
+        }
+    }
+    status = 0;
+done:
+    PyMem_Free(im);
+    return status;
+}
+
+static int
+pair_order(const void *left, const void *right)
+{
+    const Pair *p = left, *q = right;
+    if (p->row != q->row) {
+        return p->row < q->row ? -1 : 1;
+    }
+    return p->col < q->col ? -1 : (p->col > q->col);
+}
+
+/* pairs(rows_a, codes_a, rows_b, codes_b, blocks, limits, same_class) -> (rows, cols, diffs, disjoint)
+ *
+ * Every (i, j) of each block (mine, theirs) whose differences satisfy the
+ * limits (already widened by the tolerance) and, with same_class, whose class
+ * codes agree, in increasing (row, col) order; diffs holds (distance,
+ * position, width, height) tuples. disjoint: no row and no column occurs
+ * twice (the matching is forced).
+ */
+static PyObject *
+pairs(PyObject *self, PyObject *args)
+{
+    PyObject *rows_a, *codes_a, *rows_b, *codes_b, *blocks;
+    double limit[4];
+    int same_class;
+    if (!PyArg_ParseTuple(args, "O!O!O!O!O!(dddd)p", &PyList_Type, &rows_a, &PyList_Type, &codes_a, &PyList_Type, &rows_b,
+                          &PyList_Type, &codes_b, &PyTuple_Type, &blocks, &limit[0], &limit[1], &limit[2], &limit[3],
+                          &same_class)) {
+        return NULL;
+    }
+    Py_ssize_t na, nb;
+    double *a = NULL, *b = NULL;
+    long *ca = NULL, *cb = NULL;
+    unsigned char *used = NULL;
+    PairBuffer found = {NULL, 0, 0};
+    PyObject *out_rows = NULL, *out_cols = NULL, *out_diffs = NULL, *result = NULL;
+
+    if ((a = rows_matrix(rows_a, &na)) == NULL || (b = rows_matrix(rows_b, &nb)) == NULL) {
+        goto done;
+    }
+    if (same_class && ((ca = codes_array(codes_a, na)) == NULL || (cb = codes_array(codes_b, nb)) == NULL)) {
+        goto done;
+    }
+    for (Py_ssize_t k = 0; k < PyTuple_GET_SIZE(blocks); k++) {
+        PyObject *pair = PyTuple_GET_ITEM(blocks, k);
+        if (!PyTuple_Check(pair) || PyTuple_GET_SIZE(pair) != 2) {
+            PyErr_SetString(PyExc_TypeError, "a block is a (mine, theirs) tuple");
+            goto done;
+        }
+        if (block(a, ca, na, b, cb, nb, PyTuple_GET_ITEM(pair, 0), PyTuple_GET_ITEM(pair, 1), limit, same_class, &found) < 0) {
+            goto done;
+        }
+    }
+    qsort(found.items, found.size, sizeof(Pair), pair_order);
+    int disjoint = 1;
+    used = PyMem_Calloc(na + nb + 1, 1);
+    if (used == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    for (Py_ssize_t k = 0; k < found.size && disjoint; k++) {
+        unsigned char *row = used + found.items[k].row, *col = used + na + found.items[k].col;
+        disjoint = !*row && !*col;
+        *row = *col = 1;
+    }
+    if ((out_rows = PyList_New(found.size)) == NULL || (out_cols = PyList_New(found.size)) == NULL ||
+        (out_diffs = PyList_New(found.size)) == NULL) {
+        goto done;
+    }
+    for (Py_ssize_t k = 0; k < found.size; k++) {
+        const Pair *pair = found.items + k;
+        PyObject *row = PyLong_FromSsize_t(pair->row), *col = PyLong_FromSsize_t(pair->col);
+        PyObject *diff = Py_BuildValue("(dddd)", pair->diff[0], pair->diff[1], pair->diff[2], pair->diff[3]);
+        if (row == NULL || col == NULL || diff == NULL) {
+            Py_XDECREF(row);
+            Py_XDECREF(col);
+            Py_XDECREF(diff);
+            goto done;
+        }
+        PyList_SET_ITEM(out_rows, k, row);
+        PyList_SET_ITEM(out_cols, k, col);
+        PyList_SET_ITEM(out_diffs, k, diff);
+    }
+    result = Py_BuildValue("(OOOO)", out_rows, out_cols, out_diffs, disjoint ? Py_True : Py_False);
+done:
+    PyMem_Free(a);
+    PyMem_Free(b);
+    PyMem_Free(ca);
+    PyMem_Free(cb);
+    PyMem_Free(used);
+    PyMem_Free(found.items);
+    Py_XDECREF(out_rows);
+    Py_XDECREF(out_cols);
+    Py_XDECREF(out_diffs);
+    return result;
+}
+
+static int
+near(double value, double limit, double eps)
+{
+    return fabs(value - limit) <= eps;
+}
+
+/* zones(rows, parameters) -> list of zone codes (0 outside, 1 clear, 2 focus, -1 undecided)
+ *
+ * parameters: (x0, reach_squared, reverse, clear_end, focus_start, focus_end,
+ * clear_hw, focus_hw, curve) with curve None (straight) or (cx, cy, vx, vy,
+ * radius, left, wrap, special): RegionOfInterest's precomputed tests.
+ */
+static PyObject *
+zones(PyObject *self, PyObject *args)
+{
+    PyObject *rows, *curve;
+    double x0, reach_squared, clear_end, focus_start, focus_end, clear_hw, focus_hw;
+    int reverse;
+    if (!PyArg_ParseTuple(args, "O!(ddpdddddO)", &PyList_Type, &rows, &x0, &reach_squared, &reverse, &clear_end, &focus_start,
+                          &focus_end, &clear_hw, &focus_hw, &curve)) {
+        return NULL;
+    }
+    int curved = curve != Py_None;
+    double cx = 0, cy = 0, vx = 0, vy = 0, radius = 0, wrap = 0;
+    int left = 0, special = 0;
+    if (curved && !PyArg_ParseTuple(curve, "dddddpdp", &cx, &cy, &vx, &vy, &radius, &left, &wrap, &special)) {
+        return NULL;
+    }
+    Py_ssize_t n = PyList_GET_SIZE(rows);
+    PyObject *out = PyList_New(n);
+    if (out == NULL) {
+        return NULL;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        double v[3];
+        if (row_values(PyList_GET_ITEM(rows, k), v, 3) < 0) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        double x = v[1], y = v[2], d = x - x0;
+        long zone = 0;
+        if (d * d + y * y <= reach_squared) {
+            double s, offset, eps = 0.0;
+            int doubt = 0;
+            if (!curved) {
+                s = reverse ? x0 - x : d;
+                offset = fabs(y);
+            }
+            else if (special) {
+                s = offset = 0.0;
+                doubt = 1;
+            }
+            else {
+                double ux = x - cx, uy = y - cy;
+                double angle = atan2(vx * uy - vy * ux, vx * ux + vy * uy);
+                if (!left) {
+                    angle = -angle;
+                }
+                doubt = near(angle, wrap, CONFIRM * (1.0 + fabs(wrap)));
+                if (angle < wrap) {
+                    angle += 2.0 * 3.141592653589793; /* Python: 2 * math.pi */
+                }
+                double r = hypot(ux, uy);
+                s = angle * radius;
+                offset = fabs(r - radius);
+                eps = CONFIRM * (1.0 + fabs(x) + fabs(y) + fabs(cx) + fabs(cy) + radius);
+                doubt = doubt || !isfinite(s) || !isfinite(offset) || near(s, -BOUNDARY_TOLERANCE, eps) || near(s, clear_end, eps) ||
+                        near(s, focus_start, eps) || near(s, focus_end, eps) || near(offset, clear_hw, eps) ||
+                        near(offset, focus_hw, eps);
+            }
+            if (doubt) {
+                zone = -1;
+            }
+            else if (s >= -BOUNDARY_TOLERANCE) {
+                if (s <= clear_end && offset <= clear_hw) {
+                    zone = 1;
+                }
+                else if (focus_start <= s && s <= focus_end && offset <= focus_hw) {
+                    zone = 2;
+                }
+            }
+        }
+        PyObject *item = PyLong_FromLong(zone);
+        if (item == NULL) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, k, item);
+    }
+    return out;
+}
+
+/* largest(diffs) -> ((value, at), ...) per attribute: the largest difference and the first pair having it. */
+static PyObject *
+largest(PyObject *self, PyObject *diffs)
+{
+    if (!PyList_Check(diffs) || PyList_GET_SIZE(diffs) == 0) {
+        PyErr_SetString(PyExc_ValueError, "largest() needs a non-empty list of differences");
+        return NULL;
+    }
+    double top[4];
+    Py_ssize_t at[4] = {0, 0, 0, 0};
+    for (Py_ssize_t k = 0; k < PyList_GET_SIZE(diffs); k++) {
+        PyObject *diff = PyList_GET_ITEM(diffs, k);
+        double value[4];
+        if (row_values(diff, value, 4) < 0) {
+            return NULL;
+        }
+        for (int m = 0; m < 4; m++) {
+            if (k == 0 || value[m] > top[m]) {
+                top[m] = value[m];
+                at[m] = k;
+            }
+        }
+    }
+    return Py_BuildValue("((dn)(dn)(dn)(dn))", top[0], at[0], top[1], at[1], top[2], at[2], top[3], at[3]);
+}
+
+/* matching._micro: a non-negative difference to the micrometre, half up: int(value * 1e6 + 0.5) / 1e6.
+ * trunc() is Python's int() made float again, exactly (doubles from 2^52 on are integers). */
+static double
+micro(double value)
+{
+    return trunc(value * 1e6 + 0.5) / 1e6;
+}
+
+/* pair_records(Pair, rows, cols, ids_a, ids_b, zones_a, zones_b, labels, Differences, diffs)
+ *     -> tuple of Pair(ids, zones) or, when Differences is not None, Pair(ids, zones, Differences(micro(d)...)) */
+static PyObject *
+pair_records(PyObject *self, PyObject *args)
+{
+    PyObject *type, *rows, *cols, *ids_a, *ids_b, *zones_a, *zones_b, *labels, *differences = Py_None, *diffs = Py_None;
+    if (!PyArg_ParseTuple(args, "OO!O!O!O!O!O!O!|OO", &type, &PyList_Type, &rows, &PyList_Type, &cols, &PyTuple_Type, &ids_a,
+                          &PyTuple_Type, &ids_b, &PyList_Type, &zones_a, &PyList_Type, &zones_b, &PyTuple_Type, &labels,
+                          &differences, &diffs)) {
+        return NULL;
+    }
+    Py_ssize_t n = PyList_GET_SIZE(rows);
+    if (PyList_GET_SIZE(cols) != n) {
+        PyErr_SetString(PyExc_ValueError, "one column per row");
+        return NULL;
+    }
+    if (differences != Py_None && (!PyList_Check(diffs) || PyList_GET_SIZE(diffs) != n)) {
+        PyErr_SetString(PyExc_ValueError, "one difference per pair");
+        return NULL;
+    }
+    PyObject *out = PyTuple_New(n);
+    if (out == NULL) {
+        return NULL;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        Py_ssize_t i = PyLong_AsSsize_t(PyList_GET_ITEM(rows, k)), j = PyLong_AsSsize_t(PyList_GET_ITEM(cols, k));
+        if (PyErr_Occurred()) {
+            goto fail;
+        }
+        if (i < 0 || i >= PyTuple_GET_SIZE(ids_a) || i >= PyList_GET_SIZE(zones_a) || j < 0 || j >= PyTuple_GET_SIZE(ids_b) ||
+            j >= PyList_GET_SIZE(zones_b)) {
+            PyErr_SetString(PyExc_IndexError, "pair index out of range");
+            goto fail;
+        }
+        Py_ssize_t za = PyLong_AsSsize_t(PyList_GET_ITEM(zones_a, i)), zb = PyLong_AsSsize_t(PyList_GET_ITEM(zones_b, j));
+        if (PyErr_Occurred()) {
+            goto fail;
+        }
+        if (za < 0 || za >= PyTuple_GET_SIZE(labels) || zb < 0 || zb >= PyTuple_GET_SIZE(labels)) {
+            PyErr_SetString(PyExc_IndexError, "zone code out of range");
+            goto fail;
+        }
+        PyObject *detail = NULL;
+        if (differences != Py_None) {
+            double d[4];
+            if (row_values(PyList_GET_ITEM(diffs, k), d, 4) < 0) {
+                goto fail;
+            }
+            detail = PyObject_CallFunction(differences, "dddd", micro(d[0]), micro(d[1]), micro(d[2]), micro(d[3]));
+            if (detail == NULL) {
+                goto fail;
+            }
+        }
+        PyObject *ids = PyTuple_Pack(2, PyTuple_GET_ITEM(ids_a, i), PyTuple_GET_ITEM(ids_b, j));
+        PyObject *zones = PyTuple_Pack(2, PyTuple_GET_ITEM(labels, za), PyTuple_GET_ITEM(labels, zb));
+        PyObject *record = (ids && zones) ? PyObject_CallFunctionObjArgs(type, ids, zones, detail, NULL) : NULL;
+        Py_XDECREF(ids);
+        Py_XDECREF(zones);
+        Py_XDECREF(detail);
+        if (record == NULL) {
+            goto fail;
+        }
+        PyTuple_SET_ITEM(out, k, record);
+    }
+    return out;
+fail:
+    Py_DECREF(out);
+    return NULL;
+}
+
+/* move_rows(rows, motion, (gap, dx, dy, cos, sin)) -> rows at the evaluation time (alignment.Mover.move)
+ *
+ * motion: None (every object static, its distance the range), or per row
+ * (vx or None, vy or None, given_distance).
+ */
+static PyObject *
+move_rows(PyObject *self, PyObject *args)
+{
+    PyObject *rows, *motion;
+    double gap, dx, dy, c, s;
+    if (!PyArg_ParseTuple(args, "O!O(ddddd)", &PyList_Type, &rows, &motion, &gap, &dx, &dy, &c, &s)) {
+        return NULL;
+    }
+    Py_ssize_t n = PyList_GET_SIZE(rows);
+    if (motion != Py_None && (!PyList_Check(motion) || PyList_GET_SIZE(motion) != n)) {
+        PyErr_SetString(PyExc_TypeError, "motion must be None or a list with one entry per row");
+        return NULL;
+    }
+    PyObject *out = PyList_New(n);
+    if (out == NULL) {
+        return NULL;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        PyObject *row = PyList_GET_ITEM(rows, k);
+        double v[6];
+        if (row_values(row, v, 6) < 0) {
+            goto fail;
+        }
+        double x0 = v[1], y0 = v[2], ux = x0 - dx, uy = y0 - dy;
+        int given_distance = 0;
+        if (motion != Py_None) {
+            PyObject *entry = PyList_GET_ITEM(motion, k);
+            if (!PyTuple_Check(entry) || PyTuple_GET_SIZE(entry) != 3) {
+                PyErr_SetString(PyExc_TypeError, "a motion entry is (vx, vy, given_distance)");
+                goto fail;
+            }
+            PyObject *vx = PyTuple_GET_ITEM(entry, 0), *vy = PyTuple_GET_ITEM(entry, 1);
+            if ((given_distance = PyObject_IsTrue(PyTuple_GET_ITEM(entry, 2))) < 0) {
+                goto fail;
+            }
+            if (vx != Py_None) {
+                double value = PyFloat_AsDouble(vx);
+                if (value == -1.0 && PyErr_Occurred()) {
+                    goto fail;
+                }
+                ux = x0 + value * gap - dx;
+            }
+            if (vy != Py_None) {
+                double value = PyFloat_AsDouble(vy);
+                if (value == -1.0 && PyErr_Occurred()) {
+                    goto fail;
+                }
+                uy = y0 + value * gap - dy;
+            }
+        }
+        double x = c * ux + s * uy, y = c * uy - s * ux;
+        double new_range = sqrt(x * x + y * y);
+        double distance = given_distance ? v[0] + (new_range - sqrt(x0 * x0 + y0 * y0)) : new_range;
+        PyObject *moved = PyTuple_New(6);
+        if (moved == NULL) {
+            goto fail;
+        }
+        PyList_SET_ITEM(out, k, moved);  /* owned by out from here on, also on failure */
+        double values[3] = {distance, x, y};
+        for (int m = 0; m < 3; m++) {
+            PyObject *item = PyFloat_FromDouble(values[m]);
+            if (item == NULL) {
+                goto fail;
+            }
+            PyTuple_SET_ITEM(moved, m, item);
+        }
+        for (int m = 3; m < 6; m++) {  /* width, height and confidence stay: the same objects */
+            PyObject *item = PySequence_Fast_GET_ITEM(row, m);
+            Py_INCREF(item);
+            PyTuple_SET_ITEM(moved, m, item);
+        }
+    }
+    return out;
+fail:
+    Py_DECREF(out);
+    return NULL;
+}
+
+static int
+index_mask(PyObject *indices, unsigned char *mask, Py_ssize_t size)
+{
+    if (!PyList_Check(indices)) {
+        PyErr_SetString(PyExc_TypeError, "inside objects must be a list of indices");
+        return -1;
+    }
+    for (Py_ssize_t k = 0; k < PyList_GET_SIZE(indices); k++) {
+        Py_ssize_t value = PyLong_AsSsize_t(PyList_GET_ITEM(indices, k));
+        if (value == -1 && PyErr_Occurred()) {
+            return -1;
+        }
+        if (value >= 0 && value < size) {
+            mask[value] = 1;
+        }
+    }
+    return 0;
+}
+
+/* conflicts(rows, cols, diffs, inside_a, inside_b, scale, score) -> (forced, n_rows, n_cols, scores, positions)
+ *
+ * matching._best_positions_lists before the assignment: the positions of the
+ * isolated pairs (forced), and over the other pairs' distinct rows and
+ * columns (in increasing order) the score matrix, covered * score -
+ * closeness with closeness = ((d0*s0 + d1*s1) + d2*s2) + d3*s3, and the pair
+ * position of each cell (-1: no pair), both row-major as bytes (float64,
+ * int64).
+ */
+static PyObject *
+conflicts(PyObject *self, PyObject *args)
+{
+    PyObject *rows, *cols, *diffs, *inside_a, *inside_b;
+    double scale[4], score;
+    if (!PyArg_ParseTuple(args, "O!O!O!OO(dddd)d", &PyList_Type, &rows, &PyList_Type, &cols, &PyList_Type, &diffs, &inside_a,
+                          &inside_b, &scale[0], &scale[1], &scale[2], &scale[3], &score)) {
+        return NULL;
+    }
+    Py_ssize_t n = PyList_GET_SIZE(rows);
+    if (PyList_GET_SIZE(cols) != n || PyList_GET_SIZE(diffs) != n) {
+        PyErr_SetString(PyExc_ValueError, "rows, cols and diffs must have one entry per pair");
+        return NULL;
+    }
+    Py_ssize_t *r = PyMem_Malloc(sizeof(Py_ssize_t) * 2 * (n + 1)), *c = r ? r + n + 1 : NULL;
+    Py_ssize_t n_rows_all = 0, n_cols_all = 0;
+    Py_ssize_t *degree = NULL, *row_at = NULL, *col_at = NULL;
+    unsigned char *in_a = NULL, *in_b = NULL;
+    PyObject *forced = NULL, *result = NULL, *scores = NULL, *positions = NULL;
+    if (r == NULL) {
+        return PyErr_NoMemory();
+    }
+    if (index_values(rows, r, MAX_INDEX) < 0 || index_values(cols, c, MAX_INDEX) < 0) {
+        goto done;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        n_rows_all = r[k] + 1 > n_rows_all ? r[k] + 1 : n_rows_all;
+        n_cols_all = c[k] + 1 > n_cols_all ? c[k] + 1 : n_cols_all;
+    }
+    degree = PyMem_Calloc(n_rows_all + n_cols_all + 1, sizeof(Py_ssize_t));
+    row_at = PyMem_Malloc(sizeof(Py_ssize_t) * (n_rows_all + n_cols_all + 1));
+    in_a = PyMem_Calloc(n_rows_all + n_cols_all + 1, 1);
+    if (degree == NULL || row_at == NULL || in_a == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    col_at = row_at + n_rows_all;
+    in_b = in_a + n_rows_all;
+    if (index_mask(inside_a, in_a, n_rows_all) < 0 || index_mask(inside_b, in_b, n_cols_all) < 0) {
+        goto done;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        degree[r[k]]++;
+        degree[n_rows_all + c[k]]++;
+    }
+    if ((forced = PyList_New(0)) == NULL) {
+        goto done;
+    }
+    for (Py_ssize_t i = 0; i < n_rows_all + n_cols_all; i++) {
+        row_at[i] = -1;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        if (degree[r[k]] == 1 && degree[n_rows_all + c[k]] == 1) {
+            PyObject *position = PyLong_FromSsize_t(k);
+            if (position == NULL || PyList_Append(forced, position) < 0) {
+                Py_XDECREF(position);
+                goto done;
+            }
+            Py_DECREF(position);
+        }
+        else {
+            row_at[r[k]] = 0;
+            col_at[c[k]] = 0;
+        }
+    }
+    Py_ssize_t n_rows = 0, n_cols = 0;
+    for (Py_ssize_t i = 0; i < n_rows_all; i++) {
+        if (row_at[i] == 0) {
+            row_at[i] = n_rows++;
+        }
+    }
+    for (Py_ssize_t j = 0; j < n_cols_all; j++) {
+        if (col_at[j] == 0) {
+            col_at[j] = n_cols++;
+        }
+    }
+    scores = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)sizeof(double) * n_rows * n_cols);
+    positions = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)sizeof(int64_t) * n_rows * n_cols);
+    if (scores == NULL || positions == NULL) {
+        goto done;
+    }
+    double *cell = (double *)PyBytes_AS_STRING(scores);
+    int64_t *at = (int64_t *)PyBytes_AS_STRING(positions);
+    for (Py_ssize_t k = 0; k < n_rows * n_cols; k++) {
+        cell[k] = 0.0;
+        at[k] = -1;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        if (degree[r[k]] == 1 && degree[n_rows_all + c[k]] == 1) {
+            continue;
+        }
+        double d[4];
+        if (row_values(PyList_GET_ITEM(diffs, k), d, 4) < 0) {
+            goto done;
+        }
+        double closeness = ((d[0] * scale[0] + d[1] * scale[1]) + d[2] * scale[2]) + d[3] * scale[3];
+        double covered = (double)(in_a[r[k]] + in_b[c[k]]);
+        Py_ssize_t x = row_at[r[k]] * n_cols + col_at[c[k]];
+        cell[x] = covered * score - closeness;
+        at[x] = k;
+    }
+    result = Py_BuildValue("(OnnOO)", forced, n_rows, n_cols, scores, positions);
+done:
+    PyMem_Free(r);
+    PyMem_Free(degree);
+    PyMem_Free(row_at);
+    PyMem_Free(in_a);
+    Py_XDECREF(forced);
+    Py_XDECREF(scores);
+    Py_XDECREF(positions);
+    return result;
+}
+
+/* ids_of(objects) -> ["#index" or str(id), ...]: the ids of a list's objects as traces show them. */
+static PyObject *
+ids_of(PyObject *self, PyObject *objects)
+{
+    if (!PyList_Check(objects)) {
+        PyErr_SetString(PyExc_TypeError, "ids_of() needs a list of objects");
+        return NULL;
+    }
+    Py_ssize_t n = PyList_GET_SIZE(objects);
+    PyObject *out = PyList_New(n);
+    if (out == NULL) {
+        return NULL;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        PyObject *id = PyObject_GetAttr(PyList_GET_ITEM(objects, k), name_id);
+        if (id == NULL) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyObject *text = id == Py_None ? PyUnicode_FromFormat("#%zd", k) : PyObject_Str(id);
+        Py_DECREF(id);
+        if (text == NULL) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, k, text);
+    }
+    return out;
+}
+
+static PyObject *name_box, *name_depth, *name_class, *name_confidence, *name_left, *name_top, *name_width, *name_height;
+
+static int
+number_attribute(PyObject *object, PyObject *name, double *out)
+{
+    PyObject *value = PyObject_GetAttr(object, name);
+    if (value == NULL) {
+        return -1;
+    }
+    *out = PyFloat_AsDouble(value);
+    Py_DECREF(value);
+    return (*out == -1.0 && PyErr_Occurred()) ? -1 : 0;
+}
+
+/* place_boxes(detections, DetectedObject, camera) -> (objects, None) or ([], k) for the first box leaving the image
+ *
+ * camera.CameraModel.place_all: camera is (right, bottom, tolerance, fx, fy, cx, cy, x, y, r00, r01, r02, r10, r11, r12).
+ */
+static PyObject *
+place_boxes(PyObject *self, PyObject *args)
+{
+    PyObject *detections, *type;
+    double right, bottom, tol, fx, fy, cx, cy, x0, y0, r00, r01, r02, r10, r11, r12;
+    if (!PyArg_ParseTuple(args, "O!O(ddddddddddddddd)", &PyList_Type, &detections, &type, &right, &bottom, &tol, &fx, &fy, &cx,
+                          &cy, &x0, &y0, &r00, &r01, &r02, &r10, &r11, &r12)) {
+        return NULL;
+    }
+    Py_ssize_t n = PyList_GET_SIZE(detections);
+    PyObject *out = PyList_New(0);
+    if (out == NULL) {
+        return NULL;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        PyObject *detection = PyList_GET_ITEM(detections, k);
+        PyObject *box = PyObject_GetAttr(detection, name_box);
+        if (box == NULL) {
+            goto fail;
+        }
+        double left, top, width, height, d;
+        int bad = number_attribute(box, name_left, &left) < 0 || number_attribute(box, name_top, &top) < 0 ||
+                  number_attribute(box, name_width, &width) < 0 || number_attribute(box, name_height, &height) < 0;
+        Py_DECREF(box);
+        if (bad || number_attribute(detection, name_depth, &d) < 0) {
+            goto fail;
+        }
+        if (left < -tol || top < -tol || left + width > right || top + height > bottom) {
+            Py_DECREF(out);
+            return Py_BuildValue("([]n)", k);
+        }
+        double a = (left + width / 2 - cx) / fx;
+        double b = (top + height / 2 - cy) / fy;
+        PyObject *class_ = PyObject_GetAttr(detection, name_class);
+        PyObject *confidence = class_ ? PyObject_GetAttr(detection, name_confidence) : NULL;
+        PyObject *id = confidence ? PyObject_GetAttr(detection, name_id) : NULL;
+        PyObject *placed = NULL;
+        if (id != NULL) {
+            placed = PyObject_CallFunction(type, "OddddOO", class_, x0 + d * (r00 - r01 * a - r02 * b), y0 + d * (r10 - r11 * a - r12 * b),
+                                           width * d / fx, height * d / fy, confidence, id);
+        }
+        Py_XDECREF(class_);
+        Py_XDECREF(confidence);
+        Py_XDECREF(id);
+        if (placed == NULL || PyList_Append(out, placed) < 0) {
+            Py_XDECREF(placed);
+            goto fail;
+        }
+        Py_DECREF(placed);
+    }
+    return Py_BuildValue("(NO)", out, Py_None);
+fail:
+    Py_DECREF(out);
+    return NULL;
+}
+
+static PyMethodDef methods[] = {
+    {"pairs", pairs, METH_VARARGS, "The compatible pairs of blocks with their differences, sorted (matching.loop_pairs)."},
+    {"largest", largest, METH_O, "Per attribute, the largest difference and the first pair having it (matching._largest)."},
+    {"pair_records", pair_records, METH_VARARGS, "The lean trace records of matched pairs (matching.decide)."},
+    {"ids_of", ids_of, METH_O, "The ids of detections as traces show them (ObjectList.ids)."},
+    {"move_rows", move_rows, METH_VARARGS, "Object rows moved to the evaluation time (alignment.Mover.move)."},
+    {"conflicts", conflicts, METH_VARARGS, "The forced pairs and the score matrix of the others (matching._best_positions_lists)."},
+    {"place_boxes", place_boxes, METH_VARARGS, "Image detections placed in the vehicle frame (camera.CameraModel.place_all)."},
+    {"zones", zones, METH_VARARGS, "Zones of object rows, -1 where zone_of must decide (RegionOfInterest.classify_rows)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_native", "The monitor's hot loops, compiled.", -1, methods, NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC
+PyInit__native(void)
+{
+    PyObject **names[] = {&name_id, &name_box, &name_depth, &name_class, &name_confidence, &name_left, &name_top, &name_width, &name_height};
+    const char *texts[] = {"id", "box", "depth", "class_", "confidence", "left", "top", "width", "height"};
+    for (size_t k = 0; k < sizeof(names) / sizeof(names[0]); k++) {
+        if ((*names[k] = PyUnicode_InternFromString(texts[k])) == NULL) {
+            return NULL;
+        }
+    }
+    return PyModule_Create(&module);
+}

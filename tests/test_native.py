@@ -1,0 +1,248 @@
+"""The compiled hot loops (rvmon.monitor._native) against their Python definitions.
+
+Each compiled function must give exactly what the Python reference gives:
+the same pairs with the same bits, zones that are zone_of's or "undecided"
+(never a wrong zone), the same trace records. CI builds the module and sets
+RVMON_REQUIRE_NATIVE, so there these tests cannot be skipped.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import rvmon
+from rvmon.monitor import matching, native
+from rvmon.monitor import trace as tr
+from rvmon.monitor.alignment import Mover, Shift
+from rvmon.monitor.events import DetectedObject
+from rvmon.monitor.plan import THRESHOLD_TOLERANCE
+
+from .conftest import MODEL_CAR, SPECS
+
+if native.kernel is None and os.environ.get("RVMON_REQUIRE_NATIVE") == "1":
+    raise RuntimeError("RVMON_REQUIRE_NATIVE is set but rvmon.monitor._native is not built (pip install -e . compiles it)")
+pytestmark = pytest.mark.skipif(native.kernel is None, reason="rvmon.monitor._native is not built")
+
+SPEC = rvmon.load_spec(MODEL_CAR)
+STEP = 0.05  # metres: differences land on the limits and just beyond
+
+
+def zone_states():
+    """Ego states: straight, gentle and tight turns (tighter than the half-width), reversing, fast."""
+    return st.tuples(st.sampled_from([0.0, 0.3, 1.0, -0.8, 4.0, 12.0]), st.sampled_from([0.0, 0.05, -0.4, 1.2, -1.5, 1e-10]))
+
+
+@settings(max_examples=300, deadline=None)
+@given(state=zone_states(), points=st.lists(st.tuples(st.integers(-150, 400), st.integers(-300, 300), st.integers(-2, 2)), max_size=60))
+def test_compiled_zones_are_zone_of_or_undecided(state, points):
+    """Points on a centimetre grid, and one ulp either side of it, land on the zone boundaries."""
+    roi = rvmon.compile(SPEC).safe_zone.region(*state)
+    rows = []
+    for px, py, nudge in points:
+        x, y = px / 100, py / 100
+        for _ in range(abs(nudge)):
+            x = math.nextafter(x, math.copysign(math.inf, nudge))
+        rows.append((0.0, x, y, 0.3, 0.9, 0.9))
+    raw = native.kernel.zones(rows, roi._native)
+    exact = [roi.zone_of(r[1], r[2]) for r in rows]
+    assert all(z == -1 or z == e for z, e in zip(raw, exact, strict=True))
+    assert roi.classify_rows(rows) == exact
+
+
+def test_curves_that_wrap_or_sweep_a_disc_are_left_to_zone_of():
+    """A turn tighter than the half-width: every point near the path is undecided, and classify_rows is zone_of."""
+    roi = rvmon.compile(SPEC).safe_zone.region(0.3, 1.5)
+    rows = [(0.0, x / 20, y / 20, 0.3, 0.9, 0.9) for x in range(-10, 20) for y in range(-10, 20)]
+    raw = native.kernel.zones(rows, roi._native)
+    assert roi._native[-1][-1] is True
+    assert set(raw) <= {-1, 0}
+    assert roi.classify_rows(rows) == [roi.zone_of(r[1], r[2]) for r in rows]
+
+
+@st.composite
+def blocks(draw):
+    crowded = draw(st.booleans())
+    span = 6 if crowded else 40
+
+    def row():
+        x, y = 0.9 + STEP * draw(st.integers(0, span)), STEP * draw(st.integers(-span // 2, span // 2))
+        distance = draw(st.one_of(st.just(math.sqrt(x * x + y * y)), st.floats(0, 5)))
+        return (distance, x, y, draw(st.sampled_from([0.3, 0.4, 0.41])), draw(st.sampled_from([0.9, 1.05, 1.06])), 0.9)
+
+    rows_a = [row() for _ in range(draw(st.integers(0, 25)))]
+    rows_b = [row() for _ in range(draw(st.integers(0, 25)))]
+    codes_a = [draw(st.integers(0, 1)) for _ in rows_a]
+    codes_b = [draw(st.integers(0, 1)) for _ in rows_b]
+    mine = sorted(draw(st.sets(st.integers(0, len(rows_a) - 1)))) if rows_a else []
+    theirs = sorted(draw(st.sets(st.integers(0, len(rows_b) - 1)))) if rows_b else []
+    return rows_a, codes_a, rows_b, codes_b, mine, theirs, draw(st.booleans())
+
+
+def reference_pairs(rows_a, codes_a, rows_b, codes_b, mine, theirs, same_class, limits):
+    """The documented pair test, written out: |a - b| and sqrt(dx*dx + dy*dy) against limit + tolerance."""
+    found = []
+    for i in mine:
+        p = rows_a[i]
+        for j in theirs:
+            q = rows_b[j]
+            if same_class and codes_a[i] != codes_b[j]:
+                continue
+            dx, dy = p[1] - q[1], p[2] - q[2]
+            diff = (abs(p[0] - q[0]), math.sqrt(dx * dx + dy * dy), abs(p[3] - q[3]), abs(p[4] - q[4]))
+            if all(d <= limit for d, limit in zip(diff, limits, strict=True)):
+                found.append((i, j, diff))
+    return sorted(found)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(blocks())
+def test_compiled_pairs_are_the_reference_pairs_bit_for_bit(case):
+    rows_a, codes_a, rows_b, codes_b, mine, theirs, same_class = case
+    limits = tuple(limit + THRESHOLD_TOLERANCE for limit in (0.15, 0.25, 0.10, 0.15))
+    rows, cols, diffs, disjoint = native.kernel.pairs(rows_a, codes_a, rows_b, codes_b, ((mine, theirs),), limits, same_class)
+    expected = reference_pairs(rows_a, codes_a, rows_b, codes_b, mine, theirs, same_class, limits)
+    assert list(zip(rows, cols, diffs, strict=True)) == expected  # == on floats: the same bits (no NaN here)
+    assert disjoint == (len({i for i, _, _ in expected}) == len({j for _, j, _ in expected}) == len(expected))
+
+
+def test_two_blocks_come_out_merged_in_row_order():
+    def row(x):
+        return (x, x, 0.0, 0.3, 0.9, 0.9)
+
+    rows_a, rows_b = [row(1.0), row(5.0), row(9.0)], [row(1.0), row(1.5), row(9.0), row(5.0)]
+    blocks_ = (([0, 2], [0, 1, 2, 3]), ([1], [3]))
+    rows, cols, _, disjoint = native.kernel.pairs(rows_a, [0, 0, 0], rows_b, [0, 0, 0, 0], blocks_, (1.0, 1.0, 1.0, 1.0), True)
+    assert (rows, cols, disjoint) == ([0, 0, 1, 2], [0, 1, 3, 2], False)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(*[st.sampled_from([0.0, 0.1, 0.25, 0.3, 1e-9]) for _ in range(4)]), min_size=1, max_size=30))
+def test_compiled_largest_is_the_first_maximum(diffs):
+    expected = [(top := max(values), values.index(top)) for values in zip(*diffs, strict=True)]
+    assert list(native.kernel.largest(diffs)) == expected
+
+
+def test_compiled_records_and_ids_are_the_python_ones():
+    objects = [DetectedObject("car", 1.0, 0.0, 0.3, 0.9, 0.9, id=7), DetectedObject("car", 1.0, 0.0, 0.3, 0.9, 0.9)]
+    objects.append(DetectedObject("car", 1.0, 0.0, 0.3, 0.9, 0.9, id="x"))
+    assert native.kernel.ids_of(objects) == ["7", "#1", "x"]
+    labels = ("outside", "clear", "focus")
+    records = native.kernel.pair_records(tr.Pair, [0, 2], [1, 0], ("a", "b", "c"), ("p", "q"), [1, 0, 2], [0, 2], labels)
+    assert records == (tr.Pair(("a", "q"), ("clear", "focus")), tr.Pair(("c", "p"), ("focus", "outside")))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    rows=st.lists(
+        st.tuples(st.floats(0, 90), st.floats(-60, 60), st.floats(-60, 60), st.just(0.3), st.just(0.9), st.just(0.8)), max_size=30
+    ),
+    velocities=st.lists(st.tuples(st.none() | st.floats(-40, 40), st.none() | st.floats(-40, 40), st.booleans()), min_size=30, max_size=30),
+    moving=st.booleans(),
+    shift=st.tuples(st.integers(0, 300_000_000), st.floats(-9, 9), st.floats(-2, 2), st.floats(-0.5, 0.5)),
+)
+def test_compiled_moves_are_the_movers_bit_for_bit(rows, velocities, moving, shift):
+    mover = Mover(Shift(*shift))
+    motion = velocities[: len(rows)] if moving else None
+    expected = [mover.move(row, *(motion[k] if motion else (None, None, False))) for k, row in enumerate(rows)]
+    assert native.kernel.move_rows(rows, motion, mover.parameters) == expected
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(blocks())
+def test_compiled_conflicts_choose_the_python_matching(case):
+    """The forced pairs and the score matrix for the assignment, against _best_positions_lists' Python form."""
+    rows_a, codes_a, rows_b, codes_b, mine, theirs, same_class = case
+    limits = tuple(limit + THRESHOLD_TOLERANCE for limit in (0.15, 0.25, 0.10, 0.15))
+    rows, cols, diffs, _ = native.kernel.pairs(rows_a, codes_a, rows_b, codes_b, ((mine, theirs),), limits, same_class)
+    rule = rvmon.compile(SPEC).plan.requirements[0].rule
+    pairs = matching.Pairs(rows, cols, diffs)
+    inside_a, inside_b = mine[::2], theirs[::3]
+    compiled = matching._best_positions_lists(rule, pairs, inside_a, inside_b)
+    kernel = native.kernel
+    try:
+        native.kernel = None
+        reference = matching._best_positions_lists(rule, pairs, inside_a, inside_b)
+    finally:
+        native.kernel = kernel
+    assert compiled == reference
+
+
+CAMERA_SPEC = rvmon.load_spec(SPECS / "passenger_car.rv")
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    boxes=st.lists(
+        st.tuples(st.floats(-2, 1900), st.floats(-2, 1060), st.floats(0.5, 400), st.floats(0.5, 300), st.floats(0.5, 90)), max_size=20
+    ),
+    mounting=st.tuples(st.floats(-0.6, 0.6), st.floats(-0.2, 0.2), st.floats(-0.1, 0.1)),
+)
+def test_compiled_placement_is_place_all_bit_for_bit(boxes, mounting):
+    """Boxes inside the image and leaving it, any mounting: the same objects, or the same refused box."""
+    from rvmon.monitor.camera import CameraModel
+    from rvmon.monitor.events import ImageBox, ImageDetection
+
+    yaw, pitch, roll = mounting
+    camera = CameraModel(CAMERA_SPEC.cameras[0].model_copy(update={"yaw": yaw, "pitch": pitch, "roll": roll}))
+    detections = [ImageDetection("car", ImageBox(*box[:4]), box[4], 0.8, f"c{k}") for k, box in enumerate(boxes)]
+    compiled = camera.place_all(detections)
+    kernel = native.kernel
+    try:
+        native.kernel = None
+        reference = camera.place_all(detections)
+    finally:
+        native.kernel = kernel
+    assert compiled == reference
+
+
+@pytest.mark.parametrize(
+    ("function", "args"),
+    [
+        ("pairs", ([(1.0,)], [0], [], [], (([0], []),), (1.0, 1.0, 1.0, 1.0), True)),  # a short row
+        ("pairs", ([(1.0, 1.0, 1.0, 1.0, 1.0, 1.0)], [0], [], [], (([5], []),), (1.0, 1.0, 1.0, 1.0), True)),  # index out of range
+        ("pairs", ([("x", 1.0, 1.0, 1.0, 1.0, 1.0)], [0], [], [], (([0], []),), (1.0, 1.0, 1.0, 1.0), True)),  # not a number
+        ("pairs", ([], [], [], [], ([[], []],), (1.0, 1.0, 1.0, 1.0), True)),  # a block not a tuple
+        ("zones", ([None], (0.0, 1.0, False, 1.0, 1.0, 2.0, 0.3, 0.5, None))),
+        ("zones", ([], (0.0, 1.0))),
+        ("largest", ([],)),
+        ("largest", ([(1.0, 2.0)],)),
+        ("pair_records", (tr.Pair, [0], [0], ("a",), (), [1], [1], ("outside", "clear"))),
+        ("ids_of", ((),)),
+    ],
+)
+def test_bad_arguments_raise_instead_of_crashing(function, args):
+    with pytest.raises((TypeError, ValueError, IndexError)):
+        getattr(native.kernel, function)(*args)
+
+
+@pytest.mark.parametrize(
+    ("spec", "scenario"),
+    [
+        ("model_car.rv", "ts2_pedestrian_inside_roi.jsonl"),
+        ("model_car.rv", "moving_vehicle.jsonl"),
+        ("model_car_modes.rv", "degrade_and_recover.jsonl"),
+        ("passenger_car.rv", "highway.jsonl"),
+        ("passenger_car.rv", "merge.jsonl"),
+    ],
+)
+def test_a_drive_gives_the_same_bytes_with_and_without_the_kernel(monkeypatch, spec, scenario):
+    from rvmon.io.jsonl import read_events, write_records
+    from rvmon.io.replay import Summary, replay
+
+    loaded = rvmon.load_spec(SPECS / spec)
+    outputs = {}
+    for name in ("compiled", "reference"):
+        if name == "reference":
+            monkeypatch.setattr(native, "kernel", None)
+        sink = io.BytesIO()
+        for trace in ("lean", "full"):
+            write_records(replay(rvmon.compile(loaded, trace=trace), read_events(SPECS / "scenarios" / scenario), Summary()), sink)
+        outputs[name] = sink.getvalue()
+    assert outputs["compiled"] == outputs["reference"]
+    assert len(outputs["compiled"]) > 1000
