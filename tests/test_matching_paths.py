@@ -125,6 +125,7 @@ def test_every_path_agrees_with_the_definition(case):
     camera, lidar, speed, steering = case
     stream = events(camera, lidar, speed, steering)
     compiled = run(stream)  # the compiled pair loop where it is built (rvmon.monitor.native)
+    compiled_batch = run(stream, engine="batch")
     defaults = (matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS, native.kernel)
     try:
         native.kernel = None
@@ -143,6 +144,7 @@ def test_every_path_agrees_with_the_definition(case):
     assert arrays == loop
     assert batch == loop
     assert compiled == loop
+    assert compiled_batch == loop
     assert compiled_arrays == loop
 
     # the verdict the definition requires, with rvmon's zones (tested against the geometry elsewhere)

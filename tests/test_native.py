@@ -173,6 +173,33 @@ def test_compiled_conflicts_choose_the_python_matching(case):
     assert compiled == reference
 
 
+@settings(max_examples=300, deadline=None)
+@given(
+    states=st.lists(
+        st.tuples(st.integers(0, 400_000_000), st.floats(-30, 30), st.floats(-0.6, 0.6), st.none() | st.floats(-2, 2)),
+        min_size=1,
+        max_size=20,
+    ),
+    t0=st.integers(-50_000_000, 450_000_000),
+    gap=st.integers(1, 300_000_000),
+)
+def test_compiled_shift_is_the_ego_history_shift_bit_for_bit(states, t0, gap):
+    from rvmon.monitor.alignment import EgoHistory
+    from rvmon.monitor.events import EgoEvent
+
+    history = EgoHistory(10**9, 2.9)
+    for t_ns, speed, steering, yaw_rate in sorted(states, key=lambda state: state[0]):
+        history.add(EgoEvent(t_ns, speed, steering, 0.0, yaw_rate))
+    compiled = history.shift(t0, t0 + gap)
+    kernel = native.kernel
+    try:
+        native.kernel = None
+        reference = history.shift(t0, t0 + gap)
+    finally:
+        native.kernel = kernel
+    assert compiled == reference
+
+
 CAMERA_SPEC = rvmon.load_spec(SPECS / "passenger_car.rv")
 
 

@@ -803,6 +803,77 @@ fail:
     return NULL;
 }
 
+/* shift(states, t0_ns, t1_ns, straight_turn) -> (dx, dy, dyaw): alignment.EgoHistory.shift over its states
+ * [(t_ns, speed, yaw rate), ...] in time order (at least one), for t0_ns < t1_ns. */
+static PyObject *
+shift(PyObject *self, PyObject *args)
+{
+    PyObject *states;
+    long long t0, t1;
+    double straight_turn;
+    if (!PyArg_ParseTuple(args, "O!LLd", &PyList_Type, &states, &t0, &t1, &straight_turn)) {
+        return NULL;
+    }
+    Py_ssize_t n = PyList_GET_SIZE(states);
+    if (n == 0 || t1 <= t0) {
+        PyErr_SetString(PyExc_ValueError, "shift() needs an ego state and t0_ns < t1_ns");
+        return NULL;
+    }
+    long long *stamp = PyMem_Malloc(sizeof(long long) * n);
+    double *speed = PyMem_Malloc(sizeof(double) * n), *rate = PyMem_Malloc(sizeof(double) * n);
+    PyObject *result = NULL;
+    if (stamp == NULL || speed == NULL || rate == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        PyObject *state = PyList_GET_ITEM(states, k);
+        if (!PyTuple_Check(state) || PyTuple_GET_SIZE(state) != 3) {
+            PyErr_SetString(PyExc_TypeError, "an ego state is (t_ns, speed, yaw rate)");
+            goto done;
+        }
+        stamp[k] = PyLong_AsLongLong(PyTuple_GET_ITEM(state, 0));
+        speed[k] = PyFloat_AsDouble(PyTuple_GET_ITEM(state, 1));
+        rate[k] = PyFloat_AsDouble(PyTuple_GET_ITEM(state, 2));
+        if (PyErr_Occurred()) {
+            goto done;
+        }
+    }
+    double x = 0.0, y = 0.0, yaw = 0.0;
+    Py_ssize_t last = n - 1, k = last;  /* the state in force at t0 (else the first one known), from the newest */
+    while (k > 0 && stamp[k] > t0) {
+        k--;
+    }
+    long long t = t0;
+    while (t < t1) {
+        while (k < last && stamp[k + 1] <= t) {
+            k++;
+        }
+        long long end = (k < last && stamp[k + 1] < t1) ? stamp[k + 1] : t1;
+        double dt = (double)(end - t) / 1e9, v = speed[k], w = rate[k];
+        double turn = w * dt, sx, sy;
+        if (fabs(turn) < straight_turn) {
+            sx = v * dt;
+            sy = 0.0;
+        }
+        else {
+            sx = v / w * sin(turn);
+            sy = v / w * (1.0 - cos(turn));
+        }
+        double c = cos(yaw), s = sin(yaw);
+        x += c * sx - s * sy;
+        y += s * sx + c * sy;
+        yaw += turn;
+        t = end;
+    }
+    result = Py_BuildValue("(ddd)", x, y, yaw);
+done:
+    PyMem_Free(stamp);
+    PyMem_Free(speed);
+    PyMem_Free(rate);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"pairs", pairs, METH_VARARGS, "The compatible pairs of blocks with their differences, sorted (matching.loop_pairs)."},
     {"largest", largest, METH_O, "Per attribute, the largest difference and the first pair having it (matching._largest)."},
@@ -811,6 +882,7 @@ static PyMethodDef methods[] = {
     {"move_rows", move_rows, METH_VARARGS, "Object rows moved to the evaluation time (alignment.Mover.move)."},
     {"conflicts", conflicts, METH_VARARGS, "The forced pairs and the score matrix of the others (matching._best_positions_lists)."},
     {"place_boxes", place_boxes, METH_VARARGS, "Image detections placed in the vehicle frame (camera.CameraModel.place_all)."},
+    {"shift", shift, METH_VARARGS, "The vehicle's motion over a gap from its ego states (alignment.EgoHistory.shift)."},
     {"zones", zones, METH_VARARGS, "Zones of object rows, -1 where zone_of must decide (RegionOfInterest.classify_rows)."},
     {NULL, NULL, 0, NULL},
 };

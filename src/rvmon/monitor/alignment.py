@@ -30,9 +30,9 @@ Alignment never extends a list's life: staleness is judged on the stamp.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
+from rvmon.monitor import native
 from rvmon.monitor.events import EgoEvent
 
 #: Turns smaller than this over a segment are driven as straight lines (rad).
@@ -57,9 +57,10 @@ class EgoHistory:
     """
 
     def __init__(self, horizon_ns: int, wheelbase: float, capacity: int = 100_000):
-        self._states: deque[tuple[int, float, float]] = deque(maxlen=capacity)
+        self._states: list[tuple[int, float, float]] = []
         self._horizon_ns = horizon_ns
         self._wheelbase = wheelbase
+        self._capacity = capacity
 
     def clear(self) -> None:
         self._states.clear()
@@ -72,8 +73,12 @@ class EgoHistory:
         states = self._states
         states.append((event.t_ns, event.speed, self.yaw_rate(event)))
         # Keep one state older than the horizon: it is in force at the start of the oldest gap.
-        while len(states) > 1 and states[1][0] <= event.t_ns - self._horizon_ns:
-            states.popleft()
+        old, horizon = 0, event.t_ns - self._horizon_ns
+        while old + 1 < len(states) and states[old + 1][0] <= horizon:
+            old += 1
+        old = max(old, len(states) - self._capacity)
+        if old:
+            del states[:old]
 
     def yaw_rate(self, state: EgoEvent) -> float:
         if state.yaw_rate is not None:
@@ -86,6 +91,8 @@ class EgoHistory:
         states = self._states
         if t1_ns <= t0_ns or not states:
             return Shift(max(0, t1_ns - t0_ns), x, y, yaw)
+        if native.kernel is not None:
+            return Shift(t1_ns - t0_ns, *native.kernel.shift(states, t0_ns, t1_ns, STRAIGHT_TURN))
         last = len(states) - 1
         k = last  # the state in force at t0 (else the first one known): searched from the newest, as gaps are short
         while k > 0 and states[k][0] > t0_ns:

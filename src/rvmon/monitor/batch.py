@@ -7,9 +7,10 @@ batch engine
    latest list of each source, the ego state, staleness, the ROI per ego state);
 2. builds every object list of the chunk once and classifies the objects of
    all comparisons against their ROIs in one vectorised pass;
-3. tests the candidate pairs of all comparisons in a few numpy passes over one
-   table of every object of the chunk (the same arithmetic as the streaming
-   path: :mod:`rvmon.monitor.matching`);
+3. tests the candidate pairs of all comparisons: with the compiled pair loop
+   where it is built (:mod:`rvmon.monitor.native`), else in a few numpy
+   passes over one table of every object of the chunk (the same arithmetic as
+   the streaming path: :mod:`rvmon.monitor.matching`);
 4. then steps the chunk through the streaming :class:`~rvmon.monitor.engine.Monitor`,
    which finds each comparison prepared and only decides the matching and
    writes the trace (:func:`~rvmon.monitor.matching.decide`, shared with the
@@ -41,6 +42,7 @@ from rvmon.monitor.matching import (
     block_limits,
     candidates_of,
     loop_pairs,
+    native_pairs,
     near_x_among,
     outside_rows,
 )
@@ -151,8 +153,12 @@ def _solve(monitor: Monitor, jobs: list[_Job]) -> None:
         a = Side(job.a, job.a.kept(floor), zones[id(job.a), id(job.roi)])
         b = Side(job.b, job.b.kept(floor), zones[id(job.b), id(job.roi)])
         inside_a, inside_b = a.inside(), b.inside()
-        ready.append((job, a, b, inside_a, inside_b))
         rows_out = outside_rows(a, inside_b)
+        compiled = native_pairs(job.rule, a, b, inside_a, inside_b, rows_out)
+        if compiled is not None:  # the compiled loop beats any numpy pass at these sizes
+            monitor._prepared[job.key] = Prepared(a, b, inside_a, inside_b, compiled)
+            continue
+        ready.append((job, a, b, inside_a, inside_b))
         # Blocks with few window-query candidates take the streaming path's loop; the rest one pass for the chunk.
         window = job.rule.limits[1] + THRESHOLD_TOLERANCE
         if inside_a and b.kept.index:

@@ -234,10 +234,9 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
     """
     window = rule.limits[1] + THRESHOLD_TOLERANCE
     boxes = iou_applies(rule, a.objects, b.objects)  # the image-plane test is the loop's
-    if native.kernel is not None and not boxes:
-        compiled = _native_pairs(rule, a, b, inside_a, inside_b, rows_out)
-        if compiled is not None:
-            return compiled
+    compiled = native_pairs(rule, a, b, inside_a, inside_b, rows_out)
+    if compiled is not None:
+        return compiled
     vectorise = VECTORISE_PAIRS if not boxes else math.inf
     found = []
     if inside_a:
@@ -266,9 +265,12 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
     return Pairs(rows, cols, diffs)
 
 
-def _native_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_b: list[int], rows_out: list[int]) -> Pairs | None:
+def native_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_b: list[int], rows_out: list[int]) -> Pairs | None:
     """Both blocks by the compiled pair loop (rvmon.monitor.native): every candidate of a block
-    tested, no window query; None when the blocks are too large for it (the numpy path's case)."""
+    tested, no window query. None where it does not apply: not built, an image-plane IoU bound (the
+    Python loop's), or blocks too large for it (the numpy path's case)."""
+    if native.kernel is None or iou_applies(rule, a.objects, b.objects):
+        return None
     kept_b = b.kept.index
     if len(inside_a) * len(kept_b) + len(rows_out) * len(inside_b) > NATIVE_CANDIDATES:
         return None
