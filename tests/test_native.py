@@ -228,6 +228,42 @@ def test_compiled_placement_is_place_all_bit_for_bit(boxes, mounting):
     assert compiled == reference
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.floats(-100, 100), st.floats(-100, 100), st.floats(0, 5), st.floats(0, 5), st.floats(0, 1), st.none() | st.floats(0, 200)
+        ),
+        max_size=30,
+    )
+)
+def test_compiled_rows_and_columns_are_the_python_ones(values):
+    objects = [DetectedObject("car", x, y, w, h, c, id=f"o{k}", distance=d) for k, (x, y, w, h, c, d) in enumerate(values)]
+    expected = [
+        (math.sqrt(o.x * o.x + o.y * o.y) if o.distance is None else o.distance, o.x, o.y, o.width, o.height, o.confidence) for o in objects
+    ]
+    assert native.kernel.rows_of(objects, DetectedObject) == expected
+    assert native.kernel.column(objects, DetectedObject, "class_") == [o.class_ for o in objects]
+    assert native.kernel.ids_of(objects) == [o.id for o in objects]
+
+
+def test_rows_of_a_value_that_is_not_a_float_are_left_to_python():
+    """Python's int arithmetic is the definition there: None, and from_event computes the rows itself."""
+    objects = [DetectedObject("car", 3, 4, 0.3, 0.9, 0.9)]
+    assert native.kernel.rows_of(objects, DetectedObject) is None
+    event = rvmon.parse_event({"kind": "objects", "source": "camera", "t": 0.0, "objects": []})
+    from rvmon.monitor.objects import ClassTable, ObjectList
+
+    listed = ObjectList.from_event(msgspec_replace(event, objects=objects), ClassTable({}))
+    assert listed.rows == [(5.0, 3, 4, 0.3, 0.9, 0.9)]
+
+
+def msgspec_replace(struct, **changes):
+    import msgspec
+
+    return msgspec.structs.replace(struct, **changes)
+
+
 @pytest.mark.parametrize(
     ("function", "args"),
     [

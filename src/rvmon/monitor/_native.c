@@ -18,6 +18,7 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <structmember.h>
 #include <math.h>
 
 #include <stdint.h>
@@ -27,6 +28,143 @@
 #define MAX_INDEX 100000000
 
 static PyObject *name_id;
+static PyObject *name_box, *name_depth, *name_class, *name_confidence, *name_left, *name_top, *name_width, *name_height;
+
+/* Fields of msgspec structs, read through their member descriptors: an object of exactly the
+ * descriptor's type has the field at the member's offset (what CPython's own attribute cache does);
+ * any other object goes through getattr. */
+typedef struct {
+    PyObject *name;
+    PyTypeObject *owner;
+    Py_ssize_t offset;
+} Field;
+
+static int
+field_of(PyObject *type, PyObject *name, Field *out)
+{
+    out->name = name;
+    out->owner = NULL;
+    out->offset = -1;
+    if (!PyType_Check(type)) {
+        return 0;
+    }
+    PyObject *descr = PyDict_GetItemWithError(((PyTypeObject *)type)->tp_dict, name);
+    if (descr == NULL) {
+        return PyErr_Occurred() ? -1 : 0;
+    }
+    if (Py_IS_TYPE(descr, &PyMemberDescr_Type)) {
+        PyMemberDef *member = ((PyMemberDescrObject *)descr)->d_member;
+        if (member->type == T_OBJECT_EX && !(member->flags & READ_RESTRICTED)) {
+            out->owner = PyDescr_TYPE(descr);
+            out->offset = member->offset;
+        }
+    }
+    return 0;
+}
+
+/* The field's value (a new reference), or NULL with an exception set. */
+static PyObject *
+field_value(PyObject *object, const Field *field)
+{
+    if (field->owner != NULL && Py_TYPE(object) == field->owner) {
+        PyObject *value = *(PyObject **)((char *)object + field->offset);
+        if (value != NULL) {
+            Py_INCREF(value);
+            return value;
+        }
+    }
+    return PyObject_GetAttr(object, field->name);
+}
+
+static PyObject *name_x, *name_y, *name_distance;
+
+/* rows_of(objects, DetectedObject) -> [(distance, x, y, width, height, confidence), ...], or None
+ *
+ * ObjectList.from_event's rows: the objects' own number objects, distance
+ * sqrt(x*x + y*y) when none is given. None when a value is not a float (the
+ * caller's Python definition then decides, with Python's int arithmetic).
+ */
+static PyObject *
+rows_of(PyObject *self, PyObject *args)
+{
+    PyObject *objects, *type;
+    if (!PyArg_ParseTuple(args, "O!O", &PyList_Type, &objects, &type)) {
+        return NULL;
+    }
+    PyObject *names[6] = {name_distance, name_x, name_y, name_width, name_height, name_confidence};
+    Field fields[6];
+    for (int m = 0; m < 6; m++) {
+        if (field_of(type, names[m], &fields[m]) < 0) {
+            return NULL;
+        }
+    }
+    Py_ssize_t n = PyList_GET_SIZE(objects);
+    PyObject *out = PyList_New(n);
+    if (out == NULL) {
+        return NULL;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        PyObject *object = PyList_GET_ITEM(objects, k), *row = PyTuple_New(6);
+        if (row == NULL) {
+            goto fail;
+        }
+        PyList_SET_ITEM(out, k, row);
+        for (int m = 0; m < 6; m++) {
+            PyObject *value = field_value(object, &fields[m]);
+            if (value == NULL) {
+                goto fail;
+            }
+            PyTuple_SET_ITEM(row, m, value);
+            if (m > 0 && !PyFloat_CheckExact(value)) {
+                Py_DECREF(out);
+                Py_RETURN_NONE;
+            }
+        }
+        PyObject *given = PyTuple_GET_ITEM(row, 0);
+        if (given == Py_None) {
+            double x = PyFloat_AS_DOUBLE(PyTuple_GET_ITEM(row, 1)), y = PyFloat_AS_DOUBLE(PyTuple_GET_ITEM(row, 2));
+            PyObject *distance = PyFloat_FromDouble(sqrt(x * x + y * y));
+            if (distance == NULL) {
+                goto fail;
+            }
+            PyTuple_SET_ITEM(row, 0, distance);
+            Py_DECREF(given);
+        }
+    }
+    return out;
+fail:
+    Py_DECREF(out);
+    return NULL;
+}
+
+/* column(objects, type, name) -> [getattr(o, name) for o in objects], through the member descriptor. */
+static PyObject *
+column(PyObject *self, PyObject *args)
+{
+    PyObject *objects, *type, *name;
+    if (!PyArg_ParseTuple(args, "O!OU", &PyList_Type, &objects, &type, &name)) {
+        return NULL;
+    }
+    Field field;
+    if (field_of(type, name, &field) < 0) {
+        return NULL;
+    }
+    Py_ssize_t n = PyList_GET_SIZE(objects);
+    PyObject *out = PyList_New(n);
+    if (out == NULL) {
+        return NULL;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        PyObject *value = field_value(PyList_GET_ITEM(objects, k), &field);
+        if (value == NULL) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, k, value);
+    }
+    return out;
+}
+
 #define BOUNDARY_TOLERANCE 1e-9
 
 /* Row fields: distance, x, y, width, height, confidence. */
@@ -708,12 +846,16 @@ ids_of(PyObject *self, PyObject *objects)
         return NULL;
     }
     Py_ssize_t n = PyList_GET_SIZE(objects);
+    Field field = {name_id, NULL, -1};
+    if (n > 0 && field_of((PyObject *)Py_TYPE(PyList_GET_ITEM(objects, 0)), name_id, &field) < 0) {
+        return NULL;
+    }
     PyObject *out = PyList_New(n);
     if (out == NULL) {
         return NULL;
     }
     for (Py_ssize_t k = 0; k < n; k++) {
-        PyObject *id = PyObject_GetAttr(PyList_GET_ITEM(objects, k), name_id);
+        PyObject *id = field_value(PyList_GET_ITEM(objects, k), &field);
         if (id == NULL) {
             Py_DECREF(out);
             return NULL;
@@ -728,8 +870,6 @@ ids_of(PyObject *self, PyObject *objects)
     }
     return out;
 }
-
-static PyObject *name_box, *name_depth, *name_class, *name_confidence, *name_left, *name_top, *name_width, *name_height;
 
 static int
 number_attribute(PyObject *object, PyObject *name, double *out)
@@ -883,6 +1023,8 @@ static PyMethodDef methods[] = {
     {"conflicts", conflicts, METH_VARARGS, "The forced pairs and the score matrix of the others (matching._best_positions_lists)."},
     {"place_boxes", place_boxes, METH_VARARGS, "Image detections placed in the vehicle frame (camera.CameraModel.place_all)."},
     {"shift", shift, METH_VARARGS, "The vehicle's motion over a gap from its ego states (alignment.EgoHistory.shift)."},
+    {"rows_of", rows_of, METH_VARARGS, "Object rows of detections, or None for a value that is not a float (ObjectList.from_event)."},
+    {"column", column, METH_VARARGS, "One field of every struct in a list, through its member descriptor."},
     {"zones", zones, METH_VARARGS, "Zones of object rows, -1 where zone_of must decide (RegionOfInterest.classify_rows)."},
     {NULL, NULL, 0, NULL},
 };
@@ -894,8 +1036,9 @@ static struct PyModuleDef module = {
 PyMODINIT_FUNC
 PyInit__native(void)
 {
-    PyObject **names[] = {&name_id, &name_box, &name_depth, &name_class, &name_confidence, &name_left, &name_top, &name_width, &name_height};
-    const char *texts[] = {"id", "box", "depth", "class_", "confidence", "left", "top", "width", "height"};
+    PyObject **names[] = {&name_id,     &name_box, &name_depth, &name_class, &name_confidence, &name_left,
+                          &name_top,    &name_width, &name_height, &name_x, &name_y, &name_distance};
+    const char *texts[] = {"id", "box", "depth", "class_", "confidence", "left", "top", "width", "height", "x", "y", "distance"};
     for (size_t k = 0; k < sizeof(names) / sizeof(names[0]); k++) {
         if ((*names[k] = PyUnicode_InternFromString(texts[k])) == NULL) {
             return NULL;

@@ -18,7 +18,7 @@ import numpy as np
 
 from rvmon.monitor import native
 from rvmon.monitor.alignment import Mover, Shift
-from rvmon.monitor.events import ObjectsEvent, ids_of
+from rvmon.monitor.events import DetectedObject, ObjectsEvent, ids_of
 from rvmon.monitor.safe_zone import RegionOfInterest, classify_many
 
 #: Column order of :attr:`ObjectList.attributes` and of each row.
@@ -149,19 +149,22 @@ class ObjectList:
     @classmethod
     def from_event(cls, event: ObjectsEvent, classes: ClassTable, line: int | None = None) -> ObjectList:
         objects = event.objects
-        sqrt = math.sqrt
-        rows = [
-            # distance defaults to the range from the rear-axle centre, sqrt(x*x + y*y) (docs/semantics.md)
-            (sqrt(o.x * o.x + o.y * o.y) if o.distance is None else o.distance, o.x, o.y, o.width, o.height, o.confidence)
-            for o in objects
-        ]
+        rows = native.kernel.rows_of(objects, DetectedObject) if native.kernel is not None else None
+        if rows is None:
+            sqrt = math.sqrt
+            rows = [
+                # distance defaults to the range from the rear-axle centre, sqrt(x*x + y*y) (docs/semantics.md)
+                (sqrt(o.x * o.x + o.y * o.y) if o.distance is None else o.distance, o.x, o.y, o.width, o.height, o.confidence)
+                for o in objects
+            ]
+        names = native.kernel.column(objects, DetectedObject, "class_") if native.kernel is not None else [o.class_ for o in objects]
         return cls(
             source=event.source,
             t=event.t_ns / 1e9,
             t_ns=event.t_ns,
             seq=event.seq,
             line=line,
-            codes=classes.codes([o.class_ for o in objects]),
+            codes=classes.codes(names),
             rows=rows,
             detections=objects,
             class_table=classes,
