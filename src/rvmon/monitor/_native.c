@@ -872,9 +872,9 @@ ids_of(PyObject *self, PyObject *objects)
 }
 
 static int
-number_attribute(PyObject *object, PyObject *name, double *out)
+number_field(PyObject *object, const Field *field, double *out)
 {
-    PyObject *value = PyObject_GetAttr(object, name);
+    PyObject *value = field_value(object, field);
     if (value == NULL) {
         return -1;
     }
@@ -897,32 +897,49 @@ place_boxes(PyObject *self, PyObject *args)
         return NULL;
     }
     Py_ssize_t n = PyList_GET_SIZE(detections);
-    PyObject *out = PyList_New(0);
+    PyObject *out = PyList_New(0), *box = NULL;
     if (out == NULL) {
         return NULL;
     }
+    /* detection fields: box, depth, class_, confidence, id; box fields: left, top, width, height */
+    Field of_detection[5], of_box[4];
+    PyObject *detection_names[5] = {name_box, name_depth, name_class, name_confidence, name_id};
+    PyObject *box_names[4] = {name_left, name_top, name_width, name_height};
     for (Py_ssize_t k = 0; k < n; k++) {
         PyObject *detection = PyList_GET_ITEM(detections, k);
-        PyObject *box = PyObject_GetAttr(detection, name_box);
-        if (box == NULL) {
+        if (k == 0) {
+            for (int m = 0; m < 5; m++) {
+                if (field_of((PyObject *)Py_TYPE(detection), detection_names[m], &of_detection[m]) < 0) {
+                    goto fail;
+                }
+            }
+        }
+        if ((box = field_value(detection, &of_detection[0])) == NULL) {
             goto fail;
+        }
+        if (k == 0) {
+            for (int m = 0; m < 4; m++) {
+                if (field_of((PyObject *)Py_TYPE(box), box_names[m], &of_box[m]) < 0) {
+                    goto fail;
+                }
+            }
         }
         double left, top, width, height, d;
-        int bad = number_attribute(box, name_left, &left) < 0 || number_attribute(box, name_top, &top) < 0 ||
-                  number_attribute(box, name_width, &width) < 0 || number_attribute(box, name_height, &height) < 0;
-        Py_DECREF(box);
-        if (bad || number_attribute(detection, name_depth, &d) < 0) {
+        if (number_field(box, &of_box[0], &left) < 0 || number_field(box, &of_box[1], &top) < 0 ||
+            number_field(box, &of_box[2], &width) < 0 || number_field(box, &of_box[3], &height) < 0 ||
+            number_field(detection, &of_detection[1], &d) < 0) {
             goto fail;
         }
+        Py_CLEAR(box);
         if (left < -tol || top < -tol || left + width > right || top + height > bottom) {
             Py_DECREF(out);
             return Py_BuildValue("([]n)", k);
         }
         double a = (left + width / 2 - cx) / fx;
         double b = (top + height / 2 - cy) / fy;
-        PyObject *class_ = PyObject_GetAttr(detection, name_class);
-        PyObject *confidence = class_ ? PyObject_GetAttr(detection, name_confidence) : NULL;
-        PyObject *id = confidence ? PyObject_GetAttr(detection, name_id) : NULL;
+        PyObject *class_ = field_value(detection, &of_detection[2]);
+        PyObject *confidence = class_ ? field_value(detection, &of_detection[3]) : NULL;
+        PyObject *id = confidence ? field_value(detection, &of_detection[4]) : NULL;
         PyObject *placed = NULL;
         if (id != NULL) {
             placed = PyObject_CallFunction(type, "OddddOO", class_, x0 + d * (r00 - r01 * a - r02 * b), y0 + d * (r10 - r11 * a - r12 * b),
@@ -939,6 +956,7 @@ place_boxes(PyObject *self, PyObject *args)
     }
     return Py_BuildValue("(NO)", out, Py_None);
 fail:
+    Py_XDECREF(box);
     Py_DECREF(out);
     return NULL;
 }

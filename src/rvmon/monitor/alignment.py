@@ -30,7 +30,7 @@ Alignment never extends a list's life: staleness is judged on the stamp.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from rvmon.monitor import native
 from rvmon.monitor.events import EgoEvent
@@ -39,9 +39,9 @@ from rvmon.monitor.events import EgoEvent
 STRAIGHT_TURN = 1e-9
 
 
-@dataclass(frozen=True, slots=True)
-class Shift:
-    """The vehicle's motion from a list's stamp to the evaluation time, in the frame at the stamp."""
+class Shift(NamedTuple):
+    """The vehicle's motion from a list's stamp to the evaluation time, in the frame at the stamp
+    (a named tuple: one is made per moved list and evaluation)."""
 
     gap_ns: int
     dx: float
