@@ -11,6 +11,7 @@ from __future__ import annotations
 import io
 import math
 import os
+from contextlib import contextmanager
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -31,6 +32,23 @@ pytestmark = pytest.mark.skipif(native.kernel is None, reason="rvmon.monitor._na
 
 SPEC = rvmon.load_spec(MODEL_CAR)
 STEP = 0.05  # metres: differences land on the limits and just beyond
+LIMITS = tuple(limit + THRESHOLD_TOLERANCE for limit in (0.15, 0.25, 0.10, 0.15))  # model_car.rv's, widened
+
+
+@contextmanager
+def python_definitions():
+    """The reference path: rvmon.monitor.native's kernel switched off while inside."""
+    kernel = native.kernel
+    native.kernel = None
+    try:
+        yield
+    finally:
+        native.kernel = kernel
+
+
+def compiled_pairs(case):
+    rows_a, codes_a, rows_b, codes_b, mine, theirs, same_class = case
+    return native.kernel.pairs(rows_a, codes_a, rows_b, codes_b, ((mine, theirs),), LIMITS, same_class)
 
 
 def zone_states():
@@ -103,10 +121,8 @@ def reference_pairs(rows_a, codes_a, rows_b, codes_b, mine, theirs, same_class, 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(blocks())
 def test_compiled_pairs_are_the_reference_pairs_bit_for_bit(case):
-    rows_a, codes_a, rows_b, codes_b, mine, theirs, same_class = case
-    limits = tuple(limit + THRESHOLD_TOLERANCE for limit in (0.15, 0.25, 0.10, 0.15))
-    rows, cols, diffs, disjoint = native.kernel.pairs(rows_a, codes_a, rows_b, codes_b, ((mine, theirs),), limits, same_class)
-    expected = reference_pairs(rows_a, codes_a, rows_b, codes_b, mine, theirs, same_class, limits)
+    rows, cols, diffs, disjoint = compiled_pairs(case)
+    expected = reference_pairs(*case, LIMITS)
     assert list(zip(rows, cols, diffs, strict=True)) == expected  # == on floats: the same bits (no NaN here)
     assert disjoint == (len({i for i, _, _ in expected}) == len({j for _, j, _ in expected}) == len(expected))
 
@@ -157,19 +173,14 @@ def test_compiled_moves_are_the_movers_bit_for_bit(rows, velocities, moving, shi
 @given(blocks())
 def test_compiled_conflicts_choose_the_python_matching(case):
     """The forced pairs and the score matrix for the assignment, against _best_positions_lists' Python form."""
-    rows_a, codes_a, rows_b, codes_b, mine, theirs, same_class = case
-    limits = tuple(limit + THRESHOLD_TOLERANCE for limit in (0.15, 0.25, 0.10, 0.15))
-    rows, cols, diffs, _ = native.kernel.pairs(rows_a, codes_a, rows_b, codes_b, ((mine, theirs),), limits, same_class)
+    mine, theirs = case[4], case[5]
+    rows, cols, diffs, _ = compiled_pairs(case)
     rule = rvmon.compile(SPEC).plan.requirements[0].rule
     pairs = matching.Pairs(rows, cols, diffs)
     inside_a, inside_b = mine[::2], theirs[::3]
     compiled = matching._best_positions_lists(rule, pairs, inside_a, inside_b)
-    kernel = native.kernel
-    try:
-        native.kernel = None
+    with python_definitions():
         reference = matching._best_positions_lists(rule, pairs, inside_a, inside_b)
-    finally:
-        native.kernel = kernel
     assert compiled == reference
 
 
@@ -191,12 +202,8 @@ def test_compiled_shift_is_the_ego_history_shift_bit_for_bit(states, t0, gap):
     for t_ns, speed, steering, yaw_rate in sorted(states, key=lambda state: state[0]):
         history.add(EgoEvent(t_ns, speed, steering, 0.0, yaw_rate))
     compiled = history.shift(t0, t0 + gap)
-    kernel = native.kernel
-    try:
-        native.kernel = None
+    with python_definitions():
         reference = history.shift(t0, t0 + gap)
-    finally:
-        native.kernel = kernel
     assert compiled == reference
 
 
@@ -219,12 +226,8 @@ def test_compiled_placement_is_place_all_bit_for_bit(boxes, mounting):
     camera = CameraModel(CAMERA_SPEC.cameras[0].model_copy(update={"yaw": yaw, "pitch": pitch, "roll": roll}))
     detections = [ImageDetection("car", ImageBox(*box[:4]), box[4], 0.8, f"c{k}") for k, box in enumerate(boxes)]
     compiled = camera.place_all(detections)
-    kernel = native.kernel
-    try:
-        native.kernel = None
+    with python_definitions():
         reference = camera.place_all(detections)
-    finally:
-        native.kernel = kernel
     assert compiled == reference
 
 
