@@ -26,8 +26,8 @@ FLAGS = ["-O2", "-ffp-contract=off", "-fno-fast-math", "-fPIC", "-shared", "-std
 
 
 def compile_native(source: Path, target: Path) -> None:
-    """Compile ``source`` into the extension module ``target`` with the interpreter's own compiler."""
-    compiler = shlex.split(sysconfig.get_config_var("CC") or "cc")
+    """Compile ``source`` into the extension module ``target`` with ``$CC``, else the interpreter's own compiler."""
+    compiler = shlex.split(os.environ.get("CC") or sysconfig.get_config_var("CC") or "cc")
     include = sysconfig.get_paths()["include"]
     command = [*compiler, *FLAGS, f"-I{include}", str(source), "-o", str(target), "-lm"]
     subprocess.run(command, check=True, capture_output=True, text=True)
