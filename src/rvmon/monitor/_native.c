@@ -373,7 +373,9 @@ pairs(PyObject *self, PyObject *args)
             goto done;
         }
     }
-    qsort(found.items, found.size, sizeof(Pair), pair_order);
+    if (found.size > 1) {  /* qsort needs a real array, even for zero elements */
+        qsort(found.items, found.size, sizeof(Pair), pair_order);
+    }
     int disjoint = 1;
     used = PyMem_Calloc(na + nb + 1, 1);
     if (used == NULL) {
