@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# The compiled hot loops under AddressSanitizer and UndefinedBehaviorSanitizer: rvmon/monitor/_native.c
+# is rebuilt instrumented into a temporary directory, which is put in front of the installed package's
+# module, and the tests that exercise it run there. Any sanitizer report fails the run.
+# (allocator_may_return_null: damaged recordings make their readers ask for absurd sizes, which Python
+# turns into a MemoryError; that is the readers' business, not a fault.)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build="$(mktemp -d)"
+trap 'rm -rf "$build"' EXIT
+ext="$(python -c 'import sysconfig; print(sysconfig.get_config_var("EXT_SUFFIX"))')"
+include="$(python -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
+installed="$(python -c 'import rvmon.monitor._native as m; print(m.__file__)')"
+cp "$installed" "$build/saved$ext"
+restore() { cp "$build/saved$ext" "$installed"; rm -rf "$build"; }
+trap restore EXIT
+${CC:-cc} -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -ffp-contract=off \
+  -fPIC -shared -std=c11 -Wall -I"$include" src/rvmon/monitor/_native.c -o "$installed" -lm
+preload="$(${CC:-cc} -print-file-name=libasan.so) $(${CC:-cc} -print-file-name=libubsan.so)"
+ASAN_OPTIONS=detect_leaks=0:allocator_may_return_null=1:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1 LD_PRELOAD="$preload" \
+  python -m pytest -q -s -p no:cacheprovider -p no:faulthandler \
+  tests/test_native.py tests/test_matching_paths.py tests/test_camera.py tests/test_alignment.py tests/test_batch.py \
+  tests/test_hardened_events.py 2>&1 | tee "$build/log" | tail -3
+if grep -qE "runtime error|ERROR: AddressSanitizer" "$build/log"; then
+  grep -E -A12 "runtime error|ERROR: AddressSanitizer" "$build/log" | head -40
+  echo "sanitize_native: sanitizer reports above" >&2
+  exit 1
+fi
+grep -qE "[0-9]+ passed" "$build/log" && ! grep -qE "[0-9]+ (failed|error)" "$build/log"
