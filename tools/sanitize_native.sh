@@ -1,13 +1,12 @@
 #!/usr/bin/env bash
 # The compiled hot loops under AddressSanitizer and UndefinedBehaviorSanitizer: rvmon/monitor/_native.c
-# is rebuilt instrumented into a temporary directory, which is put in front of the installed package's
-# module, and the tests that exercise it run there. Any sanitizer report fails the run.
+# is rebuilt instrumented over the installed module (saved first and put back on exit), and the tests
+# that exercise it run against it. Any sanitizer report or failed test fails the run.
 # (allocator_may_return_null: damaged recordings make their readers ask for absurd sizes, which Python
 # turns into a MemoryError; that is the readers' business, not a fault.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build="$(mktemp -d)"
-trap 'rm -rf "$build"' EXIT
 ext="$(python -c 'import sysconfig; print(sysconfig.get_config_var("EXT_SUFFIX"))')"
 include="$(python -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
 installed="$(python -c 'import rvmon.monitor._native as m; print(m.__file__)')"

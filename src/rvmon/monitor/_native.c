@@ -1,13 +1,13 @@
-/* The monitor's two hot loops, compiled: zone pre-classification and compatible pairs.
+/* The monitor's hot loops, compiled (rvmon.monitor.native says where each is used).
  *
- * Both are exact re-statements of the Python definitions in safe_zone.py
- * (RegionOfInterest.zone_of) and matching.py (loop_pairs), which stay the
- * reference and the fallback when this module is not built:
+ * Every function restates a Python definition, which stays the reference and
+ * the fallback when this module is not built; the tests compare each pair.
  *
- * - pairs(): the same IEEE double operations in the same order
- *   (|a - b|, sqrt(dx*dx + dy*dy), compared with limit + tolerance). The
- *   module is compiled with -ffp-contract=off so that no fused multiply-add
- *   changes a bit.
+ * - Arithmetic (pairs, conflicts, largest, pair_records, move_rows, shift,
+ *   place_boxes, rows_of): the same IEEE double operations in the same order.
+ *   The module is compiled with -ffp-contract=off so that no fused
+ *   multiply-add changes a bit; sin, cos and sqrt are the C library's, as
+ *   Python's are.
  * - zones(): a straight path needs only subtractions and comparisons, so
  *   its zones are exact. On a curve, atan2 and hypot may differ from
  *   Python's in the last bits, so a point whose path coordinates lie within
@@ -15,6 +15,8 @@
  *   caller places it with zone_of (the definition). So are all points of
  *   the rare ROIs that zone_of treats specially (paths longer than one turn,
  *   turns tighter than the half-width).
+ * - rows_of() returns None for a value that is not a float: Python's int
+ *   arithmetic is then the definition.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>

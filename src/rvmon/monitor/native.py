@@ -1,13 +1,16 @@
-"""The compiled form of the monitor's two hot loops, when it is built.
+"""The compiled form of the monitor's hot loops, when it is built.
 
-``rvmon.monitor._native`` (``_native.c``) restates two Python definitions in
-C: the zone pre-classification of object rows
-(:meth:`~rvmon.monitor.safe_zone.RegionOfInterest.classify_rows`) and the
-compatible-pair loop (:func:`~rvmon.monitor.matching.loop_pairs`). The Python
-definitions stay the reference: the C loops use the same IEEE operations
-(pairs) or hand every point they cannot place exactly back to ``zone_of``
-(zones), so both give the same verdicts and the same bytes, and the tests
-compare them.
+``rvmon.monitor._native`` (``_native.c``) restates Python definitions in C,
+each called where its definition lives: zones
+(:meth:`~rvmon.monitor.safe_zone.RegionOfInterest.classify_rows`), compatible
+pairs and the matching's inputs and records (:mod:`rvmon.monitor.matching`),
+object rows and ids (:mod:`rvmon.monitor.objects`,
+:mod:`rvmon.monitor.events`), the ego motion and moved rows of time alignment
+(:mod:`rvmon.monitor.alignment`) and 2.5D placement
+(:mod:`rvmon.monitor.camera`). The Python definitions stay the reference:
+the C functions use the same IEEE operations in the same order, or hand back
+what they cannot decide exactly, so both give the same verdicts and the same
+bytes, and the tests compare them.
 
 :data:`kernel` is the extension module, or None where it is not built (a
 platform without a C compiler at install time) or where ``RVMON_NATIVE=0``
