@@ -22,6 +22,7 @@ from rvmon.monitor import matching, native
 from rvmon.monitor import trace as tr
 from rvmon.monitor.alignment import Mover, Shift
 from rvmon.monitor.events import DetectedObject
+from rvmon.monitor.objects import ClassTable
 from rvmon.monitor.plan import THRESHOLD_TOLERANCE
 
 from .conftest import MODEL_CAR, SPECS
@@ -33,6 +34,8 @@ pytestmark = pytest.mark.skipif(native.kernel is None, reason="rvmon.monitor._na
 SPEC = rvmon.load_spec(MODEL_CAR)
 STEP = 0.05  # metres: differences land on the limits and just beyond
 LIMITS = tuple(limit + THRESHOLD_TOLERANCE for limit in (0.15, 0.25, 0.10, 0.15))  # model_car.rv's, widened
+CLASSES = ClassTable({})
+CLASSES.codes(["pedestrian", "car"])  # codes 0 and 1
 
 
 @contextmanager
@@ -184,6 +187,93 @@ def test_compiled_conflicts_choose_the_python_matching(case):
     assert compiled == reference
 
 
+def object_list(source, rows, codes, confidences):
+    """An object list of these rows; code 1 is a car, 0 a pedestrian (one class table for all lists)."""
+    from rvmon.monitor.events import ObjectsEvent
+    from rvmon.monitor.objects import ObjectList
+
+    objects = [
+        DetectedObject("car" if code else "pedestrian", r[1], r[2], r[3], r[4], confidence, distance=r[0])
+        for r, code, confidence in zip(rows, codes, confidences, strict=True)
+    ]
+    return ObjectList.from_event(ObjectsEvent(source, 0, objects), CLASSES)
+
+
+@st.composite
+def seen_twice(draw):
+    """A scene seen by both sensors: lidar rows are the camera's, nudged by steps of 0.05 m (on the
+    limits and beyond), in another order, with some objects missing or added; often consistent."""
+    rows_a, codes_a, rows_b, codes_b, _, _, same_class = draw(blocks())
+    if draw(st.booleans()):  # a sparse scene: objects 0.6 m apart, one partner each
+        cells = draw(st.lists(st.tuples(st.integers(0, 8), st.integers(-4, 4)), unique=True, min_size=2, max_size=20))
+        rows_a = [(1.0 + 0.6 * x, 0.9 + 0.6 * x, 0.6 * y, 0.3, 0.9, 0.9) for x, y in cells]
+        codes_a = [draw(st.integers(0, 1)) for _ in rows_a]
+    faults = draw(st.booleans())  # objects missing from, or added to, the lidar list
+    copied = []
+    for row, code in zip(rows_a, codes_a, strict=True):
+        if not faults or draw(st.integers(0, 9)):
+            nudge = [STEP * draw(st.integers(-1, 1)) * draw(st.sampled_from([0, 0, 1, 2])) for _ in range(5)]
+            copied.append(((*(max(0.0, v + d) for v, d in zip(row[:5], nudge, strict=True)), 0.9), code))
+    added = draw(st.integers(0, min(3, len(rows_b)))) if faults else 0
+    extra = list(zip(rows_b[:added], codes_b[:added], strict=True))
+    order = draw(st.permutations(range(len(copied) + added)))
+    shuffled = [(copied + extra)[k] for k in order]
+    return rows_a, codes_a, [r for r, _ in shuffled], [c for _, c in shuffled], same_class
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(case=st.one_of(seen_twice(), blocks().map(lambda c: (c[0], c[1], c[2], c[3], c[6]))), data=st.data())
+def test_a_compiled_comparison_is_the_python_one(case, data):
+    """Whole comparisons, lean and full: inside objects from random zones, kept ones from random
+    confidences; the records (and so the bytes) must be the Python definition's."""
+    rows_a, codes_a, rows_b, codes_b, same_class = case
+    rule = rvmon.compile(SPEC).plan.requirements[0].rule  # floor 0.3; same class
+    if not same_class:
+        rule = msgspec_replace_dataclass(rule, class_equal_line=None)
+    sides = []
+    for source, rows, codes in (("camera", rows_a, codes_a), ("lidar", rows_b, codes_b)):
+        some_ignored = data.draw(st.booleans())
+        confidences = [data.draw(st.sampled_from([0.2, 0.9])) if some_ignored else 0.9 for _ in rows]
+        listed = object_list(source, rows, codes, confidences)
+        zones = [data.draw(st.sampled_from([0, 1, 1, 2])) for _ in rows]
+        sides.append(matching.Side(listed, listed.kept(rule.confidence_floor), zones))
+    for full in (False, True):
+        compiled = matching.compare(rule, *sides, full)
+        with python_definitions():
+            reference = matching.compare(rule, *sides, full)
+        assert compiled == reference
+
+
+def test_a_green_forced_comparison_is_one_compiled_call():
+    """The usual case comes back from the kernel as the finished lean record: camera #0 (clear zone)
+    matches lidar #1 (focus zone); camera #1 and lidar #0 are outside and take no part."""
+    rule = rvmon.compile(SPEC).plan.requirements[0].rule
+    a = object_list("camera", [(1.0, 1.0, 0.0, 0.3, 0.9, 0.9), (1.0, 1.0, 0.5, 0.3, 0.9, 0.9)], [0, 1], [0.9, 0.9])
+    b = object_list("lidar", [(1.0, 1.0, 0.49, 0.3, 0.9, 0.9), (1.05, 1.1, 0.0, 0.3, 0.9, 0.9)], [1, 0], [0.9, 0.9])
+    green = (tr.Comparison, tr.Pair, tr.Largest, ("camera", "lidar"), a.ids, b.ids, matching._LABELS, *matching._largest_meta(rule))
+    lists = (a.rows, a.codes, [1, 0], [0, 1], b.rows, b.codes, [0, 2], [0, 1], LIMITS, True)
+    assert native.kernel.comparison(*lists, 100, green) == tr.Comparison(
+        ("camera", "lidar"),
+        (1, 1),
+        (tr.Pair(("#0", "#1"), ("clear", "focus")),),
+        (
+            tr.Largest("distance", 0.05, 0.15, rule.limit_lines[0], ("#0", "#1")),
+            tr.Largest("position", 0.1, 0.25, rule.limit_lines[1], ("#0", "#1")),
+            tr.Largest("width", 0.0, 0.1, rule.limit_lines[2], ("#0", "#1")),
+            tr.Largest("height", 0.0, 0.15, rule.limit_lines[3], ("#0", "#1")),
+        ),
+        (),
+    )
+    assert native.kernel.comparison(*lists, 2, green) is None  # 1 x 2 + 1 x 1 candidates: more than 2
+    assert native.kernel.comparison(*lists, 100, None)[:5] == ([0], [1], [0], [1], [(0.050000000000000044, 0.10000000000000009, 0.0, 0.0)])
+
+
+def msgspec_replace_dataclass(rule, **changes):
+    import dataclasses
+
+    return dataclasses.replace(rule, **changes)
+
+
 @settings(max_examples=300, deadline=None)
 @given(
     states=st.lists(
@@ -241,12 +331,20 @@ def test_compiled_placement_is_place_all_bit_for_bit(boxes, mounting):
     )
 )
 def test_compiled_rows_and_columns_are_the_python_ones(values):
-    objects = [DetectedObject("car", x, y, w, h, c, id=f"o{k}", distance=d) for k, (x, y, w, h, c, d) in enumerate(values)]
+    names = ("car", "Car ", "vehicle", "pedestrian")
+    objects = [DetectedObject(names[k % 4], x, y, w, h, c, id=f"o{k}", distance=d) for k, (x, y, w, h, c, d) in enumerate(values)]
     expected = [
         (math.sqrt(o.x * o.x + o.y * o.y) if o.distance is None else o.distance, o.x, o.y, o.width, o.height, o.confidence) for o in objects
     ]
     assert native.kernel.rows_of(objects, DetectedObject) == expected
-    assert native.kernel.column(objects, DetectedObject, "class_") == [o.class_ for o in objects]
+    table = ClassTable({"car": "vehicle"})
+    if objects:
+        assert native.kernel.codes_of(objects, DetectedObject, table.seen) is None  # names not met yet: the table interns them
+    expected_codes = table.codes([o.class_ for o in objects])
+    assert native.kernel.codes_of(objects, DetectedObject, table.seen) == expected_codes
+    for floor in (0.0, 0.5, 1, 2.0):
+        rows = native.kernel.rows_of(objects, DetectedObject)
+        assert native.kernel.kept_index(rows, floor) == [k for k, row in enumerate(rows) if row[5] >= floor]
     assert native.kernel.ids_of(objects) == [o.id for o in objects]
 
 
@@ -280,6 +378,11 @@ def msgspec_replace(struct, **changes):
         ("largest", ([(1.0, 2.0)],)),
         ("pair_records", (tr.Pair, [0], [0], ("a",), (), [1], [1], ("outside", "clear"))),
         ("ids_of", ((),)),
+        ("codes_of", ([DetectedObject("car", 1.0, 1.0, 1.0, 1.0, 1.0)], DetectedObject, {"car": 0})),  # not (name, code)
+        ("kept_index", ([(1.0, 2.0)], 0.5)),  # a short row
+        ("comparison", ([(1.0,) * 6], [0], [1], [3], [], [], [], [], (1.0,) * 4, True, 10, None)),  # kept index out of range
+        ("comparison", ([(1.0,) * 6], [0], [], [0], [], [], [], [], (1.0,) * 4, True, 10, None)),  # no zone per row
+        ("comparison", ([(1.0,) * 6], [0], [1], [0], [(1.0,) * 6], [0], [1], [0], (1.0,) * 4, True, 10, (tr.Comparison,))),
     ],
 )
 def test_bad_arguments_raise_instead_of_crashing(function, args):

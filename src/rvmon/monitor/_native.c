@@ -79,6 +79,7 @@ field_value(PyObject *object, const Field *field)
 }
 
 static PyObject *name_x, *name_y, *name_distance;
+static PyObject *empty_tuple;
 
 /* rows_of(objects, DetectedObject) -> [(distance, x, y, width, height, confidence), ...], or None
  *
@@ -139,16 +140,21 @@ fail:
     return NULL;
 }
 
-/* column(objects, type, name) -> [getattr(o, name) for o in objects], through the member descriptor. */
+/* codes_of(objects, type, seen) -> the class codes of objects, or None
+ *
+ * ClassTable.codes for names it has seen: seen maps a class name as written
+ * to (canonical name, code). None when a name is not in seen yet (the class
+ * table interns it).
+ */
 static PyObject *
-column(PyObject *self, PyObject *args)
+codes_of(PyObject *self, PyObject *args)
 {
-    PyObject *objects, *type, *name;
-    if (!PyArg_ParseTuple(args, "O!OU", &PyList_Type, &objects, &type, &name)) {
+    PyObject *objects, *type, *seen;
+    if (!PyArg_ParseTuple(args, "O!OO!", &PyList_Type, &objects, &type, &PyDict_Type, &seen)) {
         return NULL;
     }
     Field field;
-    if (field_of(type, name, &field) < 0) {
+    if (field_of(type, name_class, &field) < 0) {
         return NULL;
     }
     Py_ssize_t n = PyList_GET_SIZE(objects);
@@ -157,12 +163,60 @@ column(PyObject *self, PyObject *args)
         return NULL;
     }
     for (Py_ssize_t k = 0; k < n; k++) {
-        PyObject *value = field_value(PyList_GET_ITEM(objects, k), &field);
-        if (value == NULL) {
-            Py_DECREF(out);
-            return NULL;
+        PyObject *name = field_value(PyList_GET_ITEM(objects, k), &field);
+        if (name == NULL) {
+            goto fail;
         }
-        PyList_SET_ITEM(out, k, value);
+        PyObject *hit = PyDict_GetItemWithError(seen, name);
+        Py_DECREF(name);
+        if (hit == NULL) {
+            if (PyErr_Occurred()) {
+                goto fail;
+            }
+            Py_DECREF(out);
+            Py_RETURN_NONE;
+        }
+        if (!PyTuple_Check(hit) || PyTuple_GET_SIZE(hit) != 2) {
+            PyErr_SetString(PyExc_TypeError, "seen maps a name to (canonical name, code)");
+            goto fail;
+        }
+        PyList_SET_ITEM(out, k, Py_NewRef(PyTuple_GET_ITEM(hit, 1)));
+    }
+    return out;
+fail:
+    Py_DECREF(out);
+    return NULL;
+}
+
+/* kept_index(rows, floor) -> [k for k, row in enumerate(rows) if row[5] >= floor] (Python's comparison). */
+static PyObject *
+kept_index(PyObject *self, PyObject *args)
+{
+    PyObject *rows, *floor;
+    if (!PyArg_ParseTuple(args, "O!O", &PyList_Type, &rows, &floor)) {
+        return NULL;
+    }
+    Py_ssize_t n = PyList_GET_SIZE(rows);
+    PyObject *out = PyList_New(0);
+    int fast = PyFloat_CheckExact(floor);
+    double limit = fast ? PyFloat_AS_DOUBLE(floor) : 0.0;
+    for (Py_ssize_t k = 0; out != NULL && k < n; k++) {
+        PyObject *row = PyList_GET_ITEM(rows, k);
+        if (!(PyTuple_Check(row) || PyList_Check(row)) || PySequence_Fast_GET_SIZE(row) < 6) {
+            PyErr_SetString(PyExc_TypeError, "a row is a tuple or list of six numbers");
+            Py_CLEAR(out);
+            break;
+        }
+        PyObject *confidence = PySequence_Fast_GET_ITEM(row, 5);
+        int keep = fast && PyFloat_CheckExact(confidence) ? PyFloat_AS_DOUBLE(confidence) >= limit
+                                                          : PyObject_RichCompareBool(confidence, floor, Py_GE);
+        PyObject *index = keep > 0 ? PyLong_FromSsize_t(k) : NULL;
+        if (keep < 0 || (keep > 0 && (index == NULL || PyList_Append(out, index) < 0))) {
+            Py_XDECREF(index);
+            Py_CLEAR(out);
+            break;
+        }
+        Py_XDECREF(index);
     }
     return out;
 }
@@ -274,26 +328,11 @@ push(PairBuffer *buffer, Pair pair)
     return 0;
 }
 
-/* The compatible pairs of one block, mine x theirs, in the order of mine, then theirs. */
+/* The compatible pairs of one block, im[0..n_mine) x it[0..n_theirs) (object indices), in that order. */
 static int
-block(const double *a, const long *ca, Py_ssize_t na, const double *b, const long *cb, Py_ssize_t nb, PyObject *mine,
-      PyObject *theirs, const double *limit, int same_class, PairBuffer *out)
+block_of(const double *a, const long *ca, const double *b, const long *cb, const Py_ssize_t *im, Py_ssize_t n_mine,
+         const Py_ssize_t *it, Py_ssize_t n_theirs, const double *limit, int same_class, PairBuffer *out)
 {
-    if (!PyList_Check(mine) || !PyList_Check(theirs)) {
-        PyErr_SetString(PyExc_TypeError, "a block is two lists of object indices");
-        return -1;
-    }
-    Py_ssize_t n_mine = PyList_GET_SIZE(mine), n_theirs = PyList_GET_SIZE(theirs);
-    Py_ssize_t *im = PyMem_Malloc(sizeof(Py_ssize_t) * (n_mine + n_theirs + 1));
-    if (im == NULL) {
-        PyErr_NoMemory();
-        return -1;
-    }
-    Py_ssize_t *it = im + n_mine;
-    int status = -1;
-    if (index_values(mine, im, na) < 0 || index_values(theirs, it, nb) < 0) {
-        goto done;
-    }
     for (Py_ssize_t x = 0; x < n_mine; x++) {
         Py_ssize_t i = im[x];
         const double *p = a + 5 * i;
@@ -312,13 +351,34 @@ block(const double *a, const long *ca, Py_ssize_t na, const double *b, const lon
             if (distance <= limit[0] && width <= limit[2] && height <= limit[3]) {
                 Pair pair = {i, j, {distance, position, width, height}};
                 if (push(out, pair) < 0) {
-                    goto done;
+                    return -1;
                 }
             }
         }
     }
-    status = 0;
-done:
+    return 0;
+}
+
+/* block_of for a block given as two lists of object indices. */
+static int
+block(const double *a, const long *ca, Py_ssize_t na, const double *b, const long *cb, Py_ssize_t nb, PyObject *mine,
+      PyObject *theirs, const double *limit, int same_class, PairBuffer *out)
+{
+    if (!PyList_Check(mine) || !PyList_Check(theirs)) {
+        PyErr_SetString(PyExc_TypeError, "a block is two lists of object indices");
+        return -1;
+    }
+    Py_ssize_t n_mine = PyList_GET_SIZE(mine), n_theirs = PyList_GET_SIZE(theirs);
+    Py_ssize_t *im = PyMem_Malloc(sizeof(Py_ssize_t) * (n_mine + n_theirs + 1));
+    if (im == NULL) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    Py_ssize_t *it = im + n_mine;
+    int status = -1;
+    if (index_values(mine, im, na) == 0 && index_values(theirs, it, nb) == 0) {
+        status = block_of(a, ca, b, cb, im, n_mine, it, n_theirs, limit, same_class, out);
+    }
     PyMem_Free(im);
     return status;
 }
@@ -331,6 +391,79 @@ pair_order(const void *left, const void *right)
         return p->row < q->row ? -1 : 1;
     }
     return p->col < q->col ? -1 : (p->col > q->col);
+}
+
+/* Sorts the pairs into increasing (row, col) order; 1 when no row and no column occurs twice (the
+ * matching is forced), 0 when one does, -1 on error. */
+static int
+sort_pairs(PairBuffer *found, Py_ssize_t na, Py_ssize_t nb)
+{
+    if (found->size > 1) { /* qsort needs a real array, even for zero elements */
+        qsort(found->items, found->size, sizeof(Pair), pair_order);
+    }
+    unsigned char *used = PyMem_Calloc(na + nb + 1, 1);
+    if (used == NULL) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    int disjoint = 1;
+    for (Py_ssize_t k = 0; k < found->size && disjoint; k++) {
+        unsigned char *row = used + found->items[k].row, *col = used + na + found->items[k].col;
+        disjoint = !*row && !*col;
+        *row = *col = 1;
+    }
+    PyMem_Free(used);
+    return disjoint;
+}
+
+/* A tuple of four floats (a new reference). */
+static PyObject *
+float_tuple4(const double *value)
+{
+    PyObject *out = PyTuple_New(4);
+    if (out == NULL) {
+        return NULL;
+    }
+    for (int m = 0; m < 4; m++) {
+        PyObject *item = PyFloat_FromDouble(value[m]);
+        if (item == NULL) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(out, m, item);
+    }
+    return out;
+}
+
+/* The pairs as the lists rows, cols and diffs (new references, all NULL on error). */
+static int
+pair_lists(const PairBuffer *found, PyObject **rows, PyObject **cols, PyObject **diffs)
+{
+    *rows = PyList_New(found->size);
+    *cols = PyList_New(found->size);
+    *diffs = PyList_New(found->size);
+    if (*rows == NULL || *cols == NULL || *diffs == NULL) {
+        goto fail;
+    }
+    for (Py_ssize_t k = 0; k < found->size; k++) {
+        const Pair *pair = found->items + k;
+        PyObject *row = PyLong_FromSsize_t(pair->row), *col = PyLong_FromSsize_t(pair->col), *diff = float_tuple4(pair->diff);
+        if (row == NULL || col == NULL || diff == NULL) {
+            Py_XDECREF(row);
+            Py_XDECREF(col);
+            Py_XDECREF(diff);
+            goto fail;
+        }
+        PyList_SET_ITEM(*rows, k, row);
+        PyList_SET_ITEM(*cols, k, col);
+        PyList_SET_ITEM(*diffs, k, diff);
+    }
+    return 0;
+fail:
+    Py_CLEAR(*rows);
+    Py_CLEAR(*cols);
+    Py_CLEAR(*diffs);
+    return -1;
 }
 
 /* pairs(rows_a, codes_a, rows_b, codes_b, blocks, limits, same_class) -> (rows, cols, diffs, disjoint)
@@ -355,7 +488,6 @@ pairs(PyObject *self, PyObject *args)
     Py_ssize_t na, nb;
     double *a = NULL, *b = NULL;
     long *ca = NULL, *cb = NULL;
-    unsigned char *used = NULL;
     PairBuffer found = {NULL, 0, 0};
     PyObject *out_rows = NULL, *out_cols = NULL, *out_diffs = NULL, *result = NULL;
 
@@ -375,37 +507,9 @@ pairs(PyObject *self, PyObject *args)
             goto done;
         }
     }
-    if (found.size > 1) {  /* qsort needs a real array, even for zero elements */
-        qsort(found.items, found.size, sizeof(Pair), pair_order);
-    }
-    int disjoint = 1;
-    used = PyMem_Calloc(na + nb + 1, 1);
-    if (used == NULL) {
-        PyErr_NoMemory();
+    int disjoint = sort_pairs(&found, na, nb);
+    if (disjoint < 0 || pair_lists(&found, &out_rows, &out_cols, &out_diffs) < 0) {
         goto done;
-    }
-    for (Py_ssize_t k = 0; k < found.size && disjoint; k++) {
-        unsigned char *row = used + found.items[k].row, *col = used + na + found.items[k].col;
-        disjoint = !*row && !*col;
-        *row = *col = 1;
-    }
-    if ((out_rows = PyList_New(found.size)) == NULL || (out_cols = PyList_New(found.size)) == NULL ||
-        (out_diffs = PyList_New(found.size)) == NULL) {
-        goto done;
-    }
-    for (Py_ssize_t k = 0; k < found.size; k++) {
-        const Pair *pair = found.items + k;
-        PyObject *row = PyLong_FromSsize_t(pair->row), *col = PyLong_FromSsize_t(pair->col);
-        PyObject *diff = Py_BuildValue("(dddd)", pair->diff[0], pair->diff[1], pair->diff[2], pair->diff[3]);
-        if (row == NULL || col == NULL || diff == NULL) {
-            Py_XDECREF(row);
-            Py_XDECREF(col);
-            Py_XDECREF(diff);
-            goto done;
-        }
-        PyList_SET_ITEM(out_rows, k, row);
-        PyList_SET_ITEM(out_cols, k, col);
-        PyList_SET_ITEM(out_diffs, k, diff);
     }
     result = Py_BuildValue("(OOOO)", out_rows, out_cols, out_diffs, disjoint ? Py_True : Py_False);
 done:
@@ -413,7 +517,6 @@ done:
     PyMem_Free(b);
     PyMem_Free(ca);
     PyMem_Free(cb);
-    PyMem_Free(used);
     PyMem_Free(found.items);
     Py_XDECREF(out_rows);
     Py_XDECREF(out_cols);
@@ -1036,7 +1139,237 @@ done:
     return result;
 }
 
+/* The inside objects (nonzero zone) and the kept objects outside of a list's kept objects. */
+static int
+split_kept(PyObject *kept, PyObject *zones, Py_ssize_t n, Py_ssize_t *all, Py_ssize_t *inside, Py_ssize_t *n_inside,
+           Py_ssize_t *outside, Py_ssize_t *n_outside)
+{
+    if (PyList_GET_SIZE(zones) != n) {
+        PyErr_SetString(PyExc_ValueError, "one zone per row");
+        return -1;
+    }
+    if (index_values(kept, all, n) < 0) {
+        return -1;
+    }
+    *n_inside = *n_outside = 0;
+    for (Py_ssize_t k = 0; k < PyList_GET_SIZE(kept); k++) {
+        long zone = PyLong_AsLong(PyList_GET_ITEM(zones, all[k]));
+        if (zone == -1 && PyErr_Occurred()) {
+            return -1;
+        }
+        if (zone) {
+            inside[(*n_inside)++] = all[k];
+        }
+        else {
+            outside[(*n_outside)++] = all[k];
+        }
+    }
+    return 0;
+}
+
+static PyObject *
+index_list(const Py_ssize_t *values, Py_ssize_t n)
+{
+    PyObject *out = PyList_New(n);
+    for (Py_ssize_t k = 0; out != NULL && k < n; k++) {
+        PyObject *item = PyLong_FromSsize_t(values[k]);
+        if (item == NULL) {
+            Py_CLEAR(out);
+            break;
+        }
+        PyList_SET_ITEM(out, k, item);
+    }
+    return out;
+}
+
+/* The label of zone code z (a borrowed reference), or NULL with IndexError. */
+static PyObject *
+zone_label(PyObject *zones, Py_ssize_t k, PyObject *labels)
+{
+    Py_ssize_t z = PyLong_AsSsize_t(PyList_GET_ITEM(zones, k));
+    if (z == -1 && PyErr_Occurred()) {
+        return NULL;
+    }
+    if (z < 0 || z >= PyTuple_GET_SIZE(labels)) {
+        PyErr_SetString(PyExc_IndexError, "zone code out of range");
+        return NULL;
+    }
+    return PyTuple_GET_ITEM(labels, z);
+}
+
+/* The lean record of a consistent comparison whose matching is forced (matching.decide):
+ * Comparison(sources, inside, pairs as Pair(ids, zones), the largest difference per attribute, ()). */
+static PyObject *
+green_record(const PairBuffer *found, PyObject *green, PyObject *zones_a, PyObject *zones_b, Py_ssize_t n_inside_a,
+             Py_ssize_t n_inside_b)
+{
+    PyObject *comparison_type, *pair_type, *largest_type, *sources, *ids_a, *ids_b, *labels, *attributes, *limits, *lines;
+    if (!PyArg_ParseTuple(green, "OOOO!O!O!O!O!O!O!", &comparison_type, &pair_type, &largest_type, &PyTuple_Type, &sources,
+                          &PyTuple_Type, &ids_a, &PyTuple_Type, &ids_b, &PyTuple_Type, &labels, &PyTuple_Type, &attributes,
+                          &PyTuple_Type, &limits, &PyTuple_Type, &lines)) {
+        return NULL;
+    }
+    if (PyTuple_GET_SIZE(attributes) != 4 || PyTuple_GET_SIZE(limits) != 4 || PyTuple_GET_SIZE(lines) != 4) {
+        PyErr_SetString(PyExc_ValueError, "four attributes, limits and spec lines");
+        return NULL;
+    }
+    if (PyTuple_GET_SIZE(ids_a) != PyList_GET_SIZE(zones_a) || PyTuple_GET_SIZE(ids_b) != PyList_GET_SIZE(zones_b)) {
+        PyErr_SetString(PyExc_ValueError, "one id per row");
+        return NULL;
+    }
+    PyObject *records = PyTuple_New(found->size), *tops = PyTuple_New(found->size ? 4 : 0), *inside = NULL, *result = NULL;
+    if (records == NULL || tops == NULL) {
+        goto done;
+    }
+    double top[4] = {0, 0, 0, 0};
+    Py_ssize_t at[4] = {0, 0, 0, 0};
+    for (Py_ssize_t k = 0; k < found->size; k++) {
+        const Pair *pair = found->items + k;
+        for (int m = 0; m < 4; m++) {
+            if (k == 0 || pair->diff[m] > top[m]) {
+                top[m] = pair->diff[m];
+                at[m] = k;
+            }
+        }
+        PyObject *label_a = zone_label(zones_a, pair->row, labels), *label_b = label_a ? zone_label(zones_b, pair->col, labels) : NULL;
+        if (label_b == NULL) {
+            goto done;
+        }
+        PyObject *ids = PyTuple_Pack(2, PyTuple_GET_ITEM(ids_a, pair->row), PyTuple_GET_ITEM(ids_b, pair->col));
+        PyObject *zones = PyTuple_Pack(2, label_a, label_b);
+        PyObject *record = (ids && zones) ? PyObject_CallFunctionObjArgs(pair_type, ids, zones, NULL) : NULL;
+        Py_XDECREF(ids);
+        Py_XDECREF(zones);
+        if (record == NULL) {
+            goto done;
+        }
+        PyTuple_SET_ITEM(records, k, record);
+    }
+    for (int m = 0; found->size && m < 4; m++) {
+        const Pair *pair = found->items + at[m];
+        PyObject *value = PyFloat_FromDouble(micro(top[m]));
+        PyObject *ids = PyTuple_Pack(2, PyTuple_GET_ITEM(ids_a, pair->row), PyTuple_GET_ITEM(ids_b, pair->col));
+        PyObject *record = (value && ids) ? PyObject_CallFunctionObjArgs(largest_type, PyTuple_GET_ITEM(attributes, m), value,
+                                                                         PyTuple_GET_ITEM(limits, m), PyTuple_GET_ITEM(lines, m), ids, NULL)
+                                          : NULL;
+        Py_XDECREF(value);
+        Py_XDECREF(ids);
+        if (record == NULL) {
+            goto done;
+        }
+        PyTuple_SET_ITEM(tops, m, record);
+    }
+    inside = Py_BuildValue("(nn)", n_inside_a, n_inside_b);
+    if (inside != NULL) {
+        result = PyObject_CallFunctionObjArgs(comparison_type, sources, inside, records, tops, empty_tuple, NULL);
+    }
+done:
+    Py_XDECREF(records);
+    Py_XDECREF(tops);
+    Py_XDECREF(inside);
+    return result;
+}
+
+/* comparison(rows_a, codes_a, zones_a, kept_a, rows_b, codes_b, zones_b, kept_b, limits, same_class, max_candidates, green)
+ *
+ * matching.compare on the compiled pair loop. The inside objects are the kept
+ * ones with a nonzero zone; the blocks inside-A x kept-B and, when B has
+ * inside objects, kept-A outside x inside-B (pairs() on them). Returns
+ * - None when the blocks hold more than max_candidates candidate pairs;
+ * - with green (a tuple, see green_record) and every inside object of both
+ *   lists in a forced matching: the consistent comparison's lean record;
+ * - else (inside_a, inside_b, rows, cols, diffs, disjoint), for decide().
+ */
+static PyObject *
+comparison(PyObject *self, PyObject *args)
+{
+    PyObject *rows_a, *codes_a, *zones_a, *kept_a, *rows_b, *codes_b, *zones_b, *kept_b, *green;
+    double limit[4];
+    int same_class;
+    Py_ssize_t max_candidates;
+    if (!PyArg_ParseTuple(args, "O!O!O!O!O!O!O!O!(dddd)pnO", &PyList_Type, &rows_a, &PyList_Type, &codes_a, &PyList_Type,
+                          &zones_a, &PyList_Type, &kept_a, &PyList_Type, &rows_b, &PyList_Type, &codes_b, &PyList_Type,
+                          &zones_b, &PyList_Type, &kept_b, &limit[0], &limit[1], &limit[2], &limit[3], &same_class,
+                          &max_candidates, &green)) {
+        return NULL;
+    }
+    Py_ssize_t na, nb, nka = PyList_GET_SIZE(kept_a), nkb = PyList_GET_SIZE(kept_b);
+    double *a = NULL, *b = NULL;
+    long *ca = NULL, *cb = NULL;
+    Py_ssize_t *index = NULL;
+    PairBuffer found = {NULL, 0, 0};
+    PyObject *out_rows = NULL, *out_cols = NULL, *out_diffs = NULL, *inside_a = NULL, *inside_b = NULL, *result = NULL;
+
+    if ((a = rows_matrix(rows_a, &na)) == NULL || (b = rows_matrix(rows_b, &nb)) == NULL) {
+        goto done;
+    }
+    if (same_class && ((ca = codes_array(codes_a, na)) == NULL || (cb = codes_array(codes_b, nb)) == NULL)) {
+        goto done;
+    }
+    if (nka > na || nkb > nb) {
+        PyErr_SetString(PyExc_ValueError, "more kept objects than rows");
+        goto done;
+    }
+    index = PyMem_Malloc(sizeof(Py_ssize_t) * (3 * nka + 3 * nkb + 1));
+    if (index == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    Py_ssize_t *all_a = index, *in_a = all_a + nka, *out_a = in_a + nka, *all_b = out_a + nka, *in_b = all_b + nkb, *out_b = in_b + nkb;
+    Py_ssize_t n_in_a, n_out_a, n_in_b, n_out_b;
+    if (split_kept(kept_a, zones_a, na, all_a, in_a, &n_in_a, out_a, &n_out_a) < 0 ||
+        split_kept(kept_b, zones_b, nb, all_b, in_b, &n_in_b, out_b, &n_out_b) < 0) {
+        goto done;
+    }
+    if (!n_in_b) {
+        n_out_a = 0; /* the outside objects of A matter only as partners of inside objects of B */
+    }
+    if ((double)n_in_a * nkb + (double)n_out_a * n_in_b > (double)max_candidates) {
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    if (block_of(a, ca, b, cb, in_a, n_in_a, all_b, nkb, limit, same_class, &found) < 0 ||
+        block_of(a, ca, b, cb, out_a, n_out_a, in_b, n_in_b, limit, same_class, &found) < 0) {
+        goto done;
+    }
+    int disjoint = sort_pairs(&found, na, nb);
+    if (disjoint < 0) {
+        goto done;
+    }
+    if (green != Py_None && disjoint) {
+        /* a forced matching covers an object exactly when the object is an end of a pair */
+        Py_ssize_t covered_a = 0, covered_b = 0;
+        for (Py_ssize_t k = 0; k < found.size; k++) {
+            covered_a += PyLong_AsLong(PyList_GET_ITEM(zones_a, found.items[k].row)) != 0;
+            covered_b += PyLong_AsLong(PyList_GET_ITEM(zones_b, found.items[k].col)) != 0;
+        }
+        if (covered_a == n_in_a && covered_b == n_in_b) {
+            result = green_record(&found, green, zones_a, zones_b, n_in_a, n_in_b);
+            goto done;
+        }
+    }
+    if (pair_lists(&found, &out_rows, &out_cols, &out_diffs) < 0 || (inside_a = index_list(in_a, n_in_a)) == NULL ||
+        (inside_b = index_list(in_b, n_in_b)) == NULL) {
+        goto done;
+    }
+    result = PyTuple_Pack(6, inside_a, inside_b, out_rows, out_cols, out_diffs, disjoint ? Py_True : Py_False);
+done:
+    PyMem_Free(a);
+    PyMem_Free(b);
+    PyMem_Free(ca);
+    PyMem_Free(cb);
+    PyMem_Free(index);
+    PyMem_Free(found.items);
+    Py_XDECREF(out_rows);
+    Py_XDECREF(out_cols);
+    Py_XDECREF(out_diffs);
+    Py_XDECREF(inside_a);
+    Py_XDECREF(inside_b);
+    return result;
+}
+
 static PyMethodDef methods[] = {
+    {"comparison", comparison, METH_VARARGS, "One comparison on the compiled pair loop; its lean record when green (matching.compare)."},
     {"pairs", pairs, METH_VARARGS, "The compatible pairs of blocks with their differences, sorted (matching.loop_pairs)."},
     {"largest", largest, METH_O, "Per attribute, the largest difference and the first pair having it (matching._largest)."},
     {"pair_records", pair_records, METH_VARARGS, "The lean trace records of matched pairs (matching.decide)."},
@@ -1046,7 +1379,8 @@ static PyMethodDef methods[] = {
     {"place_boxes", place_boxes, METH_VARARGS, "Image detections placed in the vehicle frame (camera.CameraModel.place_all)."},
     {"shift", shift, METH_VARARGS, "The vehicle's motion over a gap from its ego states (alignment.EgoHistory.shift)."},
     {"rows_of", rows_of, METH_VARARGS, "Object rows of detections, or None for a value that is not a float (ObjectList.from_event)."},
-    {"column", column, METH_VARARGS, "One field of every struct in a list, through its member descriptor."},
+    {"codes_of", codes_of, METH_VARARGS, "Class codes of detections whose names the class table has seen (ClassTable.codes)."},
+    {"kept_index", kept_index, METH_VARARGS, "Indices of the rows at or above a confidence floor (ObjectList.kept)."},
     {"zones", zones, METH_VARARGS, "Zones of object rows, -1 where zone_of must decide (RegionOfInterest.classify_rows)."},
     {NULL, NULL, 0, NULL},
 };
@@ -1065,6 +1399,9 @@ PyInit__native(void)
         if ((*names[k] = PyUnicode_InternFromString(texts[k])) == NULL) {
             return NULL;
         }
+    }
+    if ((empty_tuple = PyTuple_New(0)) == NULL) {
+        return NULL;
     }
     return PyModule_Create(&module);
 }

@@ -131,11 +131,61 @@ def compare(rule: MatchRule, a: Side, b: Side, full: bool = False) -> tuple[bool
     ``full``: every pair's differences in the trace even when consistent (an
     inconsistent comparison always has them).
     """
+    if native.kernel is not None and not iou_applies(rule, a.objects, b.objects):
+        found = _native_compare(rule, a, b, full)
+        if found is not None:
+            return found
     inside_a, inside_b = a.inside(), b.inside()
     if not inside_a and not inside_b:
         return decide(rule, a, b, inside_a, inside_b, Pairs([], [], []), full)
     rows_out = outside_rows(a, inside_b)
     return decide(rule, a, b, inside_a, inside_b, _compatible_pairs(rule, a, b, inside_a, inside_b, rows_out), full)
+
+
+def _native_compare(rule: MatchRule, a: Side, b: Side, full: bool) -> tuple[bool, tr.Comparison] | None:
+    """:func:`compare` on the compiled pair loop: the inside objects, both blocks and, for a green
+    lean comparison whose matching is forced (the usual case), its record in one call; anything
+    else goes on to :func:`decide` with the pairs found. None beyond :data:`NATIVE_CANDIDATES`."""
+    green = None
+    if not full:
+        green = (tr.Comparison, tr.Pair, tr.Largest, (a.objects.source, b.objects.source), a.objects.ids, b.objects.ids, _LABELS)
+        green += _largest_meta(rule)
+    same_class = rule.class_equal_line is not None
+    objects_a, objects_b = a.objects, b.objects
+    found = native.kernel.comparison(
+        objects_a.rows, objects_a.codes, a.zones, a.kept.index, objects_b.rows, objects_b.codes, b.zones, b.kept.index,
+        _native_limits(rule), same_class, NATIVE_CANDIDATES, green,
+    )  # fmt: skip
+    if found is None:
+        return None
+    if found.__class__ is tr.Comparison:
+        return True, found
+    inside_a, inside_b, rows, cols, diffs, disjoint = found
+    return decide(rule, a, b, inside_a, inside_b, _pairs_of(rows, cols, diffs, disjoint), full)
+
+
+def _largest_meta(rule: MatchRule) -> tuple[tuple, tuple, tuple]:
+    """Per attribute: its name, the limit a trace shows (None: unbounded) and its spec line (computed once per rule)."""
+    meta = rule.derived.get("largest")
+    if meta is None:
+        limits = tuple(limit if limit < _INF else None for limit in rule.limits)
+        meta = rule.derived["largest"] = (tuple(ATTRIBUTES), limits, tuple(rule.limit_lines))
+    return meta
+
+
+def _native_limits(rule: MatchRule) -> tuple[float, ...]:
+    """The rule's limits widened by the tolerance, for the compiled loops (computed once per rule)."""
+    limits = rule.derived.get("native")
+    if limits is None:
+        limits = rule.derived["native"] = tuple(limit + THRESHOLD_TOLERANCE for limit in rule.limits)
+    return limits
+
+
+def _pairs_of(rows: list[int], cols: list[int], diffs: list[tuple], disjoint: bool) -> Pairs:
+    """The compiled loop's pairs: as lists, or as arrays from :data:`ARRAY_PAIRS` on."""
+    if len(rows) >= ARRAY_PAIRS:
+        return Pairs(np.asarray(rows, np.intp), np.asarray(cols, np.intp), np.asarray(diffs, np.float64).reshape(-1, 4), vectorised=True)
+    return Pairs(rows, cols, diffs, ordered_disjoint=disjoint)
 
 
 def iou_applies(rule: MatchRule, a: ObjectList, b: ObjectList) -> bool:
@@ -274,16 +324,10 @@ def native_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_
     kept_b = b.kept.index
     if len(inside_a) * len(kept_b) + len(rows_out) * len(inside_b) > NATIVE_CANDIDATES:
         return None
-    limits = rule.derived.get("native")
-    if limits is None:
-        limits = rule.derived["native"] = tuple(limit + THRESHOLD_TOLERANCE for limit in rule.limits)
     blocks = ((inside_a, kept_b), (rows_out, inside_b)) if rows_out and inside_b else ((inside_a, kept_b),)
     same_class = rule.class_equal_line is not None
-    found = native.kernel.pairs(a.objects.rows, a.objects.codes, b.objects.rows, b.objects.codes, blocks, limits, same_class)
-    rows, cols, diffs, disjoint = found
-    if len(rows) >= ARRAY_PAIRS:
-        return Pairs(np.asarray(rows, np.intp), np.asarray(cols, np.intp), np.asarray(diffs, np.float64).reshape(-1, 4), vectorised=True)
-    return Pairs(rows, cols, diffs, ordered_disjoint=disjoint)
+    found = native.kernel.pairs(a.objects.rows, a.objects.codes, b.objects.rows, b.objects.codes, blocks, _native_limits(rule), same_class)
+    return _pairs_of(*found)
 
 
 def candidates_of(rule: MatchRule, own: ObjectList, kept: Kept, mine: list[int], reach: float) -> list[list[int]]:

@@ -37,6 +37,11 @@ class ClassTable:
         self._codes: dict[str, int] = {}
         self._seen: dict[str, tuple[str, int]] = {}
 
+    @property
+    def seen(self) -> dict[str, tuple[str, int]]:
+        """Class name as written -> (canonical name, code), for every name met so far (read-only)."""
+        return self._seen
+
     def codes(self, names) -> list[int]:
         """Codes of many class names as written (the hot path: one dict look-up each)."""
         seen = self._seen
@@ -157,14 +162,16 @@ class ObjectList:
                 (sqrt(o.x * o.x + o.y * o.y) if o.distance is None else o.distance, o.x, o.y, o.width, o.height, o.confidence)
                 for o in objects
             ]
-        names = native.kernel.column(objects, DetectedObject, "class_") if native.kernel is not None else [o.class_ for o in objects]
+        codes = native.kernel.codes_of(objects, DetectedObject, classes.seen) if native.kernel is not None else None
+        if codes is None:
+            codes = classes.codes([o.class_ for o in objects])
         return cls(
             source=event.source,
             t=event.t_ns / 1e9,
             t_ns=event.t_ns,
             seq=event.seq,
             line=line,
-            codes=classes.codes(names),
+            codes=codes,
             rows=rows,
             detections=objects,
             class_table=classes,
@@ -255,7 +262,12 @@ class ObjectList:
             kept = self._kept[floor] = self._origin.kept(floor).reordered(self.rows)
         elif kept is None:
             rows = self.rows
-            index = list(range(len(rows))) if floor is None else [k for k, row in enumerate(rows) if row[CONFIDENCE] >= floor]
+            if floor is None:
+                index = list(range(len(rows)))
+            elif native.kernel is not None:
+                index = native.kernel.kept_index(rows, floor)
+            else:
+                index = [k for k, row in enumerate(rows) if row[CONFIDENCE] >= floor]
             kept = self._kept[floor] = Kept(index, rows, self.codes)
         return kept
 
