@@ -63,17 +63,28 @@ def _class(i: int, layout: str) -> str:
     return "pedestrian" if i % 3 else "car"
 
 
-def synthetic_drive(n_lists: int, per_list: int, seed: int = 7, layout: str = "scene") -> list[dict]:
+#: The model car's wheelbase (specs/model_car.rv): the yaw rate of the synthetic drive's steering.
+WHEELBASE = 0.36
+
+
+def _ego_motion(t: float) -> tuple[float, float]:
+    """The synthetic drive's speed (m/s) and steering angle (rad) at ``t`` seconds."""
+    return 0.8 + 0.2 * np.sin(t), 0.1 * np.sin(t / 3)
+
+
+def synthetic_drive(n_lists: int, per_list: int, seed: int = 7, layout: str = "scene", velocities: bool = False) -> list[dict]:
+    """The objects keep their place in the vehicle frame while the car drives (they move with it).
+    ``velocities``: each object also gives its velocity over ground (vx, vy in the vehicle frame,
+    as a tracker would), so that time alignment predicts it where it is; without, alignment takes
+    the objects for standing still and moves an older list by the car's motion."""
     rng = np.random.default_rng(seed)
     spacing = SPACING[layout]
     events: list[tuple[float, int, dict]] = []
     duration = n_lists / 40.0
     for k in range(int(duration * 50)):
         t = round(k / 50, 4)
-        speed = 0.8 + 0.2 * np.sin(t)
-        events.append(
-            (t, 0, {"kind": "ego", "t": t, "speed": round(float(speed), 3), "steering_angle": round(float(0.1 * np.sin(t / 3)), 3)})
-        )
+        speed, steering = _ego_motion(t)
+        events.append((t, 0, {"kind": "ego", "t": t, "speed": round(float(speed), 3), "steering_angle": round(float(steering), 3)}))
     n_inside = int(per_list * INSIDE[layout])
     if INSIDE[layout] < 1:
         truth_inside = [(0.75 + spacing * (i // 3), spacing * (i % 3 - 1)) for i in range(n_inside)]
@@ -86,6 +97,8 @@ def synthetic_drive(n_lists: int, per_list: int, seed: int = 7, layout: str = "s
     for source, rate, order in (("camera", 30.0, 1), ("lidar", 10.0, 2)):
         for seq in range(int(duration * rate)):
             t = round(seq / rate + 0.003 * order, 4)
+            speed, steering = _ego_motion(t)
+            yaw_rate = speed * np.tan(steering) / WHEELBASE
             objs = []
             for i in range(per_list):
                 if layout == "inside missing" and source == "lidar" and i % 10 == 9:
@@ -94,17 +107,19 @@ def synthetic_drive(n_lists: int, per_list: int, seed: int = 7, layout: str = "s
                     x, y = truth_inside[i]
                 else:
                     x, y = 3.0 + 0.5 * i, -4.0 + 0.37 * i
-                objs.append(
-                    {
-                        "id": f"{source[0]}{i}",
-                        "class": _class(i, layout),
-                        "x": round(x + float(rng.normal(0, 0.01)), 4),
-                        "y": round(y + float(rng.normal(0, 0.01)), 4),
-                        "width": round(0.3 + float(rng.normal(0, 0.01)), 4),
-                        "height": round(0.9 + float(rng.normal(0, 0.01)), 4),
-                        "confidence": round(float(rng.uniform(0.5, 0.99)), 3),
-                    }
-                )
+                obj = {
+                    "id": f"{source[0]}{i}",
+                    "class": _class(i, layout),
+                    "x": round(x + float(rng.normal(0, 0.01)), 4),
+                    "y": round(y + float(rng.normal(0, 0.01)), 4),
+                    "width": round(0.3 + float(rng.normal(0, 0.01)), 4),
+                    "height": round(0.9 + float(rng.normal(0, 0.01)), 4),
+                    "confidence": round(float(rng.uniform(0.5, 0.99)), 3),
+                }
+                if velocities:  # a point fixed in the vehicle frame moves over ground at (v - w y, w x)
+                    obj["vx"] = round(float(speed - yaw_rate * obj["y"]), 4)
+                    obj["vy"] = round(float(yaw_rate * obj["x"]), 4)
+                objs.append(obj)
             events.append((t, order, {"kind": "objects", "source": source, "t": t, "seq": seq, "objects": objs}))
     events.sort(key=lambda e: (e[0], e[1]))
     return [e[2] for e in events]
@@ -205,9 +220,15 @@ def as_boxes(event: dict) -> dict:
     return {k: v for k, v in event.items() if k != "objects"} | {"boxes": boxes}
 
 
-def bench_alignment(n_lists: int, workdir: Path, per_list: int = 20) -> dict[str, float]:
+def bench_alignment(n_lists: int, workdir: Path, per_list: int = 20, velocities: bool = True) -> dict[str, float]:
     """Object lists per second on the all-inside drive: bird's-eye lists, with time alignment, and 2.5D camera
-    boxes with alignment (the same objects; only the camera's form and the spec differ)."""
+    boxes with alignment (the same objects; only the camera's form and the spec differ).
+
+    ``velocities``: the objects give their velocities (see synthetic_drive), so alignment puts the
+    older list where the newer one sees the objects. Without, alignment moves the older list by the
+    car's motion (0.1 m at most) and a quarter of the comparisons find a second compatible partner
+    for some object: the cost of the exact assignment, beside what alignment itself costs.
+    """
     text = SPEC.read_text(encoding="utf-8")
     ego = "  ego state, stale after 200 ms\n"
     clause = "  lists are aligned to the evaluation time by the ego motion\n"
@@ -215,7 +236,7 @@ def bench_alignment(n_lists: int, workdir: Path, per_list: int = 20) -> dict[str
     boxes = aligned.replace("sources:\n", _CAMERA_SECTION + "sources:\n").replace(
         "  camera object list, stale after 100 ms\n", "  camera image boxes with depth from camera front, stale after 100 ms\n"
     )
-    events = synthetic_drive(n_lists, per_list, layout="inside")
+    events = synthetic_drive(n_lists, per_list, layout="inside", velocities=velocities)
     drives = {"plain": events, "aligned": events, "2.5D aligned": [as_boxes(e) if e.get("source") == "camera" else e for e in events]}
     specs = {"plain": text, "aligned": aligned, "2.5D aligned": boxes}
     n_objects = sum(e["kind"] == "objects" for e in events)
@@ -270,11 +291,15 @@ def main() -> int:
                 f"{r['p99_us']:>7.1f} {r['naive_events_per_s']:>8.0f} {r['ratio']:>5.1f}x {target or '':>7} {share} "
                 f"{r['agree']} {r['identical']}"
             )
-        rates = bench_alignment(args.events, Path(tmp))
-        plain = rates["plain"]
-        for name in ("aligned", "2.5D aligned"):
-            slower = plain / rates[name] - 1
-            print(f"20 all inside, {name}: {rates[name]:.0f} lists/s ({slower:+.0%} time per list beside {plain:.0f}; target at most +25%)")
+        for velocities, given in ((True, "velocities given"), (False, "no velocities")):
+            rates = bench_alignment(args.events, Path(tmp), velocities=velocities)
+            plain = rates["plain"]
+            for name in ("aligned", "2.5D aligned"):
+                slower = plain / rates[name] - 1
+                print(
+                    f"20 all inside, {given}, {name}: {rates[name]:.0f} lists/s "
+                    f"({slower:+.0%} time per list beside {plain:.0f}; target at most +25%)"
+                )
     worst = bench_worst_list()
     milliseconds = worst["seconds"] * 1000
     print(f"worst list at the default limit: {worst['size']} objects, every pair compatible: {milliseconds:.0f} ms ({worst['verdict']})")

@@ -698,7 +698,10 @@ pair_records(PyObject *self, PyObject *args)
             if (row_values(PyList_GET_ITEM(diffs, k), d, 4) < 0) {
                 goto fail;
             }
-            detail = PyObject_CallFunction(differences, "dddd", micro(d[0]), micro(d[1]), micro(d[2]), micro(d[3]));
+            double rounded[4] = {micro(d[0]), micro(d[1]), micro(d[2]), micro(d[3])};
+            PyObject *values = float_tuple4(rounded);
+            detail = values ? PyObject_Vectorcall(differences, &PyTuple_GET_ITEM(values, 0), 4, NULL) : NULL;
+            Py_XDECREF(values);
             if (detail == NULL) {
                 goto fail;
             }
@@ -1049,8 +1052,18 @@ place_boxes(PyObject *self, PyObject *args)
         PyObject *id = confidence ? field_value(detection, &of_detection[4]) : NULL;
         PyObject *placed = NULL;
         if (id != NULL) {
-            placed = PyObject_CallFunction(type, "OddddOO", class_, x0 + d * (r00 - r01 * a - r02 * b), y0 + d * (r10 - r11 * a - r12 * b),
-                                           width * d / fx, height * d / fy, confidence, id);
+            double values[4] = {x0 + d * (r00 - r01 * a - r02 * b), y0 + d * (r10 - r11 * a - r12 * b), width * d / fx, height * d / fy};
+            PyObject *arguments[7] = {class_, NULL, NULL, NULL, NULL, confidence, id};
+            int made = 1;
+            for (int m = 0; m < 4; m++) {
+                made = made && (arguments[1 + m] = PyFloat_FromDouble(values[m])) != NULL;
+            }
+            if (made) {
+                placed = PyObject_Vectorcall(type, arguments, 7, NULL);
+            }
+            for (int m = 1; m < 5; m++) {
+                Py_XDECREF(arguments[m]);
+            }
         }
         Py_XDECREF(class_);
         Py_XDECREF(confidence);

@@ -25,7 +25,7 @@ from rvmon.dsl import ir
 from rvmon.monitor import trace as tr
 from rvmon.monitor.alignment import EgoHistory
 from rvmon.monitor.camera import CameraModel
-from rvmon.monitor.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
+from rvmon.monitor.events import DetectedObject, EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
 from rvmon.monitor.markers import LocatedEvent
 from rvmon.monitor.matching import Side, compare, decide
 from rvmon.monitor.modes import ModeController
@@ -219,10 +219,10 @@ class Monitor:
                 f"the {event.source} list has {count} objects, more than the limit of {limit} "
                 f"(spec line {self._stale_line[event.source]}: '..., at most N objects' sets it)"
             )
-        event = self._placed(event)
+        placed = self._placed(event)
         objects = self._prebuilt.pop(id(event), None) if self._prebuilt else None
-        if objects is None or objects.detections is not event.objects or objects.line != line:
-            objects = ObjectList.from_event(event, self._classes, line)
+        if objects is None or objects.detections is not placed or objects.line != line:
+            objects = ObjectList.from_event(event, self._classes, line, placed)
         if event.boxes is not None:
             objects.camera = self._cameras[event.source].camera.name
         elif self._projections and (projection := self._projections.get(event.source)) is not None:
@@ -239,20 +239,21 @@ class Monitor:
             records.extend(self._supervise(t_ns, trigger, evaluation, every=True))
         return records
 
-    def _placed(self, event: ObjectsEvent) -> ObjectsEvent:
-        """A list of image boxes as objects in the vehicle frame (rvmon.monitor.camera); bird's-eye lists as they are."""
+    def _placed(self, event: ObjectsEvent) -> list[DetectedObject]:
+        """A list's objects in the vehicle frame: its image boxes placed by the camera model
+        (rvmon.monitor.camera), or a bird's-eye list's objects as they are."""
         camera = self._cameras.get(event.source)
         if camera is None:
             if event.boxes is not None:
                 raise EventRejected(f"the {event.source} list is a bird's-eye list (objects with x, y), but this one gives image boxes")
-            return event
+            return event.objects
         if event.boxes is None:
             name = camera.camera.name
             raise EventRejected(f"the {event.source} list gives image boxes with depth from camera {name} ('boxes'), not objects")
         placed, refused = camera.place_all(event.boxes)
         if refused is not None:
             raise EventRejected(f"boxes.{refused}: {camera.problem(event.boxes[refused])}")
-        return ObjectsEvent(event.source, event.t_ns, placed, event.seq, event.boxes)
+        return placed
 
     def tick(self, t: float) -> list[Verdict | ModeChange]:
         """:meth:`tick_ns` at ``t`` seconds (read by its decimal digits, like an event's ``t``)."""

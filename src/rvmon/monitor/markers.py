@@ -8,15 +8,15 @@ input that completes no event by itself, or a
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import msgspec
 
 from rvmon.monitor.events import EgoEvent, ObjectsEvent
 from rvmon.monitor.records import Rejection
 
 
-@dataclass(frozen=True, slots=True)
-class LocatedEvent:
-    """An event together with the input line it came from."""
+class LocatedEvent(msgspec.Struct, frozen=True, gc=False):
+    """An event together with the input line it came from (immutable; one per input line, so a
+    cheap struct)."""
 
     line: int | None
     event: EgoEvent | ObjectsEvent

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_left, bisect_right
-from dataclasses import dataclass
 
 import msgspec
 import numpy as np
@@ -55,9 +54,9 @@ ARRAY_PAIRS = 4096
 NATIVE_CANDIDATES = 1 << 16
 
 
-@dataclass(frozen=True, slots=True)
-class Side:
-    """One list as it takes part: the kept detections and the zone of every object."""
+class Side(msgspec.Struct, frozen=True, gc=False):
+    """One list as it takes part: the kept detections and the zone of every object (immutable;
+    two per comparison, so a cheap struct)."""
 
     objects: ObjectList
     kept: Kept

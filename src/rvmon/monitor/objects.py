@@ -152,8 +152,9 @@ class ObjectList:
     _origin: ObjectList | None = field(default=None, repr=False)  # the list this one was moved from (aligned())
 
     @classmethod
-    def from_event(cls, event: ObjectsEvent, classes: ClassTable, line: int | None = None) -> ObjectList:
-        objects = event.objects
+    def from_event(cls, event: ObjectsEvent, classes: ClassTable, line: int | None = None, placed: list | None = None) -> ObjectList:
+        """The list of an event; ``placed``: its image boxes as objects in the vehicle frame (rvmon.monitor.camera)."""
+        objects = event.objects if placed is None else placed
         rows = native.kernel.rows_of(objects, DetectedObject) if native.kernel is not None else None
         if rows is None:
             sqrt = math.sqrt

@@ -347,21 +347,28 @@ class SafeZone:
         focus_length = zones.focus.length
         clear_hw = vehicle.width / 2 + zones.clear.lateral_margin
         focus_hw = vehicle.width / 2 + zones.focus.lateral_margin
-        for name, value in (
-            ("speed", speed),
-            ("steering angle", steering_angle),
-            ("curvature", curvature),
-            ("stopping distance", d),
-            ("clear zone length", clear_length),
-            ("focus zone length", focus_length),
-            ("clear zone half-width", clear_hw),
-            ("focus zone half-width", focus_hw),
-        ):
-            if not math.isfinite(value):
-                raise RoiError(
-                    f"no ROI for this ego state (speed {speed:g} m/s, steering angle {steering_angle:g} rad): the {name} is {value}"
-                )
+        # A sum of finite values is finite, unless it overflows (then the loop finds nothing to report).
+        if not math.isfinite(speed + steering_angle + curvature + d + clear_length + focus_length + clear_hw + focus_hw):
+            values = (speed, steering_angle, curvature, d, clear_length, focus_length, clear_hw, focus_hw)
+            for name, value in zip(_ROI_VALUES, values, strict=True):
+                if not math.isfinite(value):
+                    raise RoiError(
+                        f"no ROI for this ego state (speed {speed:g} m/s, steering angle {steering_angle:g} rad): the {name} is {value}"
+                    )
         return RegionOfInterest(speed, steering_angle, direction, d, path, clear_length, focus_length, clear_hw, focus_hw)
+
+
+#: The values of an ROI that must be finite, in the order _compute checks them.
+_ROI_VALUES = (
+    "speed",
+    "steering angle",
+    "curvature",
+    "stopping distance",
+    "clear zone length",
+    "focus zone length",
+    "clear zone half-width",
+    "focus zone half-width",
+)
 
 
 #: A point whose path coordinates lie this close (relative to the geometry's scale) to a
