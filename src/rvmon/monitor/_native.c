@@ -3,8 +3,9 @@
  * Every function restates a Python definition, which stays the reference and
  * the fallback when this module is not built; the tests compare each pair.
  *
- * - Arithmetic (pairs, conflicts, largest, pair_records, move_rows, shift,
- *   place_boxes, rows_of): the same IEEE double operations in the same order.
+ * - Arithmetic (pairs, comparison, conflicts, largest, pair_records,
+ *   move_rows, shift, place_boxes, rows_of): the same IEEE double operations
+ *   in the same order.
  *   The module is compiled with -ffp-contract=off so that no fused
  *   multiply-add changes a bit; sin, cos and sqrt are the C library's, as
  *   Python's are.
@@ -16,7 +17,10 @@
  *   the rare ROIs that zone_of treats specially (paths longer than one turn,
  *   turns tighter than the half-width).
  * - rows_of() returns None for a value that is not a float: Python's int
- *   arithmetic is then the definition.
+ *   arithmetic is then the definition. codes_of() returns None for a class
+ *   name the class table has not met (it interns it), comparison() None for
+ *   blocks beyond its candidate limit and the pairs alone for anything but a
+ *   green lean comparison with a forced matching (decide() finishes those).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>

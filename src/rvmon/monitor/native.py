@@ -3,8 +3,9 @@
 ``rvmon.monitor._native`` (``_native.c``) restates Python definitions in C,
 each called where its definition lives: zones
 (:meth:`~rvmon.monitor.safe_zone.RegionOfInterest.classify_rows`), compatible
-pairs and the matching's inputs and records (:mod:`rvmon.monitor.matching`),
-object rows and ids (:mod:`rvmon.monitor.objects`,
+pairs, whole comparisons and the matching's inputs and records
+(:mod:`rvmon.monitor.matching`), object rows, class codes, kept objects and
+ids (:mod:`rvmon.monitor.objects`,
 :mod:`rvmon.monitor.events`), the ego motion and moved rows of time alignment
 (:mod:`rvmon.monitor.alignment`) and 2.5D placement
 (:mod:`rvmon.monitor.camera`). The Python definitions stay the reference:

@@ -1,0 +1,95 @@
+"""Instructions per object list under callgrind: the steady figure where wall-clock is not.
+
+    python benchmarks/bench_instructions.py [--lists 1000]
+
+Runs ``rvmon run`` on the all-inside drive of ``bench_monitor.py`` (20 objects
+per list, every one inside the ROI) under ``valgrind --tool=callgrind``, once
+with ``--lists`` object lists and once with a tenth of them, and prints the
+difference per list: start-up and compilation cancel out, what is left is the
+cost of one list from input line to verdict line. Configurations: the
+bird's-eye path, with time alignment, 2.5D camera boxes with alignment (the
+objects give their velocities; see ``bench_monitor.synthetic_drive``), and the
+bird's-eye path on the Python definitions (``RVMON_NATIVE=0``). Instruction
+counts move by about 1 % between runs (hash seeds are fixed); this machine's
+wall-clock moves by 30 % and more. Needs valgrind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_monitor import CAMERA_SECTION, SPEC, as_boxes, synthetic_drive
+
+ALIGNED = "  lists are aligned to the evaluation time by the ego motion\n"
+EGO = "  ego state, stale after 200 ms\n"
+
+
+def specs() -> dict[str, str]:
+    """The bird's-eye spec, with alignment, and with a 2.5D camera and alignment."""
+    plain = SPEC.read_text(encoding="utf-8")
+    aligned = plain.replace(EGO, EGO + ALIGNED)
+    boxes = aligned.replace("sources:\n", CAMERA_SECTION + "sources:\n").replace(
+        "  camera object list, stale after 100 ms\n", "  camera image boxes with depth from camera front, stale after 100 ms\n"
+    )
+    return {"plain": plain, "aligned": aligned, "boxes": boxes}
+
+
+def write_drive(path: Path, n_lists: int, boxes: bool) -> None:
+    events = synthetic_drive(n_lists, 20, layout="inside", velocities=True)
+    if boxes:
+        events = [as_boxes(e) if e.get("source") == "camera" else e for e in events]
+    path.write_text("".join(json.dumps(e) + "\n" for e in events))
+
+
+def instructions(spec: Path, drive: Path, native: bool) -> int:
+    """Instructions of one whole ``rvmon run`` process under callgrind."""
+    env = dict(os.environ, PYTHONHASHSEED="0", RVMON_NATIVE="1" if native else "0")
+    out = drive.with_suffix(".callgrind")
+    command = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable, "-m", "rvmon", "run", "-q"]
+    done = subprocess.run([*command, str(spec), str(drive), "-o", os.devnull], capture_output=True, text=True, env=env, check=True)
+    return int(re.search(r"Collected : (\d+)", done.stderr).group(1))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--lists", type=int, default=1000, help="object lists in the long drive (the short one has a tenth)")
+    args = parser.parse_args()
+    if shutil.which("valgrind") is None:
+        print("valgrind is not installed (apt-get install valgrind)", file=sys.stderr)
+        return 1
+    long, short = args.lists, args.lists // 10
+    configurations = [("bird's-eye", "plain", True), ("aligned", "aligned", True), ("2.5D aligned", "boxes", True)]
+    configurations.append(("bird's-eye, Python definitions", "plain", False))
+    per_list = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        for name, text in specs().items():
+            (work / f"{name}.rv").write_text(text)
+        for n in (long, short):
+            write_drive(work / f"plain_{n}.jsonl", n, boxes=False)
+            write_drive(work / f"boxes_{n}.jsonl", n, boxes=True)
+        for label, spec, native in configurations:
+            drive = "boxes" if spec == "boxes" else "plain"
+            counts = [instructions(work / f"{spec}.rv", work / f"{drive}_{n}.jsonl", native) for n in (long, short)]
+            per_list[label] = (counts[0] - counts[1]) / (long - short)
+            print(f"{label:>32}: {per_list[label] / 1e6:.3f} M instructions per list", flush=True)
+    base = per_list["bird's-eye"]
+    for label in ("aligned", "2.5D aligned"):
+        print(f"{label} beside bird's-eye: {per_list[label] / base - 1:+.1%} (target at most +25%)")
+    python = per_list["bird's-eye, Python definitions"]
+    print(f"compiled beside the Python definitions: {python / base:.2f}x fewer instructions")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
