@@ -10,7 +10,7 @@ cost of one list from input line to verdict line. Configurations: the
 bird's-eye path, with time alignment, 2.5D camera boxes with alignment (the
 objects give their velocities; see ``bench_monitor.synthetic_drive``), and the
 bird's-eye path on the Python definitions (``RVMON_NATIVE=0``). Instruction
-counts move by about 1 % between runs (hash seeds are fixed); this machine's
+counts move by a few per cent between runs (hash seeds are fixed); this machine's
 wall-clock moves by 30 % and more. Needs valgrind.
 """
 
@@ -53,7 +53,9 @@ def write_drive(path: Path, n_lists: int, boxes: bool) -> None:
 
 def instructions(spec: Path, drive: Path, native: bool) -> int:
     """Instructions of one whole ``rvmon run`` process under callgrind."""
-    env = dict(os.environ, PYTHONHASHSEED="0", RVMON_NATIVE="1" if native else "0")
+    # One BLAS thread: an idle OpenBLAS worker polls, and callgrind, which runs threads one at a time,
+    # would count its polling in proportion to the run's length (rvmon makes no BLAS call per list).
+    env = dict(os.environ, PYTHONHASHSEED="0", OPENBLAS_NUM_THREADS="1", RVMON_NATIVE="1" if native else "0")
     out = drive.with_suffix(".callgrind")
     command = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable, "-m", "rvmon", "run", "-q"]
     done = subprocess.run([*command, str(spec), str(drive), "-o", os.devnull], capture_output=True, text=True, env=env, check=True)
