@@ -69,10 +69,10 @@ def test_an_internal_error_on_one_event_is_contained(monitor, monkeypatch):
 
     real = rvmon.monitor.objects.ObjectList.from_event
 
-    def flaky(event, classes, line=None):
+    def flaky(event, classes, line=None, placed=None):
         if event.t_ns == 10_000_000:
             raise ZeroDivisionError("boom")
-        return real(event, classes, line)
+        return real(event, classes, line, placed)
 
     monkeypatch.setattr(rvmon.monitor.objects.ObjectList, "from_event", staticmethod(flaky))
     lines = [GOOD_EGO, GOOD_LIST, json.dumps(objects("lidar", 0.02, obj("l1", 1.2, 0.0)))]
