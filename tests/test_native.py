@@ -229,7 +229,7 @@ def test_a_compiled_comparison_is_the_python_one(case, data):
     rows_a, codes_a, rows_b, codes_b, same_class = case
     rule = rvmon.compile(SPEC).plan.requirements[0].rule  # floor 0.3; same class
     if not same_class:
-        rule = msgspec_replace_dataclass(rule, class_equal_line=None)
+        rule = dataclass_replace(rule, class_equal_line=None)
     sides = []
     for source, rows, codes in (("camera", rows_a, codes_a), ("lidar", rows_b, codes_b)):
         some_ignored = data.draw(st.booleans())
@@ -268,7 +268,7 @@ def test_a_green_forced_comparison_is_one_compiled_call():
     assert native.kernel.comparison(*lists, 100, None)[:5] == ([0], [1], [0], [1], [(0.050000000000000044, 0.10000000000000009, 0.0, 0.0)])
 
 
-def msgspec_replace_dataclass(rule, **changes):
+def dataclass_replace(rule, **changes):
     import dataclasses
 
     return dataclasses.replace(rule, **changes)
