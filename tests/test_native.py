@@ -297,6 +297,41 @@ def test_compiled_shift_is_the_ego_history_shift_bit_for_bit(states, t0, gap):
     assert compiled == reference
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    states=st.lists(st.tuples(st.integers(0, 400_000_000), st.floats(-30, 30), st.floats(-0.6, 0.6)), min_size=1, max_size=20),
+    t0=st.integers(-50_000_000, 450_000_000),
+    gap=st.integers(1, 300_000_000),
+    rows=st.lists(st.tuples(*[st.floats(-80, 80)] * 3, st.floats(0, 5), st.floats(0, 5), st.floats(0, 1)), max_size=20),
+    velocities=st.data(),
+)
+def test_compiled_alignment_is_shift_then_move_bit_for_bit(states, t0, gap, rows, velocities):
+    """One compiled call for the shift over a gap and the moved rows: the Python definitions' values."""
+    from rvmon.monitor.alignment import EgoHistory
+    from rvmon.monitor.events import EgoEvent
+
+    history = EgoHistory(10**9, 2.9)
+    for t_ns, speed, steering in sorted(states, key=lambda state: state[0]):
+        history.add(EgoEvent(t_ns, speed, steering, 0.0, None))
+    entry = st.tuples(st.none() | st.floats(-40, 40), st.none() | st.floats(-40, 40), st.booleans())
+    motion = velocities.draw(st.none() | st.lists(entry, min_size=len(rows), max_size=len(rows)))
+    compiled = history.moved(rows, motion, t0, t0 + gap)
+    with python_definitions():
+        reference = history.moved(rows, motion, t0, t0 + gap)
+    assert compiled == reference
+    assert compiled[0] == history.shift(t0, t0 + gap)
+
+
+def test_compiled_alignment_refuses_what_it_cannot_move():
+    states = [(0, 10.0, 0.0)]
+    with pytest.raises(ValueError, match="needs an ego state"):
+        native.kernel.align([], 0, 10, 1e-9, [], None)
+    with pytest.raises(TypeError, match="an ego state is"):
+        native.kernel.align([(0, 10.0)], 0, 10, 1e-9, [], None)
+    with pytest.raises(TypeError, match="one entry per row"):
+        native.kernel.align(states, 0, 10, 1e-9, [(1.0,) * 6], [])
+
+
 CAMERA_SPEC = rvmon.load_spec(SPECS / "passenger_car.rv")
 
 

@@ -4,7 +4,7 @@
  * the fallback when this module is not built; the tests compare each pair.
  *
  * - Arithmetic (pairs, comparison, conflicts, largest, pair_records,
- *   move_rows, shift, place_boxes, rows_of): the same IEEE double operations
+ *   move_rows, shift, align, place_boxes, rows_of): the same IEEE double operations
  *   in the same order.
  *   The module is compiled with -ffp-contract=off so that no fused
  *   multiply-add changes a bit; sin, cos and sqrt are the C library's, as
@@ -733,13 +733,8 @@ fail:
  * (vx or None, vy or None, given_distance).
  */
 static PyObject *
-move_rows(PyObject *self, PyObject *args)
+moved_rows(PyObject *rows, PyObject *motion, double gap, double dx, double dy, double c, double s)
 {
-    PyObject *rows, *motion;
-    double gap, dx, dy, c, s;
-    if (!PyArg_ParseTuple(args, "O!O(ddddd)", &PyList_Type, &rows, &motion, &gap, &dx, &dy, &c, &s)) {
-        return NULL;
-    }
     Py_ssize_t n = PyList_GET_SIZE(rows);
     if (motion != Py_None && (!PyList_Check(motion) || PyList_GET_SIZE(motion) != n)) {
         PyErr_SetString(PyExc_TypeError, "motion must be None or a list with one entry per row");
@@ -808,6 +803,17 @@ move_rows(PyObject *self, PyObject *args)
 fail:
     Py_DECREF(out);
     return NULL;
+}
+
+static PyObject *
+move_rows(PyObject *self, PyObject *args)
+{
+    PyObject *rows, *motion;
+    double gap, dx, dy, c, s;
+    if (!PyArg_ParseTuple(args, "O!O(ddddd)", &PyList_Type, &rows, &motion, &gap, &dx, &dy, &c, &s)) {
+        return NULL;
+    }
+    return moved_rows(rows, motion, gap, dx, dy, c, s);
 }
 
 static int
@@ -1085,54 +1091,71 @@ fail:
     return NULL;
 }
 
-/* shift(states, t0_ns, t1_ns, straight_turn) -> (dx, dy, dyaw): alignment.EgoHistory.shift over its states
- * [(t_ns, speed, yaw rate), ...] in time order (at least one), for t0_ns < t1_ns. */
-static PyObject *
-shift(PyObject *self, PyObject *args)
+/* A stamp in integer nanoseconds (a C long where it has 64 bits: no byte-array conversion). */
+static long long
+as_ns(PyObject *value)
 {
-    PyObject *states;
-    long long t0, t1;
-    double straight_turn;
-    if (!PyArg_ParseTuple(args, "O!LLd", &PyList_Type, &states, &t0, &t1, &straight_turn)) {
-        return NULL;
+#if LONG_MAX >= 9223372036854775807L
+    return PyLong_AsLong(value);
+#else
+    return PyLong_AsLongLong(value);
+#endif
+}
+
+/* The stamp of ego state k of [(t_ns, speed, yaw rate), ...], or its speed and yaw rate. */
+static int
+state_at(PyObject *states, Py_ssize_t k, long long *stamp, double *speed, double *rate)
+{
+    PyObject *state = PyList_GET_ITEM(states, k);
+    if (!PyTuple_Check(state) || PyTuple_GET_SIZE(state) != 3) {
+        PyErr_SetString(PyExc_TypeError, "an ego state is (t_ns, speed, yaw rate)");
+        return -1;
     }
+    if (stamp != NULL) {
+        *stamp = as_ns(PyTuple_GET_ITEM(state, 0));
+    }
+    if (speed != NULL) {
+        *speed = PyFloat_AsDouble(PyTuple_GET_ITEM(state, 1));
+        *rate = PyFloat_AsDouble(PyTuple_GET_ITEM(state, 2));
+    }
+    return PyErr_Occurred() ? -1 : 0;
+}
+
+/* The vehicle's motion from t0 to t1 over its ego states in time order (alignment.EgoHistory.shift),
+ * reading only the states in force over the gap. */
+static int
+ego_motion(PyObject *states, long long t0, long long t1, double straight_turn, double *dx, double *dy, double *dyaw)
+{
     Py_ssize_t n = PyList_GET_SIZE(states);
     if (n == 0 || t1 <= t0) {
-        PyErr_SetString(PyExc_ValueError, "shift() needs an ego state and t0_ns < t1_ns");
-        return NULL;
+        PyErr_SetString(PyExc_ValueError, "the motion over a gap needs an ego state and t0_ns < t1_ns");
+        return -1;
     }
-    long long *stamp = PyMem_Malloc(sizeof(long long) * n);
-    double *speed = PyMem_Malloc(sizeof(double) * n), *rate = PyMem_Malloc(sizeof(double) * n);
-    PyObject *result = NULL;
-    if (stamp == NULL || speed == NULL || rate == NULL) {
-        PyErr_NoMemory();
-        goto done;
-    }
-    for (Py_ssize_t k = 0; k < n; k++) {
-        PyObject *state = PyList_GET_ITEM(states, k);
-        if (!PyTuple_Check(state) || PyTuple_GET_SIZE(state) != 3) {
-            PyErr_SetString(PyExc_TypeError, "an ego state is (t_ns, speed, yaw rate)");
-            goto done;
-        }
-        stamp[k] = PyLong_AsLongLong(PyTuple_GET_ITEM(state, 0));
-        speed[k] = PyFloat_AsDouble(PyTuple_GET_ITEM(state, 1));
-        rate[k] = PyFloat_AsDouble(PyTuple_GET_ITEM(state, 2));
-        if (PyErr_Occurred()) {
-            goto done;
-        }
-    }
-    double x = 0.0, y = 0.0, yaw = 0.0;
     Py_ssize_t last = n - 1, k = last;  /* the state in force at t0 (else the first one known), from the newest */
-    while (k > 0 && stamp[k] > t0) {
-        k--;
+    long long stamp;
+    if (state_at(states, k, &stamp, NULL, NULL) < 0) {
+        return -1;
+    }
+    while (k > 0 && stamp > t0) {
+        if (state_at(states, --k, &stamp, NULL, NULL) < 0) {
+            return -1;
+        }
+    }
+    double v, w, x = 0.0, y = 0.0, yaw = 0.0;
+    long long next = 0;  /* the stamp of state k + 1, when there is one */
+    if (state_at(states, k, NULL, &v, &w) < 0 || (k < last && state_at(states, k + 1, &next, NULL, NULL) < 0)) {
+        return -1;
     }
     long long t = t0;
     while (t < t1) {
-        while (k < last && stamp[k + 1] <= t) {
+        while (k < last && next <= t) {
             k++;
+            if (state_at(states, k, NULL, &v, &w) < 0 || (k < last && state_at(states, k + 1, &next, NULL, NULL) < 0)) {
+                return -1;
+            }
         }
-        long long end = (k < last && stamp[k + 1] < t1) ? stamp[k + 1] : t1;
-        double dt = (double)(end - t) / 1e9, v = speed[k], w = rate[k];
+        long long end = (k < last && next < t1) ? next : t1;
+        double dt = (double)(end - t) / 1e9;
         double turn = w * dt, sx, sy;
         if (fabs(turn) < straight_turn) {
             sx = v * dt;
@@ -1148,12 +1171,48 @@ shift(PyObject *self, PyObject *args)
         yaw += turn;
         t = end;
     }
-    result = Py_BuildValue("(ddd)", x, y, yaw);
-done:
-    PyMem_Free(stamp);
-    PyMem_Free(speed);
-    PyMem_Free(rate);
-    return result;
+    *dx = x;
+    *dy = y;
+    *dyaw = yaw;
+    return 0;
+}
+
+/* shift(states, t0_ns, t1_ns, straight_turn) -> (dx, dy, dyaw): alignment.EgoHistory.shift over its states
+ * [(t_ns, speed, yaw rate), ...] in time order (at least one), for t0_ns < t1_ns. */
+static PyObject *
+shift(PyObject *self, PyObject *args)
+{
+    PyObject *states;
+    long long t0, t1;
+    double straight_turn, x, y, yaw;
+    if (!PyArg_ParseTuple(args, "O!LLd", &PyList_Type, &states, &t0, &t1, &straight_turn)) {
+        return NULL;
+    }
+    if (ego_motion(states, t0, t1, straight_turn, &x, &y, &yaw) < 0) {
+        return NULL;
+    }
+    return Py_BuildValue("(ddd)", x, y, yaw);
+}
+
+/* align(states, t0_ns, t1_ns, straight_turn, rows, motion) -> (dx, dy, dyaw, moved rows):
+ * alignment.EgoHistory.moved, the shift and then move_rows with its Mover's parameters. */
+static PyObject *
+align(PyObject *self, PyObject *args)
+{
+    PyObject *states, *rows, *motion;
+    long long t0, t1;
+    double straight_turn, x, y, yaw;
+    if (!PyArg_ParseTuple(args, "O!LLdO!O", &PyList_Type, &states, &t0, &t1, &straight_turn, &PyList_Type, &rows, &motion)) {
+        return NULL;
+    }
+    if (ego_motion(states, t0, t1, straight_turn, &x, &y, &yaw) < 0) {
+        return NULL;
+    }
+    PyObject *moved = moved_rows(rows, motion, (double)(t1 - t0) / 1e9, x, y, cos(yaw), sin(yaw));
+    if (moved == NULL) {
+        return NULL;
+    }
+    return Py_BuildValue("(dddN)", x, y, yaw, moved);
 }
 
 /* The inside objects (nonzero zone) and the kept objects outside of a list's kept objects. */
@@ -1395,6 +1454,7 @@ static PyMethodDef methods[] = {
     {"conflicts", conflicts, METH_VARARGS, "The forced pairs and the score matrix of the others (matching._best_positions_lists)."},
     {"place_boxes", place_boxes, METH_VARARGS, "Image detections placed in the vehicle frame (camera.CameraModel.place_all)."},
     {"shift", shift, METH_VARARGS, "The vehicle's motion over a gap from its ego states (alignment.EgoHistory.shift)."},
+    {"align", align, METH_VARARGS, "The shift over a gap and the rows moved by it (alignment.EgoHistory.moved)."},
     {"rows_of", rows_of, METH_VARARGS, "Object rows of detections, or None for a value that is not a float (ObjectList.from_event)."},
     {"codes_of", codes_of, METH_VARARGS, "Class codes of detections whose names the class table has seen (ClassTable.codes)."},
     {"kept_index", kept_index, METH_VARARGS, "Indices of the rows at or above a confidence floor (ObjectList.kept)."},

@@ -70,15 +70,16 @@ class EgoHistory:
         return tuple(t_ns for t_ns, _, _ in self._states)
 
     def add(self, event: EgoEvent) -> None:
-        states = self._states
-        states.append((event.t_ns, event.speed, self.yaw_rate(event)))
+        states, rate = self._states, event.yaw_rate
+        if rate is None:  # yaw_rate(), inlined: one call per ego state
+            rate = event.speed * math.tan(event.steering_angle) / self._wheelbase
+        states.append((event.t_ns, event.speed, rate))
         # Keep one state older than the horizon: it is in force at the start of the oldest gap.
-        old, horizon = 0, event.t_ns - self._horizon_ns
-        while old + 1 < len(states) and states[old + 1][0] <= horizon:
-            old += 1
-        old = max(old, len(states) - self._capacity)
-        if old:
-            del states[:old]
+        horizon = event.t_ns - self._horizon_ns
+        while len(states) > 1 and states[1][0] <= horizon:
+            del states[0]
+        if len(states) > self._capacity:
+            del states[: len(states) - self._capacity]
 
     def yaw_rate(self, state: EgoEvent) -> float:
         if state.yaw_rate is not None:
@@ -116,6 +117,18 @@ class EgoHistory:
             yaw += turn
             t = end
         return Shift(t1_ns - t0_ns, x, y, yaw)
+
+    def moved(self, rows: list[tuple], motion: list | None, t0_ns: int, t1_ns: int) -> tuple[Shift, list[tuple]]:
+        """The shift from ``t0_ns`` to ``t1_ns`` and object rows moved by it (:meth:`Mover.move` per row;
+        ``motion`` per row ``(vx, vy, given_distance)``, or None when all are static: ObjectList.motion)."""
+        if native.kernel is not None and self._states and t0_ns < t1_ns:
+            dx, dy, dyaw, moved = native.kernel.align(self._states, t0_ns, t1_ns, STRAIGHT_TURN, rows, motion)
+            return Shift(t1_ns - t0_ns, dx, dy, dyaw), moved
+        shift = self.shift(t0_ns, t1_ns)
+        move = Mover(shift).move
+        if motion is None:
+            return shift, [move(row, None, None, False) for row in rows]
+        return shift, [move(row, vx, vy, given) for row, (vx, vy, given) in zip(rows, motion, strict=True)]
 
 
 class Mover:

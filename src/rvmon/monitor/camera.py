@@ -47,7 +47,7 @@ MIN_PROJECTION_DEPTH = 0.1
 class CameraModel:
     """One declared camera, with its rotation precomputed."""
 
-    __slots__ = ("camera", "rotation")
+    __slots__ = ("_placement", "camera", "rotation")
 
     def __init__(self, camera: ir.Camera):
         self.camera = camera
@@ -59,6 +59,10 @@ class CameraModel:
             (sy_ * cp, sy_ * sp * sr + cy_ * cr, sy_ * sp * cr - cy_ * sr),
             (-sp, cp * sr, cp * cr),
         )
+        (r00, r01, r02), (r10, r11, r12), _ = self.rotation
+        tol = BORDER_TOLERANCE  # place_all's parameters, which depend on the camera alone
+        c = camera
+        self._placement = (c.width + tol, c.height + tol, tol, c.fx, c.fy, c.cx, c.cy, c.x, c.y, r00, r01, r02, r10, r11, r12)
 
     def problem(self, detection: ImageDetection) -> str | None:
         """Why a detection cannot be placed (its box leaves the image), or None."""
@@ -84,13 +88,9 @@ class CameraModel:
     def place_all(self, detections: list[ImageDetection]) -> tuple[list[DetectedObject], int | None]:
         """Every detection placed (:meth:`place`), in one pass; or ([], k) for the first detection k that
         :meth:`problem` refuses."""
-        cam, tol = self.camera, BORDER_TOLERANCE
-        right, bottom = cam.width + tol, cam.height + tol
-        fx, fy, cx, cy, x0, y0 = cam.fx, cam.fy, cam.cx, cam.cy, cam.x, cam.y
-        (r00, r01, r02), (r10, r11, r12), _ = self.rotation
         if native.kernel is not None:
-            parameters = (right, bottom, tol, fx, fy, cx, cy, x0, y0, r00, r01, r02, r10, r11, r12)
-            return native.kernel.place_boxes(detections, DetectedObject, parameters)
+            return native.kernel.place_boxes(detections, DetectedObject, self._placement)
+        right, bottom, tol, fx, fy, cx, cy, x0, y0, r00, r01, r02, r10, r11, r12 = self._placement
         out = []
         for k, detection in enumerate(detections):
             box, d = detection.box, detection.depth

@@ -390,10 +390,10 @@ class Monitor:
                     tr.StaleInput(name, current.t, current.line, age / 1e9, limit, self._stale_line[name], current.seq, len(current.rows))
                 )
             elif self._history is not None and age > 0:  # time alignment: moved to t_ns by the ego motion
-                shift = self._history.shift(current.t_ns, t_ns)
+                shift, rows = self._history.moved(current.rows, current.motion, current.t_ns, t_ns)
                 moved = tr.Alignment(shift.gap_ns / 1e9, _micro(shift.dx), _micro(shift.dy), _micro(shift.dyaw))
                 inputs.append(tr.InputList(name, current.t, current.seq, current.line, age / 1e9, len(current.rows), moved))
-                lists.append(current.aligned(shift))
+                lists.append(current.moved(rows))
             else:
                 inputs.append(tr.InputList(name, current.t, current.seq, current.line, age / 1e9, len(current.rows)))
                 lists.append(current)

@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rvmon.monitor import native
-from rvmon.monitor.alignment import Mover, Shift
 from rvmon.monitor.events import DetectedObject, ObjectsEvent, ids_of
 from rvmon.monitor.safe_zone import RegionOfInterest, classify_many
 
@@ -126,6 +125,7 @@ _NONE: tuple[list[float], list[int]] = ([], [])
 
 
 _UNKNOWN = object()
+_STATIC = (None, None, False)  # the motion of an object without velocity whose distance is its range
 
 
 @dataclass(slots=True, eq=False)
@@ -182,13 +182,9 @@ class ObjectList:
     def __len__(self) -> int:
         return len(self.rows)
 
-    def aligned(self, shift: Shift) -> ObjectList:
-        """This list moved to the evaluation time (rvmon.monitor.alignment); ids, classes and stamp stay."""
-        mover = Mover(shift)
-        if native.kernel is not None:
-            rows = native.kernel.move_rows(self.rows, self.motion, mover.parameters)
-        else:
-            rows = [mover.move(row, o.vx, o.vy, o.distance is not None) for row, o in zip(self.rows, self.detections, strict=True)]
+    def moved(self, rows: list[tuple]) -> ObjectList:
+        """This list with its objects at ``rows``: moved to the evaluation time by time alignment
+        (rvmon.monitor.alignment.EgoHistory.moved); ids, classes and stamp stay."""
         moved_list = ObjectList(
             self.source,
             self.t,
@@ -212,7 +208,7 @@ class ObjectList:
         static and its distance is the range (computed once)."""
         if self._motion is _UNKNOWN:
             motion = [(o.vx, o.vy, o.distance is not None) for o in self.detections]
-            self._motion = motion if any(vx is not None or vy is not None or given for vx, vy, given in motion) else None
+            self._motion = None if motion.count(_STATIC) == len(motion) else motion
         return self._motion
 
     @property
