@@ -332,6 +332,28 @@ def test_compiled_alignment_refuses_what_it_cannot_move():
         native.kernel.align(states, 0, 10, 1e-9, [(1.0,) * 6], [])
 
 
+def near_ties():
+    """Decimals with six places and a half more: the ties and near-ties of rounding to the micrometre."""
+    nudges = st.sampled_from([0.0, 5e-324, 1e-12, -1e-12])
+    return st.builds(lambda k, nudge: (k + 0.5) / 1e6 + nudge, st.integers(-(10**12), 10**12), nudges)
+
+
+@settings(max_examples=2000, deadline=None)
+@given(st.floats(allow_nan=False) | st.floats(-1e-5, 1e-5) | near_ties())
+def test_compiled_rounding_to_six_places_is_pythons_round(value):
+    """The same double, its sign of zero included: traces hold these numbers as written."""
+    compiled = native.kernel.round6(value)
+    expected = round(value, 6)
+    assert compiled == expected and math.copysign(1.0, compiled) == math.copysign(1.0, expected)
+
+
+def test_compiled_rounding_of_what_is_not_a_finite_number():
+    assert math.isnan(native.kernel.round6(math.nan))
+    assert native.kernel.round6(-math.inf) == -math.inf
+    with pytest.raises(TypeError):
+        native.kernel.round6("0.5")
+
+
 CAMERA_SPEC = rvmon.load_spec(SPECS / "passenger_car.rv")
 
 

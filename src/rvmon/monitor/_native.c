@@ -654,6 +654,39 @@ micro(double value)
     return trunc(value * 1e6 + 0.5) / 1e6;
 }
 
+/* round6(value) -> round(value, 6), Python's: the decimal with six places nearest the double (ties to
+ * even), read back as the nearest double.
+ *
+ * Where |value * 1e6| < 2^40 the product is within 2^-14 of the exact one, so an integer nearest
+ * the product that lies more than 1e-3 from a half is the exact one's, N; and N / 1e6, one
+ * correctly rounded division of exact operands, is the double nearest N * 10^-6, which is what
+ * Python's strtod of those digits gives. Anything else takes Python's own digit conversion. */
+static PyObject *
+round6(PyObject *self, PyObject *arg)
+{
+    double value = PyFloat_AsDouble(arg);
+    if (value == -1.0 && PyErr_Occurred()) {
+        return NULL;
+    }
+    double scaled = value * 1e6;
+    if (fabs(scaled) < 1099511627776.0 && fabs(fabs(scaled - trunc(scaled)) - 0.5) > 1e-3) {
+        return PyFloat_FromDouble(rint(scaled) / 1e6);
+    }
+    if (!isfinite(value)) {
+        return PyFloat_FromDouble(value);  /* nans and infinities round to themselves */
+    }
+    char *digits = PyOS_double_to_string(value, 'f', 6, 0, NULL);
+    if (digits == NULL) {
+        return NULL;
+    }
+    double rounded = PyOS_string_to_double(digits, NULL, PyExc_OverflowError);
+    PyMem_Free(digits);
+    if (rounded == -1.0 && PyErr_Occurred()) {
+        return NULL;
+    }
+    return PyFloat_FromDouble(rounded);
+}
+
 /* pair_records(Pair, rows, cols, ids_a, ids_b, zones_a, zones_b, labels, Differences, diffs)
  *     -> tuple of Pair(ids, zones) or, when Differences is not None, Pair(ids, zones, Differences(micro(d)...)) */
 static PyObject *
@@ -1003,32 +1036,33 @@ number_field(PyObject *object, const Field *field, double *out)
     return (*out == -1.0 && PyErr_Occurred()) ? -1 : 0;
 }
 
-/* place_boxes(detections, DetectedObject, camera) -> (objects, None) or ([], k) for the first box leaving the image
+/* place_boxes(detections, camera) -> (rows, None) or ([], k) for the first box leaving the image
  *
- * camera.CameraModel.place_all: camera is (right, bottom, tolerance, fx, fy, cx, cy, x, y, r00, r01, r02, r10, r11, r12).
+ * camera.CameraModel.place_all: camera is (right, bottom, tolerance, fx, fy, cx, cy, x, y, r00, r01, r02, r10, r11, r12);
+ * a row is (range, x, y, width, height, confidence), the range sqrt(x*x + y*y) as for a bird's-eye object.
  */
 static PyObject *
 place_boxes(PyObject *self, PyObject *args)
 {
-    PyObject *detections, *type;
+    PyObject *detections;
     double right, bottom, tol, fx, fy, cx, cy, x0, y0, r00, r01, r02, r10, r11, r12;
-    if (!PyArg_ParseTuple(args, "O!O(ddddddddddddddd)", &PyList_Type, &detections, &type, &right, &bottom, &tol, &fx, &fy, &cx,
-                          &cy, &x0, &y0, &r00, &r01, &r02, &r10, &r11, &r12)) {
+    if (!PyArg_ParseTuple(args, "O!(ddddddddddddddd)", &PyList_Type, &detections, &right, &bottom, &tol, &fx, &fy, &cx, &cy,
+                          &x0, &y0, &r00, &r01, &r02, &r10, &r11, &r12)) {
         return NULL;
     }
     Py_ssize_t n = PyList_GET_SIZE(detections);
-    PyObject *out = PyList_New(0), *box = NULL;
+    PyObject *out = PyList_New(n), *box = NULL;
     if (out == NULL) {
         return NULL;
     }
-    /* detection fields: box, depth, class_, confidence, id; box fields: left, top, width, height */
-    Field of_detection[5], of_box[4];
-    PyObject *detection_names[5] = {name_box, name_depth, name_class, name_confidence, name_id};
+    /* detection fields: box, depth, confidence; box fields: left, top, width, height */
+    Field of_detection[3], of_box[4];
+    PyObject *detection_names[3] = {name_box, name_depth, name_confidence};
     PyObject *box_names[4] = {name_left, name_top, name_width, name_height};
     for (Py_ssize_t k = 0; k < n; k++) {
         PyObject *detection = PyList_GET_ITEM(detections, k);
         if (k == 0) {
-            for (int m = 0; m < 5; m++) {
+            for (int m = 0; m < 3; m++) {
                 if (field_of((PyObject *)Py_TYPE(detection), detection_names[m], &of_detection[m]) < 0) {
                     goto fail;
                 }
@@ -1057,32 +1091,25 @@ place_boxes(PyObject *self, PyObject *args)
         }
         double a = (left + width / 2 - cx) / fx;
         double b = (top + height / 2 - cy) / fy;
-        PyObject *class_ = field_value(detection, &of_detection[2]);
-        PyObject *confidence = class_ ? field_value(detection, &of_detection[3]) : NULL;
-        PyObject *id = confidence ? field_value(detection, &of_detection[4]) : NULL;
-        PyObject *placed = NULL;
-        if (id != NULL) {
-            double values[4] = {x0 + d * (r00 - r01 * a - r02 * b), y0 + d * (r10 - r11 * a - r12 * b), width * d / fx, height * d / fy};
-            PyObject *arguments[7] = {class_, NULL, NULL, NULL, NULL, confidence, id};
-            int made = 1;
-            for (int m = 0; m < 4; m++) {
-                made = made && (arguments[1 + m] = PyFloat_FromDouble(values[m])) != NULL;
-            }
-            if (made) {
-                placed = PyObject_Vectorcall(type, arguments, 7, NULL);
-            }
-            for (int m = 1; m < 5; m++) {
-                Py_XDECREF(arguments[m]);
-            }
-        }
-        Py_XDECREF(class_);
-        Py_XDECREF(confidence);
-        Py_XDECREF(id);
-        if (placed == NULL || PyList_Append(out, placed) < 0) {
-            Py_XDECREF(placed);
+        double x = x0 + d * (r00 - r01 * a - r02 * b), y = y0 + d * (r10 - r11 * a - r12 * b);
+        double values[5] = {sqrt(x * x + y * y), x, y, width * d / fx, height * d / fy};
+        PyObject *row = PyTuple_New(6);
+        if (row == NULL) {
             goto fail;
         }
-        Py_DECREF(placed);
+        PyList_SET_ITEM(out, k, row);  /* owned by out from here on, also on failure */
+        for (int m = 0; m < 5; m++) {
+            PyObject *item = PyFloat_FromDouble(values[m]);
+            if (item == NULL) {
+                goto fail;
+            }
+            PyTuple_SET_ITEM(row, m, item);
+        }
+        PyObject *confidence = field_value(detection, &of_detection[2]);
+        if (confidence == NULL) {
+            goto fail;
+        }
+        PyTuple_SET_ITEM(row, 5, confidence);
     }
     return Py_BuildValue("(NO)", out, Py_None);
 fail:
@@ -1458,6 +1485,7 @@ static PyMethodDef methods[] = {
     {"rows_of", rows_of, METH_VARARGS, "Object rows of detections, or None for a value that is not a float (ObjectList.from_event)."},
     {"codes_of", codes_of, METH_VARARGS, "Class codes of detections whose names the class table has seen (ClassTable.codes)."},
     {"kept_index", kept_index, METH_VARARGS, "Indices of the rows at or above a confidence floor (ObjectList.kept)."},
+    {"round6", round6, METH_O, "round(value, 6), Python's, without its digit conversion where no tie is near (trace numbers)."},
     {"zones", zones, METH_VARARGS, "Zones of object rows, -1 where zone_of must decide (RegionOfInterest.classify_rows)."},
     {NULL, NULL, 0, NULL},
 };

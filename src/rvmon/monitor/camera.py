@@ -85,12 +85,14 @@ class CameraModel:
         y = cam.y + d * (r10 - r11 * a - r12 * b)
         return DetectedObject(detection.class_, x, y, box.width * d / cam.fx, box.height * d / cam.fy, detection.confidence, detection.id)
 
-    def place_all(self, detections: list[ImageDetection]) -> tuple[list[DetectedObject], int | None]:
-        """Every detection placed (:meth:`place`), in one pass; or ([], k) for the first detection k that
-        :meth:`problem` refuses."""
+    def place_all(self, detections: list[ImageDetection]) -> tuple[list[tuple], int | None]:
+        """Every detection placed (:meth:`place`) as an object row ``(range, x, y, width, height,
+        confidence)``, the range ``sqrt(x*x + y*y)`` as for a bird's-eye object, in one pass; or
+        ([], k) for the first detection k that :meth:`problem` refuses."""
         if native.kernel is not None:
-            return native.kernel.place_boxes(detections, DetectedObject, self._placement)
+            return native.kernel.place_boxes(detections, self._placement)
         right, bottom, tol, fx, fy, cx, cy, x0, y0, r00, r01, r02, r10, r11, r12 = self._placement
+        sqrt = math.sqrt
         out = []
         for k, detection in enumerate(detections):
             box, d = detection.box, detection.depth
@@ -99,17 +101,9 @@ class CameraModel:
                 return [], k
             a = (left + width / 2 - cx) / fx
             b = (top + height / 2 - cy) / fy
-            out.append(
-                DetectedObject(
-                    detection.class_,
-                    x0 + d * (r00 - r01 * a - r02 * b),
-                    y0 + d * (r10 - r11 * a - r12 * b),
-                    width * d / fx,
-                    height * d / fy,
-                    detection.confidence,
-                    detection.id,
-                )
-            )
+            x = x0 + d * (r00 - r01 * a - r02 * b)
+            y = y0 + d * (r10 - r11 * a - r12 * b)
+            out.append((sqrt(x * x + y * y), x, y, width * d / fx, height * d / fy, detection.confidence))
         return out, None
 
     def optical(self, x: float, y: float, z: float) -> tuple[float, float, float]:

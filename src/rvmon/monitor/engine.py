@@ -22,10 +22,11 @@ from itertools import combinations
 from types import MappingProxyType
 
 from rvmon.dsl import ir
+from rvmon.monitor import native
 from rvmon.monitor import trace as tr
 from rvmon.monitor.alignment import EgoHistory
 from rvmon.monitor.camera import CameraModel
-from rvmon.monitor.events import DetectedObject, EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
+from rvmon.monitor.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
 from rvmon.monitor.markers import LocatedEvent
 from rvmon.monitor.matching import Side, compare, decide
 from rvmon.monitor.modes import ModeController
@@ -79,7 +80,7 @@ _TIMER = FrozenDict(timer=True)
 
 def _micro(value: float) -> float:
     """A trace number to the micrometre (or microradian)."""
-    return round(value, 6) + 0.0  # + 0.0: no negative zero in the output
+    return native.round6(value) + 0.0  # round(value, 6); + 0.0: no negative zero in the output
 
 
 def _seconds(ns: int) -> float:
@@ -221,7 +222,7 @@ class Monitor:
             )
         placed = self._placed(event)
         objects = self._prebuilt.pop(id(event), None) if self._prebuilt else None
-        if objects is None or objects.detections is not placed or objects.line != line:
+        if objects is None or placed is not None or objects.detections is not event.objects or objects.line != line:
             objects = ObjectList.from_event(event, self._classes, line, placed)
         if event.boxes is not None:
             objects.camera = self._cameras[event.source].camera.name
@@ -239,14 +240,14 @@ class Monitor:
             records.extend(self._supervise(t_ns, trigger, evaluation, every=True))
         return records
 
-    def _placed(self, event: ObjectsEvent) -> list[DetectedObject]:
-        """A list's objects in the vehicle frame: its image boxes placed by the camera model
-        (rvmon.monitor.camera), or a bird's-eye list's objects as they are."""
+    def _placed(self, event: ObjectsEvent) -> list[tuple] | None:
+        """The rows of a 2.5D list's image boxes placed in the vehicle frame by the camera model
+        (rvmon.monitor.camera), or None for a bird's-eye list."""
         camera = self._cameras.get(event.source)
         if camera is None:
             if event.boxes is not None:
                 raise EventRejected(f"the {event.source} list is a bird's-eye list (objects with x, y), but this one gives image boxes")
-            return event.objects
+            return None
         if event.boxes is None:
             name = camera.camera.name
             raise EventRejected(f"the {event.source} list gives image boxes with depth from camera {name} ('boxes'), not objects")

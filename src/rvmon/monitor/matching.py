@@ -36,6 +36,7 @@ import numpy as np
 from rvmon.dsl.ir import ATTRIBUTES
 from rvmon.monitor import native
 from rvmon.monitor import trace as tr
+from rvmon.monitor.native import round6
 from rvmon.monitor.objects import DISTANCE, HEIGHT, VECTORISE_FROM, WIDTH, Kept, ObjectList, X, Y
 from rvmon.monitor.plan import THRESHOLD_TOLERANCE, MatchRule
 from rvmon.monitor.records import FrozenDict
@@ -560,14 +561,14 @@ def _unmatched(
 
     def record(nearest: tr.Nearest | None, reason: str) -> tr.Unmatched:
         zone = _ZONE_LABELS[own.zones[k]]
-        unmatched = tr.Unmatched(obj.source, obj.ids[k], obj.classes[k], round(row[X], 6), round(row[Y], 6), zone, nearest, reason)
+        unmatched = tr.Unmatched(obj.source, obj.ids[k], obj.classes[k], round6(row[X]), round6(row[Y]), zone, nearest, reason)
         if obj.boxes is None:
             return unmatched
         detection = obj.boxes[k]
         if detection.box is None:
-            return msgspec.structs.replace(unmatched, depth=round(detection.depth, 6))
-        box = (round(detection.box.left, 6), round(detection.box.top, 6), round(detection.box.width, 6), round(detection.box.height, 6))
-        return msgspec.structs.replace(unmatched, box=box, depth=round(detection.depth, 6))
+            return msgspec.structs.replace(unmatched, depth=round6(detection.depth))
+        box = (round6(detection.box.left), round6(detection.box.top), round6(detection.box.width), round6(detection.box.height))
+        return msgspec.structs.replace(unmatched, box=box, depth=round6(detection.depth))
 
     if compatible:
         # Every candidate that satisfies the thresholds is the partner of another object.
@@ -586,13 +587,11 @@ def _unmatched(
         violations.append(tr.Violation("class", rule.class_equal_line, values=values))
     for attribute, value, limit, line in zip(ATTRIBUTES, diff, rule.limits, rule.limit_lines, strict=True):
         if value > limit + THRESHOLD_TOLERANCE:
-            violations.append(tr.Violation(attribute, line, round(value, 6), round(limit, 6), round(value - limit, 6)))
+            violations.append(tr.Violation(attribute, line, round6(value), round6(limit), round6(value - limit)))
     if iou_applies(rule, obj, other_list):
         overlap = iou(obj.boxes[k].box, other_list.boxes[m].box)
         if overlap < rule.iou_floor:
             floor = rule.iou_floor
-            violations.append(
-                tr.Violation("iou", rule.iou_floor_line, limit=floor, excess=round(floor - overlap, 6), value=round(overlap, 6))
-            )
+            violations.append(tr.Violation("iou", rule.iou_floor_line, limit=floor, excess=round6(floor - overlap), value=round6(overlap)))
     nearest = tr.Nearest(other_list.ids[m], _differences(diff), tuple(violations))
     return record(nearest, f"no object of the {other_list.source} list satisfies every threshold")

@@ -35,3 +35,9 @@ def _load() -> ModuleType | None:
 
 
 kernel: ModuleType | None = _load()
+
+
+def round6(value: float) -> float:
+    """``round(value, 6)``: a trace number to the micrometre (or microradian), compiled where built
+    (the same double; the tests compare them)."""
+    return kernel.round6(value) if kernel is not None else round(value, 6)

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rvmon.monitor import native
-from rvmon.monitor.events import DetectedObject, ObjectsEvent, ids_of
+from rvmon.monitor.events import DetectedObject, ImageDetection, ObjectsEvent, ids_of
 from rvmon.monitor.safe_zone import RegionOfInterest, classify_many
 
 #: Column order of :attr:`ObjectList.attributes` and of each row.
@@ -137,7 +137,7 @@ class ObjectList:
     line: int | None
     codes: list[int]  # class codes (synonyms resolved) for matching
     rows: list[tuple[float, float, float, float, float, float]]  # distance, x, y, width, height, confidence
-    detections: list  # the validated objects, for ids and class names in traces (built on demand)
+    detections: list  # the validated objects (a 2.5D list's image detections), for ids and class names in traces
     class_table: ClassTable
     boxes: list | None = None  # a 2.5D source's image detections, by index (rvmon.monitor.camera)
     camera: str | None = None  # and the camera they come from
@@ -153,20 +153,24 @@ class ObjectList:
 
     @classmethod
     def from_event(cls, event: ObjectsEvent, classes: ClassTable, line: int | None = None, placed: list | None = None) -> ObjectList:
-        """The list of an event; ``placed``: its image boxes as objects in the vehicle frame (rvmon.monitor.camera)."""
-        objects = event.objects if placed is None else placed
-        rows = native.kernel.rows_of(objects, DetectedObject) if native.kernel is not None else None
-        if rows is None:
-            sqrt = math.sqrt
-            rows = [
-                # distance defaults to the range from the rear-axle centre, sqrt(x*x + y*y) (docs/semantics.md)
-                (sqrt(o.x * o.x + o.y * o.y) if o.distance is None else o.distance, o.x, o.y, o.width, o.height, o.confidence)
-                for o in objects
-            ]
-        codes = native.kernel.codes_of(objects, DetectedObject, classes.seen) if native.kernel is not None else None
+        """The list of an event; ``placed``: the rows of a 2.5D list's image boxes placed in the vehicle
+        frame (rvmon.monitor.camera.CameraModel.place_all), whose detections are then the boxes."""
+        if placed is None:
+            objects, kind = event.objects, DetectedObject
+            rows = native.kernel.rows_of(objects, DetectedObject) if native.kernel is not None else None
+            if rows is None:
+                sqrt = math.sqrt
+                rows = [
+                    # distance defaults to the range from the rear-axle centre, sqrt(x*x + y*y) (docs/semantics.md)
+                    (sqrt(o.x * o.x + o.y * o.y) if o.distance is None else o.distance, o.x, o.y, o.width, o.height, o.confidence)
+                    for o in objects
+                ]
+        else:
+            objects, kind, rows = event.boxes, ImageDetection, placed
+        codes = native.kernel.codes_of(objects, kind, classes.seen) if native.kernel is not None else None
         if codes is None:
             codes = classes.codes([o.class_ for o in objects])
-        return cls(
+        built = cls(
             source=event.source,
             t=event.t_ns / 1e9,
             t_ns=event.t_ns,
@@ -178,6 +182,9 @@ class ObjectList:
             class_table=classes,
             boxes=event.boxes,
         )
+        if placed is not None:
+            built._motion = None  # image boxes give no velocity, and their distance is the range
+        return built
 
     def __len__(self) -> int:
         return len(self.rows)

@@ -298,13 +298,14 @@ class RegionOfInterest:
         return self._description
 
     def _describe(self) -> RoiSummary:
+        r6 = native.round6
         return RoiSummary(
             direction=self.direction,
-            stopping_distance=round(self.stopping_distance, 6),
-            path_start_x=round(self.path.x0, 6),
-            curvature=round(self.path.curvature, 6),
-            clear=ZoneExtent(length=round(self.clear_length, 6), half_width=round(self.clear_half_width, 6)),
-            focus=ZoneExtent(length=round(self.focus_length, 6), half_width=round(self.focus_half_width, 6)),
+            stopping_distance=r6(self.stopping_distance),
+            path_start_x=r6(self.path.x0),
+            curvature=r6(self.path.curvature),
+            clear=ZoneExtent(length=r6(self.clear_length), half_width=r6(self.clear_half_width)),
+            focus=ZoneExtent(length=r6(self.focus_length), half_width=r6(self.focus_half_width)),
         )
 
 
