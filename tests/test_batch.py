@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 import rvmon
 from rvmon.io.jsonl import parse_lines, write_records
 from rvmon.io.replay import Summary, replay
-from rvmon.monitor import batch
+from rvmon.monitor import batch, native
 
 from .conftest import ROOT
 from .test_cli import rvmon_exe
@@ -24,11 +24,17 @@ LOADED = {path.name: rvmon.load_spec(path) for path in SPECS}
 
 
 def both(spec, lines: list[bytes], monkeypatch, chunk: int = 512) -> tuple[bytes, bytes, dict, dict]:
+    """The streaming engine's records, and the batch engine's on the Python definitions: where the
+    compiled comparison is built, the batch engine prepares nothing (rvmon.monitor.batch), so its
+    columnar passes run only on the definitions."""
     monkeypatch.setattr(batch, "CHUNK_ITEMS", chunk)
     outputs, summaries = [], []
     for engine in ("stream", "batch"):
         summary, out = Summary(), io.BytesIO()
-        write_records(replay(rvmon.compile(spec), parse_lines(lines), summary, engine=engine), out)
+        with monkeypatch.context() as patch:
+            if engine == "batch":
+                patch.setattr(native, "kernel", None)
+            write_records(replay(rvmon.compile(spec), parse_lines(lines), summary, engine=engine), out)
         outputs.append(out.getvalue())
         summaries.append(summary.to_dict())
     return outputs[0], outputs[1], summaries[0], summaries[1]

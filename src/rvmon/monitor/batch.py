@@ -7,10 +7,9 @@ batch engine
    latest list of each source, the ego state, staleness, the ROI per ego state);
 2. builds every object list of the chunk once and classifies the objects of
    all comparisons against their ROIs in one vectorised pass;
-3. tests the candidate pairs of all comparisons: with the compiled pair loop
-   where it is built (:mod:`rvmon.monitor.native`), else in a few numpy
-   passes over one table of every object of the chunk (the same arithmetic as
-   the streaming path: :mod:`rvmon.monitor.matching`);
+3. tests the candidate pairs of all comparisons in a few numpy passes over
+   one table of every object of the chunk (the same arithmetic as the
+   streaming path: :mod:`rvmon.monitor.matching`);
 4. then steps the chunk through the streaming :class:`~rvmon.monitor.engine.Monitor`,
    which finds each comparison prepared and only decides the matching and
    writes the trace (:func:`~rvmon.monitor.matching.decide`, shared with the
@@ -21,6 +20,12 @@ streaming engine's own, so the records are the same, byte for byte (tested on
 every shipped scenario and recording, and on random drives). A prediction the
 monitor does not confirm (an input it rejects, say) is simply not used: that
 comparison is computed the streaming way.
+
+Where the compiled loops are built (:mod:`rvmon.monitor.native`), the
+streaming engine does each comparison in one compiled call, faster than any
+of these passes, so the batch engine prepares nothing and steps each chunk
+through the streaming engine as it is. The columnar passes serve the Python
+definitions.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from rvmon.monitor import native
 from rvmon.monitor.events import EgoEvent
 from rvmon.monitor.markers import LocatedEvent
 from rvmon.monitor.matching import (
@@ -42,7 +48,6 @@ from rvmon.monitor.matching import (
     block_limits,
     candidates_of,
     loop_pairs,
-    native_pairs,
     near_x_among,
     outside_rows,
 )
@@ -94,6 +99,8 @@ def prepare(monitor: Monitor, chunk: list) -> None:
     monitor._prepared.clear()
     monitor._prebuilt.clear()
     if monitor.spec.time_alignment or monitor.spec.cameras:  # lists moved per evaluation, or placed on arrival
+        return
+    if native.kernel is not None:  # the compiled comparison does each one in a call: preparing would only add work
         return
     jobs = _predict(monitor, chunk)
     if jobs:
@@ -154,10 +161,6 @@ def _solve(monitor: Monitor, jobs: list[_Job]) -> None:
         b = Side(job.b, job.b.kept(floor), zones[id(job.b), id(job.roi)])
         inside_a, inside_b = a.inside(), b.inside()
         rows_out = outside_rows(a, inside_b)
-        compiled = native_pairs(job.rule, a, b, inside_a, inside_b, rows_out)
-        if compiled is not None:  # the compiled loop beats any numpy pass at these sizes
-            monitor._prepared[job.key] = Prepared(a, b, inside_a, inside_b, compiled)
-            continue
         ready.append((job, a, b, inside_a, inside_b))
         # Blocks with few window-query candidates take the streaming path's loop; the rest one pass for the chunk.
         window = job.rule.limits[1] + THRESHOLD_TOLERANCE

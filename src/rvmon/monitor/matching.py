@@ -452,7 +452,7 @@ def _best_positions_lists(rule: MatchRule, pairs: Pairs, inside_a: list[int], in
             return forced
         score = np.frombuffer(scores, dtype=np.float64).reshape(n_rows, n_cols)
         position = np.frombuffer(cells, dtype=np.int64).reshape(n_rows, n_cols)
-        return forced + [int(position[x, y]) for x, y in _assign(score)]
+        return forced + position[_assign(score)].tolist()
     inside_a, inside_b = set(inside_a), set(inside_b)
     degree_r: dict[int, int] = {}
     degree_c: dict[int, int] = {}
@@ -478,7 +478,8 @@ def _best_positions_lists(rule: MatchRule, pairs: Pairs, inside_a: list[int], in
         closeness = ((diff[0] * scale[0] + diff[1] * scale[1]) + diff[2] * scale[2]) + diff[3] * scale[3]
         score[row_at[i], col_at[j]] = covered * _SCORE - closeness
         position[row_at[i], col_at[j]] = k
-    return forced + [position[x, y] for x, y in _assign(score)]
+    chosen_rows, chosen_cols = _assign(score)
+    return forced + [position[x, y] for x, y in zip(chosen_rows.tolist(), chosen_cols.tolist(), strict=True)]
 
 
 def _best_positions_arrays(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[int]) -> np.ndarray | None:
@@ -501,9 +502,7 @@ def _best_positions_arrays(rule: MatchRule, pairs: Pairs, inside_a: list[int], i
     score[r_index, c_index] = covered * _SCORE - closeness
     position = np.full(score.shape, -1, dtype=np.intp)
     position[r_index, c_index] = rest
-    chosen = _assign(score)
-    picked = [position[x, y] for x, y in chosen]
-    return np.concatenate([np.flatnonzero(isolated), np.asarray(picked, dtype=np.intp)])
+    return np.concatenate([np.flatnonzero(isolated), position[_assign(score)]])
 
 
 def _compact(values: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
@@ -520,14 +519,15 @@ def _mask(indices: list[int], size: int) -> np.ndarray:
     return mask
 
 
-def _assign(score: np.ndarray) -> list[tuple[int, int]]:
-    """The cells of a maximum-score assignment that are real pairs (score > 0)."""
+def _assign(score: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows and columns of a maximum-score assignment's cells that are real pairs (score > 0)."""
     if not score.size:
-        return []
+        return np.empty(0, dtype=np.intp), np.empty(0, dtype=np.intp)
     from scipy.optimize import linear_sum_assignment  # imported on first use: 0.3 s that most commands never need
 
     r, c = linear_sum_assignment(score, maximize=True)
-    return [(x, y) for x, y in zip(r.tolist(), c.tolist(), strict=True) if score[x, y] > 0]
+    real = score[r, c] > 0
+    return r[real], c[real]
 
 
 def _nearest(row: tuple, other: Side) -> int:

@@ -229,7 +229,8 @@ class ObjectList:
     def classes(self) -> tuple[str, ...]:
         """Canonical class names (after synonyms)."""
         if self._classes is None:
-            self._classes = tuple(self.class_table.lookup(o.class_)[0] for o in self.detections)
+            seen, lookup = self.class_table.seen, self.class_table.lookup
+            self._classes = tuple([seen[o.class_][0] if o.class_ in seen else lookup(o.class_)[0] for o in self.detections])
         return self._classes
 
     @property
