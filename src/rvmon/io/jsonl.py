@@ -16,11 +16,13 @@ from typing import IO
 
 from rvmon.monitor.events import EventError, parse_event_json
 from rvmon.monitor.markers import Blank, LocatedEvent
-from rvmon.monitor.records import Record, Rejection, to_json_bytes
+from rvmon.monitor.records import Record, Rejection, append_json_line
 
 #: The longest input line (bytes): room for about 50 000 objects, far beyond the default list limit.
 MAX_LINE_BYTES = 8 * 1024 * 1024
 _CHUNK = 1024 * 1024
+#: Records are written in blocks of about this many bytes (the size of a file's own write buffer).
+WRITE_BLOCK = 8 * 1024
 
 
 class _TooLong:
@@ -105,7 +107,12 @@ class _TextSink:
 
 
 def write_records(records: Iterable[Record], out: IO[bytes]) -> None:
-    """One JSON object per line, in order."""
-    write = out.write
+    """One JSON object per line, in order: encoded into one buffer, written a block at a time."""
+    buffer = bytearray()
     for record in records:
-        write(to_json_bytes(record))
+        append_json_line(record, buffer)
+        if len(buffer) >= WRITE_BLOCK:
+            out.write(buffer)
+            buffer.clear()
+    if buffer:
+        out.write(buffer)

@@ -212,8 +212,12 @@ def to_json(record: Record) -> str:
 
 def to_json_bytes(record: Record) -> bytes:
     """:func:`to_json` as UTF-8 bytes with the line's newline, for sinks."""
-    data = record._serialisable() if record.__class__ is Verdict else record.to_dict()
     buffer = bytearray()
-    _ENCODER.encode_into(data, buffer)
-    buffer += b"\n"
+    append_json_line(record, buffer)
     return bytes(buffer)
+
+
+def append_json_line(record: Record, buffer: bytearray) -> None:
+    """Append :func:`to_json_bytes` of ``record`` to ``buffer`` (sinks that write many records at once)."""
+    _ENCODER.encode_into(record._serialisable() if record.__class__ is Verdict else record.to_dict(), buffer, -1)
+    buffer.append(10)  # the newline
