@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from dataclasses import dataclass, field
 
+import msgspec
 import numpy as np
 import shapely
 
@@ -50,30 +50,29 @@ _TWO_PI = 2 * math.pi
 ZONE_NAMES = {CLEAR: "clear", FOCUS: "focus"}
 
 
-@dataclass(frozen=True, slots=True)
-class Path:
+class Path(msgspec.Struct, frozen=True, gc=False):
     """A constant-curvature path in the vehicle frame, parametrised by arc length.
 
     Starts at (x0, 0) with heading ``heading0`` (0 forward, pi reversing) and
     signed ``curvature`` (positive turns left). On a curve the centre, radius and
-    start vector are derived once, since every point test needs them.
+    start vector are derived once, since every point test needs them: build one
+    with :meth:`along` (a frozen struct, as one is made per ego state).
     """
 
     x0: float
     heading0: float
     curvature: float
-    straight: bool = field(init=False)
-    radius: float = field(init=False)
-    centre: tuple[float, float] = field(init=False)
+    straight: bool
+    radius: float
+    centre: tuple[float, float]
 
-    def __post_init__(self) -> None:
-        straight = abs(self.curvature) < STRAIGHT_CURVATURE
-        object.__setattr__(self, "straight", straight)
-        object.__setattr__(self, "radius", math.inf if straight else 1 / abs(self.curvature))
-        centre = (math.nan, math.nan)
-        if not straight:
-            centre = (self.x0 - math.sin(self.heading0) / self.curvature, math.cos(self.heading0) / self.curvature)
-        object.__setattr__(self, "centre", centre)
+    @classmethod
+    def along(cls, x0: float, heading0: float, curvature: float) -> Path:
+        """The path from ``(x0, 0)`` at ``heading0`` with ``curvature``, its derived values computed."""
+        if abs(curvature) < STRAIGHT_CURVATURE:
+            return cls(x0, heading0, curvature, True, math.inf, (math.nan, math.nan))
+        centre = (x0 - math.sin(heading0) / curvature, math.cos(heading0) / curvature)
+        return cls(x0, heading0, curvature, False, 1 / abs(curvature), centre)
 
     def pose(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Points and headings at arc lengths ``s``."""
@@ -338,10 +337,10 @@ class SafeZone:
         vehicle, zones = self.vehicle, self.zones
         curvature = math.tan(steering_angle) / vehicle.wheelbase
         if speed < 0:
-            path = Path(vehicle.rear_bumper_x, math.pi, -curvature)
+            path = Path.along(vehicle.rear_bumper_x, math.pi, -curvature)
             direction = "reverse"
         else:
-            path = Path(vehicle.front_overhang, 0.0, curvature)
+            path = Path.along(vehicle.front_overhang, 0.0, curvature)
             direction = "forward"
         d = self.stopping_distance(speed)
         clear_length = d + zones.clear.length
