@@ -126,3 +126,15 @@ def test_the_vectorised_zone_pass_is_zone_of_point_for_point(states, points):
     which = np.array([k % len(rois) for _, _, k in points], dtype=np.intp)
     zones = classify_many(rois, x, y, which).tolist()
     assert zones == [rois[w].zone_of(float(a), float(b)) for a, b, w in zip(x, y, which, strict=True)]
+
+
+@pytest.mark.skipif(native.kernel is None, reason="the compiled loops are not built")
+def test_where_the_compiled_comparison_is_built_nothing_is_prepared(monkeypatch):
+    """The compiled comparison beats any prepared pass; the columnar passes serve the Python definitions."""
+    chunk = list(parse_lines(SCENARIOS[0].read_bytes().splitlines(True)))
+    monitor = rvmon.compile(LOADED["model_car.rv"])
+    batch.prepare(monitor, chunk)
+    assert not monitor._prepared and not monitor._prebuilt
+    monkeypatch.setattr(native, "kernel", None)
+    batch.prepare(monitor, chunk)
+    assert monitor._prepared and monitor._prebuilt
