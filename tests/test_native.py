@@ -20,7 +20,6 @@ from hypothesis import strategies as st
 import rvmon
 from rvmon.monitor import matching, native
 from rvmon.monitor import trace as tr
-from rvmon.monitor.alignment import Mover, Shift
 from rvmon.monitor.events import DetectedObject
 from rvmon.monitor.objects import ClassTable
 from rvmon.monitor.plan import THRESHOLD_TOLERANCE
@@ -154,22 +153,6 @@ def test_compiled_records_and_ids_are_the_python_ones():
     labels = ("outside", "clear", "focus")
     records = native.kernel.pair_records(tr.Pair, [0, 2], [1, 0], ("a", "b", "c"), ("p", "q"), [1, 0, 2], [0, 2], labels)
     assert records == (tr.Pair(("a", "q"), ("clear", "focus")), tr.Pair(("c", "p"), ("focus", "outside")))
-
-
-@settings(max_examples=200, deadline=None)
-@given(
-    rows=st.lists(
-        st.tuples(st.floats(0, 90), st.floats(-60, 60), st.floats(-60, 60), st.just(0.3), st.just(0.9), st.just(0.8)), max_size=30
-    ),
-    velocities=st.lists(st.tuples(st.none() | st.floats(-40, 40), st.none() | st.floats(-40, 40), st.booleans()), min_size=30, max_size=30),
-    moving=st.booleans(),
-    shift=st.tuples(st.integers(0, 300_000_000), st.floats(-9, 9), st.floats(-2, 2), st.floats(-0.5, 0.5)),
-)
-def test_compiled_moves_are_the_movers_bit_for_bit(rows, velocities, moving, shift):
-    mover = Mover(Shift(*shift))
-    motion = velocities[: len(rows)] if moving else None
-    expected = [mover.move(row, *(motion[k] if motion else (None, None, False))) for k, row in enumerate(rows)]
-    assert native.kernel.move_rows(rows, motion, mover.parameters) == expected
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])

@@ -4,7 +4,7 @@
  * the fallback when this module is not built; the tests compare each pair.
  *
  * - Arithmetic (pairs, comparison, conflicts, largest, pair_records,
- *   move_rows, shift, align, place_boxes, rows_of): the same IEEE double operations
+ *   shift, align, place_boxes, rows_of): the same IEEE double operations
  *   in the same order.
  *   The module is compiled with -ffp-contract=off so that no fused
  *   multiply-add changes a bit; sin, cos and sqrt are the C library's, as
@@ -760,7 +760,7 @@ fail:
     return NULL;
 }
 
-/* move_rows(rows, motion, (gap, dx, dy, cos, sin)) -> rows at the evaluation time (alignment.Mover.move)
+/* The rows at the evaluation time, each moved by alignment.Mover.move with (gap, dx, dy, cos, sin)
  *
  * motion: None (every object static, its distance the range), or per row
  * (vx or None, vy or None, given_distance).
@@ -836,17 +836,6 @@ moved_rows(PyObject *rows, PyObject *motion, double gap, double dx, double dy, d
 fail:
     Py_DECREF(out);
     return NULL;
-}
-
-static PyObject *
-move_rows(PyObject *self, PyObject *args)
-{
-    PyObject *rows, *motion;
-    double gap, dx, dy, c, s;
-    if (!PyArg_ParseTuple(args, "O!O(ddddd)", &PyList_Type, &rows, &motion, &gap, &dx, &dy, &c, &s)) {
-        return NULL;
-    }
-    return moved_rows(rows, motion, gap, dx, dy, c, s);
 }
 
 static int
@@ -1222,7 +1211,7 @@ shift(PyObject *self, PyObject *args)
 }
 
 /* align(states, t0_ns, t1_ns, straight_turn, rows, motion) -> (dx, dy, dyaw, moved rows):
- * alignment.EgoHistory.moved, the shift and then move_rows with its Mover's parameters. */
+ * alignment.EgoHistory.moved, the shift and then the rows moved with its Mover's parameters. */
 static PyObject *
 align(PyObject *self, PyObject *args)
 {
@@ -1477,7 +1466,6 @@ static PyMethodDef methods[] = {
     {"largest", largest, METH_O, "Per attribute, the largest difference and the first pair having it (matching._largest)."},
     {"pair_records", pair_records, METH_VARARGS, "The lean trace records of matched pairs (matching.decide)."},
     {"ids_of", ids_of, METH_O, "The ids of detections as traces show them (ObjectList.ids)."},
-    {"move_rows", move_rows, METH_VARARGS, "Object rows moved to the evaluation time (alignment.Mover.move)."},
     {"conflicts", conflicts, METH_VARARGS, "The forced pairs and the score matrix of the others (matching._best_positions_lists)."},
     {"place_boxes", place_boxes, METH_VARARGS, "Image detections placed in the vehicle frame (camera.CameraModel.place_all)."},
     {"shift", shift, METH_VARARGS, "The vehicle's motion over a gap from its ego states (alignment.EgoHistory.shift)."},

@@ -141,11 +141,6 @@ class Mover:
         self._dx, self._dy = shift.dx, shift.dy
         self._cos, self._sin = math.cos(shift.dyaw), math.sin(shift.dyaw)
 
-    @property
-    def parameters(self) -> tuple[float, float, float, float, float]:
-        """(gap in s, dx, dy, cos dyaw, sin dyaw): the compiled move's arguments (rvmon.monitor.native)."""
-        return (self._gap, self._dx, self._dy, self._cos, self._sin)
-
     def move(self, row: tuple, vx: float | None, vy: float | None, given_distance: bool) -> tuple:
         """The row at the evaluation time: predicted over the gap when it has a velocity, then seen from the moved vehicle."""
         x0, y0 = row[1], row[2]
