@@ -330,6 +330,12 @@ def test_compiled_rounding_to_six_places_is_pythons_round(value):
     assert compiled == expected and math.copysign(1.0, compiled) == math.copysign(1.0, expected)
 
 
+def test_rounding_keeps_pythons_round_for_what_is_not_a_float():
+    """An int stays an int (JSON 10, not 10.0): a box given in whole pixels keeps its bytes."""
+    assert native.round6(10) == 10 and native.round6(10).__class__ is int
+    assert native.round6(0.1234565) == round(0.1234565, 6)
+
+
 def test_compiled_rounding_of_what_is_not_a_finite_number():
     assert math.isnan(native.kernel.round6(math.nan))
     assert native.kernel.round6(-math.inf) == -math.inf

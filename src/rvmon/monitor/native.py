@@ -38,6 +38,7 @@ kernel: ModuleType | None = _load()
 
 
 def round6(value: float) -> float:
-    """``round(value, 6)``: a trace number to the micrometre (or microradian), compiled where built
-    (the same double; the tests compare them)."""
-    return kernel.round6(value) if kernel is not None else round(value, 6)
+    """``round(value, 6)``: a trace number to the micrometre (or microradian), compiled for a float
+    where built (the same double; the tests compare them). Anything else, an int say, keeps
+    Python's ``round`` and its type."""
+    return kernel.round6(value) if kernel is not None and value.__class__ is float else round(value, 6)
