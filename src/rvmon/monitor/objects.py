@@ -149,7 +149,7 @@ class ObjectList:
     _code_array: np.ndarray | None = field(default=None, repr=False)
     _columns: np.ndarray | None = field(default=None, repr=False)
     _motion: object = field(default=_UNKNOWN, repr=False)  # see motion
-    _origin: ObjectList | None = field(default=None, repr=False)  # the list this one was moved from (aligned())
+    _origin: ObjectList | None = field(default=None, repr=False)  # the list this one was moved from (moved())
 
     @classmethod
     def from_event(cls, event: ObjectsEvent, classes: ClassTable, line: int | None = None, placed: list | None = None) -> ObjectList:
