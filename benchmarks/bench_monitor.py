@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -220,9 +221,15 @@ def as_boxes(event: dict) -> dict:
     return {k: v for k, v in event.items() if k != "objects"} | {"boxes": boxes}
 
 
-def bench_alignment(n_lists: int, workdir: Path, per_list: int = 20, velocities: bool = True) -> dict[str, float]:
-    """Object lists per second on the all-inside drive: bird's-eye lists, with time alignment, and 2.5D camera
-    boxes with alignment (the same objects; only the camera's form and the spec differ).
+def bench_alignment(n_lists: int, workdir: Path, per_list: int = 20, velocities: bool = True, rounds: int = 21) -> dict[str, dict]:
+    """Time per object list on the all-inside drive: bird's-eye lists, with time alignment, and 2.5D
+    camera boxes with alignment (the same objects; only the camera's form and the spec differ).
+
+    Measured in paired rounds: each round runs the three configurations back to back (in alternating
+    order, the first one again at the end) and takes each one's time beside the bird's-eye time of
+    the same round; the figure is the median of those ratios over ``rounds``, with its quartiles.
+    This machine's speed drifts by 30 % and more within minutes, so minima taken at different moments
+    compare moments, not configurations; configurations run a second apart see the same machine.
 
     ``velocities``: the objects give their velocities (see synthetic_drive), so alignment puts the
     older list where the newer one sees the objects. Without, alignment moves the older list by the
@@ -240,20 +247,38 @@ def bench_alignment(n_lists: int, workdir: Path, per_list: int = 20, velocities:
     drives = {"plain": events, "aligned": events, "2.5D aligned": [as_boxes(e) if e.get("source") == "camera" else e for e in events]}
     specs = {"plain": text, "aligned": aligned, "2.5D aligned": boxes}
     n_objects = sum(e["kind"] == "objects" for e in events)
-    best = dict.fromkeys(specs, float("inf"))
     paths = {}
     for name, drive in drives.items():
         paths[name] = workdir / f"drive_{name.replace(' ', '_')}.jsonl"
         paths[name].write_text("".join(json.dumps(e) + "\n" for e in drive))
     compiled = {name: rvmon.parse_spec(spec_text, f"{name}.rv") for name, spec_text in specs.items()}
-    for _ in range(3):
-        for name, spec in compiled.items():
-            monitor = rvmon.compile(spec)
-            start = time.perf_counter()
-            with open(workdir / "out_aligned.jsonl", "wb") as out:
-                write_records(replay(monitor, read_events(paths[name]), Summary()), out)
-            best[name] = min(best[name], time.perf_counter() - start)
-    return {name: n_objects / seconds for name, seconds in best.items()}
+
+    def seconds(name: str) -> float:
+        monitor = rvmon.compile(compiled[name])
+        start = time.perf_counter()
+        with open(workdir / "out_aligned.jsonl", "wb") as out:
+            write_records(replay(monitor, read_events(paths[name]), Summary()), out)
+        return time.perf_counter() - start
+
+    names = list(specs)
+    for name in names:  # warm-up: imports, caches
+        seconds(name)
+    ratios: dict[str, list[float]] = {name: [] for name in names[1:]}
+    plain_times = []
+    for round_ in range(rounds):
+        order = [*names, names[0]] if round_ % 2 == 0 else [*reversed(names), names[-1]]
+        times: dict[str, list[float]] = {}
+        for name in order:
+            times.setdefault(name, []).append(seconds(name))
+        plain = statistics.mean(times["plain"])
+        plain_times.append(plain)
+        for name in ratios:
+            ratios[name].append(statistics.mean(times[name]) / plain)
+    result = {"plain": {"lists_per_s": n_objects / statistics.median(plain_times)}}
+    for name, values in ratios.items():
+        low, median, high = statistics.quantiles(values, n=4)
+        result[name] = {"slower": median - 1, "quartiles": (low - 1, high - 1), "lists_per_s": result["plain"]["lists_per_s"] / median}
+    return result
 
 
 def bench_check(repeats: int = 5) -> float:
@@ -296,15 +321,16 @@ def main() -> int:
                 f"{r['agree']} {r['identical']}"
             )
         for velocities, given in ((True, "velocities given"), (False, "no velocities")):
-            rates = bench_alignment(args.events, Path(tmp), velocities=velocities)
-            plain = rates["plain"]
+            rates = bench_alignment(max(1000, args.events // 4), Path(tmp), velocities=velocities)
+            plain = rates["plain"]["lists_per_s"]
             for name in ("aligned", "2.5D aligned"):
-                slower = plain / rates[name] - 1
+                r = rates[name]
+                low, high = r["quartiles"]
                 print(
-                    f"20 all inside, {given}, {name}: {rates[name]:.0f} lists/s "
-                    f"({slower:+.0%} time per list beside {plain:.0f}; target at most +25%)"
+                    f"20 all inside, {given}, {name}: {r['lists_per_s']:.0f} lists/s, {r['slower']:+.0%} time per list "
+                    f"beside {plain:.0f} (median of paired rounds, quartiles {low:+.0%} to {high:+.0%}; target at most +25%)"
                 )
-    worst = bench_worst_list()
+        worst = bench_worst_list()
     milliseconds = worst["seconds"] * 1000
     print(f"worst list at the default limit: {worst['size']} objects, every pair compatible: {milliseconds:.0f} ms ({worst['verdict']})")
     print(f"rvmon check specs/model_car.rv, whole process: {bench_check():.2f} s (target < 0.30 s)")

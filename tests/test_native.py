@@ -394,6 +394,21 @@ def test_compiled_rows_and_columns_are_the_python_ones(values):
     assert native.kernel.ids_of(objects) == [o.id for o in objects]
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.none() | st.floats(-50, 50), st.none() | st.floats(-50, 50), st.none() | st.floats(0, 200)), max_size=20))
+def test_compiled_motion_is_the_python_one(values):
+    """Per object (vx, vy, whether it gives its distance), or None when every object is static."""
+    from rvmon.monitor.objects import ClassTable, ObjectList
+
+    objects = [DetectedObject("car", 1.0, 2.0, 0.3, 0.9, 0.9, id=f"o{k}", distance=d, vx=vx, vy=vy) for k, (vx, vy, d) in enumerate(values)]
+    event = msgspec_replace(rvmon.parse_event({"kind": "objects", "source": "camera", "t": 0.0, "objects": []}), objects=objects)
+    compiled = ObjectList.from_event(event, ClassTable({})).motion
+    with python_definitions():
+        reference = ObjectList.from_event(event, ClassTable({})).motion
+    assert compiled == reference
+    assert (compiled is None) == all(vx is None and vy is None and d is None for vx, vy, d in values)
+
+
 def test_rows_of_a_value_that_is_not_a_float_are_left_to_python():
     """Python's int arithmetic is the definition there: None, and from_event computes the rows itself."""
     objects = [DetectedObject("car", 3, 4, 0.3, 0.9, 0.9)]
@@ -426,6 +441,7 @@ def msgspec_replace(struct, **changes):
         ("ids_of", ((),)),
         ("codes_of", ([DetectedObject("car", 1.0, 1.0, 1.0, 1.0, 1.0)], DetectedObject, {"car": 0})),  # not (name, code)
         ("kept_index", ([(1.0, 2.0)], 0.5)),  # a short row
+        ("motion_of", ((), DetectedObject)),  # not a list
         ("comparison", ([(1.0,) * 6], [0], [1], [3], [], [], [], [], (1.0,) * 4, True, 10, None)),  # kept index out of range
         ("comparison", ([(1.0,) * 6], [0], [], [0], [], [], [], [], (1.0,) * 4, True, 10, None)),  # no zone per row
         ("comparison", ([(1.0,) * 6], [0], [1], [0], [(1.0,) * 6], [0], [1], [0], (1.0,) * 4, True, 10, (tr.Comparison,))),

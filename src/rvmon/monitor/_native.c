@@ -82,7 +82,7 @@ field_value(PyObject *object, const Field *field)
     return PyObject_GetAttr(object, field->name);
 }
 
-static PyObject *name_x, *name_y, *name_distance;
+static PyObject *name_x, *name_y, *name_distance, *name_vx, *name_vy;
 static PyObject *empty_tuple;
 
 /* rows_of(objects, DetectedObject) -> [(distance, x, y, width, height, confidence), ...], or None
@@ -137,6 +137,63 @@ rows_of(PyObject *self, PyObject *args)
             PyTuple_SET_ITEM(row, 0, distance);
             Py_DECREF(given);
         }
+    }
+    return out;
+fail:
+    Py_DECREF(out);
+    return NULL;
+}
+
+/* motion_of(objects, DetectedObject) -> [(vx, vy, given_distance), ...], or None when every object is static
+ *
+ * ObjectList.motion: per object its velocity components (None where not given) and whether it gives its
+ * distance; None when no object has a velocity or a distance of its own.
+ */
+static PyObject *
+motion_of(PyObject *self, PyObject *args)
+{
+    PyObject *objects, *type;
+    if (!PyArg_ParseTuple(args, "O!O", &PyList_Type, &objects, &type)) {
+        return NULL;
+    }
+    Field fields[3];
+    if (field_of(type, name_vx, &fields[0]) < 0 || field_of(type, name_vy, &fields[1]) < 0
+        || field_of(type, name_distance, &fields[2]) < 0) {
+        return NULL;
+    }
+    Py_ssize_t n = PyList_GET_SIZE(objects);
+    PyObject *out = PyList_New(n);
+    if (out == NULL) {
+        return NULL;
+    }
+    int moving = 0;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        PyObject *object = PyList_GET_ITEM(objects, k), *entry = PyTuple_New(3);
+        if (entry == NULL) {
+            goto fail;
+        }
+        PyList_SET_ITEM(out, k, entry);
+        for (int m = 0; m < 3; m++) {
+            PyObject *value = field_value(object, &fields[m]);
+            if (value == NULL) {
+                goto fail;
+            }
+            if (m == 2) {
+                PyObject *given = value == Py_None ? Py_False : Py_True;
+                Py_DECREF(value);
+                Py_INCREF(given);
+                value = given;
+                moving |= given == Py_True;
+            }
+            else {
+                moving |= value != Py_None;
+            }
+            PyTuple_SET_ITEM(entry, m, value);
+        }
+    }
+    if (!moving) {
+        Py_DECREF(out);
+        Py_RETURN_NONE;
     }
     return out;
 fail:
@@ -1471,6 +1528,7 @@ static PyMethodDef methods[] = {
     {"shift", shift, METH_VARARGS, "The vehicle's motion over a gap from its ego states (alignment.EgoHistory.shift)."},
     {"align", align, METH_VARARGS, "The shift over a gap and the rows moved by it (alignment.EgoHistory.moved)."},
     {"rows_of", rows_of, METH_VARARGS, "Object rows of detections, or None for a value that is not a float (ObjectList.from_event)."},
+    {"motion_of", motion_of, METH_VARARGS, "Velocities and given distances of detections, or None when all are static (ObjectList.motion)."},
     {"codes_of", codes_of, METH_VARARGS, "Class codes of detections whose names the class table has seen (ClassTable.codes)."},
     {"kept_index", kept_index, METH_VARARGS, "Indices of the rows at or above a confidence floor (ObjectList.kept)."},
     {"round6", round6, METH_O, "round(value, 6), Python's, without its digit conversion where no tie is near (trace numbers)."},
@@ -1486,8 +1544,8 @@ PyMODINIT_FUNC
 PyInit__native(void)
 {
     PyObject **names[] = {&name_id,     &name_box, &name_depth, &name_class, &name_confidence, &name_left,
-                          &name_top,    &name_width, &name_height, &name_x, &name_y, &name_distance};
-    const char *texts[] = {"id", "box", "depth", "class_", "confidence", "left", "top", "width", "height", "x", "y", "distance"};
+                          &name_top,    &name_width, &name_height, &name_x, &name_y, &name_distance, &name_vx, &name_vy};
+    const char *texts[] = {"id", "box", "depth", "class_", "confidence", "left", "top", "width", "height", "x", "y", "distance", "vx", "vy"};
     for (size_t k = 0; k < sizeof(names) / sizeof(names[0]); k++) {
         if ((*names[k] = PyUnicode_InternFromString(texts[k])) == NULL) {
             return NULL;

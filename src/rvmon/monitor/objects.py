@@ -214,8 +214,11 @@ class ObjectList:
         """Per object (vx, vy, whether it gives its distance) for alignment; None when every object is
         static and its distance is the range (computed once)."""
         if self._motion is _UNKNOWN:
-            motion = [(o.vx, o.vy, o.distance is not None) for o in self.detections]
-            self._motion = None if motion.count(_STATIC) == len(motion) else motion
+            if native.kernel is not None:
+                self._motion = native.kernel.motion_of(self.detections, DetectedObject)
+            else:
+                motion = [(o.vx, o.vy, o.distance is not None) for o in self.detections]
+                self._motion = None if motion.count(_STATIC) == len(motion) else motion
         return self._motion
 
     @property
