@@ -25,6 +25,7 @@ from rvmon.monitor.objects import ClassTable
 from rvmon.monitor.plan import THRESHOLD_TOLERANCE
 
 from .conftest import MODEL_CAR, SPECS
+from .test_temporal import formulas, traces
 
 if native.kernel is None and os.environ.get("RVMON_REQUIRE_NATIVE") == "1":
     raise RuntimeError("RVMON_REQUIRE_NATIVE is set but rvmon.monitor._native is not built (pip install -e . compiles it)")
@@ -477,3 +478,65 @@ def test_a_drive_gives_the_same_bytes_with_and_without_the_kernel(monkeypatch, s
         outputs[name] = sink.getvalue()
     assert outputs["compiled"] == outputs["reference"]
     assert len(outputs["compiled"]) > 1000
+
+
+# ---------------------------------------------------------------- the temporal automata
+
+
+def _temporal_pair(text):
+    """The formula on the compiled automata and on the closures (rvmon.temporal.kernels)."""
+    from rvmon.temporal import compile_formula
+
+    compiled = compile_formula(text)
+    with python_definitions():
+        reference = compile_formula(text)
+    return compiled, reference
+
+
+@settings(max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(formulas(counting=False), traces())
+def test_compiled_temporal_automata_are_the_closures_step_by_step(text, trace):
+    """Same value, same state (every window, timestamp and bit) and same explanation after every instant."""
+    times, signals = trace
+    compiled, reference = _temporal_pair(text)
+    assert compiled._native is not None and reference._native is None
+    plain = {k: v.tolist() for k, v in signals.items()}
+    for i, t in enumerate(times):
+        values = {k: v[i] for k, v in plain.items()}
+        assert compiled.update(t, values) == reference.update(t, values), text
+        assert compiled.state_key() == reference.state_key(), text
+        assert compiled.explain() == reference.explain(), text
+        assert compiled.memory() == reference.memory()
+    compiled.reset()
+    reference.reset()
+    assert compiled.state_key() == reference.state_key()
+
+
+def test_compiled_temporal_automata_refuse_what_the_check_refuses_and_change_nothing():
+    from rvmon.temporal import SignalError
+
+    compiled, reference = _temporal_pair("once[0 ms, 50 ms] (x > 0.5 and p)")
+    for monitor in (compiled, reference):
+        monitor.update_ns(0, {"x": 0.7, "p": True})
+        before = monitor.state_key()
+        for bad in ({"p": True}, {"x": float("nan"), "p": True}, {"x": True, "p": True}, {"x": 0.7, "p": 1}, {"x": "1", "p": True}):
+            with pytest.raises(SignalError):
+                monitor.update_ns(10_000_000, bad)
+            assert monitor.state_key() == before
+    assert compiled._native is not None
+
+
+def test_compiled_temporal_comparisons_are_pythons_exact_ones():
+    """An int signal or an int constant beyond 2^53 compares exactly, as Python compares int and float."""
+    big = 2**53 + 1
+    for text, values in ((f"x > {float(2**53)}", {"x": big}), (f"x == {big}", {"x": float(2**53)}), ("x >= 0.5", {"x": 1})):
+        compiled, reference = _temporal_pair(text)
+        assert compiled.update_ns(0, values) == reference.update_ns(0, values), text
+
+
+def test_a_time_beyond_64_bits_goes_on_with_the_closures():
+    compiled, reference = _temporal_pair("historically[0 ms, 20 ms] (x > 0.5)")
+    for ns, x in ((0, 0.7), (10_000_000, 0.2), (2**63 + 5, 0.7), (2**64, 0.9)):
+        assert compiled.update_ns(ns, {"x": x}) == reference.update_ns(ns, {"x": x})
+        assert compiled.state_key() == reference.state_key()
+    assert compiled._native is None  # it handed over at the first such instant

@@ -1517,6 +1517,473 @@ done:
     return result;
 }
 
+/* ---------------------------------------------------------------------------------------------
+ * The point-based temporal automata (rvmon.temporal.kernels), stepped in C.
+ *
+ * temporal_kernel(program) builds one network from the nodes that kernels.native_program lists,
+ * children first: (kind, a, b, signal, comparison, constant, low, high). Its step(ns, values) is
+ * one update_ns of the closures: every signal is read and tested first, and a valuation the
+ * Python check would refuse (a missing signal, a wrong type, NaN) returns None with no state
+ * changed, so FormulaMonitor raises its own error; a time outside 64 bits raises OverflowError
+ * (the caller then goes on with the closures). state() hands every automaton's state back in
+ * the operators' Python form (explain, state_key). Window bounds are kept in 128 bits: t + b
+ * never overflows.
+ */
+#ifdef __SIZEOF_INT128__
+typedef __int128 wide;
+
+enum {
+    T_ATOM, T_COMPARE, T_CONST, T_NOT, T_AND, T_OR, T_IMPLIES, T_PREV,
+    T_ONCE_EVER, T_ONCE_SINCE, T_ONCE_WINDOW, T_HISTORICALLY_EVER, T_HISTORICALLY_WINDOW, T_SINCE, T_KINDS
+};
+
+typedef struct {
+    wide lo, hi;
+    int open;  /* hi is None: unbounded */
+    long long first, last;  /* the first and latest instant that produced the window */
+} Window;
+
+typedef struct {
+    Window *items;
+    Py_ssize_t head, count, capacity;
+} Windows;
+
+typedef struct {
+    int kind, a, b, comparison, fast;  /* fast: a float signal compares with constant_value in C */
+    PyObject *signal, *constant;
+    double constant_value;
+    long long low, high;
+    int high_none;
+    char value, inner, seen, previous, has_last;  /* inner: historically's failure once (its OnceOp value) */
+    long long last;
+    Windows windows;
+} TNode;
+
+typedef struct {
+    PyObject_HEAD
+    Py_ssize_t n;
+    TNode *nodes;
+    char *read;  /* the signals' truth values of the current instant, before any state changes */
+} TemporalKernel;
+
+static void
+windows_clear(Windows *w)
+{
+    w->head = w->count = 0;
+}
+
+static Window *
+window_at(const Windows *w, Py_ssize_t k)
+{
+    return &w->items[(w->head + k) % w->capacity];
+}
+
+/* _Windows.add: [lo, hi] (open: unbounded) produced at tau; merges into the last window it touches. */
+static int
+windows_add(Windows *w, wide lo, wide hi, int open, long long tau)
+{
+    if (w->count) {
+        Window *last = window_at(w, w->count - 1);
+        if (last->open || lo <= last->hi + 1) {
+            if (!last->open) {
+                if (open) {
+                    last->open = 1;
+                }
+                else if (hi > last->hi) {
+                    last->hi = hi;
+                }
+            }
+            last->last = tau;
+            return 0;
+        }
+    }
+    if (w->count == w->capacity) {
+        Py_ssize_t capacity = w->capacity ? 2 * w->capacity : 8;
+        Window *items = PyMem_Malloc(capacity * sizeof(Window));
+        if (items == NULL) {
+            PyErr_NoMemory();
+            return -1;
+        }
+        for (Py_ssize_t k = 0; k < w->count; k++) {
+            items[k] = *window_at(w, k);
+        }
+        PyMem_Free(w->items);
+        w->items = items;
+        w->capacity = capacity;
+        w->head = 0;
+    }
+    Window *slot = &w->items[(w->head + w->count) % w->capacity];
+    slot->lo = lo;
+    slot->hi = hi;
+    slot->open = open;
+    slot->first = slot->last = tau;
+    w->count++;
+    return 0;
+}
+
+/* _Windows.holds: drops the windows that ended before t; whether the first one has begun. */
+static char
+windows_hold(Windows *w, long long t)
+{
+    while (w->count && !w->items[w->head].open && w->items[w->head].hi < t) {
+        w->head = (w->head + 1) % w->capacity;
+        w->count--;
+    }
+    return w->count && w->items[w->head].lo <= t;
+}
+
+static void
+temporal_dealloc(TemporalKernel *self)
+{
+    for (Py_ssize_t k = 0; k < self->n; k++) {
+        Py_XDECREF(self->nodes[k].signal);
+        Py_XDECREF(self->nodes[k].constant);
+        PyMem_Free(self->nodes[k].windows.items);
+    }
+    PyMem_Free(self->nodes);
+    PyMem_Free(self->read);
+    Py_TYPE(self)->tp_free((PyObject *)self);
+}
+
+static void
+temporal_clear_state(TemporalKernel *self)
+{
+    for (Py_ssize_t k = 0; k < self->n; k++) {
+        TNode *node = &self->nodes[k];
+        node->value = node->inner = node->seen = node->previous = node->has_last = 0;
+        node->last = 0;
+        windows_clear(&node->windows);
+    }
+}
+
+/* The truth value of one signal, or -1 where the Python check refuses the value (no exception), or -2 on an error. */
+static int
+read_signal(const TNode *node, PyObject *values)
+{
+    PyObject *value;
+    if (PyDict_CheckExact(values)) {
+        value = PyDict_GetItemWithError(values, node->signal);
+        if (value == NULL) {
+            return PyErr_Occurred() ? -2 : -1;
+        }
+        Py_INCREF(value);
+    }
+    else {
+        value = PyObject_GetItem(values, node->signal);
+        if (value == NULL) {
+            PyErr_Clear();  /* the Python check reads it again and raises what it raises */
+            return -1;
+        }
+    }
+    int result;
+    if (node->kind == T_ATOM) {
+        result = value == Py_True ? 1 : value == Py_False ? 0 : -1;
+    }
+    else if (PyFloat_Check(value)) {
+        double x = PyFloat_AS_DOUBLE(value);
+        if (x != x) {
+            result = -1;
+        }
+        else if (node->fast && PyFloat_CheckExact(value)) {
+            double c = node->constant_value;
+            switch (node->comparison) {
+            case Py_LT: result = x < c; break;
+            case Py_LE: result = x <= c; break;
+            case Py_GT: result = x > c; break;
+            case Py_GE: result = x >= c; break;
+            case Py_EQ: result = x == c; break;
+            default: result = x != c; break;
+            }
+        }
+        else {
+            result = PyObject_RichCompareBool(value, node->constant, node->comparison);
+            if (result < 0) {
+                result = -2;
+            }
+        }
+    }
+    else if (PyLong_Check(value) && !PyBool_Check(value)) {  /* Python's exact int-float comparison */
+        result = PyObject_RichCompareBool(value, node->constant, node->comparison);
+        if (result < 0) {
+            result = -2;
+        }
+    }
+    else {
+        result = -1;
+    }
+    Py_DECREF(value);
+    return result;
+}
+
+static PyObject *
+temporal_step(TemporalKernel *self, PyObject *args)
+{
+    long long t;
+    PyObject *values;
+    if (!PyArg_ParseTuple(args, "LO", &t, &values)) {
+        return NULL;
+    }
+    for (Py_ssize_t k = 0; k < self->n; k++) {  /* every input first: a bad valuation changes nothing */
+        TNode *node = &self->nodes[k];
+        if (node->kind == T_ATOM || node->kind == T_COMPARE) {
+            int truth = read_signal(node, values);
+            if (truth == -2) {
+                return NULL;
+            }
+            if (truth == -1) {
+                Py_RETURN_NONE;
+            }
+            self->read[k] = (char)truth;
+        }
+    }
+    TNode *nodes = self->nodes;
+    for (Py_ssize_t k = 0; k < self->n; k++) {
+        TNode *node = &nodes[k];
+        char a = node->a >= 0 ? nodes[node->a].value : 0, b = node->b >= 0 ? nodes[node->b].value : 0;
+        switch (node->kind) {
+        case T_ATOM:
+        case T_COMPARE:
+            node->value = self->read[k];
+            break;
+        case T_CONST:
+            node->value = node->constant == Py_True;
+            break;
+        case T_NOT:
+            node->value = !a;
+            break;
+        case T_AND:
+            node->value = a && b;
+            break;
+        case T_OR:
+            node->value = a || b;
+            break;
+        case T_IMPLIES:
+            node->value = !a || b;
+            break;
+        case T_PREV:
+            node->value = node->seen && node->previous;
+            node->seen = 1;
+            node->previous = a;
+            break;
+        case T_ONCE_EVER:
+            if (a) {
+                node->last = t;
+                node->has_last = 1;
+            }
+            node->value = node->has_last;
+            break;
+        case T_ONCE_SINCE:
+            if (a && !node->has_last) {
+                node->last = t;
+                node->has_last = 1;
+            }
+            node->value = node->has_last && (wide)t - node->last >= node->low;
+            break;
+        case T_ONCE_WINDOW:
+            if (a && windows_add(&node->windows, (wide)t + node->low, (wide)t + node->high, 0, t) < 0) {
+                return NULL;
+            }
+            node->value = windows_hold(&node->windows, t);
+            break;
+        case T_HISTORICALLY_EVER:
+            if (!a && (node->low == 0 || !node->has_last)) {
+                node->last = t;
+                node->has_last = 1;
+            }
+            node->inner = node->has_last && (wide)t - node->last >= node->low;
+            node->value = !node->inner;
+            break;
+        case T_HISTORICALLY_WINDOW:
+            if (!a && windows_add(&node->windows, (wide)t + node->low, (wide)t + node->high, 0, t) < 0) {
+                return NULL;
+            }
+            node->inner = windows_hold(&node->windows, t);
+            node->value = !node->inner;
+            break;
+        case T_SINCE:
+            if (!a) {
+                windows_clear(&node->windows);
+            }
+            if (b && windows_add(&node->windows, (wide)t + node->low, node->high_none ? 0 : (wide)t + node->high, node->high_none, t) < 0) {
+                return NULL;
+            }
+            node->value = windows_hold(&node->windows, t);
+            break;
+        }
+    }
+    return PyBool_FromLong(nodes[self->n - 1].value);
+}
+
+static PyObject *
+temporal_reset(TemporalKernel *self, PyObject *unused)
+{
+    temporal_clear_state(self);
+    Py_RETURN_NONE;
+}
+
+static PyObject *
+wide_to_long(wide value)
+{
+    if (value >= LLONG_MIN && value <= LLONG_MAX) {
+        return PyLong_FromLongLong((long long)value);
+    }
+    PyObject *high = PyLong_FromLongLong((long long)(value >> 64)), *shift = PyLong_FromLong(64);
+    PyObject *low = PyLong_FromUnsignedLongLong((unsigned long long)(value & 0xFFFFFFFFFFFFFFFFULL));
+    PyObject *shifted = high && shift ? PyNumber_Lshift(high, shift) : NULL;
+    PyObject *out = shifted && low ? PyNumber_Or(shifted, low) : NULL;
+    Py_XDECREF(high);
+    Py_XDECREF(shift);
+    Py_XDECREF(low);
+    Py_XDECREF(shifted);
+    return out;
+}
+
+/* Per node (value, inner value, seen, previous, last instant or None, windows as [lo, hi or None, first, last]). */
+static PyObject *
+temporal_state(TemporalKernel *self, PyObject *unused)
+{
+    PyObject *out = PyList_New(self->n);
+    for (Py_ssize_t k = 0; out != NULL && k < self->n; k++) {
+        TNode *node = &self->nodes[k];
+        PyObject *windows = PyList_New(node->windows.count);
+        for (Py_ssize_t m = 0; windows != NULL && m < node->windows.count; m++) {
+            Window *w = window_at(&node->windows, m);
+            PyObject *item = Py_BuildValue("[NNLL]", wide_to_long(w->lo), w->open ? Py_NewRef(Py_None) : wide_to_long(w->hi), w->first, w->last);
+            if (item == NULL) {
+                Py_CLEAR(windows);
+                break;
+            }
+            PyList_SET_ITEM(windows, m, item);
+        }
+        PyObject *last = node->has_last ? PyLong_FromLongLong(node->last) : Py_NewRef(Py_None);
+        PyObject *entry = windows && last ? Py_BuildValue("(NNNNNN)", PyBool_FromLong(node->value), PyBool_FromLong(node->inner),
+                                                          PyBool_FromLong(node->seen), PyBool_FromLong(node->previous), last, windows)
+                                          : NULL;
+        if (entry == NULL) {
+            if (!windows || !last) {
+                Py_XDECREF(windows);
+                Py_XDECREF(last);
+            }
+            Py_CLEAR(out);
+            break;
+        }
+        PyList_SET_ITEM(out, k, entry);
+    }
+    return out;
+}
+
+static PyMethodDef temporal_methods[] = {
+    {"step", (PyCFunction)temporal_step, METH_VARARGS, "One instant: FormulaMonitor.update_ns's closures (None: a valuation to refuse)."},
+    {"reset", (PyCFunction)temporal_reset, METH_NOARGS, "Back to the empty trace."},
+    {"state", (PyCFunction)temporal_state, METH_NOARGS, "Every automaton's state, in the operators' Python form."},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyTypeObject TemporalKernelType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "rvmon.monitor._native.TemporalKernel",
+    .tp_basicsize = sizeof(TemporalKernel),
+    .tp_dealloc = (destructor)temporal_dealloc,
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_doc = "A temporal formula's automata, stepped in C (temporal_kernel).",
+    .tp_methods = temporal_methods,
+};
+
+static int
+parse_node(PyObject *spec, TNode *node, Py_ssize_t k)
+{
+    PyObject *signal, *constant, *low, *high;
+    if (!PyTuple_Check(spec)) {
+        PyErr_SetString(PyExc_TypeError, "a temporal node is a tuple");
+        return -1;
+    }
+    if (!PyArg_ParseTuple(spec, "iiiOiOOO", &node->kind, &node->a, &node->b, &signal, &node->comparison, &constant, &low, &high)) {
+        return -1;
+    }
+    if (node->kind < 0 || node->kind >= T_KINDS || node->a >= k || node->b >= k || node->comparison < Py_LT || node->comparison > Py_GE) {
+        PyErr_SetString(PyExc_ValueError, "a temporal node refers to a later node or has no known kind");
+        return -1;
+    }
+    int needs_a = node->kind != T_ATOM && node->kind != T_COMPARE && node->kind != T_CONST;
+    int needs_b = node->kind == T_AND || node->kind == T_OR || node->kind == T_IMPLIES || node->kind == T_SINCE;
+    if ((needs_a && node->a < 0) || (needs_b && node->b < 0)) {
+        PyErr_SetString(PyExc_ValueError, "a temporal node lacks an input");
+        return -1;
+    }
+    if (node->kind == T_ATOM || node->kind == T_COMPARE) {
+        if (!PyUnicode_Check(signal)) {
+            PyErr_SetString(PyExc_TypeError, "a signal name is a string");
+            return -1;
+        }
+        node->signal = Py_NewRef(signal);
+    }
+    node->constant = Py_NewRef(constant);
+    if (node->kind == T_COMPARE) {
+        if (PyFloat_CheckExact(constant)) {
+            node->constant_value = PyFloat_AS_DOUBLE(constant);
+            node->fast = node->constant_value == node->constant_value;
+        }
+        else if (PyLong_CheckExact(constant)) {  /* an int constant compares exactly as a double up to 2^53 */
+            int overflow;
+            long long c = PyLong_AsLongLongAndOverflow(constant, &overflow);
+            if (c == -1 && PyErr_Occurred()) {
+                return -1;
+            }
+            node->fast = !overflow && c >= -(1LL << 53) && c <= (1LL << 53);
+            node->constant_value = (double)c;
+        }
+    }
+    node->low = PyLong_AsLongLong(low);
+    if (node->low == -1 && PyErr_Occurred()) {
+        return -1;
+    }
+    node->high_none = high == Py_None;
+    node->high = node->high_none ? 0 : PyLong_AsLongLong(high);
+    if (node->high == -1 && PyErr_Occurred()) {
+        return -1;
+    }
+    if (node->low < 0 || (!node->high_none && node->high < node->low)) {
+        PyErr_SetString(PyExc_ValueError, "an interval is 0 <= low <= high");
+        return -1;
+    }
+    return 0;
+}
+
+/* temporal_kernel(program) -> TemporalKernel (see above); OverflowError for bounds beyond 64 bits. */
+static PyObject *
+temporal_kernel(PyObject *self, PyObject *args)
+{
+    PyObject *program;
+    if (!PyArg_ParseTuple(args, "O!", &PyTuple_Type, &program)) {
+        return NULL;
+    }
+    Py_ssize_t n = PyTuple_GET_SIZE(program);
+    if (n == 0) {
+        PyErr_SetString(PyExc_ValueError, "a formula has at least one node");
+        return NULL;
+    }
+    TemporalKernel *kernel = PyObject_New(TemporalKernel, &TemporalKernelType);
+    if (kernel == NULL) {
+        return NULL;
+    }
+    kernel->n = 0;
+    kernel->nodes = PyMem_Calloc(n, sizeof(TNode));
+    kernel->read = PyMem_Calloc(n, 1);
+    if (kernel->nodes == NULL || kernel->read == NULL) {
+        Py_DECREF(kernel);
+        return PyErr_NoMemory();
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        kernel->n = k + 1;  /* the nodes parsed so far are freed on failure */
+        if (parse_node(PyTuple_GET_ITEM(program, k), &kernel->nodes[k], k) < 0) {
+            Py_DECREF(kernel);
+            return NULL;
+        }
+    }
+    return (PyObject *)kernel;
+}
+#endif
+
 static PyMethodDef methods[] = {
     {"comparison", comparison, METH_VARARGS, "One comparison on the compiled pair loop; its lean record when green (matching.compare)."},
     {"pairs", pairs, METH_VARARGS, "The compatible pairs of blocks with their differences, sorted (matching.loop_pairs)."},
@@ -1531,6 +1998,9 @@ static PyMethodDef methods[] = {
     {"motion_of", motion_of, METH_VARARGS, "Velocities and given distances of detections, or None when all are static (ObjectList.motion)."},
     {"codes_of", codes_of, METH_VARARGS, "Class codes of detections whose names the class table has seen (ClassTable.codes)."},
     {"kept_index", kept_index, METH_VARARGS, "Indices of the rows at or above a confidence floor (ObjectList.kept)."},
+#ifdef __SIZEOF_INT128__
+    {"temporal_kernel", temporal_kernel, METH_VARARGS, "A temporal formula's automata, stepped in C (rvmon.temporal.kernels.native_kernel)."},
+#endif
     {"round6", round6, METH_O, "round(value, 6), Python's, without its digit conversion where no tie is near (trace numbers)."},
     {"zones", zones, METH_VARARGS, "Zones of object rows, -1 where zone_of must decide (RegionOfInterest.classify_rows)."},
     {NULL, NULL, 0, NULL},
@@ -1554,5 +2024,10 @@ PyInit__native(void)
     if ((empty_tuple = PyTuple_New(0)) == NULL) {
         return NULL;
     }
+#ifdef __SIZEOF_INT128__
+    if (PyType_Ready(&TemporalKernelType) < 0) {
+        return NULL;
+    }
+#endif
     return PyModule_Create(&module);
 }

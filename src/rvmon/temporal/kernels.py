@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from rvmon.monitor import native
 from rvmon.temporal import ast
 from rvmon.temporal.automata import (
     _COMPARE,
@@ -30,6 +31,11 @@ from rvmon.temporal.automata import (
 )
 
 Kernel = Callable[[int, object], bool]
+
+# The node kinds of the compiled automata (_native.c's T_* codes, in this order).
+_T_ATOM, _T_COMPARE, _T_CONST, _T_NOT, _T_AND, _T_OR, _T_IMPLIES, _T_PREV = range(8)
+_T_ONCE_EVER, _T_ONCE_SINCE, _T_ONCE_WINDOW, _T_HISTORICALLY_EVER, _T_HISTORICALLY_WINDOW, _T_SINCE = range(8, 14)
+_COMPARISONS = {"<": 0, "<=": 1, "==": 2, "!=": 3, ">": 4, ">=": 5}  # Python's rich comparison codes
 
 
 def compile_kernel(network: list[Operator]) -> Kernel:
@@ -209,3 +215,64 @@ def _historically_kernel(op: HistoricallyOp, child: Kernel, interval: ast.Interv
         return result
 
     return historically_window
+
+
+def native_kernel(network: list[Operator]):
+    """The network's automata stepped in C (``_native.c``, ``TemporalKernel``), or None where the
+    kernel is not built or a count operator is in the network (its instants stay in Python).
+
+    The same transitions as the closures above, node by node; FormulaMonitor uses it for
+    ``update_ns`` and copies its state back into the operators before anything reads them.
+    """
+    if native.kernel is None or not hasattr(native.kernel, "temporal_kernel"):
+        return None
+    program = []
+    for op in network:
+        node = op.node
+        a, b = [*op.inputs, -1, -1][:2]
+        signal, comparison, constant, low, high = "", 0, None, 0, None
+        if isinstance(op, AtomOp):
+            kind, signal = _T_ATOM, node.name
+        elif isinstance(op, CompareOp):
+            kind, signal, comparison, constant = _T_COMPARE, node.signal, _COMPARISONS[node.op], node.value
+        elif isinstance(op, ConstOp):
+            kind, constant = _T_CONST, bool(node.value)
+        elif isinstance(op, (NotOp, AndOp, OrOp, ImpliesOp, PrevOp)):
+            kind = {NotOp: _T_NOT, AndOp: _T_AND, OrOp: _T_OR, ImpliesOp: _T_IMPLIES, PrevOp: _T_PREV}[type(op)]
+        elif isinstance(op, (OnceOp, HistoricallyOp)):
+            interval = node.interval
+            low = 0 if interval is None else interval.closed_low
+            once = isinstance(op, OnceOp)
+            if interval is None or not interval.bounded:
+                kind = (_T_ONCE_SINCE if low else _T_ONCE_EVER) if once else _T_HISTORICALLY_EVER
+            else:
+                kind, high = (_T_ONCE_WINDOW if once else _T_HISTORICALLY_WINDOW), interval.closed_high
+        elif isinstance(op, SinceOp):
+            interval = node.interval or ast.Interval(0, None)
+            kind, low, high = _T_SINCE, interval.closed_low, interval.closed_high
+        else:  # count keeps its instants in Python
+            return None
+        program.append((kind, a, b, signal, comparison, constant, low, high))
+    try:
+        return native.kernel.temporal_kernel(tuple(program))
+    except OverflowError:
+        return None
+
+
+def load_native_state(network: list[Operator], state: list[tuple]) -> None:
+    """Write a TemporalKernel's state (``state()``) into the network's operators, as the closures keep it."""
+    for op, (value, inner, seen, previous, last, windows) in zip(network, state, strict=True):
+        op.value = value
+        if isinstance(op, PrevOp):
+            op.seen, op.previous = seen, previous
+        elif isinstance(op, HistoricallyOp):
+            op.once.value, op.once.last = inner, last
+            op.once.windows.items.clear()
+            op.once.windows.items.extend(windows)
+        elif isinstance(op, OnceOp):
+            op.last = last
+            op.windows.items.clear()
+            op.windows.items.extend(windows)
+        elif isinstance(op, SinceOp):
+            op.windows.items.clear()
+            op.windows.items.extend(windows)

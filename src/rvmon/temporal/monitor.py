@@ -12,7 +12,7 @@ from rvmon.temporal import ast
 from rvmon.temporal.automata import AtomOp, CompareOp, Operator, SignalError, build_network
 from rvmon.temporal.dense import DenseNetwork
 from rvmon.temporal.dense import _snapshot as _dense_snapshot
-from rvmon.temporal.kernels import compile_kernel
+from rvmon.temporal.kernels import compile_kernel, load_native_state, native_kernel
 from rvmon.temporal.parser import FormulaError, parse_formula
 
 if TYPE_CHECKING:
@@ -38,20 +38,34 @@ class FormulaMonitor:
         self.signals = frozenset(ast.signals(formula))
         if semantics == "piecewise" and any(isinstance(n, ast.Count) for n in _walk(formula)):
             raise FormulaError("count is not defined in the piecewise semantics (it counts instants)", 1, "semantics='points'")
-        self.network: list[Operator] = build_network(formula)
+        self._network: list[Operator] = build_network(formula)
         self._dense = DenseNetwork(formula) if semantics == "piecewise" else None
-        kinds = {op.node.name: False for op in self.network if isinstance(op, AtomOp)}
-        kinds.update({op.node.signal: True for op in self.network if isinstance(op, CompareOp)})
+        kinds = {op.node.name: False for op in self._network if isinstance(op, AtomOp)}
+        kinds.update({op.node.signal: True for op in self._network if isinstance(op, CompareOp)})
         self._signal_kinds = tuple(kinds.items())  # (name, numeric) of each signal read
-        self._kernel = compile_kernel(self.network)
+        self._kernel = compile_kernel(self._network)
+        # The same automata compiled (rvmon.temporal.kernels.native_kernel): its state is copied into
+        # the operators when something reads them (network), so explain() and state_key() see it.
+        self._native = native_kernel(self._network) if self._dense is None else None
         self.reset()
+
+    @property
+    def network(self) -> list[Operator]:
+        """The operator automata, children first, with their current state."""
+        if not self._synced:
+            load_native_state(self._network, self._native.state())
+            self._synced = True
+        return self._network
 
     def reset(self) -> None:
         """Back to the empty trace."""
-        for op in self.network:
+        for op in self._network:
             op.reset()
         if self._dense is not None:
             self._dense.reset()
+        if self._native is not None:
+            self._native.reset()
+        self._synced = True
         self._t: int | None = None
 
     def update(self, t: float, values: Mapping[str, bool | float]) -> bool:
@@ -63,7 +77,32 @@ class FormulaMonitor:
         last = self._t
         if last is not None and ns < last:
             raise ValueError(f"time goes backwards: {ns / 1e9} s is before the previous instant {last / 1e9} s")
-        # Check every input before changing any state, so a bad valuation changes nothing.
+        compiled = self._native
+        if compiled is not None:
+            try:
+                value = compiled.step(ns, values)
+            except (OverflowError, TypeError):  # a time beyond 64-bit nanoseconds: the closures go on from here
+                self.network  # noqa: B018 - copies the compiled state into the operators
+                self._native = None
+            else:
+                if value is not None:
+                    self._t, self._synced = ns, False
+                    return value
+                self._check_valuation(values)  # refused: raises the reason (the compiled state is unchanged)
+                self.network  # noqa: B018 - accepted on a second reading after all: the closures go on
+                self._native = None
+        self._check_valuation(values)
+        dense = self._dense
+        if dense is not None:
+            value = dense.update(ns, values)
+            self._network[-1].value = value
+        else:
+            value = self._kernel(ns, values)
+        self._t = ns
+        return value
+
+    def _check_valuation(self, values: Mapping[str, bool | float]) -> None:
+        """Every input checked before any state changes, so a bad valuation changes nothing."""
         for name, numeric in self._signal_kinds:
             try:
                 value = values[name]
@@ -78,14 +117,6 @@ class FormulaMonitor:
                     raise SignalError(f"signal '{name}' must be a number, got {value!r}")
             elif not numeric or not isinstance(value, (int, float)) or value != value:
                 raise SignalError(f"signal '{name}' must be {'a number' if numeric else 'a boolean'}, got {value!r}")
-        dense = self._dense
-        if dense is not None:
-            value = dense.update(ns, values)
-            self.network[-1].value = value
-        else:
-            value = self._kernel(ns, values)
-        self._t = ns
-        return value
 
     def evaluate(self, times, signals: Mapping[str, np.ndarray]) -> np.ndarray:
         import numpy as np  # the offline evaluators are numpy's; the online monitor never needs it
