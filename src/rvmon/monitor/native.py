@@ -7,8 +7,9 @@ pairs, whole comparisons and the matching's inputs and records
 (:mod:`rvmon.monitor.matching`), object rows, class codes, kept objects and
 ids (:mod:`rvmon.monitor.objects`,
 :mod:`rvmon.monitor.events`), the ego motion and moved rows of time alignment
-(:mod:`rvmon.monitor.alignment`) and 2.5D placement
-(:mod:`rvmon.monitor.camera`). The Python definitions stay the reference:
+(:mod:`rvmon.monitor.alignment`), 2.5D placement
+(:mod:`rvmon.monitor.camera`) and the temporal automata
+(:mod:`rvmon.temporal.kernels`). The Python definitions stay the reference:
 the C functions use the same IEEE operations in the same order, or hand back
 what they cannot decide exactly, so both give the same verdicts and the same
 bytes, and the tests compare them.
