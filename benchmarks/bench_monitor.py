@@ -326,9 +326,10 @@ def main() -> int:
             for name in ("aligned", "2.5D aligned"):
                 r = rates[name]
                 low, high = r["quartiles"]
+                target = "; target at most +25%" if velocities else "; the matching is harder, see bench_alignment"
                 print(
                     f"20 all inside, {given}, {name}: {r['lists_per_s']:.0f} lists/s, {r['slower']:+.0%} time per list "
-                    f"beside {plain:.0f} (median of paired rounds, quartiles {low:+.0%} to {high:+.0%}; target at most +25%)"
+                    f"beside {plain:.0f} (median of paired rounds, quartiles {low:+.0%} to {high:+.0%}{target})"
                 )
         worst = bench_worst_list()
     milliseconds = worst["seconds"] * 1000
