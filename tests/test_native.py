@@ -443,6 +443,12 @@ def msgspec_replace(struct, **changes):
         ("codes_of", ([DetectedObject("car", 1.0, 1.0, 1.0, 1.0, 1.0)], DetectedObject, {"car": 0})),  # not (name, code)
         ("kept_index", ([(1.0, 2.0)], 0.5)),  # a short row
         ("motion_of", ((), DetectedObject)),  # not a list
+        ("temporal_kernel", ((),)),  # no node
+        ("temporal_kernel", (([0, -1, -1, "p", 0, None, 0, None],),)),  # a node not a tuple
+        ("temporal_kernel", (((3, 0, -1, "", 0, None, 0, None),),)),  # an input that is not an earlier node
+        ("temporal_kernel", (((99, -1, -1, "", 0, None, 0, None),),)),  # no such kind
+        ("temporal_kernel", (((0, -1, -1, "p", 0, None, 0, None), (10, 0, -1, "", 0, None, 50, 20)),)),  # high < low
+        ("temporal_kernel", (((0, -1, -1, 7, 0, None, 0, None),),)),  # a signal name not a string
         ("comparison", ([(1.0,) * 6], [0], [1], [3], [], [], [], [], (1.0,) * 4, True, 10, None)),  # kept index out of range
         ("comparison", ([(1.0,) * 6], [0], [], [0], [], [], [], [], (1.0,) * 4, True, 10, None)),  # no zone per row
         ("comparison", ([(1.0,) * 6], [0], [1], [0], [(1.0,) * 6], [0], [1], [0], (1.0,) * 4, True, 10, (tr.Comparison,))),
