@@ -253,10 +253,7 @@ def native_kernel(network: list[Operator]):
         else:  # count keeps its instants in Python
             return None
         program.append((kind, a, b, signal, comparison, constant, low, high))
-    try:
-        return native.kernel.temporal_kernel(tuple(program))
-    except OverflowError:
-        return None
+    return native.kernel.temporal_kernel(tuple(program))  # bounds are at most a day (the parser's limit)
 
 
 def load_native_state(network: list[Operator], state: list[tuple]) -> None:
@@ -267,12 +264,15 @@ def load_native_state(network: list[Operator], state: list[tuple]) -> None:
             op.seen, op.previous = seen, previous
         elif isinstance(op, HistoricallyOp):
             op.once.value, op.once.last = inner, last
-            op.once.windows.items.clear()
-            op.once.windows.items.extend(windows)
+            _load_windows(op.once.windows.items, windows)
         elif isinstance(op, OnceOp):
             op.last = last
-            op.windows.items.clear()
-            op.windows.items.extend(windows)
+            _load_windows(op.windows.items, windows)
         elif isinstance(op, SinceOp):
-            op.windows.items.clear()
-            op.windows.items.extend(windows)
+            _load_windows(op.windows.items, windows)
+
+
+def _load_windows(items, windows: list[list]) -> None:
+    """In place: the closures hold this deque."""
+    items.clear()
+    items.extend(windows)

@@ -57,6 +57,11 @@ class FormulaMonitor:
             self._synced = True
         return self._network
 
+    def _to_closures(self) -> None:
+        """Go on with the closures from here: the compiled state copied into the operators first."""
+        self.network  # noqa: B018 - reading it copies the state
+        self._native = None
+
     def reset(self) -> None:
         """Back to the empty trace."""
         for op in self._network:
@@ -81,16 +86,14 @@ class FormulaMonitor:
         if compiled is not None:
             try:
                 value = compiled.step(ns, values)
-            except (OverflowError, TypeError):  # a time beyond 64-bit nanoseconds: the closures go on from here
-                self.network  # noqa: B018 - copies the compiled state into the operators
-                self._native = None
+            except (OverflowError, TypeError):  # a time beyond 64-bit nanoseconds, or not an integer
+                self._to_closures()
             else:
                 if value is not None:
                     self._t, self._synced = ns, False
                     return value
                 self._check_valuation(values)  # refused: raises the reason (the compiled state is unchanged)
-                self.network  # noqa: B018 - accepted on a second reading after all: the closures go on
-                self._native = None
+                self._to_closures()  # accepted on a second reading after all
         self._check_valuation(values)
         dense = self._dense
         if dense is not None:
