@@ -15,6 +15,7 @@ from rvmon.calibration import rates as rates_module
 from rvmon.calibration.collect import collect
 from rvmon.calibration.propose import Options
 from rvmon.calibration.run import calibrate, split
+from rvmon.dsl import ir
 
 from .calibration_drives import SIGMA, WIDTH_SPREAD, noisy_drive
 from .conftest import SPECS
@@ -61,15 +62,8 @@ def test_rates_at_other_limits_equal_a_real_run_with_those_limits(drives, scale)
     data = collect(SPEC, "d", rvmon.read_events(drives[0]), 3.0)
     limits = np.array([[0.15 * scale, 0.25 * scale, 0.10 * scale, 0.15 * scale]])
     predicted = rates_module.red_mask(data, limits)
-    hazards = tuple(
-        h.model_copy(update={"thresholds": tuple(t.model_copy(update={"limit": t.limit * scale}) for t in h.thresholds)})
-        for h in SPEC.hazards
-    )
-    real = [
-        r
-        for r in rvmon.compile(SPEC.model_copy(update={"hazards": hazards})).run(rvmon.read_events(drives[0]))
-        if isinstance(r, rvmon.Verdict)
-    ]
+    hazards = tuple(ir.replace(h, thresholds=tuple(ir.replace(t, limit=t.limit * scale) for t in h.thresholds)) for h in SPEC.hazards)
+    real = [r for r in rvmon.compile(ir.replace(SPEC, hazards=hazards)).run(rvmon.read_events(drives[0])) if isinstance(r, rvmon.Verdict)]
     assert [r.verdict.value == "inconsistent" for r in real] == predicted.tolist()
     assert predicted.any() or scale == 1.0
 

@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rvmon
+from rvmon.dsl import ir
 from rvmon.monitor.camera import CameraModel
 from rvmon.monitor.events import ImageBox, ImageDetection
 
@@ -55,7 +56,7 @@ def test_the_principal_point_at_a_depth_is_straight_ahead_of_the_camera():
     st.floats(-0.6, 0.6), st.floats(-0.2, 0.2), st.floats(-0.1, 0.1), st.floats(-1.0, 1.0),
 )  # fmt: skip
 def test_placing_inverts_the_projection(x, y, z, yaw, pitch, roll, mount_y):
-    camera = SPEC.camera("front").model_copy(update={"yaw": yaw, "pitch": pitch, "roll": roll, "y": mount_y})
+    camera = ir.replace(SPEC.camera("front"), yaw=yaw, pitch=pitch, roll=roll, y=mount_y)
     u, v, depth = project(camera, x, y, z)
     if depth <= 0.5:
         return
@@ -210,7 +211,7 @@ def upright_box(camera, x: float, y: float, width: float, height: float) -> tupl
     roll=st.floats(-0.1, 0.1),
 )
 def test_projection_puts_the_upright_rectangle_where_the_matrix_model_does(x, y, width, height, yaw, pitch, roll):
-    camera = PROJECTED.camera("front").model_copy(update={"yaw": yaw, "pitch": pitch, "roll": roll})
+    camera = ir.replace(PROJECTED.camera("front"), yaw=yaw, pitch=pitch, roll=roll)
     obj = rvmon.DetectedObject("car", x, y, width, height, 0.9)
     projected = CameraModel(camera).project(obj)
     left, top, w, h = upright_box(camera, x, y, width, height)

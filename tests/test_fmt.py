@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rvmon
+from rvmon.dsl import ir
 from rvmon.dsl.fmt import format_spec
 
 from .conftest import SPECS
@@ -28,7 +29,7 @@ def meaning(text: str) -> dict:
             return [strip(v) for v in value]
         return value
 
-    return strip(rvmon.parse_spec(text, "x.rv").model_dump())
+    return strip(ir.dump(rvmon.parse_spec(text, "x.rv")))
 
 
 def scrambled(text: str, seed: int) -> str:

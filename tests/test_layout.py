@@ -35,10 +35,24 @@ def test_the_core_never_imports_the_edges(package):
     assert offending == []
 
 
-def test_the_spec_language_and_the_facade_import_neither_numpy_nor_scipy():
-    code = "import sys, rvmon, rvmon.dsl; rvmon.load_spec; print(sorted(m for m in ('numpy', 'scipy', 'shapely') if m in sys.modules))"
+HEAVY = ("numpy", "scipy", "shapely", "pydantic")
+
+
+def test_the_spec_language_and_the_facade_import_neither_numpy_nor_scipy_nor_pydantic():
+    code = f"import sys, rvmon, rvmon.dsl; rvmon.load_spec; print(sorted(m for m in {HEAVY} if m in sys.modules))"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == "[]"
+
+
+def test_rvmon_check_loads_only_what_checking_needs():
+    spec = Path(__file__).resolve().parent.parent / "specs" / "model_car.rv"
+    code = (
+        "import sys\nfrom rvmon.cli import main\n"
+        f"code = main(['check', {str(spec)!r}])\n"
+        f"print(code, sorted(m for m in {HEAVY} if m in sys.modules), file=sys.stderr)"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert result.stderr.strip() == "0 []"
 
 
 def test_the_facade_is_the_documented_api():

@@ -18,6 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import rvmon
+from rvmon.dsl import ir
 from rvmon.monitor import matching, native
 from rvmon.monitor import trace as tr
 from rvmon.monitor.events import DetectedObject
@@ -360,7 +361,7 @@ def test_compiled_placement_is_place_all_bit_for_bit(boxes, mounting):
     from rvmon.monitor.events import ImageBox, ImageDetection
 
     yaw, pitch, roll = mounting
-    camera = CameraModel(CAMERA_SPEC.cameras[0].model_copy(update={"yaw": yaw, "pitch": pitch, "roll": roll}))
+    camera = CameraModel(ir.replace(CAMERA_SPEC.cameras[0], yaw=yaw, pitch=pitch, roll=roll))
     detections = [ImageDetection("car", ImageBox(*box[:4]), box[4], 0.8, f"c{k}") for k, box in enumerate(boxes)]
     compiled = camera.place_all(detections)
     with python_definitions():

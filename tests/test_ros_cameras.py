@@ -5,7 +5,7 @@ from __future__ import annotations
 import msgspec
 import pytest
 
-from rvmon.dsl import SpecError, load_spec
+from rvmon.dsl import SpecError, ir, load_spec
 from rvmon.io.ros.binding import load_binding
 from rvmon.io.ros.convert import CAMERA_INFO, VISION_2D, VISION_DETECTIONS
 from rvmon.io.ros.drive import open_drive
@@ -55,7 +55,7 @@ def test_its_lidar_arrives_late_and_the_reorder_window_restores_sensing_order():
 
 
 def test_a_camera_info_that_disagrees_with_the_spec_is_a_located_error_before_any_verdict(tmp_path):
-    path = recording(tmp_path, highway_events(0.5), FRONT.model_copy(update={"fx": 1390.0}))
+    path = recording(tmp_path, highway_events(0.5), ir.replace(FRONT, fx=1390.0))
     with pytest.raises(SpecError) as caught:
         open_drive(path, load_spec(SPEC), load_binding(BINDING))
     message = str(caught.value)
@@ -66,7 +66,7 @@ def test_a_camera_info_that_disagrees_with_the_spec_is_a_located_error_before_an
 
 
 def test_a_camera_info_within_half_a_pixel_agrees(tmp_path):
-    path = recording(tmp_path, highway_events(0.5), FRONT.model_copy(update={"fx": 1400.4, "cy": 539.6}))
+    path = recording(tmp_path, highway_events(0.5), ir.replace(FRONT, fx=1400.4, cy=539.6))
     records, summary = run_recording(path, BINDING, SPEC)
     assert summary.rejected == 0 and verdicts(records)
 
@@ -76,7 +76,7 @@ def test_a_later_disagreeing_camera_info_is_rejected_with_the_reason(tmp_path):
     events = highway_events(0.5)
     good = encode_drive(store, events, {"camera": CAMERA, "lidar": LIDAR}, ODOM, STEER, {"camera": (INFO, FRONT)})
     late_ns = good[-1].log_ns + 1
-    wrong = camera_info(store, late_ns, "camera_front", FRONT.model_copy(update={"width": 1280.0}))
+    wrong = camera_info(store, late_ns, "camera_front", ir.replace(FRONT, width=1280.0))
     path = bag(tmp_path, [*good, Outgoing(INFO.topic, CAMERA_INFO, late_ns, bytes(store.serialize_cdr(wrong, CAMERA_INFO)))])
     records, _ = run_recording(path, BINDING, SPEC)
     (rejected,) = rejections(records)

@@ -8,7 +8,7 @@ token and what was expected instead.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import msgspec
 
 BOM = "\ufeff"
 
@@ -24,8 +24,7 @@ def normalise(text: str) -> str:
     return "\n".join(lines) + ("\n" if ends_with_break else "")
 
 
-@dataclass(frozen=True, slots=True)
-class Diagnostic:
+class Diagnostic(msgspec.Struct, frozen=True):
     message: str
     line: int
     column: int

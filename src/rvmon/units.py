@@ -10,9 +10,6 @@ from __future__ import annotations
 import math
 import re
 from enum import StrEnum
-from typing import Annotated, Any
-
-from pydantic import BeforeValidator, Field
 
 
 class Dimension(StrEnum):
@@ -90,8 +87,6 @@ def to_si(value: float, unit: str, dimension: Dimension) -> float:
     return value * factor
 
 
-# Quantities in configuration files (bindings, campaigns): text with a unit, validated by pydantic.
-
 _QUANTITY = re.compile(r"^\s*(?P<value>[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?)\s*(?P<unit>\S*)\s*$")
 
 
@@ -99,29 +94,3 @@ def split_quantity(text: str) -> tuple[str, str] | None:
     """``"0.25 m"``, ``"0.25m"`` -> ``("0.25", "m")``; a bare number gives an empty unit; anything else None."""
     match = _QUANTITY.match(text)
     return None if match is None else (match["value"], match["unit"])
-
-
-def _quantity(dimension: Dimension) -> BeforeValidator:
-    """'50 ms' -> 0.05: a quantity written with its unit, converted to SI; a bare non-zero number is an error."""
-
-    def parse(value: Any) -> float:
-        if isinstance(value, bool) or not isinstance(value, (str, int, float)):
-            raise ValueError(f"expected a {dimension.value} with its unit, e.g. '0 {units_of(dimension)[0]}'")
-        if isinstance(value, (int, float)):
-            if value == 0:
-                return 0.0
-            raise ValueError(f"a {dimension.value} needs its unit: write '{value} {usual_unit(dimension, value)}'")
-        split = split_quantity(value)
-        if split is None or not split[1]:
-            raise ValueError(f"expected a {dimension.value} with its unit, e.g. '50 {units_of(dimension)[-1]}' (got {value!r})")
-        try:
-            return to_si(float(split[0]), split[1], dimension)
-        except UnitError as error:
-            raise ValueError(f"{error} (expected {error.expected})") from None
-
-    return BeforeValidator(parse)
-
-
-Length = Annotated[float, _quantity(Dimension.LENGTH)]
-Angle = Annotated[float, _quantity(Dimension.ANGLE)]
-Duration = Annotated[float, _quantity(Dimension.TIME), Field(ge=0)]

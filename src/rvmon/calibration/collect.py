@@ -33,11 +33,8 @@ INF = math.inf
 
 def gated_spec(spec: ir.Spec, gate: float) -> ir.Spec:
     """The spec with every threshold's limit multiplied by ``gate`` (unbounded attributes stay unbounded)."""
-    hazards = tuple(
-        h.model_copy(update={"thresholds": tuple(t.model_copy(update={"limit": t.limit * gate}) for t in h.thresholds)})
-        for h in spec.hazards
-    )
-    return spec.model_copy(update={"hazards": hazards})
+    hazards = tuple(ir.replace(h, thresholds=tuple(ir.replace(t, limit=t.limit * gate) for t in h.thresholds)) for h in spec.hazards)
+    return ir.replace(spec, hazards=hazards)
 
 
 @dataclass

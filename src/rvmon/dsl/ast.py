@@ -7,11 +7,10 @@ interpreted here: quantities keep the unit exactly as written.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import msgspec
 
 
-@dataclass(frozen=True, slots=True)
-class Pos:
+class Pos(msgspec.Struct, frozen=True):
     """A 1-based source position (line and column of the first character)."""
 
     line: int
@@ -20,8 +19,7 @@ class Pos:
     end_column: int
 
 
-@dataclass(frozen=True, slots=True)
-class Quantity:
+class Quantity(msgspec.Struct, frozen=True):
     value: float
     unit: str
     text: str
@@ -29,29 +27,25 @@ class Quantity:
     unit_pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class Header:
+class Header(msgspec.Struct, frozen=True):
     name: str
     version: str
     pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class VehicleProp:
+class VehicleProp(msgspec.Struct, frozen=True):
     key: str  # length, width, wheelbase, front_overhang, reaction_time, max_deceleration
     quantity: Quantity
     pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class Vehicle:
+class Vehicle(msgspec.Struct, frozen=True):
     name: str
     props: tuple[VehicleProp, ...]
     pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class SourceDecl:
+class SourceDecl(msgspec.Struct, frozen=True):
     name: str  # "ego" for the ego state
     kind: str  # "objects" | "ego"
     stale_after: Quantity
@@ -64,8 +58,7 @@ class SourceDecl:
     projected: bool = False  # a bird's-eye list projected into ``camera`` (image-plane thresholds apply)
 
 
-@dataclass(frozen=True, slots=True)
-class CameraDecl:
+class CameraDecl(msgspec.Struct, frozen=True):
     """A pinhole camera: intrinsics in pixels, mounting in the vehicle frame."""
 
     name: str
@@ -77,14 +70,12 @@ class CameraDecl:
     pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class Cameras:
+class Cameras(msgspec.Struct, frozen=True):
     decls: tuple[CameraDecl, ...]
     pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class Alignment:
+class Alignment(msgspec.Struct, frozen=True):
     """'lists are aligned to the evaluation time by the ego motion' (in the sources section)."""
 
     pos: Pos
@@ -92,61 +83,52 @@ class Alignment:
     kind = "alignment"
 
 
-@dataclass(frozen=True, slots=True)
-class Sources:
+class Sources(msgspec.Struct, frozen=True):
     decls: tuple[SourceDecl | Alignment, ...]
     pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class ZoneDecl:
+class ZoneDecl(msgspec.Struct, frozen=True):
     zone: str  # "clear" | "focus"
     length: Quantity
     lateral: Quantity
     pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class SafeZone:
+class SafeZone(msgspec.Struct, frozen=True):
     zones: tuple[ZoneDecl, ...]
     pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class Synonym:
+class Synonym(msgspec.Struct, frozen=True):
     classes: tuple[str, ...]
     class_pos: tuple[Pos, ...]
     pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class Classes:
+class Classes(msgspec.Struct, frozen=True):
     synonyms: tuple[Synonym, ...]
     pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class ClassEqual:
+class ClassEqual(msgspec.Struct, frozen=True):
     pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class Tolerance:
+class Tolerance(msgspec.Struct, frozen=True):
     attribute: str  # distance | position | width | height
     limit: Quantity
     pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class ConfidenceFloor:
+class ConfidenceFloor(msgspec.Struct, frozen=True):
     value: float
     text: str
     pos: Pos
     value_pos: Pos | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class IouFloor:
+class IouFloor(msgspec.Struct, frozen=True):
     """'boxes must overlap with an IoU of at least N': image boxes of one camera, compared in the image."""
 
     value: float
@@ -158,8 +140,7 @@ class IouFloor:
 HazardClause = ClassEqual | Tolerance | ConfidenceFloor | IouFloor
 
 
-@dataclass(frozen=True, slots=True)
-class Hazard:
+class Hazard(msgspec.Struct, frozen=True):
     id: str
     title: str
     asil: str
@@ -168,16 +149,14 @@ class Hazard:
     id_pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class Ref:
+class Ref(msgspec.Struct, frozen=True):
     """A reference by name to something declared elsewhere (a hazard, a source)."""
 
     name: str
     pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class Requirement:
+class Requirement(msgspec.Struct, frozen=True):
     id: str
     title: str
     mitigates: tuple[Ref, ...]
@@ -187,8 +166,7 @@ class Requirement:
     id_pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class Scope:
+class Scope(msgspec.Struct, frozen=True):
     """``while SIGNAL is above|below QUANTITY``."""
 
     signal: str  # speed | steering_angle | acceleration
@@ -197,8 +175,7 @@ class Scope:
     pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class TemporalClause:
+class TemporalClause(msgspec.Struct, frozen=True):
     """One controlled-natural-language temporal sentence, or a ``formula "..."`` escape."""
 
     kind: str  # tolerated_for | tolerated_times | never_silent | formula
@@ -212,8 +189,7 @@ class TemporalClause:
     formula_pos: Pos | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class TemporalRequirement:
+class TemporalRequirement(msgspec.Struct, frozen=True):
     id: str
     title: str
     mitigates: tuple[Ref, ...]
@@ -225,16 +201,14 @@ class TemporalRequirement:
     semantics_pos: Pos | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class Condition:
+class Condition(msgspec.Struct, frozen=True):
     requirement: Ref
     status: str  # violated | satisfied | consistent | inconsistent | no_data
     held_for: Quantity | None
     pos: Pos
 
 
-@dataclass(frozen=True, slots=True)
-class Transition:
+class Transition(msgspec.Struct, frozen=True):
     source: str | None  # None: from any mode
     target: str
     condition: Condition
@@ -246,8 +220,7 @@ class Transition:
     priority_pos: Pos | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class ModeControl:
+class ModeControl(msgspec.Struct, frozen=True):
     modes: tuple[Ref, ...]
     initial: tuple[Ref, ...]
     transitions: tuple[Transition, ...]
@@ -257,7 +230,6 @@ class ModeControl:
 Section = Vehicle | Cameras | Sources | SafeZone | Classes | Hazard | Requirement | TemporalRequirement | ModeControl
 
 
-@dataclass(frozen=True, slots=True)
-class SpecFile:
+class SpecFile(msgspec.Struct, frozen=True):
     header: Header
-    sections: tuple[Section, ...] = field(default_factory=tuple)
+    sections: tuple[Section, ...] = ()

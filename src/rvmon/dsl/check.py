@@ -14,9 +14,8 @@ from __future__ import annotations
 import difflib
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass
 
-from pydantic import ValidationError
+import msgspec
 
 from rvmon.diagnostics import Diagnostic, SpecError
 from rvmon.dsl import ast, ir
@@ -44,8 +43,7 @@ _VEHICLE_DIMENSIONS = {
 }
 
 
-@dataclass(frozen=True, slots=True)
-class Range:
+class Range(msgspec.Struct, frozen=True):
     """The physical range of one kind of quantity, in SI units."""
 
     low: float
@@ -151,10 +149,10 @@ class _Checker:
         if any(isinstance(v, float) and v != v for v in fields.values()):
             return None
         try:
-            return model(**fields)
-        except ValidationError as error:
+            return ir.build(model, **fields)
+        except msgspec.ValidationError as error:
             if not self.problems:  # a range the checker missed: still report it, located
-                self.error(f"invalid value: {error.errors(include_url=False)[0]['msg']}", pos)
+                self.error(f"invalid value: {error}", pos)
             return None
 
     def unknown(self, kind: str, ref: ast.Ref, known: Iterable[str]) -> None:
@@ -210,7 +208,8 @@ class _Checker:
         self.traceability(hazards, requirements, temporal)
         if self.problems or vehicle is None or safe_zone is None:
             return None
-        return ir.Spec(
+        return ir.build(
+            ir.Spec,
             name=tree.header.name,
             version=tree.header.version,
             path=self.path,
@@ -360,7 +359,7 @@ class _Checker:
                 self.error(f"the safe zone has no {zone} zone", node.pos, f"'{sentence}'")
         if len(zones) < 2 or None in zones.values():
             return None
-        return ir.SafeZone(clear=zones["clear"], focus=zones["focus"])
+        return ir.build(ir.SafeZone, clear=zones["clear"], focus=zones["focus"])
 
     def synonyms(self, groups: list[ast.Synonym]) -> dict[str, str]:
         """Merge synonym groups (transitively); each class maps to its merged group's first-written name."""
@@ -702,7 +701,8 @@ def _check_modes(checker: _Checker, node: ast.ModeControl, names: _Names) -> ir.
             ok = False
             continue
         transitions.append(
-            ir.Transition(
+            ir.build(
+                ir.Transition,
                 source=tr.source,
                 target=tr.target,
                 requirement=req.name,
@@ -722,7 +722,7 @@ def _check_modes(checker: _Checker, node: ast.ModeControl, names: _Names) -> ir.
             initial.pos,
             f"a transition 'from {initial.name} to <mode> when ...'",
         )
-    return ir.ModeControl(modes=tuple(modes), initial=initial.name, transitions=tuple(transitions), line=node.pos.line)
+    return ir.build(ir.ModeControl, modes=tuple(modes), initial=initial.name, transitions=tuple(transitions), line=node.pos.line)
 
 
 def _exclusive(a: ir.Transition, b: ir.Transition) -> bool:

@@ -86,7 +86,7 @@ def _strip(value):
 def diff(old: ir.Spec, new: ir.Spec) -> list[Change]:
     """Every change in meaning, in spec order."""
     out: list[Change] = []
-    _walk(old.model_dump(), new.model_dump(), (), None, None, out)
+    _walk(ir.dump(old), ir.dump(new), (), None, None, out)
     if (old.time_alignment_line is None) != (new.time_alignment_line is None):
         out.append(Change(("time_alignment",), old.time_alignment, new.time_alignment, old.time_alignment_line, new.time_alignment_line))
     return out

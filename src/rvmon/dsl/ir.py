@@ -2,34 +2,58 @@
 
 Everything here is in SI units (metres, seconds, radians) and already
 validated; every node remembers the spec line it came from so that traces and
-evidence can cite it. The IR is plain data: it can be dumped to JSON and
-compared, and nothing in it refers back to the spec text.
+evidence can cite it. The IR is plain data: frozen msgspec structs that
+:func:`dump` turns into dicts and JSON, compared field by field, with nothing
+referring back to the spec text. :func:`build` constructs a node with every type
+and range below validated; the checker builds every node through it.
 """
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Any, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field
+import msgspec
 
 ATTRIBUTES = ("distance", "position", "width", "height")
 Attribute = Literal["distance", "position", "width", "height"]
 
 
-class _Node(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+class _Node(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """A node of the checked spec: immutable, hashable where its fields are."""
 
 
-class Vehicle(_Node):
+Node = TypeVar("Node", bound=_Node)
+
+
+def build(model: type[Node], **fields: Any) -> Node:
+    """``model(**fields)`` with the types and ranges declared below checked (msgspec.ValidationError otherwise)."""
+    return msgspec.convert(fields, model)
+
+
+def replace(node: Node, **changes: Any) -> Node:
+    """A copy of ``node`` with some fields changed, checked like :func:`build`."""
+    return build(type(node), **{**msgspec.structs.asdict(node), **changes})
+
+
+def dump(node: _Node) -> dict[str, Any]:
+    """The node as plain data (dicts, tuples, str, float, int, bool, None), fields in declaration order."""
+    return msgspec.to_builtins(node)
+
+
+Positive = Annotated[float, msgspec.Meta(gt=0)]
+NonNegative = Annotated[float, msgspec.Meta(ge=0)]
+
+
+class Vehicle(_Node, kw_only=True):
     """Geometry and braking ability of the ego vehicle (ISO 8855, origin at the rear axle)."""
 
     name: str
-    length: float = Field(gt=0)
-    width: float = Field(gt=0)
-    wheelbase: float = Field(gt=0)
-    front_overhang: float = Field(description="rear axle to front bumper, metres")
-    reaction_time: float = Field(ge=0)
-    max_deceleration: float = Field(gt=0)
+    length: Positive
+    width: Positive
+    wheelbase: Positive
+    front_overhang: Annotated[float, msgspec.Meta(description="rear axle to front bumper, metres")]
+    reaction_time: NonNegative
+    max_deceleration: Positive
     line: int
 
     @property
@@ -42,7 +66,7 @@ class Vehicle(_Node):
 DEFAULT_MAX_OBJECTS = 1000
 
 
-class Camera(_Node):
+class Camera(_Node, kw_only=True):
     """A pinhole camera (docs/semantics.md): intrinsics in pixels, mounting in the vehicle frame (m, rad)."""
 
     name: str
@@ -50,8 +74,8 @@ class Camera(_Node):
     fy: float
     cx: float
     cy: float
-    width: float = Field(description="image width, px")
-    height: float = Field(description="image height, px")
+    width: Annotated[float, msgspec.Meta(description="image width, px")]
+    height: Annotated[float, msgspec.Meta(description="image height, px")]
     x: float
     y: float
     z: float
@@ -61,13 +85,15 @@ class Camera(_Node):
     line: int
 
 
-class Source(_Node):
+class Source(_Node, kw_only=True):
     name: str
     kind: Literal["objects", "ego"]
-    stale_after: float = Field(gt=0, description="seconds")
-    max_objects: int = Field(default=DEFAULT_MAX_OBJECTS, ge=1, description="a longer list is rejected")
-    camera: str | None = Field(default=None, description="image boxes with depth from this camera (None: bird's-eye lists)")
-    projected_into: str | None = Field(default=None, description="a bird's-eye list projected into this camera for image-plane thresholds")
+    stale_after: Annotated[float, msgspec.Meta(gt=0, description="seconds")]
+    max_objects: Annotated[int, msgspec.Meta(ge=1, description="a longer list is rejected")] = DEFAULT_MAX_OBJECTS
+    camera: Annotated[str | None, msgspec.Meta(description="image boxes with depth from this camera (None: bird's-eye lists)")] = None
+    projected_into: Annotated[
+        str | None, msgspec.Meta(description="a bird's-eye list projected into this camera for image-plane thresholds")
+    ] = None
     line: int
 
     @property
@@ -75,79 +101,79 @@ class Source(_Node):
         return round(self.stale_after * 1e9)
 
 
-class Zone(_Node):
-    length: float = Field(ge=0, description="clear: beyond the stopping distance; focus: beyond the clear zone")
-    lateral_margin: float = Field(ge=0, description="added to half the vehicle width on each side")
+class Zone(_Node, kw_only=True):
+    length: Annotated[float, msgspec.Meta(ge=0, description="clear: beyond the stopping distance; focus: beyond the clear zone")]
+    lateral_margin: Annotated[float, msgspec.Meta(ge=0, description="added to half the vehicle width on each side")]
     line: int
 
 
-class SafeZone(_Node):
+class SafeZone(_Node, kw_only=True):
     clear: Zone
     focus: Zone
 
 
-class Threshold(_Node):
+class Threshold(_Node, kw_only=True):
     attribute: Attribute
-    limit: float = Field(ge=0)
+    limit: NonNegative
     line: int
 
 
-class Hazard(_Node):
+class Hazard(_Node, kw_only=True):
     id: str
     title: str
     asil: Literal["QM", "A", "B", "C", "D"]
     class_equal_line: int | None = None
     thresholds: tuple[Threshold, ...] = ()
-    confidence_floor: float | None = Field(default=None, ge=0, le=1)
+    confidence_floor: Annotated[float, msgspec.Meta(ge=0, le=1)] | None = None
     confidence_floor_line: int | None = None
-    iou_floor: float | None = Field(default=None, gt=0, le=1, description="the least IoU of two image boxes of one camera")
+    iou_floor: Annotated[float, msgspec.Meta(gt=0, le=1, description="the least IoU of two image boxes of one camera")] | None = None
     iou_floor_line: int | None = None
     line: int
 
 
-class Requirement(_Node):
+class Requirement(_Node, kw_only=True):
     id: str
     title: str
     mitigates: tuple[str, ...]
     subject: str
-    sources: tuple[str, ...] = Field(min_length=2)
+    sources: Annotated[tuple[str, ...], msgspec.Meta(min_length=2)]
     line: int
 
 
-class TemporalRequirement(_Node):
+class TemporalRequirement(_Node, kw_only=True):
     """A requirement over time, compiled to a past-time MTL formula (docs/temporal.md)."""
 
     id: str
     title: str
     mitigates: tuple[str, ...] = ()
     kind: Literal["tolerated_for", "tolerated_times", "never_silent", "formula"]
-    formula: str = Field(description="the formula the sentence compiles to, in the concrete syntax")
-    target: str | None = Field(default=None, description="the requirement or source the sentence speaks of")
+    formula: Annotated[str, msgspec.Meta(description="the formula the sentence compiles to, in the concrete syntax")]
+    target: Annotated[str | None, msgspec.Meta(description="the requirement or source the sentence speaks of")] = None
     verdict: str | None = None
-    duration: float | None = Field(default=None, description="seconds")
+    duration: Annotated[float | None, msgspec.Meta(description="seconds")] = None
     times: int | None = None
     semantics: Literal["points", "piecewise"] = "points"
     line: int
 
 
-class Transition(_Node):
-    source: str | None = Field(description="None: from any mode")
+class Transition(_Node, kw_only=True):
+    source: Annotated[str | None, msgspec.Meta(description="None: from any mode")]
     target: str
     requirement: str
     status: Literal["consistent", "inconsistent", "no_data", "satisfied", "violated"]
-    held_for: float | None = Field(default=None, description="seconds the status must have held")
+    held_for: Annotated[float | None, msgspec.Meta(description="seconds the status must have held")] = None
     priority: int | None = None
     line: int
 
 
-class ModeControl(_Node):
-    modes: tuple[str, ...] = Field(description="declared, or else as named by the transitions")
+class ModeControl(_Node, kw_only=True):
+    modes: Annotated[tuple[str, ...], msgspec.Meta(description="declared, or else as named by the transitions")]
     initial: str
     transitions: tuple[Transition, ...]
     line: int
 
 
-class Spec(_Node):
+class Spec(_Node, kw_only=True, dict=True):
     """A whole checked spec: what :func:`rvmon.compile` turns into a monitor."""
 
     name: str
@@ -157,14 +183,14 @@ class Spec(_Node):
     cameras: tuple[Camera, ...] = ()
     sources: tuple[Source, ...]
     safe_zone: SafeZone
-    class_synonyms: dict[str, str] = Field(default_factory=dict, description="class -> canonical class")
+    class_synonyms: Annotated[dict[str, str], msgspec.Meta(description="class -> canonical class")] = msgspec.field(default_factory=dict)
     hazards: tuple[Hazard, ...]
     requirements: tuple[Requirement, ...]
     temporal: tuple[TemporalRequirement, ...] = ()
     modes: ModeControl | None = None
-    time_alignment_line: int | None = Field(
-        default=None, description="spec line of 'lists are aligned to the evaluation time by the ego motion' (None: off)"
-    )
+    time_alignment_line: Annotated[
+        int | None, msgspec.Meta(description="spec line of 'lists are aligned to the evaluation time by the ego motion' (None: off)")
+    ] = None
 
     @property
     def time_alignment(self) -> bool:
@@ -178,13 +204,10 @@ class Spec(_Node):
         return next(s for s in self.sources if s.name == name)
 
     def hazard(self, hazard_id: str) -> Hazard:
-        cached = self.__dict__.get("_hazard_index")
-        # Built once (specs with thousands of hazards stay linear), for these hazards: a copy made with
-        # model_copy(update={"hazards": ...}) carries the old index along and must not use it.
-        if cached is None or cached[0] is not self.hazards:
-            cached = (self.hazards, {h.id: h for h in self.hazards})
-            object.__setattr__(self, "_hazard_index", cached)
-        return cached[1][hazard_id]
+        index = self.__dict__.get("_hazard_index")
+        if index is None:  # built once: specs with thousands of hazards stay linear
+            index = self.__dict__["_hazard_index"] = {h.id: h for h in self.hazards}
+        return index[hazard_id]
 
     @property
     def ego(self) -> Source:

@@ -85,11 +85,11 @@ def canonical_spec(spec: ir.Spec) -> str:
     def strip(node):
         if isinstance(node, dict):
             return {k: strip(v) for k, v in sorted(node.items()) if k != "path" and k != "line" and not k.endswith("_line")}
-        if isinstance(node, list):
+        if isinstance(node, list | tuple):
             return [strip(v) for v in node]
         return node
 
-    text = json.dumps(strip(spec.model_dump(mode="json")), sort_keys=True, separators=(",", ":"))
+    text = json.dumps(strip(ir.dump(spec)), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
 
 

@@ -36,8 +36,7 @@ from rvmon.diagnostics import Diagnostic, SpecError
 from rvmon.dsl import ir, load_spec
 from rvmon.evidence.hypotheses import Hypothesis, HypothesisError, Outcome, evaluate, parse_hypothesis
 from rvmon.evidence.run import InputRun, Observer, run_input
-from rvmon.io.config import Marks, load_located, read_config, validation_diagnostics
-from rvmon.units import Duration
+from rvmon.io.config import Duration, Marks, load_located, read_config, validation_diagnostics
 
 
 class _Model(BaseModel):

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import yaml
-from pydantic import ValidationError
+from pydantic import BeforeValidator, Field, ValidationError
 
 from rvmon.diagnostics import Diagnostic, SpecError
+from rvmon.units import Dimension, UnitError, split_quantity, to_si, units_of, usual_unit
 
 Marks = dict[tuple, tuple[int, int]]
 
@@ -126,3 +127,32 @@ def validation_diagnostics(error: ValidationError, marks: Marks) -> Iterator[Dia
         line, column = marks.get(where, (0, 0))
         label = ".".join(str(part) for part in loc)
         yield Diagnostic(f"{label}: {message}" if label else message, line, column)
+
+
+# Quantities in configuration files (bindings, campaigns): text with a unit, validated by pydantic.
+
+
+def _quantity(dimension: Dimension) -> BeforeValidator:
+    """'50 ms' -> 0.05: a quantity written with its unit, converted to SI; a bare non-zero number is an error."""
+
+    def parse(value: Any) -> float:
+        if isinstance(value, bool) or not isinstance(value, (str, int, float)):
+            raise ValueError(f"expected a {dimension.value} with its unit, e.g. '0 {units_of(dimension)[0]}'")
+        if isinstance(value, (int, float)):
+            if value == 0:
+                return 0.0
+            raise ValueError(f"a {dimension.value} needs its unit: write '{value} {usual_unit(dimension, value)}'")
+        split = split_quantity(value)
+        if split is None or not split[1]:
+            raise ValueError(f"expected a {dimension.value} with its unit, e.g. '50 {units_of(dimension)[-1]}' (got {value!r})")
+        try:
+            return to_si(float(split[0]), split[1], dimension)
+        except UnitError as error:
+            raise ValueError(f"{error} (expected {error.expected})") from None
+
+    return BeforeValidator(parse)
+
+
+Length = Annotated[float, _quantity(Dimension.LENGTH)]
+Angle = Annotated[float, _quantity(Dimension.ANGLE)]
+Duration = Annotated[float, _quantity(Dimension.TIME), Field(ge=0)]

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import msgspec
 
 INF = None  # an unbounded upper end of an interval
 
 
-@dataclass(frozen=True, slots=True)
-class Interval:
+class Interval(msgspec.Struct, frozen=True):
     """A time interval in integer nanoseconds; ``high`` is None for infinity."""
 
     low: int
@@ -53,69 +52,57 @@ class Interval:
         return f"{'(' if self.low_open else '['}{fmt(self.low)}, {high}{')' if self.high_open or self.high is None else ']'}"
 
 
-@dataclass(frozen=True, slots=True)
-class Node:
+class Node(msgspec.Struct, frozen=True):
     column: int
 
 
-@dataclass(frozen=True, slots=True)
 class Const(Node):
     value: bool
 
 
-@dataclass(frozen=True, slots=True)
 class Atom(Node):
     name: str
 
 
-@dataclass(frozen=True, slots=True)
 class Compare(Node):
     signal: str
     op: str
     value: float
 
 
-@dataclass(frozen=True, slots=True)
 class Not(Node):
     operand: Node
 
 
-@dataclass(frozen=True, slots=True)
 class And(Node):
     left: Node
     right: Node
 
 
-@dataclass(frozen=True, slots=True)
 class Or(Node):
     left: Node
     right: Node
 
 
-@dataclass(frozen=True, slots=True)
 class Implies(Node):
     left: Node
     right: Node
 
 
-@dataclass(frozen=True, slots=True)
 class Prev(Node):
     operand: Node
 
 
-@dataclass(frozen=True, slots=True)
 class Once(Node):
     interval: Interval | None
     operand: Node
 
 
-@dataclass(frozen=True, slots=True)
 class Historically(Node):
     interval: Interval | None
     operand: Node
 
 
-@dataclass(frozen=True, slots=True)
 class Count(Node):
     """``count[a, b] p OP n``: how many past instants in the window had p, compared to n."""
 
@@ -125,7 +112,6 @@ class Count(Node):
     value: float
 
 
-@dataclass(frozen=True, slots=True)
 class Since(Node):
     interval: Interval | None
     left: Node

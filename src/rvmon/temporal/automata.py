@@ -31,7 +31,8 @@ from __future__ import annotations
 
 import operator
 from collections import deque
-from dataclasses import dataclass, field
+
+import msgspec
 
 from rvmon.temporal import ast
 
@@ -40,8 +41,7 @@ class SignalError(ValueError):
     """A valuation that lacks a signal the formula reads, or gives it the wrong type."""
 
 
-@dataclass
-class Operator:
+class Operator(msgspec.Struct):
     """One node of the network: ``step`` computes its value at the current instant."""
 
     node: ast.Node
@@ -67,7 +67,6 @@ class Operator:
         return None
 
 
-@dataclass
 class AtomOp(Operator):
     kind = "atom"
 
@@ -82,7 +81,6 @@ class AtomOp(Operator):
         return value
 
 
-@dataclass
 class CompareOp(Operator):
     kind = "compare"
 
@@ -102,7 +100,6 @@ class CompareOp(Operator):
 _COMPARE = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge, "==": operator.eq, "!=": operator.ne}
 
 
-@dataclass
 class ConstOp(Operator):
     kind = "const"
 
@@ -110,7 +107,6 @@ class ConstOp(Operator):
         return self.node.value
 
 
-@dataclass
 class NotOp(Operator):
     kind = "not"
 
@@ -118,7 +114,6 @@ class NotOp(Operator):
         return not args[0]
 
 
-@dataclass
 class AndOp(Operator):
     kind = "and"
 
@@ -126,7 +121,6 @@ class AndOp(Operator):
         return args[0] and args[1]
 
 
-@dataclass
 class OrOp(Operator):
     kind = "or"
 
@@ -134,7 +128,6 @@ class OrOp(Operator):
         return args[0] or args[1]
 
 
-@dataclass
 class ImpliesOp(Operator):
     kind = "implies"
 
@@ -142,7 +135,6 @@ class ImpliesOp(Operator):
         return (not args[0]) or args[1]
 
 
-@dataclass
 class PrevOp(Operator):
     kind = "prev"
     seen: bool = False
@@ -164,12 +156,11 @@ class PrevOp(Operator):
         return {"seen": self.seen, "previous": self.previous}
 
 
-@dataclass
-class _Windows:
+class _Windows(msgspec.Struct):
     """Disjoint, sorted integer intervals [lo, hi] of instants at which a result holds,
     each remembering the first and last instant (tau) that produced it."""
 
-    items: deque = field(default_factory=deque)
+    items: deque = msgspec.field(default_factory=deque)
 
     def add(self, lo: int, hi: int | None, tau: int) -> None:
         """Add [lo, hi] (hi None: unbounded); ``lo`` never decreases between calls."""
@@ -193,10 +184,9 @@ class _Windows:
         self.items.clear()
 
 
-@dataclass
 class OnceOp(Operator):
     kind = "once"
-    windows: _Windows = field(default_factory=_Windows)
+    windows: _Windows = msgspec.field(default_factory=_Windows)
     last: int | None = None  # unbounded: the latest instant p held (low 0) or the first (low > 0)
 
     def step(self, t, args):
@@ -238,7 +228,6 @@ class OnceOp(Operator):
         return {"between": [max(window[2], t - high), t - low]}
 
 
-@dataclass
 class HistoricallyOp(Operator):
     """historically[a, b] p is not once[a, b] not p: it keeps the instants p failed."""
 
@@ -269,10 +258,9 @@ class HistoricallyOp(Operator):
         return {"failed": failed} if failed else None
 
 
-@dataclass
 class SinceOp(Operator):
     kind = "since"
-    windows: _Windows = field(default_factory=_Windows)
+    windows: _Windows = msgspec.field(default_factory=_Windows)
 
     def step(self, t, args):
         left, right = args
@@ -304,12 +292,11 @@ class SinceOp(Operator):
         return {"from": earliest, "until": min(window[3], t - interval.closed_low)}
 
 
-@dataclass
 class CountOp(Operator):
     """count[a, b] p: keeps the p-instants of the last b (bounded by the sample rate times b)."""
 
     kind = "count"
-    instants: deque = field(default_factory=deque)
+    instants: deque = msgspec.field(default_factory=deque)
     count: int = 0
 
     def step(self, t, args):

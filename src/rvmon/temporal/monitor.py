@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from collections import deque
 from collections.abc import Mapping
@@ -142,7 +141,7 @@ class FormulaMonitor:
         """Everything the automata remember, as plain values: two monitors with equal keys give the same
         verdicts and explanations from here on (rvmon.fleet compares them at chunk boundaries)."""
         ops = tuple(
-            tuple(_frozen(getattr(op, f.name)) for f in dataclasses.fields(op) if f.name not in ("node", "inputs")) for op in self.network
+            tuple(_frozen(getattr(op, name)) for name in op.__struct_fields__ if name not in ("node", "inputs")) for op in self.network
         )
         dense = None if self._dense is None else _frozen((_dense_snapshot(self._dense._stateful), self._dense._t, self._dense._values))
         return (self._t, ops, dense)

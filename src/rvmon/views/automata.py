@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+from rvmon.dsl import ir
 from rvmon.monitor.engine import Monitor
 
 
@@ -13,7 +14,7 @@ def automata_json(monitor: Monitor) -> str:
         "spec": monitor.spec.name,
         "version": monitor.spec.version,
         "requirements": [{"id": t.requirement.id, "spec_line": t.requirement.line, **t.monitor.describe()} for t in monitor.temporal],
-        "mode_control": None if monitor.spec.modes is None else monitor.spec.modes.model_dump(),
+        "mode_control": None if monitor.spec.modes is None else ir.dump(monitor.spec.modes),
     }
     return json.dumps(data, indent=2) + "\n"
 

@@ -29,8 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from rvmon.diagnostics import Diagnostic, SpecError
 from rvmon.dsl import ir
-from rvmon.io.config import load_located, read_config, validation_diagnostics
-from rvmon.units import Angle, Duration, Length
+from rvmon.io.config import Angle, Duration, Length, load_located, read_config, validation_diagnostics
 
 
 class _Model(BaseModel):
