@@ -172,6 +172,43 @@ def test_compiled_conflicts_choose_the_python_matching(case):
     assert compiled == reference
 
 
+def score_matrices():
+    """Score matrices wide, tall and square: whole numbers full of ties, decimals, sparse ones with
+    empty cells (score 0, never chosen), and pair scores 10^6 apart with small closeness steps."""
+    cells = st.one_of(
+        st.integers(0, 2).map(float),
+        st.integers(-10, 50).map(lambda k: k / 10),
+        st.sampled_from([0.0, 0.0, 1e6 - 0.25, 1e6 - 0.5, 2e6 - 0.25, 2e6 - 1.0]),
+        st.floats(0, 10, allow_nan=False),
+    )
+    shape = st.tuples(st.integers(1, 9), st.integers(1, 9))
+    return shape.flatmap(lambda s: st.lists(cells, min_size=s[0] * s[1], max_size=s[0] * s[1]).map(lambda v: (s, v)))
+
+
+@settings(max_examples=1500, deadline=None)
+@given(score_matrices())
+def test_the_compiled_assignment_is_scipys_even_among_equally_good_matchings(case):
+    import numpy as np
+
+    (n_rows, n_cols), values = case
+    score = np.array(values, dtype=np.float64).reshape(n_rows, n_cols)
+    rows, cols = matching._assign(score)
+    assert native.kernel.assignment(score.tobytes(), n_rows, n_cols) == (rows * n_cols + cols).tolist()
+
+
+def test_the_compiled_assignment_refuses_what_it_cannot_solve():
+    import numpy as np
+
+    assert native.kernel.assignment(b"", 0, 3) == []
+    with pytest.raises(ValueError, match="n_rows x n_cols"):
+        native.kernel.assignment(np.zeros(5).tobytes(), 2, 3)
+    with pytest.raises(ValueError, match="n_rows x n_cols"):
+        native.kernel.assignment(b"", -1, 0)
+    for bad in (math.nan, math.inf):
+        with pytest.raises(ValueError, match="NaN or infinite"):
+            native.kernel.assignment(np.array([[1.0, bad]]).tobytes(), 1, 2)
+
+
 def object_list(source, rows, codes, confidences):
     """An object list of these rows; code 1 is a car, 0 a pedestrian (one class table for all lists)."""
     from rvmon.monitor.events import ObjectsEvent

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The compiled hot loops under AddressSanitizer and UndefinedBehaviorSanitizer: rvmon/monitor/_native.c
 # is rebuilt instrumented over the installed module (saved first and put back on exit), and the tests
-# that exercise it run against it. Any sanitizer report or failed test fails the run.
+# that exercise it run against it (on the suite's workers, whose reports reach this log too). Any sanitizer
+# report or failed test fails the run.
 # (allocator_may_return_null: damaged recordings make their readers ask for absurd sizes, which Python
 # turns into a MemoryError; that is the readers' business, not a fault.)
 set -euo pipefail
@@ -17,7 +18,7 @@ ${CC:-cc} -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=undefined -f
   -fPIC -shared -std=c11 -Wall -I"$include" src/rvmon/monitor/_native.c -o "$installed" -lm
 preload="$(${CC:-cc} -print-file-name=libasan.so) $(${CC:-cc} -print-file-name=libubsan.so)"
 ASAN_OPTIONS=detect_leaks=0:allocator_may_return_null=1:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1 LD_PRELOAD="$preload" \
-  python -m pytest -q -s -n 0 -p no:cacheprovider -p no:faulthandler \
+  python -m pytest -q -s -p no:cacheprovider -p no:faulthandler \
   tests/test_native.py tests/test_matching_paths.py tests/test_camera.py tests/test_alignment.py tests/test_batch.py \
   tests/test_hardened_events.py 2>&1 | tee "$build/log" | tail -3
 if grep -qE "runtime error|ERROR: AddressSanitizer" "$build/log"; then

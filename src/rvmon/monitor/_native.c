@@ -28,6 +28,7 @@
 #include <math.h>
 
 #include <stdint.h>
+#include <string.h>
 
 #define CONFIRM 1e-12
 /* The largest object index accepted (lists are bounded far below it by the spec's limit). */
@@ -1036,6 +1037,205 @@ done:
     return result;
 }
 
+/* The maximum-score assignment of a score matrix, chosen as scipy.optimize.linear_sum_assignment
+ * (score, maximize=True) chooses it, which is the definition (matching._assign): Crouse's shortest
+ * augmenting path method (IEEE Trans. AES 52(4), 2016, pp. 1685-1686) with scipy's conventions
+ * wherever equally good choices meet, so that both pick the same one among equally good matchings.
+ * The problem has no more rows than columns (a tall matrix is transposed); its costs are the negated
+ * scores (as scipy 1.8 and later take them, unshifted). Each row in turn grows its path over the
+ * columns not yet reached, scanned from a list that starts in reverse order and fills each gap with
+ * its last entry; the nearest column wins, and among equally near ones the last free one scanned,
+ * else the first scanned. Reduced costs and dual updates are the same double operations in the
+ * same order. */
+typedef struct {
+    Py_ssize_t m, n;              /* rows and columns of the problem: m <= n */
+    double *cost;                 /* m x n, row-major */
+    double *u, *v, *reach;        /* row and column duals, the path length to each column */
+    Py_ssize_t *path, *col_of, *row_of, *remaining;
+    unsigned char *row_seen, *col_seen;
+} Lsap;
+
+/* The sink column of the shortest augmenting path from ``row`` (its length in *length), or -1. */
+static Py_ssize_t
+lsap_path(Lsap *p, Py_ssize_t row, double *length)
+{
+    Py_ssize_t n = p->n, left = n, i = row, sink = -1;
+    double shortest = 0.0;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        p->remaining[k] = n - 1 - k;
+        p->reach[k] = INFINITY;
+        p->col_seen[k] = 0;
+    }
+    memset(p->row_seen, 0, (size_t)p->m);
+    while (sink < 0) {
+        Py_ssize_t best = -1;
+        double lowest = INFINITY;
+        p->row_seen[i] = 1;
+        for (Py_ssize_t k = 0; k < left; k++) {
+            Py_ssize_t j = p->remaining[k];
+            double reduced = ((shortest + p->cost[i * n + j]) - p->u[i]) - p->v[j];
+            if (reduced < p->reach[j]) {
+                p->path[j] = i;
+                p->reach[j] = reduced;
+            }
+            if (p->reach[j] < lowest || (p->reach[j] == lowest && p->row_of[j] < 0)) {
+                lowest = p->reach[j];
+                best = k;
+            }
+        }
+        if (best < 0 || lowest == INFINITY) {
+            return -1;
+        }
+        shortest = lowest;
+        Py_ssize_t j = p->remaining[best];
+        if (p->row_of[j] < 0) {
+            sink = j;
+        }
+        else {
+            i = p->row_of[j];
+        }
+        p->col_seen[j] = 1;
+        p->remaining[best] = p->remaining[--left];
+    }
+    *length = shortest;
+    return sink;
+}
+
+/* Solve; 0, or -1 for a cell that is NaN or makes a cost infinite (nothing allocated is kept). */
+static int
+lsap_solve(Lsap *p)
+{
+    Py_ssize_t m = p->m, n = p->n;
+    for (Py_ssize_t k = 0; k < m; k++) {
+        p->u[k] = 0.0;
+        p->col_of[k] = -1;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        p->v[k] = 0.0;
+        p->path[k] = -1;
+        p->row_of[k] = -1;
+    }
+    for (Py_ssize_t row = 0; row < m; row++) {
+        double length;
+        Py_ssize_t j = lsap_path(p, row, &length);
+        if (j < 0) {
+            return -1;
+        }
+        p->u[row] += length;
+        for (Py_ssize_t i = 0; i < m; i++) {
+            if (p->row_seen[i] && i != row) {
+                p->u[i] += length - p->reach[p->col_of[i]];
+            }
+        }
+        for (Py_ssize_t k = 0; k < n; k++) {
+            if (p->col_seen[k]) {
+                p->v[k] -= length - p->reach[k];
+            }
+        }
+        for (;;) {  /* flip the path: each column on it takes the row before it */
+            Py_ssize_t i = p->path[j], previous = p->col_of[i];
+            p->row_of[j] = i;
+            p->col_of[i] = j;
+            if (i == row) {
+                break;
+            }
+            j = previous;
+        }
+    }
+    return 0;
+}
+
+/* assignment(scores, n_rows, n_cols) -> the cells (row * n_cols + col) of the maximum-score
+ * assignment whose score is positive, in row order (matching._assign). */
+static PyObject *
+assignment(PyObject *self, PyObject *args)
+{
+    Py_buffer scores;
+    Py_ssize_t n_rows, n_cols;
+    if (!PyArg_ParseTuple(args, "y*nn", &scores, &n_rows, &n_cols)) {
+        return NULL;
+    }
+    PyObject *result = NULL;
+    Lsap p = {0};
+    if (n_rows < 0 || n_cols < 0 || n_rows > MAX_INDEX || n_cols > MAX_INDEX
+        || (n_rows && n_cols > PY_SSIZE_T_MAX / (Py_ssize_t)sizeof(double) / n_rows)
+        || scores.len != (Py_ssize_t)sizeof(double) * n_rows * n_cols) {
+        PyErr_SetString(PyExc_ValueError, "scores must hold n_rows x n_cols doubles");
+        goto done;
+    }
+    const double *score = (const double *)scores.buf;
+    if (n_rows == 0 || n_cols == 0) {
+        result = PyList_New(0);
+        goto done;
+    }
+    int transposed = n_cols < n_rows;
+    p.m = transposed ? n_cols : n_rows;
+    p.n = transposed ? n_rows : n_cols;
+    p.cost = PyMem_Malloc(sizeof(double) * (size_t)(p.m * p.n + p.m + 2 * p.n));
+    p.path = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)(p.m + 3 * p.n));
+    p.row_seen = PyMem_Malloc((size_t)(p.m + p.n));
+    if (p.cost == NULL || p.path == NULL || p.row_seen == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    p.u = p.cost + p.m * p.n;
+    p.v = p.u + p.m;
+    p.reach = p.v + p.n;
+    p.col_of = p.path + p.n;
+    p.row_of = p.col_of + p.m;
+    p.remaining = p.row_of + p.n;
+    p.col_seen = p.row_seen + p.m;
+    for (Py_ssize_t i = 0; i < p.m; i++) {
+        for (Py_ssize_t j = 0; j < p.n; j++) {
+            double c = -(transposed ? score[j * n_cols + i] : score[i * n_cols + j]);
+            if (c != c || c == -INFINITY) {
+                PyErr_SetString(PyExc_ValueError, "the score matrix holds NaN or infinite entries");
+                goto done;
+            }
+            p.cost[i * p.n + j] = c;
+        }
+    }
+    if (lsap_solve(&p) < 0) {
+        PyErr_SetString(PyExc_ValueError, "the score matrix has no finite assignment");
+        goto done;
+    }
+    /* col_for_row[r]: the column of original row r, -1 if it has none (a tall matrix's extra rows). */
+    Py_ssize_t *col_for_row = p.remaining;  /* free again, and n >= n_rows entries long when transposed */
+    if (transposed) {
+        for (Py_ssize_t r = 0; r < n_rows; r++) {
+            col_for_row[r] = -1;
+        }
+        for (Py_ssize_t w = 0; w < p.m; w++) {
+            col_for_row[p.col_of[w]] = w;
+        }
+    }
+    else {
+        col_for_row = p.col_of;
+    }
+    if ((result = PyList_New(0)) == NULL) {
+        goto done;
+    }
+    for (Py_ssize_t r = 0; r < n_rows; r++) {
+        Py_ssize_t c = col_for_row[r];
+        if (c < 0 || !(score[r * n_cols + c] > 0)) {
+            continue;
+        }
+        PyObject *cell = PyLong_FromSsize_t(r * n_cols + c);
+        if (cell == NULL || PyList_Append(result, cell) < 0) {
+            Py_XDECREF(cell);
+            Py_CLEAR(result);
+            goto done;
+        }
+        Py_DECREF(cell);
+    }
+done:
+    PyMem_Free(p.cost);
+    PyMem_Free(p.path);
+    PyMem_Free(p.row_seen);
+    PyBuffer_Release(&scores);
+    return result;
+}
+
 /* ids_of(objects) -> ["#index" or str(id), ...]: the ids of a list's objects as traces show them. */
 static PyObject *
 ids_of(PyObject *self, PyObject *objects)
@@ -1991,6 +2191,7 @@ static PyMethodDef methods[] = {
     {"pair_records", pair_records, METH_VARARGS, "The lean trace records of matched pairs (matching.decide)."},
     {"ids_of", ids_of, METH_O, "The ids of detections as traces show them (ObjectList.ids)."},
     {"conflicts", conflicts, METH_VARARGS, "The forced pairs and the score matrix of the others (matching._best_positions_lists)."},
+    {"assignment", assignment, METH_VARARGS, "The positive cells of a maximum-score assignment, as scipy chooses it (matching._assign)."},
     {"place_boxes", place_boxes, METH_VARARGS, "Image detections placed in the vehicle frame (camera.CameraModel.place_all)."},
     {"shift", shift, METH_VARARGS, "The vehicle's motion over a gap from its ego states (alignment.EgoHistory.shift)."},
     {"align", align, METH_VARARGS, "The shift over a gap and the rows moved by it (alignment.EgoHistory.moved)."},

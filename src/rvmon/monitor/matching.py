@@ -22,7 +22,9 @@ otherwise the isolated pairs are kept and the rest is assigned exactly with
 scipy, so the cost is bounded by the list-size limit of the spec (1000
 objects by default: at most a 1000 x 1000 assignment, well under a second).
 Among equally good matchings scipy's ``linear_sum_assignment`` decides, over
-rows and columns in list order: deterministic.
+rows and columns in list order: deterministic. The compiled module restates
+scipy's algorithm with its choices (``assignment``), so where it is built a
+run never imports scipy (a second and more on this machine).
 """
 
 from __future__ import annotations
@@ -450,9 +452,8 @@ def _best_positions_lists(rule: MatchRule, pairs: Pairs, inside_a: list[int], in
         forced, n_rows, n_cols, scores, cells = found
         if not n_rows:
             return forced
-        score = np.frombuffer(scores, dtype=np.float64).reshape(n_rows, n_cols)
-        position = np.frombuffer(cells, dtype=np.int64).reshape(n_rows, n_cols)
-        return forced + position[_assign(score)].tolist()
+        position = memoryview(cells).cast("q")  # the pair at each cell, row-major
+        return forced + [position[cell] for cell in native.kernel.assignment(scores, n_rows, n_cols)]
     inside_a, inside_b = set(inside_a), set(inside_b)
     degree_r: dict[int, int] = {}
     degree_c: dict[int, int] = {}
