@@ -24,7 +24,7 @@ objects by default: at most a 1000 x 1000 assignment, well under a second).
 Among equally good matchings scipy's ``linear_sum_assignment`` decides, over
 rows and columns in list order: deterministic. The compiled module restates
 scipy's algorithm with its choices (``assignment``), so where it is built a
-run never imports scipy (a second and more on this machine).
+run never imports scipy (0.5-1 s on this machine).
 """
 
 from __future__ import annotations
@@ -432,9 +432,9 @@ def _matched(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[
         return rows[order].tolist(), cols[order].tolist(), diffs[order].tolist()
     if pairs.ordered_disjoint:
         return pairs.rows, pairs.cols, pairs.diffs
-    positions = _best_positions_lists(rule, pairs, inside_a, inside_b)
-    picked = sorted((pairs.rows[k], pairs.cols[k], pairs.diffs[k]) for k in positions)
-    return [r for r, _, _ in picked], [c for _, c, _ in picked], [d for _, _, d in picked]
+    rows, cols, diffs = pairs.rows, pairs.cols, pairs.diffs
+    picked = sorted(_best_positions_lists(rule, pairs, inside_a, inside_b), key=rows.__getitem__)  # a matching: each row once
+    return [rows[k] for k in picked], [cols[k] for k in picked], [diffs[k] for k in picked]
 
 
 def _scale(rule: MatchRule) -> list[float]:
