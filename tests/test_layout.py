@@ -55,6 +55,22 @@ def test_rvmon_check_loads_only_what_checking_needs():
     assert result.stderr.strip() == "0 []"
 
 
+def test_rvmon_run_on_the_compiled_loops_loads_none_of_them_either(tmp_path):
+    from rvmon.monitor import native
+
+    if native.kernel is None:
+        pytest.skip("the Python definitions use numpy and scipy")
+    root = Path(__file__).resolve().parent.parent
+    drive = root / "specs" / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"
+    code = (
+        "import sys\nfrom rvmon.cli import main\n"
+        f"code = main(['run', '-q', {str(root / 'specs' / 'model_car.rv')!r}, {str(drive)!r}, '-o', {str(tmp_path / 'out.jsonl')!r}])\n"
+        f"print(code, sorted(m for m in {HEAVY} if m in sys.modules), file=sys.stderr)"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert result.stderr.strip().splitlines()[-1] == "0 []"
+
+
 def test_the_facade_is_the_documented_api():
     import rvmon
 

@@ -35,8 +35,6 @@ from dataclasses import dataclass
 from itertools import combinations, islice
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from rvmon.monitor import native
 from rvmon.monitor.events import EgoEvent
 from rvmon.monitor.markers import LocatedEvent
@@ -215,6 +213,8 @@ def _pairs_of_blocks(blocks: list) -> Iterator[tuple[_Job, tuple[list, list, lis
 
 def _one_pass(blocks: list) -> Iterator[tuple[_Job, tuple[list, list, list]]]:
     """One numpy pass over the candidate pairs of ``blocks`` (all under one rule)."""
+    import numpy as np
+
     rule = blocks[0][0].rule
     lists: dict[int, ObjectList] = {}
     for _, a, _, b, _ in blocks:
@@ -262,6 +262,8 @@ def _one_pass(blocks: list) -> Iterator[tuple[_Job, tuple[list, list, list]]]:
 
 def _merged(found: list[tuple[list, list, list]]) -> Pairs:
     """The pairs of a comparison's blocks, in the form the streaming path gives them."""
+    import numpy as np
+
     if len(found) == 1:
         rows, cols, diffs = found[0]
     else:

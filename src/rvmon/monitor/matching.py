@@ -31,9 +31,9 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_left, bisect_right
+from typing import TYPE_CHECKING
 
 import msgspec
-import numpy as np
 
 from rvmon.dsl.ir import ATTRIBUTES
 from rvmon.monitor import native
@@ -43,6 +43,9 @@ from rvmon.monitor.objects import DISTANCE, HEIGHT, VECTORISE_FROM, WIDTH, Kept,
 from rvmon.monitor.plan import THRESHOLD_TOLERANCE, MatchRule
 from rvmon.monitor.records import FrozenDict
 from rvmon.monitor.safe_zone import ZONE_NAMES
+
+if TYPE_CHECKING:
+    import numpy as np
 
 _SCORE = 1e6  # one more inside object covered outweighs any closeness tie-break
 _ZONE_LABELS = {0: "outside", **ZONE_NAMES}
@@ -105,6 +108,8 @@ class Pairs:
     def of_row(self, i: int) -> dict[int, tuple]:
         """{col: differences} of the pairs of row i (for the trace of an unmatched object)."""
         if self.vectorised:
+            import numpy as np
+
             picked = np.flatnonzero(self.rows == i)
             return dict(zip(self.cols[picked].tolist(), map(tuple, self.diffs[picked].tolist()), strict=True))
         return self._by(0).get(i, {})
@@ -112,6 +117,8 @@ class Pairs:
     def of_col(self, j: int) -> dict[int, tuple]:
         """{row: differences} of the pairs of column j."""
         if self.vectorised:
+            import numpy as np
+
             picked = np.flatnonzero(self.cols == j)
             return dict(zip(self.rows[picked].tolist(), map(tuple, self.diffs[picked].tolist()), strict=True))
         return self._by(1).get(j, {})
@@ -186,6 +193,8 @@ def _native_limits(rule: MatchRule) -> tuple[float, ...]:
 def _pairs_of(rows: list[int], cols: list[int], diffs: list[tuple], disjoint: bool) -> Pairs:
     """The compiled loop's pairs: as lists, or as arrays from :data:`ARRAY_PAIRS` on."""
     if len(rows) >= ARRAY_PAIRS:
+        import numpy as np
+
         return Pairs(np.asarray(rows, np.intp), np.asarray(cols, np.intp), np.asarray(diffs, np.float64).reshape(-1, 4), vectorised=True)
     return Pairs(rows, cols, diffs, ordered_disjoint=disjoint)
 
@@ -289,6 +298,8 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
     compiled = native_pairs(rule, a, b, inside_a, inside_b, rows_out)
     if compiled is not None:
         return compiled
+    import numpy as np
+
     vectorise = VECTORISE_PAIRS if not boxes else math.inf
     found = []
     if inside_a:
@@ -384,6 +395,8 @@ def loop_pairs(rule: MatchRule, own: Side, other: Side, mine: list[int], candida
 
 def block_limits(rule: MatchRule) -> np.ndarray:
     """The limits of a block's (distance, position, |dy|, width, height) planes, tolerance included; |dy| is unbounded."""
+    import numpy as np
+
     limits = rule.derived.get("block")
     if limits is None:
         tol = THRESHOLD_TOLERANCE
@@ -398,6 +411,8 @@ def _block(rule: MatchRule, a: ObjectList, b: ObjectList, rows: list[int], cols:
     One (5, rows, cols) difference matrix over the columns (distance, x, y,
     width, height); the x plane becomes the position difference in place.
     """
+    import numpy as np
+
     ca, cb = a.columns, b.columns
     rows_all, cols_all = len(rows) == len(a), len(cols) == len(b)
     row_index, col_index = np.asarray(rows, np.intp), np.asarray(cols, np.intp)
@@ -424,6 +439,8 @@ def _matched(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[
     if not len(pairs):
         return [], [], []
     if pairs.vectorised:
+        import numpy as np
+
         rows, cols, diffs = pairs.rows, pairs.cols, pairs.diffs
         chosen = _best_positions_arrays(rule, pairs, inside_a, inside_b)
         if chosen is not None:
@@ -454,6 +471,8 @@ def _best_positions_lists(rule: MatchRule, pairs: Pairs, inside_a: list[int], in
             return forced
         position = memoryview(cells).cast("q")  # the pair at each cell, row-major
         return forced + [position[cell] for cell in native.kernel.assignment(scores, n_rows, n_cols)]
+    import numpy as np
+
     inside_a, inside_b = set(inside_a), set(inside_b)
     degree_r: dict[int, int] = {}
     degree_c: dict[int, int] = {}
@@ -485,6 +504,8 @@ def _best_positions_lists(rule: MatchRule, pairs: Pairs, inside_a: list[int], in
 
 def _best_positions_arrays(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[int]) -> np.ndarray | None:
     """:func:`_best_positions_lists` on pair arrays (None: every pair is chosen); the same arithmetic, elementwise."""
+    import numpy as np
+
     rows, cols, diffs = pairs.rows, pairs.cols, pairs.diffs
     degree_r = np.bincount(rows)[rows]
     degree_c = np.bincount(cols)[cols]
@@ -508,6 +529,8 @@ def _best_positions_arrays(rule: MatchRule, pairs: Pairs, inside_a: list[int], i
 
 def _compact(values: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
     """The distinct values (sorted) and each value's position among them: ``np.unique`` for small integers."""
+    import numpy as np
+
     present = np.zeros(size, dtype=bool)
     present[values] = True
     return np.flatnonzero(present), (np.cumsum(present) - 1)[values]
@@ -515,6 +538,8 @@ def _compact(values: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _mask(indices: list[int], size: int) -> np.ndarray:
     """A boolean array of ``size`` that is true at ``indices`` (those below ``size``)."""
+    import numpy as np
+
     mask = np.zeros(size, dtype=bool)
     mask[[k for k in indices if k < size]] = True
     return mask
@@ -522,6 +547,8 @@ def _mask(indices: list[int], size: int) -> np.ndarray:
 
 def _assign(score: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The rows and columns of a maximum-score assignment's cells that are real pairs (score > 0)."""
+    import numpy as np
+
     if not score.size:
         return np.empty(0, dtype=np.intp), np.empty(0, dtype=np.intp)
     from scipy.optimize import linear_sum_assignment  # imported on first use: 0.3 s that most commands never need
@@ -537,6 +564,8 @@ def _nearest(row: tuple, other: Side) -> int:
     if len(index) < VECTORISE_FROM:
         rows = other.objects.rows
         return min(index, key=lambda j: (position_difference(row[X] - rows[j][X], row[Y] - rows[j][Y]), j))
+    import numpy as np
+
     attributes = other.objects.attributes[index]
     dx, dy = row[X] - attributes[:, X], row[Y] - attributes[:, Y]
     return index[int(np.argmin(np.sqrt(dx * dx + dy * dy)))]  # argmin: the first, i.e. lowest, index among equals

@@ -13,12 +13,14 @@ from __future__ import annotations
 import math
 from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from rvmon.monitor import native
 from rvmon.monitor.events import DetectedObject, ImageDetection, ObjectsEvent, ids_of
 from rvmon.monitor.safe_zone import RegionOfInterest, classify_many
+
+if TYPE_CHECKING:
+    import numpy as np
 
 #: Column order of :attr:`ObjectList.attributes` and of each row.
 DISTANCE, X, Y, WIDTH, HEIGHT, CONFIDENCE = range(6)
@@ -239,6 +241,8 @@ class ObjectList:
     @property
     def attributes(self) -> np.ndarray:
         """The rows as an (n, 6) matrix, for vectorised work on long lists (built once, read-only)."""
+        import numpy as np
+
         if self._attributes is None:
             matrix = np.array(self.rows, dtype=np.float64).reshape(len(self.rows), 6)
             matrix.flags.writeable = False
@@ -248,6 +252,8 @@ class ObjectList:
     @property
     def columns(self) -> np.ndarray:
         """Distance, x, y, width and height as a contiguous (5, n) matrix: the matching's broadcasts (built once, read-only)."""
+        import numpy as np
+
         if self._columns is None:
             matrix = np.array(self.rows, dtype=np.float64).reshape(len(self.rows), 6)[:, :5].T.copy()
             matrix.flags.writeable = False
@@ -257,6 +263,8 @@ class ObjectList:
     @property
     def code_array(self) -> np.ndarray:
         """The class codes as an integer array (built once, read-only)."""
+        import numpy as np
+
         if self._code_array is None:
             codes = np.array(self.codes, dtype=np.int64)
             codes.flags.writeable = False
@@ -299,6 +307,8 @@ def zones_of(roi: RegionOfInterest, objects: ObjectList) -> list[int]:
 
 def zones_many(wanted: list[tuple[ObjectList, RegionOfInterest]]) -> list[list[int]]:
     """:func:`zones_of` for many (list, ROI) pairs at once, in one vectorised pass (the batch engine's)."""
+    import numpy as np
+
     if not wanted:
         return []
     rois = list({id(roi): roi for _, roi in wanted}.values())

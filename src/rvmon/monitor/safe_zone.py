@@ -21,14 +21,17 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from typing import TYPE_CHECKING
 
 import msgspec
-import numpy as np
-import shapely
 
 from rvmon.dsl import ir
 from rvmon.monitor import native
 from rvmon.monitor.trace import RoiSummary, ZoneExtent
+
+if TYPE_CHECKING:
+    import numpy as np
+    import shapely
 
 #: Largest distance between an arc and the polygon chord approximating it (metres).
 CHORD_TOLERANCE = 1e-4
@@ -76,6 +79,8 @@ class Path(msgspec.Struct, frozen=True, gc=False):
 
     def pose(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Points and headings at arc lengths ``s``."""
+        import numpy as np
+
         k = self.curvature
         if abs(k) < STRAIGHT_CURVATURE:
             heading = np.full_like(s, self.heading0)
@@ -87,6 +92,9 @@ class Path(msgspec.Struct, frozen=True, gc=False):
 
     def band(self, s_from: float, s_to: float, half_width: float) -> shapely.Geometry:
         """The set of points within ``half_width`` of the path between two arc lengths."""
+        import numpy as np
+        import shapely
+
         if s_to <= s_from:
             return shapely.Polygon()
         k = abs(self.curvature)
@@ -116,6 +124,8 @@ class Path(msgspec.Struct, frozen=True, gc=False):
         return band
 
     def _annulus(self, half_width: float) -> shapely.Geometry:
+        import shapely
+
         radius = 1 / abs(self.curvature)
         centre = shapely.Point(self.centre)
         outer = centre.buffer(radius + half_width, quad_segs=64)
@@ -126,6 +136,8 @@ class Path(msgspec.Struct, frozen=True, gc=False):
 
 def _polygon(ring: np.ndarray) -> shapely.Geometry:
     """A polygon from a ring, repaired if the ring touches itself, keeping only areas."""
+    import shapely
+
     polygon = shapely.Polygon(ring)
     if polygon.is_valid:
         return polygon
@@ -199,6 +211,8 @@ class RegionOfInterest:
         A vectorised pre-test discards the points out of reach of the path (most
         of a list); the few left are placed exactly with :meth:`zone_of`.
         """
+        import numpy as np
+
         zones = np.zeros(len(x), dtype=np.int8)
         if len(x) == 0:
             return zones
@@ -285,6 +299,8 @@ class RegionOfInterest:
     @property
     def roi(self) -> shapely.Geometry:
         """Clear zone union focus zone."""
+        import shapely
+
         return shapely.union(self.clear, self.focus)
 
     def describe(self) -> RoiSummary:
@@ -387,6 +403,8 @@ def classify_many(rois: list[RegionOfInterest], x: np.ndarray, y: np.ndarray, wh
     tighter than the half-width, are placed by ``zone_of``. The result is
     ``zone_of``'s, point for point.
     """
+    import numpy as np
+
     zones = np.zeros(len(x), dtype=np.int8)
     if not len(x):
         return zones
