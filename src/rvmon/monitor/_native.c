@@ -3,7 +3,7 @@
  * Every function restates a Python definition, which stays the reference and
  * the fallback when this module is not built; the tests compare each pair.
  *
- * - Arithmetic (pairs, comparison, conflicts, largest, pair_records,
+ * - Arithmetic (pairs, comparison, conflicts, assignment, largest, pair_records,
  *   shift, align, place_boxes, rows_of): the same IEEE double operations
  *   in the same order.
  *   The module is compiled with -ffp-contract=off so that no fused
@@ -1101,7 +1101,7 @@ lsap_path(Lsap *p, Py_ssize_t row, double *length)
     return sink;
 }
 
-/* Solve; 0, or -1 for a cell that is NaN or makes a cost infinite (nothing allocated is kept). */
+/* Solve; 0, or -1 when a row has no finite path to a free column (the caller has refused NaN and -inf). */
 static int
 lsap_solve(Lsap *p)
 {

@@ -551,7 +551,7 @@ def _assign(score: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     if not score.size:
         return np.empty(0, dtype=np.intp), np.empty(0, dtype=np.intp)
-    from scipy.optimize import linear_sum_assignment  # imported on first use: 0.3 s that most commands never need
+    from scipy.optimize import linear_sum_assignment  # imported on first use: 0.5-1 s that most commands never need
 
     r, c = linear_sum_assignment(score, maximize=True)
     real = score[r, c] > 0

@@ -3,7 +3,8 @@
 ``rvmon.monitor._native`` (``_native.c``) restates Python definitions in C,
 each called where its definition lives: zones
 (:meth:`~rvmon.monitor.safe_zone.RegionOfInterest.classify_rows`), compatible
-pairs, whole comparisons and the matching's inputs and records
+pairs, whole comparisons, the matching's inputs, its assignment (scipy's,
+with scipy's choices among equal paths) and records
 (:mod:`rvmon.monitor.matching`), object rows, class codes, kept objects and
 ids (:mod:`rvmon.monitor.objects`,
 :mod:`rvmon.monitor.events`), the ego motion and moved rows of time alignment

@@ -241,9 +241,9 @@ class ObjectList:
     @property
     def attributes(self) -> np.ndarray:
         """The rows as an (n, 6) matrix, for vectorised work on long lists (built once, read-only)."""
-        import numpy as np
-
         if self._attributes is None:
+            import numpy as np
+
             matrix = np.array(self.rows, dtype=np.float64).reshape(len(self.rows), 6)
             matrix.flags.writeable = False
             self._attributes = matrix
@@ -252,9 +252,9 @@ class ObjectList:
     @property
     def columns(self) -> np.ndarray:
         """Distance, x, y, width and height as a contiguous (5, n) matrix: the matching's broadcasts (built once, read-only)."""
-        import numpy as np
-
         if self._columns is None:
+            import numpy as np
+
             matrix = np.array(self.rows, dtype=np.float64).reshape(len(self.rows), 6)[:, :5].T.copy()
             matrix.flags.writeable = False
             self._columns = matrix
@@ -263,9 +263,9 @@ class ObjectList:
     @property
     def code_array(self) -> np.ndarray:
         """The class codes as an integer array (built once, read-only)."""
-        import numpy as np
-
         if self._code_array is None:
+            import numpy as np
+
             codes = np.array(self.codes, dtype=np.int64)
             codes.flags.writeable = False
             self._code_array = codes
