@@ -272,7 +272,8 @@ def test_a_green_forced_comparison_is_one_compiled_call():
     rule = rvmon.compile(SPEC).plan.requirements[0].rule
     a = object_list("camera", [(1.0, 1.0, 0.0, 0.3, 0.9, 0.9), (1.0, 1.0, 0.5, 0.3, 0.9, 0.9)], [0, 1], [0.9, 0.9])
     b = object_list("lidar", [(1.0, 1.0, 0.49, 0.3, 0.9, 0.9), (1.05, 1.1, 0.0, 0.3, 0.9, 0.9)], [1, 0], [0.9, 0.9])
-    green = (tr.Comparison, tr.Pair, tr.Largest, ("camera", "lidar"), a.ids, b.ids, matching._LABELS, *matching._largest_meta(rule))
+    head, tail = matching._green_meta(rule)
+    green = (*head, ("camera", "lidar"), a.ids, b.ids, *tail)
     lists = (a.rows, a.codes, [1, 0], [0, 1], b.rows, b.codes, [0, 2], [0, 1], LIMITS, True)
     assert native.kernel.comparison(*lists, 100, green) == tr.Comparison(
         ("camera", "lidar"),
@@ -288,6 +289,26 @@ def test_a_green_forced_comparison_is_one_compiled_call():
     )
     assert native.kernel.comparison(*lists, 2, green) is None  # 1 x 2 + 1 x 1 candidates: more than 2
     assert native.kernel.comparison(*lists, 100, None)[:5] == ([0], [1], [0], [1], [(0.050000000000000044, 0.10000000000000009, 0.0, 0.0)])
+
+
+def test_a_green_comparison_that_needs_an_assignment_is_one_compiled_call():
+    """Two pedestrians 0.1 m apart, each compatible with both lidar ones: the kernel finds the best
+    matching (the nearer partners, camera #0 with lidar #1 and #1 with #0) and writes the record,
+    the one decide() writes from the pairs."""
+    rule = rvmon.compile(SPEC).plan.requirements[0].rule
+    a = object_list("camera", [(1.0, 1.0, 0.0, 0.3, 0.9, 0.9), (1.0, 1.0, 0.1, 0.3, 0.9, 0.9)], [0, 0], [0.9, 0.9])
+    b = object_list("lidar", [(1.0, 1.0, 0.09, 0.3, 0.9, 0.9), (1.0, 1.0, 0.02, 0.3, 0.9, 0.9)], [0, 0], [0.9, 0.9])
+    head, tail = matching._green_meta(rule)
+    green = (*head, ("camera", "lidar"), a.ids, b.ids, *tail)
+    zones_a, zones_b = [2, 2], [2, 2]
+    lists = (a.rows, a.codes, zones_a, [0, 1], b.rows, b.codes, zones_b, [0, 1], LIMITS, True)
+    record = native.kernel.comparison(*lists, 100, green)
+    assert record.__class__ is tr.Comparison
+    assert [pair.ids for pair in record.pairs] == [("#0", "#1"), ("#1", "#0")]
+    assert native.kernel.comparison(*lists, 100, None)[5] is False  # four pairs: not a forced matching
+    sides = [matching.Side(x, x.kept(rule.confidence_floor), zones) for x, zones in ((a, zones_a), (b, zones_b))]
+    with python_definitions():
+        assert matching.compare(rule, *sides) == (True, record)
 
 
 def dataclass_replace(rule, **changes):

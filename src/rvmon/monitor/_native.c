@@ -20,7 +20,7 @@
  *   arithmetic is then the definition. codes_of() returns None for a class
  *   name the class table has not met (it interns it), comparison() None for
  *   blocks beyond its candidate limit and the pairs alone for anything but a
- *   green lean comparison with a forced matching (decide() finishes those).
+ *   green lean comparison (decide() finishes those).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -460,7 +460,11 @@ pair_order(const void *left, const void *right)
 static int
 sort_pairs(PairBuffer *found, Py_ssize_t na, Py_ssize_t nb)
 {
-    if (found->size > 1) { /* qsort needs a real array, even for zero elements */
+    int ordered = 1; /* one block of ascending rows and columns is in order already */
+    for (Py_ssize_t k = 1; k < found->size && ordered; k++) {
+        ordered = pair_order(found->items + k - 1, found->items + k) < 0;
+    }
+    if (!ordered) { /* qsort needs a real array, even for zero elements: here size > 1 */
         qsort(found->items, found->size, sizeof(Pair), pair_order);
     }
     unsigned char *used = PyMem_Calloc(na + nb + 1, 1);
@@ -1145,29 +1149,19 @@ lsap_solve(Lsap *p)
     return 0;
 }
 
-/* assignment(scores, n_rows, n_cols) -> the cells (row * n_cols + col) of the maximum-score
- * assignment whose score is positive, in row order (matching._assign). */
-static PyObject *
-assignment(PyObject *self, PyObject *args)
+static PyObject *index_list(const Py_ssize_t *values, Py_ssize_t n);
+
+/* The cells (row * n_cols + col) of the maximum-score assignment of an n_rows x n_cols score matrix
+ * whose score is positive, in row order, into cells[] (room for min(n_rows, n_cols)); their count, or
+ * -1 with ValueError for NaN or infinite scores (or no finite assignment), -2 with MemoryError. */
+static Py_ssize_t
+assign_cells(const double *score, Py_ssize_t n_rows, Py_ssize_t n_cols, Py_ssize_t *cells)
 {
-    Py_buffer scores;
-    Py_ssize_t n_rows, n_cols;
-    if (!PyArg_ParseTuple(args, "y*nn", &scores, &n_rows, &n_cols)) {
-        return NULL;
-    }
-    PyObject *result = NULL;
-    Lsap p = {0};
-    if (n_rows < 0 || n_cols < 0 || n_rows > MAX_INDEX || n_cols > MAX_INDEX
-        || (n_rows && n_cols > PY_SSIZE_T_MAX / (Py_ssize_t)sizeof(double) / n_rows)
-        || scores.len != (Py_ssize_t)sizeof(double) * n_rows * n_cols) {
-        PyErr_SetString(PyExc_ValueError, "scores must hold n_rows x n_cols doubles");
-        goto done;
-    }
-    const double *score = (const double *)scores.buf;
     if (n_rows == 0 || n_cols == 0) {
-        result = PyList_New(0);
-        goto done;
+        return 0;
     }
+    Py_ssize_t count = -2;
+    Lsap p = {0};
     int transposed = n_cols < n_rows;
     p.m = transposed ? n_cols : n_rows;
     p.n = transposed ? n_rows : n_cols;
@@ -1185,6 +1179,7 @@ assignment(PyObject *self, PyObject *args)
     p.row_of = p.col_of + p.m;
     p.remaining = p.row_of + p.n;
     p.col_seen = p.row_seen + p.m;
+    count = -1;
     for (Py_ssize_t i = 0; i < p.m; i++) {
         for (Py_ssize_t j = 0; j < p.n; j++) {
             double c = -(transposed ? score[j * n_cols + i] : score[i * n_cols + j]);
@@ -1212,26 +1207,49 @@ assignment(PyObject *self, PyObject *args)
     else {
         col_for_row = p.col_of;
     }
-    if ((result = PyList_New(0)) == NULL) {
-        goto done;
-    }
+    count = 0;
     for (Py_ssize_t r = 0; r < n_rows; r++) {
         Py_ssize_t c = col_for_row[r];
-        if (c < 0 || !(score[r * n_cols + c] > 0)) {
-            continue;
+        if (c >= 0 && score[r * n_cols + c] > 0) {
+            cells[count++] = r * n_cols + c;
         }
-        PyObject *cell = PyLong_FromSsize_t(r * n_cols + c);
-        if (cell == NULL || PyList_Append(result, cell) < 0) {
-            Py_XDECREF(cell);
-            Py_CLEAR(result);
-            goto done;
-        }
-        Py_DECREF(cell);
     }
 done:
     PyMem_Free(p.cost);
     PyMem_Free(p.path);
     PyMem_Free(p.row_seen);
+    return count;
+}
+
+/* assignment(scores, n_rows, n_cols) -> the cells (row * n_cols + col) of the maximum-score
+ * assignment whose score is positive, in row order (matching._assign). */
+static PyObject *
+assignment(PyObject *self, PyObject *args)
+{
+    Py_buffer scores;
+    Py_ssize_t n_rows, n_cols;
+    if (!PyArg_ParseTuple(args, "y*nn", &scores, &n_rows, &n_cols)) {
+        return NULL;
+    }
+    PyObject *result = NULL;
+    Py_ssize_t *cells = NULL;
+    if (n_rows < 0 || n_cols < 0 || n_rows > MAX_INDEX || n_cols > MAX_INDEX
+        || (n_rows && n_cols > PY_SSIZE_T_MAX / (Py_ssize_t)sizeof(double) / n_rows)
+        || scores.len != (Py_ssize_t)sizeof(double) * n_rows * n_cols) {
+        PyErr_SetString(PyExc_ValueError, "scores must hold n_rows x n_cols doubles");
+        goto done;
+    }
+    cells = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)((n_rows < n_cols ? n_rows : n_cols) + 1));
+    if (cells == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    Py_ssize_t count = assign_cells((const double *)scores.buf, n_rows, n_cols, cells);
+    if (count >= 0) {
+        result = index_list(cells, count);
+    }
+done:
+    PyMem_Free(cells);
     PyBuffer_Release(&scores);
     return result;
 }
@@ -1546,16 +1564,17 @@ zone_label(PyObject *zones, Py_ssize_t k, PyObject *labels)
     return PyTuple_GET_ITEM(labels, z);
 }
 
-/* The lean record of a consistent comparison whose matching is forced (matching.decide):
+/* The lean record of a consistent comparison over its matched pairs, in row order (matching.decide):
  * Comparison(sources, inside, pairs as Pair(ids, zones), the largest difference per attribute, ()). */
 static PyObject *
 green_record(const PairBuffer *found, PyObject *green, PyObject *zones_a, PyObject *zones_b, Py_ssize_t n_inside_a,
              Py_ssize_t n_inside_b)
 {
     PyObject *comparison_type, *pair_type, *largest_type, *sources, *ids_a, *ids_b, *labels, *attributes, *limits, *lines;
-    if (!PyArg_ParseTuple(green, "OOOO!O!O!O!O!O!O!", &comparison_type, &pair_type, &largest_type, &PyTuple_Type, &sources,
+    PyObject *scale, *score;
+    if (!PyArg_ParseTuple(green, "OOOO!O!O!O!O!O!O!OO", &comparison_type, &pair_type, &largest_type, &PyTuple_Type, &sources,
                           &PyTuple_Type, &ids_a, &PyTuple_Type, &ids_b, &PyTuple_Type, &labels, &PyTuple_Type, &attributes,
-                          &PyTuple_Type, &limits, &PyTuple_Type, &lines)) {
+                          &PyTuple_Type, &limits, &PyTuple_Type, &lines, &scale, &score)) {
         return NULL;
     }
     if (PyTuple_GET_SIZE(attributes) != 4 || PyTuple_GET_SIZE(limits) != 4 || PyTuple_GET_SIZE(lines) != 4) {
@@ -1619,14 +1638,116 @@ done:
     return result;
 }
 
+/* The pairs of a best matching over found (sorted, not disjoint), in row order, into chosen
+ * (matching._matched with _best_positions_lists): every pair isolated at both ends, and the exact
+ * assignment of the others, scored covered * score - closeness as conflicts() scores them.
+ * in_a / in_b: the inside objects of each list. 0, -1 with an exception set. */
+static int
+best_matching(const PairBuffer *found, Py_ssize_t na, Py_ssize_t nb, const Py_ssize_t *in_a, Py_ssize_t n_in_a,
+              const Py_ssize_t *in_b, Py_ssize_t n_in_b, const double *scale, double score, PairBuffer *chosen)
+{
+    Py_ssize_t n = found->size;
+    Py_ssize_t *degree = PyMem_Calloc((size_t)(na + nb + 1), sizeof(Py_ssize_t));
+    Py_ssize_t *at = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)(na + nb + 1));
+    unsigned char *inside = PyMem_Calloc((size_t)(na + nb + 1), 1);
+    double *cell = NULL;
+    Py_ssize_t *position = NULL, *cells = NULL, *picked = NULL;
+    int status = -1;
+    if (degree == NULL || at == NULL || inside == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    for (Py_ssize_t k = 0; k < n_in_a; k++) {
+        inside[in_a[k]] = 1;
+    }
+    for (Py_ssize_t k = 0; k < n_in_b; k++) {
+        inside[na + in_b[k]] = 1;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        degree[found->items[k].row]++;
+        degree[na + found->items[k].col]++;
+    }
+    /* the rows and columns in conflict, numbered in increasing order */
+    for (Py_ssize_t i = 0; i < na + nb; i++) {
+        at[i] = -1;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        const Pair *pair = found->items + k;
+        if (degree[pair->row] != 1 || degree[na + pair->col] != 1) {
+            at[pair->row] = at[na + pair->col] = 0;
+        }
+    }
+    Py_ssize_t n_rows = 0, n_cols = 0;
+    for (Py_ssize_t i = 0; i < na; i++) {
+        if (at[i] == 0) {
+            at[i] = n_rows++;
+        }
+    }
+    for (Py_ssize_t j = 0; j < nb; j++) {
+        if (at[na + j] == 0) {
+            at[na + j] = n_cols++;
+        }
+    }
+    cell = PyMem_Calloc((size_t)(n_rows * n_cols + 1), sizeof(double));
+    position = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)(n_rows * n_cols + 1));
+    cells = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)((n_rows < n_cols ? n_rows : n_cols) + 1));
+    picked = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)(n + 1));
+    if (cell == NULL || position == NULL || cells == NULL || picked == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    Py_ssize_t n_picked = 0;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        const Pair *pair = found->items + k;
+        if (degree[pair->row] == 1 && degree[na + pair->col] == 1) {
+            picked[n_picked++] = k;
+            continue;
+        }
+        const double *d = pair->diff;
+        double closeness = ((d[0] * scale[0] + d[1] * scale[1]) + d[2] * scale[2]) + d[3] * scale[3];
+        double covered = (double)(inside[pair->row] + inside[na + pair->col]);
+        Py_ssize_t x = at[pair->row] * n_cols + at[na + pair->col];
+        cell[x] = covered * score - closeness;
+        position[x] = k;
+    }
+    Py_ssize_t count = assign_cells(cell, n_rows, n_cols, cells);
+    if (count < 0) {
+        goto done;
+    }
+    for (Py_ssize_t k = 0; k < count; k++) {
+        picked[n_picked++] = position[cells[k]];
+    }
+    /* in row order: each row occurs once in a matching, and found is in row order */
+    memset(at, 0, sizeof(Py_ssize_t) * (size_t)(na + nb + 1));
+    for (Py_ssize_t k = 0; k < n_picked; k++) {
+        at[found->items[picked[k]].row] = picked[k] + 1;
+    }
+    for (Py_ssize_t i = 0; i < na; i++) {
+        if (at[i] && push(chosen, found->items[at[i] - 1]) < 0) {
+            goto done;
+        }
+    }
+    status = 0;
+done:
+    PyMem_Free(degree);
+    PyMem_Free(at);
+    PyMem_Free(inside);
+    PyMem_Free(cell);
+    PyMem_Free(position);
+    PyMem_Free(cells);
+    PyMem_Free(picked);
+    return status;
+}
+
 /* comparison(rows_a, codes_a, zones_a, kept_a, rows_b, codes_b, zones_b, kept_b, limits, same_class, max_candidates, green)
  *
  * matching.compare on the compiled pair loop. The inside objects are the kept
  * ones with a nonzero zone; the blocks inside-A x kept-B and, when B has
  * inside objects, kept-A outside x inside-B (pairs() on them). Returns
  * - None when the blocks hold more than max_candidates candidate pairs;
- * - with green (a tuple, see green_record) and every inside object of both
- *   lists in a forced matching: the consistent comparison's lean record;
+ * - with green (a tuple, see green_record, ending with the closeness scale and the cover score of
+ *   best_matching) and every inside object of both lists matched, by the forced matching or
+ *   else by a best one: the consistent comparison's lean record;
  * - else (inside_a, inside_b, rows, cols, diffs, disjoint), for decide().
  */
 static PyObject *
@@ -1646,7 +1767,7 @@ comparison(PyObject *self, PyObject *args)
     double *a = NULL, *b = NULL;
     long *ca = NULL, *cb = NULL;
     Py_ssize_t *index = NULL;
-    PairBuffer found = {NULL, 0, 0};
+    PairBuffer found = {NULL, 0, 0}, chosen = {NULL, 0, 0};
     PyObject *out_rows = NULL, *out_cols = NULL, *out_diffs = NULL, *inside_a = NULL, *inside_b = NULL, *result = NULL;
 
     if ((a = rows_matrix(rows_a, &na)) == NULL || (b = rows_matrix(rows_b, &nb)) == NULL) {
@@ -1685,15 +1806,32 @@ comparison(PyObject *self, PyObject *args)
     if (disjoint < 0) {
         goto done;
     }
-    if (green != Py_None && disjoint) {
-        /* a forced matching covers an object exactly when the object is an end of a pair */
+    if (green != Py_None) {
+        /* the matching: the pairs themselves when forced, else a best one; it covers an object exactly
+         * when the object is an end of one of its pairs */
+        const PairBuffer *matched = &found;
+        if (!disjoint) {
+            double scale[4], score;
+            if (!PyTuple_Check(green) || PyTuple_GET_SIZE(green) != 12 ||
+                !PyArg_ParseTuple(PyTuple_GET_ITEM(green, 10), "dddd", &scale[0], &scale[1], &scale[2], &scale[3]) ||
+                ((score = PyFloat_AsDouble(PyTuple_GET_ITEM(green, 11))) == -1.0 && PyErr_Occurred())) {
+                if (!PyErr_Occurred()) {
+                    PyErr_SetString(PyExc_TypeError, "green: the record's types and labels, the tie-break scale and the cover score");
+                }
+                goto done;
+            }
+            if (best_matching(&found, na, nb, in_a, n_in_a, in_b, n_in_b, scale, score, &chosen) < 0) {
+                goto done;
+            }
+            matched = &chosen;
+        }
         Py_ssize_t covered_a = 0, covered_b = 0;
-        for (Py_ssize_t k = 0; k < found.size; k++) {
-            covered_a += PyLong_AsLong(PyList_GET_ITEM(zones_a, found.items[k].row)) != 0;
-            covered_b += PyLong_AsLong(PyList_GET_ITEM(zones_b, found.items[k].col)) != 0;
+        for (Py_ssize_t k = 0; k < matched->size; k++) {
+            covered_a += PyLong_AsLong(PyList_GET_ITEM(zones_a, matched->items[k].row)) != 0;
+            covered_b += PyLong_AsLong(PyList_GET_ITEM(zones_b, matched->items[k].col)) != 0;
         }
         if (covered_a == n_in_a && covered_b == n_in_b) {
-            result = green_record(&found, green, zones_a, zones_b, n_in_a, n_in_b);
+            result = green_record(matched, green, zones_a, zones_b, n_in_a, n_in_b);
             goto done;
         }
     }
@@ -1709,6 +1847,7 @@ done:
     PyMem_Free(cb);
     PyMem_Free(index);
     PyMem_Free(found.items);
+    PyMem_Free(chosen.items);
     Py_XDECREF(out_rows);
     Py_XDECREF(out_cols);
     Py_XDECREF(out_diffs);

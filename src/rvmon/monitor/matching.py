@@ -153,12 +153,12 @@ def compare(rule: MatchRule, a: Side, b: Side, full: bool = False) -> tuple[bool
 
 def _native_compare(rule: MatchRule, a: Side, b: Side, full: bool) -> tuple[bool, tr.Comparison] | None:
     """:func:`compare` on the compiled pair loop: the inside objects, both blocks and, for a green
-    lean comparison whose matching is forced (the usual case), its record in one call; anything
+    lean comparison (its matching forced, or a best one), its record in one call; anything
     else goes on to :func:`decide` with the pairs found. None beyond :data:`NATIVE_CANDIDATES`."""
     green = None
     if not full:
-        green = (tr.Comparison, tr.Pair, tr.Largest, (a.objects.source, b.objects.source), a.objects.ids, b.objects.ids, _LABELS)
-        green += _largest_meta(rule)
+        head, tail = _green_meta(rule)
+        green = head + ((a.objects.source, b.objects.source), a.objects.ids, b.objects.ids) + tail
     same_class = rule.class_equal_line is not None
     objects_a, objects_b = a.objects, b.objects
     found = native.kernel.comparison(
@@ -171,6 +171,16 @@ def _native_compare(rule: MatchRule, a: Side, b: Side, full: bool) -> tuple[bool
         return True, found
     inside_a, inside_b, rows, cols, diffs, disjoint = found
     return decide(rule, a, b, inside_a, inside_b, _pairs_of(rows, cols, diffs, disjoint), full)
+
+
+def _green_meta(rule: MatchRule) -> tuple[tuple, tuple]:
+    """What the compiled comparison needs, besides the two lists, to write a green lean record: the
+    record types, then the zone labels, :func:`_largest_meta`, the closeness scale and the cover
+    score of :func:`_best_positions_lists` (computed once per rule)."""
+    meta = rule.derived.get("green")
+    if meta is None:
+        meta = rule.derived["green"] = ((tr.Comparison, tr.Pair, tr.Largest), (_LABELS, *_largest_meta(rule), _scale_of(rule), _SCORE))
+    return meta
 
 
 def _largest_meta(rule: MatchRule) -> tuple[tuple, tuple, tuple]:
@@ -459,13 +469,18 @@ def _scale(rule: MatchRule) -> list[float]:
     return [1 / limit if 0 < limit < _INF else 0.0 for limit in rule.limits]
 
 
+def _scale_of(rule: MatchRule) -> tuple[float, ...]:
+    """:func:`_scale` as a tuple, computed once per rule."""
+    scale = rule.derived.get("scale")
+    if scale is None:
+        scale = rule.derived["scale"] = tuple(_scale(rule))
+    return scale
+
+
 def _best_positions_lists(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[int]) -> list[int]:
     """Positions of the chosen pairs: the isolated ones (forced), and an exact assignment of the rest."""
     if native.kernel is not None:
-        scale = rule.derived.get("scale")
-        if scale is None:
-            scale = rule.derived["scale"] = tuple(_scale(rule))
-        found = native.kernel.conflicts(pairs.rows, pairs.cols, pairs.diffs, inside_a, inside_b, scale, _SCORE)
+        found = native.kernel.conflicts(pairs.rows, pairs.cols, pairs.diffs, inside_a, inside_b, _scale_of(rule), _SCORE)
         forced, n_rows, n_cols, scores, cells = found
         if not n_rows:
             return forced
