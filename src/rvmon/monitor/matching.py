@@ -158,7 +158,7 @@ def _native_compare(rule: MatchRule, a: Side, b: Side, full: bool) -> tuple[bool
     green = None
     if not full:
         head, tail = _green_meta(rule)
-        green = head + ((a.objects.source, b.objects.source), a.objects.ids, b.objects.ids) + tail
+        green = (*head, (a.objects.source, b.objects.source), a.objects.ids, b.objects.ids, *tail)
     same_class = rule.class_equal_line is not None
     objects_a, objects_b = a.objects, b.objects
     found = native.kernel.comparison(
