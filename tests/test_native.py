@@ -311,6 +311,30 @@ def test_a_green_comparison_that_needs_an_assignment_is_one_compiled_call():
         assert matching.compare(rule, *sides) == (True, record)
 
 
+def test_a_red_comparison_brings_back_the_best_matching_it_computed():
+    """The same crowd with a third camera pedestrian that no lidar object matches: not green, so the
+    pairs go back to decide() with the best matching the kernel chose, which is the Python one."""
+    rule = rvmon.compile(SPEC).plan.requirements[0].rule
+    rows_a = [(1.0, 1.0, 0.0, 0.3, 0.9, 0.9), (1.0, 1.0, 0.1, 0.3, 0.9, 0.9), (1.0, 1.4, 0.0, 0.3, 0.9, 0.9)]
+    a = object_list("camera", rows_a, [0, 0, 0], [0.9, 0.9, 0.9])
+    b = object_list("lidar", [(1.0, 1.0, 0.09, 0.3, 0.9, 0.9), (1.0, 1.0, 0.02, 0.3, 0.9, 0.9)], [0, 0], [0.9, 0.9])
+    head, tail = matching._green_meta(rule)
+    green = (*head, ("camera", "lidar"), a.ids, b.ids, *tail)
+    zones_a, zones_b = [2, 2, 2], [2, 2]
+    found = native.kernel.comparison(a.rows, a.codes, zones_a, [0, 1, 2], b.rows, b.codes, zones_b, [0, 1], LIMITS, True, 100, green)
+    inside_a, inside_b, rows, cols, diffs, disjoint, matched = found
+    assert (inside_a, inside_b, disjoint) == ([0, 1, 2], [0, 1], False)
+    pairs = matching.Pairs(rows, cols, diffs)
+    with python_definitions():
+        assert matched == sorted(matching._best_positions_lists(rule, pairs, inside_a, inside_b), key=rows.__getitem__)
+    assert [(rows[k], cols[k]) for k in matched] == [(0, 1), (1, 0)]
+    sides = [matching.Side(x, x.kept(rule.confidence_floor), zones) for x, zones in ((a, zones_a), (b, zones_b))]
+    compiled = matching.compare(rule, *sides)
+    with python_definitions():
+        assert compiled == matching.compare(rule, *sides)
+    assert compiled[0] is False
+
+
 def dataclass_replace(rule, **changes):
     import dataclasses
 

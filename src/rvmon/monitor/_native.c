@@ -1638,13 +1638,14 @@ done:
     return result;
 }
 
-/* The pairs of a best matching over found (sorted, not disjoint), in row order, into chosen
- * (matching._matched with _best_positions_lists): every pair isolated at both ends, and the exact
- * assignment of the others, scored covered * score - closeness as conflicts() scores them.
- * in_a / in_b: the inside objects of each list. 0, -1 with an exception set. */
+/* The pairs of a best matching over found (sorted, not disjoint), in row order, into chosen, and
+ * their positions in found as a new list (matching._matched with _best_positions_lists): every pair
+ * isolated at both ends, and the exact assignment of the others, scored covered * score - closeness
+ * as conflicts() scores them. in_a / in_b: the inside objects of each list. 0, -1 with an exception set. */
 static int
 best_matching(const PairBuffer *found, Py_ssize_t na, Py_ssize_t nb, const Py_ssize_t *in_a, Py_ssize_t n_in_a,
-              const Py_ssize_t *in_b, Py_ssize_t n_in_b, const double *scale, double score, PairBuffer *chosen)
+              const Py_ssize_t *in_b, Py_ssize_t n_in_b, const double *scale, double score, PairBuffer *chosen,
+              PyObject **positions)
 {
     Py_ssize_t n = found->size;
     Py_ssize_t *degree = PyMem_Calloc((size_t)(na + nb + 1), sizeof(Py_ssize_t));
@@ -1722,10 +1723,17 @@ best_matching(const PairBuffer *found, Py_ssize_t na, Py_ssize_t nb, const Py_ss
     for (Py_ssize_t k = 0; k < n_picked; k++) {
         at[found->items[picked[k]].row] = picked[k] + 1;
     }
+    n_picked = 0;
     for (Py_ssize_t i = 0; i < na; i++) {
-        if (at[i] && push(chosen, found->items[at[i] - 1]) < 0) {
-            goto done;
+        if (at[i]) {
+            picked[n_picked++] = at[i] - 1;
+            if (push(chosen, found->items[at[i] - 1]) < 0) {
+                goto done;
+            }
         }
+    }
+    if ((*positions = index_list(picked, n_picked)) == NULL) {
+        goto done;
     }
     status = 0;
 done:
@@ -1748,7 +1756,8 @@ done:
  * - with green (a tuple, see green_record, ending with the closeness scale and the cover score of
  *   best_matching) and every inside object of both lists matched, by the forced matching or
  *   else by a best one: the consistent comparison's lean record;
- * - else (inside_a, inside_b, rows, cols, diffs, disjoint), for decide().
+ * - else (inside_a, inside_b, rows, cols, diffs, disjoint, matched), for decide(); matched: the
+ *   positions of the best matching's pairs in row order where it was computed here, else None.
  */
 static PyObject *
 comparison(PyObject *self, PyObject *args)
@@ -1769,6 +1778,7 @@ comparison(PyObject *self, PyObject *args)
     Py_ssize_t *index = NULL;
     PairBuffer found = {NULL, 0, 0}, chosen = {NULL, 0, 0};
     PyObject *out_rows = NULL, *out_cols = NULL, *out_diffs = NULL, *inside_a = NULL, *inside_b = NULL, *result = NULL;
+    PyObject *positions = NULL; /* the best matching's pairs, when computed */
 
     if ((a = rows_matrix(rows_a, &na)) == NULL || (b = rows_matrix(rows_b, &nb)) == NULL) {
         goto done;
@@ -1820,7 +1830,7 @@ comparison(PyObject *self, PyObject *args)
                 }
                 goto done;
             }
-            if (best_matching(&found, na, nb, in_a, n_in_a, in_b, n_in_b, scale, score, &chosen) < 0) {
+            if (best_matching(&found, na, nb, in_a, n_in_a, in_b, n_in_b, scale, score, &chosen, &positions) < 0) {
                 goto done;
             }
             matched = &chosen;
@@ -1839,7 +1849,8 @@ comparison(PyObject *self, PyObject *args)
         (inside_b = index_list(in_b, n_in_b)) == NULL) {
         goto done;
     }
-    result = PyTuple_Pack(6, inside_a, inside_b, out_rows, out_cols, out_diffs, disjoint ? Py_True : Py_False);
+    result = PyTuple_Pack(7, inside_a, inside_b, out_rows, out_cols, out_diffs, disjoint ? Py_True : Py_False,
+                          positions != NULL ? positions : Py_None);
 done:
     PyMem_Free(a);
     PyMem_Free(b);
@@ -1848,6 +1859,7 @@ done:
     PyMem_Free(index);
     PyMem_Free(found.items);
     PyMem_Free(chosen.items);
+    Py_XDECREF(positions);
     Py_XDECREF(out_rows);
     Py_XDECREF(out_cols);
     Py_XDECREF(out_diffs);

@@ -94,12 +94,14 @@ class Pairs:
     """The compatible pairs of a comparison: rows of a, rows of b and their (distance, position,
     width, height) differences, as parallel lists (short lists) or numpy arrays (``vectorised``)."""
 
-    __slots__ = ("_index", "cols", "diffs", "ordered_disjoint", "rows", "vectorised")
+    __slots__ = ("_index", "cols", "diffs", "matched", "ordered_disjoint", "rows", "vectorised")
 
-    def __init__(self, rows, cols, diffs, vectorised: bool = False, ordered_disjoint: bool = False):
+    def __init__(self, rows, cols, diffs, vectorised: bool = False, ordered_disjoint: bool = False, matched: list[int] | None = None):
         self.rows, self.cols, self.diffs, self.vectorised = rows, cols, diffs, vectorised
         #: Known to be in increasing (row, col) order with no row or column twice: the forced matching itself.
         self.ordered_disjoint = ordered_disjoint
+        #: The positions of a best matching's pairs in row order, where the compiled comparison chose it.
+        self.matched = matched
         self._index: list[dict[int, dict[int, tuple]] | None] = [None, None]
 
     def __len__(self) -> int:
@@ -169,8 +171,8 @@ def _native_compare(rule: MatchRule, a: Side, b: Side, full: bool) -> tuple[bool
         return None
     if found.__class__ is tr.Comparison:
         return True, found
-    inside_a, inside_b, rows, cols, diffs, disjoint = found
-    return decide(rule, a, b, inside_a, inside_b, _pairs_of(rows, cols, diffs, disjoint), full)
+    inside_a, inside_b, rows, cols, diffs, disjoint, matched = found
+    return decide(rule, a, b, inside_a, inside_b, _pairs_of(rows, cols, diffs, disjoint, matched), full)
 
 
 def _green_meta(rule: MatchRule) -> tuple[tuple, tuple]:
@@ -200,13 +202,14 @@ def _native_limits(rule: MatchRule) -> tuple[float, ...]:
     return limits
 
 
-def _pairs_of(rows: list[int], cols: list[int], diffs: list[tuple], disjoint: bool) -> Pairs:
-    """The compiled loop's pairs: as lists, or as arrays from :data:`ARRAY_PAIRS` on."""
+def _pairs_of(rows: list[int], cols: list[int], diffs: list[tuple], disjoint: bool, matched: list[int] | None = None) -> Pairs:
+    """The compiled loop's pairs (and the best matching among them, when it chose one): as lists,
+    or as arrays from :data:`ARRAY_PAIRS` on."""
     if len(rows) >= ARRAY_PAIRS:
         import numpy as np
 
         return Pairs(np.asarray(rows, np.intp), np.asarray(cols, np.intp), np.asarray(diffs, np.float64).reshape(-1, 4), vectorised=True)
-    return Pairs(rows, cols, diffs, ordered_disjoint=disjoint)
+    return Pairs(rows, cols, diffs, ordered_disjoint=disjoint, matched=matched)
 
 
 def iou_applies(rule: MatchRule, a: ObjectList, b: ObjectList) -> bool:
@@ -460,7 +463,9 @@ def _matched(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[
     if pairs.ordered_disjoint:
         return pairs.rows, pairs.cols, pairs.diffs
     rows, cols, diffs = pairs.rows, pairs.cols, pairs.diffs
-    picked = sorted(_best_positions_lists(rule, pairs, inside_a, inside_b), key=rows.__getitem__)  # a matching: each row once
+    picked = pairs.matched
+    if picked is None:
+        picked = sorted(_best_positions_lists(rule, pairs, inside_a, inside_b), key=rows.__getitem__)  # a matching: each row once
     return [rows[k] for k in picked], [cols[k] for k in picked], [diffs[k] for k in picked]
 
 
