@@ -9,7 +9,10 @@ difference per list: start-up and compilation cancel out, what is left is the
 cost of one list from input line to verdict line. Configurations: the
 bird's-eye path, with time alignment, 2.5D camera boxes with alignment (the
 objects give their velocities; see ``bench_monitor.synthetic_drive``), and the
-bird's-eye path on the Python definitions (``RVMON_NATIVE=0``). Instruction
+bird's-eye path on the Python definitions (``RVMON_NATIVE=0``); then the
+bird's-eye path on two harder layouts of ``bench_monitor.py``: 20 all inside
+0.1 m apart (several partners each: the assignment) and 50 inside with a tenth
+missing from the lidar list (red verdicts with full traces). Instruction
 counts move by a few per cent between runs (hash seeds are fixed); this machine's
 wall-clock moves by 30 % and more. Needs valgrind.
 """
@@ -44,8 +47,12 @@ def specs() -> dict[str, str]:
     return {"plain": plain, "aligned": aligned, "boxes": boxes}
 
 
-def write_drive(path: Path, n_lists: int, boxes: bool) -> None:
-    events = synthetic_drive(n_lists, 20, layout="inside", velocities=True)
+#: The harder layouts: (drive name, objects per list, bench_monitor layout).
+LAYOUTS = {"crowd": (20, "inside crowd"), "unmatched": (50, "inside missing")}
+
+
+def write_drive(path: Path, n_lists: int, boxes: bool, per_list: int = 20, layout: str = "inside") -> None:
+    events = synthetic_drive(n_lists, per_list, layout=layout, velocities=layout == "inside")
     if boxes:
         events = [as_boxes(e) if e.get("source") == "camera" else e for e in events]
     path.write_text("".join(json.dumps(e) + "\n" for e in events))
@@ -70,8 +77,14 @@ def main() -> int:
         print("valgrind is not installed (apt-get install valgrind)", file=sys.stderr)
         return 1
     long, short = args.lists, args.lists // 10
-    configurations = [("bird's-eye", "plain", True), ("aligned", "aligned", True), ("2.5D aligned", "boxes", True)]
-    configurations.append(("bird's-eye, Python definitions", "plain", False))
+    configurations = [  # label, spec, drive, compiled loops
+        ("bird's-eye", "plain", "plain", True),
+        ("aligned", "aligned", "plain", True),
+        ("2.5D aligned", "boxes", "boxes", True),
+        ("bird's-eye, Python definitions", "plain", "plain", False),
+        ("20 inside 0.1 m apart", "plain", "crowd", True),
+        ("50 inside, a tenth unmatched", "plain", "unmatched", True),
+    ]
     per_list = {}
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
@@ -80,8 +93,9 @@ def main() -> int:
         for n in (long, short):
             write_drive(work / f"plain_{n}.jsonl", n, boxes=False)
             write_drive(work / f"boxes_{n}.jsonl", n, boxes=True)
-        for label, spec, native in configurations:
-            drive = "boxes" if spec == "boxes" else "plain"
+            for name, (size, layout) in LAYOUTS.items():
+                write_drive(work / f"{name}_{n}.jsonl", n, boxes=False, per_list=size, layout=layout)
+        for label, spec, drive, native in configurations:
             counts = [instructions(work / f"{spec}.rv", work / f"{drive}_{n}.jsonl", native) for n in (long, short)]
             per_list[label] = (counts[0] - counts[1]) / (long - short)
             print(f"{label:>32}: {per_list[label] / 1e6:.3f} M instructions per list", flush=True)
