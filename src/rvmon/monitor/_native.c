@@ -390,6 +390,8 @@ push(PairBuffer *buffer, Pair pair)
     return 0;
 }
 
+static PyObject *index_list(const Py_ssize_t *values, Py_ssize_t n); /* the indices as a list of ints */
+
 /* The compatible pairs of one block, im[0..n_mine) x it[0..n_theirs) (object indices), in that order. */
 static int
 block_of(const double *a, const long *ca, const double *b, const long *cb, const Py_ssize_t *im, Py_ssize_t n_mine,
@@ -919,14 +921,103 @@ index_mask(PyObject *indices, unsigned char *mask, Py_ssize_t size)
     return 0;
 }
 
+/* The split of matching._best_positions_lists before its assignment, shared by conflicts() and
+ * best_matching(): of the pairs (rows below n_rows_all, columns below n_cols_all), the positions of
+ * those isolated at both ends (forced, in pair order), and over the other pairs' distinct rows and
+ * columns (in increasing order) the n_rows x n_cols score matrix, covered * score - closeness with
+ * closeness = ((d0*s0 + d1*s1) + d2*s2) + d3*s3 and covered the number of the pair's ends inside,
+ * and the position of the pair at each cell (-1: none), both row-major. */
+typedef struct {
+    Py_ssize_t *forced, n_forced, n_rows, n_cols, *position;
+    double *score;
+} Split;
+
+static void
+split_free(Split *split)
+{
+    PyMem_Free(split->forced);
+    PyMem_Free(split->position);
+    PyMem_Free(split->score);
+}
+
+/* 0, or -1 with MemoryError (nothing to free then); in_a / in_b: masks of the inside rows and columns. */
+static int
+conflict_split(const Pair *pairs, Py_ssize_t n, Py_ssize_t n_rows_all, Py_ssize_t n_cols_all, const unsigned char *in_a,
+               const unsigned char *in_b, const double *scale, double score, Split *out)
+{
+    *out = (Split){0};
+    int status = -1;
+    Py_ssize_t *degree = PyMem_Calloc((size_t)(n_rows_all + n_cols_all + 1), sizeof(Py_ssize_t));
+    Py_ssize_t *at = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)(n_rows_all + n_cols_all + 1));
+    out->forced = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)(n + 1));
+    if (degree == NULL || at == NULL || out->forced == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    Py_ssize_t *col_at = at + n_rows_all;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        degree[pairs[k].row]++;
+        degree[n_rows_all + pairs[k].col]++;
+    }
+    for (Py_ssize_t i = 0; i < n_rows_all + n_cols_all; i++) {
+        at[i] = -1;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        if (degree[pairs[k].row] == 1 && degree[n_rows_all + pairs[k].col] == 1) {
+            out->forced[out->n_forced++] = k;
+        }
+        else {
+            at[pairs[k].row] = col_at[pairs[k].col] = 0;
+        }
+    }
+    for (Py_ssize_t i = 0; i < n_rows_all; i++) {
+        if (at[i] == 0) {
+            at[i] = out->n_rows++;
+        }
+    }
+    for (Py_ssize_t j = 0; j < n_cols_all; j++) {
+        if (col_at[j] == 0) {
+            col_at[j] = out->n_cols++;
+        }
+    }
+    Py_ssize_t cells = out->n_rows * out->n_cols;
+    out->score = PyMem_Calloc((size_t)(cells + 1), sizeof(double));
+    out->position = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)(cells + 1));
+    if (out->score == NULL || out->position == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    for (Py_ssize_t x = 0; x < cells; x++) {
+        out->position[x] = -1;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        const Pair *pair = pairs + k;
+        if (degree[pair->row] == 1 && degree[n_rows_all + pair->col] == 1) {
+            continue;
+        }
+        const double *d = pair->diff;
+        double closeness = ((d[0] * scale[0] + d[1] * scale[1]) + d[2] * scale[2]) + d[3] * scale[3];
+        double covered = (double)(in_a[pair->row] + in_b[pair->col]);
+        Py_ssize_t x = at[pair->row] * out->n_cols + col_at[pair->col];
+        out->score[x] = covered * score - closeness;
+        out->position[x] = k;
+    }
+    status = 0;
+done:
+    PyMem_Free(degree);
+    PyMem_Free(at);
+    if (status < 0) {
+        split_free(out);
+        *out = (Split){0};
+    }
+    return status;
+}
+
 /* conflicts(rows, cols, diffs, inside_a, inside_b, scale, score) -> (forced, n_rows, n_cols, scores, positions)
  *
- * matching._best_positions_lists before the assignment: the positions of the
- * isolated pairs (forced), and over the other pairs' distinct rows and
- * columns (in increasing order) the score matrix, covered * score -
- * closeness with closeness = ((d0*s0 + d1*s1) + d2*s2) + d3*s3, and the pair
- * position of each cell (-1: no pair), both row-major as bytes (float64,
- * int64).
+ * conflict_split of these pairs, for matching._best_positions_lists: the
+ * forced positions as a list, the score matrix and the cell positions as
+ * bytes (float64, int64).
  */
 static PyObject *
 conflicts(PyObject *self, PyObject *args)
@@ -943,98 +1034,54 @@ conflicts(PyObject *self, PyObject *args)
         return NULL;
     }
     Py_ssize_t *r = PyMem_Malloc(sizeof(Py_ssize_t) * 2 * (n + 1)), *c = r ? r + n + 1 : NULL;
-    Py_ssize_t n_rows_all = 0, n_cols_all = 0;
-    Py_ssize_t *degree = NULL, *row_at = NULL, *col_at = NULL;
-    unsigned char *in_a = NULL, *in_b = NULL;
+    Pair *pairs = PyMem_Malloc(sizeof(Pair) * (size_t)(n + 1));
+    unsigned char *in_a = NULL;
+    Split split = {0};
     PyObject *forced = NULL, *result = NULL, *scores = NULL, *positions = NULL;
-    if (r == NULL) {
-        return PyErr_NoMemory();
+    if (r == NULL || pairs == NULL) {
+        PyErr_NoMemory();
+        goto done;
     }
     if (index_values(rows, r, MAX_INDEX) < 0 || index_values(cols, c, MAX_INDEX) < 0) {
         goto done;
     }
+    Py_ssize_t n_rows_all = 0, n_cols_all = 0;
     for (Py_ssize_t k = 0; k < n; k++) {
         n_rows_all = r[k] + 1 > n_rows_all ? r[k] + 1 : n_rows_all;
         n_cols_all = c[k] + 1 > n_cols_all ? c[k] + 1 : n_cols_all;
+        pairs[k].row = r[k];
+        pairs[k].col = c[k];
+        if (row_values(PyList_GET_ITEM(diffs, k), pairs[k].diff, 4) < 0) {
+            goto done;
+        }
     }
-    degree = PyMem_Calloc(n_rows_all + n_cols_all + 1, sizeof(Py_ssize_t));
-    row_at = PyMem_Malloc(sizeof(Py_ssize_t) * (n_rows_all + n_cols_all + 1));
-    in_a = PyMem_Calloc(n_rows_all + n_cols_all + 1, 1);
-    if (degree == NULL || row_at == NULL || in_a == NULL) {
+    if ((in_a = PyMem_Calloc((size_t)(n_rows_all + n_cols_all + 1), 1)) == NULL) {
         PyErr_NoMemory();
         goto done;
     }
-    col_at = row_at + n_rows_all;
-    in_b = in_a + n_rows_all;
-    if (index_mask(inside_a, in_a, n_rows_all) < 0 || index_mask(inside_b, in_b, n_cols_all) < 0) {
+    unsigned char *in_b = in_a + n_rows_all;
+    if (index_mask(inside_a, in_a, n_rows_all) < 0 || index_mask(inside_b, in_b, n_cols_all) < 0 ||
+        conflict_split(pairs, n, n_rows_all, n_cols_all, in_a, in_b, scale, score, &split) < 0) {
         goto done;
     }
-    for (Py_ssize_t k = 0; k < n; k++) {
-        degree[r[k]]++;
-        degree[n_rows_all + c[k]]++;
-    }
-    if ((forced = PyList_New(0)) == NULL) {
+    Py_ssize_t cells = split.n_rows * split.n_cols;
+    forced = index_list(split.forced, split.n_forced);
+    scores = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)sizeof(double) * cells);
+    positions = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)sizeof(int64_t) * cells);
+    if (forced == NULL || scores == NULL || positions == NULL) {
         goto done;
     }
-    for (Py_ssize_t i = 0; i < n_rows_all + n_cols_all; i++) {
-        row_at[i] = -1;
-    }
-    for (Py_ssize_t k = 0; k < n; k++) {
-        if (degree[r[k]] == 1 && degree[n_rows_all + c[k]] == 1) {
-            PyObject *position = PyLong_FromSsize_t(k);
-            if (position == NULL || PyList_Append(forced, position) < 0) {
-                Py_XDECREF(position);
-                goto done;
-            }
-            Py_DECREF(position);
-        }
-        else {
-            row_at[r[k]] = 0;
-            col_at[c[k]] = 0;
-        }
-    }
-    Py_ssize_t n_rows = 0, n_cols = 0;
-    for (Py_ssize_t i = 0; i < n_rows_all; i++) {
-        if (row_at[i] == 0) {
-            row_at[i] = n_rows++;
-        }
-    }
-    for (Py_ssize_t j = 0; j < n_cols_all; j++) {
-        if (col_at[j] == 0) {
-            col_at[j] = n_cols++;
-        }
-    }
-    scores = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)sizeof(double) * n_rows * n_cols);
-    positions = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)sizeof(int64_t) * n_rows * n_cols);
-    if (scores == NULL || positions == NULL) {
-        goto done;
-    }
-    double *cell = (double *)PyBytes_AS_STRING(scores);
+    memcpy(PyBytes_AS_STRING(scores), split.score, sizeof(double) * (size_t)cells);
     int64_t *at = (int64_t *)PyBytes_AS_STRING(positions);
-    for (Py_ssize_t k = 0; k < n_rows * n_cols; k++) {
-        cell[k] = 0.0;
-        at[k] = -1;
+    for (Py_ssize_t x = 0; x < cells; x++) {
+        at[x] = split.position[x];
     }
-    for (Py_ssize_t k = 0; k < n; k++) {
-        if (degree[r[k]] == 1 && degree[n_rows_all + c[k]] == 1) {
-            continue;
-        }
-        double d[4];
-        if (row_values(PyList_GET_ITEM(diffs, k), d, 4) < 0) {
-            goto done;
-        }
-        double closeness = ((d[0] * scale[0] + d[1] * scale[1]) + d[2] * scale[2]) + d[3] * scale[3];
-        double covered = (double)(in_a[r[k]] + in_b[c[k]]);
-        Py_ssize_t x = row_at[r[k]] * n_cols + col_at[c[k]];
-        cell[x] = covered * score - closeness;
-        at[x] = k;
-    }
-    result = Py_BuildValue("(OnnOO)", forced, n_rows, n_cols, scores, positions);
+    result = Py_BuildValue("(OnnOO)", forced, split.n_rows, split.n_cols, scores, positions);
 done:
     PyMem_Free(r);
-    PyMem_Free(degree);
-    PyMem_Free(row_at);
+    PyMem_Free(pairs);
     PyMem_Free(in_a);
+    split_free(&split);
     Py_XDECREF(forced);
     Py_XDECREF(scores);
     Py_XDECREF(positions);
@@ -1148,8 +1195,6 @@ lsap_solve(Lsap *p)
     }
     return 0;
 }
-
-static PyObject *index_list(const Py_ssize_t *values, Py_ssize_t n);
 
 /* The cells (row * n_cols + col) of the maximum-score assignment of an n_rows x n_cols score matrix
  * whose score is positive, in row order, into cells[] (room for min(n_rows, n_cols)); their count, or
@@ -1639,22 +1684,21 @@ done:
 }
 
 /* The pairs of a best matching over found (sorted, not disjoint), in row order, into chosen, and
- * their positions in found as a new list (matching._matched with _best_positions_lists): every pair
- * isolated at both ends, and the exact assignment of the others, scored covered * score - closeness
- * as conflicts() scores them. in_a / in_b: the inside objects of each list. 0, -1 with an exception set. */
+ * their positions in found as a new list (matching._matched with _best_positions_lists): the
+ * forced pairs of conflict_split and the exact assignment of its score matrix. in_a / in_b: the
+ * inside objects of each list. 0, -1 with an exception set. */
 static int
 best_matching(const PairBuffer *found, Py_ssize_t na, Py_ssize_t nb, const Py_ssize_t *in_a, Py_ssize_t n_in_a,
               const Py_ssize_t *in_b, Py_ssize_t n_in_b, const double *scale, double score, PairBuffer *chosen,
               PyObject **positions)
 {
     Py_ssize_t n = found->size;
-    Py_ssize_t *degree = PyMem_Calloc((size_t)(na + nb + 1), sizeof(Py_ssize_t));
-    Py_ssize_t *at = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)(na + nb + 1));
     unsigned char *inside = PyMem_Calloc((size_t)(na + nb + 1), 1);
-    double *cell = NULL;
-    Py_ssize_t *position = NULL, *cells = NULL, *picked = NULL;
+    Py_ssize_t *row_pair = PyMem_Calloc((size_t)(na + 1), sizeof(Py_ssize_t)); /* 1 + the pair chosen for each row */
+    Py_ssize_t *cells = NULL, *picked = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)(n + 1));
+    Split split = {0};
     int status = -1;
-    if (degree == NULL || at == NULL || inside == NULL) {
+    if (inside == NULL || row_pair == NULL || picked == NULL) {
         PyErr_NoMemory();
         goto done;
     }
@@ -1664,70 +1708,31 @@ best_matching(const PairBuffer *found, Py_ssize_t na, Py_ssize_t nb, const Py_ss
     for (Py_ssize_t k = 0; k < n_in_b; k++) {
         inside[na + in_b[k]] = 1;
     }
-    for (Py_ssize_t k = 0; k < n; k++) {
-        degree[found->items[k].row]++;
-        degree[na + found->items[k].col]++;
+    if (conflict_split(found->items, n, na, nb, inside, inside + na, scale, score, &split) < 0) {
+        goto done;
     }
-    /* the rows and columns in conflict, numbered in increasing order */
-    for (Py_ssize_t i = 0; i < na + nb; i++) {
-        at[i] = -1;
-    }
-    for (Py_ssize_t k = 0; k < n; k++) {
-        const Pair *pair = found->items + k;
-        if (degree[pair->row] != 1 || degree[na + pair->col] != 1) {
-            at[pair->row] = at[na + pair->col] = 0;
-        }
-    }
-    Py_ssize_t n_rows = 0, n_cols = 0;
-    for (Py_ssize_t i = 0; i < na; i++) {
-        if (at[i] == 0) {
-            at[i] = n_rows++;
-        }
-    }
-    for (Py_ssize_t j = 0; j < nb; j++) {
-        if (at[na + j] == 0) {
-            at[na + j] = n_cols++;
-        }
-    }
-    cell = PyMem_Calloc((size_t)(n_rows * n_cols + 1), sizeof(double));
-    position = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)(n_rows * n_cols + 1));
-    cells = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)((n_rows < n_cols ? n_rows : n_cols) + 1));
-    picked = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)(n + 1));
-    if (cell == NULL || position == NULL || cells == NULL || picked == NULL) {
+    cells = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)((split.n_rows < split.n_cols ? split.n_rows : split.n_cols) + 1));
+    if (cells == NULL) {
         PyErr_NoMemory();
         goto done;
     }
-    Py_ssize_t n_picked = 0;
-    for (Py_ssize_t k = 0; k < n; k++) {
-        const Pair *pair = found->items + k;
-        if (degree[pair->row] == 1 && degree[na + pair->col] == 1) {
-            picked[n_picked++] = k;
-            continue;
-        }
-        const double *d = pair->diff;
-        double closeness = ((d[0] * scale[0] + d[1] * scale[1]) + d[2] * scale[2]) + d[3] * scale[3];
-        double covered = (double)(inside[pair->row] + inside[na + pair->col]);
-        Py_ssize_t x = at[pair->row] * n_cols + at[na + pair->col];
-        cell[x] = covered * score - closeness;
-        position[x] = k;
-    }
-    Py_ssize_t count = assign_cells(cell, n_rows, n_cols, cells);
+    Py_ssize_t count = assign_cells(split.score, split.n_rows, split.n_cols, cells);
     if (count < 0) {
         goto done;
     }
+    /* in row order: each row occurs once in a matching */
+    for (Py_ssize_t k = 0; k < split.n_forced; k++) {
+        row_pair[found->items[split.forced[k]].row] = split.forced[k] + 1;
+    }
     for (Py_ssize_t k = 0; k < count; k++) {
-        picked[n_picked++] = position[cells[k]];
+        Py_ssize_t pair = split.position[cells[k]];
+        row_pair[found->items[pair].row] = pair + 1;
     }
-    /* in row order: each row occurs once in a matching, and found is in row order */
-    memset(at, 0, sizeof(Py_ssize_t) * (size_t)(na + nb + 1));
-    for (Py_ssize_t k = 0; k < n_picked; k++) {
-        at[found->items[picked[k]].row] = picked[k] + 1;
-    }
-    n_picked = 0;
+    Py_ssize_t n_picked = 0;
     for (Py_ssize_t i = 0; i < na; i++) {
-        if (at[i]) {
-            picked[n_picked++] = at[i] - 1;
-            if (push(chosen, found->items[at[i] - 1]) < 0) {
+        if (row_pair[i]) {
+            picked[n_picked++] = row_pair[i] - 1;
+            if (push(chosen, found->items[row_pair[i] - 1]) < 0) {
                 goto done;
             }
         }
@@ -1737,13 +1742,11 @@ best_matching(const PairBuffer *found, Py_ssize_t na, Py_ssize_t nb, const Py_ss
     }
     status = 0;
 done:
-    PyMem_Free(degree);
-    PyMem_Free(at);
     PyMem_Free(inside);
-    PyMem_Free(cell);
-    PyMem_Free(position);
+    PyMem_Free(row_pair);
     PyMem_Free(cells);
     PyMem_Free(picked);
+    split_free(&split);
     return status;
 }
 
