@@ -105,6 +105,14 @@ def _parser() -> argparse.ArgumentParser:
         help="stream (default): one event at a time; batch: a chunk of input prepared columnar. The output is byte-identical",
     )
     run.add_argument(
+        "-j",
+        "--jobs",
+        type=_positive_int,
+        metavar="N",
+        help="split a JSON Lines drive into N pieces evaluated by parallel processes, with the same output "
+        "(default: 1 with --engine stream; with --engine batch every core, at most one per MiB of input)",
+    )
+    run.add_argument(
         "--trace",
         choices=("lean", "full"),
         default="lean",
@@ -297,6 +305,27 @@ def _binding(args, spec_path: Path, what: str = "a recording"):
     return load_binding(path)
 
 
+def _positive_int(text: str) -> int:
+    value = int(text) if text.isdigit() else 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of at least 1, got {text!r}")
+    return value
+
+
+def _jobs(args, source: str, recorded: bool) -> int:
+    """Processes for ``rvmon run``: pieces of a JSON Lines file written as JSON Lines (rvmon.fleet.parallel_replay)."""
+    splittable = source != "-" and not recorded and not args.explain and not str(args.output or "").endswith(".mcap")
+    if args.jobs is not None and args.jobs > 1 and not splittable:
+        raise UsageError("--jobs applies to a JSON Lines file written as JSON Lines (not standard input, a recording, --explain or .mcap)")
+    if args.jobs is not None:
+        return args.jobs
+    if args.engine != "batch" or not splittable:
+        return 1
+    from rvmon.fleet.parallel_replay import default_jobs
+
+    return default_jobs(Path(source))
+
+
 def _run(args) -> int:
     from rvmon.io.jsonl import read_events, record_sink, write_records
     from rvmon.io.replay import Summary, replay
@@ -328,6 +357,14 @@ def _run(args) -> int:
         where = f"message {at['message']} on {at['topic']}" if "topic" in at else rejection.line
         print(f"{source}:{where}: rejected: {rejection.reason}" if where is not None else f"{source}: {rejection.reason}", file=sys.stderr)
 
+    jobs = _jobs(args, source, recorded)
+    if jobs > 1:
+        from rvmon.fleet.parallel_replay import replay_file
+
+        with record_sink(args.output) as out:
+            summary = replay_file(spec, source, out, jobs, args.engine, args.trace, report).summary
+        print(summary.render(), file=sys.stderr)
+        return EXIT_REJECTED if summary.rejected else EXIT_OK
     records = replay(monitor, items, summary, report, engine=args.engine)
     if args.explain:
         from rvmon.views.explain import explain_all

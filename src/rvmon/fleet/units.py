@@ -272,7 +272,7 @@ def _spec(text: str, path: str):
     return parse_spec(text, path)
 
 
-class _Range:
+class ByteRange:
     """A binary file between two offsets, with ``readline`` as :func:`rvmon.io.jsonl.bounded_lines` uses it."""
 
     def __init__(self, handle, start: int, end: int | None):
@@ -290,7 +290,7 @@ class _Range:
         return line
 
 
-def _warmup_start(handle, start: int, first_line: int, horizon_ns: int) -> tuple[int, int]:
+def warmup_start(handle, start: int, first_line: int, horizon_ns: int) -> tuple[int, int]:
     """(byte offset, line number) from which the warm-up replays: walking back from ``start`` line by
     line, just after the first line stamped more than the horizon before the first stamped line at or
     after ``start`` (unstamped lines are passed over). ``start`` is a line start."""
@@ -434,12 +434,12 @@ def _evaluate(unit: Unit, context: RunContext, part_path: Path) -> dict:
         else:
             with open(unit.path, "rb") as handle:
                 if unit.index > 0:
-                    offset, line = (0, 1) if unit.from_start else _warmup_start(handle, unit.start, unit.first_line, unit.warmup_ns)
-                    warm = parse_lines(bounded_lines(_Range(handle, offset, unit.start)), first_line=line)
+                    offset, line = (0, 1) if unit.from_start else warmup_start(handle, unit.start, unit.first_line, unit.warmup_ns)
+                    warm = parse_lines(bounded_lines(ByteRange(handle, offset, unit.start)), first_line=line)
                     for _ in replay(monitor, warm, Summary(), engine=context.engine):
                         pass
                     start_key = monitor.state_key()
-                own = parse_lines(bounded_lines(_Range(handle, unit.start, unit.end)), first_line=unit.first_line)
+                own = parse_lines(bounded_lines(ByteRange(handle, unit.start, unit.end)), first_line=unit.first_line)
                 write_records(kept(replay(monitor, own, summary, engine=context.engine)), out)
     tmp.replace(part_path)
     return {

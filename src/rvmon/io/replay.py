@@ -34,6 +34,14 @@ class Summary:
     mode_changes: int = 0
     mode: str | None = None
 
+    def add(self, later: Summary) -> None:
+        """Count in the input that followed this summary's (a piece of the same drive)."""
+        for name in ("lines", "accepted", "rejected", "blank", "ego_events", "object_events", "calibrations", "mode_changes"):
+            setattr(self, name, getattr(self, name) + getattr(later, name))
+        self.verdicts.update(later.verdicts)
+        if later.mode is not None:  # the mode after the latest change
+            self.mode = later.mode
+
     @property
     def verdicts_emitted(self) -> int:
         return sum(self.verdicts.values())

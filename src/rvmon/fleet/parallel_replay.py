@@ -1,0 +1,204 @@
+"""One JSON Lines drive replayed on several local processes (``rvmon run --jobs N``), with the bytes of one.
+
+The drive is cut at line starts into pieces of about equal size. This process
+evaluates the first piece and writes its records while worker processes
+evaluate the others, each after a warm-up over the spec's horizon
+(:mod:`rvmon.fleet.horizon`) that writes nothing, as a fleet unit does
+(:mod:`rvmon.fleet.units`). A worker's records are taken only where its
+monitor's state key after the warm-up equals the key that a run over the whole
+drive holds at that line: the end key of the piece before, itself taken or
+recomputed. Where they differ (a source silent for longer than the horizon, an
+unbounded temporal operator, input out of time order), or a worker failed,
+this process recomputes the piece from the true state. So the records are
+byte for byte those of one process, for any spec and any input; only the time
+depends on the jobs.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import shutil
+import sys
+import tempfile
+import threading
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO
+
+import msgspec
+
+from rvmon.dsl import ir
+from rvmon.fleet.horizon import warmup_ns
+from rvmon.fleet.units import BLOCK, ByteRange, warmup_start
+from rvmon.io.jsonl import bounded_lines, parse_lines, write_records
+from rvmon.io.replay import Summary, replay
+from rvmon.monitor.engine import Monitor, compile_spec
+from rvmon.monitor.records import Rejection
+
+#: A piece smaller than this is not worth a process (its start-up and warm-up cost more than it saves).
+MIN_PIECE_BYTES = 1 << 20
+_REJECTED = b'{"kind":"rejected"'
+
+
+@dataclass(frozen=True)
+class FileRun:
+    """What a parallel replay did: the input's accounting, and which pieces this process recomputed."""
+
+    summary: Summary
+    pieces: int
+    recomputed: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class _PieceResult:
+    start_key: str
+    end_key: str
+    summary: Summary
+
+
+class _RejectionLine(msgspec.Struct):
+    line: int | None
+    reason: str
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its affinity where the system tells it)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def default_jobs(path: Path) -> int:
+    """Jobs for a file: every available core, but no piece smaller than :data:`MIN_PIECE_BYTES`."""
+    return max(1, min(available_cores(), path.stat().st_size // MIN_PIECE_BYTES))
+
+
+def split_points(path: Path, pieces: int) -> list[tuple[int, int]]:
+    """(byte offset, line number) of the start of each piece after the first: the first line start at
+    or after each of ``pieces - 1`` equally spaced offsets; fewer where lines are longer than a piece."""
+    size = path.stat().st_size
+    points: list[tuple[int, int]] = []
+    lines, counted = 1, 0  # the line number at byte offset ``counted``, a line start
+    with open(path, "rb") as handle:
+        for k in range(1, pieces):
+            target = size * k // pieces
+            if target <= counted:
+                continue
+            handle.seek(target - 1)
+            start = target - 1 + len(handle.readline())  # the byte before target ends its line, or the rest does
+            if start >= size:
+                break
+            handle.seek(counted)
+            while counted < start:
+                block = handle.read(min(BLOCK, start - counted))
+                lines += block.count(b"\n")
+                counted += len(block)
+            points.append((start, lines))
+    return points
+
+
+def replay_file(
+    spec: ir.Spec,
+    path: str | Path,
+    out: IO[bytes],
+    jobs: int,
+    engine: str = "stream",
+    trace: str = "lean",
+    on_reject: Callable[[Rejection], None] | None = None,
+) -> FileRun:
+    """Replay a JSON Lines drive with up to ``jobs`` processes, writing its records to ``out`` in input order."""
+    path = Path(path)
+    monitor = compile_spec(spec, trace)
+    summary = Summary()
+    starts = [(0, 1), *split_points(path, jobs)] if jobs > 1 else [(0, 1)]
+    ends = [offset for offset, _ in starts[1:]] + [None]
+    with open(path, "rb") as handle:
+        if len(starts) == 1:
+            _own_piece(monitor, handle, (0, 1), None, summary, out, engine, on_reject)
+            return FileRun(summary, 1)
+        horizon = warmup_ns(spec)
+        context = multiprocessing.get_context(_start_method())
+        with tempfile.TemporaryDirectory(prefix="rvmon-run-") as parts, ProcessPoolExecutor(len(starts) - 1, mp_context=context) as pool:
+            part_paths = [Path(parts) / f"{k}.jsonl" for k in range(len(starts))]
+            futures: list[Future[_PieceResult]] = [
+                pool.submit(_evaluate_piece, spec, trace, engine, str(path), starts[k], ends[k], horizon, str(part_paths[k]))
+                for k in range(1, len(starts))
+            ]
+            _own_piece(monitor, handle, starts[0], ends[0], summary, out, engine, on_reject)
+            at, expected, recomputed = 1, monitor.state_key(), []  # this process's monitor holds the true state at starts[at]
+            for k, future in enumerate(futures, start=1):
+                result = _result_of(future)
+                if result is not None and result.start_key == expected:
+                    _copy_part(part_paths[k], out, on_reject if result.summary.rejected else None)
+                    summary.add(result.summary)
+                    expected = result.end_key
+                    continue
+                for skipped in range(at, k):  # the true state at this piece's start: the pieces taken since, silently
+                    _warm(monitor, handle, starts[skipped], ends[skipped], engine)
+                _own_piece(monitor, handle, starts[k], ends[k], summary, out, engine, on_reject)
+                at, expected = k + 1, monitor.state_key()
+                recomputed.append(k)
+    return FileRun(summary, len(starts), tuple(recomputed))
+
+
+def _start_method() -> str:
+    """Fork where it is safe (Linux, one thread): the workers start at once with the spec compiled; else spawn."""
+    return "fork" if sys.platform == "linux" and threading.active_count() == 1 else "spawn"
+
+
+def _result_of(future: Future[_PieceResult]) -> _PieceResult | None:
+    """A worker's result, or None when it failed (the piece is then recomputed here: nothing is lost)."""
+    try:
+        return future.result()
+    except Exception:
+        return None
+
+
+def _lines(handle, start: tuple[int, int], end: int | None):
+    offset, line = start
+    return parse_lines(bounded_lines(ByteRange(handle, offset, end)), first_line=line)
+
+
+def _warm(monitor: Monitor, handle, start: tuple[int, int], end: int | None, engine: str) -> None:
+    """Replay lines without writing or counting anything: only the monitor's state moves."""
+    for _ in replay(monitor, _lines(handle, start, end), Summary(), engine=engine):
+        pass
+
+
+def _own_piece(monitor, handle, start, end, summary: Summary, out: IO[bytes], engine: str, on_reject) -> None:
+    write_records(replay(monitor, _lines(handle, start, end), summary, on_reject, engine=engine), out)
+
+
+def _evaluate_piece(
+    spec: ir.Spec, trace: str, engine: str, path: str, start: tuple[int, int], end: int | None, horizon_ns: int, part: str
+) -> _PieceResult:
+    """On a worker: the warm-up before ``start`` (nothing written), then the piece's records into ``part``."""
+    monitor = compile_spec(spec, trace)
+    summary = Summary()
+    with open(path, "rb") as handle:
+        warm_from = warmup_start(handle, start[0], start[1], horizon_ns)
+        _warm(monitor, handle, warm_from, start[0], engine)
+        start_key = monitor.state_key()
+        with open(part, "wb") as out:
+            _own_piece(monitor, handle, start, end, summary, out, engine, None)
+    return _PieceResult(start_key, monitor.state_key(), summary)
+
+
+_DECODE_REJECTION = msgspec.json.Decoder(_RejectionLine)
+
+
+def _copy_part(part: Path, out: IO[bytes], on_reject: Callable[[Rejection], None] | None) -> None:
+    """A worker's records into ``out``; its rejections reported in order where they are reported."""
+    with open(part, "rb") as records:
+        if on_reject is None:
+            shutil.copyfileobj(records, out, BLOCK)
+            return
+        for record in records:
+            out.write(record)
+            if record.startswith(_REJECTED):
+                rejected = _DECODE_REJECTION.decode(record)
+                on_reject(Rejection(rejected.line, rejected.reason))

@@ -1,0 +1,150 @@
+"""rvmon run --jobs: one drive in pieces on several processes, with the bytes of one process."""
+
+from __future__ import annotations
+
+import io
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import rvmon
+from rvmon.fleet import parallel_replay
+from rvmon.fleet.parallel_replay import replay_file, split_points
+
+from .conftest import ROOT
+from .fleet_drives import random_drive
+from .test_batch import LOADED, SCENARIOS, SLOW_OK, SPECS, drives
+from .test_cli import rvmon_exe
+
+MODES = ROOT / "specs" / "model_car_modes.rv"
+
+
+def replayed(spec, path: Path, jobs: int, engine: str = "stream") -> tuple[bytes, dict, parallel_replay.FileRun]:
+    out = io.BytesIO()
+    run = replay_file(spec, path, out, jobs, engine)
+    return out.getvalue(), run.summary.to_dict(), run
+
+
+@settings(max_examples=200, deadline=None)
+@given(lengths=st.lists(st.integers(0, 300), min_size=1, max_size=60), pieces=st.integers(2, 7), last_newline=st.booleans())
+def test_pieces_start_at_line_starts_with_their_line_numbers(tmp_path_factory, lengths, pieces, last_newline):
+    data = b"\n".join(b"x" * n for n in lengths) + (b"\n" if last_newline else b"")
+    path = tmp_path_factory.mktemp("split") / "drive.jsonl"
+    path.write_bytes(data)
+    points = split_points(path, pieces)
+    offsets = [offset for offset, _ in points]
+    assert offsets == sorted(set(offsets)) and len(points) <= pieces - 1
+    for offset, line in points:
+        assert 0 < offset < len(data) and data[offset - 1 : offset] == b"\n"
+        assert line == data[:offset].count(b"\n") + 1
+    if len(data) >= pieces * 302:  # lines shorter than a piece: every piece gets a start
+        assert len(points) == pieces - 1
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=lambda p: p.name)
+@pytest.mark.parametrize("scenario", SCENARIOS, ids=lambda p: p.name)
+def test_every_shipped_scenario_in_three_pieces_is_identical(spec, scenario):
+    whole, summary, _ = replayed(LOADED[spec.name], scenario, 1)
+    pieces, pieces_summary, run = replayed(LOADED[spec.name], scenario, 3)
+    assert run.pieces == 3
+    assert whole and pieces == whole
+    assert pieces_summary == summary
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=SLOW_OK)
+@given(lines=drives(), spec=st.sampled_from(sorted(LOADED)), jobs=st.sampled_from([2, 3, 5]), engine=st.sampled_from(["stream", "batch"]))
+def test_random_drives_in_pieces_are_identical(tmp_path_factory, lines, spec, jobs, engine):
+    """Gaps, bad and blank lines, time going back, unknown sources, lists over the limit."""
+    path = tmp_path_factory.mktemp("drive") / "drive.jsonl"
+    path.write_bytes(b"".join(lines))
+    whole, summary, _ = replayed(LOADED[spec], path, 1)
+    pieces, pieces_summary, _ = replayed(LOADED[spec], path, jobs, engine)
+    assert pieces == whole
+    assert pieces_summary == summary
+
+
+def test_long_drives_are_taken_from_the_workers(tmp_path):
+    path = random_drive(tmp_path / "drive.jsonl", 60.0, seed=3)
+    whole, summary, _ = replayed(LOADED["model_car.rv"], path, 1)
+    assert b'"inconsistent"' in whole and b'"no_data"' in whole and b'"kind":"rejected"' in whole
+    pieces, pieces_summary, run = replayed(LOADED["model_car.rv"], path, 4, "batch")
+    assert (run.pieces, run.recomputed) == (4, ())
+    assert pieces == whole and pieces_summary == summary
+
+
+def test_a_mode_held_from_before_the_warm_up_is_recomputed_here(tmp_path):
+    """Minimal risk, entered about 5 s before the last piece starts and held: older than the warm-up horizon (2.5 s)."""
+    spec = rvmon.load_spec(MODES)
+    path = random_drive(tmp_path / "drive.jsonl", 60.0, seed=3)
+    whole, summary, _ = replayed(spec, path, 1)
+    assert b'"to":"minimal risk"' in whole
+    pieces, pieces_summary, run = replayed(spec, path, 4, "batch")
+    assert run.recomputed == (3,)
+    assert pieces == whole and pieces_summary == summary
+
+
+def _event(**fields) -> str:
+    return json.dumps(fields) + "\n"
+
+
+def test_a_state_older_than_the_warm_up_makes_this_process_recompute_the_piece(tmp_path):
+    """The lidar delivers once, then falls silent: its stale list is part of the state (the no-data
+    traces cite it), and a worker's warm-up over the last second cannot know it."""
+    ped = {"id": "p", "class": "pedestrian", "x": 1.0, "y": 0.0, "width": 0.3, "height": 0.9, "confidence": 0.9}
+    lines = [_event(kind="objects", source="lidar", t=0.0, objects=[ped])]
+    for k in range(1, 2000):
+        t = round(k * 0.02, 2)
+        lines.append(_event(kind="ego", t=t, speed=0.5, steering_angle=0.0))
+        lines.append(_event(kind="objects", source="camera", t=t, objects=[ped]))
+    path = tmp_path / "drive.jsonl"
+    path.write_text("".join(lines))
+    spec = LOADED["model_car.rv"]
+    whole, summary, _ = replayed(spec, path, 1)
+    pieces, pieces_summary, run = replayed(spec, path, 2)
+    assert run.recomputed == (1,)
+    assert pieces == whole and pieces_summary == summary
+
+
+def _failing_piece(*args):
+    raise OSError("No space left on device")
+
+
+def test_a_failed_worker_costs_time_not_records(tmp_path, monkeypatch):
+    monkeypatch.setattr(parallel_replay, "_evaluate_piece", _failing_piece)
+    monkeypatch.setattr(parallel_replay, "_start_method", lambda: "fork")  # so that the workers inherit the failure
+    spec = LOADED["model_car.rv"]
+    path = random_drive(tmp_path / "drive.jsonl", 20.0, seed=5)
+    whole, summary, _ = replayed(spec, path, 1)
+    pieces, pieces_summary, run = replayed(spec, path, 3)
+    assert run.recomputed == (1, 2)
+    assert pieces == whole and pieces_summary == summary
+
+
+def _run(*args: str, stdin: bytes | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([rvmon_exe(), "run", *args], capture_output=True, input=stdin, timeout=300)
+
+
+def test_the_command_with_jobs_writes_and_reports_what_one_process_does(tmp_path):
+    path = random_drive(tmp_path / "drive.jsonl", 40.0, seed=11)
+    one = _run(str(MODES), str(path), "--jobs", "1")
+    three = _run(str(MODES), str(path), "--engine", "batch", "--jobs", "3")
+    assert one.returncode == three.returncode == 3  # the drive's cut lines are rejected
+    assert one.stdout and three.stdout == one.stdout
+    assert three.stderr == one.stderr  # each rejection reported in input order, then the same summary
+    assert one.stderr.count(b": rejected: ") == 3
+
+
+def test_jobs_that_cannot_split_the_input_are_refused(tmp_path):
+    drive = ROOT / "specs" / "scenarios" / "ts1_pedestrian_outside_roi.jsonl"
+    spec = str(ROOT / "specs" / "model_car.rv")
+    piped = _run(spec, "-", "--jobs", "2", stdin=drive.read_bytes())
+    assert piped.returncode == 2
+    assert b"--jobs applies to a JSON Lines file written as JSON Lines" in piped.stderr
+    explained = _run(spec, str(drive), "--jobs", "2", "--explain")
+    assert explained.returncode == 2
+    zero = _run(spec, str(drive), "--jobs", "0")
+    assert zero.returncode == 2 and b"expected a whole number of at least 1, got '0'" in zero.stderr
