@@ -6,8 +6,9 @@ For each layout: a synthetic drive (camera 30 Hz, lidar 10 Hz, ego 50 Hz,
 the car moving and steering slightly) is written as JSON Lines, then
 
 * throughput: object-list events per second, parse to verdict file, with the
-  streaming engine and with the batch engine (whose output must be the same
-  bytes);
+  streaming engine in one process and with the batch engine as ``rvmon run
+  --engine batch`` runs it, in pieces on every core, one per MiB of input
+  (its output must be the same bytes);
 * latency: p50 / p99 of ``Monitor.feed`` per object-list event (pre-parsed);
 * baseline: the straightforward pure-Python check of ``naive.py`` on the
   same file, its throughput, and the ratio; the verdicts must agree.
@@ -38,6 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import rvmon
 from naive import NaiveMonitor
+from rvmon.fleet.parallel_replay import default_jobs, replay_file
 from rvmon.io.jsonl import read_events, write_records
 from rvmon.io.replay import Summary, replay
 
@@ -133,15 +135,19 @@ def bench_size(per_list: int, n_lists: int, workdir: Path, layout: str = "scene"
     n_objects = sum(e["kind"] == "objects" for e in events)
     spec = rvmon.load_spec(SPEC)
 
-    # throughput: parse -> verdicts -> file, both engines (interleaved, best of three each)
+    # throughput: parse -> verdicts -> file, both engines as `rvmon run` runs them (interleaved, best of three each):
+    # streaming in one process, batch in pieces on every core (rvmon.fleet.parallel_replay)
     best = {"stream": float("inf"), "batch": float("inf")}
     outputs = {}
+    jobs = default_jobs(path)
     for _ in range(3):
         for engine in best:
-            monitor = rvmon.compile(spec)
             start = time.perf_counter()
             with open(workdir / f"out_{engine}.jsonl", "wb") as out:
-                write_records(replay(monitor, read_events(path), Summary(), engine=engine), out)
+                if engine == "stream":
+                    write_records(replay(rvmon.compile(spec), read_events(path), Summary()), out)
+                else:
+                    replay_file(spec, path, out, jobs, engine="batch")
             best[engine] = min(best[engine], time.perf_counter() - start)
             outputs[engine] = (workdir / f"out_{engine}.jsonl").read_bytes()
     rate, batch_rate = n_objects / best["stream"], n_objects / best["batch"]
@@ -169,6 +175,7 @@ def bench_size(per_list: int, n_lists: int, workdir: Path, layout: str = "scene"
         "objects_per_list": f"{per_list}" if layout == "scene" else f"{per_list} {layout}",
         "events_per_s": rate,
         "batch_events_per_s": batch_rate,
+        "jobs": jobs,
         "identical": outputs["batch"] == outputs["stream"],
         "p50_us": p50,
         "p99_us": p99,
@@ -199,6 +206,8 @@ def bench_worst_list(size: int = 1000) -> dict:
 
 #: The issue's targets (object lists per second, streaming, file to file) by layout.
 TARGETS = {"20": 30_000, "20 inside": 15_000, "50 inside missing": 5_000, "20 inside crowd": 8_000}
+#: And the batch engine's.
+BATCH_TARGETS = {"20 inside": 40_000}
 
 
 #: The model car's camera for the 2.5D rows: 300 px focal length, 1280 x 720 px, 0.30 m ahead of the rear axle, 0.20 m up.
@@ -304,10 +313,11 @@ def main() -> int:
     args = parser.parse_args()
     print(f"rvmon {rvmon.__version__}, {os.cpu_count()} cores, {args.events} object-list events per drive")
     header = (
-        f"{'objects/list':>18} {'stream/s':>9} {'batch/s':>9} {'p50 us':>7} {'p99 us':>7} {'naive/s':>8} {'ratio':>6} "
+        f"{'objects/list':>18} {'stream/s':>9} {'batch/s':>9} {'jobs':>4} {'p50 us':>7} {'p99 us':>7} {'naive/s':>8} {'ratio':>6} "
         f"{'target':>7} {'of it':>6} agree same-bytes"
     )
     print(header)
+    batch_line = ""
     with tempfile.TemporaryDirectory() as tmp:
         runs = [(s, "scene") for s in args.sizes] + [(s, "crowd") for s in args.crowd]
         runs += [(s, "inside") for s in args.inside] + [(s, "inside crowd") for s in args.inside] + [(50, "inside missing")]
@@ -316,10 +326,15 @@ def main() -> int:
             target = TARGETS.get(r["objects_per_list"])
             share = f"{r['events_per_s'] / target:>5.0%}" if target else f"{'':>5}"
             print(
-                f"{r['objects_per_list']:>18} {r['events_per_s']:>9.0f} {r['batch_events_per_s']:>9.0f} {r['p50_us']:>7.1f} "
+                f"{r['objects_per_list']:>18} {r['events_per_s']:>9.0f} {r['batch_events_per_s']:>9.0f} {r['jobs']:>4} {r['p50_us']:>7.1f} "
                 f"{r['p99_us']:>7.1f} {r['naive_events_per_s']:>8.0f} {r['ratio']:>5.1f}x {target or '':>7} {share} "
                 f"{r['agree']} {r['identical']}"
             )
+            if r["objects_per_list"] in BATCH_TARGETS:
+                batch_target = BATCH_TARGETS[r["objects_per_list"]]
+                batch_line = f"batch engine at {r['objects_per_list']}: {r['batch_events_per_s']:.0f} lists/s on {r['jobs']} processes"
+                batch_line += f", {r['batch_events_per_s'] / batch_target:.0%} of the target {batch_target}"
+        print(batch_line)
         for velocities, given in ((True, "velocities given"), (False, "no velocities")):
             rates = bench_alignment(max(1000, args.events // 4), Path(tmp), velocities=velocities)
             plain = rates["plain"]["lists_per_s"]

@@ -101,8 +101,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--engine",
         choices=("stream", "batch"),
-        default="stream",
-        help="stream (default): one event at a time; batch: a chunk of input prepared columnar. The output is byte-identical",
+        help="batch (the default for a file): the file in pieces on parallel processes, each a chunk of input at a time; "
+        "stream (the default for standard input): one event at a time. The output is byte-identical",
     )
     run.add_argument(
         "-j",
@@ -110,7 +110,7 @@ def _parser() -> argparse.ArgumentParser:
         type=_positive_int,
         metavar="N",
         help="split a JSON Lines drive into N pieces evaluated by parallel processes, with the same output "
-        "(default: 1 with --engine stream; with --engine batch every core, at most one per MiB of input)",
+        "(default: with the batch engine every core, at most one per MiB of input; with the streaming engine 1)",
     )
     run.add_argument(
         "--trace",
@@ -334,6 +334,8 @@ def _run(args) -> int:
     spec = load_spec(args.spec)
     monitor = compile_spec(spec, args.trace)
     source = args.events
+    if args.engine is None:
+        args.engine = "stream" if source == "-" else "batch"
     summary = Summary()
     recorded = source != "-" and is_recording(source)
     if source != "-" and not Path(source).exists():
@@ -361,8 +363,9 @@ def _run(args) -> int:
     if jobs > 1:
         from rvmon.fleet.parallel_replay import replay_file
 
+        scratch = None if args.output in (None, "-") else Path(args.output).resolve().parent  # room for the output
         with record_sink(args.output) as out:
-            summary = replay_file(spec, source, out, jobs, args.engine, args.trace, report).summary
+            summary = replay_file(spec, source, out, jobs, args.engine, args.trace, report, scratch).summary
         print(summary.render(), file=sys.stderr)
         return EXIT_REJECTED if summary.rejected else EXIT_OK
     records = replay(monitor, items, summary, report, engine=args.engine)

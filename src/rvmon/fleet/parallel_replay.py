@@ -109,8 +109,11 @@ def replay_file(
     engine: str = "stream",
     trace: str = "lean",
     on_reject: Callable[[Rejection], None] | None = None,
+    scratch: Path | None = None,
 ) -> FileRun:
-    """Replay a JSON Lines drive with up to ``jobs`` processes, writing its records to ``out`` in input order."""
+    """Replay a JSON Lines drive with up to ``jobs`` processes, writing its records to ``out`` in input order.
+
+    The workers' records wait in a temporary directory under ``scratch`` (default: the system's)."""
     path = Path(path)
     monitor = compile_spec(spec, trace)
     summary = Summary()
@@ -122,7 +125,10 @@ def replay_file(
             return FileRun(summary, 1)
         horizon = warmup_ns(spec)
         context = multiprocessing.get_context(_start_method())
-        with tempfile.TemporaryDirectory(prefix="rvmon-run-") as parts, ProcessPoolExecutor(len(starts) - 1, mp_context=context) as pool:
+        with (
+            tempfile.TemporaryDirectory(prefix=".rvmon-run-", dir=scratch) as parts,
+            ProcessPoolExecutor(len(starts) - 1, mp_context=context) as pool,
+        ):
             part_paths = [Path(parts) / f"{k}.jsonl" for k in range(len(starts))]
             futures: list[Future[_PieceResult]] = [
                 pool.submit(_evaluate_piece, spec, trace, engine, str(path), starts[k], ends[k], horizon, str(part_paths[k]))
