@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import subprocess
+import threading
 from pathlib import Path
 
 import pytest
@@ -148,3 +150,17 @@ def test_jobs_that_cannot_split_the_input_are_refused(tmp_path):
     assert explained.returncode == 2
     zero = _run(spec, str(drive), "--jobs", "0")
     assert zero.returncode == 2 and b"expected a whole number of at least 1, got '0'" in zero.stderr
+
+
+def test_a_named_pipe_is_read_once_in_one_piece(tmp_path):
+    drive = ROOT / "specs" / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"
+    spec = str(ROOT / "specs" / "model_car.rv")
+    pipe = tmp_path / "drive.fifo"
+    os.mkfifo(pipe)
+    writer = threading.Thread(target=pipe.write_bytes, args=(drive.read_bytes(),))
+    writer.start()
+    piped = _run(spec, str(pipe), "--jobs", "2")
+    writer.join()
+    whole = _run(spec, str(drive), "--jobs", "1")
+    assert piped.returncode == whole.returncode == 0, piped.stderr
+    assert piped.stdout and piped.stdout == whole.stdout

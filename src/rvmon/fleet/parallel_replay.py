@@ -73,7 +73,9 @@ def available_cores() -> int:
 
 
 def default_jobs(path: Path) -> int:
-    """Jobs for a file: every available core, but no piece smaller than :data:`MIN_PIECE_BYTES`."""
+    """Jobs for a file: every available core, but no piece smaller than :data:`MIN_PIECE_BYTES` (a pipe: one)."""
+    if not path.is_file():
+        return 1
     return max(1, min(available_cores(), path.stat().st_size // MIN_PIECE_BYTES))
 
 
@@ -117,7 +119,7 @@ def replay_file(
     path = Path(path)
     monitor = compile_spec(spec, trace)
     summary = Summary()
-    starts = [(0, 1), *split_points(path, jobs)] if jobs > 1 else [(0, 1)]
+    starts = [(0, 1), *split_points(path, jobs)] if jobs > 1 and path.is_file() else [(0, 1)]  # a pipe is read once
     ends = [offset for offset, _ in starts[1:]] + [None]
     with open(path, "rb") as handle:
         if len(starts) == 1:
@@ -166,7 +168,8 @@ def _result_of(future: Future[_PieceResult]) -> _PieceResult | None:
 
 def _lines(handle, start: tuple[int, int], end: int | None):
     offset, line = start
-    return parse_lines(bounded_lines(ByteRange(handle, offset, end)), first_line=line)
+    whole = offset == 0 and end is None  # the whole input, read as it comes (a pipe cannot seek)
+    return parse_lines(bounded_lines(handle if whole else ByteRange(handle, offset, end)), first_line=line)
 
 
 def _warm(monitor: Monitor, handle, start: tuple[int, int], end: int | None, engine: str) -> None:
