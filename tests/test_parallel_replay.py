@@ -111,6 +111,16 @@ def test_a_state_older_than_the_warm_up_makes_this_process_recompute_the_piece(t
     assert pieces == whole and pieces_summary == summary
 
 
+def test_workers_started_by_spawn_give_the_same_records(tmp_path, monkeypatch):
+    """Where fork is not safe (other threads, or not Linux) the workers are spawned: the spec travels pickled."""
+    monkeypatch.setattr(parallel_replay, "_start_method", lambda: "spawn")
+    path = random_drive(tmp_path / "drive.jsonl", 20.0, seed=8)
+    whole, summary, _ = replayed(LOADED["model_car.rv"], path, 1)
+    pieces, pieces_summary, run = replayed(LOADED["model_car.rv"], path, 2)
+    assert (run.pieces, run.recomputed) == (2, ())  # the worker's records were taken
+    assert pieces == whole and pieces_summary == summary
+
+
 def _failing_piece(*args):
     raise OSError("No space left on device")
 
