@@ -140,15 +140,17 @@ def bench_size(per_list: int, n_lists: int, workdir: Path, layout: str = "scene"
     best = {"stream": float("inf"), "batch": float("inf")}
     outputs = {}
     jobs = default_jobs(path)
+    cpu = {"stream": float("inf"), "batch": float("inf")}  # processor seconds, the workers' included
     for _ in range(3):
         for engine in best:
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), _cpu_seconds()
             with open(workdir / f"out_{engine}.jsonl", "wb") as out:
                 if engine == "stream":
                     write_records(replay(rvmon.compile(spec), read_events(path), Summary()), out)
                 else:
                     replay_file(spec, path, out, jobs, engine="batch")
             best[engine] = min(best[engine], time.perf_counter() - start)
+            cpu[engine] = min(cpu[engine], _cpu_seconds() - start_cpu)
             outputs[engine] = (workdir / f"out_{engine}.jsonl").read_bytes()
     rate, batch_rate = n_objects / best["stream"], n_objects / best["batch"]
 
@@ -176,6 +178,7 @@ def bench_size(per_list: int, n_lists: int, workdir: Path, layout: str = "scene"
         "events_per_s": rate,
         "batch_events_per_s": batch_rate,
         "jobs": jobs,
+        "batch_cpu_ratio": cpu["batch"] / cpu["stream"],
         "identical": outputs["batch"] == outputs["stream"],
         "p50_us": p50,
         "p99_us": p99,
@@ -183,6 +186,12 @@ def bench_size(per_list: int, n_lists: int, workdir: Path, layout: str = "scene"
         "ratio": rate / naive_rate,
         "agree": ours == naive_verdicts,
     }
+
+
+def _cpu_seconds() -> float:
+    """Processor time of this process and of its finished children (the parallel replay's workers)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def bench_worst_list(size: int = 1000) -> dict:
@@ -334,6 +343,7 @@ def main() -> int:
                 batch_target = BATCH_TARGETS[r["objects_per_list"]]
                 batch_line = f"batch engine at {r['objects_per_list']}: {r['batch_events_per_s']:.0f} lists/s on {r['jobs']} processes"
                 batch_line += f", {r['batch_events_per_s'] / batch_target:.0%} of the target {batch_target}"
+                batch_line += f"; processor time {r['batch_cpu_ratio'] - 1:+.0%} beside the streaming engine's"
         print(batch_line)
         for velocities, given in ((True, "velocities given"), (False, "no velocities")):
             rates = bench_alignment(max(1000, args.events // 4), Path(tmp), velocities=velocities)
