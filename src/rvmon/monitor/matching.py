@@ -94,7 +94,7 @@ class Pairs:
     """The compatible pairs of a comparison: rows of a, rows of b and their (distance, position,
     width, height) differences, as parallel lists (short lists) or numpy arrays (``vectorised``)."""
 
-    __slots__ = ("_index", "cols", "diffs", "matched", "ordered_disjoint", "rows", "vectorised")
+    __slots__ = ("cols", "diffs", "matched", "ordered_disjoint", "rows", "vectorised")
 
     def __init__(self, rows, cols, diffs, vectorised: bool = False, ordered_disjoint: bool = False, matched: list[int] | None = None):
         self.rows, self.cols, self.diffs, self.vectorised = rows, cols, diffs, vectorised
@@ -102,7 +102,6 @@ class Pairs:
         self.ordered_disjoint = ordered_disjoint
         #: The positions of a best matching's pairs in row order, where the compiled comparison chose it.
         self.matched = matched
-        self._index: list[dict[int, dict[int, tuple]] | None] = [None, None]
 
     def __len__(self) -> int:
         return len(self.rows)
@@ -114,7 +113,7 @@ class Pairs:
 
             picked = np.flatnonzero(self.rows == i)
             return dict(zip(self.cols[picked].tolist(), map(tuple, self.diffs[picked].tolist()), strict=True))
-        return self._by(0).get(i, {})
+        return self._at(self.rows, self.cols, i)
 
     def of_col(self, j: int) -> dict[int, tuple]:
         """{row: differences} of the pairs of column j."""
@@ -123,17 +122,19 @@ class Pairs:
 
             picked = np.flatnonzero(self.cols == j)
             return dict(zip(self.rows[picked].tolist(), map(tuple, self.diffs[picked].tolist()), strict=True))
-        return self._by(1).get(j, {})
+        return self._at(self.cols, self.rows, j)
 
-    def _by(self, end: int) -> dict[int, dict[int, tuple]]:
-        """The pairs grouped by row (end 0) or by column (end 1), in pair order; built once."""
-        if self._index[end] is None:
-            grouped: dict[int, dict[int, tuple]] = {}
-            keys, others = (self.rows, self.cols) if end == 0 else (self.cols, self.rows)
-            for key, other, diff in zip(keys, others, self.diffs, strict=True):
-                grouped.setdefault(key, {})[other] = diff
-            self._index[end] = grouped
-        return self._index[end]
+    def _at(self, ends: list[int], others: list[int], end: int) -> dict[int, tuple]:
+        """{other end: differences} of the pairs with this end, in pair order: found by ``list.index``,
+        which scans in C (only an unmatched object asks, so nothing is indexed in advance)."""
+        found: dict[int, tuple] = {}
+        find, diffs, k = ends.index, self.diffs, -1
+        while True:
+            try:
+                k = find(end, k + 1)
+            except ValueError:
+                return found
+            found[others[k]] = diffs[k]
 
 
 def compare(rule: MatchRule, a: Side, b: Side, full: bool = False) -> tuple[bool, tr.Comparison]:
