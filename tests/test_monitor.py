@@ -119,3 +119,17 @@ def test_a_tick_before_the_clock_changes_nothing(monitor):
     assert monitor.tick(0.5) == []
     [black] = monitor.tick(1.0)  # nothing from the sensors yet
     assert black.trace.missing == ("camera", "lidar")
+
+
+def test_the_class_of_one_object_is_its_entry_of_the_classes():
+    """class_of(k) names object k as the whole tuple does: folded, trimmed, synonyms resolved."""
+    from rvmon.monitor.events import parse_event
+    from rvmon.monitor.objects import ClassTable, ObjectList
+
+    names = ["Pedestrian", " person ", "CAR", "person", "truck", "Car "]
+    event = parse_event(objects("camera", 0.1, *[obj(f"o{k}", 1.0 + k, 0.0, name) for k, name in enumerate(names)]))
+    table = ClassTable({"person": "pedestrian", "truck": "car"})
+    one_by_one = ObjectList.from_event(event, table)
+    expected = ["pedestrian", "pedestrian", "car", "pedestrian", "car", "car"]
+    assert [one_by_one.class_of(k) for k in range(len(names))] == expected
+    assert list(ObjectList.from_event(event, ClassTable({"person": "pedestrian", "truck": "car"})).classes) == expected

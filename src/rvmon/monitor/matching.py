@@ -31,6 +31,8 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_left, bisect_right
+from itertools import filterfalse
+from operator import itemgetter
 from typing import TYPE_CHECKING
 
 import msgspec
@@ -255,8 +257,8 @@ def decide(
         return True, tr.Comparison(sources, inside, (), (), ())
     rows, cols, diffs = _matched(rule, pairs, inside_a, inside_b)
     match_of_a, match_of_b = dict(zip(rows, cols, strict=True)), dict(zip(cols, rows, strict=True))
-    lonely_a = [i for i in inside_a if i not in match_of_a]
-    lonely_b = [j for j in inside_b if j not in match_of_b]
+    lonely_a = list(filterfalse(match_of_a.__contains__, inside_a))  # in list order
+    lonely_b = list(filterfalse(match_of_b.__contains__, inside_b))
     consistent = not (lonely_a or lonely_b)
     ids_a, ids_b, zones_a, zones_b = a.objects.ids, b.objects.ids, a.zones, b.zones
     labels = _ZONE_LABELS
@@ -467,7 +469,10 @@ def _matched(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[
     picked = pairs.matched
     if picked is None:
         picked = sorted(_best_positions_lists(rule, pairs, inside_a, inside_b), key=rows.__getitem__)  # a matching: each row once
-    return [rows[k] for k in picked], [cols[k] for k in picked], [diffs[k] for k in picked]
+    if len(picked) < 2:  # itemgetter gives a tuple from two positions on
+        return [rows[k] for k in picked], [cols[k] for k in picked], [diffs[k] for k in picked]
+    pick = itemgetter(*picked)
+    return list(pick(rows)), list(pick(cols)), list(pick(diffs))
 
 
 def _scale(rule: MatchRule) -> list[float]:
@@ -612,7 +617,7 @@ def _unmatched(
 
     def record(nearest: tr.Nearest | None, reason: str) -> tr.Unmatched:
         zone = _ZONE_LABELS[own.zones[k]]
-        unmatched = tr.Unmatched(obj.source, obj.ids[k], obj.classes[k], round6(row[X]), round6(row[Y]), zone, nearest, reason)
+        unmatched = tr.Unmatched(obj.source, obj.ids[k], obj.class_of(k), round6(row[X]), round6(row[Y]), zone, nearest, reason)
         if obj.boxes is None:
             return unmatched
         detection = obj.boxes[k]
@@ -634,7 +639,7 @@ def _unmatched(
     diff = difference(row, other_list.rows[m])
     violations = []
     if rule.class_equal_line is not None and obj.codes[k] != other_list.codes[m]:
-        values = FrozenDict({obj.source: obj.classes[k], other_list.source: other_list.classes[m]})
+        values = FrozenDict({obj.source: obj.class_of(k), other_list.source: other_list.class_of(m)})
         violations.append(tr.Violation("class", rule.class_equal_line, values=values))
     for attribute, value, limit, line in zip(ATTRIBUTES, diff, rule.limits, rule.limit_lines, strict=True):
         if value > limit + THRESHOLD_TOLERANCE:

@@ -238,6 +238,13 @@ class ObjectList:
             self._classes = tuple([seen[o.class_][0] if o.class_ in seen else lookup(o.class_)[0] for o in self.detections])
         return self._classes
 
+    def class_of(self, k: int) -> str:
+        """The canonical class name of object k: :attr:`classes` for one object, without building them all."""
+        if self._classes is not None:
+            return self._classes[k]
+        name, seen = self.detections[k].class_, self.class_table.seen
+        return seen[name][0] if name in seen else self.class_table.lookup(name)[0]
+
     @property
     def attributes(self) -> np.ndarray:
         """The rows as an (n, 6) matrix, for vectorised work on long lists (built once, read-only)."""
