@@ -96,10 +96,21 @@ class Pairs:
     """The compatible pairs of a comparison: rows of a, rows of b and their (distance, position,
     width, height) differences, as parallel lists (short lists) or numpy arrays (``vectorised``)."""
 
-    __slots__ = ("cols", "diffs", "matched", "ordered_disjoint", "rows", "vectorised")
+    __slots__ = ("cols", "diffs", "matched", "ordered_disjoint", "row_ordered", "rows", "vectorised")
 
-    def __init__(self, rows, cols, diffs, vectorised: bool = False, ordered_disjoint: bool = False, matched: list[int] | None = None):
+    def __init__(
+        self,
+        rows,
+        cols,
+        diffs,
+        vectorised: bool = False,
+        ordered_disjoint: bool = False,
+        matched: list[int] | None = None,
+        row_ordered: bool = False,
+    ):
         self.rows, self.cols, self.diffs, self.vectorised = rows, cols, diffs, vectorised
+        #: Known to be in increasing (row, col) order, as the compiled loops return them.
+        self.row_ordered = row_ordered or ordered_disjoint
         #: Known to be in increasing (row, col) order with no row or column twice: the forced matching itself.
         self.ordered_disjoint = ordered_disjoint
         #: The positions of a best matching's pairs in row order, where the compiled comparison chose it.
@@ -115,6 +126,11 @@ class Pairs:
 
             picked = np.flatnonzero(self.rows == i)
             return dict(zip(self.cols[picked].tolist(), map(tuple, self.diffs[picked].tolist()), strict=True))
+        if self.row_ordered:
+            rows = self.rows
+            start = bisect_left(rows, i)
+            end = bisect_right(rows, i, start)
+            return dict(zip(self.cols[start:end], self.diffs[start:end], strict=True))
         return self._at(self.rows, self.cols, i)
 
     def of_col(self, j: int) -> dict[int, tuple]:
@@ -212,7 +228,7 @@ def _pairs_of(rows: list[int], cols: list[int], diffs: list[tuple], disjoint: bo
         import numpy as np
 
         return Pairs(np.asarray(rows, np.intp), np.asarray(cols, np.intp), np.asarray(diffs, np.float64).reshape(-1, 4), vectorised=True)
-    return Pairs(rows, cols, diffs, ordered_disjoint=disjoint, matched=matched)
+    return Pairs(rows, cols, diffs, ordered_disjoint=disjoint, matched=matched, row_ordered=True)
 
 
 def iou_applies(rule: MatchRule, a: ObjectList, b: ObjectList) -> bool:
