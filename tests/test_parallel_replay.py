@@ -8,6 +8,7 @@ import os
 import subprocess
 import threading
 from pathlib import Path
+from unittest.mock import patch
 
 import pytest
 from hypothesis import given, settings
@@ -32,12 +33,19 @@ def replayed(spec, path: Path, jobs: int, engine: str = "stream") -> tuple[bytes
 
 
 @settings(max_examples=200, deadline=None)
-@given(lengths=st.lists(st.integers(0, 300), min_size=1, max_size=60), pieces=st.integers(2, 7), last_newline=st.booleans())
-def test_pieces_start_at_line_starts_with_their_line_numbers(tmp_path_factory, lengths, pieces, last_newline):
+@given(
+    lengths=st.lists(st.integers(0, 300), min_size=1, max_size=60),
+    pieces=st.integers(2, 7),
+    last_newline=st.booleans(),
+    block=st.sampled_from([1, 7, 4096]),
+)
+def test_pieces_start_at_line_starts_with_their_line_numbers(tmp_path_factory, lengths, pieces, last_newline, block):
+    """Read a block at a time (blocks shorter than a line included): no line is ever read whole."""
     data = b"\n".join(b"x" * n for n in lengths) + (b"\n" if last_newline else b"")
     path = tmp_path_factory.mktemp("split") / "drive.jsonl"
     path.write_bytes(data)
-    points = split_points(path, pieces)
+    with patch.object(parallel_replay, "BLOCK", block):
+        points = split_points(path, pieces)
     offsets = [offset for offset, _ in points]
     assert offsets == sorted(set(offsets)) and len(points) <= pieces - 1
     for offset, line in points:

@@ -90,17 +90,30 @@ def split_points(path: Path, pieces: int) -> list[tuple[int, int]]:
             target = size * k // pieces
             if target <= counted:
                 continue
-            handle.seek(target - 1)
-            start = target - 1 + len(handle.readline())  # the byte before target ends its line, or the rest does
-            if start >= size:
+            start = _line_start_from(handle, target - 1)  # the byte before target ends its line, or a later one does
+            if start is None or start >= size:
                 break
             handle.seek(counted)
             while counted < start:
                 block = handle.read(min(BLOCK, start - counted))
+                if not block:  # the file shrank meanwhile: no further piece
+                    return points
                 lines += block.count(b"\n")
                 counted += len(block)
             points.append((start, lines))
     return points
+
+
+def _line_start_from(handle, offset: int) -> int | None:
+    """The offset just after the first newline at or after ``offset`` (None: none), read a block at a
+    time, so that a line of any length costs no more memory than a block."""
+    handle.seek(offset)
+    while block := handle.read(BLOCK):
+        newline = block.find(b"\n")
+        if newline >= 0:
+            return offset + newline + 1
+        offset += len(block)
+    return None
 
 
 def replay_file(
