@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import io
 import json
+import multiprocessing
 import os
 import subprocess
 import threading
+import time
 from pathlib import Path
 from unittest.mock import patch
 
@@ -182,3 +184,30 @@ def test_a_named_pipe_is_read_once_in_one_piece(tmp_path):
     whole = _run(spec, str(drive), "--jobs", "1")
     assert piped.returncode == whole.returncode == 0, piped.stderr
     assert piped.stdout and piped.stdout == whole.stdout
+
+
+class _ClosedPipe(io.RawIOBase):
+    """An output whose reader has gone (``rvmon run ... | head``)."""
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, data) -> int:
+        raise BrokenPipeError(32, "Broken pipe")
+
+
+def _endless_piece(*args):
+    time.sleep(600)
+
+
+def test_a_closed_output_ends_the_workers_at_once(tmp_path, monkeypatch):
+    """The workers are stopped, not waited for: here they would take ten minutes."""
+    monkeypatch.setattr(parallel_replay, "_evaluate_piece", _endless_piece)
+    monkeypatch.setattr(parallel_replay, "_start_method", lambda: "fork")
+    path = random_drive(tmp_path / "drive.jsonl", 60.0, seed=2)
+    start = time.monotonic()
+    with pytest.raises(BrokenPipeError):
+        replay_file(LOADED["model_car.rv"], path, _ClosedPipe(), 3, scratch=tmp_path)
+    assert time.monotonic() - start < 120
+    assert multiprocessing.active_children() == []
+    assert not list(tmp_path.glob(".rvmon-run-*"))

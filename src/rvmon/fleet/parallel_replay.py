@@ -149,21 +149,46 @@ def replay_file(
                 pool.submit(_evaluate_piece, spec, trace, engine, str(path), starts[k], ends[k], horizon, str(part_paths[k]))
                 for k in range(1, len(starts))
             ]
-            _own_piece(monitor, handle, starts[0], ends[0], summary, out, engine, on_reject)
-            at, expected, recomputed = 1, monitor.state_key(), []  # this process's monitor holds the true state at starts[at]
-            for k, future in enumerate(futures, start=1):
-                result = _result_of(future)
-                if result is not None and result.start_key == expected:
-                    _copy_part(part_paths[k], out, on_reject if result.summary.rejected else None)
-                    summary.add(result.summary)
-                    expected = result.end_key
-                    continue
-                for skipped in range(at, k):  # the true state at this piece's start: the pieces taken since, silently
-                    _warm(monitor, handle, starts[skipped], ends[skipped], engine)
-                _own_piece(monitor, handle, starts[k], ends[k], summary, out, engine, on_reject)
-                at, expected = k + 1, monitor.state_key()
-                recomputed.append(k)
+            try:
+                recomputed = _assemble(monitor, handle, starts, ends, futures, part_paths, summary, out, engine, on_reject)
+            except BaseException:  # a closed output (| head), an interrupt: the workers' pieces are not wanted any more
+                _stop_workers(pool)
+                raise
     return FileRun(summary, len(starts), tuple(recomputed))
+
+
+def _assemble(monitor, handle, starts, ends, futures, part_paths, summary, out, engine, on_reject) -> list[int]:
+    """This process's piece, then each worker's records where they continue the run, else the piece
+    recomputed here; the pieces recomputed."""
+    _own_piece(monitor, handle, starts[0], ends[0], summary, out, engine, on_reject)
+    at, expected, recomputed = 1, monitor.state_key(), []  # this process's monitor holds the true state at starts[at]
+    for k, future in enumerate(futures, start=1):
+        result = _result_of(future)
+        if result is not None and result.start_key == expected:
+            _copy_part(part_paths[k], out, on_reject if result.summary.rejected else None)
+            summary.add(result.summary)
+            expected = result.end_key
+            continue
+        for skipped in range(at, k):  # the true state at this piece's start: the pieces taken since, silently
+            _warm(monitor, handle, starts[skipped], ends[skipped], engine)
+        _own_piece(monitor, handle, starts[k], ends[k], summary, out, engine, on_reject)
+        at, expected = k + 1, monitor.state_key()
+        recomputed.append(k)
+    return recomputed
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """End the workers now rather than when their pieces are done."""
+    terminate = getattr(pool, "terminate_workers", None)  # Python 3.14 on
+    if terminate is not None:
+        terminate()
+        return
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join()
+    pool.shutdown(wait=False, cancel_futures=True)
 
 
 def _start_method() -> str:

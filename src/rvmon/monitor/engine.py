@@ -235,7 +235,7 @@ class Monitor:
         evaluation = self.snapshot()
         records: list[Verdict | ModeChange] = [self._evaluate(req, objects, trigger, evaluation) for req in self._by_source[event.source]]
         for verdict in records:
-            self._verdicts[verdict.requirement] = verdict.verdict.value
+            self._verdicts[verdict.requirement] = verdict.verdict._value_  # the member's string (enum's value property is Python)
         if self.temporal or self.modes is not None:
             records.extend(self._supervise(t_ns, trigger, evaluation, every=True))
         return records

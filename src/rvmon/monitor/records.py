@@ -152,7 +152,7 @@ class Verdict:
             "kind": "verdict",
             "t": self.t,
             "requirement": self.requirement,
-            "verdict": self.verdict.value,
+            "verdict": self.verdict._value_,
             "trigger": self.trigger,
             "trace": self.trace,
         }
