@@ -145,11 +145,11 @@ def replay_file(
             ProcessPoolExecutor(len(starts) - 1, mp_context=context) as pool,
         ):
             part_paths = [Path(parts) / f"{k}.jsonl" for k in range(len(starts))]
-            futures: list[Future[_PieceResult]] = [
-                pool.submit(_evaluate_piece, spec, trace, engine, str(path), starts[k], ends[k], horizon, str(part_paths[k]))
-                for k in range(1, len(starts))
-            ]
             try:
+                futures: list[Future[_PieceResult]] = [
+                    pool.submit(_evaluate_piece, spec, trace, engine, str(path), starts[k], ends[k], horizon, str(part_paths[k]))
+                    for k in range(1, len(starts))
+                ]
                 recomputed = _assemble(monitor, handle, starts, ends, futures, part_paths, summary, out, engine, on_reject)
             except BaseException:  # a closed output (| head), an interrupt: the workers' pieces are not wanted any more
                 _stop_workers(pool)
