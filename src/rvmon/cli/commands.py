@@ -306,7 +306,7 @@ def _binding(args, spec_path: Path, what: str = "a recording"):
 
 
 def _positive_int(text: str) -> int:
-    value = int(text) if text.isdigit() else 0
+    value = int(text) if text.isascii() and text.isdigit() else 0
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a whole number of at least 1, got {text!r}")
     return value
@@ -332,7 +332,6 @@ def _run(args) -> int:
     from rvmon.monitor.engine import compile_spec
 
     spec = load_spec(args.spec)
-    monitor = compile_spec(spec, args.trace)
     source = args.events
     if args.engine is None:
         args.engine = "stream" if source == "-" else "batch"
@@ -368,6 +367,7 @@ def _run(args) -> int:
             summary = replay_file(spec, source, out, jobs, args.engine, args.trace, report, scratch).summary
         print(summary.render(), file=sys.stderr)
         return EXIT_REJECTED if summary.rejected else EXIT_OK
+    monitor = compile_spec(spec, args.trace)
     records = replay(monitor, items, summary, report, engine=args.engine)
     if args.explain:
         from rvmon.views.explain import explain_all

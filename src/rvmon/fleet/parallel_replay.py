@@ -64,6 +64,9 @@ class _RejectionLine(msgspec.Struct):
     reason: str
 
 
+_DECODE_REJECTION = msgspec.json.Decoder(_RejectionLine)
+
+
 def available_cores() -> int:
     """The cores this process may run on (its affinity where the system tells it)."""
     try:
@@ -178,11 +181,7 @@ def _assemble(monitor, handle, starts, ends, futures, part_paths, summary, out, 
 
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """End the workers now rather than when their pieces are done."""
-    terminate = getattr(pool, "terminate_workers", None)  # Python 3.14 on
-    if terminate is not None:
-        terminate()
-        return
+    """End the workers now rather than when their pieces are done (the executor has no public way before Python 3.14)."""
     processes = list((getattr(pool, "_processes", None) or {}).values())
     for process in processes:
         process.terminate()
@@ -233,9 +232,6 @@ def _evaluate_piece(
         with open(part, "wb") as out:
             _own_piece(monitor, handle, start, end, summary, out, engine, None)
     return _PieceResult(start_key, monitor.state_key(), summary)
-
-
-_DECODE_REJECTION = msgspec.json.Decoder(_RejectionLine)
 
 
 def _copy_part(part: Path, out: IO[bytes], on_reject: Callable[[Rejection], None] | None) -> None:

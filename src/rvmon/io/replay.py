@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 from rvmon.monitor.batch import chunks, prepare
 from rvmon.monitor.engine import EventRejected, Monitor
@@ -36,8 +36,9 @@ class Summary:
 
     def add(self, later: Summary) -> None:
         """Count in the input that followed this summary's (a piece of the same drive)."""
-        for name in ("lines", "accepted", "rejected", "blank", "ego_events", "object_events", "calibrations", "mode_changes"):
-            setattr(self, name, getattr(self, name) + getattr(later, name))
+        for name in (f.name for f in fields(self)):
+            if isinstance(count := getattr(later, name), int):
+                setattr(self, name, getattr(self, name) + count)
         self.verdicts.update(later.verdicts)
         if later.mode is not None:  # the mode after the latest change
             self.mode = later.mode

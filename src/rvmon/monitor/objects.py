@@ -242,8 +242,7 @@ class ObjectList:
         """The canonical class name of object k: :attr:`classes` for one object, without building them all."""
         if self._classes is not None:
             return self._classes[k]
-        name, seen = self.detections[k].class_, self.class_table.seen
-        return seen[name][0] if name in seen else self.class_table.lookup(name)[0]
+        return self.class_table.lookup(self.detections[k].class_)[0]
 
     @property
     def attributes(self) -> np.ndarray:
