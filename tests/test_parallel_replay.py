@@ -205,9 +205,10 @@ def test_a_closed_output_ends_the_workers_at_once(tmp_path, monkeypatch):
     monkeypatch.setattr(parallel_replay, "_evaluate_piece", _endless_piece)
     monkeypatch.setattr(parallel_replay, "_start_method", lambda: "fork")
     path = random_drive(tmp_path / "drive.jsonl", 60.0, seed=2)
+    before = set(multiprocessing.active_children())  # an earlier test's process may still be exiting
     start = time.monotonic()
     with pytest.raises(BrokenPipeError):
         replay_file(LOADED["model_car.rv"], path, _ClosedPipe(), 3, scratch=tmp_path)
     assert time.monotonic() - start < 120
-    assert multiprocessing.active_children() == []
+    assert set(multiprocessing.active_children()) - before == set()
     assert not list(tmp_path.glob(".rvmon-run-*"))
