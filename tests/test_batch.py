@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import subprocess
+from unittest.mock import patch
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -138,3 +139,24 @@ def test_where_the_compiled_comparison_is_built_nothing_is_prepared(monkeypatch)
     monkeypatch.setattr(native, "kernel", None)
     batch.prepare(monitor, chunk)
     assert monitor._prepared and monitor._prebuilt
+
+
+@pytest.mark.skipif(native.kernel is None, reason="the compiled loops are not built")
+def test_where_nothing_is_prepared_the_batch_engine_takes_the_input_as_it_comes():
+    """No chunk is held: each record is out before the next input item is read (on the definitions, a chunk is)."""
+    items = list(parse_lines(SCENARIOS[0].read_bytes().splitlines(True)))
+    pulled = 0
+
+    def counted():
+        nonlocal pulled
+        for item in items:
+            pulled += 1
+            yield item
+
+    records = replay(rvmon.compile(LOADED["model_car.rv"]), counted(), Summary(), engine="batch")
+    first = next(records)
+    assert first.trigger["line"] == pulled  # the line that triggered it is the last one read
+    with patch.object(native, "kernel", None):
+        pulled = 0
+        next(replay(rvmon.compile(LOADED["model_car.rv"]), counted(), Summary(), engine="batch"))
+        assert pulled == min(len(items), batch.CHUNK_ITEMS)

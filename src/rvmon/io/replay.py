@@ -6,7 +6,7 @@ from collections import Counter
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field, fields
 
-from rvmon.monitor.batch import chunks, prepare
+from rvmon.monitor.batch import chunks, prepare, prepares
 from rvmon.monitor.engine import EventRejected, Monitor
 from rvmon.monitor.events import EgoEvent
 from rvmon.monitor.markers import Absorbed, Blank, LocatedEvent
@@ -93,14 +93,14 @@ def replay(
     """Run the monitor over located input items, counting each into ``summary``.
 
     ``engine="stream"`` feeds them one by one; ``"batch"`` prepares a chunk of
-    items at a time (:mod:`rvmon.monitor.batch`). The records are the same,
-    byte for byte.
+    items at a time where that saves work (:func:`rvmon.monitor.batch.prepares`),
+    else feeds them one by one too. The records are the same, byte for byte.
     """
-    if engine == "stream":
+    if engine not in ("batch", "stream"):
+        raise ValueError(f"engine must be 'batch' or 'stream', not {engine!r}")
+    if engine == "stream" or not prepares(monitor):
         yield from _replay(monitor, items, summary, on_reject)
         return
-    if engine != "batch":
-        raise ValueError(f"engine must be 'batch' or 'stream', not {engine!r}")
     try:
         for chunk in chunks(items):
             prepare(monitor, chunk)

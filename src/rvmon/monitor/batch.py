@@ -23,9 +23,9 @@ comparison is computed the streaming way.
 
 Where the compiled loops are built (:mod:`rvmon.monitor.native`), the
 streaming engine does each comparison in one compiled call, faster than any
-of these passes, so the batch engine prepares nothing and steps each chunk
-through the streaming engine as it is. The columnar passes serve the Python
-definitions.
+of these passes, so the batch engine prepares nothing and steps the items
+through the streaming engine one by one (:func:`prepares`). The columnar
+passes serve the Python definitions.
 """
 
 from __future__ import annotations
@@ -92,13 +92,20 @@ def chunks(items: Iterable, size: int | None = None) -> Iterator[list]:
         yield chunk
 
 
+def prepares(monitor: Monitor) -> bool:
+    """Whether preparing chunks can save ``monitor`` work. Where it cannot, the batch engine steps the
+    items one by one as they come: holding a chunk of decoded lists only pushes them out of the CPU
+    caches before they are used (measured: 8-16 % more time in one process, 40 % in two)."""
+    if monitor.spec.time_alignment or monitor.spec.cameras:  # lists moved per evaluation, or placed on arrival
+        return False
+    return native.kernel is None  # the compiled comparison does each one in a call: preparing would only add work
+
+
 def prepare(monitor: Monitor, chunk: list) -> None:
     """Prepare the comparisons ``monitor`` will make over ``chunk`` (it must be fed the chunk next)."""
     monitor._prepared.clear()
     monitor._prebuilt.clear()
-    if monitor.spec.time_alignment or monitor.spec.cameras:  # lists moved per evaluation, or placed on arrival
-        return
-    if native.kernel is not None:  # the compiled comparison does each one in a call: preparing would only add work
+    if not prepares(monitor):
         return
     jobs = _predict(monitor, chunk)
     if jobs:
