@@ -34,6 +34,8 @@ import msgspec
 
 #: Bytes read per step when hashing, counting lines or scanning back for the warm-up.
 BLOCK = 4 * 1024 * 1024
+#: The first read back from a chunk's start when looking for its warm-up's (each further one doubles, up to BLOCK).
+_FIRST_STEP_BACK = 64 * 1024
 
 
 @dataclass(frozen=True)
@@ -306,8 +308,10 @@ def warmup_start(handle, start: int, first_line: int, horizon_ns: int) -> tuple[
         return 0, 1
     limit = t_start - horizon_ns / 1e9
     region_start, data, line_no = start, b"", first_line
+    step = _FIRST_STEP_BACK  # a warm-up is usually far shorter than a block: read back little, then more
     while region_start > 0:
-        new_start = max(0, region_start - BLOCK)
+        new_start = max(0, region_start - step)
+        step = min(2 * step, BLOCK)
         handle.seek(new_start)
         data = handle.read(region_start - new_start) + data
         region_start = new_start

@@ -1,0 +1,71 @@
+"""Where a chunk's warm-up starts (rvmon.fleet.units.warmup_start), against its definition line by line."""
+
+from __future__ import annotations
+
+import io
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rvmon.fleet import units
+from rvmon.fleet.units import stamp_of, warmup_start
+
+
+def defined_start(lines: list[bytes], at: int, horizon_ns: int) -> tuple[int, int]:
+    """The docstring's rule on a list of lines: from the first stamped line at or after line ``at``, walk
+    back to the first line stamped more than the horizon before it; the warm-up starts just after it."""
+    offsets = [0]
+    for line in lines:
+        offsets.append(offsets[-1] + len(line))
+    t_start = next((t for line in lines[at : at + 10_000] if (t := stamp_of(line)) is not None), None)
+    if t_start is None:
+        return 0, 1
+    limit = t_start - horizon_ns / 1e9
+    for j in range(at - 1, -1, -1):
+        t = stamp_of(lines[j].rstrip(b"\n"))
+        if t is not None and t < limit:
+            return offsets[j + 1], j + 2
+    return 0, 1
+
+
+def a_line(t: float | None, padding: int) -> bytes:
+    if t is None:
+        return b"not an event" + b" " * padding + b"\n"
+    return b'{"kind": "ego", "t": %r, "speed": 1.0, "steering_angle": 0.0, "pad": "%s"}\n' % (t, b"x" * padding)
+
+
+lines_strategy = st.lists(
+    st.tuples(
+        st.one_of(st.none(), st.integers(0, 400).map(lambda k: k / 10)),
+        st.one_of(st.integers(0, 50), st.integers(1_000, 40_000)),  # short lines, and lines that span the first steps back
+    ),
+    min_size=1,
+    max_size=60,
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(lines_strategy, st.data(), st.integers(0, 5_000_000_000))
+def test_the_warm_up_starts_where_its_definition_says(spec_lines, data, horizon_ns):
+    lines = [a_line(t, padding) for t, padding in spec_lines]
+    at = data.draw(st.integers(0, len(lines) - 1))
+    start = sum(map(len, lines[:at]))
+    handle = io.BytesIO(b"".join(lines))
+    assert warmup_start(handle, start, at + 1, horizon_ns) == defined_start(lines, at, horizon_ns)
+
+
+@settings(max_examples=30, deadline=None)
+@given(lines_strategy, st.data(), st.integers(0, 5_000_000_000))
+def test_the_first_step_back_does_not_change_where(spec_lines, data, horizon_ns):
+    """Reading back one byte at first, or one block at once, finds the same start."""
+    lines = [a_line(t, padding) for t, padding in spec_lines]
+    at = data.draw(st.integers(0, len(lines) - 1))
+    start = sum(map(len, lines[:at]))
+    found = set()
+    for step in (1, 1 << 16, units.BLOCK):
+        original, units._FIRST_STEP_BACK = units._FIRST_STEP_BACK, step
+        try:
+            found.add(warmup_start(io.BytesIO(b"".join(lines)), start, at + 1, horizon_ns))
+        finally:
+            units._FIRST_STEP_BACK = original
+    assert len(found) == 1
