@@ -1,6 +1,6 @@
 """Offline replay throughput and per-event latency, beside a naive baseline.
 
-    python benchmarks/bench_monitor.py [--events 4000] [--sizes 0 5 20 50]
+    python benchmarks/bench_monitor.py [--events 4000] [--sizes 0 5 20 50] [--long 20000]
 
 For each layout: a synthetic drive (camera 30 Hz, lidar 10 Hz, ego 50 Hz,
 the car moving and steering slightly) is written as JSON Lines, then
@@ -18,7 +18,9 @@ both sensors), a crowd (the same, 0.1 m apart), every object inside the ROI
 (a checkerboard grid 0.23 m apart: one compatible partner each), every
 object inside 0.1 m apart (several partners each), and 50 inside with a
 tenth of them missing from the lidar list (red verdicts with full traces).
-The issue's targets are printed beside the figures.
+Then a long drive of 20 all inside through whole ``rvmon run`` processes,
+streaming beside the batch engine (the default for a file). The issue's
+targets are printed beside the figures.
 """
 
 from __future__ import annotations
@@ -299,6 +301,32 @@ def bench_alignment(n_lists: int, workdir: Path, per_list: int = 20, velocities:
     return result
 
 
+def bench_long_drive(n_lists: int, workdir: Path, rounds: int = 3) -> dict:
+    """The whole ``rvmon run`` process over a long drive of 20 all inside, as a user runs it on a file:
+    ``--engine stream`` (one process) beside the default (the batch engine, in pieces on every core),
+    interleaved, best of ``rounds`` each; their outputs must be the same bytes."""
+    path = workdir / "long_drive.jsonl"
+    path.write_text("".join(json.dumps(e) + "\n" for e in synthetic_drive(n_lists, 20, layout="inside")))
+    best = {"stream": float("inf"), "batch": float("inf")}
+    outputs = {}
+    for _ in range(rounds):
+        for engine in best:
+            out = workdir / f"long_{engine}.jsonl"
+            command = [sys.executable, "-m", "rvmon", "run", str(SPEC), str(path), "-o", str(out), "--engine", engine]
+            start = time.perf_counter()
+            subprocess.run(command, check=True, capture_output=True)
+            best[engine] = min(best[engine], time.perf_counter() - start)
+            outputs[engine] = out.read_bytes()
+    return {
+        "lists": n_lists,
+        "megabytes": path.stat().st_size / 1e6,
+        "jobs": default_jobs(path),
+        "stream": n_lists / best["stream"],
+        "batch": n_lists / best["batch"],
+        "identical": outputs["stream"] == outputs["batch"],
+    }
+
+
 def bench_check(repeats: int = 5) -> float:
     """Seconds of the whole `rvmon check specs/model_car.rv` process (best of ``repeats``), as an installed
     rvmon runs: with its bytecode cached (a first run writes the cache, even where the environment says not to)."""
@@ -319,6 +347,7 @@ def main() -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=[0, 5, 20, 50])
     parser.add_argument("--crowd", type=int, nargs="*", default=[20], help="sizes to repeat with the crowd layout")
     parser.add_argument("--inside", type=int, nargs="*", default=[20], help="sizes to repeat with every object inside the ROI")
+    parser.add_argument("--long", type=int, default=20_000, help="object lists of the long drive (whole rvmon run processes; 0: none)")
     args = parser.parse_args()
     print(f"rvmon {rvmon.__version__}, {os.cpu_count()} cores, {args.events} object-list events per drive")
     header = (
@@ -345,6 +374,14 @@ def main() -> int:
                 batch_line += f", {r['batch_events_per_s'] / batch_target:.0%} of the target {batch_target}"
                 batch_line += f"; processor time {r['batch_cpu_ratio'] - 1:+.0%} beside the streaming engine's"
         print(batch_line)
+        if args.long:
+            r = bench_long_drive(args.long, Path(tmp))
+            target = BATCH_TARGETS["20 inside"]
+            print(
+                f"long drive, 20 all inside, {r['lists']} lists ({r['megabytes']:.0f} MB), whole rvmon run process: "
+                f"streaming {r['stream']:.0f} lists/s, batch {r['batch']:.0f} lists/s on {r['jobs']} processes "
+                f"({r['batch'] / r['stream']:.2f}x; {r['batch'] / target:.0%} of the target {target}); same bytes: {r['identical']}"
+            )
         for velocities, given in ((True, "velocities given"), (False, "no velocities")):
             rates = bench_alignment(max(1000, args.events // 4), Path(tmp), velocities=velocities)
             plain = rates["plain"]["lists_per_s"]
