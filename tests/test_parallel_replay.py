@@ -121,6 +121,31 @@ def test_a_state_older_than_the_warm_up_makes_this_process_recompute_the_piece(t
     assert pieces == whole and pieces_summary == summary
 
 
+def test_a_worker_whose_warm_up_has_not_settled_leaves_its_piece_to_this_process(tmp_path):
+    """SR-1 consistent from the first list on: the run that the held transition 'consistent for 2 s' dates
+    (its witness names when it began) is older than any warm-up, so warm-ups over the horizon and over
+    twice the horizon end in different states. The worker then evaluates nothing (its core stays free);
+    without a held transition the same drive is evaluated by the worker."""
+    ped = {"id": "p", "class": "pedestrian", "x": 1.0, "y": 0.0, "width": 0.3, "height": 0.9, "confidence": 0.9}
+    lines = []
+    for k in range(1500):
+        t = round(k * 0.02, 2)
+        lines.append(_event(kind="ego", t=t, speed=0.5, steering_angle=0.0))
+        lines += [_event(kind="objects", source=source, t=t, objects=[ped]) for source in ("camera", "lidar")]
+    path = tmp_path / "drive.jsonl"
+    path.write_text("".join(lines))
+    [start] = split_points(path, 2)
+    for spec, settled in ((rvmon.load_spec(MODES), False), (LOADED["model_car.rv"], True)):
+        part = tmp_path / f"{settled}.jsonl"
+        horizon = parallel_replay.warmup_ns(spec)
+        result = parallel_replay._evaluate_piece(spec, "lean", "stream", str(path), start, None, horizon, str(part))
+        assert (result.start_key is not None, part.exists()) == (settled, settled)
+        whole, summary, _ = replayed(spec, path, 1)
+        pieces, pieces_summary, run = replayed(spec, path, 2)
+        assert run.recomputed == (() if settled else (1,))
+        assert pieces == whole and pieces_summary == summary
+
+
 def test_workers_started_by_spawn_give_the_same_records(tmp_path, monkeypatch):
     """Where fork is not safe (other threads, or not Linux) the workers are spawned: the spec travels pickled."""
     monkeypatch.setattr(parallel_replay, "_start_method", lambda: "spawn")

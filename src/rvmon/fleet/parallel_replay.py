@@ -54,8 +54,11 @@ class FileRun:
 
 @dataclass(frozen=True)
 class _PieceResult:
-    start_key: str
-    end_key: str
+    """A worker's piece: its monitor's state keys after the warm-up and at the piece's end (None, None:
+    the warm-up did not settle and nothing was evaluated), and its accounting."""
+
+    start_key: str | None
+    end_key: str | None
     summary: Summary
 
 
@@ -222,16 +225,37 @@ def _own_piece(monitor, handle, start, end, summary: Summary, out: IO[bytes], en
 def _evaluate_piece(
     spec: ir.Spec, trace: str, engine: str, path: str, start: tuple[int, int], end: int | None, horizon_ns: int, part: str
 ) -> _PieceResult:
-    """On a worker: the warm-up before ``start`` (nothing written), then the piece's records into ``part``."""
-    monitor = compile_spec(spec, trace)
+    """On a worker: the warm-up before ``start`` (nothing written), then the piece's records into ``part``;
+    nothing but an unsettled result where the warm-up's state is unsettled (:func:`_settled`)."""
     summary = Summary()
     with open(path, "rb") as handle:
-        warm_from = warmup_start(handle, start[0], start[1], horizon_ns)
-        _warm(monitor, handle, warm_from, start[0], engine)
+        monitor = _settled(spec, trace, engine, handle, start, horizon_ns)
+        if monitor is None:
+            return _PieceResult(None, None, summary)
         start_key = monitor.state_key()
         with open(part, "wb") as out:
             _own_piece(monitor, handle, start, end, summary, out, engine, None)
     return _PieceResult(start_key, monitor.state_key(), summary)
+
+
+def _settled(spec: ir.Spec, trace: str, engine: str, handle, start: tuple[int, int], horizon_ns: int) -> Monitor | None:
+    """A monitor warmed up over the horizon before ``start``, or None where a warm-up over twice the
+    horizon ends in another state: that state then depends on older input (a verdict unchanged since
+    before the warm-up, say, whose run a held mode transition's witness dates), so the piece's records
+    would most likely not be taken. Giving up at once leaves the core to this process, which recomputes
+    the piece; only the state key decides what is taken either way."""
+    warm_from = warmup_start(handle, start[0], start[1], horizon_ns)
+    monitor = _warmed(spec, trace, engine, handle, warm_from, start)
+    longer_from = warmup_start(handle, start[0], start[1], 2 * horizon_ns)
+    if longer_from != warm_from and _warmed(spec, trace, engine, handle, longer_from, start).state_key() != monitor.state_key():
+        return None
+    return monitor
+
+
+def _warmed(spec: ir.Spec, trace: str, engine: str, handle, warm_from: tuple[int, int], start: tuple[int, int]) -> Monitor:
+    monitor = compile_spec(spec, trace)
+    _warm(monitor, handle, warm_from, start[0], engine)
+    return monitor
 
 
 def _copy_part(part: Path, out: IO[bytes], on_reject: Callable[[Rejection], None] | None) -> None:
