@@ -14,6 +14,7 @@ import rvmon
 from rvmon.io.jsonl import parse_lines, write_records
 from rvmon.io.replay import Summary, replay
 from rvmon.monitor import batch, native
+from rvmon.monitor.records import append_json_line
 
 from .conftest import ROOT
 from .test_cli import rvmon_exe
@@ -160,3 +161,30 @@ def test_where_nothing_is_prepared_the_batch_engine_takes_the_input_as_it_comes(
         pulled = 0
         next(replay(rvmon.compile(LOADED["model_car.rv"]), counted(), Summary(), engine="batch"))
         assert pulled == min(len(items), batch.CHUNK_ITEMS)
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS[:3], ids=lambda p: p.name)
+def test_an_evidence_run_sees_the_records_of_the_streaming_engine(scenario, monkeypatch):
+    """rvmon evidence and campaign run their inputs with the batch engine; on the Python definitions it
+    prepares chunks columnar, and every observer still gets the streaming engine's records, in order."""
+    from rvmon.evidence import run as evidence_run
+
+    spec = LOADED["model_car_modes.rv"]
+    seen: list[bytes] = []
+
+    def observe(record, monitor):
+        buffer = bytearray()
+        append_json_line(record, buffer)
+        seen.append(bytes(buffer))
+
+    solved = []
+    solve = batch._solve
+    monkeypatch.setattr(batch, "_solve", lambda monitor, jobs: solved.append(len(jobs)) or solve(monitor, jobs))
+    monkeypatch.setattr(native, "kernel", None)
+    monkeypatch.setattr(batch, "CHUNK_ITEMS", 37)
+    run = evidence_run.run_input(spec, scenario, [observe])
+    assert sum(solved) > 0  # comparisons were prepared columnar
+    out = io.BytesIO()
+    write_records(replay(rvmon.compile(spec), parse_lines(scenario.read_bytes().splitlines(True)), Summary()), out)
+    assert seen and b"".join(seen) == out.getvalue()
+    assert run.summary.lines == len(scenario.read_bytes().splitlines())

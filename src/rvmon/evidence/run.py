@@ -93,7 +93,8 @@ def run_input(
     binding: Path | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> InputRun:
-    """Run a fresh monitor over one input; every record goes to every observer, in order."""
+    """Run a fresh monitor over one input with the batch engine (an input file is there whole; the
+    records are the streaming engine's, byte for byte); every record goes to every observer, in order."""
     monitor = compile_spec(spec)
     items, unit, drive = input_items(path, spec, binding)
     summary = Summary(unit=unit)
@@ -101,7 +102,7 @@ def run_input(
     collector = ViewCollector()
     observers = [collector, *observers]
     counted = 0
-    for record in replay(monitor, odometer.observe(items), summary):
+    for record in replay(monitor, odometer.observe(items), summary, engine="batch"):
         for observe in observers:
             observe(record, monitor)
         if progress is not None and summary.lines - counted >= 1000:
