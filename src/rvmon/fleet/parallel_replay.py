@@ -9,9 +9,11 @@ monitor's state key after the warm-up equals the key that a run over the whole
 drive holds at that line: the end key of the piece before, itself taken or
 recomputed. Where they differ (a source silent for longer than the horizon, an
 unbounded temporal operator, input out of time order), or a worker failed,
-this process recomputes the piece from the true state. So the records are
-byte for byte those of one process, for any spec and any input; only the time
-depends on the jobs.
+this process recomputes the piece from the true state. A worker whose
+warm-up has not settled (one over twice the horizon ends in another state)
+evaluates nothing, so as not to compete for the cores with that recomputation.
+So the records are byte for byte those of one process, for any spec and any
+input; only the time depends on the jobs.
 """
 
 from __future__ import annotations
