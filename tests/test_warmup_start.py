@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+from unittest.mock import patch
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -45,27 +46,12 @@ lines_strategy = st.lists(
 
 
 @settings(max_examples=150, deadline=None)
-@given(lines_strategy, st.data(), st.integers(0, 5_000_000_000))
-def test_the_warm_up_starts_where_its_definition_says(spec_lines, data, horizon_ns):
+@given(lines_strategy, st.data(), st.integers(0, 5_000_000_000), st.sampled_from([1, 1 << 16, units.BLOCK]))
+def test_the_warm_up_starts_where_its_definition_says(spec_lines, data, horizon_ns, first_step):
+    """Whatever the first read back (one byte, the default, a whole block), lines longer than it included."""
     lines = [a_line(t, padding) for t, padding in spec_lines]
     at = data.draw(st.integers(0, len(lines) - 1))
     start = sum(map(len, lines[:at]))
-    handle = io.BytesIO(b"".join(lines))
-    assert warmup_start(handle, start, at + 1, horizon_ns) == defined_start(lines, at, horizon_ns)
-
-
-@settings(max_examples=30, deadline=None)
-@given(lines_strategy, st.data(), st.integers(0, 5_000_000_000))
-def test_the_first_step_back_does_not_change_where(spec_lines, data, horizon_ns):
-    """Reading back one byte at first, or one block at once, finds the same start."""
-    lines = [a_line(t, padding) for t, padding in spec_lines]
-    at = data.draw(st.integers(0, len(lines) - 1))
-    start = sum(map(len, lines[:at]))
-    found = set()
-    for step in (1, 1 << 16, units.BLOCK):
-        original, units._FIRST_STEP_BACK = units._FIRST_STEP_BACK, step
-        try:
-            found.add(warmup_start(io.BytesIO(b"".join(lines)), start, at + 1, horizon_ns))
-        finally:
-            units._FIRST_STEP_BACK = original
-    assert len(found) == 1
+    with patch.object(units, "_FIRST_STEP_BACK", first_step):
+        found = warmup_start(io.BytesIO(b"".join(lines)), start, at + 1, horizon_ns)
+    assert found == defined_start(lines, at, horizon_ns)
