@@ -95,7 +95,7 @@ def chunks(items: Iterable, size: int | None = None) -> Iterator[list]:
 def prepares(monitor: Monitor) -> bool:
     """Whether preparing chunks can save ``monitor`` work. Where it cannot, the batch engine steps the
     items one by one as they come: holding a chunk of decoded lists only pushes them out of the CPU
-    caches before they are used (measured: 8-16 % more time in one process, 40 % in two)."""
+    caches before they are used (measured: 1.21x the time in one process, 1.06-1.08x on two)."""
     if monitor.spec.time_alignment or monitor.spec.cameras:  # lists moved per evaluation, or placed on arrival
         return False
     return native.kernel is None  # the compiled comparison does each one in a call: preparing would only add work
