@@ -144,6 +144,12 @@ def test_a_worker_whose_warm_up_has_not_settled_leaves_its_piece_to_this_process
         pieces, pieces_summary, run = replayed(spec, path, 2)
         assert run.recomputed == (() if settled else (1,))
         assert pieces == whole and pieces_summary == summary
+    # A piece shorter than twice the longer warm-up's input is evaluated unchecked (the check would cost more than it saves).
+    spec, part = rvmon.load_spec(MODES), tmp_path / "short.jsonl"
+    short_end = path.read_bytes().index(b"\n", start[0] + 2000) + 1
+    horizon = parallel_replay.warmup_ns(spec)
+    result = parallel_replay._evaluate_piece(spec, "lean", "stream", str(path), start, short_end, horizon, str(part))
+    assert result.start_key is not None and part.stat().st_size > 0
 
 
 def test_workers_started_by_spawn_give_the_same_records(tmp_path, monkeypatch):

@@ -231,7 +231,7 @@ def _evaluate_piece(
     nothing but an unsettled result where the warm-up's state is unsettled (:func:`_settled`)."""
     summary = Summary()
     with open(path, "rb") as handle:
-        monitor = _settled(spec, trace, engine, handle, start, horizon_ns)
+        monitor = _settled(spec, trace, engine, handle, start, end, horizon_ns)
         if monitor is None:
             return _PieceResult(None, None, summary)
         start_key = monitor.state_key()
@@ -240,16 +240,20 @@ def _evaluate_piece(
     return _PieceResult(start_key, monitor.state_key(), summary)
 
 
-def _settled(spec: ir.Spec, trace: str, engine: str, handle, start: tuple[int, int], horizon_ns: int) -> Monitor | None:
+def _settled(spec: ir.Spec, trace: str, engine: str, handle, start: tuple[int, int], end: int | None, horizon_ns: int) -> Monitor | None:
     """A monitor warmed up over the horizon before ``start``, or None where a warm-up over twice the
     horizon ends in another state: that state then depends on older input (a verdict unchanged since
     before the warm-up, say, whose run a held mode transition's witness dates), so the piece's records
     would most likely not be taken. Giving up at once leaves the core to this process, which recomputes
-    the piece; only the state key decides what is taken either way."""
+    the piece; only the state key decides what is taken either way. The check is skipped where the
+    longer warm-up would read more than half as much input as the piece itself (a long horizon)."""
     warm_from = warmup_start(handle, start[0], start[1], horizon_ns)
     monitor = _warmed(spec, trace, engine, handle, warm_from, start)
     longer_from = warmup_start(handle, start[0], start[1], 2 * horizon_ns)
-    if longer_from != warm_from and _warmed(spec, trace, engine, handle, longer_from, start).state_key() != monitor.state_key():
+    piece_bytes = (os.fstat(handle.fileno()).st_size if end is None else end) - start[0]
+    if longer_from == warm_from or start[0] - longer_from[0] > piece_bytes / 2:
+        return monitor
+    if _warmed(spec, trace, engine, handle, longer_from, start).state_key() != monitor.state_key():
         return None
     return monitor
 
