@@ -99,8 +99,17 @@ def replay(
     if engine not in ("batch", "stream"):
         raise ValueError(f"engine must be 'batch' or 'stream', not {engine!r}")
     if engine == "stream" or not prepares(monitor):
-        yield from _replay(monitor, items, summary, on_reject)
-        return
+        return _replay(monitor, items, summary, on_reject)  # the records straight from the stepping loop
+    return _replay_prepared(monitor, items, summary, on_reject)
+
+
+def _replay_prepared(
+    monitor: Monitor,
+    items: Iterable[LocatedEvent | Rejection | Blank | Absorbed],
+    summary: Summary,
+    on_reject: Callable[[Rejection], None] | None,
+) -> Iterator[Record]:
+    """The batch engine where preparing saves work: a chunk of items prepared, then stepped."""
     try:
         for chunk in chunks(items):
             prepare(monitor, chunk)

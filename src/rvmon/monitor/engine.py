@@ -49,13 +49,18 @@ class Evaluation:
     when no ROI can be computed from it.
     """
 
-    __slots__ = ("_roi", "_safe_zone", "ego", "lists")
+    __slots__ = ("_lists", "_roi", "_safe_zone", "ego")
 
     def __init__(self, ego: EgoEvent | None, roi: RegionOfInterest | None, lists: Mapping[str, ObjectList], safe_zone: SafeZone):
         self.ego = ego
-        self.lists: Mapping[str, ObjectList] = MappingProxyType(dict(lists))
+        self._lists = dict(lists)  # a copy: the monitor's latest lists move on
         self._roi = roi
         self._safe_zone = safe_zone
+
+    @property
+    def lists(self) -> Mapping[str, ObjectList]:
+        """The latest list of each source at that instant (read-only)."""
+        return MappingProxyType(self._lists)
 
     @property
     def roi(self) -> RegionOfInterest | None:
@@ -210,32 +215,41 @@ class Monitor:
             if self._history is not None:
                 self._history.add(event)
             return []
-        if event.source not in self._by_source:
+        requirements = self._by_source.get(event.source)
+        if requirements is None:
             declared = ", ".join(s.name for s in self.spec.object_sources)
             raise EventRejected(f"unknown source '{event.source}'; the spec declares the object lists: {declared}")
-        count = len(event.objects) if event.boxes is None else len(event.boxes)
+        boxes = event.boxes
+        count = len(event.objects) if boxes is None else len(boxes)
         if count > self._max_objects[event.source]:
             limit = self._max_objects[event.source]
             raise EventRejected(
                 f"the {event.source} list has {count} objects, more than the limit of {limit} "
                 f"(spec line {self._stale_line[event.source]}: '..., at most N objects' sets it)"
             )
-        placed = self._placed(event)
+        placed = self._placed(event) if self._cameras or boxes is not None else None
         objects = self._prebuilt.pop(id(event), None) if self._prebuilt else None
         if objects is None or placed is not None or objects.detections is not event.objects or objects.line != line:
             objects = ObjectList.from_event(event, self._classes, line, placed)
-        if event.boxes is not None:
+        if boxes is not None:
             objects.camera = self._cameras[event.source].camera.name
         elif self._projections and (projection := self._projections.get(event.source)) is not None:
             objects.boxes = [projection.project(o) for o in event.objects]
             objects.camera = projection.camera.name
-        self._start(t_ns)
-        self._latest[event.source] = objects
+        self._last_t_ns = t_ns
+        if self._first_t_ns is None:
+            self._first_t_ns = t_ns
+        latest = self._latest
+        latest[event.source] = objects
         trigger = FrozenDict(source=event.source, seq=event.seq, line=line)
-        evaluation = self.snapshot()
-        records: list[Verdict | ModeChange] = [self._evaluate(req, objects, trigger, evaluation) for req in self._by_source[event.source]]
-        for verdict in records:
-            self._verdicts[verdict.requirement] = verdict.verdict._value_  # the member's string (enum's value property is Python)
+        ego = self._ego
+        evaluation = Evaluation(None if ego is None else ego.event, None if ego is None else ego.roi, latest, self.safe_zone)
+        records: list[Verdict | ModeChange] = []
+        verdicts = self._verdicts
+        for req in requirements:
+            verdict = self._evaluate(req, objects, trigger, evaluation)
+            verdicts[verdict.requirement] = verdict.verdict._value_  # the member's string (enum's value property is Python)
+            records.append(verdict)
         if self.temporal or self.modes is not None:
             records.extend(self._supervise(t_ns, trigger, evaluation, every=True))
         return records
@@ -379,19 +393,20 @@ class Monitor:
         """(fresh input records, ego record, missing, stale, fresh lists) of a requirement at ``t_ns``."""
         inputs, missing, stale = [], [], []
         lists: list[ObjectList] = []
+        latest, stale_ns, history = self._latest, self._stale_ns, self._history
         for name in req.sources:
-            current = self._latest.get(name)
+            current = latest.get(name)
             if current is None:
                 missing.append(name)
                 continue
             age = t_ns - current.t_ns
-            if age >= self._stale_ns[name]:
-                limit = _seconds(self._stale_ns[name])
+            if age >= stale_ns[name]:
+                limit = _seconds(stale_ns[name])
                 stale.append(
                     tr.StaleInput(name, current.t, current.line, age / 1e9, limit, self._stale_line[name], current.seq, len(current.rows))
                 )
-            elif self._history is not None and age > 0:  # time alignment: moved to t_ns by the ego motion
-                shift, rows = self._history.moved(current.rows, current.motion, current.t_ns, t_ns)
+            elif history is not None and age > 0:  # time alignment: moved to t_ns by the ego motion
+                shift, rows = history.moved(current.rows, current.motion, current.t_ns, t_ns)
                 moved = tr.Alignment(shift.gap_ns / 1e9, _micro(shift.dx), _micro(shift.dy), _micro(shift.dyaw))
                 inputs.append(tr.InputList(name, current.t, current.seq, current.line, age / 1e9, len(current.rows), moved))
                 lists.append(current.moved(rows))
@@ -405,8 +420,8 @@ class Monitor:
         else:
             age = t_ns - ego.t_ns
             event = ego.event
-            if age >= self._stale_ns["ego"]:
-                limit = _seconds(self._stale_ns["ego"])
+            if age >= stale_ns["ego"]:
+                limit = _seconds(stale_ns["ego"])
                 line = self._stale_line["ego"]
                 stale.append(
                     tr.StaleInput("ego", event.t, ego.line, age / 1e9, limit, line, speed=event.speed, steering_angle=event.steering_angle)
@@ -429,24 +444,29 @@ class Monitor:
                 return VerdictValue.NO_DATA, tr.NoDataTrace(inputs, ego_record, (), (), str(error))
         roi = ego.roi
         rule = req.rule
+        floor = rule.confidence_floor
         ignored = []
         for objects in lists:
-            kept = objects.kept(rule.confidence_floor)
+            kept = objects.kept(floor)
             if len(kept.index) < len(objects.rows):
                 ignored.extend(self._ignored(objects, set(kept.index), rule))
         full = self.full_traces
-        pairs_of_lists = [tuple(lists)] if len(lists) == 2 else list(combinations(lists, 2))
         key = (ego.event.speed, ego.event.steering_angle)
-        results = [self._compare(rule, a, b, roi, key, full) for a, b in pairs_of_lists]
-        if self.observer is not None:
-            self.observer(req.id, t_ns, ego.event, roi, rule, pairs_of_lists, results)
-        consistent = all(ok for ok, _ in results)
-        comparisons = [comparison for _, comparison in results]
-        if not consistent and not full:  # a red verdict carries every pair's differences, in each comparison
-            comparisons = [
-                c if not ok else self._compare(rule, a, b, roi, key, True)[1]
-                for (ok, c), (a, b) in zip(results, pairs_of_lists, strict=True)
-            ]
+        if len(lists) == 2 and self.observer is None:  # the common case: one pair of lists, one comparison
+            consistent, comparison = self._compare(rule, lists[0], lists[1], roi, key, full)
+            comparisons: tuple | list = (comparison,)
+        else:
+            pairs_of_lists = [tuple(lists)] if len(lists) == 2 else list(combinations(lists, 2))
+            results = [self._compare(rule, a, b, roi, key, full) for a, b in pairs_of_lists]
+            if self.observer is not None:
+                self.observer(req.id, t_ns, ego.event, roi, rule, pairs_of_lists, results)
+            consistent = all(ok for ok, _ in results)
+            comparisons = [comparison for _, comparison in results]
+            if not consistent and not full:  # a red verdict carries every pair's differences, in each comparison
+                comparisons = [
+                    c if not ok else self._compare(rule, a, b, roi, key, True)[1]
+                    for (ok, c), (a, b) in zip(results, pairs_of_lists, strict=True)
+                ]
         trace = tr.CheckedTrace(inputs, ego_record, roi.describe(), tuple(ignored), tuple(comparisons))
         return (VerdictValue.CONSISTENT if consistent else VerdictValue.INCONSISTENT), trace
 

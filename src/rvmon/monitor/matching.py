@@ -161,7 +161,7 @@ def compare(rule: MatchRule, a: Side, b: Side, full: bool = False) -> tuple[bool
     ``full``: every pair's differences in the trace even when consistent (an
     inconsistent comparison always has them).
     """
-    if native.kernel is not None and not iou_applies(rule, a.objects, b.objects):
+    if native.kernel is not None and (rule.iou_floor is None or not iou_applies(rule, a.objects, b.objects)):
         found = _native_compare(rule, a, b, full)
         if found is not None:
             return found

@@ -280,9 +280,11 @@ class ObjectList:
     def kept(self, floor: float | None) -> Kept:
         """Detections at or above a confidence floor (computed once per floor)."""
         kept = self._kept.get(floor)
-        if kept is None and self._origin is not None:
+        if kept is not None:
+            return kept
+        if self._origin is not None:
             kept = self._kept[floor] = self._origin.kept(floor).reordered(self.rows)
-        elif kept is None:
+        else:
             rows = self.rows
             if floor is None:
                 index = list(range(len(rows)))
@@ -295,9 +297,12 @@ class ObjectList:
 
     def zones(self, roi: RegionOfInterest) -> list[int]:
         """Zone of every object for this ROI, computed once per (list, ROI)."""
-        if self._zones is None or self._zones[0] is not roi:
-            self._zones = (roi, zones_of(roi, self))
-        return self._zones[1]
+        cached = self._zones
+        if cached is not None and cached[0] is roi:
+            return cached[1]
+        zones = roi.classify_rows(self.rows) if len(self.rows) < VECTORISE_FROM else zones_of(roi, self)
+        self._zones = (roi, zones)
+        return zones
 
 
 #: From this many objects on, the ROI pre-test runs vectorised (measured crossover).

@@ -185,25 +185,28 @@ class RegionOfInterest:
         self._polygons: tuple[shapely.Geometry, shapely.Geometry] | None = None
         self._description: RoiSummary | None = None
         reach = clear_length + focus_length + max(clear_hw, focus_hw) + 1e-6
-        self._reach_squared = reach * reach
+        reach_squared = self._reach_squared = reach * reach
         tol, nothing = BOUNDARY_TOLERANCE, -math.inf
         radius = path.radius
+        clear_end = clear_length + tol if clear_length > 0 else nothing  # clear zone: s in [0, clear_end]
+        focus_start = clear_length - tol if focus_length > 0 else math.inf  # focus zone: s in [focus_start, focus_end]
+        focus_end = clear_length + focus_length + tol if focus_length > 0 else nothing
+        clear_disc = clear_hw - radius + tol if clear_length > 0 else nothing  # the discs of very tight turns
+        focus_disc = focus_hw - radius + tol if focus_length > 0 else nothing
+        circumference = 2 * math.pi * radius
+        test = (clear_end, focus_start, focus_end, clear_hw + tol, focus_hw + tol, circumference, clear_disc, focus_disc)
+        self._test = test
         if path.straight:
-            self._curve = None
+            self._curve = compiled_curve = None
         else:
             cx, cy = path.centre
-            self._curve = (cx, cy, path.x0 - cx, -cy, radius, path.curvature > 0, -BOUNDARY_TOLERANCE / radius)
-        self._test = (
-            clear_length + tol if clear_length > 0 else nothing,  # clear zone: s in [0, clear_end]
-            clear_length - tol if focus_length > 0 else math.inf,  # focus zone: s in [focus_start, focus_end]
-            clear_length + focus_length + tol if focus_length > 0 else nothing,
-            clear_hw + tol,
-            focus_hw + tol,
-            2 * math.pi * radius,
-            clear_hw - radius + tol if clear_length > 0 else nothing,  # the discs of very tight turns
-            focus_hw - radius + tol if focus_length > 0 else nothing,
-        )
-        self._native = _native_parameters(self)
+            curve = self._curve = (cx, cy, path.x0 - cx, -cy, radius, path.curvature > 0, -BOUNDARY_TOLERANCE / radius)
+            # special: every point near the curve is left to zone_of, where a zone comes within a millimetre
+            # of a full turn or the turn is tighter than a half-width (zone_of wraps the arc length or adds a disc)
+            special = max(clear_end, focus_end) >= circumference - 1e-3 or clear_disc >= -1e-3 or focus_disc >= -1e-3
+            compiled_curve = (*curve, special)
+        # The tests in the form of the compiled zones (rvmon.monitor.native).
+        self._native = (path.x0, reach_squared, path.heading0 != 0.0, *test[:5], compiled_curve)
 
     def classify(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Zone of each point: 1 clear, 2 focus, 0 outside; boundaries belong to the zone.
@@ -445,23 +448,6 @@ def classify_many(rois: list[RegionOfInterest], x: np.ndarray, y: np.ndarray, wh
     for k in np.flatnonzero(near & doubt).tolist():
         zones[k] = rois[which[k]].zone_of(float(x[k]), float(y[k]))
     return zones
-
-
-def _native_parameters(roi: RegionOfInterest) -> tuple:
-    """The ROI's tests in the form of the compiled ``zones`` (rvmon.monitor.native).
-
-    A curve is ``special`` (every point near it left to zone_of) when a zone
-    comes within a millimetre of a full turn or the turn is tighter than a
-    half-width: the cases where zone_of wraps the arc length or adds a disc.
-    """
-    clear_end, focus_start, focus_end, clear_hw, focus_hw, circumference, clear_disc, focus_disc = roi._test
-    curve = None
-    if roi._curve is not None:
-        cx, cy, vx, vy, radius, left, wrap = roi._curve
-        special = max(clear_end, focus_end) >= circumference - 1e-3 or clear_disc >= -1e-3 or focus_disc >= -1e-3
-        curve = (cx, cy, vx, vy, radius, left, wrap, special)
-    reverse = roi.path.heading0 != 0.0
-    return (roi.path.x0, roi._reach_squared, reverse, clear_end, focus_start, focus_end, clear_hw, focus_hw, curve)
 
 
 def _parameters(roi: RegionOfInterest) -> tuple[float, ...]:
