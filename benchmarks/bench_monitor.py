@@ -8,7 +8,10 @@ the car moving and steering slightly) is written as JSON Lines, then
 * throughput: object-list events per second, parse to verdict file, with the
   streaming engine in one process and with the batch engine as ``rvmon run
   --engine batch`` runs it, in pieces on every core, one per MiB of input
-  (its output must be the same bytes);
+  (its output must be the same bytes); ``cpu/s``: the streaming engine's
+  lists per second of processor time, which, unlike the wall clock, does not
+  count the time a virtual machine's hypervisor gave the cores to others
+  (steal; the run ends with its share);
 * latency: p50 / p99 of ``Monitor.feed`` per object-list event (pre-parsed);
 * baseline: the straightforward pure-Python check of ``naive.py`` on the
   same file, its throughput, and the ratio; the verdicts must agree.
@@ -178,6 +181,7 @@ def bench_size(per_list: int, n_lists: int, workdir: Path, layout: str = "scene"
     return {
         "objects_per_list": f"{per_list}" if layout == "scene" else f"{per_list} {layout}",
         "events_per_s": rate,
+        "cpu_events_per_s": n_objects / cpu["stream"],
         "batch_events_per_s": batch_rate,
         "jobs": jobs,
         "batch_cpu_ratio": cpu["batch"] / cpu["stream"],
@@ -190,10 +194,23 @@ def bench_size(per_list: int, n_lists: int, workdir: Path, layout: str = "scene"
     }
 
 
+def _stolen() -> tuple[int, int] | None:
+    """(steal, busy) clock ticks of all cores so far, from /proc/stat (None where there is none): the
+    time a hypervisor ran something else while this machine's cores had work, and all time with work."""
+    try:
+        fields = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:9]]
+    except (OSError, ValueError):
+        return None
+    if len(fields) != 8:
+        return None
+    user, nice, system, _idle, _iowait, irq, softirq, steal = fields
+    return steal, user + nice + system + irq + softirq + steal
+
+
 def _cpu_seconds() -> float:
     """Processor time of this process and of its finished children (the parallel replay's workers)."""
-    t = os.times()
-    return t.user + t.system + t.children_user + t.children_system
+    t = os.times()  # its children's in clock ticks; this process's to the nanosecond
+    return time.process_time() + t.children_user + t.children_system
 
 
 def bench_worst_list(size: int = 1000) -> dict:
@@ -308,20 +325,23 @@ def bench_long_drive(n_lists: int, workdir: Path, rounds: int = 3) -> dict:
     path = workdir / "long_drive.jsonl"
     path.write_text("".join(json.dumps(e) + "\n" for e in synthetic_drive(n_lists, 20, layout="inside")))
     best = {"stream": float("inf"), "batch": float("inf")}
+    cpu = dict(best)
     outputs = {}
     for _ in range(rounds):
         for engine in best:
             out = workdir / f"long_{engine}.jsonl"
             command = [sys.executable, "-m", "rvmon", "run", str(SPEC), str(path), "-o", str(out), "--engine", engine]
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), _cpu_seconds()
             subprocess.run(command, check=True, capture_output=True)
             best[engine] = min(best[engine], time.perf_counter() - start)
+            cpu[engine] = min(cpu[engine], _cpu_seconds() - start_cpu)
             outputs[engine] = out.read_bytes()
     return {
         "lists": n_lists,
         "megabytes": path.stat().st_size / 1e6,
         "jobs": default_jobs(path),
         "stream": n_lists / best["stream"],
+        "stream_cpu": n_lists / cpu["stream"],
         "batch": n_lists / best["batch"],
         "identical": outputs["stream"] == outputs["batch"],
     }
@@ -351,10 +371,11 @@ def main() -> int:
     args = parser.parse_args()
     print(f"rvmon {rvmon.__version__}, {os.cpu_count()} cores, {args.events} object-list events per drive")
     header = (
-        f"{'objects/list':>18} {'stream/s':>9} {'batch/s':>9} {'jobs':>4} {'p50 us':>7} {'p99 us':>7} {'naive/s':>8} {'ratio':>6} "
-        f"{'target':>7} {'of it':>6} agree same-bytes"
+        f"{'objects/list':>18} {'stream/s':>9} {'cpu/s':>7} {'batch/s':>9} {'jobs':>4} {'p50 us':>7} {'p99 us':>7} "
+        f"{'naive/s':>8} {'ratio':>6} {'target':>7} {'of it':>6} agree same-bytes"
     )
     print(header)
+    stolen_before = _stolen()
     batch_line = ""
     with tempfile.TemporaryDirectory() as tmp:
         runs = [(s, "scene") for s in args.sizes] + [(s, "crowd") for s in args.crowd]
@@ -364,9 +385,9 @@ def main() -> int:
             target = TARGETS.get(r["objects_per_list"])
             share = f"{r['events_per_s'] / target:>5.0%}" if target else f"{'':>5}"
             print(
-                f"{r['objects_per_list']:>18} {r['events_per_s']:>9.0f} {r['batch_events_per_s']:>9.0f} {r['jobs']:>4} {r['p50_us']:>7.1f} "
-                f"{r['p99_us']:>7.1f} {r['naive_events_per_s']:>8.0f} {r['ratio']:>5.1f}x {target or '':>7} {share} "
-                f"{r['agree']} {r['identical']}"
+                f"{r['objects_per_list']:>18} {r['events_per_s']:>9.0f} {r['cpu_events_per_s']:>7.0f} {r['batch_events_per_s']:>9.0f} "
+                f"{r['jobs']:>4} {r['p50_us']:>7.1f} {r['p99_us']:>7.1f} {r['naive_events_per_s']:>8.0f} {r['ratio']:>5.1f}x "
+                f"{target or '':>7} {share} {r['agree']} {r['identical']}"
             )
             if r["objects_per_list"] in BATCH_TARGETS:
                 batch_target = BATCH_TARGETS[r["objects_per_list"]]
@@ -379,7 +400,8 @@ def main() -> int:
             target = BATCH_TARGETS["20 inside"]
             print(
                 f"long drive, 20 all inside, {r['lists']} lists ({r['megabytes']:.0f} MB), whole rvmon run process: "
-                f"streaming {r['stream']:.0f} lists/s, batch {r['batch']:.0f} lists/s on {r['jobs']} processes "
+                f"streaming {r['stream']:.0f} lists/s ({r['stream_cpu']:.0f} per processor second), "
+                f"batch {r['batch']:.0f} lists/s on {r['jobs']} processes "
                 f"({r['batch'] / r['stream']:.2f}x; {r['batch'] / target:.0%} of the target {target}); same bytes: {r['identical']}"
             )
         for velocities, given in ((True, "velocities given"), (False, "no velocities")):
@@ -397,6 +419,10 @@ def main() -> int:
     milliseconds = worst["seconds"] * 1000
     print(f"worst list at the default limit: {worst['size']} objects, every pair compatible: {milliseconds:.0f} ms ({worst['verdict']})")
     print(f"rvmon check specs/model_car.rv, whole process: {bench_check():.2f} s (target < 0.30 s)")
+    stolen_after = _stolen()
+    if stolen_before is not None and stolen_after is not None and stolen_after[1] > stolen_before[1]:
+        share = (stolen_after[0] - stolen_before[0]) / (stolen_after[1] - stolen_before[1])
+        print(f"the hypervisor took {share:.1%} of the cores' busy time during the run (steal): the wall-clock figures move with it")
     return 0
 
 
