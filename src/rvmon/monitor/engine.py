@@ -239,11 +239,9 @@ class Monitor:
         self._last_t_ns = t_ns
         if self._first_t_ns is None:
             self._first_t_ns = t_ns
-        latest = self._latest
-        latest[event.source] = objects
+        self._latest[event.source] = objects
         trigger = FrozenDict(source=event.source, seq=event.seq, line=line)
-        ego = self._ego
-        evaluation = Evaluation(None if ego is None else ego.event, None if ego is None else ego.roi, latest, self.safe_zone)
+        evaluation = self.snapshot()
         records: list[Verdict | ModeChange] = []
         verdicts = self._verdicts
         for req in requirements:

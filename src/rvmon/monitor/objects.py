@@ -300,7 +300,7 @@ class ObjectList:
         cached = self._zones
         if cached is not None and cached[0] is roi:
             return cached[1]
-        zones = roi.classify_rows(self.rows) if len(self.rows) < VECTORISE_FROM else zones_of(roi, self)
+        zones = zones_of(roi, self)
         self._zones = (roi, zones)
         return zones
 
@@ -311,9 +311,10 @@ VECTORISE_FROM = 64
 
 def zones_of(roi: RegionOfInterest, objects: ObjectList) -> list[int]:
     """Zones of a list's objects; the two forms give identical results."""
-    if len(objects) >= VECTORISE_FROM:
+    rows = objects.rows
+    if len(rows) >= VECTORISE_FROM:
         return roi.classify(objects.attributes[:, X], objects.attributes[:, Y]).tolist()
-    return roi.classify_rows(objects.rows)
+    return roi.classify_rows(rows)
 
 
 def zones_many(wanted: list[tuple[ObjectList, RegionOfInterest]]) -> list[list[int]]:
