@@ -119,3 +119,21 @@ def test_binary_garbage_is_rejected_not_fatal(tmp_path):
     events.write_bytes(b"garbage\x01\n" + json.dumps(ego(0.0)).encode() + b"\n")
     result = run_cli("run", str(MODEL_CAR), str(events))
     assert result.returncode == 3 and ":1: rejected: invalid JSON" in result.stderr
+
+
+def test_malformed_json_names_its_byte_counted_from_one():
+    from rvmon.monitor.events import EventError, parse_event_json
+
+    with pytest.raises(EventError, match=r"^invalid JSON: invalid character \(byte 1\)$"):
+        parse_event_json(b"x")
+    with pytest.raises(EventError, match=r"^invalid JSON: expected ':' \(byte 9\)$"):
+        parse_event_json(b'{"kind" "ego"}')  # byte 9 is the second quote, where the colon belongs
+
+
+@pytest.mark.parametrize("line", [b"\xef\xbb\xbf", "\ufeff"])
+def test_a_byte_order_mark_is_named_as_such(line):
+    from rvmon.monitor.events import EventError, parse_event_json
+
+    text = json.dumps(ego(0.0))
+    with pytest.raises(EventError, match="starts with a byte-order mark"):
+        parse_event_json(line + (text.encode() if isinstance(line, bytes) else text))

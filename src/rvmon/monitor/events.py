@@ -259,6 +259,9 @@ def _from_wire(wire: _EgoWire | _ObjectsWire) -> EgoEvent | ObjectsEvent:
 
 
 _AT = re.compile(r" - at `\$(?P<path>[^`]*)`$")
+#: msgspec counts a malformed line's bytes from 0; rvmon's messages count them from 1, as columns are.
+_BYTE_AT = re.compile(r"\(byte (\d+)\)")
+_BOM = b"\xef\xbb\xbf"
 _WORDS = {"float": "a number", "str": "a string", "int": "an integer", "bool": "a boolean", "object": "an object", "array": "an array"}
 
 
@@ -266,8 +269,10 @@ def _describe(error: Exception, raw: str | bytes | None = None, data: object = N
     """msgspec's message in rvmon's form: ``path: problem (got value)``, paths as objects.0.width."""
     text = str(error)
     if isinstance(error, msgspec.DecodeError) and not isinstance(error, msgspec.ValidationError):
-        detail = text.removeprefix("JSON is malformed: ")
-        if raw is not None and re.search(rb"NaN|Infinity" if isinstance(raw, bytes) else r"NaN|Infinity", raw):
+        detail = _BYTE_AT.sub(lambda m: f"(byte {int(m.group(1)) + 1})", text.removeprefix("JSON is malformed: "))
+        if raw is not None and raw.startswith(_BOM if isinstance(raw, bytes) else "\ufeff"):
+            detail = "the line starts with a byte-order mark (bytes EF BB BF); JSON Lines are UTF-8 without one"
+        elif raw is not None and re.search(rb"NaN|Infinity" if isinstance(raw, bytes) else r"NaN|Infinity", raw):
             detail = f"NaN and Infinity are not numbers in JSON ({detail})"
         return f"invalid JSON: {detail}"
     path = ""
