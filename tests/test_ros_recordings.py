@@ -189,6 +189,8 @@ def test_binding_structure_errors_are_located(tmp_path):
         "topics: {/a: {source: camera, colour: red}}\n": ("1:31", "unknown key 'colour'"),
         "vehicle frame: base_link\n": ("1:1", "'topics' is missing"),
         "topics: [1, 2\n": ("2:1", "not valid YAML"),
+        "topics:\n  /a: {source: camera}\n  /a: {source: lidar}\n": ("3:3", "duplicate key '/a' (first given on line 2)"),
+        "topics: {/a: {source: camera, source: lidar}}\n": ("1:31", "duplicate key 'source' (first given on line 1)"),
     }
     for text, (position, message) in cases.items():
         with pytest.raises(SpecError) as caught:

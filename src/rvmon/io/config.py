@@ -97,6 +97,9 @@ def _plain(node: yaml.Node, where: tuple, marks: Marks, budget: list[int]) -> An
         out: dict = {}
         for key_node, value_node in node.value:
             key = str(_scalar(key_node))
+            if key in out:  # YAML keeps the last silently: a second value would hide the first one a reader sees
+                first, _ = marks[(*where, key, "<key>")]
+                raise NotPlainData(key_node, f"duplicate key '{key}' (first given on line {first}): give each key once")
             marks[(*where, key, "<key>")] = (key_node.start_mark.line + 1, key_node.start_mark.column + 1)
             out[key] = _plain(value_node, (*where, key), marks, budget)
         return out
