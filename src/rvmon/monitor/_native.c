@@ -29,6 +29,9 @@
 
 #include <stdint.h>
 #include <string.h>
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 
 #define CONFIRM 1e-12
 /* The largest object index accepted (lists are bounded far below it by the spec's limit). */
@@ -2338,6 +2341,150 @@ temporal_kernel(PyObject *self, PyObject *args)
 }
 #endif
 
+/* plain_structure(line) -> True when a JSON line that msgspec decoded surely nests at most
+ * JSON_MAX_DEPTH levels and gives no key twice in one object (json_structure.structure_problem
+ * would find nothing); False leaves the line to that definition: a backslash anywhere (a key's
+ * escapes must be decoded to compare it), more than JSON_MAX_KEYS keys open at once, or a line
+ * that is not what it should be.
+ *
+ * With no backslash in the line every quote opens or closes a string, so the bytes inside strings
+ * are the prefix parity of the quotes, sixteen bytes at a time (SSE2 where there is, a table
+ * elsewhere). Outside strings only brackets, braces and colons matter: a colon follows its key (JSON
+ * allows nothing but blanks between), which ends at the quote before it, and belongs to the
+ * innermost open object. A key is compared with the earlier keys of its object only when one of them
+ * has its length and last byte; equal keys are then equal bytes. */
+#define JSON_MAX_DEPTH 64
+#define JSON_MAX_KEYS 512
+
+static const unsigned char json_byte_class[256] = {['"'] = 1, [':'] = 2, ['{'] = 2, ['}'] = 2, ['['] = 2, [']'] = 2};
+
+/* For the len <= 16 bytes at s: bits of the quotes (*quotes) and of colons, brackets and braces. */
+static inline unsigned
+structural_bits(const char *s, Py_ssize_t len, unsigned *quotes)
+{
+#ifdef __SSE2__
+    if (len == 16) {
+        __m128i block = _mm_loadu_si128((const __m128i *)s);
+        *quotes = (unsigned)_mm_movemask_epi8(_mm_cmpeq_epi8(block, _mm_set1_epi8('"')));
+        __m128i hits = _mm_or_si128(
+            _mm_cmpeq_epi8(block, _mm_set1_epi8(':')),
+            _mm_or_si128(_mm_or_si128(_mm_cmpeq_epi8(block, _mm_set1_epi8('{')), _mm_cmpeq_epi8(block, _mm_set1_epi8('}'))),
+                         _mm_or_si128(_mm_cmpeq_epi8(block, _mm_set1_epi8('[')), _mm_cmpeq_epi8(block, _mm_set1_epi8(']')))));
+        return (unsigned)_mm_movemask_epi8(hits);
+    }
+#endif
+    unsigned bits = 0, q = 0;
+    for (Py_ssize_t k = 0; k < len; k++) {
+        unsigned char c = json_byte_class[(unsigned char)s[k]];
+        q |= (unsigned)(c == 1) << k;
+        bits |= (unsigned)(c == 2) << k;
+    }
+    *quotes = q;
+    return bits;
+}
+
+static PyObject *
+plain_structure(PyObject *self, PyObject *arg)
+{
+    const char *s;
+    Py_ssize_t n;
+    if (PyBytes_Check(arg)) {
+        s = PyBytes_AS_STRING(arg);
+        n = PyBytes_GET_SIZE(arg);
+    }
+    else if (PyUnicode_Check(arg)) {
+        s = PyUnicode_AsUTF8AndSize(arg, &n);
+        if (s == NULL) {
+            PyErr_Clear();  /* lone surrogates: the definition decides */
+            Py_RETURN_FALSE;
+        }
+    }
+    else {
+        Py_RETURN_FALSE;
+    }
+    if (n == 0 || memchr(s, '\\', (size_t)n) != NULL) {
+        Py_RETURN_FALSE;
+    }
+    char is_object[JSON_MAX_DEPTH + 1];
+    int first_key[JSON_MAX_DEPTH + 1];  /* per open container: where its keys start in key_at */
+    uint64_t seen[JSON_MAX_DEPTH + 1];  /* per open object: a bit per (length, last byte) of its keys */
+    const char *key_at[JSON_MAX_KEYS];
+    Py_ssize_t key_len[JSON_MAX_KEYS];
+    int depth = 0, n_keys = 0;
+    unsigned inside = 0;  /* all ones while a string is open at a block's start */
+    is_object[0] = 0;
+    first_key[0] = 0;
+    seen[0] = 0;
+    for (Py_ssize_t base = 0; base < n; base += 16) {
+        unsigned quotes, bits = structural_bits(s + base, n - base < 16 ? n - base : 16, &quotes);
+        unsigned in_string = quotes;  /* prefix parity: set from an opening quote to before its closing one */
+        in_string ^= in_string << 1;
+        in_string ^= in_string << 2;
+        in_string ^= in_string << 4;
+        in_string ^= in_string << 8;
+        in_string = (in_string ^ inside) & 0xFFFFu;
+        inside = (in_string >> 15) & 1u ? 0xFFFFu : 0u;  /* the parity after the block's last byte */
+        bits &= ~in_string;
+        while (bits != 0) {
+            const char *p = s + base + __builtin_ctz(bits);
+            bits &= bits - 1;
+            switch (*p) {
+            case ':': {
+                const char *close = p - 1;
+                while (close > s && *close != '"') {  /* blanks between a key and its colon */
+                    close--;
+                }
+                const char *open = close - 1;
+                while (open >= s && *open != '"') {
+                    open--;
+                }
+                if (open < s || !is_object[depth]) {
+                    Py_RETURN_FALSE;
+                }
+                Py_ssize_t len = close - open - 1;
+                uint64_t bit = (uint64_t)1 << ((len * 7 + (unsigned char)close[-1]) & 63);
+                if (seen[depth] & bit) {
+                    for (int k = first_key[depth]; k < n_keys; k++) {
+                        if (key_len[k] == len && memcmp(key_at[k], open + 1, (size_t)len) == 0) {
+                            Py_RETURN_FALSE;
+                        }
+                    }
+                }
+                if (n_keys == JSON_MAX_KEYS) {
+                    Py_RETURN_FALSE;
+                }
+                seen[depth] |= bit;
+                key_at[n_keys] = open + 1;
+                key_len[n_keys] = len;
+                n_keys++;
+                break;
+            }
+            case '{':
+            case '[':
+                if (depth == JSON_MAX_DEPTH) {
+                    Py_RETURN_FALSE;
+                }
+                depth++;
+                is_object[depth] = *p == '{';
+                first_key[depth] = n_keys;
+                seen[depth] = 0;
+                break;
+            default:  /* a closing bracket or brace */
+                if (depth == 0) {
+                    Py_RETURN_FALSE;
+                }
+                n_keys = first_key[depth];
+                depth--;
+                break;
+            }
+        }
+    }
+    if (depth != 0 || inside) {
+        Py_RETURN_FALSE;
+    }
+    Py_RETURN_TRUE;
+}
+
 static PyMethodDef methods[] = {
     {"comparison", comparison, METH_VARARGS, "One comparison on the compiled pair loop; its lean record when green (matching.compare)."},
     {"pairs", pairs, METH_VARARGS, "The compatible pairs of blocks with their differences, sorted (matching.loop_pairs)."},
@@ -2358,6 +2505,7 @@ static PyMethodDef methods[] = {
 #endif
     {"round6", round6, METH_O, "round(value, 6), Python's, without its digit conversion where no tie is near (trace numbers)."},
     {"zones", zones, METH_VARARGS, "Zones of object rows, -1 where zone_of must decide (RegionOfInterest.classify_rows)."},
+    {"plain_structure", plain_structure, METH_O, "True when a decoded JSON line surely nests <= 64 deep with each key once (json_structure)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -27,6 +27,7 @@ import msgspec
 import orjson
 
 from rvmon.monitor import native
+from rvmon.monitor.json_structure import structure_problem, too_deep
 
 #: The ranges of every field (docs/formats.md); a value outside is a rejection that names the range.
 MAX_COORDINATE = 10_000.0  # metres from the rear axle
@@ -318,9 +319,15 @@ def _value_at(raw: str | bytes | None, data: object, path: str) -> str | None:
 def parse_event_json(text: str | bytes) -> EgoEvent | ObjectsEvent:
     """Validate one JSON Lines record; raise :class:`EventError` with a readable reason."""
     try:
-        return _from_wire(_DECODER.decode(text))
+        wire = _DECODER.decode(text)
+        kernel = native.kernel
+        if (kernel is None or not kernel.plain_structure(text)) and (problem := structure_problem(text)) is not None:
+            raise EventError(problem)  # too deep, or a key twice: the rule of rvmon.monitor.json_structure
+        return _from_wire(wire)
     except EventError:
         raise
+    except RecursionError:  # msgspec ran out of stack: deeper than the limit, said where the limit is passed
+        raise EventError(too_deep(text)) from None
     except (msgspec.DecodeError, ValueError) as error:
         raise EventError(_describe(error, raw=text)) from None
 
