@@ -18,7 +18,7 @@ from rvmon.evidence.campaign import parse_campaign
 from rvmon.io.jsonl import parse_lines
 from rvmon.io.replay import Summary, replay
 from rvmon.io.ros.binding import parse_binding
-from rvmon.monitor.records import to_json_bytes
+from rvmon.monitor.records import Rejection, to_json_bytes
 
 from .conftest import MODEL_CAR, SPECS
 
@@ -145,6 +145,32 @@ def test_any_json_value_in_any_field_is_accounted_for(k, field, value):
     except (ValueError, TypeError):
         return
     _account([*DRIVE_LINES[:k], line, *DRIVE_LINES[k + 1 :]])
+
+
+@FUZZ
+@given(st.integers(0, len(DRIVE_LINES) - 1), st.integers(0, 30), st.booleans(), _json_values())
+def test_a_key_given_twice_is_a_rejection_and_the_run_goes_on(k, which, in_an_object, value):
+    event = json.loads(DRIVE_LINES[k])
+    objects = event.get("objects") or []
+    index = which % len(objects) if in_an_object and objects else None
+    target = event if index is None else objects[index]
+    key = sorted(target)[which % len(target)]
+    written = json.dumps(event)
+
+    def doubled(again: object) -> str:  # the line with that key once more, at the end of its object
+        text = json.dumps(target)[:-1] + f", {json.dumps(key)}: {json.dumps(again, allow_nan=False)}}}"
+        return text if index is None else written.replace(json.dumps(target), text, 1)
+
+    same = doubled(target[key])  # the same value twice: refused for the key alone
+    (rejection,) = parse_lines([same.encode()])
+    assert isinstance(rejection, Rejection) and f"key {key!r} given twice in one object" in rejection.reason, rejection
+    try:
+        other = doubled(value)  # another value: refused, for the key or for that value
+    except ValueError:
+        return
+    (rejection,) = parse_lines([other.encode()])
+    assert isinstance(rejection, Rejection)
+    _account([*DRIVE_LINES[:k], other, *DRIVE_LINES[k + 1 :]])
 
 
 #: The passenger car with a camera of image boxes and time alignment: the 2.5D and alignment fields.
