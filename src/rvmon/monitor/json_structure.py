@@ -46,11 +46,17 @@ def structure_problem(line: bytes | str) -> str | None:
     raw = _utf8(line)
     if raw.count(b"{") + raw.count(b"[") > MAX_DEPTH and _depth(raw) > MAX_DEPTH:
         return too_deep(raw)
-    if not _has_duplicate_keys(raw):
+    try:
+        doubled = _has_duplicate_keys(raw)
+    except (ValueError, RecursionError):  # a line json cannot read: the walk alone decides
+        doubled = None
+    if doubled is False:
         return None
     duplicate = _first_duplicate(raw)
-    if duplicate is None:  # json saw one that the walk cannot place: still refused
-        return "invalid JSON: a key is given twice in one object; give each key once"
+    if duplicate is None:
+        if doubled is None:
+            return None
+        return "invalid JSON: a key is given twice in one object; give each key once"  # json saw one the walk cannot place
     key, first, second = duplicate
     return f"invalid JSON: key {key!r} given twice in one object (bytes {first} and {second}); give each key once"
 
@@ -89,16 +95,14 @@ def _depth(raw: bytes) -> int:
 
 
 def _has_duplicate_keys(raw: bytes) -> bool:
+    """Whether some object gives a key twice, by json's own decoder (keys compared decoded)."""
     found: list[bool] = []
 
     def pairs(items: list[tuple[str, object]]) -> None:
         if not found and len({key for key, _ in items}) < len(items):
             found.append(True)
 
-    try:
-        json.loads(raw, object_pairs_hook=pairs)
-    except (ValueError, RecursionError):  # not JSON json reads (the decoder has said why, or will)
-        return False
+    json.loads(raw, object_pairs_hook=pairs)
     return bool(found)
 
 
@@ -110,7 +114,10 @@ def _first_duplicate(raw: bytes) -> tuple[str, int, int] | None:
         text, start = token.group(), token.start()
         if text[:1] == b'"':
             if expect_key and frames and (keys := frames[-1]) is not None:
-                key = json.loads(text)
+                try:
+                    key = json.loads(text)
+                except ValueError:  # not UTF-8 (a str line with a lone surrogate): compared as written
+                    key = text.decode("utf-8", "replace")
                 if key in keys:
                     return key, keys[key] + 1, start + 1
                 keys[key] = start
