@@ -110,6 +110,12 @@ def test_missing_events_file_is_a_clear_error(tmp_path):
     assert "cannot read events" in result.stderr and "Traceback" not in result.stderr
 
 
+def test_a_directory_that_is_no_recording_is_a_clear_error(tmp_path):
+    result = run_cli("run", str(MODEL_CAR), str(tmp_path))
+    assert result.returncode == 1
+    assert f"cannot read events: {tmp_path} is a directory but not a rosbag2 recording (it has no metadata.yaml)" in result.stderr
+
+
 def test_binary_garbage_is_rejected_not_fatal(tmp_path):
     events = tmp_path / "events.jsonl"
     events.write_bytes(b"\xff\xfe\x00garbage\n" + json.dumps(ego(0.0)).encode() + b"\n")

@@ -340,6 +340,13 @@ def _run(args) -> int:
     if source != "-" and not Path(source).exists():
         print(f"rvmon: cannot read events: {source}: no such file", file=sys.stderr)
         return EXIT_IO
+    if source != "-" and not recorded and Path(source).is_dir():
+        print(
+            f"rvmon: cannot read events: {source} is a directory but not a rosbag2 recording (it has no metadata.yaml); "
+            "give a JSON Lines file, a rosbag2 directory, or an .mcap or .db3 file",
+            file=sys.stderr,
+        )
+        return EXIT_IO
     frame = "base_link"
     if recorded:
         from rvmon.io.ros.drive import open_drive
