@@ -55,3 +55,8 @@ def test_the_warm_up_starts_where_its_definition_says(spec_lines, data, horizon_
     with patch.object(units, "_FIRST_STEP_BACK", first_step):
         found = warmup_start(io.BytesIO(b"".join(lines)), start, at + 1, horizon_ns)
     assert found == defined_start(lines, at, horizon_ns)
+
+
+def test_a_line_too_deep_to_decode_has_no_stamp():
+    assert stamp_of(b'{"kind":"ego","t":1.5,"x":' + b"[" * 100_000 + b"]" * 100_000 + b"}") is None
+    assert stamp_of(b'{"kind":"ego","t":1.5}') == 1.5

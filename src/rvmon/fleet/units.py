@@ -88,7 +88,7 @@ def stamp_of(line: bytes) -> float | None:
     """The stamp of an input line in seconds (for placing chunks and warm-ups only), or None."""
     try:
         stamp = _STAMP.decode(line)
-    except (msgspec.DecodeError, msgspec.ValidationError):
+    except (msgspec.DecodeError, msgspec.ValidationError, RecursionError):  # the reader rejects such a line itself
         return None
     if stamp.t_ns is not None:
         return stamp.t_ns / 1e9
