@@ -114,6 +114,17 @@ def test_tampering_with_any_file_is_detected(bundle, tmp_path, kind):
     assert not result.ok and result.problems
 
 
+@pytest.mark.parametrize(
+    "record",
+    ["[" * 100_000 + "]" * 100_000, "[]", '{"artefacts": 5}', '{"sources": {"spec": "x"}}', '{"inputs": [1]}', "\udcff"],
+)
+def test_an_evidence_record_replaced_by_other_json_is_not_verified_and_says_why(bundle, tmp_path, record):
+    copy = _copy(bundle, tmp_path)
+    (copy / "evidence.json").write_text(record, encoding="utf-8", errors="surrogateescape")
+    result = verify_bundle(copy)
+    assert not result.ok and any(problem.startswith("evidence.json: ") for problem in result.problems), result.problems
+
+
 @pytest.mark.parametrize("how", ["alter", "remove", "insert", "swap", "truncate"])
 def test_tampering_with_a_single_verdict_record_is_detected(bundle, tmp_path, how):
     copy = _copy(bundle, tmp_path)

@@ -380,9 +380,23 @@ def verify_bundle(directory: Path, progress=None) -> Verification:
     evidence_path = directory / "evidence.json"
     try:
         evidence = json.loads(evidence_path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as error:
+    except (OSError, ValueError) as error:  # not UTF-8, not JSON
         result.problems.append(f"evidence.json: cannot be read ({error})")
         return result
+    except RecursionError:
+        result.problems.append("evidence.json: cannot be read (nested too deeply: not an evidence record rvmon writes)")
+        return result
+    if not isinstance(evidence, dict):
+        result.problems.append("evidence.json: not an evidence record rvmon writes (not a JSON object)")
+        return result
+    try:
+        return _verify(directory, evidence, result, progress)
+    except (KeyError, TypeError, AttributeError) as error:  # an edited record: never verified, never a traceback
+        result.problems.append(f"evidence.json: not an evidence record rvmon writes (a field is missing or mistyped: {error!r})")
+        return result
+
+
+def _verify(directory: Path, evidence: dict, result: Verification, progress) -> Verification:
     _check_sums(directory, result)
     for name, digest in evidence.get("artefacts", {}).items():
         path = directory / name
