@@ -256,3 +256,11 @@ def test_a_recording_read_with_a_binding_elsewhere_re_runs_with_that_binding(sch
     assert checked.returncode == 0 and "1 re-run byte for byte" in checked.stdout, checked.stderr
     missing = fleet(str(MODES), drive, "-b", str(tmp_path / "none.yaml"), "-o", str(tmp_path / "x"), "-q")
     assert missing.returncode == 2 and "cannot read the binding" in missing.stderr and "Traceback" not in missing.stderr
+
+
+@pytest.mark.parametrize("extra", ['"drives": 5', '"drives": [{"id": 3}]', '"x": ' + "[" * 100_000 + "]" * 100_000])
+def test_a_fleet_record_replaced_by_other_json_is_not_verified_and_says_why(tmp_path, extra):
+    (tmp_path / "evidence.json").write_text('{"kind": "rvmon fleet evidence", ' + extra + "}")
+    checked = rvmon_cli("verify", str(tmp_path))
+    assert checked.returncode == 1 and "NOT verified" in checked.stderr, checked.stderr
+    assert "evidence.json: " in checked.stderr and "Traceback" not in checked.stderr

@@ -125,9 +125,14 @@ def verify_fleet(directory: Path, rerun: int, seed: int) -> int:
     """Hashes and the Merkle root; with ``rerun``, that many drives (a seeded sample) re-run byte for byte."""
     from rvmon.fleet.evidence import check
 
-    evidence, result = check(directory)
-    if rerun:
-        _rerun_sample(directory, evidence, rerun, seed, result)
+    try:
+        evidence, result = check(directory)
+        if rerun:
+            _rerun_sample(directory, evidence, rerun, seed, result)
+    except (ValueError, RecursionError, KeyError, TypeError, AttributeError) as error:  # an edited record: never a traceback
+        print(f"{directory}: NOT verified", file=sys.stderr)
+        print(f"  evidence.json: not a fleet evidence record rvmon writes ({type(error).__name__}: {error})", file=sys.stderr)
+        return EXIT_FAILED
     for note in result.notes:
         print(f"note: {note}", file=sys.stderr)
     if result.ok:
