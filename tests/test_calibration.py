@@ -130,6 +130,24 @@ def test_bad_options_are_refused_without_a_traceback(tmp_path):
     assert result.returncode == 2 and "unknown fault 'melted'" in result.stderr
 
 
+@pytest.mark.parametrize(
+    ("labels", "message"),
+    [
+        ('{"drive": 5}', "not fault labels as rvmon inject writes them: Expected `str`, got `int` - at `$.drive`"),
+        ("nope", "not valid JSON"),
+        ('{"drive": "a", "faulty": "b", "faults": [{"kind": "drop"}]}', "Object missing required field `source`"),
+        ('{"drive": "a", "faulty": "b", "faults": [], "x": ' + "[" * 50_000 + "]" * 50_000 + "}", "not valid JSON: nested too deeply"),
+    ],
+)
+def test_a_bad_labels_file_is_a_located_error(tmp_path, labels, message):
+    drive = SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"
+    path = tmp_path / "bad.faults.json"
+    path.write_text(labels)
+    result = rvmon_cli("calibrate", str(SPEC_PATH), str(drive), "-o", str(tmp_path / "cal"), "--faults", str(path))
+    assert result.returncode == 2 and f"{path}: error: " in result.stderr and message in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr
+
+
 def test_an_evidence_bundle_carries_the_calibration_and_verify_checks_it(drives, tmp_path):
     cal, new, bundle = tmp_path / "cal", tmp_path / "new.rv", tmp_path / "bundle"
     assert (

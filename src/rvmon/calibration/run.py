@@ -7,13 +7,17 @@ import json
 import random
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated
 
+import msgspec
 import numpy as np
 
 from rvmon.calibration import rates as rates_module
 from rvmon.calibration.collect import ATTRIBUTES, DriveData, collect
 from rvmon.calibration.propose import Options, statistics
+from rvmon.diagnostics import Diagnostic, SpecError
 from rvmon.dsl import ir
+from rvmon.io.config import read_config
 
 SCALES = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0)
 
@@ -125,6 +129,36 @@ def calibrate(
     return Calibration(record, spec, nominal, held_out, samples)
 
 
+class _Fault(msgspec.Struct, frozen=True):
+    kind: str
+    source: str
+    object: str | None
+    start: Annotated[float, msgspec.Meta(ge=-1e10, le=1e10)]
+    end: Annotated[float, msgspec.Meta(ge=-1e10, le=1e10)]
+    magnitude: float | None = None
+
+
+class FaultLabels(msgspec.Struct, frozen=True):
+    """A labels file as ``rvmon inject`` writes it: the nominal drive, its faulty copy, every fault."""
+
+    drive: str
+    faulty: str
+    faults: list[_Fault]
+    seed: int | None = None
+
+
+def read_labels(path: Path) -> FaultLabels:
+    """A fault labels file, or a SpecError that says what is wrong with it (never a traceback)."""
+    text = read_config(path, "fault labels")
+    try:
+        return msgspec.json.decode(text, type=FaultLabels)
+    except msgspec.ValidationError as error:
+        problem = f"not fault labels as rvmon inject writes them: {error}"
+    except (msgspec.DecodeError, RecursionError) as error:
+        problem = f"not valid JSON: {error}" if isinstance(error, msgspec.DecodeError) else "not valid JSON: nested too deeply"
+    raise SpecError(str(path), text, [Diagnostic(problem, 0, 0)])
+
+
 def _beside(labels: Path, name: str) -> Path:
     """A drive a labels file names: as written (absolute, or from here), else relative to the labels file."""
     path = Path(name)
@@ -173,22 +207,21 @@ def _detection(
     cases = []  # (kind, magnitude, faulty DriveData, start_ns, end_ns)
     outside = 0
     for path in label_files:
-        labels = json.loads(path.read_text(encoding="utf-8"))
-        drive, faulty_drive = (_beside(path, labels[key]) for key in ("drive", "faulty"))
+        labels = read_labels(path)
+        drive, faulty_drive = _beside(path, labels.drive), _beside(path, labels.faulty)
         nominal_run = collect(spec, "nominal", _read(drive, spec, binding), options.gate, track_inside=True)
         faulty = collect(spec, "faulty", _read(faulty_drive, spec, binding), options.gate)
         t = np.asarray(nominal_run.t_ns)
-        for fault in labels["faults"]:
-            start, end = round(fault["start"] * 1e9), round(fault["start"] * 1e9 + latency * 1e9)
-            window = np.flatnonzero((t >= start) & (t < round(fault["end"] * 1e9)))
+        for fault in labels.faults:
+            start, end = round(fault.start * 1e9), round(fault.start * 1e9 + latency * 1e9)
+            window = np.flatnonzero((t >= start) & (t < round(fault.end * 1e9)))
             inside = any(
-                (fault["source"], fault["object"]) in nominal_run.inside[i] if fault["object"] else bool(nominal_run.inside[i])
-                for i in window
+                (fault.source, fault.object) in nominal_run.inside[i] if fault.object else bool(nominal_run.inside[i]) for i in window
             )
             if not inside:
                 outside += 1
                 continue
-            cases.append((fault["kind"], fault["magnitude"], faulty, start, end))
+            cases.append((fault.kind, fault.magnitude, faulty, start, end))
 
     def detected_at(limits) -> dict[tuple, list[bool]]:
         out: dict[tuple, list[bool]] = {}
