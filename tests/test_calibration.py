@@ -148,6 +148,16 @@ def test_a_bad_labels_file_is_a_located_error(tmp_path, labels, message):
     assert "Traceback" not in result.stderr
 
 
+@pytest.mark.parametrize("record", ["garbage", "[]", '{"id": "cal-0", "proposals": {"position": "far"}}'])
+def test_evidence_with_a_bad_calibration_record_is_a_located_error(tmp_path, record):
+    path = tmp_path / "calibration.json"
+    path.write_text(record)
+    drive = SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"
+    result = rvmon_cli("evidence", str(SPEC_PATH), str(drive), "-o", str(tmp_path / "bundle"), "--calibration", str(path))
+    assert result.returncode == 2 and f"{path}: error: not" in result.stderr and "Traceback" not in result.stderr, result.stderr
+    assert not (tmp_path / "bundle").exists()
+
+
 def test_an_evidence_bundle_carries_the_calibration_and_verify_checks_it(drives, tmp_path):
     cal, new, bundle = tmp_path / "cal", tmp_path / "new.rv", tmp_path / "bundle"
     assert (

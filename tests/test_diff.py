@@ -58,3 +58,17 @@ def test_the_command_lists_the_results_to_re_run(tmp_path):
     assert "ts2_pedestrian_inside_roi.jsonl SR-1:" in result.stdout
     same = rvmon_cli("diff", str(SPECS / "model_car.rv"), str(SPECS / "model_car.rv"), "--evidence", str(bundle))
     assert same.returncode == 0 and "every result still holds" in same.stdout
+
+
+def test_a_record_that_is_not_one_rvmon_writes_is_said_so(tmp_path):
+    new = tmp_path / "new.rv"
+    new.write_text((SPECS / "model_car.rv").read_text().replace("0.15 m", "0.20 m", 1))
+    bundle = tmp_path / "bundle"
+    bundle.mkdir()
+    for record, message in (
+        ("[1", "evidence.json: error: not a record rvmon writes"),
+        ('{"inputs": 5, "requirements": {"SR-1": 1}}', "not a bundle or campaign record rvmon writes"),
+    ):
+        (bundle / "evidence.json").write_text(record)
+        result = rvmon_cli("diff", str(SPECS / "model_car.rv"), str(new), "--evidence", str(bundle))
+        assert result.returncode not in (0, 3) and message in result.stderr and "Traceback" not in result.stderr, result.stderr

@@ -68,7 +68,11 @@ def run_diff(args) -> int:
         print(f"affects: {', '.join(sorted(hit)) or 'nothing that is evaluated'}")
     if args.evidence is None:
         return EXIT_OK if not changes else EXIT_CHANGED
-    stale = _stale_results(args.evidence, hit)
+    try:
+        stale = _stale_results(args.evidence, hit)
+    except (KeyError, TypeError, AttributeError) as error:  # an edited record: said, never a traceback
+        problem = f"a field is missing or mistyped: {error!r}"
+        raise SystemExit(f"rvmon: {args.evidence}: not a bundle or campaign record rvmon writes ({problem})") from None
     if not stale:
         print(f"{args.evidence}: every result still holds for {args.new}")
     for line in stale:
@@ -78,17 +82,32 @@ def run_diff(args) -> int:
     return EXIT_CHANGED if stale else EXIT_OK
 
 
-def _stale_results(directory: Path, hit: set[str]) -> list[str]:
+def _record(path: Path) -> dict:
+    """A bundle's evidence.json or a campaign's campaign.json, or a SpecError that says it is not one."""
     import json
 
+    from rvmon.diagnostics import Diagnostic, SpecError
+    from rvmon.io.config import read_config
+
+    text = read_config(path, "record")
+    try:
+        record = json.loads(text)
+    except (ValueError, RecursionError) as error:
+        record = error
+    if isinstance(record, dict):
+        return record
+    raise SpecError(str(path), text, [Diagnostic(f"not a record rvmon writes (a JSON object): {record!s:.200}", 0, 0)])
+
+
+def _stale_results(directory: Path, hit: set[str]) -> list[str]:
     if (directory / "evidence.json").is_file():
-        evidence = json.loads((directory / "evidence.json").read_text(encoding="utf-8"))
+        evidence = _record(directory / "evidence.json")
         requirements = [r for r in evidence.get("requirements", {}) if r in hit]
         if "mode control" in hit and evidence.get("modes"):
             requirements.append("mode control")
         return [f"input {i['label']}: {', '.join(requirements)}" for i in evidence.get("inputs", []) if requirements]
     if (directory / "campaign.json").is_file():
-        campaign = json.loads((directory / "campaign.json").read_text(encoding="utf-8"))
+        campaign = _record(directory / "campaign.json")
         hypotheses = campaign.get("hypotheses", {})
         return [
             f"{cell['hypothesis']} on {cell['scenario']} ({hypotheses[cell['hypothesis']]['requirement']})"
@@ -100,7 +119,6 @@ def _stale_results(directory: Path, hit: set[str]) -> list[str]:
 
 def _rerun(directory: Path, old, new, hit: set[str]) -> None:
     """Each input of the bundle through both specs: per affected requirement, verdict counts and the first difference."""
-    import json
     from collections import Counter
 
     from rvmon.io.jsonl import read_events
@@ -111,7 +129,7 @@ def _rerun(directory: Path, old, new, hit: set[str]) -> None:
     if not (directory / "evidence.json").is_file():
         print("note: --rerun re-runs evidence bundles; re-run a campaign with rvmon campaign and the new spec", file=sys.stderr)
         return
-    evidence = json.loads((directory / "evidence.json").read_text(encoding="utf-8"))
+    evidence = _record(directory / "evidence.json")
     for entry in evidence.get("inputs", []):
         path = Path(entry["path"])
         if not path.is_file():

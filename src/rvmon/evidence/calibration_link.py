@@ -17,7 +17,9 @@ import re
 import shutil
 from pathlib import Path
 
+from rvmon.diagnostics import Diagnostic, SpecError
 from rvmon.dsl import ir
+from rvmon.io.config import read_config
 
 _CITE = re.compile(r"#\s*(cal-[0-9a-f]{12})\b")
 
@@ -40,7 +42,7 @@ def cited(spec_text: str) -> dict[int, str]:
 def include(calibration: Path, spec: ir.Spec, spec_text: str, out: Path) -> dict:
     """Copy the calibration into the bundle and describe how the spec uses it (for evidence.json)."""
     source = _file(calibration)
-    record = json.loads(source.read_text(encoding="utf-8"))
+    record = read_record(source)
     target = out / "calibration"
     target.mkdir(exist_ok=True)
     shutil.copyfile(source, target / "calibration.json")
@@ -54,6 +56,26 @@ def include(calibration: Path, spec: ir.Spec, spec_text: str, out: Path) -> dict
         "sha256": hashlib.sha256((target / "calibration.json").read_bytes()).hexdigest(),
         "lines": check_lines(record, spec, spec_text),
     }
+
+
+def read_record(source: Path) -> dict:
+    """A calibration record as ``rvmon calibrate`` writes it, or a SpecError that says what is wrong with it."""
+    text = read_config(source, "calibration record")
+    try:
+        record = json.loads(text)
+    except ValueError as error:
+        problem = f"not valid JSON: {error}"
+    except RecursionError:
+        problem = "not valid JSON: nested too deeply"
+    else:
+        proposals = record.get("proposals", {}) if isinstance(record, dict) else None
+        numbers = isinstance(proposals, dict) and all(
+            v is None or (isinstance(v, int | float) and not isinstance(v, bool)) for v in proposals.values()
+        )
+        if numbers and isinstance(record.get("id"), str | None):
+            return record
+        problem = "not a calibration record as rvmon calibrate writes it (an object with an id and proposals in metres)"
+    raise SpecError(str(source), text, [Diagnostic(problem, 0, 0)])
 
 
 def check_lines(record: dict, spec: ir.Spec, spec_text: str) -> list[dict]:
