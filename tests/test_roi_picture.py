@@ -50,3 +50,9 @@ def test_the_command_writes_svg_and_png_and_check_plots(tmp_path):
     assert result.returncode == 0 and (tmp_path / "check.svg").is_file()
     bad = rvmon_cli("roi", str(SPECS / "model_car.rv"), "--steering", "15 furlongs", "-o", str(tmp_path / "x.svg"))
     assert bad.returncode == 2 and "unknown unit" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_a_speed_with_no_roi_is_said_so(tmp_path):
+    result = rvmon_cli("roi", str(SPECS / "model_car.rv"), "--speed", "1e308", "-o", str(tmp_path / "roi.svg"))
+    assert result.returncode == 2 and "no ROI for this ego state" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "roi.svg").exists()

@@ -177,6 +177,7 @@ def parse_values(text: str, dimension, default_unit: str) -> list[float]:
 
 def run_roi(args) -> int:
     from rvmon.dsl import load_spec
+    from rvmon.monitor.safe_zone import RoiError
     from rvmon.units import Dimension, UnitError
     from rvmon.views.roi_picture import default_speeds, roi_figure, save
 
@@ -190,7 +191,11 @@ def run_roi(args) -> int:
     except (ValueError, UnitError) as error:
         print(f"rvmon: {error}", file=sys.stderr)
         return EXIT_SPEC
-    figure, drawn = roi_figure(spec, [(v, d) for d in steering for v in speeds])
+    try:
+        figure, drawn = roi_figure(spec, [(v, d) for d in steering for v in speeds])
+    except RoiError as error:  # e.g. a speed whose stopping distance is not a finite number
+        print(f"rvmon: {error}", file=sys.stderr)
+        return EXIT_SPEC
     save(figure, args.output)
     print(f"written: {args.output} ({len(drawn) // 2} ego states)", file=sys.stderr)
     return EXIT_OK
