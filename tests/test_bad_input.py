@@ -143,3 +143,31 @@ def test_a_byte_order_mark_is_named_as_such(line):
     text = json.dumps(ego(0.0))
     with pytest.raises(EventError, match="starts with a byte-order mark"):
         parse_event_json(line + (text.encode() if isinstance(line, bytes) else text))
+
+
+def test_an_output_that_would_overwrite_an_input_is_refused(tmp_path):
+    drive = tmp_path / "drive.jsonl"
+    drive.write_text(json.dumps(ego(0.0)) + "\n")
+    spec = tmp_path / "spec.rv"
+    spec.write_text(MODEL_CAR.read_text())
+    for command in (
+        ("run", str(spec), str(drive), "-o", str(drive)),
+        ("run", str(spec), str(drive), "-o", str(spec)),
+        ("compile", str(spec), "-o", str(spec)),
+    ):
+        result = run_cli(*command)
+        assert result.returncode == 1 and "would overwrite the input" in result.stderr, result.stderr
+    assert drive.read_text() == json.dumps(ego(0.0)) + "\n" and spec.read_text() == MODEL_CAR.read_text()
+
+
+def test_a_file_of_a_recording_directory_counts_as_the_input(tmp_path):
+    from rvmon.cli.outputs import overwritten_input, refusal
+
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    (bag / "bag_0.mcap").write_bytes(b"\x89MCAP0\r\n")
+    assert overwritten_input(bag / "bag_0.mcap", bag) == bag
+    assert "a file of the recording" in refusal(bag / "bag_0.mcap", bag)
+    assert overwritten_input(tmp_path / "verdicts.mcap", bag) is None  # a new file
+    assert overwritten_input(None, bag) is None and overwritten_input("-", bag) is None

@@ -158,6 +158,15 @@ def test_evidence_with_a_bad_calibration_record_is_a_located_error(tmp_path, rec
     assert not (tmp_path / "bundle").exists()
 
 
+def test_inject_never_writes_over_its_drive(tmp_path):
+    drive = tmp_path / "drive.jsonl"
+    drive.write_bytes((SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl").read_bytes())
+    for extra in (("-o", str(drive)), ("-o", str(tmp_path / "faulty.jsonl"), "--labels", str(drive))):
+        result = rvmon_cli("inject", str(drive), "--fault", "dropped", "--count", "1", *extra)
+        assert result.returncode == 1 and "would overwrite the input" in result.stderr, result.stderr
+    assert drive.read_bytes() == (SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl").read_bytes()
+
+
 def test_an_evidence_bundle_carries_the_calibration_and_verify_checks_it(drives, tmp_path):
     cal, new, bundle = tmp_path / "cal", tmp_path / "new.rv", tmp_path / "bundle"
     assert (

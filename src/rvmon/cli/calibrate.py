@@ -57,8 +57,15 @@ def add_commands(command, spec_argument) -> None:
 
 def run_inject(args) -> int:
     from rvmon.calibration.inject import inject_file, parse_fault, write_labels
+    from rvmon.cli.outputs import overwritten_input, refusal
     from rvmon.io.ros import is_recording
 
+    stem = args.output.name.removesuffix(".jsonl").removesuffix(".mcap")
+    labels_path = args.labels or args.output.with_name(stem + ".faults.json")
+    for output in (args.output, labels_path):
+        if (clash := overwritten_input(output, args.drive)) is not None:
+            print(refusal(output, clash), file=sys.stderr)
+            return EXIT_FAILED
     try:
         faults = [parse_fault(text) for text in args.fault]
         if args.count < 1 or not args.duration > 0:
@@ -70,8 +77,6 @@ def run_inject(args) -> int:
     except ValueError as error:
         print(f"rvmon: {error}", file=sys.stderr)
         return EXIT_SPEC
-    stem = args.output.name.removesuffix(".jsonl").removesuffix(".mcap")
-    labels_path = args.labels or args.output.with_name(stem + ".faults.json")
     write_labels(labels_path, args.drive, args.output, labels, args.seed)
     print(f"{len(labels)} faults injected; written: {args.output}, {labels_path}", file=sys.stderr)
     return EXIT_OK

@@ -327,6 +327,7 @@ def _jobs(args, source: str, recorded: bool) -> int:
 
 
 def _run(args) -> int:
+    from rvmon.cli.outputs import overwritten_input, refusal
     from rvmon.io.jsonl import read_events, record_sink, write_records
     from rvmon.io.replay import Summary, replay
     from rvmon.monitor.engine import compile_spec
@@ -339,6 +340,9 @@ def _run(args) -> int:
     recorded = source != "-" and is_recording(source)
     if source != "-" and not Path(source).exists():
         print(f"rvmon: cannot read events: {source}: no such file", file=sys.stderr)
+        return EXIT_IO
+    if (clash := overwritten_input(args.output, source, args.spec, args.binding)) is not None:
+        print(refusal(args.output, clash), file=sys.stderr)
         return EXIT_IO
     if source != "-" and not recorded and Path(source).is_dir():
         print(
@@ -605,9 +609,13 @@ def _selftest(args) -> int:
 
 
 def _compile(args) -> int:
+    from rvmon.cli.outputs import overwritten_input, refusal
     from rvmon.monitor.engine import compile_spec
     from rvmon.views.automata import automata_dot, automata_json
 
+    if (clash := overwritten_input(args.output, args.spec)) is not None:
+        print(refusal(args.output, clash), file=sys.stderr)
+        return EXIT_IO
     monitor = compile_spec(load_spec(args.spec))
     text = automata_json(monitor) if args.json else automata_dot(monitor)
     if args.output:
