@@ -163,3 +163,12 @@ def test_the_compiled_filter_passes_only_lines_the_definition_passes(value, wrap
         assert structure_problem(line) is None
     elif "\\" not in text:  # without escapes it decides every line of at most 512 open keys exactly
         assert structure_problem(line) is not None
+
+
+@pytest.mark.skipif(native.kernel is None, reason="rvmon.monitor._native is not built")
+@settings(max_examples=1000, deadline=None)
+@given(st.binary(max_size=80) | st.text(alphabet='{}[]:,"ab \\', max_size=80))
+def test_the_compiled_filter_reads_any_text_without_fault(line):
+    # only decoded lines reach it; anything else must still be read within its bounds (the sanitizer run checks that)
+    assert native.kernel.plain_structure(line) in (True, False)
+    assert native.kernel.plain_structure(b":") is False and native.kernel.plain_structure(b'":') is False

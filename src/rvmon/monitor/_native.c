@@ -2430,22 +2430,20 @@ plain_structure(PyObject *self, PyObject *arg)
             bits &= bits - 1;
             switch (*p) {
             case ':': {
-                const char *close = p - 1;
-                while (close > s && *close != '"') {  /* blanks between a key and its colon */
+                Py_ssize_t close = (p - s) - 1, open;  /* indices: no pointer ever leaves the line */
+                while (close >= 0 && s[close] != '"') {  /* blanks between a key and its colon */
                     close--;
                 }
-                const char *open = close - 1;
-                while (open >= s && *open != '"') {
-                    open--;
+                for (open = close - 1; open >= 0 && s[open] != '"'; open--) {
                 }
-                if (open < s || !is_object[depth]) {
+                if (open < 0 || !is_object[depth]) {
                     Py_RETURN_FALSE;
                 }
                 Py_ssize_t len = close - open - 1;
-                uint64_t bit = (uint64_t)1 << ((len * 7 + (unsigned char)close[-1]) & 63);
+                uint64_t bit = (uint64_t)1 << ((len * 7 + (unsigned char)s[close - 1]) & 63);
                 if (seen[depth] & bit) {
                     for (int k = first_key[depth]; k < n_keys; k++) {
-                        if (key_len[k] == len && memcmp(key_at[k], open + 1, (size_t)len) == 0) {
+                        if (key_len[k] == len && memcmp(key_at[k], s + open + 1, (size_t)len) == 0) {
                             Py_RETURN_FALSE;
                         }
                     }
@@ -2454,7 +2452,7 @@ plain_structure(PyObject *self, PyObject *arg)
                     Py_RETURN_FALSE;
                 }
                 seen[depth] |= bit;
-                key_at[n_keys] = open + 1;
+                key_at[n_keys] = s + open + 1;
                 key_len[n_keys] = len;
                 n_keys++;
                 break;
