@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import re
 import subprocess
 
 import pytest
@@ -171,3 +172,39 @@ def test_a_file_of_a_recording_directory_counts_as_the_input(tmp_path):
     assert "a file of the recording" in refusal(bag / "bag_0.mcap", bag)
     assert overwritten_input(tmp_path / "verdicts.mcap", bag) is None  # a new file
     assert overwritten_input(None, bag) is None and overwritten_input("-", bag) is None
+
+
+def _object(**fields) -> dict:
+    return {"class": "car", "x": 1.0, "y": 0.0, "width": 0.2, "height": 0.5, "confidence": 0.9} | fields
+
+
+@pytest.mark.parametrize("native_ids", [True, False])
+def test_an_empty_id_is_no_id(native_ids, monkeypatch):
+    from rvmon.monitor import native
+    from rvmon.monitor.events import EventError, ids_of, parse_event_json
+
+    if not native_ids:
+        monkeypatch.setattr(native, "kernel", None)
+    line = {"kind": "objects", "source": "lidar", "t": 0.1, "objects": [_object(id=""), _object(id=""), _object(id=7)]}
+    event = parse_event_json(json.dumps(line))
+    assert ids_of(event.objects) == ["#0", "#1", "7"]
+    line["objects"][2] = _object(id="#0")
+    with pytest.raises(EventError, match=re.escape("object id '#0' of objects.2 is the automatic id of objects.0")):
+        parse_event_json(json.dumps(line))
+
+
+def test_doubled_ids_of_image_boxes_are_a_rejection():
+    from rvmon.monitor.events import EventError, parse_event_json
+
+    box = {
+        "id": "c1",
+        "class": "car",
+        "box": {"left": 900.0, "top": 500.0, "width": 80.0, "height": 60.0},
+        "depth": 20.0,
+        "confidence": 0.9,
+    }
+    cases = {("c1", "c1"): "object id 'c1' occurs twice", (None, "#0"): "object id '#0' of objects.1 is the automatic id of objects.0"}
+    for (first, second), message in cases.items():
+        line = {"kind": "objects", "source": "camera", "t": 0.1, "boxes": [box | {"id": first}, box | {"id": second}]}
+        with pytest.raises(EventError, match=re.escape(message)):
+            parse_event_json(json.dumps(line))

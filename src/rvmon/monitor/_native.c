@@ -1325,7 +1325,8 @@ ids_of(PyObject *self, PyObject *objects)
             Py_DECREF(out);
             return NULL;
         }
-        PyObject *text = id == Py_None ? PyUnicode_FromFormat("#%zd", k) : PyObject_Str(id);
+        int none = id == Py_None || (PyUnicode_Check(id) && PyUnicode_GET_LENGTH(id) == 0);  /* an empty id is no id */
+        PyObject *text = none ? PyUnicode_FromFormat("#%zd", k) : PyObject_Str(id);
         Py_DECREF(id);
         if (text == NULL) {
             Py_DECREF(out);

@@ -143,12 +143,13 @@ class ObjectsEvent(msgspec.Struct, frozen=True, gc=False, tag_field="kind", tag=
         return self.t_ns / 1e9
 
     def __post_init__(self) -> None:
-        ids = ids_of(self.boxes if self.boxes is not None else self.objects)
+        detections = self.boxes if self.boxes is not None else self.objects
+        ids = ids_of(detections)
         if len(set(ids)) != len(ids):
             seen: set[str] = set()
             k = next(k for k, i in enumerate(ids) if i in seen or seen.add(i))
             first = ids.index(ids[k])
-            if self.objects[k].id is None or self.objects[first].id is None:
+            if detections[k].id in (None, "") or detections[first].id in (None, ""):
                 raise ValueError(
                     f"object id '{ids[k]}' of objects.{max(first, k)} is the automatic id of objects.{min(first, k)}: "
                     "give every object an id, or none an id of the form '#<index>'"
@@ -157,10 +158,13 @@ class ObjectsEvent(msgspec.Struct, frozen=True, gc=False, tag_field="kind", tag=
 
 
 def ids_of(detections: list) -> list[str]:
-    """The ids of a list's detections as traces show them: the given id as text, else ``#index``."""
+    """The ids of a list's detections as traces show them: the given id as text, else ``#index``.
+
+    An empty id is no id (as in a ROS 2 message, whose ``id`` is an empty string when there is none).
+    """
     if native.kernel is not None:
         return native.kernel.ids_of(detections)
-    return [f"#{k}" if o.id is None else str(o.id) for k, o in enumerate(detections)]
+    return [f"#{k}" if o.id is None or o.id == "" else str(o.id) for k, o in enumerate(detections)]
 
 
 # The wire form: time as written ("t" decimal seconds or "t_ns" integer), converted to t_ns.
