@@ -133,10 +133,16 @@ def test_bad_options_are_refused_without_a_traceback(tmp_path):
 @pytest.mark.parametrize(
     ("labels", "message"),
     [
-        ('{"drive": 5}', "not fault labels as rvmon inject writes them: Expected `str`, got `int` - at `$.drive`"),
-        ("nope", "not valid JSON"),
-        ('{"drive": "a", "faulty": "b", "faults": [{"kind": "drop"}]}', "Object missing required field `source`"),
-        ('{"drive": "a", "faulty": "b", "faults": [], "x": ' + "[" * 50_000 + "]" * 50_000 + "}", "not valid JSON: nested too deeply"),
+        ('{"drive": 5}', ": error: not fault labels as rvmon inject writes them: Expected `str`, got `int` - at `$.drive`"),
+        ("nope", ":1:1: error: the fault labels file is not valid JSON: Expecting value"),
+        (
+            '{"drive": "a", "faulty": "b", "faults": [{"kind": "drop"}]}',
+            ": error: not fault labels as rvmon inject writes them: Object missing required field `source`",
+        ),
+        (
+            '{"drive": "a", "faulty": "b", "faults": [], "x": ' + "[" * 50_000 + "]" * 50_000 + "}",
+            ": error: the fault labels file is not valid JSON: nested too deeply",
+        ),
     ],
 )
 def test_a_bad_labels_file_is_a_located_error(tmp_path, labels, message):
@@ -144,17 +150,24 @@ def test_a_bad_labels_file_is_a_located_error(tmp_path, labels, message):
     path = tmp_path / "bad.faults.json"
     path.write_text(labels)
     result = rvmon_cli("calibrate", str(SPEC_PATH), str(drive), "-o", str(tmp_path / "cal"), "--faults", str(path))
-    assert result.returncode == 2 and f"{path}: error: " in result.stderr and message in result.stderr, result.stderr
+    assert result.returncode == 2 and f"{path}{message}" in result.stderr, result.stderr
     assert "Traceback" not in result.stderr
 
 
-@pytest.mark.parametrize("record", ["garbage", "[]", '{"id": "cal-0", "proposals": {"position": "far"}}'])
-def test_evidence_with_a_bad_calibration_record_is_a_located_error(tmp_path, record):
+@pytest.mark.parametrize(
+    ("record", "message"),
+    [
+        ("garbage", ":1:1: error: the calibration record is not valid JSON"),
+        ("[]", ": error: not a calibration record"),
+        ('{"id": "cal-0", "proposals": {"position": "far"}}', ": error: not a calibration record"),
+    ],
+)
+def test_evidence_with_a_bad_calibration_record_is_a_located_error(tmp_path, record, message):
     path = tmp_path / "calibration.json"
     path.write_text(record)
     drive = SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"
     result = rvmon_cli("evidence", str(SPEC_PATH), str(drive), "-o", str(tmp_path / "bundle"), "--calibration", str(path))
-    assert result.returncode == 2 and f"{path}: error: not" in result.stderr and "Traceback" not in result.stderr, result.stderr
+    assert result.returncode == 2 and f"{path}{message}" in result.stderr and "Traceback" not in result.stderr, result.stderr
     assert not (tmp_path / "bundle").exists()
 
 

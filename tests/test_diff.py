@@ -66,7 +66,8 @@ def test_a_record_that_is_not_one_rvmon_writes_is_said_so(tmp_path):
     bundle = tmp_path / "bundle"
     bundle.mkdir()
     for record, message in (
-        ("[1", "evidence.json: error: not a record rvmon writes"),
+        ("[]", "evidence.json: error: not a record rvmon writes"),
+        ("[1", "evidence.json:1:3: error: the record is not valid JSON: Expecting ',' delimiter"),
         ('{"inputs": 5, "requirements": {"SR-1": 1}}', "not a bundle or campaign record rvmon writes"),
     ):
         (bundle / "evidence.json").write_text(record)

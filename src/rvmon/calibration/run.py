@@ -17,7 +17,7 @@ from rvmon.calibration.collect import ATTRIBUTES, DriveData, collect
 from rvmon.calibration.propose import Options, statistics
 from rvmon.diagnostics import Diagnostic, SpecError
 from rvmon.dsl import ir
-from rvmon.io.config import read_config
+from rvmon.io.config import read_json
 
 SCALES = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0)
 
@@ -149,14 +149,11 @@ class FaultLabels(msgspec.Struct, frozen=True):
 
 def read_labels(path: Path) -> FaultLabels:
     """A fault labels file, or a SpecError that says what is wrong with it (never a traceback)."""
-    text = read_config(path, "fault labels")
+    data, text = read_json(path, "fault labels file")
     try:
-        return msgspec.json.decode(text, type=FaultLabels)
+        return msgspec.convert(data, FaultLabels)
     except msgspec.ValidationError as error:
-        problem = f"not fault labels as rvmon inject writes them: {error}"
-    except (msgspec.DecodeError, RecursionError) as error:
-        problem = f"not valid JSON: {error}" if isinstance(error, msgspec.DecodeError) else "not valid JSON: nested too deeply"
-    raise SpecError(str(path), text, [Diagnostic(problem, 0, 0)])
+        raise SpecError(str(path), text, [Diagnostic(f"not fault labels as rvmon inject writes them: {error}", 0, 0)]) from None
 
 
 def _beside(labels: Path, name: str) -> Path:

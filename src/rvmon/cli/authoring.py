@@ -84,19 +84,13 @@ def run_diff(args) -> int:
 
 def _record(path: Path) -> dict:
     """A bundle's evidence.json or a campaign's campaign.json, or a SpecError that says it is not one."""
-    import json
-
     from rvmon.diagnostics import Diagnostic, SpecError
-    from rvmon.io.config import read_config
+    from rvmon.io.config import read_json
 
-    text = read_config(path, "record")
-    try:
-        record = json.loads(text)
-    except (ValueError, RecursionError) as error:
-        record = error
+    record, text = read_json(path, "record")
     if isinstance(record, dict):
         return record
-    raise SpecError(str(path), text, [Diagnostic(f"not a record rvmon writes (a JSON object): {record!s:.200}", 0, 0)])
+    raise SpecError(str(path), text, [Diagnostic("not a record rvmon writes (a JSON object)", 0, 0)])
 
 
 def _stale_results(directory: Path, hit: set[str]) -> list[str]:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from rvmon.diagnostics import Diagnostic, SpecError
 from rvmon.dsl import ir
-from rvmon.io.config import read_config
+from rvmon.io.config import read_json
 
 _CITE = re.compile(r"#\s*(cal-[0-9a-f]{12})\b")
 
@@ -60,21 +60,14 @@ def include(calibration: Path, spec: ir.Spec, spec_text: str, out: Path) -> dict
 
 def read_record(source: Path) -> dict:
     """A calibration record as ``rvmon calibrate`` writes it, or a SpecError that says what is wrong with it."""
-    text = read_config(source, "calibration record")
-    try:
-        record = json.loads(text)
-    except ValueError as error:
-        problem = f"not valid JSON: {error}"
-    except RecursionError:
-        problem = "not valid JSON: nested too deeply"
-    else:
-        proposals = record.get("proposals", {}) if isinstance(record, dict) else None
-        numbers = isinstance(proposals, dict) and all(
-            v is None or (isinstance(v, int | float) and not isinstance(v, bool)) for v in proposals.values()
-        )
-        if numbers and isinstance(record.get("id"), str | None):
-            return record
-        problem = "not a calibration record as rvmon calibrate writes it (an object with an id and proposals in metres)"
+    record, text = read_json(source, "calibration record")
+    proposals = record.get("proposals", {}) if isinstance(record, dict) else None
+    numbers = isinstance(proposals, dict) and all(
+        v is None or (isinstance(v, int | float) and not isinstance(v, bool)) for v in proposals.values()
+    )
+    if numbers and isinstance(record.get("id"), str | None):
+        return record
+    problem = "not a calibration record as rvmon calibrate writes it (an object with an id and proposals in metres)"
     raise SpecError(str(source), text, [Diagnostic(problem, 0, 0)])
 
 

@@ -9,6 +9,7 @@ it is about, in the ``file:line:col`` form of spec errors.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated, Any
@@ -31,6 +32,18 @@ def read_config(path: str | Path, what: str) -> str:
         raise SpecError(str(path), "", [Diagnostic(f"cannot read the {what}: {error.strerror}", 0, 0)]) from None
     except UnicodeDecodeError:
         raise SpecError(str(path), "", [Diagnostic(f"the {what} is not valid UTF-8 text", 0, 0)]) from None
+
+
+def read_json(path: str | Path, what: str) -> tuple[Any, str]:
+    """A JSON file's data and its text; a located error (not a traceback) when it cannot be read or is not JSON."""
+    text = read_config(path, what)
+    try:
+        return json.loads(text), text
+    except json.JSONDecodeError as error:
+        diagnostic = Diagnostic(f"the {what} is not valid JSON: {error.msg}", error.lineno, error.colno)
+    except RecursionError:
+        diagnostic = Diagnostic(f"the {what} is not valid JSON: nested too deeply", 0, 0)
+    raise SpecError(str(path), text, [diagnostic])
 
 
 def load_located(text: str, path: str) -> tuple[Any, Marks]:
