@@ -231,10 +231,14 @@ def _walk(node: ast.Node):
         yield from _walk(child)
 
 
+#: Witness fields that are numbers of instants, not instants: never converted to seconds.
+_COUNTS = frozenset({"count"})
+
+
 def _seconds(value):
-    """Witness instants (integer ns, possibly nested in dicts and lists) in seconds."""
+    """Witness instants (integer ns, possibly nested in dicts and lists) in seconds; counts stay counts."""
     if isinstance(value, dict):
-        return {k: _seconds(v) for k, v in value.items()}
+        return {k: v if k in _COUNTS else _seconds(v) for k, v in value.items()}
     if isinstance(value, list):
         return [_seconds(v) for v in value]
     return value / 1e9 if isinstance(value, int) and not isinstance(value, bool) else value
