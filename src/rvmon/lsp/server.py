@@ -114,6 +114,9 @@ def build() -> LanguageServer:
 
 
 def serve(args=None) -> int:
-    """``rvmon lsp``: serve on standard input and output until the client exits."""
-    build().start_io()
-    return 0
+    """``rvmon lsp``: serve on standard input and output until the client exits (framing: rvmon.lsp.framing)."""
+    import sys
+
+    from rvmon.lsp.framing import serve_stdio
+
+    return serve_stdio(build(), sys.stdin.buffer, sys.stdout.buffer)
