@@ -554,16 +554,25 @@ def _campaign(args) -> int:
 def _verify(args) -> int:
     from rvmon.evidence.bundle import verify_bundle
 
-    if not (args.bundle / "evidence.json").is_file():
-        print(f"rvmon: {args.bundle} is not an evidence bundle (no evidence.json)", file=sys.stderr)
+    record = args.bundle / "evidence.json"
+    if record.is_symlink() or not record.is_file():
+        print(f"rvmon: {args.bundle} is not an evidence bundle (no evidence.json as a regular file)", file=sys.stderr)
         return EXIT_IO
-    if '"kind": "rvmon fleet evidence"' in (args.bundle / "evidence.json").read_text(encoding="utf-8"):
+    with open(record, "rb") as handle:
+        start = handle.read(4096)
+    if b'"kind": "rvmon fleet evidence"' in start:
         from rvmon.cli.fleet import verify_fleet
 
         return verify_fleet(args.bundle, args.rerun, args.seed)
     result = verify_bundle(args.bundle)
     for note in result.notes:
         print(f"note: {note}", file=sys.stderr)
+    if result.ok and result.incomplete:
+        print(f"{args.bundle}: reproduced, but NOT verified as complete evidence - every hash matches and a re-run reproduces")
+        print("every file byte for byte, yet the evidence records input it did not evaluate:")
+        for gap in result.incomplete:
+            print(f"  {gap}")
+        return EXIT_REJECTED
     if result.ok:
         print(
             f"{args.bundle}: verified - every hash matches, the verdict chain is intact, and a re-run reproduces every file byte for byte"
@@ -677,13 +686,19 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout = open(os.devnull, "w")
         return EXIT_OK
     except OSError as error:
-        print(f"rvmon: {error.filename or ''}: {error.strerror or error}", file=sys.stderr)
+        print(f"rvmon: {os_error_text(error)}", file=sys.stderr)
         return EXIT_IO
     except KeyboardInterrupt:
         return 130
     except Exception as error:  # no Python traceback reaches a user
         print(f"rvmon: internal error: {type(error).__name__}: {error}", file=sys.stderr)
         return EXIT_INTERNAL
+
+
+def os_error_text(error: OSError) -> str:
+    """``file: reason`` where the error names its file, else the reason alone."""
+    reason = error.strerror or str(error)
+    return f"{error.filename}: {reason}" if error.filename else reason
 
 
 def entry_point() -> None:

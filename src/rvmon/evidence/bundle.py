@@ -21,13 +21,18 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import platform
 import shutil
+import stat
 import sys
 import tempfile
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
+from typing import IO
+
+import orjson
 
 from rvmon import __version__
 from rvmon.dsl import ir, load_spec
@@ -36,10 +41,12 @@ from rvmon.evidence.chain import ChainWriter, genesis, verify_chain
 from rvmon.evidence.indicators import Indicators
 from rvmon.evidence.run import InputRun, run_input
 from rvmon.evidence.sampling import Sampler
+from rvmon.io.once import InputChanged, check_readable, seal_recording
 from rvmon.io.ros import is_recording
 from rvmon.io.ros.binding import default_binding_path
 
 DEPENDENCIES = ("pydantic", "lark", "numpy", "shapely", "scipy", "orjson", "msgspec", "pyyaml", "matplotlib", "rosbags", "mcap")
+FORMAT = "rvmon-evidence/1"
 ARTEFACTS = ("verdicts.jsonl", "report.html", "requirements.lobster", "trace.lobster", "safety-case.gsn.yaml")
 
 
@@ -68,14 +75,11 @@ def sha256_file(path: Path) -> str:
 
 
 def sha256_input(path: Path) -> tuple[str, int]:
-    """(SHA-256, size) of an input; a rosbag2 directory hashes its files' names and contents in order."""
-    if not path.is_dir():
-        return sha256_file(path), path.stat().st_size
-    digest, size = hashlib.sha256(), 0
-    for member in sorted(p for p in path.rglob("*") if p.is_file()):
-        digest.update(member.relative_to(path).as_posix().encode() + b"\0" + sha256_file(member).encode() + b"\n")
-        size += member.stat().st_size
-    return digest.hexdigest(), size
+    """(SHA-256, size) of an input file or recording; a rosbag2 directory hashes its files' names and
+    contents in order. Only regular files are hashed (InputChanged otherwise): a FIFO read here would
+    be gone for the run."""
+    seal = seal_recording(path)
+    return seal.sha256, seal.size
 
 
 def canonical_spec(spec: ir.Spec) -> str:
@@ -114,18 +118,28 @@ class BundleOptions:
 
 
 class _Recorder:
-    """The observers of one input: the chained log, the indicators and the sampler."""
+    """The observers of one input: the spooled log, the indicators and the sampler."""
 
-    def __init__(self, chain: ChainWriter, index: int, evidence: InputEvidence):
-        self.chain, self.index, self.evidence = chain, index, evidence
+    def __init__(self, spool: IO[bytes], index: int, evidence: InputEvidence):
+        self.spool, self.index, self.evidence = spool, index, evidence
 
     def observers(self):
-        write, index = self.chain.write, self.index
+        write, prefix = self.spool.write, b"%d " % self.index
 
         def log(record, monitor) -> None:
-            write(record.to_dict(), index)
+            write(prefix + orjson.dumps(record.to_dict()) + b"\n")
 
         return [log, self.evidence.indicators, self.evidence.sampler]
+
+
+def _chain_spool(spool: IO[bytes], out: IO[bytes], first_prev: str) -> ChainWriter:
+    """The verdict log, chained once every input's digest (and so the genesis) is known."""
+    spool.seek(0)
+    chain = ChainWriter(out, first_prev)
+    for line in spool:
+        index, _, record = line.rstrip(b"\n").partition(b" ")
+        chain.write_encoded(record, int(index))
+    return chain
 
 
 class BundleInputError(ValueError):
@@ -151,6 +165,11 @@ def validate(options: BundleOptions) -> None:
     for _, path in options.inputs:
         if not path.exists():
             raise BundleInputError(f"cannot read the input {path}: no such file")
+        if not is_recording(path):
+            try:
+                check_readable(path)
+            except InputChanged as error:
+                raise BundleInputError(str(error)) from None
     recordings = [path for _, path in options.inputs if is_recording(path)]
     if not recordings:
         return
@@ -198,15 +217,10 @@ def write_bundle(options: BundleOptions, out: Path, env: dict | None = None, pro
     spec = load_spec(options.spec)
     spec_raw = sha256_file(options.spec)
     spec_canonical = canonical_spec(spec)
-    inputs = []
-    for label, path in options.inputs:
-        digest, size = sha256_input(path)
-        inputs.append(InputEvidence(label, path, digest, size, sampler=Sampler(label)))
-    first_prev = genesis(spec_canonical, [e.sha256 for e in inputs])
+    inputs = [InputEvidence(label, path, "", 0, sampler=Sampler(label)) for label, path in options.inputs]
     campaign_result: CampaignResult | None = None
-    with open(out / "verdicts.jsonl", "wb") as log:
-        chain = ChainWriter(log, first_prev)
-        recorders = {e.label: _Recorder(chain, k, e) for k, e in enumerate(inputs)}
+    with tempfile.TemporaryFile(dir=out) as spool:
+        recorders = {e.label: _Recorder(spool, k, e) for k, e in enumerate(inputs)}
         if options.campaign is not None:
             campaign = load_campaign(options.campaign)
             campaign_result = run_campaign(campaign, lambda label, path: recorders[label].observers(), progress)
@@ -215,9 +229,13 @@ def write_bundle(options: BundleOptions, out: Path, env: dict | None = None, pro
         else:
             for e in inputs:
                 e.run = run_input(spec, e.path, recorders[e.label].observers(), options.binding, progress)
-    for e in inputs:
-        assert e.run is not None
-        e.indicators.finish(e.run.end)
+        for e in inputs:
+            assert e.run is not None
+            e.sha256, e.size = e.run.digest.sha256, e.run.digest.size
+            e.indicators.finish(e.run.end)
+        first_prev = genesis(spec_canonical, [e.sha256 for e in inputs])
+        with open(out / "verdicts.jsonl", "wb") as log:
+            chain = _chain_spool(spool, log, first_prev)
     copies = _copy_sources(options, out)
     evidence = _evidence_json(env, options, spec, spec_raw, spec_canonical, inputs, chain, first_prev, campaign_result, copies, out)
     if options.calibration is not None:
@@ -296,7 +314,7 @@ def _evidence_json(env, options, spec, spec_raw, spec_canonical, inputs, chain, 
         "unread_messages": sum(e.run.unread for e in inputs),
     }
     evidence = {
-        "format": "rvmon-evidence/1",
+        "format": FORMAT,
         "environment": env,
         "spec": {
             "name": spec.name,
@@ -358,6 +376,7 @@ def _write_sums(out: Path) -> None:
 class Verification:
     problems: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    incomplete: list[str] = field(default_factory=list)  # reproduced, but the evidence it holds is not whole
 
     @property
     def ok(self) -> bool:
@@ -374,26 +393,111 @@ def _first_difference(expected: Path, actual: Path) -> str:
     return f"the recorded file has {len(a)} lines, the re-run {len(b)}"
 
 
+#: evidence.json is read whole; no bundle rvmon writes comes near this (a verify must not be made to exhaust memory).
+MAX_EVIDENCE_BYTES = 256 * 1024 * 1024
+
+
 def verify_bundle(directory: Path, progress=None) -> Verification:
-    """Check every hash, the verdict chain, then re-run and compare every file byte for byte."""
+    """Check the bundle's structure (plain names inside it, no links, only the files the format lists),
+    then every hash and the verdict chain, then re-run and compare every file byte for byte.
+    Nothing outside the bundle is opened but the recorded inputs, and those only to be hashed and,
+    if they match, re-run; no file's content is echoed into a message."""
     result = Verification()
-    evidence_path = directory / "evidence.json"
-    try:
-        evidence = json.loads(evidence_path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as error:  # not UTF-8, not JSON
-        result.problems.append(f"evidence.json: cannot be read ({error})")
+    evidence = _read_evidence(directory, result)
+    if evidence is None:
         return result
+    try:
+        if not _check_structure(directory, evidence, result):
+            return result
+        return _verify(directory, evidence, result, progress)
+    except (KeyError, TypeError, AttributeError, ValueError) as error:  # an edited record: never verified, never a traceback
+        problem = f"a field is missing or mistyped: {type(error).__name__}"
+        result.problems.append(f"evidence.json: not an evidence record rvmon writes ({problem})")
+        return result
+
+
+def _read_evidence(directory: Path, result: Verification) -> dict | None:
+    path = directory / "evidence.json"
+    if directory.is_symlink() or path.is_symlink() or not path.is_file():
+        result.problems.append("evidence.json: not a regular file inside the bundle")
+        return None
+    if path.stat().st_size > MAX_EVIDENCE_BYTES:
+        result.problems.append(f"evidence.json: larger than {MAX_EVIDENCE_BYTES} bytes; not an evidence record rvmon writes")
+        return None
+    try:
+        evidence = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):  # not UTF-8, not JSON
+        result.problems.append("evidence.json: cannot be read (not UTF-8 JSON)")
+        return None
     except RecursionError:
         result.problems.append("evidence.json: cannot be read (nested too deeply: not an evidence record rvmon writes)")
-        return result
+        return None
     if not isinstance(evidence, dict):
         result.problems.append("evidence.json: not an evidence record rvmon writes (not a JSON object)")
-        return result
-    try:
-        return _verify(directory, evidence, result, progress)
-    except (KeyError, TypeError, AttributeError) as error:  # an edited record: never verified, never a traceback
-        result.problems.append(f"evidence.json: not an evidence record rvmon writes (a field is missing or mistyped: {error!r})")
-        return result
+        return None
+    if evidence.get("format") != FORMAT:
+        result.problems.append(f"evidence.json: not an evidence record rvmon writes (its format is not {FORMAT})")
+        return None
+    return evidence
+
+
+def plain_name(name: object) -> bool:
+    """A relative path of plain components (no ``..``, ``.``, empty part, absolute path, backslash or NUL)."""
+    if not isinstance(name, str) or not name or "\\" in name or "\0" in name or name.startswith("/"):
+        return False
+    return all(part not in ("", ".", "..") for part in name.split("/"))
+
+
+def _named_files(evidence: dict) -> dict[str, str]:
+    """Every file name evidence.json gives, with where it gives it."""
+    names = {"evidence.json": "the record itself", "SHA256SUMS": "the format"}
+    for name in evidence.get("artefacts", {}):
+        names[name] = "artefacts"
+    for key, entry in evidence.get("sources", {}).items():
+        names[entry["file"]] = f"sources.{key}"
+    options = evidence.get("options", {})
+    for key in ("binding", "campaign"):
+        if options.get(key) is not None:
+            names[options[key]] = f"options.{key}"
+    if "calibration" in evidence:
+        for key in ("file", "report"):
+            if evidence["calibration"].get(key) is not None:
+                names[evidence["calibration"][key]] = f"calibration.{key}"
+    return names
+
+
+def _check_structure(directory: Path, evidence: dict, result: Verification) -> bool:
+    """Every name a plain relative path to a regular file inside the bundle, no links, only listed files."""
+    named = _named_files(evidence)
+    for name, where in named.items():
+        if not plain_name(name):
+            result.problems.append(f"evidence.json: {where} names {name!r}, not a plain relative path inside the bundle")
+    for key, entry in evidence.get("sources", {}).items():
+        if not entry["file"].startswith("spec/"):
+            result.problems.append(f"evidence.json: sources.{key} is not under spec/")
+    if evidence.get("options", {}).get("binding") not in (None, evidence.get("sources", {}).get("binding", {}).get("file")):
+        result.problems.append("evidence.json: options.binding is not the binding listed in sources")
+    present = _bundle_files(directory, result)
+    for name in sorted(present - set(named)):
+        result.problems.append(f"{name}: not a file an evidence bundle holds (added?)")
+    return not result.problems
+
+
+def _bundle_files(directory: Path, result: Verification) -> set[str]:
+    """The bundle's regular files (relative names); a link or a special file anywhere is a problem."""
+    names = set()
+    for root, dirs, files in os.walk(directory, followlinks=False):
+        for entry in [*dirs, *files]:
+            path = Path(root) / entry
+            name = path.relative_to(directory).as_posix()
+            mode = path.lstat().st_mode
+            if stat.S_ISLNK(mode):
+                result.problems.append(f"{name}: a symbolic link; a bundle holds only regular files")
+            elif stat.S_ISREG(mode):
+                names.add(name)
+            elif not stat.S_ISDIR(mode):
+                result.problems.append(f"{name}: not a regular file; a bundle holds only regular files")
+    return names
 
 
 def _verify(directory: Path, evidence: dict, result: Verification, progress) -> Verification:
@@ -413,6 +517,9 @@ def _verify(directory: Path, evidence: dict, result: Verification, progress) -> 
 
         verify_calibration(directory, evidence["calibration"], result.problems)
     log = evidence.get("verdict_log", {})
+    if not (directory / "verdicts.jsonl").is_file():
+        result.problems.append("verdicts.jsonl: missing")
+        return result
     chain = verify_chain(directory / "verdicts.jsonl", log.get("genesis", ""))
     if not chain.ok:
         result.problems.append(f"verdicts.jsonl: the hash chain breaks at {chain.problem}")
@@ -426,7 +533,11 @@ def _verify(directory: Path, evidence: dict, result: Verification, progress) -> 
         if not path.exists():
             result.problems.append(f"input {entry['label']}: {path} is not there to re-run")
             continue
-        digest, size = sha256_input(path)
+        try:
+            digest, size = sha256_input(path)
+        except OSError as error:
+            result.problems.append(f"input {entry['label']}: cannot be read again to re-run ({error.strerror or error})")
+            continue
         if digest != entry["sha256"] or size != entry["size"]:
             result.problems.append(f"input {entry['label']}: {path} differs from the recorded input (SHA-256 or size)")
         inputs.append((entry["label"], path))
@@ -445,7 +556,7 @@ def _verify(directory: Path, evidence: dict, result: Verification, progress) -> 
         spec_path = spec_dir / spec_copy.name
         shutil.copyfile(spec_copy, spec_path)
         binding = campaign = None
-        if options.get("binding"):
+        if options.get("binding"):  # checked above: the binding listed in sources, inside the bundle
             binding = spec_dir / Path(options["binding"]).name
             shutil.copyfile(directory / options["binding"], binding)
         if options.get("campaign"):
@@ -467,23 +578,38 @@ def _verify(directory: Path, evidence: dict, result: Verification, progress) -> 
         for path in sorted(p for p in rerun.rglob("*") if p.is_file()):
             if not (directory / path.relative_to(rerun)).is_file():
                 result.problems.append(f"{path.relative_to(rerun).as_posix()}: produced by the re-run but missing from the bundle")
+    result.incomplete = incompleteness(evidence)
     return result
 
 
+def incompleteness(evidence: dict) -> list[str]:
+    """What the evidence records as input it did not evaluate: rejected lines and out-of-order messages."""
+    health = evidence.get("health", {})
+    found = []
+    if health.get("lines_rejected"):
+        reasons = ", ".join(f"{count} {reason}" for reason, count in health.get("rejection_reasons", {}).items())
+        found.append(f"{health['lines_rejected']} input lines were rejected ({reasons})")
+    if health.get("reorder_rejections"):
+        found.append(f"{health['reorder_rejections']} messages arrived too late to be evaluated")
+    return found
+
+
 def _check_sums(directory: Path, result: Verification) -> None:
+    """SHA256SUMS names each file of the bundle once, by a plain name, with its hash."""
     sums = directory / "SHA256SUMS"
     if not sums.is_file():
         result.problems.append("SHA256SUMS: missing")
         return
+    present = _bundle_files(directory, Verification())
     listed = set()
-    for line in sums.read_text(encoding="utf-8").splitlines():
+    for number, line in enumerate(sums.read_text(encoding="utf-8", errors="replace").splitlines(), start=1):
         digest, _, name = line.partition("  ")
-        listed.add(name)
-        path = directory / name
-        if not path.is_file():
-            result.problems.append(f"{name}: listed in SHA256SUMS but missing")
-        elif sha256_file(path) != digest:
+        if not plain_name(name) or name not in present:
+            result.problems.append(f"SHA256SUMS line {number}: does not name a file of the bundle")
+        elif name in listed:
+            result.problems.append(f"SHA256SUMS line {number}: {name} listed twice")
+        elif sha256_file(directory / name) != digest:
             result.problems.append(f"{name}: its SHA-256 differs from SHA256SUMS")
-    for path in directory.rglob("*"):
-        if path.is_file() and path.name != "SHA256SUMS" and path.relative_to(directory).as_posix() not in listed:
-            result.problems.append(f"{path.relative_to(directory).as_posix()}: not listed in SHA256SUMS (added?)")
+        listed.add(name)
+    for name in sorted(present - listed - {"SHA256SUMS"}):
+        result.problems.append(f"{name}: not listed in SHA256SUMS (added?)")

@@ -39,7 +39,11 @@ class ChainWriter:
         self.count = 0
 
     def write(self, record: dict, input_index: int) -> None:
-        body = _body(self.count, input_index, record)
+        self.write_encoded(orjson.dumps(record), input_index)
+
+    def write_encoded(self, record: bytes, input_index: int) -> None:
+        """Append a record given as its orjson bytes (the same line as :meth:`write` of the decoded record)."""
+        body = b'{"seq":%d,"input":%d,"record":%b}' % (self.count, input_index, record)
         digest = hashlib.sha256(self.head.encode() + body).hexdigest()
         self._out.write(body[:-1] + b',"prev":"' + self.head.encode() + b'","hash":"' + digest.encode() + b'"}\n')
         self.head = digest

@@ -10,10 +10,12 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from rvmon.dsl import ir
 from rvmon.evidence.hypotheses import RunView
-from rvmon.io.jsonl import read_events
+from rvmon.io.jsonl import bounded_lines, parse_lines
+from rvmon.io.once import Digest, ReadOnce, seal_recording
 from rvmon.io.replay import Summary, replay
 from rvmon.io.ros import is_recording
 from rvmon.monitor.engine import Monitor, compile_spec
@@ -59,6 +61,7 @@ class InputRun:
     end: float | None
     unread: int = 0  # messages on topics not bound (recordings)
     requirements: list[str] = field(default_factory=list)
+    digest: Digest = field(default_factory=Digest)  # of the bytes evaluated
 
 
 class ViewCollector:
@@ -75,15 +78,34 @@ class ViewCollector:
             self.modes.append((record.t, record.target))
 
 
-def input_items(path: Path, spec: ir.Spec, binding: Path | None):
-    """(items, unit, drive or None) for any supported input format."""
+@dataclass
+class OpenInput:
+    """An input opened for one run: its items, and ``finish()`` for the digest of the bytes evaluated
+    (InputChanged if the input changed while read) or ``close()`` on a failed run."""
+
+    items: Iterable
+    unit: str
+    drive: Any
+    finish: Callable[[], Digest]
+    close: Callable[[], None] = lambda: None
+
+
+def input_items(path: Path, spec: ir.Spec, binding: Path | None) -> OpenInput:
+    """Any supported input format, opened once."""
     if is_recording(path):
         from rvmon.io.ros.binding import default_binding_path, load_binding
         from rvmon.io.ros.drive import open_drive
 
+        seal = seal_recording(path)
         drive = open_drive(path, spec, load_binding(binding or default_binding_path(spec.path)))
-        return drive.items(), "messages", drive
-    return read_events(path), "lines", None
+
+        def sealed() -> Digest:
+            seal.check_unchanged()
+            return Digest(seal.sha256, seal.size, 0)
+
+        return OpenInput(drive.items(), "messages", drive, sealed)
+    reading = ReadOnce(path)
+    return OpenInput(parse_lines(bounded_lines(reading.reader)), "lines", None, reading.finish, reading.close)
 
 
 def run_input(
@@ -94,24 +116,31 @@ def run_input(
     progress: Callable[[int], None] | None = None,
 ) -> InputRun:
     """Run a fresh monitor over one input with the batch engine (an input file is there whole; the
-    records are the streaming engine's, byte for byte); every record goes to every observer, in order."""
+    records are the streaming engine's, byte for byte); every record goes to every observer, in order.
+    The input is read once: its digest is of the very bytes evaluated (InputChanged if it changed)."""
     monitor = compile_spec(spec)
-    items, unit, drive = input_items(path, spec, binding)
-    summary = Summary(unit=unit)
+    source = input_items(path, spec, binding)
+    summary = Summary(unit=source.unit)
     odometer = Odometer()
     collector = ViewCollector()
     observers = [collector, *observers]
     counted = 0
-    for record in replay(monitor, odometer.observe(items), summary, engine="batch"):
-        for observe in observers:
-            observe(record, monitor)
-        if progress is not None and summary.lines - counted >= 1000:
-            progress(summary.lines - counted)
-            counted = summary.lines
+    try:
+        for record in replay(monitor, odometer.observe(source.items), summary, engine="batch"):
+            for observe in observers:
+                observe(record, monitor)
+            if progress is not None and summary.lines - counted >= 1000:
+                progress(summary.lines - counted)
+                counted = summary.lines
+    except BaseException:
+        source.close()
+        raise
+    digest = source.finish()
     if progress is not None:
         progress(summary.lines - counted)
     snapshot = monitor.snapshot()
     last_list = {name: objects.t for name, objects in snapshot.lists.items()}
     kinds = {r.id: "consistency" for r in monitor.requirements} | {t.requirement.id: "temporal" for t in monitor.temporal}
     view = RunView(collector.verdicts, collector.modes, last_list, kinds)
-    return InputRun(path, summary, view, odometer.metres, odometer.first_t, odometer.last_t, drive.unread if drive else 0, list(kinds))
+    unread = source.drive.unread if source.drive else 0
+    return InputRun(path, summary, view, odometer.metres, odometer.first_t, odometer.last_t, unread, list(kinds), digest)

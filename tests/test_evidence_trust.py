@@ -1,0 +1,260 @@
+"""Evidence that cannot overstate: each input read once, and a verifier that trusts nothing it reads."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import sys
+import tempfile
+import threading
+from pathlib import Path
+from typing import ClassVar
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from rvmon.dsl import load_spec
+from rvmon.evidence.bundle import BundleOptions, verify_bundle, write_bundle, write_bundle_atomically
+from rvmon.evidence.run import run_input
+from rvmon.io.once import InputChanged, ReadOnce
+
+from .conftest import MODEL_CAR, SPECS
+from .test_cli import rvmon_cli
+
+TS2 = SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"  # 199 inconsistent
+TS3 = SPECS / "scenarios" / "ts3_traffic_light_inside_roi.jsonl"
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _feed(fifo: Path, source: Path) -> threading.Thread:
+    def write() -> None:
+        with open(fifo, "wb") as handle:
+            handle.write(source.read_bytes())
+
+    thread = threading.Thread(target=write, daemon=True)
+    thread.start()
+    return thread
+
+
+def test_a_fifo_is_read_once_and_its_hash_is_of_the_bytes_evaluated(tmp_path):
+    fifo = tmp_path / "drive.jsonl"
+    os.mkfifo(fifo)
+    _feed(fifo, TS2)
+    out = tmp_path / "bundle"
+    evidence, _ = write_bundle_atomically(BundleOptions(MODEL_CAR, [("drive", fifo)]), out)
+    entry = evidence["inputs"][0]
+    assert entry["sha256"] == _sha(TS2) and entry["size"] == TS2.stat().st_size
+    assert evidence["requirements"]["SR-1"]["counts"]["inconsistent"] == 199  # what ts2 gives, from the same bytes
+
+
+def test_a_file_that_grows_while_read_fails_the_run(tmp_path):
+    drive = tmp_path / "drive.jsonl"
+    shutil.copyfile(TS3, drive)
+    grown = []
+
+    def append_once(record, monitor) -> None:
+        if not grown:
+            with open(drive, "ab") as handle:
+                handle.write(TS2.read_bytes()[:200])
+            grown.append(True)
+
+    with pytest.raises(InputChanged, match="while it was read"):
+        run_input(load_spec(MODEL_CAR), drive, [append_once])
+
+
+def test_a_file_replaced_while_read_fails_the_bundle_and_writes_nothing(tmp_path):
+    drive = tmp_path / "drive.jsonl"
+    shutil.copyfile(TS3, drive)
+    out = tmp_path / "bundle"
+    original = ReadOnce.__post_init__
+
+    def then_replace(self) -> None:
+        original(self)
+        replacement = tmp_path / "other.jsonl"
+        shutil.copyfile(TS2, replacement)
+        os.replace(replacement, drive)
+
+    ReadOnce.__post_init__ = then_replace
+    try:
+        with pytest.raises(InputChanged, match="changed while it was read"):
+            write_bundle_atomically(BundleOptions(MODEL_CAR, [("drive", drive)]), out)
+    finally:
+        ReadOnce.__post_init__ = original
+    assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["drive.jsonl"]
+
+
+def test_a_device_is_refused_before_anything_is_written(tmp_path):
+    result = rvmon_cli("evidence", str(MODEL_CAR), "/dev/zero", "-o", str(tmp_path / "b"))
+    assert result.returncode != 0
+    assert "/dev/zero is a character device" in result.stderr and "Traceback" not in result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_verify_of_a_bundle_made_from_a_fifo_says_it_cannot_re_read_it(tmp_path):
+    fifo = tmp_path / "drive.jsonl"
+    os.mkfifo(fifo)
+    _feed(fifo, TS3)
+    out = tmp_path / "bundle"
+    write_bundle_atomically(BundleOptions(MODEL_CAR, [("drive", fifo)]), out)
+    result = verify_bundle(out)
+    assert not result.ok and any("cannot be read again" in p for p in result.problems)
+
+
+# a verifier that trusts nothing ------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def clean_bundle(tmp_path_factory):
+    """A bundle whose input lies beside it, in one folder that a test may treat as 'inside'."""
+    root = tmp_path_factory.mktemp("trust")
+    drive = root / "drive.jsonl"
+    shutil.copyfile(TS3, drive)
+    write_bundle(BundleOptions(MODEL_CAR, [("drive", drive)]), root / "bundle")
+    return root
+
+
+def _copy(clean_bundle: Path, name: str) -> Path:
+    """A copy of the clean bundle beside it, so that its recorded input path still holds."""
+    target = Path(tempfile.mkdtemp(dir=clean_bundle, prefix=name.replace(" ", "_").replace(".", "dot") + "-")) / "bundle"
+    shutil.copytree(clean_bundle / "bundle", target, symlinks=True)
+    return target
+
+
+def _edit(bundle: Path, change) -> None:
+    record = json.loads((bundle / "evidence.json").read_text())
+    change(record)
+    (bundle / "evidence.json").write_text(json.dumps(record))
+    _reseal(bundle)
+
+
+def _reseal(bundle: Path) -> None:
+    """Recompute SHA256SUMS, as a forger would."""
+    lines = [
+        f"{_sha(p)}  {p.relative_to(bundle).as_posix()}\n"
+        for p in sorted(bundle.rglob("*"))
+        if p.is_file() and not p.is_symlink() and p.name != "SHA256SUMS"
+    ]
+    (bundle / "SHA256SUMS").write_text("".join(lines))
+
+
+SECRET = "s3cr3t-line-of-a-file-outside-the-bundle"
+
+
+@pytest.fixture
+def outside(tmp_path_factory):
+    secret = tmp_path_factory.mktemp("outside") / "shadow"
+    secret.write_text("\n".join([SECRET] * 20) + "\n")
+    return secret
+
+
+def _set_binding(target: str):
+    def change(record: dict) -> None:
+        record["options"]["binding"] = target
+        record["sources"]["binding"] = {"file": target, "sha256": "0" * 64}
+
+    return change
+
+
+HOSTILE = {
+    "binding absolute": lambda b, o: _edit(b, _set_binding(str(o))),
+    "binding ..": lambda b, o: _edit(b, _set_binding(os.path.relpath(o, b))),
+    "source absolute": lambda b, o: _edit(b, lambda r: r["sources"]["spec"].update(file=str(o))),
+    "artefact ..": lambda b, o: _edit(b, lambda r: r["artefacts"].update({os.path.relpath(o, b): _sha(o)})),
+    "sums ..": lambda b, o: (b / "SHA256SUMS").write_text((b / "SHA256SUMS").read_text() + f"{_sha(o)}  {os.path.relpath(o, b)}\n"),
+    "sums absolute": lambda b, o: (b / "SHA256SUMS").write_text((b / "SHA256SUMS").read_text() + f"{_sha(o)}  {o}\n"),
+    "symlinked report": lambda b, o: ((b / "report.html").unlink(), (b / "report.html").symlink_to(o), _reseal(b)),
+    "symlinked spec folder": lambda b, o: (shutil.rmtree(b / "spec"), (b / "spec").symlink_to(o.parent), _reseal(b)),
+    "symlinked evidence.json": lambda b, o: ((b / "evidence.json").unlink(), (b / "evidence.json").symlink_to(o)),
+    "extra file": lambda b, o: ((b / "extra.txt").write_text("x"), _reseal(b)),
+    "fifo in bundle": lambda b, o: os.mkfifo(b / "spec" / "pipe"),
+    "duplicated sum": lambda b, o: (b / "SHA256SUMS").write_text((b / "SHA256SUMS").read_text() * 2),
+}
+
+
+class _Opens:
+    """Every path opened while active (an audit hook cannot be removed, so one is installed once)."""
+
+    active = False
+    paths: ClassVar[list[str]] = []
+    installed = False
+
+    @classmethod
+    def install(cls) -> None:
+        if not cls.installed:
+            sys.addaudithook(cls._hook)
+            cls.installed = True
+
+    @classmethod
+    def _hook(cls, event: str, args: tuple) -> None:
+        if cls.active and event == "open" and isinstance(args[0], str | bytes | os.PathLike):
+            cls.paths.append(os.path.abspath(os.fsdecode(args[0])))
+
+
+def _verify_watching_opens(bundle: Path, inside: Path, monkeypatch):
+    scratch = inside / "scratch"
+    scratch.mkdir(exist_ok=True)
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    verify_bundle(bundle)  # imports done before watching
+    _Opens.install()
+    _Opens.paths = []
+    _Opens.active = True
+    try:
+        result = verify_bundle(bundle)
+    finally:
+        _Opens.active = False
+    roots = (str(inside.resolve()) + os.sep, str(Path(sys.prefix).resolve()), str(Path(sys.base_prefix).resolve()))
+    outside = [p for p in _Opens.paths if not os.path.realpath(p).startswith(roots)]
+    return result, outside
+
+
+@pytest.mark.parametrize("attack", sorted(HOSTILE))
+def test_a_hostile_bundle_is_not_verified_and_nothing_outside_it_is_opened(clean_bundle, outside, attack, monkeypatch):
+    bundle = _copy(clean_bundle, attack)
+    assert verify_bundle(bundle).ok  # the untouched copy verifies
+    HOSTILE[attack](bundle, outside)
+    result, opened_outside = _verify_watching_opens(bundle, clean_bundle, monkeypatch)
+    assert not result.ok, attack
+    assert opened_outside == [], opened_outside
+    assert all(SECRET not in problem for problem in result.problems + result.notes)
+
+
+NAMES = st.one_of(
+    st.sampled_from(["..", ".", "/etc/passwd", "../../x", "spec/../../x", "a//b", "spec/./x", "", "a\\b", "x\0y"]),
+    st.text(alphabet="./\\ab\0", max_size=12),
+)
+FIELDS = st.sampled_from(["binding", "source", "artefact", "calibration", "sums"])
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(field=FIELDS, name=NAMES)
+def test_fuzzed_names_never_open_a_file_outside_the_bundle(clean_bundle, field, name, monkeypatch):
+    bundle = _copy(clean_bundle, "fuzz")
+    changes = {
+        "binding": _set_binding(name),
+        "source": lambda r: r["sources"]["spec"].update(file=name),
+        "artefact": lambda r: r["artefacts"].update({name: "0" * 64}),
+        "calibration": lambda r: r.update(calibration={"file": name, "sha256": "0" * 64, "lines": []}),
+    }
+    if field == "sums":
+        (bundle / "SHA256SUMS").write_text((bundle / "SHA256SUMS").read_text() + f"{'0' * 64}  {name}\n")
+    else:
+        _edit(bundle, changes[field])
+    result, opened_outside = _verify_watching_opens(bundle, clean_bundle, monkeypatch)
+    assert opened_outside == []
+    if name not in ("spec/model_car.rv",):
+        assert not result.ok
+
+
+def test_verify_says_not_complete_when_the_evidence_records_rejected_lines(tmp_path):
+    drive = tmp_path / "drive.jsonl"
+    drive.write_bytes(TS3.read_bytes() + b"{not json\n")
+    write_bundle(BundleOptions(MODEL_CAR, [("drive", drive)]), tmp_path / "b")
+    result = rvmon_cli("verify", str(tmp_path / "b"))
+    assert result.returncode == 3, result.stdout + result.stderr
+    assert "NOT verified as complete" in result.stdout and "1 input lines were rejected" in result.stdout
