@@ -143,6 +143,19 @@ def _parser() -> argparse.ArgumentParser:
         "--prefix", default="rvmon", help="publish records under <prefix>/verdicts/<requirement>, <prefix>/modes, <prefix>/rejections"
     )
     live.add_argument("--period", type=float, default=0.01, help="timer period in seconds")
+    live.add_argument(
+        "--clock",
+        choices=["system", "publisher"],
+        default="system",
+        help="system: stamps are this machine's clock (ROS 2 system time), silence counts from the start; "
+        "publisher: a replay or simulated time, the first message sets the clock",
+    )
+    live.add_argument(
+        "--stamp-bound",
+        type=float,
+        metavar="SECONDS",
+        help="reject a stamp further than this ahead of or behind the live clock (default: the reorder window + 1 s)",
+    )
     live.add_argument("--duration", type=float, help="stop after this many seconds (default: run until interrupted)")
     live.add_argument("--stop-after-silence", type=float, metavar="SECONDS", help="stop once nothing has arrived for this long")
     live.add_argument("--max-messages", type=int, help="stop after this many messages")
@@ -404,38 +417,49 @@ def _run(args) -> int:
 
 def _live(args) -> int:
     from rvmon.io.jsonl import record_sink
-    from rvmon.io.ros.live import LiveSession, run_live
+    from rvmon.io.ros.live import LiveSession, SessionUnavailable, run_live
     from rvmon.monitor.engine import compile_spec
     from rvmon.monitor.records import to_json_bytes
 
     spec = load_spec(args.spec)
-    session = LiveSession(compile_spec(spec), spec, _binding(args, args.spec, "live topics"), args.key_style, args.key_prefix)
+    bound = None if args.stamp_bound is None else round(args.stamp_bound * 1e9)
+    if bound is not None and bound < 0:
+        raise UsageError("--stamp-bound must not be negative")
+    binding = _binding(args, args.spec, "live topics")
+    session = LiveSession(compile_spec(spec), spec, binding, args.key_style, args.key_prefix, clock=args.clock, stamp_bound_ns=bound)
     if not args.connect and not args.listen:
         raise UsageError("say where the ROS 2 system is: --connect tcp/HOST:7447 (its router) or --listen ENDPOINT")
-    with record_sink(args.output or os.devnull) as out:
+    try:
+        with record_sink(args.output or os.devnull) as out:
+            stopped = run_live(
+                session,
+                args.connect,
+                args.listen,
+                lambda record: out.write(to_json_bytes(record)),
+                prefix=args.prefix,
+                period_s=args.period,
+                duration_s=args.duration,
+                silence_s=args.stop_after_silence,
+                max_messages=args.max_messages,
+                status=sys.stderr.isatty(),
+                warn_after_s=args.warn_after,
+                warn=lambda text: print(f"rvmon: warning: {text}", file=sys.stderr, flush=True),
+            )
+    except SessionUnavailable as error:
+        print(f"rvmon: cannot open the Zenoh session: {error}", file=sys.stderr)
+        return EXIT_IO
+    return _live_summary(args, session, stopped)
 
-        def emit(record) -> None:
-            out.write(to_json_bytes(record))
 
-        run_live(
-            session,
-            args.connect,
-            args.listen,
-            emit,
-            prefix=args.prefix,
-            period_s=args.period,
-            duration_s=args.duration,
-            silence_s=args.stop_after_silence,
-            max_messages=args.max_messages,
-            status=sys.stderr.isatty(),
-            warn_after_s=args.warn_after,
-            warn=lambda text: print(f"rvmon: warning: {text}", file=sys.stderr, flush=True),
-        )
+def _live_summary(args, session, stopped: str | None) -> int:
+    """The summary line of ``rvmon live`` and its exit status (a signal is a normal stop)."""
     text = session.summary.render()
     if session.ignored:
         text += f"; {session.ignored} samples on other keys ignored"
     if note := session.ingest.reorder_note():
         text += f"; {note}"
+    if stopped is not None:
+        text += f"; stopped by {stopped}"
     print(text, file=sys.stderr)
     if args.require_data and session.received == 0:
         where = ", ".join(args.connect + args.listen)
