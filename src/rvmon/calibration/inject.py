@@ -28,6 +28,8 @@ import random
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from rvmon.io.atomic import atomic_output, write_text_atomically
+
 KINDS = {"dropped": None, "shift": 0.5, "size": 0.3, "misclassified": None, "ghost": 1.0, "delayed": 0.2, "frozen": None}
 OBJECT_KINDS = ("dropped", "shift", "size", "misclassified", "ghost")
 
@@ -147,7 +149,7 @@ def inject_file(path: Path, out: Path, faults: list[tuple[str, float | None]], c
     events = [_event(line) for line in lines]
     labels = plan([e for e in events if e is not None], faults, count, duration, seed)
     faulty = apply(events, labels)
-    with open(out, "wb") as handle:
+    with atomic_output(out) as handle:
         for raw, event, changed in zip(lines, events, faulty, strict=True):
             handle.write((raw if event is None or changed == event else json.dumps(changed, separators=(",", ":")).encode()) + b"\n")
     return labels
@@ -167,4 +169,4 @@ def _event(line: bytes) -> dict | None:
 def write_labels(path: Path, drive: Path, faulty: Path, labels: list[Label], seed: int) -> None:
     """The side file: the nominal drive, the faulty copy, the seed and every fault."""
     record = {"drive": str(drive), "faulty": str(faulty), "seed": seed, "faults": [asdict(label) for label in labels]}
-    path.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
+    write_text_atomically(path, json.dumps(record, indent=1) + "\n")

@@ -10,6 +10,7 @@ import numpy as np
 
 from rvmon.calibration.collect import ATTRIBUTES
 from rvmon.evidence.report import _CHECK, _STYLE, _svg, _table
+from rvmon.io.atomic import write_text_atomically
 
 
 def _e(value) -> str:
@@ -131,4 +132,4 @@ def write_report(path, result) -> None:
             )
     parts.append(_CHECK.replace("figure.timeline svg", "figure.distribution svg").replace("figure.scene svg", "figure.sensitivity svg"))
     parts.append("</body></html>\n")
-    path.write_text("".join(parts), encoding="utf-8")
+    write_text_atomically(path, "".join(parts))

@@ -6,6 +6,8 @@ import json
 import sys
 from pathlib import Path
 
+from rvmon.io.atomic import write_text_atomically
+
 EXIT_OK, EXIT_FAILED, EXIT_SPEC = 0, 1, 2
 
 
@@ -136,7 +138,7 @@ def run_calibrate(args) -> int:
     result = calibrate(spec, spec_text, drives, options, validate, args.seed, args.faults, args.latency, km, args.binding)
     out = args.output
     out.mkdir(parents=True, exist_ok=True)
-    (out / "calibration.json").write_text(json.dumps(result.record, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    write_text_atomically(out / "calibration.json", json.dumps(result.record, indent=1, sort_keys=True) + "\n")
     write_report(out / "report.html", result)
     record = result.record
     for attribute, proposal in record["proposals"].items():
@@ -148,7 +150,7 @@ def run_calibrate(args) -> int:
     print(f"{record['id']}: at the proposal {episodes}; written: {out}/calibration.json, report.html", file=sys.stderr)
     if args.write_spec is not None:
         text = write_spec(spec_text, spec, record["proposals"], record["id"], options.quantile, options.margin)
-        args.write_spec.write_text(text, encoding="utf-8")
+        write_text_atomically(args.write_spec, text)
         load_spec(args.write_spec)  # the written spec checks
         print(f"written: {args.write_spec}", file=sys.stderr)
     return EXIT_OK

@@ -2,7 +2,8 @@
 
 Exit status: 0 success; 1 an input could not be read; 2 a bad spec or bad
 usage; 3 input lines were rejected; 70 an internal error (reported without a
-traceback).
+traceback); 130 / 143 Ctrl-C / SIGTERM; 141 a closed standard output
+(:mod:`rvmon.cli.streams`).
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ exit status:
   2  a bad spec, binding or campaign, or bad usage
   3  some input lines or messages were rejected (each reported, and kept in the output)
   70 an internal error (reported without a traceback)
+  130, 143  interrupted by Ctrl-C or SIGTERM (outputs not finished are not written)
+  141  the reader of standard output went away (| head) before everything was written
 
 examples:
   rvmon check specs/model_car.rv
@@ -568,9 +571,9 @@ def _campaign(args) -> int:
         _print_evidence(evidence, args.evidence)
     else:
         result = run_campaign(campaign)
-    print(render_text(result))
     directory = args.output or Path(f"{args.campaign.stem}-results")
-    md, js = write_results(result, directory)
+    md, js = write_results(result, directory)  # the files first: a closed standard output never costs the results
+    print(render_text(result))
     print(f"written: {md}, {js}", file=sys.stderr)
     return EXIT_OK if result.passed else 1
 
@@ -634,9 +637,10 @@ def _selftest(args) -> int:
     from rvmon.evidence.selftest import render, run_selftest, write_report
 
     results, identity = run_selftest()
+    if args.output is not None:  # written before anything says pass: a report that cannot be written fails the run
+        js, md = write_report(results, identity, args.output)
     print(render(results, identity))
     if args.output is not None:
-        js, md = write_report(results, identity, args.output)
         print(f"written: {js}, {md}", file=sys.stderr)
     return EXIT_OK if all(r.passed for r in results) else 1
 
@@ -652,7 +656,9 @@ def _compile(args) -> int:
     monitor = compile_spec(load_spec(args.spec))
     text = automata_json(monitor) if args.json else automata_dot(monitor)
     if args.output:
-        Path(args.output).write_text(text, encoding="utf-8")
+        from rvmon.io.atomic import write_text_atomically
+
+        write_text_atomically(args.output, text)
     else:
         sys.stdout.write(text)
     return EXIT_OK
@@ -667,7 +673,12 @@ def _demo(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from rvmon.cli import streams
+
+    streams.guard_std_streams()
     args = _parser().parse_args(argv)
+    if args.command != "live":  # live stops on SIGTERM with its summary, as on Ctrl-C
+        streams.handle_sigterm()
     try:
         commands = {
             "check": _check,
@@ -706,15 +717,20 @@ def main(argv: list[str] | None = None) -> int:
             extra = "ros"
         print(f"rvmon: this needs an optional dependency ({error.name or error}): pip install 'rvmon[{extra}]'", file=sys.stderr)
         return EXIT_SPEC
-    except BrokenPipeError:  # the reader went away (rvmon ... | head): stop quietly
-        sys.stdout = open(os.devnull, "w")
-        return EXIT_OK
+    except BrokenPipeError:  # the reader went away (rvmon ... | head): stop quietly, but not as a success
+        streams.quiet_broken_pipe()
+        return streams.EXIT_PIPE
     except OSError as error:
         print(f"rvmon: {os_error_text(error)}", file=sys.stderr)
         return EXIT_IO
-    except KeyboardInterrupt:
-        return 130
+    except KeyboardInterrupt as error:
+        text, status = streams.interrupted(error)
+        print(text, file=sys.stderr)
+        return status
     except Exception as error:  # no Python traceback reaches a user
+        if type(error).__name__ == "ZError":  # Zenoh: a bad endpoint, a port in use
+            print(f"rvmon: Zenoh: {error}", file=sys.stderr)
+            return EXIT_IO
         print(f"rvmon: internal error: {type(error).__name__}: {error}", file=sys.stderr)
         return EXIT_INTERNAL
 

@@ -36,6 +36,7 @@ from rvmon.diagnostics import Diagnostic, SpecError
 from rvmon.dsl import ir, load_spec
 from rvmon.evidence.hypotheses import Hypothesis, HypothesisError, Outcome, evaluate, parse_hypothesis
 from rvmon.evidence.run import InputRun, Observer, run_input
+from rvmon.io.atomic import write_text_atomically
 from rvmon.io.config import Duration, Marks, load_located, read_config, validation_diagnostics
 
 
@@ -288,6 +289,6 @@ def result_json(result: CampaignResult) -> dict:
 def write_results(result: CampaignResult, directory: Path) -> tuple[Path, Path]:
     directory.mkdir(parents=True, exist_ok=True)
     md, js = directory / "campaign.md", directory / "campaign.json"
-    md.write_text(render_markdown(result), encoding="utf-8")
-    js.write_text(json.dumps(result_json(result), indent=2) + "\n", encoding="utf-8")
+    write_text_atomically(md, render_markdown(result))
+    write_text_atomically(js, json.dumps(result_json(result), indent=2) + "\n")
     return md, js

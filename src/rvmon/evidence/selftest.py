@@ -23,6 +23,7 @@ import rvmon
 from rvmon.cli.demo import paper_table
 from rvmon.dsl import load_spec
 from rvmon.evidence.faults import Fault, inject
+from rvmon.io.atomic import write_text_atomically
 from rvmon.io.jsonl import parse_lines, read_events
 from rvmon.io.replay import Summary, replay
 from rvmon.monitor.engine import compile_spec
@@ -410,7 +411,7 @@ def write_report(results: list[CaseResult], identity: dict, directory: Path) -> 
         ],
     }
     js, md = directory / "qualification.json", directory / "qualification.md"
-    js.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    write_text_atomically(js, json.dumps(data, indent=2) + "\n")
     env, build = identity["environment"], identity["build"]
     out = [
         f"# rvmon {build['version']}: tool qualification report",
@@ -433,5 +434,5 @@ def write_report(results: list[CaseResult], identity: dict, directory: Path) -> 
         f"| {r.group} | {r.name} | {r.rule} | `{r.expected}` | `{r.actual}` | {verdict[r.passed] if r.run else 'not run'} |"
         for r in results
     ]
-    md.write_text("\n".join(out) + "\n", encoding="utf-8")
+    write_text_atomically(md, "\n".join(out) + "\n")
     return js, md

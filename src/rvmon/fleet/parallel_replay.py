@@ -20,12 +20,12 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import shutil
 import sys
 import tempfile
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
@@ -147,25 +147,26 @@ def replay_file(
             _own_piece(monitor, handle, (0, 1), None, summary, out, engine, on_reject)
             return FileRun(summary, 1)
         horizon = warmup_ns(spec)
-        context = multiprocessing.get_context(_start_method())
+        method = _start_method()
         with (
-            tempfile.TemporaryDirectory(prefix=".rvmon-run-", dir=scratch) as parts,
-            ProcessPoolExecutor(len(starts) - 1, mp_context=context) as pool,
+            _part_files(len(starts), scratch, inherited=method == "fork") as (parts, names),
+            ProcessPoolExecutor(
+                len(starts) - 1, mp_context=multiprocessing.get_context(method), initializer=_die_with_parent, initargs=(os.getpid(),)
+            ) as pool,
         ):
-            part_paths = [Path(parts) / f"{k}.jsonl" for k in range(len(starts))]
             try:
                 futures: list[Future[_PieceResult]] = [
-                    pool.submit(_evaluate_piece, spec, trace, engine, str(path), starts[k], ends[k], horizon, str(part_paths[k]))
+                    pool.submit(_evaluate_piece, spec, trace, engine, str(path), starts[k], ends[k], horizon, names[k])
                     for k in range(1, len(starts))
                 ]
-                recomputed = _assemble(monitor, handle, starts, ends, futures, part_paths, summary, out, engine, on_reject)
+                recomputed = _assemble(monitor, handle, starts, ends, futures, parts, summary, out, engine, on_reject)
             except BaseException:  # a closed output (| head), an interrupt: the workers' pieces are not wanted any more
                 _stop_workers(pool)
                 raise
     return FileRun(summary, len(starts), tuple(recomputed))
 
 
-def _assemble(monitor, handle, starts, ends, futures, part_paths, summary, out, engine, on_reject) -> list[int]:
+def _assemble(monitor, handle, starts, ends, futures, parts, summary, out, engine, on_reject) -> list[int]:
     """This process's piece, then each worker's records where they continue the run, else the piece
     recomputed here; the pieces recomputed."""
     _own_piece(monitor, handle, starts[0], ends[0], summary, out, engine, on_reject)
@@ -173,7 +174,7 @@ def _assemble(monitor, handle, starts, ends, futures, part_paths, summary, out, 
     for k, future in enumerate(futures, start=1):
         result = _result_of(future)
         if result is not None and result.start_key == expected:
-            _copy_part(part_paths[k], out, on_reject if result.summary.rejected else None)
+            _copy_part(parts[k], out, on_reject if result.summary.rejected else None)
             summary.add(result.summary)
             expected = result.end_key
             continue
@@ -183,6 +184,37 @@ def _assemble(monitor, handle, starts, ends, futures, part_paths, summary, out, 
         at, expected = k + 1, monitor.state_key()
         recomputed.append(k)
     return recomputed
+
+
+@contextmanager
+def _part_files(count: int, scratch: Path | None, inherited: bool) -> Iterator[tuple[list[IO[bytes]], list[int | str]]]:
+    """Where the workers' records wait: files with no name, opened here and inherited by forked workers
+    (named by descriptor), so that not even a SIGKILL leaves them behind; with spawned workers, files in a
+    temporary directory under ``scratch`` (default: the system's), removed on every exit but SIGKILL."""
+    if inherited:
+        with ExitStack() as files:
+            parts = [files.enter_context(tempfile.TemporaryFile(dir=scratch)) for _ in range(count)]
+            yield parts, [part.fileno() for part in parts]
+        return
+    with tempfile.TemporaryDirectory(prefix=".rvmon-run-", dir=scratch) as directory, ExitStack() as files:
+        names: list[int | str] = [str(Path(directory) / f"{k}.jsonl") for k in range(count)]
+        yield [files.enter_context(open(name, "w+b")) for name in names], names
+
+
+def _die_with_parent(parent: int) -> None:
+    """A worker ends when the process that started it ends, even by SIGKILL (Linux: PR_SET_PDEATHSIG);
+    Ctrl-C and SIGTERM are the parent's to handle (it stops the workers)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform == "linux":
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent:  # the parent ended before the call above took effect
+        os._exit(1)
 
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
@@ -225,7 +257,7 @@ def _own_piece(monitor, handle, start, end, summary: Summary, out: IO[bytes], en
 
 
 def _evaluate_piece(
-    spec: ir.Spec, trace: str, engine: str, path: str, start: tuple[int, int], end: int | None, horizon_ns: int, part: str
+    spec: ir.Spec, trace: str, engine: str, path: str, start: tuple[int, int], end: int | None, horizon_ns: int, part: int | str
 ) -> _PieceResult:
     """On a worker: the warm-up before ``start`` (nothing written), then the piece's records into ``part``;
     nothing but an unsettled result where the warm-up's state is unsettled (:func:`_settled`)."""
@@ -235,7 +267,7 @@ def _evaluate_piece(
         if monitor is None:
             return _PieceResult(None, None, summary)
         start_key = monitor.state_key()
-        with open(part, "wb") as out:
+        with open(part, "wb") if isinstance(part, str) else os.fdopen(os.dup(part), "wb") as out:  # a name, or an inherited file
             _own_piece(monitor, handle, start, end, summary, out, engine, None)
     return _PieceResult(start_key, monitor.state_key(), summary)
 
@@ -264,14 +296,21 @@ def _warmed(spec: ir.Spec, trace: str, engine: str, handle, warm_from: tuple[int
     return monitor
 
 
-def _copy_part(part: Path, out: IO[bytes], on_reject: Callable[[Rejection], None] | None) -> None:
-    """A worker's records into ``out``; its rejections reported in order where they are reported."""
-    with open(part, "rb") as records:
-        if on_reject is None:
-            shutil.copyfileobj(records, out, BLOCK)
-            return
-        for record in records:
-            out.write(record)
-            if record.startswith(_REJECTED):
-                rejected = _DECODE_REJECTION.decode(record)
-                on_reject(Rejection(rejected.line, rejected.reason))
+def _copy_part(part: IO[bytes], out: IO[bytes], on_reject: Callable[[Rejection], None] | None) -> None:
+    """A worker's records into ``out``, in blocks cut at line ends (a stopped output ends on a whole
+    line); its rejections reported in order where they are reported."""
+    part.seek(0)
+    if on_reject is None:
+        rest = b""
+        while block := part.read(BLOCK):
+            block = rest + block
+            cut = block.rfind(b"\n") + 1
+            out.write(block[:cut])
+            rest = block[cut:]
+        out.write(rest)
+        return
+    for record in part:
+        out.write(record)
+        if record.startswith(_REJECTED):
+            rejected = _DECODE_REJECTION.decode(record)
+            on_reject(Rejection(rejected.line, rejected.reason))

@@ -14,6 +14,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO
 
+from rvmon.io.atomic import atomic_output
 from rvmon.monitor.events import EventError, parse_event_json
 from rvmon.monitor.markers import Blank, LocatedEvent
 from rvmon.monitor.records import Record, Rejection, append_json_line
@@ -92,7 +93,7 @@ def record_sink(path: str | Path | None) -> Iterator[IO[bytes]]:
         yield binary if binary is not None else _TextSink(stdout)  # a redirected, text-only stdout
         stdout.flush() if binary is None else binary.flush()
         return
-    with open(path, "wb") as handle:
+    with atomic_output(path) as handle:  # whole or not at all: never a torn last line
         yield handle
 
 

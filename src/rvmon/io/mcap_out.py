@@ -36,6 +36,7 @@ from foxglove.messages import (
 from mcap.writer import CompressionType, Writer
 
 from rvmon import __version__
+from rvmon.io.atomic import atomic_output
 from rvmon.monitor.engine import Monitor
 from rvmon.monitor.records import ModeChange, Record, Rejection, Verdict, to_json_bytes
 from rvmon.views.scene import IGNORED, MATCHED, OUTSIDE, UNEVALUATED, UNMATCHED, Scene, build_scene
@@ -228,7 +229,7 @@ class McapSink:
 
 def write_mcap(records, path: str | Path, monitor: Monitor, frame_id: str = "base_link") -> int:
     """Consume records into an MCAP file; returns the number of scenes written."""
-    with open(path, "wb") as handle:
+    with atomic_output(path) as handle:  # a file the mcap reader opens, or none
         sink = McapSink(handle, monitor, frame_id)
         for record in records:
             sink.write(record)

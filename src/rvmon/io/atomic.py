@@ -1,0 +1,66 @@
+"""Outputs written whole or not at all.
+
+A file is written under a hidden temporary name beside the target
+(``.NAME.XXXX.tmp``, on the same file system) and only when it is complete is
+it given the target's name, by one ``rename``. A failed or interrupted write
+removes its temporary file and leaves the previous file, or none; never a torn
+one. A process killed with SIGKILL cannot remove it: what remains is the
+hidden ``.tmp`` file, never a torn target. (Linux's unnamed ``O_TMPFILE``
+files would leave nothing, but naming them needs a link through ``/proc``
+that sandboxes refuse.) An error names the
+file it was writing (a full disk says which file it could not write).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager, suppress
+from pathlib import Path
+from typing import IO
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextmanager
+def atomic_output(path: str | Path) -> Iterator[IO[bytes]]:
+    """A binary file that appears at ``path`` only when the block ends without an error."""
+    target = Path(path)
+    directory = target.parent if str(target.parent) else Path(".")
+    try:
+        yield from _write(target, directory)
+    except OSError as error:
+        if not error.filename:
+            error.filename = str(target)
+        raise
+
+
+def _write(target: Path, directory: Path) -> Iterator[IO[bytes]]:
+    fd, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
+    try:
+        os.fchmod(fd, 0o666 & ~_umask())
+        with os.fdopen(fd, "wb") as handle:
+            yield handle
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temporary, target)
+    except BaseException:
+        with suppress(FileNotFoundError):
+            os.unlink(temporary)
+        raise
+
+
+def write_bytes_atomically(path: str | Path, data: bytes) -> None:
+    """``path.write_bytes(data)``, whole or not at all."""
+    with atomic_output(path) as handle:
+        handle.write(data)
+
+
+def write_text_atomically(path: str | Path, text: str) -> None:
+    """``path.write_text(text)`` in UTF-8, whole or not at all."""
+    write_bytes_atomically(path, text.encode("utf-8"))

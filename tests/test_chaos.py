@@ -1,0 +1,144 @@
+"""Chaos at the process's edges: kills, signals, closed pipes and streams, full disks.
+
+Each case runs the real ``rvmon`` command. What must hold: no torn output file
+(the previous one or none), no process outliving rvmon, no scratch left behind,
+an exit status that never reads as success, and no traceback.
+"""
+
+from __future__ import annotations
+
+import shutil
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from .conftest import MODEL_CAR, SPECS
+from .fleet_drives import random_drive
+from .test_cli import rvmon_exe
+
+TS2 = SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"
+PAPER = SPECS / "campaigns" / "paper.yaml"
+
+
+def _shell(command: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(["bash", "-c", command], capture_output=True, text=True, cwd=cwd, timeout=180)
+
+
+@pytest.fixture(scope="module")
+def long_drive(tmp_path_factory) -> Path:
+    """A drive long enough for two worker pieces and a few seconds of work."""
+    return random_drive(tmp_path_factory.mktemp("chaos") / "long.jsonl", 240.0, seed=7)
+
+
+def test_a_reader_that_goes_away_is_not_a_success(tmp_path):
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text("{bad\n" * 5000)
+    result = _shell(f"'{rvmon_exe()}' run '{MODEL_CAR}' '{bad}' | true; echo \"status ${{PIPESTATUS[0]}}\"", tmp_path)
+    assert result.stdout.strip() == "status 141"
+    assert "Traceback" not in result.stderr
+
+
+def test_a_campaign_whose_reader_goes_away_still_writes_its_results(tmp_path):
+    result = _shell(f"'{rvmon_exe()}' campaign '{PAPER}' -o out | head -1 > /dev/null; echo \"status ${{PIPESTATUS[0]}}\"", tmp_path)
+    assert (tmp_path / "out" / "campaign.json").is_file() and (tmp_path / "out" / "campaign.md").is_file()
+    assert "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize(
+    ("redirect", "message"),
+    [(">&-", "standard output is closed"), ("<&-", "standard input is closed")],
+)
+def test_a_closed_standard_stream_is_one_line_and_a_failure(tmp_path, redirect, message):
+    source = "-" if redirect == "<&-" else str(TS2)
+    result = _shell(f"'{rvmon_exe()}' run '{MODEL_CAR}' {source} {redirect}", tmp_path)
+    assert result.returncode == 1
+    assert result.stderr.strip() == f"rvmon: {message}"
+
+
+def _group_alive(pgid: int) -> list[int]:
+    """Processes still in the process group (zombies excepted)."""
+    alive = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            alive.append(int(entry.name))
+    return alive
+
+
+def _start_run(drive: Path, out: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [rvmon_exe(), "run", "-q", str(MODEL_CAR), str(drive), "-o", str(out), *extra],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+
+
+def _wait_for_workers(process: subprocess.Popen, count: int, timeout: float = 60) -> None:
+    deadline = time.monotonic() + timeout
+    while len(_group_alive(process.pid)) < 1 + count:
+        assert time.monotonic() < deadline, "the workers did not start"
+        time.sleep(0.05)
+
+
+def _no_survivors(pgid: int, timeout: float = 10) -> list[int]:
+    deadline = time.monotonic() + timeout
+    while (alive := _group_alive(pgid)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return alive
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="counts processes through /proc")
+@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT])
+def test_a_killed_run_leaves_no_worker_no_scratch_and_no_torn_output(long_drive, tmp_path, how):
+    out = tmp_path / "verdicts.jsonl"
+    out.write_bytes(b"previous\n")
+    process = _start_run(long_drive, out, "--jobs", "2")
+    _wait_for_workers(process, 1)
+    time.sleep(0.3)
+    process.send_signal(how)
+    process.wait(timeout=60)
+    stderr = process.stderr.read().decode() if process.stderr else ""
+    assert _no_survivors(process.pid) == []
+    assert out.read_bytes() == b"previous\n"  # the earlier file, untouched
+    assert not list(tmp_path.glob(".rvmon-run-*"))
+    if how == signal.SIGKILL:
+        return
+    assert process.returncode == {signal.SIGTERM: 143, signal.SIGINT: 130}[how], stderr
+    assert "outputs not finished were not written" in stderr and "Traceback" not in stderr
+    assert [p.name for p in tmp_path.iterdir()] == ["verdicts.jsonl"]  # no temporary file either
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 64 KiB tmpfs (skipped where this process may not mount one)."""
+    mount = tmp_path / "small"
+    mount.mkdir()
+    if shutil.which("mount") is None or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)]).returncode:
+        pytest.skip("cannot mount a small tmpfs here")
+    yield mount
+    subprocess.run(["umount", str(mount)], check=False)
+
+
+def test_a_full_disk_names_the_file_and_leaves_no_torn_output(full_disk, tmp_path):
+    out = full_disk / "verdicts.jsonl"
+    result = subprocess.run([rvmon_exe(), "run", str(MODEL_CAR), str(TS2), "-o", str(out)], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 1
+    assert f"rvmon: {out}: No space left on device" in result.stderr
+    assert list(full_disk.iterdir()) == []
+
+
+def test_a_qualification_report_that_cannot_be_written_is_a_failure(full_disk):
+    (full_disk / "fill").write_bytes(b"\0" * 50_000)
+    result = subprocess.run([rvmon_exe(), "selftest", "-o", str(full_disk / "q")], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1
+    assert "No space left on device" in result.stderr and "known answers reproduced" not in result.stdout
+    assert not (full_disk / "q" / "qualification.json").exists()
