@@ -243,7 +243,7 @@ class LiveSession:
         hint = "restart rvmon live to follow it"
         if self.clock.kind == "system":
             hint = "for a replay or simulated time use --clock publisher"
-        return f"{head} behind the live clock ({bound}): the publisher restarted, or its clock is not this one; {hint}"
+        return f"{head} behind the live clock ({bound}): the publisher restarted, runs on another clock or was delayed that long; {hint}"
 
     def on_timer(self, wall_ns: int) -> list[Record]:
         """A timer tick: commit the reorder window and tick the monitor from the start of monitoring on."""
