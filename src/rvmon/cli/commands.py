@@ -61,8 +61,9 @@ class _Version(argparse.Action):
 
     def __call__(self, parser, namespace, values, option_string=None):
         import rvmon
+        from rvmon.monitor.native import implementation
 
-        print(f"rvmon {rvmon.__version__}")
+        print(f"rvmon {rvmon.__version__} (monitor kernels: {implementation()})")
         parser.exit()
 
 
@@ -554,6 +555,11 @@ def _print_evidence(evidence: dict, directory: Path) -> None:
     for rid, entry in evidence["requirements"].items():
         counts = ", ".join(f"{v} {k}" for k, v in entry["counts"].items())
         print(f"  {rid}: {entry['evaluations']} evaluations ({counts}); {entry['episodes']} violation episodes", file=sys.stderr)
+    case = evidence["safety_case"]
+    if case["top_goal"] == "supported":
+        print("  safety case: the top goal is supported by this evidence", file=sys.stderr)
+    else:
+        print(f"  safety case: the top goal is NOT supported by this evidence ({'; '.join(case['reasons'])})", file=sys.stderr)
 
 
 def _campaign(args) -> int:

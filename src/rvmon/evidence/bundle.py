@@ -36,6 +36,7 @@ import orjson
 
 from rvmon import __version__
 from rvmon.dsl import ir, load_spec
+from rvmon.evidence import statistics
 from rvmon.evidence.campaign import CampaignResult, load_campaign, result_json, run_campaign
 from rvmon.evidence.chain import ChainWriter, genesis, verify_chain
 from rvmon.evidence.indicators import Indicators
@@ -44,6 +45,7 @@ from rvmon.evidence.sampling import Sampler
 from rvmon.io.once import InputChanged, check_readable, seal_recording
 from rvmon.io.ros import is_recording
 from rvmon.io.ros.binding import default_binding_path
+from rvmon.monitor import native
 
 DEPENDENCIES = ("pydantic", "lark", "numpy", "shapely", "scipy", "orjson", "msgspec", "pyyaml", "matplotlib", "rosbags", "mcap")
 FORMAT = "rvmon-evidence/1"
@@ -62,6 +64,8 @@ def environment() -> dict:
         "version": __version__,
         "python": platform.python_version(),
         "implementation": sys.implementation.name,
+        "kernels": native.implementation(),
+        "platform": f"{platform.system()} {platform.machine()}",
         "dependencies": versions,
     }
 
@@ -209,7 +213,7 @@ def write_bundle(options: BundleOptions, out: Path, env: dict | None = None, pro
     """Run and write the bundle into ``out`` (created); returns the evidence.json content
     and, for a campaign, its result."""
     from rvmon.evidence.report import write_report
-    from rvmon.evidence.traceability import gsn_fragment, lobster_activities, lobster_requirements
+    from rvmon.evidence.traceability import gsn_fragment, lobster_activities, lobster_requirements, top_goal
 
     env = env or environment()
     out.mkdir(parents=True, exist_ok=True)
@@ -242,6 +246,7 @@ def write_bundle(options: BundleOptions, out: Path, env: dict | None = None, pro
         from rvmon.evidence.calibration_link import include
 
         evidence["calibration"] = include(options.calibration, spec, options.spec.read_text(encoding="utf-8"), out)
+    evidence["safety_case"] = top_goal(spec, evidence)
     write_report(out / "report.html", evidence, spec, inputs, campaign_result)
     (out / "requirements.lobster").write_text(_dump(lobster_requirements(spec, evidence)), encoding="utf-8")
     (out / "trace.lobster").write_text(_dump(lobster_activities(spec, evidence)), encoding="utf-8")
@@ -272,9 +277,16 @@ def _copy_sources(options: BundleOptions, out: Path) -> dict[str, str]:
 
 
 def _rates(episodes: int, hours: float, km: float) -> dict:
+    """Episodes per hour and per km, each with its exact 95 % Poisson interval; ``low_exposure`` where the
+    drives are shorter than :data:`~rvmon.evidence.statistics.MIN_HOURS` (the rate is then no estimate of a fleet's)."""
+    per_hour, per_km = statistics.rate(episodes, hours), statistics.rate(episodes, km)
     return {
-        "violations_per_hour": round(episodes / hours, 6) if hours > 0 else None,
-        "violations_per_km": round(episodes / km, 6) if km > 0 else None,
+        "violations_per_hour": per_hour["rate"],
+        "violations_per_km": per_km["rate"],
+        "per_hour_interval": per_hour["interval"],
+        "per_km_interval": per_km["interval"],
+        "confidence": statistics.CONFIDENCE,
+        "low_exposure": hours < statistics.MIN_HOURS,
     }
 
 

@@ -147,6 +147,15 @@ def _table(head: list[str], rows: list[list[str]]) -> str:
     return f"<table><thead><tr>{cells}</tr></thead><tbody>{body}</tbody></table>"
 
 
+def _rate_text(value: float | None, interval: list[float] | None, unit: str) -> str:
+    """A rate with its exact 95 % interval, e.g. ``722.8 /h [87.5, 2611] 95 %``."""
+    if value is None:
+        return f"n/a /{unit}"
+    if interval is None:
+        return f"{value:.4g} /{unit}"
+    return f"{value:.4g} /{unit} [{interval[0]:.4g}, {interval[1]:.4g}] 95 %"
+
+
 def _e(value) -> str:
     return html.escape(str(value))
 
@@ -254,7 +263,8 @@ def write_report(path: Path, evidence: dict, spec: ir.Spec, inputs, campaign_res
     env = evidence["environment"]
     parts.append(f"<h1>Evidence report: {_e(spec.name)} {_e(spec.version)}</h1>")
     parts.append(
-        f"<p>Monitor <b>rvmon {_e(env['version'])}</b> (Python {_e(env['python'])}); spec <code>{_e(evidence['spec']['file'])}</code>; "
+        f"<p>Monitor <b>rvmon {_e(env['version'])}</b> (Python {_e(env['python'])}, {_e(env.get('platform', ''))}, "
+        f"monitor kernels: {_e(env.get('kernels', ''))}); spec <code>{_e(evidence['spec']['file'])}</code>; "
         f"{len(inputs)} input(s), {evidence['operation']['hours'] * 3600:.3f} s of operation, "
         f"{evidence['operation']['km'] * 1000:.1f} m driven; "
         f"{evidence['verdict_log']['records']} records in <code>verdicts.jsonl</code>.</p>"
@@ -267,8 +277,10 @@ def write_report(path: Path, evidence: dict, spec: ir.Spec, inputs, campaign_res
         )
         counts = ", ".join(f"{v} {k}" for k, v in entry["counts"].items())
         rates = entry["rates"]
-        per_h = "n/a" if rates["violations_per_hour"] is None else f"{rates['violations_per_hour']:g}"
-        per_km = "n/a" if rates["violations_per_km"] is None else f"{rates['violations_per_km']:g}"
+        per_h = _rate_text(rates["violations_per_hour"], rates.get("per_hour_interval"), "h")
+        per_km = _rate_text(rates["violations_per_km"], rates.get("per_km_interval"), "km")
+        if rates.get("low_exposure"):
+            per_h += f" (from {evidence['operation']['hours'] * 3600:.0f} s of driving: too little exposure for a rate)"
         status = "fail" if entry["episodes"] else "pass"
         rows.append(
             [
@@ -277,9 +289,10 @@ def write_report(path: Path, evidence: dict, spec: ir.Spec, inputs, campaign_res
                 counts,
                 fractions,
                 f"<span class='{status}'>{entry['episodes']}</span>",
-                f"{per_h} / h, {per_km} / km",
+                f"{per_h}; {per_km}",
             ]
         )
+    parts.append(_safety_case(evidence))
     parts.append("<h2>Results per requirement</h2>")
     parts.append(
         _table(
@@ -409,5 +422,21 @@ def write_report(path: Path, evidence: dict, spec: ir.Spec, inputs, campaign_res
     ]
     parts.append(_table(["What", "SHA-256"], hrows))
     parts.append("<p>Check this bundle with <code>rvmon verify DIR</code>: it recomputes every hash and re-runs the monitor.</p>")
+    parts.append(_sources(spec))
     parts.append(_CHECK + "</body></html>\n")
     path.write_text("\n".join(parts), encoding="utf-8")
+
+
+def _safety_case(evidence: dict) -> str:
+    """The top goal as the results support it, never more."""
+    case = evidence.get("safety_case", {"top_goal": "not supported", "reasons": ["no safety-case summary"]})
+    if case["top_goal"] == "supported":
+        return "<h2>Safety case</h2><p class='pass'>The top goal is supported by this evidence.</p>"
+    reasons = "".join(f"<li>{_e(reason)}</li>" for reason in case["reasons"])
+    return f"<h2>Safety case</h2><p class='fail'>The top goal is NOT supported by this evidence:</p><ul>{reasons}</ul>"
+
+
+def _sources(spec: ir.Spec) -> str:
+    """The spec's text as evaluated (the bundle's spec/ holds the same bytes)."""
+    text = Path(spec.path).read_text(encoding="utf-8") if spec.path and Path(spec.path).is_file() else ""
+    return f"<h2>The spec as evaluated</h2><pre>{_e(text)}</pre>"

@@ -84,15 +84,41 @@ def _node_id(prefix: str, name: str) -> str:
     return prefix + "_" + "".join(ch if ch.isalnum() else "_" for ch in name)
 
 
+def top_goal(spec: ir.Spec, evidence: dict) -> dict:
+    """Whether the evidence supports the top claim, and if not, why: every requirement must hold (evaluated,
+    not only no_data, no violation episode), no input may have been rejected, and every acceptance criterion
+    the bundle reports must be met. Never asserted without that."""
+    reasons = []
+    for rid, _, _, _ in _requirements(spec):
+        status = _status(evidence["requirements"][rid])
+        if status != "holds":
+            reasons.append(f"{rid} {status}")
+    rejected = evidence.get("health", {}).get("lines_rejected", 0)
+    if rejected:
+        reasons.append(f"{rejected} input lines rejected (not evaluated)")
+    for criterion in evidence.get("acceptance", []):
+        if criterion["status"] != "met":
+            reasons.append(f"acceptance criterion (spec line {criterion['line']}) {criterion['status']}")
+    return {"top_goal": "not supported" if reasons else "supported", "reasons": reasons}
+
+
+def _claim(spec: ir.Spec) -> str:
+    return f'The redundant perception of "{spec.name}" agrees inside the ROI as its safety requirements demand on the recorded drives'
+
+
 def gsn_fragment(spec: ir.Spec, evidence: dict, artefacts: dict[str, str]) -> str:
-    """The GSN fragment as gsn2x YAML text."""
+    """The GSN fragment as gsn2x YAML text, derived from the results: a goal whose evidence shows a violation,
+    or that has no evidence, says it is not supported (and no evidence is ``undeveloped``); the top goal is
+    supported only when every goal below it is (:func:`top_goal`)."""
     doc: dict = {
         "module": {"name": "rvmon_evidence", "brief": f'Runtime-monitoring evidence for spec "{spec.name}" {spec.version}'},
     }
-    goals = []
+    goals: list[str] = []
     inputs = ", ".join(f"{e['label']} (SHA-256 {e['sha256'][:16]}...)" for e in evidence["inputs"])
+    top = evidence.get("safety_case") or top_goal(spec, evidence)
+    claim = _claim(spec)
     doc["G_top"] = {
-        "text": f'The redundant perception of "{spec.name}" agrees inside the ROI as its safety requirements demand on the recorded drives',
+        "text": claim if top["top_goal"] == "supported" else f"NOT SUPPORTED by this evidence: {claim} ({'; '.join(top['reasons'])})",
         "supportedBy": ["S_requirements"],
         "inContextOf": ["C_spec", "C_inputs"],
     }
@@ -105,17 +131,30 @@ def gsn_fragment(spec: ir.Spec, evidence: dict, artefacts: dict[str, str]) -> st
         "supportedBy": goals,
     }
     for rid, title, mitigates, _ in _requirements(spec):
-        entry = evidence["requirements"][rid]
-        goal = _node_id("G", rid)
-        goals.append(goal)
-        hazards = ", ".join(f"{h} (ASIL {spec.hazard(h).asil})" for h in mitigates) or "no hazard named"
-        log, report = _node_id("Sn", rid + "_log"), _node_id("Sn", rid + "_report")
-        counts = ", ".join(f"{v} {k}" for k, v in entry["counts"].items()) or "no verdicts"
-        doc[goal] = {"text": f'{rid} "{title}" (mitigates {hazards}): {_status(entry)}', "supportedBy": [log, report]}
-        doc[log] = {
-            "text": f"Verdict log verdicts.jsonl, SHA-256 {artefacts['verdicts.jsonl']}: {counts}; {entry['episodes']} violation episodes",
-            "url": "verdicts.jsonl",
-        }
-        doc[report] = {"text": f"Evidence report report.html, SHA-256 {artefacts['report.html']}", "url": "report.html"}
+        goals.append(_requirement_goal(doc, spec, rid, title, mitigates, evidence["requirements"][rid], artefacts))
     header = "# GSN fragment (gsn2x YAML) written by rvmon; render with: gsn2x safety-case.gsn.yaml\n"
     return header + yaml.safe_dump(doc, sort_keys=False, allow_unicode=True, width=1000)
+
+
+def _requirement_goal(doc: dict, spec: ir.Spec, rid: str, title: str, mitigates, entry: dict, artefacts: dict[str, str]) -> str:
+    """One requirement's goal and its solutions (the verdict log, the report); the goal's node id."""
+    goal = _node_id("G", rid)
+    hazards = ", ".join(f"{h} (ASIL {spec.hazard(h).asil})" for h in mitigates) or "no hazard named"
+    status = _status(entry)
+    text = f'{rid} "{title}" (mitigates {hazards})'
+    if status == "holds":
+        doc[goal] = {"text": f"{text} holds on the recorded drives: no violation episode in {entry['evaluations']} evaluations"}
+    else:
+        doc[goal] = {"text": f"NOT SUPPORTED: {text}: {status}"}
+    if status in ("not evaluated", "no evidence (no_data only)"):
+        doc[goal]["undeveloped"] = True
+        return goal
+    log, report = _node_id("Sn", rid + "_log"), _node_id("Sn", rid + "_report")
+    counts = ", ".join(f"{v} {k}" for k, v in entry["counts"].items()) or "no verdicts"
+    doc[goal]["supportedBy"] = [log, report]
+    doc[log] = {
+        "text": f"Verdict log verdicts.jsonl, SHA-256 {artefacts['verdicts.jsonl']}: {counts}; {entry['episodes']} violation episodes",
+        "url": "verdicts.jsonl",
+    }
+    doc[report] = {"text": f"Evidence report report.html, SHA-256 {artefacts['report.html']}", "url": "report.html"}
+    return goal

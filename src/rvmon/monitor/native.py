@@ -45,3 +45,10 @@ def round6(value: float) -> float:
     where built (the same double; the tests compare them). Anything else, an int say, keeps
     Python's ``round`` and its type."""
     return kernel.round6(value) if kernel is not None and value.__class__ is float else round(value, 6)
+
+
+def implementation() -> str:
+    """Which implementation of the per-list steps runs: the compiled kernels, or the Python definitions and why."""
+    if kernel is not None:
+        return "compiled"
+    return "python (RVMON_NATIVE=0)" if os.environ.get("RVMON_NATIVE") == "0" else "python (the compiled kernels are not built)"
