@@ -60,6 +60,17 @@ def test_the_command_lists_the_results_to_re_run(tmp_path):
     assert same.returncode == 0 and "every result still holds" in same.stdout
 
 
+def test_rerun_re_runs_every_input_kind_the_bundle_holds(tmp_path):
+    """An MCAP input is re-run as a recording (with the bundle's binding), not read as JSON Lines and dropped."""
+    bundle = tmp_path / "bundle"
+    mcap = SPECS / "recordings" / "ts2_pedestrian_inside_roi.mcap"
+    assert rvmon_cli("evidence", str(SPECS / "model_car.rv"), str(mcap), "-o", str(bundle)).returncode == 0
+    new = tmp_path / "new.rv"
+    new.write_text((SPECS / "model_car.rv").read_text().replace("0.25 m", "0.01 m"))
+    result = rvmon_cli("diff", str(SPECS / "model_car.rv"), str(new), "--evidence", str(bundle), "--rerun")
+    assert "ts2_pedestrian_inside_roi.mcap SR-1: {'inconsistent': 199, 'no_data': 1} ->" in result.stdout, result.stdout + result.stderr
+
+
 def test_a_record_that_is_not_one_rvmon_writes_is_said_so(tmp_path):
     new = tmp_path / "new.rv"
     new.write_text((SPECS / "model_car.rv").read_text().replace("0.15 m", "0.20 m", 1))

@@ -115,24 +115,31 @@ def _rerun(directory: Path, old, new, hit: set[str]) -> None:
     """Each input of the bundle through both specs: per affected requirement, verdict counts and the first difference."""
     from collections import Counter
 
-    from rvmon.io.jsonl import read_events
-    from rvmon.io.replay import Summary, replay
-    from rvmon.monitor.engine import compile_spec
+    from rvmon.evidence.bundle import plain_name
+    from rvmon.evidence.run import run_input
     from rvmon.monitor.records import Verdict
 
     if not (directory / "evidence.json").is_file():
         print("note: --rerun re-runs evidence bundles; re-run a campaign with rvmon campaign and the new spec", file=sys.stderr)
         return
     evidence = _record(directory / "evidence.json")
+    named = evidence.get("options", {}).get("binding")
+    binding = directory / named if plain_name(named) and (directory / named).is_file() else None  # the bundle's own copy
     for entry in evidence.get("inputs", []):
         path = Path(entry["path"])
-        if not path.is_file():
+        if not path.exists():
             print(f"input {entry['label']}: {path} is not there to re-run", file=sys.stderr)
             continue
         runs = []
         for spec in (old, new):
-            records = replay(compile_spec(spec), read_events(path), Summary())
-            runs.append([(r.t, r.requirement, r.verdict.value) for r in records if isinstance(r, Verdict) and r.requirement in hit])
+            verdicts: list = []
+
+            def keep(record, monitor, verdicts=verdicts) -> None:
+                if isinstance(record, Verdict) and record.requirement in hit:
+                    verdicts.append((record.t, record.requirement, record.verdict.value))
+
+            run_input(spec, path, [keep], binding)  # any input kind the bundle holds: JSON Lines or a recording
+            runs.append(verdicts)
         for requirement in sorted({r for _, r, _ in runs[0] + runs[1]}):
             before = [(t, v) for t, r, v in runs[0] if r == requirement]
             after = [(t, v) for t, r, v in runs[1] if r == requirement]
