@@ -258,3 +258,17 @@ def test_verify_says_not_complete_when_the_evidence_records_rejected_lines(tmp_p
     result = rvmon_cli("verify", str(tmp_path / "b"))
     assert result.returncode == 3, result.stdout + result.stderr
     assert "NOT verified as complete" in result.stdout and "1 input lines were rejected" in result.stdout
+
+
+def test_a_bundle_keeps_no_verdict_sequence_so_memory_does_not_grow_with_the_drive(tmp_path, monkeypatch):
+    seen = []
+    run = run_input(load_spec(MODEL_CAR), TS2, [lambda record, monitor: seen.append(1)], keep_view=False)
+    assert run.view.verdicts == [] and len(seen) == run.summary.verdicts_emitted == 200
+    from rvmon.evidence import bundle
+
+    asked = []
+    monkeypatch.setattr(bundle, "run_input", lambda *a, **k: asked.append(k.get("keep_view", True)) or run_input(*a, **k))
+    write_bundle(BundleOptions(MODEL_CAR, [("drive", TS2)]), tmp_path / "b")
+    assert asked == [False]
+    kept = run_input(load_spec(MODEL_CAR), TS2)
+    assert len(kept.view.verdicts) == 200  # a campaign's hypotheses still see every verdict

@@ -232,7 +232,7 @@ def write_bundle(options: BundleOptions, out: Path, env: dict | None = None, pro
                 e.run = campaign_result.runs[e.label]
         else:
             for e in inputs:
-                e.run = run_input(spec, e.path, recorders[e.label].observers(), options.binding, progress)
+                e.run = run_input(spec, e.path, recorders[e.label].observers(), options.binding, progress, keep_view=False)
         for e in inputs:
             assert e.run is not None
             e.sha256, e.size = e.run.digest.sha256, e.run.digest.size

@@ -114,16 +114,19 @@ def run_input(
     observers: Iterable[Observer] = (),
     binding: Path | None = None,
     progress: Callable[[int], None] | None = None,
+    keep_view: bool = True,
 ) -> InputRun:
     """Run a fresh monitor over one input with the batch engine (an input file is there whole; the
     records are the streaming engine's, byte for byte); every record goes to every observer, in order.
-    The input is read once: its digest is of the very bytes evaluated (InputChanged if it changed)."""
+    The input is read once: its digest is of the very bytes evaluated (InputChanged if it changed).
+    ``keep_view=False`` keeps no verdict sequence (a campaign's hypotheses need it; a bundle does not), so
+    memory does not grow with the drive."""
     monitor = compile_spec(spec)
     source = input_items(path, spec, binding)
     summary = Summary(unit=source.unit)
     odometer = Odometer()
     collector = ViewCollector()
-    observers = [collector, *observers]
+    observers = [collector, *observers] if keep_view else list(observers)
     counted = 0
     try:
         for record in replay(monitor, odometer.observe(source.items), summary, engine="batch"):
