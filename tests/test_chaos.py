@@ -7,6 +7,7 @@ an exit status that never reads as success, and no traceback.
 
 from __future__ import annotations
 
+import os
 import shutil
 import signal
 import subprocess
@@ -142,3 +143,24 @@ def test_a_qualification_report_that_cannot_be_written_is_a_failure(full_disk):
     assert result.returncode == 1
     assert "No space left on device" in result.stderr and "known answers reproduced" not in result.stdout
     assert not (full_disk / "q" / "qualification.json").exists()
+
+
+def test_an_output_that_is_a_device_or_a_fifo_is_written_in_place_never_replaced(tmp_path):
+    import stat
+    import threading
+
+    from rvmon.io.atomic import atomic_output
+
+    with atomic_output(os.devnull) as handle:
+        handle.write(b"x\n")
+    assert stat.S_ISCHR(os.stat(os.devnull).st_mode)
+    assert not [p for p in Path(os.devnull).parent.glob(".null.*")]
+    fifo = tmp_path / "out.fifo"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_bytes()))
+    reader.start()
+    with atomic_output(fifo) as handle:
+        handle.write(b"records\n")
+    reader.join(10)
+    assert got == [b"records\n"] and stat.S_ISFIFO(os.stat(fifo).st_mode)

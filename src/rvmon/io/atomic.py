@@ -14,6 +14,7 @@ file it was writing (a full disk says which file it could not write).
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
@@ -27,12 +28,26 @@ def _umask() -> int:
     return mask
 
 
+def _special(target: Path) -> bool:
+    """A target that exists and is no regular file (``/dev/null``, a FIFO, a terminal): written in place,
+    never replaced by a file of the same name."""
+    try:
+        return not stat.S_ISREG(os.stat(target).st_mode)
+    except FileNotFoundError:
+        return False
+
+
 @contextmanager
 def atomic_output(path: str | Path) -> Iterator[IO[bytes]]:
-    """A binary file that appears at ``path`` only when the block ends without an error."""
+    """A binary file that appears at ``path`` only when the block ends without an error; a device or a
+    FIFO at ``path`` is written in place."""
     target = Path(path)
     directory = target.parent if str(target.parent) else Path(".")
     try:
+        if _special(target):
+            with open(target, "wb") as handle:
+                yield handle
+            return
         yield from _write(target, directory)
     except OSError as error:
         if not error.filename:
