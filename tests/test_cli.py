@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 import rvmon
 
@@ -71,7 +74,12 @@ def test_python_api_round_trip():
 
 
 def test_version_and_usage_errors():
-    assert rvmon_cli("--version").stdout.strip() == f"rvmon {rvmon.__version__}"
+    from rvmon.monitor.native import implementation
+
+    assert rvmon_cli("--version").stdout.strip() == f"rvmon {rvmon.__version__} (monitor kernels: {implementation()})"
+    assert "(monitor kernels: python (RVMON_NATIVE=0))" in subprocess.run(
+        [rvmon_exe(), "--version"], capture_output=True, text=True, env={**os.environ, "RVMON_NATIVE": "0"}
+    ).stdout
     usage = rvmon_cli("frobnicate")
     assert usage.returncode == 2 and "Traceback" not in usage.stderr
 
@@ -98,3 +106,28 @@ def test_the_help_explains_every_command_and_option():
             assert action.help, f"{name} {action.option_strings or action.dest} has no help"
     live_help = " ".join(commands.choices["live"].format_help().split())
     assert "(default: 0.01)" in live_help and "(default: rmw_zenoh)" in live_help
+
+
+@pytest.mark.parametrize(
+    ("drive", "kinds", "status"),
+    [
+        ("ts2_pedestrian_inside_roi.jsonl", "red", 4),  # 199 inconsistent
+        ("ts3_traffic_light_inside_roi.jsonl", "red", 0),  # consistent but for the first no_data
+        ("ts3_traffic_light_inside_roi.jsonl", "red,black", 4),
+        ("ts3_traffic_light_inside_roi.jsonl", "rejected", 0),
+    ],
+)
+def test_fail_on_gives_a_non_zero_exit_for_the_named_verdicts(tmp_path, drive, kinds, status):
+    out = str(tmp_path / "v.jsonl")
+    result = rvmon_cli("run", str(SPECS / "model_car.rv"), str(SPECS / "scenarios" / drive), "--fail-on", kinds, "-o", out)
+    assert result.returncode == status, result.stderr
+
+
+def test_fail_on_rejected_and_an_unknown_kind(tmp_path):
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text((SPECS / "scenarios" / "ts3_traffic_light_inside_roi.jsonl").read_text() + "{oops\n")
+    out = str(tmp_path / "v.jsonl")
+    assert rvmon_cli("run", "-q", str(SPECS / "model_car.rv"), str(bad), "-o", out).returncode == 3
+    assert rvmon_cli("run", "-q", str(SPECS / "model_car.rv"), str(bad), "--fail-on", "rejected", "-o", out).returncode == 4
+    unknown = rvmon_cli("run", str(SPECS / "model_car.rv"), str(bad), "--fail-on", "green")
+    assert unknown.returncode == 2 and "say red, black or rejected" in unknown.stderr

@@ -63,9 +63,11 @@ def test_the_summary_speaks_plain_english():
 
 
 def test_the_explain_example_lines_are_real():
-    result = rvmon_cli("run", str(SPECS / "model_car_modes.rv"), str(SPECS / "scenarios" / "degrade_and_recover.jsonl"), "--explain")
+    result = rvmon_cli(
+        "run", str(SPECS / "model_car_modes.rv"), str(SPECS / "scenarios" / "degrade_and_recover.jsonl"), "--explain", "all"
+    )
     text = (ROOT / "docs" / "formats.md").read_text()
-    block = text[text.index("rvmon run --explain") :]
+    block = text[text.index("rvmon run --explain all") :]
     block = block[block.index("```") + 3 : block.index("```", block.index("```") + 3)]
     real = set(result.stdout.splitlines())
     from_this_run = [line for line in block.strip().splitlines() if "2.2125" in line or line.startswith("black 0.0040")]

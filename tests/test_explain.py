@@ -33,8 +33,25 @@ def test_black_green_mode_and_rejection_lines(monitor):
     assert explain(rvmon.Rejection(7, "invalid JSON: x")) == "rejected line 7: invalid JSON: x"
 
 
-def test_the_command_line_explains_a_run():
+def test_the_command_line_groups_identical_verdicts_into_episodes():
     result = rvmon_cli("run", str(SPECS / "model_car_modes.rv"), str(SPECS / "scenarios" / "degrade_and_recover.jsonl"), "--explain")
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0] == "black 0.0040 s SR-1: no data: camera missing"
+    assert lines[1] == "green 0.0120-2.0027 s SR-1: 80 consistent verdicts; the first: every object inside the ROI is matched (1 pair)"
+    assert any(line.startswith("red 2.0123-2.6018 s SR-1: 24 inconsistent verdicts; the first: lidar l1") for line in lines)
+    assert sum(line.startswith("mode ") for line in lines) == 2
+    every = rvmon_cli("run", str(SPECS / "model_car_modes.rv"), str(SPECS / "scenarios" / "degrade_and_recover.jsonl"), "--explain", "all")
+    verdicts = [line for line in every.stdout.splitlines() if not line.startswith(("mode ", "rejected "))]
+    episodes = [line for line in lines if not line.startswith("mode ")]
+    counted = sum(int(line.split(": ", 1)[1].split()[0]) if " verdicts; the first: " in line else 1 for line in episodes)
+    assert counted == len(verdicts)  # every verdict in exactly one episode
+
+
+def test_the_command_line_explains_every_record():
+    result = rvmon_cli(
+        "run", str(SPECS / "model_car_modes.rv"), str(SPECS / "scenarios" / "degrade_and_recover.jsonl"), "--explain", "all"
+    )
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
     assert lines[0] == "black 0.0040 s SR-1: no data: camera missing"

@@ -20,7 +20,7 @@ from rvmon.dsl.loader import load_spec_with_warnings
 from rvmon.io.ros import RecordingDamaged, is_recording
 from rvmon.monitor.plan import compile_requirements
 
-EXIT_OK, EXIT_IO, EXIT_SPEC, EXIT_REJECTED, EXIT_INTERNAL = 0, 1, 2, 3, 70
+EXIT_OK, EXIT_IO, EXIT_SPEC, EXIT_REJECTED, EXIT_FAIL_ON, EXIT_INTERNAL = 0, 1, 2, 3, 4, 70
 
 
 class UsageError(Exception):
@@ -33,6 +33,7 @@ exit status:
   1  an input could not be read (or: campaign, selftest: a result differs from its expectation; fmt --check, diff: a change)
   2  a bad spec, binding or campaign, or bad usage
   3  some input lines or messages were rejected (each reported, and kept in the output)
+  4  run --fail-on: a verdict of a kind it names occurred; evidence, campaign, fleet: an acceptance criterion is not met
   70 an internal error (reported without a traceback)
   130, 143  interrupted by Ctrl-C or SIGTERM (outputs not finished are not written)
   141  the reader of standard output went away (| head) before everything was written
@@ -101,7 +102,23 @@ def _parser() -> argparse.ArgumentParser:
     )
     binding_argument(run)
     run.add_argument("-q", "--quiet", action="store_true", help="do not report each rejected line on stderr")
-    run.add_argument("--explain", action="store_true", help="write one plain-text line per record, saying why, instead of JSON Lines")
+    run.add_argument(
+        "--explain",
+        nargs="?",
+        const="episodes",
+        choices=("episodes", "all"),
+        help="write plain text saying why instead of JSON Lines: one line per episode (a run of identical verdicts: start, "
+        "end, count, the first reason), or with 'all' one line per record",
+    )
+    run.add_argument(
+        "--fail-on",
+        action="append",
+        default=[],
+        metavar="KIND",
+        type=_fail_kinds,
+        help="exit 4 if any verdict of these kinds occurs: red, black, rejected (comma-separated or repeated); "
+        "rejected lines alone exit 3 as always",
+    )
     run.add_argument(
         "--engine",
         choices=("stream", "batch"),
@@ -343,6 +360,28 @@ def _jobs(args, source: str, recorded: bool) -> int:
     return default_jobs(Path(source))
 
 
+def _fail_kinds(text: str) -> tuple[str, ...]:
+    kinds = tuple(k.strip() for k in text.split(",") if k.strip())
+    if not kinds or any(k not in ("red", "black", "rejected") for k in kinds):
+        raise argparse.ArgumentTypeError(f"{text!r}: say red, black or rejected (comma-separated)")
+    return kinds
+
+
+def run_status(summary, fail_on: list[tuple[str, ...]]) -> int:
+    """The exit status of a run: 4 if a verdict kind named by --fail-on occurred, else 3 with rejected lines, else 0."""
+    kinds = {k for group in fail_on for k in group}
+    seen = {
+        "red": summary.verdicts.get("inconsistent", 0) + summary.verdicts.get("violated", 0),
+        "black": summary.verdicts.get("no_data", 0),
+        "rejected": summary.rejected,
+    }
+    if any(seen[k] for k in kinds - {"rejected"}):
+        return EXIT_FAIL_ON
+    if "rejected" in kinds and seen["rejected"]:
+        return EXIT_FAIL_ON
+    return EXIT_REJECTED if summary.rejected else EXIT_OK
+
+
 def _run(args) -> int:
     from rvmon.cli.outputs import overwritten_input, refusal
     from rvmon.io.jsonl import read_events, record_sink, write_records
@@ -394,14 +433,14 @@ def _run(args) -> int:
         with record_sink(args.output) as out:
             summary = replay_file(spec, source, out, jobs, args.engine, args.trace, report, scratch).summary
         print(summary.render(), file=sys.stderr)
-        return EXIT_REJECTED if summary.rejected else EXIT_OK
+        return run_status(summary, args.fail_on)
     monitor = compile_spec(spec, args.trace)
     records = replay(monitor, items, summary, report, engine=args.engine)
     if args.explain:
-        from rvmon.views.explain import explain_all
+        from rvmon.views.explain import explain_all, explain_episodes
 
         with record_sink(args.output) as out:
-            for line in explain_all(records):
+            for line in (explain_all if args.explain == "all" else explain_episodes)(records):
                 out.write(line.encode("utf-8") + b"\n")
     elif args.output and str(args.output).endswith(".mcap"):
         from rvmon.io.mcap_out import write_mcap
@@ -416,7 +455,7 @@ def _run(args) -> int:
     if recorded and (note := drive.ingest.reorder_note()):
         text += f"; {note}"
     print(text, file=sys.stderr)
-    return EXIT_REJECTED if summary.rejected else EXIT_OK
+    return run_status(summary, args.fail_on)
 
 
 def _live(args) -> int:

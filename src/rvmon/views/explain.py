@@ -8,7 +8,13 @@ why, from the record's own trace::
         (class bicycle vs pedestrian, spec line 14; position 0.361 m > 0.25 m, spec line 16; ...)
     mode 2.2125 s: nominal -> degraded because SR-2 is violated (inconsistent continuously from ...)
 
-The JSON Lines records stay the evidence; this is a reading aid derived from them.
+By default (``--explain``) a run of identical verdicts of one requirement is
+one episode line, with its start, end, count and the first verdict's reason::
+
+    red 2.0123-2.6018 s SR-1: 24 inconsistent verdicts; the first: lidar l1 (pedestrian, focus zone) has no camera partner; ...
+
+``--explain all`` gives one line per record. The JSON Lines records stay the
+evidence; this is a reading aid derived from them.
 """
 
 from __future__ import annotations
@@ -38,6 +44,42 @@ def explain(record: Record) -> str:
 def explain_all(records: Iterable[Record]) -> Iterator[str]:
     for record in records:
         yield explain(record)
+
+
+class _Episode:
+    """A run of one verdict value of one requirement: its first verdict, last instant and count."""
+
+    __slots__ = ("count", "end", "first")
+
+    def __init__(self, first: Verdict):
+        self.first, self.end, self.count = first, first.t, 1
+
+    def line(self) -> str:
+        first = self.first
+        span = f"{first.t:.4f} s" if self.count == 1 else f"{first.t:.4f}-{self.end:.4f} s"
+        why = _why(first)
+        if self.count > 1:
+            why = f"{self.count} {first.verdict.value} verdicts; the first: {why.removeprefix(first.verdict.value + ': ')}"
+        return f"{first.verdict.colour} {span} {first.requirement}: {why}"
+
+
+def explain_episodes(records: Iterable[Record]) -> Iterator[str]:
+    """One line per episode (a run of one verdict value of one requirement), said when it ends; mode
+    changes and rejections one line each, as they come; episodes still open at the end, by requirement."""
+    open_: dict[str, _Episode] = {}
+    for record in records:
+        if not isinstance(record, Verdict):
+            yield explain(record)
+            continue
+        episode = open_.get(record.requirement)
+        if episode is not None and episode.first.verdict == record.verdict:
+            episode.end, episode.count = record.t, episode.count + 1
+            continue
+        if episode is not None:
+            yield episode.line()
+        open_[record.requirement] = _Episode(record)
+    for requirement in sorted(open_):
+        yield open_[requirement].line()
 
 
 def _why(verdict: Verdict) -> str:
