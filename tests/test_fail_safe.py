@@ -85,11 +85,15 @@ def test_a_silent_start_with_ticks_only_escalates_too(modes_monitor):
 
 @pytest.mark.parametrize("speed", [1e200, -1e200, 1.7e154])
 def test_an_ego_state_without_a_finite_roi_is_no_data_with_the_reason(monitor, speed):
-    monitor.feed(ego(0.0, speed))
-    monitor.feed(objects("camera", 0.01, obj("c1", 1.0, 0.0)))
-    (v,) = monitor.feed(objects("lidar", 0.02, obj("l1", 1.5, 0.4, cls="car")))
-    assert v.verdict.value == "no_data"
-    assert "no ROI for this ego state" in v.trace.error
+    """Without an operating domain the ROI itself refuses the speed; the model car's domain (3 m/s) refuses it first."""
+    text = (SPECS / "model_car.rv").read_text()
+    bare = rvmon.compile(rvmon.parse_spec(text[: text.index("operating domain:")], "bare.rv"))
+    for each, reason in ((bare, "no ROI for this ego state"), (monitor, "outside the operating domain (speed")):
+        each.feed(ego(0.0, speed))
+        each.feed(objects("camera", 0.01, obj("c1", 1.0, 0.0)))
+        (v,) = each.feed(objects("lidar", 0.02, obj("l1", 1.5, 0.4, cls="car")))
+        assert v.verdict.value == "no_data"
+        assert reason in v.trace.error
 
 
 def test_the_safe_zone_itself_refuses_non_finite_geometry(monitor):

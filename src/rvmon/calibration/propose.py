@@ -7,13 +7,15 @@ distribution-free 95 % interval of the ``q``-quantile from the binomial
 distribution of ranks. With fewer than ``10 / (1 - q)`` samples (10 000 for
 q = 0.999: ten expected exceedances) nothing is proposed: the quantile would
 be an extrapolation. The same statistics are given per class, zone, speed band
-and range band; a class whose differences differ significantly from the
+and range band (the speed bands are quarters of the spec's operating domain
+when it states one, else fixed road-speed bands); a class whose differences differ significantly from the
 others' (two-sample Kolmogorov-Smirnov, p < 0.01, enough samples of both) is
 flagged: one limit in the spec must cover it.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -88,8 +90,19 @@ def propose(values: np.ndarray, options: Options) -> tuple[float | None, str | N
     return round(max(steps, 1) * options.resolution, 9), None
 
 
-def statistics(samples: list[tuple], options: Options) -> dict:
-    """Per attribute: overall, per class, zone, speed band, range band; proposals; flagged classes."""
+def speed_bands(max_speed: float | None) -> tuple[tuple[float, float], ...]:
+    """Four equal bands of |speed| up to the operating domain's maximum (the last one includes it), or :data:`SPEED_BANDS`."""
+    if max_speed is None:
+        return SPEED_BANDS
+    edges = [max_speed * k / 4 for k in range(4)] + [math.nextafter(max_speed, math.inf)]
+    return tuple(itertools.pairwise(edges))
+
+
+def statistics(samples: list[tuple], options: Options, max_speed: float | None = None) -> dict:
+    """Per attribute: overall, per class, zone, speed band, range band; proposals; flagged classes.
+
+    ``max_speed``: the spec's operating domain (m/s), whose quarters are the speed bands.
+    """
     from scipy.stats import ks_2samp
 
     if not samples:
@@ -98,6 +111,9 @@ def statistics(samples: list[tuple], options: Options) -> dict:
     values = np.asarray(columns[:4], dtype=np.float64)
     classes, zones = np.asarray(columns[4]), np.asarray(columns[5])
     speeds, ranges = np.asarray(columns[6], dtype=np.float64), np.asarray(columns[7], dtype=np.float64)
+    bands = speed_bands(max_speed)
+    if max_speed is not None:
+        speeds = np.abs(speeds)
     out = {}
     for k, attribute in enumerate(ATTRIBUTES):
         v = values[k]
@@ -121,7 +137,7 @@ def statistics(samples: list[tuple], options: Options) -> dict:
             entry["by_class"][name] = stats
         entry["classes_that_differ"] = flagged
         entry["by_zone"] = {z: summary(v[zones == z], options) for z in sorted(set(zones.tolist()))}
-        entry["by_speed"] = {_band(lo, hi, "m/s"): summary(v[(speeds >= lo) & (speeds < hi)], options) for lo, hi in SPEED_BANDS}
+        entry["by_speed"] = {_band(lo, hi, "m/s"): summary(v[(speeds >= lo) & (speeds < hi)], options) for lo, hi in bands}
         entry["by_range"] = {_band(lo, hi, "m"): summary(v[(ranges >= lo) & (ranges < hi)], options) for lo, hi in RANGE_BANDS}
         out[attribute] = entry
     return out

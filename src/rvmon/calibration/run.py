@@ -85,7 +85,7 @@ def calibrate(
     nominal = [collect(spec, p.stem, _read(p, spec, binding), options.gate, km.get(p.stem)) for p in chosen]
     held_out = [collect(spec, p.stem, _read(p, spec, binding), options.gate, km.get(p.stem)) for p in held]
     samples = [s for d in nominal for s in d.samples]
-    stats = statistics(samples, options)
+    stats = statistics(samples, options, spec.domain.max_speed if spec.domain is not None else None)
     current = current_limits(spec)
     proposals = {a: stats[a]["proposal"] for a in ATTRIBUTES}
     proposed = current.copy()

@@ -45,6 +45,19 @@ class Vehicle(msgspec.Struct, frozen=True):
     pos: Pos
 
 
+class DomainLimit(msgspec.Struct, frozen=True):
+    key: str  # max_speed | max_steering_angle
+    quantity: Quantity
+    pos: Pos
+
+
+class OperatingDomain(msgspec.Struct, frozen=True):
+    """``operating domain: speed at most Q, steering angle at most Q``."""
+
+    limits: tuple[DomainLimit, ...]
+    pos: Pos
+
+
 class SourceDecl(msgspec.Struct, frozen=True):
     name: str  # "ego" for the ego state
     kind: str  # "objects" | "ego"
@@ -227,7 +240,7 @@ class ModeControl(msgspec.Struct, frozen=True):
     pos: Pos
 
 
-Section = Vehicle | Cameras | Sources | SafeZone | Classes | Hazard | Requirement | TemporalRequirement | ModeControl
+Section = Vehicle | OperatingDomain | Cameras | Sources | SafeZone | Classes | Hazard | Requirement | TemporalRequirement | ModeControl
 
 
 class SpecFile(msgspec.Struct, frozen=True):

@@ -81,6 +81,8 @@ RANGES: dict[str, Range] = {
     "image size": Range(0, 100_000, low_open=True),
     "camera position": Range(-100, 100),
     "camera angle": Range(-math.pi, math.pi),
+    "maximum speed": Range(0, 150, low_open=True),
+    "maximum steering angle": Range(0, math.pi / 2, low_open=True, high_open=True),
 }
 _VEHICLE_RANGES = {
     "length": "vehicle length",
@@ -101,8 +103,13 @@ _SECTION_NAMES = {
     ast.SafeZone: "safe zone",
     ast.Classes: "classes",
     ast.ModeControl: "mode control",
+    ast.OperatingDomain: "operating domain",
 }
-_OPTIONAL_SECTIONS = (ast.Classes, ast.ModeControl, ast.Cameras)
+_OPTIONAL_SECTIONS = (ast.Classes, ast.ModeControl, ast.Cameras, ast.OperatingDomain)
+_DOMAIN_LIMITS = {
+    "max_speed": ("speed", Dimension.SPEED, "maximum speed"),
+    "max_steering_angle": ("steering angle", Dimension.ANGLE, "maximum steering angle"),
+}
 
 
 class _Checker:
@@ -206,6 +213,7 @@ class _Checker:
         checked_temporal = tuple(t for t in (_check_temporal(self, t, hazards, names) for t in temporal) if t)
         modes = _check_modes(self, singles[ast.ModeControl], names) if ast.ModeControl in singles else None
         self.traceability(hazards, requirements, temporal)
+        domain = self.domain(singles[ast.OperatingDomain], vehicle, safe_zone) if ast.OperatingDomain in singles else None
         if self.problems or vehicle is None or safe_zone is None:
             return None
         return ir.build(
@@ -223,6 +231,7 @@ class _Checker:
             temporal=checked_temporal,
             modes=modes,
             time_alignment_line=self.alignment_line,
+            domain=domain,
         )
 
     def traceability(self, hazards: list[ast.Hazard], requirements: list[ast.Requirement], temporal: list[ast.TemporalRequirement]) -> None:
@@ -265,6 +274,46 @@ class _Checker:
             prop = next(p for p in node.props if p.key == "front_overhang")
             self.error("the rear axle cannot be more than the vehicle length behind the front bumper", prop.quantity.pos)
         return self.node(ir.Vehicle, node.pos, name=node.name, line=node.pos.line, **values)
+
+    def domain(self, node: ast.OperatingDomain, vehicle: ir.Vehicle | None, zones: ir.SafeZone | None) -> ir.OperatingDomain | None:
+        """The operating domain, and a located error where the ROI is not defined at its edge."""
+        values: dict[str, float] = {}
+        lines: dict[str, int] = {}
+        for limit in node.limits:
+            words, dimension, what = _DOMAIN_LIMITS[limit.key]
+            if limit.key in values:
+                self.error(f"the operating domain gives the {words} twice (first on line {lines[limit.key]})", limit.pos)
+                continue
+            values[limit.key] = self.si(limit.quantity, dimension, what)
+            lines[limit.key] = limit.pos.line
+        if "max_speed" not in values:
+            self.error("the operating domain needs a maximum speed", node.pos, "'speed at most <speed>', e.g. 'speed at most 30 m/s'")
+            return None
+        domain = self.node(
+            ir.OperatingDomain, node.pos, max_speed=values["max_speed"], max_steering_angle=values.get("max_steering_angle"),
+            max_speed_line=lines["max_speed"], max_steering_angle_line=lines.get("max_steering_angle"), line=node.pos.line,
+        )  # fmt: skip
+        if domain is not None and vehicle is not None and zones is not None:
+            self.roi_over(domain, vehicle, zones, node)
+        return domain
+
+    def roi_over(self, domain: ir.OperatingDomain, vehicle: ir.Vehicle, zones: ir.SafeZone, node: ast.OperatingDomain) -> None:
+        """The ROI must be finite at every ego state of the domain: its corners bound the stopping distance and curvature."""
+        from rvmon.monitor.safe_zone import RoiError, SafeZone
+
+        geometry = SafeZone(vehicle, zones, cache_size=0)
+        steering = domain.max_steering_angle or 0.0
+        for speed in (domain.max_speed, -domain.max_speed):
+            for angle in (steering, -steering):
+                try:
+                    geometry._compute(speed, angle)
+                except RoiError as error:
+                    self.error(
+                        f"the ROI is not defined over the whole operating domain: {error}",
+                        node.pos,
+                        "a smaller maximum speed, or a vehicle whose stopping distance is finite at it",
+                    )
+                    return
 
     def sources(self, node: ast.Sources) -> tuple[ir.Source, ...]:
         out: list[ir.Source] = []

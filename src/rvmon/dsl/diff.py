@@ -8,7 +8,7 @@ spec lines. Specs whose checked forms are equal differ only in layout,
 comments or order, and the diff says so.
 
 A change affects requirements: the vehicle, the zones, the cameras, the class
-synonyms and time alignment every requirement; a source the requirements that
+synonyms, time alignment and the operating domain every requirement; a source the requirements that
 use it; a hazard those that mitigate it; a requirement itself; and a temporal
 requirement or Mode Control whatever reads an affected requirement.
 """
@@ -28,6 +28,7 @@ UNITS = {
     "wheelbase": ("m", 1), "front_overhang": ("m", 1), "reaction_time": ("s", 1), "max_deceleration": ("m/s^2", 1),
     "held_for": ("s", 1), "duration": ("s", 1), "x": ("m", 1), "y": ("m", 1), "z": ("m", 1),
     "yaw": ("deg", 180 / math.pi), "pitch": ("deg", 180 / math.pi), "roll": ("deg", 180 / math.pi),
+    "max_speed": ("m/s", 1), "max_steering_angle": ("deg", 180 / math.pi),
 }  # fmt: skip
 _POSITIONS = ("line", "path")
 
@@ -55,7 +56,8 @@ _MISSING = type("Missing", (), {"__repr__": lambda self: "missing"})()
 
 def _place(where: tuple[str, ...]) -> str:
     names = {"hazards": "hazard", "requirements": "requirement", "temporal": "requirement", "sources": "source", "cameras": "camera",
-             "thresholds": "threshold", "safe_zone": "safe zone", "modes": "mode control", "class_synonyms": "class synonym"}  # fmt: skip
+             "thresholds": "threshold", "safe_zone": "safe zone", "modes": "mode control", "class_synonyms": "class synonym",
+             "domain": "operating domain"}  # fmt: skip
     parts, k = [], 0
     while k < len(where):
         part = where[k]
@@ -89,7 +91,23 @@ def diff(old: ir.Spec, new: ir.Spec) -> list[Change]:
     _walk(ir.dump(old), ir.dump(new), (), None, None, out)
     if (old.time_alignment_line is None) != (new.time_alignment_line is None):
         out.append(Change(("time_alignment",), old.time_alignment, new.time_alignment, old.time_alignment_line, new.time_alignment_line))
+    for name in ir.OPTIONAL_CLAUSES:  # dumped only where stated: added or removed as a whole
+        before, after = getattr(old, name), getattr(new, name)
+        if bool(before) != bool(after):
+            out.append(_whole(name, before, after))
     return out
+
+
+def _whole(name: str, before, after) -> Change:
+    """A clause stated in one spec only: added or removed."""
+    return Change((name,), before or _MISSING, after or _MISSING, _clause_line(before), _clause_line(after))
+
+
+def _clause_line(clause) -> int | None:
+    """The first spec line of an optional clause (a node, or a tuple of them), None when absent."""
+    if not clause:
+        return None
+    return clause.line if isinstance(clause, ir.OperatingDomain) else clause[0].line
 
 
 def _line_of(node: dict, field: str | None = None):
@@ -139,7 +157,7 @@ def affected(old: ir.Spec, new: ir.Spec, changes: list[Change]) -> set[str]:
     for change in changes:
         section = change.where[0]
         name = change.where[1] if len(change.where) > 1 else None
-        if section in ("vehicle", "safe_zone", "cameras", "class_synonyms", "time_alignment"):
+        if section in ("vehicle", "safe_zone", "cameras", "class_synonyms", "time_alignment", "domain"):
             hit |= everything
         elif section == "sources":
             hit |= {r.id for r in (*old.requirements, *new.requirements) if name in r.sources}

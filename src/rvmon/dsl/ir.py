@@ -10,6 +10,7 @@ and range below validated; the checker builds every node through it.
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any, Literal, TypeVar
 
 import msgspec
@@ -36,8 +37,17 @@ def replace(node: Node, **changes: Any) -> Node:
 
 
 def dump(node: _Node) -> dict[str, Any]:
-    """The node as plain data (dicts, tuples, str, float, int, bool, None), fields in declaration order."""
-    return msgspec.to_builtins(node)
+    """The node as plain data (dicts, tuples, str, float, int, bool, None), fields in declaration order.
+
+    A spec's optional clauses (:data:`OPTIONAL_CLAUSES`) appear only when it has them: a spec
+    written before they existed dumps, and hashes, as it always did.
+    """
+    data = msgspec.to_builtins(node)
+    if isinstance(node, Spec):
+        for name in OPTIONAL_CLAUSES:
+            if data.get(name) in (None, (), []):
+                data.pop(name, None)
+    return data
 
 
 Positive = Annotated[float, msgspec.Meta(gt=0)]
@@ -60,6 +70,16 @@ class Vehicle(_Node, kw_only=True):
     def rear_bumper_x(self) -> float:
         """x of the rear-bumper centre: the front bumper minus the vehicle length."""
         return self.front_overhang - self.length
+
+
+class OperatingDomain(_Node, kw_only=True):
+    """Where the vehicle drives: an ego state beyond it gives ``no_data`` for every requirement."""
+
+    max_speed: Annotated[float, msgspec.Meta(gt=0, description="|speed| at most this, m/s")]
+    max_steering_angle: Annotated[float, msgspec.Meta(gt=0, lt=math.pi / 2, description="|steering| at most, rad")] | None = None
+    max_speed_line: int
+    max_steering_angle_line: int | None = None
+    line: int
 
 
 #: Objects per list unless the spec says otherwise ("..., at most N objects").
@@ -173,6 +193,10 @@ class ModeControl(_Node, kw_only=True):
     line: int
 
 
+#: Fields of :class:`Spec` that :func:`dump` leaves out when the spec does not state them.
+OPTIONAL_CLAUSES = ("domain",)
+
+
 class Spec(_Node, kw_only=True, dict=True):
     """A whole checked spec: what :func:`rvmon.compile` turns into a monitor."""
 
@@ -191,6 +215,7 @@ class Spec(_Node, kw_only=True, dict=True):
     time_alignment_line: Annotated[
         int | None, msgspec.Meta(description="spec line of 'lists are aligned to the evaluation time by the ego motion' (None: off)")
     ] = None
+    domain: Annotated[OperatingDomain | None, msgspec.Meta(description="the operating domain (None: not stated)")] = None
 
     @property
     def time_alignment(self) -> bool:

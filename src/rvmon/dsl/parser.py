@@ -124,6 +124,16 @@ class _ToAst(Transformer):
     max_deceleration = _prop("max_deceleration")
     del _prop
 
+    # operating domain ------------------------------------------------------
+    def operating_domain(self, meta, items):
+        return ast.OperatingDomain(tuple(items), _pos(meta))
+
+    def max_speed(self, meta, items):
+        return ast.DomainLimit("max_speed", items[0], _pos(meta))
+
+    def max_steering_angle(self, meta, items):
+        return ast.DomainLimit("max_steering_angle", items[0], _pos(meta))
+
     # sources ---------------------------------------------------------------
     def sources(self, meta, items):
         return ast.Sources(tuple(items), _pos(meta))
@@ -408,8 +418,9 @@ _SECTIONS = {
     "classes": ({"treat"}, '\'treat "car" and "vehicle" as the same class\''),
     "hazard": ({"class", "distance", "position", "width", "height", "ignore", "boxes"}, "'position may differ by at most 0.25 m'"),
     "mode control": ({"modes", "initially", "from"}, "'from nominal to degraded when SR-2 is violated'"),
+    "operating domain": ({"speed", "steering"}, "'speed at most 30 m/s, steering angle at most 35 deg'"),
 }
-_SECTION_STARTS = {"vehicle", "cameras", "sources", "safe", "classes", "hazard", "requirement", "mode"}
+_SECTION_STARTS = {"vehicle", "cameras", "sources", "safe", "classes", "hazard", "requirement", "mode", "operating"}
 
 
 def _structure(found: str, expected: set[str]) -> tuple[str, str] | None:
@@ -419,7 +430,7 @@ def _structure(found: str, expected: set[str]) -> tuple[str, str] | None:
             return f"the {section} section ends before its first clause: it needs at least one", example
     homes = [section for section, (clauses, _) in _SECTIONS.items() if found in clauses]
     if homes and found not in expected:
-        where = " or ".join(f"a {h} section" for h in homes)
+        where = " or ".join(f"{'an' if h[0] in 'aeiou' else 'a'} {h} section" for h in homes)
         what = "a threshold" if homes == ["hazard"] else f"'{found} ...'"
         return f"{what} belongs inside {where}, and this is not one", _SECTIONS[homes[-1]][1]
     return None
@@ -429,8 +440,8 @@ def _structure(found: str, expected: set[str]) -> tuple[str, str] | None:
 _DIMENSION_CUES = (
     (re.compile(r"(stale\s+after|reaction\s+time|for\s+at\s+most|more\s+than|within|\bfor)\s*$"), Dimension.TIME),
     (re.compile(r"deceleration\s*$|acceleration\s+is\s+(above|below)\s*$"), Dimension.ACCELERATION),
-    (re.compile(r"speed\s+is\s+(above|below)\s*$"), Dimension.SPEED),
-    (re.compile(r"angle\s+is\s+(above|below)\s*$"), Dimension.ANGLE),
+    (re.compile(r"speed\s+(is\s+(above|below)|at\s+most)\s*$"), Dimension.SPEED),
+    (re.compile(r"angle\s+(is\s+(above|below)|at\s+most)\s*$"), Dimension.ANGLE),
 )
 
 

@@ -36,6 +36,7 @@ from itertools import combinations, islice
 from typing import TYPE_CHECKING
 
 from rvmon.monitor import native
+from rvmon.monitor.domain import outside
 from rvmon.monitor.events import EgoEvent
 from rvmon.monitor.markers import LocatedEvent
 from rvmon.monitor.matching import (
@@ -136,7 +137,7 @@ def _predict(monitor: Monitor, chunk: list) -> list[_Job]:
         monitor._prebuilt[id(event)] = objects
         latest[event.source] = objects
         last = t_ns
-        if ego is None or t_ns - ego[1] >= stale["ego"]:
+        if ego is None or t_ns - ego[1] >= stale["ego"] or outside(monitor.spec.domain, ego[0].speed, ego[0].steering_angle):
             continue
         try:
             roi = monitor.safe_zone.region(ego[0].speed, ego[0].steering_angle)

@@ -26,6 +26,7 @@ from rvmon.monitor import native
 from rvmon.monitor import trace as tr
 from rvmon.monitor.alignment import EgoHistory
 from rvmon.monitor.camera import CameraModel
+from rvmon.monitor.domain import outside
 from rvmon.monitor.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
 from rvmon.monitor.markers import LocatedEvent
 from rvmon.monitor.matching import Side, compare, decide
@@ -294,8 +295,9 @@ class Monitor:
             if self._verdicts.get(req.id) == VerdictValue.NO_DATA.value:
                 continue
             inputs, ego_record, missing, stale, _ = self._freshness(req, t_ns)
-            if missing or stale:
-                trace = tr.NoDataTrace(inputs, ego_record, missing, stale)
+            beyond = None if missing or stale else self._outside()
+            if missing or stale or beyond is not None:
+                trace = tr.NoDataTrace(inputs, ego_record, missing, stale, beyond)
                 records.append(Verdict(t_ns / 1e9, req.id, VerdictValue.NO_DATA, trigger, trace, evaluation, t_ns))
                 self._verdicts[req.id] = VerdictValue.NO_DATA.value
         if self.temporal or self.modes is not None:
@@ -306,9 +308,10 @@ class Monitor:
         """Temporal requirements and Mode Control at one instant (``every``: report each verdict, else only changes)."""
         values, ego_fresh = self._valuation(t_ns)
         never_received = frozenset(s.name for s in self.spec.object_sources if s.name not in self._latest)
+        beyond = self._outside() if ego_fresh else None
         out: list[Verdict | ModeChange] = []
         for temporal in self.temporal:
-            verdict = temporal.step(t_ns, values, ego_fresh, trigger, never_received, evaluation)
+            verdict = temporal.step(t_ns, values, ego_fresh, trigger, never_received, evaluation, beyond)
             previous = self._verdicts.get(verdict.requirement)
             self._verdicts[verdict.requirement] = verdict.verdict.value
             if verdict.trace.witness is not None:
@@ -345,6 +348,11 @@ class Monitor:
         if ego_fresh:
             values.update(speed=ego.event.speed, steering_angle=ego.event.steering_angle, acceleration=ego.event.acceleration)
         return values, ego_fresh
+
+    def _outside(self) -> str | None:
+        """Why the latest ego state lies outside the spec's operating domain (None: inside, or no domain, or no ego state)."""
+        ego = self._ego
+        return None if ego is None else outside(self.spec.domain, ego.event.speed, ego.event.steering_angle)
 
     def run(self, events: Iterable[EgoEvent | ObjectsEvent | Mapping | LocatedEvent | Rejection]) -> Iterator[Record]:
         """Feed a stream; yield verdicts and rejections in input order (nothing dropped)."""
@@ -435,6 +443,9 @@ class Monitor:
 
         ego = self._ego
         assert ego is not None and ego_record is not None
+        beyond = self._outside()
+        if beyond is not None:  # the zones were not sized for it: never evidence
+            return VerdictValue.NO_DATA, tr.NoDataTrace(inputs, ego_record, (), (), beyond)
         if ego.roi is None:
             try:
                 ego.roi = self.safe_zone.region(ego.event.speed, ego.event.steering_angle)

@@ -12,7 +12,9 @@ a valuation of the core signals and steps its formula automata:
 * ``speed``, ``steering_angle``, ``acceleration``: the latest ego state, if fresh.
 
 A formula that reads the ego state while it is missing or stale gives
-``no_data`` for that instant, which is then not part of its trace.
+``no_data`` for that instant, which is then not part of its trace; so does
+every formula while the fresh ego state lies outside the spec's operating
+domain (:mod:`rvmon.monitor.domain`).
 """
 
 from __future__ import annotations
@@ -53,8 +55,10 @@ class CompiledTemporal:
         trigger: Mapping,
         never_received: frozenset[str] = frozenset(),
         evaluation: Evaluation | None = None,
+        outside: str | None = None,
     ) -> Verdict:
-        """The requirement's verdict at ``t_ns`` (``never_received``: sources without any list yet)."""
+        """The requirement's verdict at ``t_ns`` (``never_received``: sources without any list yet;
+        ``outside``: why the ego state lies outside the operating domain, which makes it ``no_data``)."""
         req = self.requirement
         t = t_ns / 1e9
 
@@ -63,6 +67,8 @@ class CompiledTemporal:
             return Verdict(t, req.id, value, trigger, trace, evaluation, t_ns)
 
         semantics = req.semantics if req.semantics != "points" else None
+        if outside is not None:  # not stepped: like a missing ego state, the instant is not part of the trace
+            return verdict(VerdictValue.NO_DATA, error=outside)
         if self.needs_ego and not ego_fresh:
             return verdict(VerdictValue.NO_DATA, missing=("ego",))
         try:
