@@ -131,3 +131,16 @@ def test_fail_on_rejected_and_an_unknown_kind(tmp_path):
     assert rvmon_cli("run", "-q", str(SPECS / "model_car.rv"), str(bad), "--fail-on", "rejected", "-o", out).returncode == 4
     unknown = rvmon_cli("run", str(SPECS / "model_car.rv"), str(bad), "--fail-on", "green")
     assert unknown.returncode == 2 and "say red, black or rejected" in unknown.stderr
+
+
+def test_a_build_without_the_compiled_kernels_says_so_on_every_monitoring_run():
+    code = (
+        "import sys; sys.modules['rvmon.monitor._native'] = None\n"
+        "from rvmon.cli import main\n"
+        f"sys.exit(main(['run', '-q', {str(MODEL_CAR)!r}, {str(SPECS / 'scenarios' / 'ts3_traffic_light_inside_roi.jsonl')!r}]))"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, "RVMON_NATIVE": "1"})
+    assert result.returncode == 0, result.stderr
+    assert "rvmon: note: the compiled kernels are not built" in result.stderr
+    chosen = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, "RVMON_NATIVE": "0"})
+    assert "note" not in chosen.stderr  # the reference, asked for

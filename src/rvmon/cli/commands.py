@@ -724,6 +724,8 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command != "live":  # live stops on SIGTERM with its summary, as on Ctrl-C
         streams.handle_sigterm()
+    if args.command in _MONITORING:
+        _note_missing_kernels()
     try:
         commands = {
             "check": _check,
@@ -778,6 +780,19 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_IO
         print(f"rvmon: internal error: {type(error).__name__}: {error}", file=sys.stderr)
         return EXIT_INTERNAL
+
+
+#: Commands that run the monitor: where a build without the compiled kernels is said on every run.
+_MONITORING = ("run", "live", "campaign", "evidence", "verify", "fleet", "calibrate")
+
+
+def _note_missing_kernels() -> None:
+    """One line on stderr when the compiled kernels were not built (not when RVMON_NATIVE=0 chose the reference)."""
+    from rvmon.monitor.native import implementation
+
+    if implementation().startswith("python (the compiled"):
+        note = "the compiled kernels are not built (no C compiler at install?): running the Python definitions"
+        print(f"rvmon: note: {note}", file=sys.stderr)
 
 
 def os_error_text(error: OSError) -> str:
