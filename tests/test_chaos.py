@@ -164,3 +164,11 @@ def test_an_output_that_is_a_device_or_a_fifo_is_written_in_place_never_replaced
         handle.write(b"records\n")
     reader.join(10)
     assert got == [b"records\n"] and stat.S_ISFIFO(os.stat(fifo).st_mode)
+
+
+def test_an_evidence_bundle_on_a_full_disk_is_named_and_nothing_is_left(full_disk):
+    out = full_disk / "bundle"
+    result = subprocess.run([rvmon_exe(), "evidence", str(MODEL_CAR), str(TS2), "-o", str(out)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1
+    assert f"rvmon: {out} (nothing was written): No space left on device" in result.stderr
+    assert list(full_disk.iterdir()) == []

@@ -138,8 +138,8 @@ def run_calibrate(args) -> int:
     result = calibrate(spec, spec_text, drives, options, validate, args.seed, args.faults, args.latency, km, args.binding)
     out = args.output
     out.mkdir(parents=True, exist_ok=True)
+    write_report(out / "report.html", result)  # the record last: a calibration.json is there only with its report
     write_text_atomically(out / "calibration.json", json.dumps(result.record, indent=1, sort_keys=True) + "\n")
-    write_report(out / "report.html", result)
     record = result.record
     for attribute, proposal in record["proposals"].items():
         stats = record["statistics"][attribute]

@@ -203,6 +203,11 @@ def write_bundle_atomically(
         if out.exists():
             out.rmdir()  # empty: the caller refuses a non-empty one
         partial.rename(out)
+    except OSError as error:  # a full disk: name the bundle (the file was a temporary one), say nothing is there
+        shutil.rmtree(partial, ignore_errors=True)
+        if not error.filename or str(error.filename).startswith(str(partial)):
+            error.filename = f"{out} (nothing was written)"
+        raise
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise
