@@ -132,7 +132,8 @@ def test_priorities_and_counts_are_whole_and_bounded():
 
 
 def test_repeated_transitions_are_checked_in_linear_time():
-    text = MODES + "  from any mode to minimal risk when SR-3 is violated\n" * 2001
+    end = MODES.index("# What an assessor signs off")  # the end of the mode control section (acceptance: follows it)
+    text = MODES[:end] + "  from any mode to minimal risk when SR-3 is violated\n" * 2001 + MODES[end:]
     start = time.perf_counter()
     error = _outcome(text)
     elapsed = time.perf_counter() - start

@@ -240,7 +240,42 @@ class ModeControl(msgspec.Struct, frozen=True):
     pos: Pos
 
 
-Section = Vehicle | OperatingDomain | Cameras | Sources | SafeZone | Classes | Hazard | Requirement | TemporalRequirement | ModeControl
+class Criterion(msgspec.Struct, frozen=True):
+    """One sentence of the ``acceptance:`` section."""
+
+    kind: str  # rate | fraction | complete
+    text: str  # the sentence as ``rvmon fmt`` lays it out on one line
+    pos: Pos
+    target: Ref | None = None  # the requirement it speaks of
+    verdict: str | None = None  # inconsistent | violated | no_data
+    times: float | None = None  # rate: as written ('once' is 1)
+    times_text: str | None = None
+    times_pos: Pos | None = None
+    exposure: Quantity | None = None  # rate: 'per 1000 h'
+    limit: Quantity | None = None  # fraction: '0.1 %'
+    of: str | None = None  # fraction: time | verdicts
+    confidence: Quantity | None = None
+    without_rejections: bool = False
+
+
+class Acceptance(msgspec.Struct, frozen=True):
+    criteria: tuple[Criterion, ...]
+    pos: Pos
+
+
+Section = (
+    Vehicle
+    | OperatingDomain
+    | Acceptance
+    | Cameras
+    | Sources
+    | SafeZone
+    | Classes
+    | Hazard
+    | Requirement
+    | TemporalRequirement
+    | ModeControl
+)
 
 
 class SpecFile(msgspec.Struct, frozen=True):

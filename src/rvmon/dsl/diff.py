@@ -10,7 +10,8 @@ comments or order, and the diff says so.
 A change affects requirements: the vehicle, the zones, the cameras, the class
 synonyms, time alignment and the operating domain every requirement; a source the requirements that
 use it; a hazard those that mitigate it; a requirement itself; and a temporal
-requirement or Mode Control whatever reads an affected requirement.
+requirement or Mode Control whatever reads an affected requirement. An acceptance
+criterion affects no verdict, only how the results are judged.
 """
 
 from __future__ import annotations
@@ -21,16 +22,19 @@ from dataclasses import dataclass
 from rvmon.dsl import ir
 
 #: How collections are matched: by this field (else by position).
-KEYS = {"sources": "name", "cameras": "name", "hazards": "id", "requirements": "id", "temporal": "id", "thresholds": "attribute"}
+KEYS = {
+    "sources": "name", "cameras": "name", "hazards": "id", "requirements": "id", "temporal": "id", "thresholds": "attribute",
+    "acceptance": "key",
+}  # fmt: skip
 #: Units of SI fields, for display.
 UNITS = {
     "stale_after": ("ms", 1000), "limit": ("m", 1), "length": ("m", 1), "lateral_margin": ("m", 1), "width": ("m", 1),
     "wheelbase": ("m", 1), "front_overhang": ("m", 1), "reaction_time": ("s", 1), "max_deceleration": ("m/s^2", 1),
     "held_for": ("s", 1), "duration": ("s", 1), "x": ("m", 1), "y": ("m", 1), "z": ("m", 1),
     "yaw": ("deg", 180 / math.pi), "pitch": ("deg", 180 / math.pi), "roll": ("deg", 180 / math.pi),
-    "max_speed": ("m/s", 1), "max_steering_angle": ("deg", 180 / math.pi),
+    "max_speed": ("m/s", 1), "max_steering_angle": ("deg", 180 / math.pi), "fraction": ("%", 100), "confidence": ("%", 100),
 }  # fmt: skip
-_POSITIONS = ("line", "path")
+_POSITIONS = ("line", "path", "text")  # where a node is, and a criterion's words (its values are compared)
 
 
 @dataclass(frozen=True)
@@ -57,7 +61,7 @@ _MISSING = type("Missing", (), {"__repr__": lambda self: "missing"})()
 def _place(where: tuple[str, ...]) -> str:
     names = {"hazards": "hazard", "requirements": "requirement", "temporal": "requirement", "sources": "source", "cameras": "camera",
              "thresholds": "threshold", "safe_zone": "safe zone", "modes": "mode control", "class_synonyms": "class synonym",
-             "domain": "operating domain"}  # fmt: skip
+             "domain": "operating domain", "acceptance": "acceptance criterion"}  # fmt: skip
     parts, k = [], 0
     while k < len(where):
         part = where[k]
@@ -100,7 +104,8 @@ def diff(old: ir.Spec, new: ir.Spec) -> list[Change]:
 
 def _whole(name: str, before, after) -> Change:
     """A clause stated in one spec only: added or removed."""
-    return Change((name,), before or _MISSING, after or _MISSING, _clause_line(before), _clause_line(after))
+    where = ("acceptance criteria",) if name == "acceptance" else (name,)
+    return Change(where, before or _MISSING, after or _MISSING, _clause_line(before), _clause_line(after))
 
 
 def _clause_line(clause) -> int | None:
@@ -168,6 +173,7 @@ def affected(old: ir.Spec, new: ir.Spec, changes: list[Change]) -> set[str]:
             hit.add(name)
         elif section == "modes":
             hit.add("mode control")
+        # acceptance criteria change no verdict: only the judgement of the results (rvmon.evidence.acceptance)
     for _ in range(len(everything) + 1):  # temporal requirements and modes read other requirements' verdicts
         more = {t.id for t in (*old.temporal, *new.temporal) if t.target in hit or any(r in t.formula for r in hit)}
         if (old.modes or new.modes) and any(tr.requirement in hit for m in (old.modes, new.modes) if m for tr in m.transitions):

@@ -82,6 +82,27 @@ class OperatingDomain(_Node, kw_only=True):
     line: int
 
 
+Fraction = Annotated[float, msgspec.Meta(ge=0, le=1)]
+
+
+class Criterion(_Node, kw_only=True):
+    """An acceptance criterion (docs/spec-language.md; its statistics: rvmon.evidence.acceptance)."""
+
+    key: Annotated[str, msgspec.Meta(description="what it bounds, unique in a spec: 'SR-1 inconsistent per h'")]
+    kind: Literal["rate", "fraction", "complete"]
+    text: Annotated[str, msgspec.Meta(description="the sentence, as rvmon fmt writes it")]
+    requirement: str | None = None
+    verdict: Literal["inconsistent", "violated", "no_data"] | None = None
+    count: Annotated[int, msgspec.Meta(ge=1, description="rate: episodes allowed per `per` of exposure")] | None = None
+    per: Annotated[float, msgspec.Meta(gt=0, description="rate: an amount of exposure")] | None = None
+    exposure: Literal["h", "km", "lists"] | None = None
+    fraction: Annotated[Fraction, msgspec.Meta(description="fraction: the largest share allowed, 0 to 1")] | None = None
+    of: Literal["time", "verdicts"] | None = None
+    confidence: Annotated[float, msgspec.Meta(ge=0.5, lt=1, description="one-sided, of the upper bound")] | None = None
+    without_rejections: bool = False
+    line: int
+
+
 #: Objects per list unless the spec says otherwise ("..., at most N objects").
 DEFAULT_MAX_OBJECTS = 1000
 
@@ -194,7 +215,7 @@ class ModeControl(_Node, kw_only=True):
 
 
 #: Fields of :class:`Spec` that :func:`dump` leaves out when the spec does not state them.
-OPTIONAL_CLAUSES = ("domain",)
+OPTIONAL_CLAUSES = ("domain", "acceptance")
 
 
 class Spec(_Node, kw_only=True, dict=True):
@@ -216,6 +237,7 @@ class Spec(_Node, kw_only=True, dict=True):
         int | None, msgspec.Meta(description="spec line of 'lists are aligned to the evaluation time by the ego motion' (None: off)")
     ] = None
     domain: Annotated[OperatingDomain | None, msgspec.Meta(description="the operating domain (None: not stated)")] = None
+    acceptance: Annotated[tuple[Criterion, ...], msgspec.Meta(description="the acceptance criteria, in spec order")] = ()
 
     @property
     def time_alignment(self) -> bool:

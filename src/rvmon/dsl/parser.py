@@ -90,7 +90,11 @@ def _string(token: Token) -> str:
 
 @v_args(meta=True)
 class _ToAst(Transformer):
-    """Build :mod:`rvmon.dsl.ast` nodes; one method per rule or alias."""
+    """Build :mod:`rvmon.dsl.ast` nodes; one method per rule or alias (``text``: the spec, for sentences quoted whole)."""
+
+    def __init__(self, text: str = ""):
+        super().__init__()
+        self.text = text
 
     def start(self, meta, items):
         return ast.SpecFile(header=items[0], sections=tuple(items[1:]))
@@ -133,6 +137,68 @@ class _ToAst(Transformer):
 
     def max_steering_angle(self, meta, items):
         return ast.DomainLimit("max_steering_angle", items[0], _pos(meta))
+
+    # acceptance ------------------------------------------------------------
+    def acceptance(self, meta, items):
+        return ast.Acceptance(tuple(items), _pos(meta))
+
+    def rate_criterion(self, meta, items):
+        rid, verdict, (times, text, where), exposure, *rest = items
+        confidence = rest[0] if rest else None
+        return ast.Criterion(
+            "rate", self._sentence(meta), _pos(meta), ast.Ref(str(rid), _pos(rid)), verdict, times, text, where, exposure,
+            confidence=confidence,
+        )  # fmt: skip
+
+    def fraction_criterion(self, meta, items):
+        rid, verdict, limit, of, *rest = items
+        confidence = rest[0] if rest else None
+        target = ast.Ref(str(rid), _pos(rid))
+        return ast.Criterion("fraction", self._sentence(meta), _pos(meta), target, verdict, limit=limit, of=of, confidence=confidence)
+
+    def complete_criterion(self, meta, items):
+        return ast.Criterion("complete", self._sentence(meta), _pos(meta), without_rejections=bool(items))
+
+    def accepted_verdict(self, meta, items):
+        return "no_data" if str(items[0]) == "without" else str(items[0])
+
+    def once(self, meta, items):
+        return 1.0, "once", _pos(meta)
+
+    def twice(self, meta, items):
+        return 2.0, "twice", _pos(meta)
+
+    def times(self, meta, items):
+        return float(items[0]), str(items[0]), _pos(items[0])
+
+    def have_no_data(self, meta, items):
+        return "no_data"
+
+    def fraction_verdict(self, meta, items):
+        return items[0]
+
+    def fraction_of(self, meta, items):
+        return "time" if str(items[0]) == "the" else "verdicts"
+
+    def confidence(self, meta, items):
+        return items[0]
+
+    def without_rejections(self, meta, items):
+        return True
+
+    def _sentence(self, meta) -> str:
+        """The criterion's words as ``rvmon fmt`` writes them: one space apart, a comma glued, a quantity as 'number unit'."""
+        raw = re.sub(r"#[^\n]*", " ", self.text[meta.start_pos : meta.end_pos])
+        words = []
+        for word in re.findall(r",|[^\s,]+", raw):
+            split = _QUANTITY_PARTS.fullmatch(word)
+            if split and (split["unit"][0].isalpha() or split["unit"][0] == "%"):
+                word = f"{split['number']} {split['unit']}"
+            if word == "," and words:
+                words[-1] += ","
+            else:
+                words.append(word)
+        return " ".join(words)
 
     # sources ---------------------------------------------------------------
     def sources(self, meta, items):
@@ -326,7 +392,7 @@ def parse(text: str, path: str = "<spec>") -> ast.SpecFile:
     except UnexpectedInput as error:
         raise SpecError(path, text, [_describe(error, text)]) from None
     try:
-        return _ToAst().transform(tree)
+        return _ToAst(text).transform(tree)
     except VisitError as error:
         if isinstance(error.orig_exc, _Located):
             raise SpecError(path, text, [error.orig_exc.diagnostic]) from None
@@ -385,6 +451,9 @@ def _describe(error: UnexpectedInput, text: str) -> Diagnostic:
     hint = ", ".join(expected) if expected else None
 
     if "QUANTITY" in names and re.fullmatch(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?", found):
+        if _in_acceptance(text, word_start):
+            unit, what = ("h", _EXPOSURE) if re.search(r"per\s*$", text[max(0, word_start - 20) : word_start]) else ("%", "a percentage: %")
+            return Diagnostic(f"missing unit: {found} needs its unit, e.g. {found} {unit}", line, column, width, what)
         dimension = _dimension_before(text, word_start)
         suggestion = f"{found} {usual_unit(dimension, float(found))}"
         return Diagnostic(
@@ -419,8 +488,9 @@ _SECTIONS = {
     "hazard": ({"class", "distance", "position", "width", "height", "ignore", "boxes"}, "'position may differ by at most 0.25 m'"),
     "mode control": ({"modes", "initially", "from"}, "'from nominal to degraded when SR-2 is violated'"),
     "operating domain": ({"speed", "steering"}, "'speed at most 30 m/s, steering angle at most 35 deg'"),
+    "acceptance": ({"every"}, "'SR-1 may be inconsistent at most once per 1000 h of driving, at 95 % confidence'"),
 }
-_SECTION_STARTS = {"vehicle", "cameras", "sources", "safe", "classes", "hazard", "requirement", "mode", "operating"}
+_SECTION_STARTS = {"vehicle", "cameras", "sources", "safe", "classes", "hazard", "requirement", "mode", "operating", "acceptance"}
 
 
 def _structure(found: str, expected: set[str]) -> tuple[str, str] | None:
@@ -443,6 +513,22 @@ _DIMENSION_CUES = (
     (re.compile(r"speed\s+(is\s+(above|below)|at\s+most)\s*$"), Dimension.SPEED),
     (re.compile(r"angle\s+(is\s+(above|below)|at\s+most)\s*$"), Dimension.ANGLE),
 )
+
+
+_EXPOSURE = "an exposure: h (hours driven), km (kilometres driven) or lists (object lists evaluated)"
+_SECTION_HEADING = re.compile(
+    r"^[ \t]*(acceptance\s*:|vehicle\b|cameras\s*:|sources\s*:|safe\s+zone\b|classes\s*:|hazard\b|requirement\b"
+    r"|mode\s+control\b|operating\s+domain\b)",
+    re.MULTILINE,
+)
+
+
+def _in_acceptance(text: str, offset: int) -> bool:
+    """Whether ``offset`` lies in the acceptance section (the last heading before it is 'acceptance:')."""
+    last = None
+    for last in _SECTION_HEADING.finditer(text, 0, offset):  # noqa: B007 - the last one counts
+        pass
+    return last is not None and last.group(1).startswith("acceptance")
 
 
 def _dimension_before(text: str, offset: int) -> Dimension:

@@ -16,7 +16,18 @@ from rvmon.diagnostics import Diagnostic, SpecError, normalise
 from rvmon.dsl import ir
 from rvmon.units import UNITS, Dimension, split_quantity
 
-SECTIONS = ("vehicle", "cameras:", "sources:", "safe zone:", "classes:", "hazard", "requirement", "mode control:", "operating domain:")
+SECTIONS = (
+    "vehicle",
+    "cameras:",
+    "sources:",
+    "safe zone:",
+    "classes:",
+    "hazard",
+    "requirement",
+    "mode control:",
+    "operating domain:",
+    "acceptance:",
+)
 #: Openings of the indented clauses (hazards and requirements, where a user types most).
 CLAUSES = (
     "class must be equal",
