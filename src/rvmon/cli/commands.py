@@ -718,12 +718,25 @@ def _demo(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command line; an interrupt anywhere, also while the options are parsed, is one line and 130 / 143."""
+    from rvmon.cli import streams
+
+    try:
+        return _main(argv)
+    except KeyboardInterrupt as error:
+        text, status = streams.interrupted(error)
+        print(text, file=sys.stderr)
+        return status
+
+
+def _main(argv: list[str] | None) -> int:
     from rvmon.cli import streams
 
     streams.guard_std_streams()
     args = _parser().parse_args(argv)
     if args.command != "live":  # live stops on SIGTERM with its summary, as on Ctrl-C
         streams.handle_sigterm()
+        streams.handle_sigint()
     if args.command in _MONITORING:
         _note_missing_kernels()
     try:
@@ -751,6 +764,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rvmon: {error}", file=sys.stderr)
         return EXIT_SPEC
     except ImportError as error:  # an optional extra is not installed
+        if streams.interrupted_import(error):  # numpy turns an interrupt during its import into an ImportError
+            raise KeyboardInterrupt from error
         missing = error.name or ""
         if args.command in ("live", "publish"):
             extra = "live"
@@ -802,4 +817,4 @@ def os_error_text(error: OSError) -> str:
 
 
 def entry_point() -> None:
-    sys.exit(main())
+    sys.exit(main())  # the console script uses rvmon.cli.entry_point, which also covers the imports

@@ -64,13 +64,29 @@ def guard_std_streams() -> None:
         sys.stderr = open(os.devnull, "w")
 
 
+#: Set by the first SIGINT or SIGTERM: an ImportError raised after it is the interrupt's doing.
+received: list[int] = []
+
+
 def _terminate(signum, frame) -> None:
+    received.append(signum)
     raise Terminated()
+
+
+def _interrupt(signum, frame) -> None:
+    received.append(signum)
+    raise KeyboardInterrupt()
 
 
 def handle_sigterm() -> None:
     """SIGTERM stops rvmon as Ctrl-C does (cleanup runs, then exit 143)."""
     signal.signal(signal.SIGTERM, _terminate)
+
+
+def handle_sigint() -> None:
+    """Ctrl-C as Python's default (KeyboardInterrupt), but noted, for :func:`interrupted_import`."""
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _interrupt)
 
 
 def quiet_broken_pipe() -> None:
@@ -85,6 +101,22 @@ def quiet_broken_pipe() -> None:
 
 def interrupted(error: KeyboardInterrupt) -> tuple[str, int]:
     """The line said on an interrupt, and the exit status."""
-    what = "terminated (SIGTERM)" if isinstance(error, Terminated) else "interrupted"
+    terminated = isinstance(error, Terminated) or (received and received[0] == signal.SIGTERM)
+    what = "terminated (SIGTERM)" if terminated else "interrupted"
     text = f"rvmon: {what}; outputs not finished were not written (each output file is written whole or not at all)"
-    return text, EXIT_TERMINATED if isinstance(error, Terminated) else EXIT_INTERRUPT
+    return text, EXIT_TERMINATED if terminated else EXIT_INTERRUPT
+
+
+def interrupted_import(error: BaseException) -> bool:
+    """An ImportError that an interrupt during the import caused: its chain holds a KeyboardInterrupt, or a
+    signal came (numpy's C API prints the interrupt and raises a new ImportError without it)."""
+    if received:
+        return True
+    seen: set[int] = set()
+    cause: BaseException | None = error
+    while cause is not None and id(cause) not in seen:
+        if isinstance(cause, KeyboardInterrupt):
+            return True
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+    return False
