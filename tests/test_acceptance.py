@@ -265,3 +265,9 @@ def test_missing_counts_are_an_error_never_zero():
 
 def test_a_spec_without_criteria_has_none():
     assert evaluate(rvmon.parse_spec(BASE, "x.rv"), Exposure(hours=1), Results()) == []
+
+
+@pytest.mark.parametrize("name", ["drive", "once", "per", "operating", "acceptance", "every", "confidence"])
+def test_the_new_words_stay_free_as_names(name):
+    text = BASE.replace("camera object list", f"{name} object list").replace("using camera and", f"using {name} and")
+    assert rvmon.parse_spec(text, "x.rv").requirements[0].sources == (name, "lidar")
