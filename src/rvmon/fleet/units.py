@@ -22,10 +22,10 @@ missing.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import json
-import os
 from collections import deque
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -34,6 +34,8 @@ import msgspec
 
 #: Bytes read per step when hashing, counting lines or scanning back for the warm-up.
 BLOCK = 4 * 1024 * 1024
+#: Part of every cache key: entries of another layout are never looked up.
+CACHE_FORMAT = "rvmon fleet unit 2"
 #: The first read back from a chunk's start when looking for its warm-up's (each further one doubles, up to BLOCK).
 _FIRST_STEP_BACK = 64 * 1024
 
@@ -70,10 +72,18 @@ class Unit:
     warm_index: int = 1
     warm_ns: int | None = None
     warm_seq: tuple[tuple[str, int], ...] = ()
+    # the mode Mode Control cannot leave that the run before this chunk ended in: the warm-up starts in it
+    mode: str | None = None
 
     def key(self, context: str) -> str:
-        """The content address of this unit's result under a run context (spec, binding, options, version)."""
-        return hashlib.sha256(json.dumps([context, asdict(self)], sort_keys=True).encode()).hexdigest()
+        """The content address of this unit's result under a run context (:meth:`RunContext.digest`):
+        the drive's hash and the unit's place in it, not its id; a recording's path too (the messages
+        of a damaged recording can name its files)."""
+        content = asdict(self)
+        del content["drive"]
+        if self.kind != "recording":
+            del content["path"]
+        return hashlib.sha256(json.dumps([CACHE_FORMAT, context, content], sort_keys=True).encode()).hexdigest()
 
 
 class _Stamp(msgspec.Struct):
@@ -85,14 +95,29 @@ _STAMP = msgspec.json.Decoder(_Stamp)
 
 
 def stamp_of(line: bytes) -> float | None:
-    """The stamp of an input line in seconds (for placing chunks and warm-ups only), or None."""
+    """The stamp of an input line in seconds (for placing warm-ups only), or None; a stamp outside the
+    range the reader accepts (+-2^63 ns) is none."""
+    from rvmon.monitor.events import MAX_ABS_T_NS
+
     try:
         stamp = _STAMP.decode(line)
     except (msgspec.DecodeError, msgspec.ValidationError, RecursionError):  # the reader rejects such a line itself
         return None
     if stamp.t_ns is not None:
-        return stamp.t_ns / 1e9
-    return stamp.t if isinstance(stamp.t, float | int) else None
+        return stamp.t_ns / 1e9 if abs(stamp.t_ns) <= MAX_ABS_T_NS else None
+    if not isinstance(stamp.t, float | int) or not abs(stamp.t) <= MAX_ABS_T_NS / 1e9:
+        return None
+    return stamp.t
+
+
+def accepted_stamp(line: bytes) -> float | None:
+    """The stamp of a line the reader accepts as an event, in seconds, or None (chunks are placed by these)."""
+    from rvmon.monitor.events import EventError, parse_event_json
+
+    try:
+        return parse_event_json(line).t_ns / 1e9
+    except (EventError, ValueError, RecursionError):
+        return None
 
 
 def index_drive(drive_id: str, path: str, chunk_s: float | None, context: RunContext | None = None, warmup: int = 0) -> DriveInfo:
@@ -119,36 +144,31 @@ def index_drive(drive_id: str, path: str, chunk_s: float | None, context: RunCon
 
 
 def _index_jsonl(drive_id: str, path: Path, chunk_s: float | None) -> DriveInfo:
+    """Hash a JSON Lines drive in one pass that also places a chunk boundary at the first line start after
+    each of ``pieces - 1`` equally spaced byte offsets (with its line number)."""
     size = path.stat().st_size
     first_t, last_t = _first_stamp(path), _last_stamp(path, size)
-    targets: list[int] = []
+    pieces = 1
     if chunk_s and first_t is not None and last_t is not None and last_t - first_t > chunk_s:
-        pieces = int((last_t - first_t) // chunk_s) + 1
-        targets = [round(size * k / pieces) for k in range(1, pieces)]
-    digest, lines, pos = hashlib.sha256(), 0, 0
+        pieces = min(int((last_t - first_t) // chunk_s) + 1, max(size, 1))  # never more pieces than bytes
+
+    def targets_below(offset: int) -> int:  # how many of the offsets size * k // pieces (0 < k < pieces) lie below
+        return min(pieces - 1, (offset * pieces + size - 1) // size - 1) if offset > 0 else 0
+
+    digest, lines, pos, passed = hashlib.sha256(), 0, 0, 0
     boundaries: list[tuple[int, int]] = []
-    pending = list(targets)
-    carry_start: int | None = None  # a target inside a line: the boundary is the next line start
     with open(path, "rb") as handle:
         while block := handle.read(BLOCK):
             digest.update(block)
-            end = pos + len(block)
             start = 0
-            while True:
-                nl = block.find(b"\n", start)
-                if nl < 0:
-                    break
+            while pieces > 1 and (nl := block.find(b"\n", start)) >= 0:
                 lines += 1
                 line_start = pos + nl + 1
-                while pending and pending[0] < line_start:
-                    pending.pop(0)
-                    carry_start = line_start
-                if carry_start is not None:
-                    if line_start < size and (not boundaries or boundaries[-1][0] != line_start):
-                        boundaries.append((line_start, lines + 1))
-                    carry_start = None
-                start = nl + 1
-            pos = end
+                below = targets_below(line_start)
+                if below > passed and line_start < size:
+                    boundaries.append((line_start, lines + 1))
+                passed, start = below, nl + 1
+            pos += len(block)
     return DriveInfo(drive_id, str(path), "jsonl", digest.hexdigest(), size, tuple(boundaries))
 
 
@@ -208,21 +228,23 @@ def _resume_points(path: Path, chunk_s: float, context: RunContext, warmup: int)
 
 
 def _first_stamp(path: Path) -> float | None:
+    """The stamp of the first accepted line among the first thousand (None: no chunks)."""
     with open(path, "rb") as handle:
         for _ in range(1000):
             line = handle.readline(1 << 20)
             if not line:
                 return None
-            if (t := stamp_of(line)) is not None:
+            if (t := accepted_stamp(line)) is not None:
                 return t
     return None
 
 
 def _last_stamp(path: Path, size: int) -> float | None:
+    """The stamp of the last accepted line in the last MiB (None: no chunks)."""
     with open(path, "rb") as handle:
         handle.seek(max(0, size - (1 << 20)))
         for line in reversed(handle.read().splitlines()):
-            if (t := stamp_of(line)) is not None:
+            if (t := accepted_stamp(line)) is not None:
                 return t
     return None
 
@@ -264,7 +286,14 @@ class RunContext:
     version: str
 
     def digest(self) -> str:
-        return hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()
+        """What of the context the results depend on: the spec's and the binding's text (by hash, not
+        their paths), the engine, the trace and the rvmon version."""
+        content = [_text_sha(self.spec_text), _text_sha(self.binding_text), self.engine, self.trace, self.version]
+        return hashlib.sha256(json.dumps(content).encode()).hexdigest()
+
+
+def _text_sha(text: str | None) -> str | None:
+    return None if text is None else hashlib.sha256(text.encode()).hexdigest()
 
 
 @functools.lru_cache(maxsize=8)
@@ -329,9 +358,41 @@ def warmup_start(handle, start: int, first_line: int, horizon_ns: int) -> tuple[
     return 0, 1
 
 
+def absorbing(monitor) -> str | None:
+    """The monitor's mode when Mode Control can never leave it (every transition open to it leads back
+    into it), else None."""
+    modes = monitor.modes
+    if modes is None:
+        return None
+    mode = modes.mode
+    return mode if all(tr.target == mode for tr in modes.control.transitions if tr.source in (None, mode)) else None
+
+
+def resume_key(monitor) -> str:
+    """The monitor's state key, where a chunk may resume (rvmon.monitor.engine.Monitor.state_key); in a mode
+    that cannot be left, without what only a change of mode reads — the held transitions' automata and the
+    latest witnesses (a mode change's reason) —, which then can never reach a record, however far back
+    they remember."""
+    if absorbing(monitor) is None:
+        return monitor.state_key()
+    modes = monitor.modes
+    held, witnesses = modes._held, monitor._witnesses
+    modes._held, monitor._witnesses = {}, {}  # a key without them; nothing else runs meanwhile
+    try:
+        return monitor.state_key()
+    finally:
+        modes._held, monitor._witnesses = held, witnesses
+
+
+def _enter(monitor, unit: Unit) -> None:
+    """Before a chunk's warm-up: the mode that cannot be left, where the run before the chunk ended in one."""
+    if unit.mode is not None and not unit.from_start:
+        monitor.modes.mode = unit.mode
+
+
 def _joint_key(monitor, drive) -> str:
     """The state key of a recording's whole pipeline: the monitor's and the ingest stage's."""
-    return hashlib.sha256((monitor.state_key() + repr(drive.ingest.state_key())).encode()).hexdigest()
+    return hashlib.sha256((resume_key(monitor) + repr(drive.ingest.state_key())).encode()).hexdigest()
 
 
 def _recording_chunk(unit: Unit, drive, monitor, summary, engine: str, write) -> str | None:
@@ -370,6 +431,7 @@ def _recording_chunk(unit: Unit, drive, monitor, summary, engine: str, write) ->
 
     start_key = None
     if unit.index > 0:
+        _enter(monitor, unit)
         for _ in replay(monitor, items(unit.start, False), Summary(unit="messages"), engine=engine):
             pass
         start_key = _joint_key(monitor, drive)
@@ -377,81 +439,126 @@ def _recording_chunk(unit: Unit, drive, monitor, summary, engine: str, write) ->
     return start_key
 
 
+class Unreadable(ValueError):
+    """A drive that cannot be opened as what it claims to be."""
+
+
+def _failure(error: Exception, unit: Unit) -> dict:
+    """Why a unit failed, and whether that is its drive being unreadable (not, say, a full disk)."""
+    if isinstance(error, Unreadable):
+        return {"failed": f"cannot read the drive: {error}", "unreadable": True}
+    if isinstance(error, OSError) and error.strerror:
+        where = f"{error.filename}: " if error.filename else ""
+        if error.filename == unit.path:
+            return {"failed": f"cannot read the drive: {where}{error.strerror}", "unreadable": True}
+        return {"failed": f"{where}{error.strerror}"}
+    return {"failed": f"{type(error).__name__}: {error}"}
+
+
 def run_unit(unit: Unit, context: RunContext, cache: str) -> dict:
-    """Evaluate one unit; write ``<key>.jsonl`` (its records) and then ``<key>.json`` (its metadata) under ``cache``."""
+    """Evaluate one unit into its cache entry (rvmon.fleet.cache), or take the entry that is there and whole.
+
+    A failed unit (a drive that cannot be read) is not cached: the next run
+    tries again. ``recomputed`` says why an entry that was there was not used."""
+    from rvmon.fleet import cache as entries
+
     key = unit.key(context.digest())
-    meta_path, part_path = Path(cache) / f"{key}.json", Path(cache) / f"{key}.jsonl"
-    if meta_path.is_file():
-        meta = json.loads(meta_path.read_text())
-        meta["cached"] = True
-        return meta
+    meta, problem = entries.load(Path(cache), key)
+    mark = {"drive": unit.drive, "index": unit.index}
+    if meta is not None:
+        return meta | mark | {"cached": True}
+    part_path = entries.paths(Path(cache), key)[1]
     try:
-        meta = _evaluate(unit, context, part_path)
-    except Exception as error:  # a drive that cannot be read: recorded with the reason, never half a result
-        meta = {"failed": f"{type(error).__name__}: {error}"}
-    meta |= {"key": key, "drive": unit.drive, "index": unit.index, "cached": False}
-    if "failed" in meta:  # not cached: the next run tries again (the file may be readable by then)
-        return meta
-    tmp = meta_path.with_suffix(f".json.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(meta, sort_keys=True))
-    tmp.replace(meta_path)
-    return meta
+        meta = entries.store(Path(cache), key, _evaluate(unit, context, part_path) | {"index": unit.index})
+    except Exception as error:  # recorded with the reason, never half a result
+        meta = _failure(error, unit) | {"key": key}
+    return meta | mark | {"cached": False} | ({"recomputed": problem} if problem else {})
 
 
 def _evaluate(unit: Unit, context: RunContext, part_path: Path) -> dict:
-    from rvmon.diagnostics import SpecError
-    from rvmon.io.jsonl import bounded_lines, parse_lines, write_records
-    from rvmon.io.replay import Summary, replay
+    """Run one unit, its records into ``part_path`` (whole or not at all); its metadata."""
+    from rvmon.fleet.cache import HashingWriter, temporary
+    from rvmon.io.jsonl import write_records
+    from rvmon.io.replay import Summary
     from rvmon.monitor.engine import compile_spec
-    from rvmon.monitor.records import ModeChange
 
     spec = _spec(context.spec_text, context.spec_path)
     monitor = compile_spec(spec, context.trace)
-    summary = Summary()
-    modes: list[list] = []
-    start_key = None
-    tmp = part_path.with_suffix(f".jsonl.{os.getpid()}.tmp")
-
-    def kept(records):
-        for record in records:
-            if isinstance(record, ModeChange):
-                modes.append([record.t_ns, record.source, record.target])
-            yield record
-
-    with open(tmp, "wb") as out:
-        if unit.kind == "recording":
-            from rvmon.io.ros import RecordingDamaged
-            from rvmon.io.ros.binding import parse_binding
-            from rvmon.io.ros.drive import open_drive
-
-            if context.binding_text is None:
-                raise ValueError("a recording needs a binding: --binding, or <spec>.binding.yaml beside the spec")
-            try:
-                drive = open_drive(unit.path, spec, parse_binding(context.binding_text, context.binding_path or "<binding>"))
-            except (RecordingDamaged, SpecError) as error:
-                raise ValueError(str(error).splitlines()[0]) from None
-            summary.unit = "messages"
-            if unit.count == 1:
-                write_records(kept(replay(monitor, drive.items(), summary, engine=context.engine)), out)
-            else:
-                start_key = _recording_chunk(unit, drive, monitor, summary, context.engine, lambda rs: write_records(kept(rs), out))
-        else:
-            with open(unit.path, "rb") as handle:
-                if unit.index > 0:
-                    offset, line = (0, 1) if unit.from_start else warmup_start(handle, unit.start, unit.first_line, unit.warmup_ns)
-                    warm = parse_lines(bounded_lines(ByteRange(handle, offset, unit.start)), first_line=line)
-                    for _ in replay(monitor, warm, Summary(), engine=context.engine):
-                        pass
-                    start_key = monitor.state_key()
-                own = parse_lines(bounded_lines(ByteRange(handle, unit.start, unit.end)), first_line=unit.first_line)
-                write_records(kept(replay(monitor, own, summary, engine=context.engine)), out)
-    tmp.replace(part_path)
+    summary, modes = Summary(), []
+    tmp = temporary(part_path)
+    with _removed_unless_renamed(tmp):
+        with open(tmp, "wb") as target:
+            out = HashingWriter(target)
+            run = _recording_unit if unit.kind == "recording" else _jsonl_unit
+            start_key, end_key = run(unit, context, spec, monitor, summary, lambda rs: write_records(_noting_modes(rs, modes), out))
+        tmp.replace(part_path)
     return {
         "summary": summary.to_dict() | {"unit": summary.unit},
         "start_key": start_key,
-        "end_key": monitor.state_key() if unit.kind == "jsonl" else (_joint_key(monitor, drive) if unit.count > 1 else None),
+        "end_key": end_key,
         "first_t_ns": monitor._first_t_ns if unit.index == 0 else None,  # the drive's: only its first chunk knows it
         "last_t_ns": monitor._last_t_ns,
         "part": part_path.name,
+        "part_sha256": out.digest.hexdigest(),
         "modes": modes,
+        "absorbing": absorbing(monitor),
     }
+
+
+def _noting_modes(records, modes: list):
+    from rvmon.monitor.records import ModeChange
+
+    for record in records:
+        if isinstance(record, ModeChange):
+            modes.append([record.t_ns, record.source, record.target])
+        yield record
+
+
+def _jsonl_unit(unit: Unit, context: RunContext, spec, monitor, summary, write) -> tuple[str | None, str]:
+    """A JSON Lines unit: the warm-up (nothing written), then its own lines; (start key, end key)."""
+    from rvmon.io.jsonl import bounded_lines, parse_lines
+    from rvmon.io.replay import Summary, replay
+
+    start_key = None
+    with open(unit.path, "rb") as handle:
+        if unit.index > 0:
+            _enter(monitor, unit)
+            offset, line = (0, 1) if unit.from_start else warmup_start(handle, unit.start, unit.first_line, unit.warmup_ns)
+            warm = parse_lines(bounded_lines(ByteRange(handle, offset, unit.start)), first_line=line)
+            for _ in replay(monitor, warm, Summary(), engine=context.engine):
+                pass
+            start_key = resume_key(monitor)
+        own = parse_lines(bounded_lines(ByteRange(handle, unit.start, unit.end)), first_line=unit.first_line)
+        write(replay(monitor, own, summary, engine=context.engine))
+    return start_key, resume_key(monitor)
+
+
+def _recording_unit(unit: Unit, context: RunContext, spec, monitor, summary, write) -> tuple[str | None, str | None]:
+    """A recording, whole or a chunk of it (:func:`_recording_chunk`); (start key, end key)."""
+    from rvmon.diagnostics import SpecError
+    from rvmon.io.replay import replay
+    from rvmon.io.ros import RecordingDamaged
+    from rvmon.io.ros.binding import parse_binding
+    from rvmon.io.ros.drive import open_drive
+
+    if context.binding_text is None:
+        raise ValueError("a recording needs a binding: --binding, or <spec>.binding.yaml beside the spec")
+    try:
+        drive = open_drive(unit.path, spec, parse_binding(context.binding_text, context.binding_path or "<binding>"))
+    except (RecordingDamaged, SpecError) as error:
+        raise Unreadable(str(error).splitlines()[0]) from None
+    summary.unit = "messages"
+    if unit.count == 1:
+        write(replay(monitor, drive.items(), summary, engine=context.engine))
+        return None, None
+    start_key = _recording_chunk(unit, drive, monitor, summary, context.engine, write)
+    return start_key, _joint_key(monitor, drive)
+
+
+@contextlib.contextmanager
+def _removed_unless_renamed(tmp: Path):
+    """A temporary file that does not survive an error (a drive that cannot be read, an interrupt)."""
+    try:
+        yield
+    finally:
+        tmp.unlink(missing_ok=True)
