@@ -102,7 +102,7 @@ def test_a_drive_that_cannot_be_read_is_recorded_and_the_others_complete(schedul
     out = tmp_path / "out"
     result = fleet(str(MODEL_CAR), str(good), str(broken), str(tmp_path / "gone.jsonl"), "-o", str(out), "--scheduler", scheduler, "-q")
     assert result.returncode == 3 and "Traceback" not in result.stderr
-    assert "drive broken failed" in result.stderr and "drive gone failed" in result.stderr
+    assert "drive broken: unreadable: cannot read the drive" in result.stderr and "drive gone: unreadable" in result.stderr
     drives = pd.read_parquet(out / "fleet.parquet" / "drives.parquet").set_index("drive")
     assert drives.loc["broken", "status"] == "failed" and "cannot" in drives.loc["broken", "reason"]
     assert drives.loc["gone", "status"] == "failed" and "no such file" in drives.loc["gone", "reason"]
@@ -258,7 +258,9 @@ def test_a_recording_read_with_a_binding_elsewhere_re_runs_with_that_binding(sch
     assert missing.returncode == 2 and "cannot read the binding" in missing.stderr and "Traceback" not in missing.stderr
 
 
-@pytest.mark.parametrize("extra", ['"drives": 5', '"drives": [{"id": 3}]', '"x": ' + "[" * 100_000 + "]" * 100_000])
+@pytest.mark.parametrize(
+    "extra", ['"drives": 5', '"drives": [{"id": 3}]', '"drives": [{"id": "../..", "path": "x"}]', '"x": ' + "[" * 100_000 + "]" * 100_000]
+)
 def test_a_fleet_record_replaced_by_other_json_is_not_verified_and_says_why(tmp_path, extra):
     (tmp_path / "evidence.json").write_text('{"kind": "rvmon fleet evidence", ' + extra + "}")
     checked = rvmon_cli("verify", str(tmp_path))

@@ -34,10 +34,8 @@ def add_fleet_command(command, spec_argument, binding_argument) -> None:
 def run_fleet_command(args) -> int:
     import rvmon
     from rvmon.dsl import load_spec
-    from rvmon.fleet.manifest import discover
     from rvmon.fleet.report import write_report
-    from rvmon.fleet.runner import FleetOptions, run_fleet
-    from rvmon.io.ros.binding import default_binding_path
+    from rvmon.fleet.runner import FleetBusy, FleetOptions, run_fleet
 
     if args.workers is not None and args.workers < 1:
         print("rvmon: --workers must be at least 1", file=sys.stderr)
@@ -47,33 +45,80 @@ def run_fleet_command(args) -> int:
         return EXIT_SPEC
     load_spec(args.spec)  # a located error before any cluster starts
     spec_text = args.spec.read_text(encoding="utf-8")
-    binding_path = args.binding or default_binding_path(args.spec)
-    binding = None
-    if args.binding is not None or binding_path.is_file():  # a --binding that cannot be read is a located error
-        from rvmon.io.ros.binding import load_binding
-
-        load_binding(binding_path)
-        binding = (binding_path.read_text(encoding="utf-8"), str(binding_path))
-    drives = discover(args.inputs)
+    binding = _binding(args)
+    drives = _drives(args.inputs, args.output)
     if not drives:
         print("rvmon: no drives found in the inputs", file=sys.stderr)
         return EXIT_FAILED
     options = FleetOptions(args.output, args.chunk or None, args.engine, args.trace, args.scheduler, args.workers)
-    with _Progress(not args.quiet and sys.stderr.isatty(), announce=not args.quiet) as progress:
-        result = run_fleet(args.spec, spec_text, binding, drives, options, progress.update, rvmon.__version__)
+    try:
+        with _Progress(not args.quiet and sys.stderr.isatty(), announce=not args.quiet) as progress:
+            result = run_fleet(args.spec, spec_text, binding, drives, options, progress.update, rvmon.__version__)
+    except FleetBusy as busy:
+        print(f"rvmon: {busy}", file=sys.stderr)
+        return EXIT_FAILED
     write_report(args.output, result)
+    return _summary(args.output, result)
+
+
+def _binding(args) -> tuple[str, str] | None:
+    """(text, path) of the topic binding: --binding, or the one beside the spec when it is there."""
+    from rvmon.io.ros.binding import default_binding_path, load_binding
+
+    binding_path = args.binding or default_binding_path(args.spec)
+    if args.binding is None and not binding_path.is_file():
+        return None
+    load_binding(binding_path)  # a --binding that cannot be read is a located error
+    return binding_path.read_text(encoding="utf-8"), str(binding_path)
+
+
+def _drives(inputs: list[Path], output: Path) -> list:
+    """The drives of the inputs; what lies inside the results directory is passed over, and said."""
+    from rvmon.fleet.manifest import discover
+
+    skipped: list[Path] = []
+    drives = discover(inputs, output, skipped)
+    for path in skipped:
+        print(f"note: {path} is inside the results directory {output}: not read as drives", file=sys.stderr)
+    return drives
+
+
+def _summary(output: Path, result) -> int:
+    """The console summary: processing and outcome apart, the drives with rejections or failures and why;
+    the exit status (3 when a drive was not complete)."""
+    from rvmon.fleet.report import tally
+
     hours = sum(r["hours"] for r in result.rows)
     print(
-        f"{len(result.rows)} drives ({hours:.2f} h), {result.units} units ({result.cached} from the cache), "
-        f"{len(result.failed)} failed, {result.seconds:.1f} s; written: {args.output}/drives/, fleet.parquet/, evidence.json, report.html",
+        f"{len(result.rows)} drives ({hours:.2f} h), {result.units} units ({result.cached} from the cache), {result.seconds:.1f} s; "
+        f"processing: {tally(result.rows, 'processing')}; outcome: {tally(result.rows, 'outcome')}; "
+        f"written: {output}/drives/, fleet.parquet/, evidence.json, report.html",
         file=sys.stderr,
     )
+    for note in result.notes:
+        print(f"note: {note}", file=sys.stderr)
     if result.reruns:
         print(f"note: {result.reruns} chunks were re-run (their warm-up did not rebuild the state; see docs/fleet.md)", file=sys.stderr)
-    for row in result.failed:
-        print(f"rvmon: drive {row['drive']} failed: {row['reason']}", file=sys.stderr)
-    rejected = any(r["status"] != "ok" for r in result.rows)
-    return EXIT_REJECTED if rejected else EXIT_OK
+    incomplete = [r for r in result.rows if r["processing"] != "complete"]
+    for row in incomplete:
+        print(f"rvmon: drive {row['drive']}: {_why(row)}", file=sys.stderr)
+    if not incomplete:
+        return EXIT_OK
+    failed = sum(1 for r in incomplete if r["status"] == "failed")
+    why = [
+        f"{len(incomplete) - failed} drives with rejected input" * (len(incomplete) > failed),
+        f"{failed} drives not evaluated" * bool(failed),
+    ]
+    print(f"exit status 3: {', '.join(w for w in why if w)} (the lines above; report.html)", file=sys.stderr)
+    return EXIT_REJECTED
+
+
+def _why(row: dict) -> str:
+    from rvmon.fleet.report import rejection_reasons
+
+    if row["status"] == "failed":
+        return f"{row['processing']}: {row['reason']}"
+    return f"{row['rejected']} of {row['lines']} lines rejected: {rejection_reasons(row)}"
 
 
 class _Progress:
@@ -122,7 +167,8 @@ class _Progress:
 
 
 def verify_fleet(directory: Path, rerun: int, seed: int) -> int:
-    """Hashes and the Merkle root; with ``rerun``, that many drives (a seeded sample) re-run byte for byte."""
+    """Hashes, cache entries and the Merkle root; with ``rerun``, that many drives (a seeded sample) re-run
+    byte for byte. A fleet that records a drive it did not evaluate is never verified."""
     from rvmon.fleet.evidence import check
 
     try:
@@ -135,13 +181,15 @@ def verify_fleet(directory: Path, rerun: int, seed: int) -> int:
         return EXIT_FAILED
     for note in result.notes:
         print(f"note: {note}", file=sys.stderr)
+    drives = evidence["drives"]
     if result.ok:
         print(
-            f"{directory}: verified - {len(evidence['drives'])} drives, every hash and the Merkle root match"
+            f"{directory}: verified - {len(drives)} drives, every hash and the Merkle root match"
             + (f", {rerun} re-run byte for byte" if rerun else "")
         )
         return EXIT_OK
-    print(f"{directory}: NOT verified", file=sys.stderr)
+    bad = {entry["id"] for entry in drives if any(p.startswith(f"drive {entry['id']}:") for p in result.problems)}
+    print(f"{directory}: NOT verified - {len(drives) - len(bad)} of {len(drives)} drives check out by hash; not verified:", file=sys.stderr)
     for problem in result.problems:
         print(f"  {problem}", file=sys.stderr)
     return EXIT_FAILED
@@ -151,9 +199,10 @@ def _rerun_sample(directory: Path, evidence: dict, count: int, seed: int, result
     import hashlib
     import tempfile
 
+    from rvmon.fleet.manifest import file_name, is_plain_id
     from rvmon.fleet.units import RunContext, index_drive, plan_units, run_unit
 
-    candidates = [d for d in evidence["drives"] if not d.get("failed")]
+    candidates = [d for d in evidence["drives"] if not d.get("failed") and is_plain_id(d["id"])]
     sample = random.Random(seed).sample(candidates, min(count, len(candidates)))
     spec_path = Path(evidence["spec"]["path"])
     spec_text = spec_path.read_text(encoding="utf-8") if spec_path.is_file() else None
@@ -175,9 +224,12 @@ def _rerun_sample(directory: Path, evidence: dict, count: int, seed: int, result
                 result.problems.append(f"drive {entry['id']}: the re-run failed: {meta['failed']}")
                 continue
             produced = (Path(tmp) / meta["part"]).read_bytes()
-        recorded = (directory / "drives" / entry["id"] / "verdicts.jsonl").read_bytes()
+        name = file_name(entry["id"])
+        if not (directory / "drives" / name / "verdicts.jsonl").is_file():
+            continue  # a problem already
+        recorded = (directory / "drives" / name / "verdicts.jsonl").read_bytes()
         if produced != recorded:
-            result.problems.append(f"drive {entry['id']}: a re-run gives different verdicts than drives/{entry['id']}/verdicts.jsonl")
+            result.problems.append(f"drive {entry['id']}: a re-run gives different verdicts than drives/{name}/verdicts.jsonl")
         else:
             result.notes.append(f"drive {entry['id']}: re-run, byte-identical")
 

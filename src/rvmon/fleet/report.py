@@ -15,6 +15,8 @@ from collections import defaultdict
 from pathlib import Path
 
 from rvmon.evidence.report import _CHECK, _STYLE, _svg, _table
+from rvmon.fleet.cache import write_atomic
+from rvmon.fleet.manifest import file_name
 
 CONFIDENCE = 0.95
 WORST = 15
@@ -99,6 +101,7 @@ def write_report(out: Path, result) -> None:
         f"rvmon {_e(evidence['rvmon'])}. {len(rows)} drives, {hours:.3f} h"
         + (f", {km:.1f} km" if km else "")
         + f"; Merkle root <code>{evidence['merkle_root']}</code> (<code>rvmon verify</code> checks it).</p>",
+        f"<p><b>Processing:</b> {_e(tally(rows, 'processing'))}. <b>Outcome:</b> {_e(tally(rows, 'outcome'))}.</p>",
         "<h2>Safety-performance indicators</h2>",
         "<p>An episode is a maximal run of one non-green verdict of a requirement (red: inconsistent or violated; black: "
         f"no_data). Rates per hour and per km of monitored driving, with exact {CONFIDENCE:.0%} Poisson intervals.</p>",
@@ -118,7 +121,7 @@ def write_report(out: Path, result) -> None:
             ["drive", "requirement", "kind", "start s", "end s", "duration s", "zone", "classes"],
             [
                 [
-                    f"<a href='drives/{_e(e['drive'])}/verdicts.jsonl'>{_e(e['drive'])}</a>",
+                    f"<a href='drives/{_e(file_name(e['drive']))}/verdicts.jsonl'>{_e(e['drive'])}</a>",
                     _e(e["requirement"]),
                     _e(e["kind"]),
                     f"{e['start']:.3f}",
@@ -131,32 +134,70 @@ def write_report(out: Path, result) -> None:
             ],
         )
     )
-    parts.append("<h2>Drives</h2>")
-    parts.append(
-        _table(
-            ["drive", "status", "vehicle", "date", "km", "weather", "software", "hours", "verdicts", "red", "black", "reason"],
-            [
-                [
-                    f"<a href='drives/{_e(r['drive'])}/summary.json'>{_e(r['drive'])}</a>" if r["status"] != "failed" else _e(r["drive"]),
-                    f"<span class='{'fail' if r['status'] == 'failed' else 'pass'}'>{_e(r['status'])}</span>",
-                    _e(r["vehicle"]),
-                    _e(r["date"]),
-                    _e(r["km"]),
-                    _e(r["weather"]),
-                    _e(r["software"]),
-                    f"{r['hours']:.3f}",
-                    str(r["verdicts"]),
-                    str(r["inconsistent"] + r["violated"]),
-                    str(r["no_data"]),
-                    _e(r["reason"] or ""),
-                ]
-                for r in rows
-            ],
-        )
-    )
+    parts += _drives_section(rows, episodes)
     parts.append(_CHECK.replace("figure.timeline svg", "figure.rates svg").replace("figure.scene svg", "figure.none svg"))
     parts.append("</body></html>\n")
-    path = out / "report.html"
-    tmp = path.with_name(".report.html.tmp")
-    tmp.write_text("".join(parts), encoding="utf-8")
-    tmp.replace(path)
+    write_atomic(out / "report.html", "".join(parts).encode())
+
+
+#: Processing status and safety outcome in two palettes, so that neither reads as the other.
+_STATUS_STYLE = """
+.proc{border:1px solid;border-radius:3px;padding:0 .3em;white-space:nowrap}
+.proc-complete{color:#1f4e8c}.proc-rejections{color:#a05a00;background:#fff3df}.proc-unreadable,.proc-failed{color:#6a1b9a;background:#f3e5f5}
+.out{border-radius:3px;padding:0 .3em;color:#fff;font-weight:bold;white-space:nowrap}
+.out-green{background:#1faa4d}.out-red{background:#d62728}.out-black{background:#222}
+.out-none{background:#888}
+"""
+_PROCESSING_CLASS = {"complete": "complete", "complete with rejections": "rejections", "unreadable": "unreadable", "failed": "failed"}
+_OUTCOME_CLASS = {"green": "green", "red": "red", "black": "black"}
+
+
+def _drives_section(rows: list[dict], episodes: list[dict]) -> list[str]:
+    """Every drive: its processing status (with the rejections by reason) apart from its safety outcome."""
+    counts: dict = defaultdict(lambda: {"red": 0, "black": 0})
+    for e in episodes:
+        if e["kind"] in ("red", "black"):
+            counts[e["drive"]][e["kind"]] += 1
+    head = ["drive", "processing", "outcome", "vehicle", "date", "km", "weather", "software", "hours", "lines", "rejected",
+            "verdicts", "red verdicts", "red episodes", "black episodes", "why (rejections by reason, or the failure)"]  # fmt: skip
+    body = [_drive_cells(r, counts[r["drive"]]) for r in rows]
+    intro = (
+        "<p><b>Processing</b> says whether every line or message of a drive was evaluated (complete), some were rejected "
+        "(complete with rejections), or the drive could not be read or evaluated. <b>Outcome</b> is the safety result of what "
+        "was evaluated: red (an inconsistent or violated verdict), black (no data, no red), green (every verdict green).</p>"
+    )
+    return [f"<style>{_STATUS_STYLE}</style>", "<h2>Drives</h2>", intro, _table(head, body)]
+
+
+def _drive_cells(r: dict, episodes: dict) -> list[str]:
+    link = f"<a href='drives/{_e(file_name(r['drive']))}/summary.json'>{_e(r['drive'])}</a>"
+    processing, outcome = r["processing"], r["outcome"]
+    return [
+        link if r["status"] != "failed" else _e(r["drive"]),
+        f"<span class='proc proc-{_PROCESSING_CLASS[processing]}'>{_e(processing)}</span>",
+        f"<span class='out out-{_OUTCOME_CLASS.get(outcome, 'none')}'>{_e(outcome)}</span>",
+        *(_e(r[key]) for key in ("vehicle", "date", "km", "weather", "software")),
+        f"{r['hours']:.3f}",
+        str(r["lines"]),
+        str(r["rejected"]),
+        str(r["verdicts"]),
+        str(r["inconsistent"] + r["violated"]),
+        str(episodes["red"]),
+        str(episodes["black"]),
+        _e(r["reason"] or rejection_reasons(r)),
+    ]
+
+
+def tally(rows: list[dict], column: str) -> str:
+    """``2 complete, 1 unreadable``: the drives per value of ``column``, in a fixed order."""
+    order = {"processing": list(_PROCESSING_CLASS), "outcome": ["red", "black", "green", "no verdicts", "not evaluated"]}[column]
+    counts = {value: sum(1 for r in rows if r[column] == value) for value in order}
+    return ", ".join(f"{n} {value}" for value, n in counts.items() if n) or "no drives"
+
+
+def rejection_reasons(row: dict, most: int = 3) -> str:
+    """The rejections of a drive by reason, the commonest first: ``584 x the camera list is ...``."""
+    reasons = list((row.get("rejections") or {}).items())
+    text = "; ".join(f"{count} x {reason}" for reason, count in reasons[:most])
+    rest = sum(count for _, count in reasons[most:])
+    return text + (f"; {rest} with {len(reasons) - most} other reasons" if rest else "")

@@ -20,22 +20,18 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
+from collections import Counter
 from pathlib import Path
 
 import msgspec
+
+from rvmon.fleet.cache import temporary, write_atomic
+from rvmon.fleet.manifest import file_name
 
 RED = ("inconsistent", "violated")
 BLACK = ("no_data",)
 _ZONE_RANK = {"clear": 2, "focus": 1}
 _DECODE = msgspec.json.Decoder()
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(data)
-    tmp.replace(path)
 
 
 def merge_summaries(metas: list[dict]) -> dict:
@@ -59,52 +55,68 @@ def merge_summaries(metas: list[dict]) -> dict:
 
 def finish_drive(drive: dict, info: dict, metas: list[dict], cache: str, out: str) -> dict:
     """Assemble one drive: ``drives/<id>/verdicts.jsonl`` and ``summary.json``, its verdict and episode tables."""
+    failed = next((m for m in metas if "failed" in m), None)
+    if failed is not None or info.get("problem"):
+        reason = info.get("problem") or failed["failed"]
+        unreadable = info.get("problem") is not None or failed.get("unreadable", False)
+        return drive_row(drive, info, None, None, reason, unreadable=unreadable) | {"episodes": []}
+    try:
+        return _assemble(drive, info, metas, Path(cache), Path(out))
+    except OSError as error:  # an entry removed meanwhile (by hand): the next run computes it again
+        reason = f"a unit's records cannot be read ({error.strerror}: {error.filename}); run again"
+        return drive_row(drive, info, None, None, reason) | {"episodes": []}
+
+
+def _assemble(drive: dict, info: dict, metas: list[dict], cache: Path, out: Path) -> dict:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    drive_id = drive["id"]
-    failed = next((m["failed"] for m in metas if "failed" in m), None) or info.get("problem")
-    if failed:
-        return drive_row(drive, info, None, None, failed) | {"episodes": []}
-    directory = Path(out) / "drives" / drive_id
+    drive_id, name = drive["id"], file_name(drive["id"])
+    directory = out / "drives" / name
+    verdict_table = out / "fleet.parquet" / "verdicts" / f"{name}.parquet"
     directory.mkdir(parents=True, exist_ok=True)
-    tables = Path(out) / "fleet.parquet"
-    verdict_table = tables / "verdicts" / f"{drive_id}.parquet"
     verdict_table.parent.mkdir(parents=True, exist_ok=True)
     digest = hashlib.sha256()
-    episodes = _Episodes(drive_id)
-    tmp, tmp_table = directory / f".verdicts.jsonl.{os.getpid()}.tmp", verdict_table.with_name(f".{verdict_table.name}.{os.getpid()}.tmp")
+    episodes, rejections = _Episodes(drive_id), Counter()
+    tmp, tmp_table = temporary(directory / "verdicts.jsonl"), temporary(verdict_table)
     schema = VERDICT_SCHEMA(pa)
-    # One unit at a time: memory stays bounded by a chunk, however long the drive.
-    with open(tmp, "wb") as target, pq.ParquetWriter(tmp_table, schema) as table:
-        for meta in metas:
-            data = (Path(cache) / meta["part"]).read_bytes()
-            digest.update(data)
-            target.write(data)
-            rows = _verdict_rows(drive_id, data)
-            for row in rows:
-                episodes.add(row)
-            table.write_table(pa.Table.from_pylist(rows, schema=schema))
-    tmp.replace(directory / "verdicts.jsonl")
-    tmp_table.replace(verdict_table)
+    try:  # one unit at a time: memory stays bounded by a chunk, however long the drive
+        with open(tmp, "wb") as target, pq.ParquetWriter(tmp_table, schema) as table:
+            for meta in metas:
+                data = (cache / meta["part"]).read_bytes()
+                digest.update(data)
+                target.write(data)
+                rows = _verdict_rows(drive_id, data, rejections)
+                for row in rows:
+                    episodes.add(row)
+                table.write_table(pa.Table.from_pylist(rows, schema=schema))
+        tmp.replace(directory / "verdicts.jsonl")
+        tmp_table.replace(verdict_table)
+    finally:
+        tmp.unlink(missing_ok=True)
+        tmp_table.unlink(missing_ok=True)
     summary = merge_summaries(metas)
-    _atomic_write(directory / "summary.json", json.dumps(summary, indent=1, sort_keys=True).encode() + b"\n")
+    summary_bytes = json.dumps(summary, indent=1, sort_keys=True).encode() + b"\n"
+    write_atomic(directory / "summary.json", summary_bytes)
     modes = [change for meta in metas for change in meta.get("modes", [])]
-    first_t = metas[0].get("first_t_ns")
-    last_t = metas[-1].get("last_t_ns")
-    found = episodes.finish(modes, last_t)
-    _write_parquet(pa, pq, tables / "episodes" / f"{drive_id}.parquet", found, EPISODE_SCHEMA(pa))
-    row = drive_row(drive, info, summary, digest.hexdigest(), None, first_t, last_t)
-    row["summary_sha256"] = hashlib.sha256((directory / "summary.json").read_bytes()).hexdigest()
+    found = episodes.finish(modes, metas[-1].get("last_t_ns"))
+    _write_parquet(pa, pq, out / "fleet.parquet" / "episodes" / f"{name}.parquet", found, EPISODE_SCHEMA(pa))
+    row = drive_row(drive, info, summary, digest.hexdigest(), None, metas[0].get("first_t_ns"), metas[-1].get("last_t_ns"))
+    row["summary_sha256"] = hashlib.sha256(summary_bytes).hexdigest()
+    row["rejections"] = dict(sorted(rejections.items(), key=lambda item: (-item[1], item[0])))
+    row["units"] = [{"key": m["key"], "part_sha256": m["part_sha256"], "cached": bool(m.get("cached"))} for m in metas]
     return row | {"episodes": found}
 
 
 def _write_parquet(pa, pq, path: Path, rows: list[dict], schema) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     table = pa.Table.from_pylist(rows, schema=schema)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    pq.write_table(table, tmp)
-    tmp.replace(path)
+    tmp = temporary(path)
+    try:
+        pq.write_table(table, tmp)
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def VERDICT_SCHEMA(pa):  # noqa: N802 - a schema, built where pyarrow is imported
@@ -140,10 +152,13 @@ def EPISODE_SCHEMA(pa):  # noqa: N802
     )
 
 
-def _verdict_rows(drive_id: str, data: bytes) -> list[dict]:
+def _verdict_rows(drive_id: str, data: bytes, rejections: Counter) -> list[dict]:
+    """The verdict table's rows of some records; their rejections counted by reason."""
     rows = []
     for line in data.splitlines():
         record = _DECODE.decode(line)
+        if record.get("kind") == "rejected":
+            rejections[str(record.get("reason"))] += 1
         if record.get("kind") != "verdict":
             continue
         trace = record.get("trace") or {}
@@ -231,13 +246,15 @@ def drive_row(
     problem: str | None,
     first_t_ns: int | None = None,
     last_t_ns: int | None = None,
+    unreadable: bool = False,
 ) -> dict:
-    """One row of the drives table: metadata, hours, km, counts, rates and hashes."""
+    """One row of the drives table: metadata, hours, km, counts, rates, hashes, and the processing
+    status apart from the safety outcome (:func:`processing`, :func:`outcome`)."""
     verdicts = (summary or {}).get("verdicts", {})
     hours = (last_t_ns - first_t_ns) / 3.6e12 if first_t_ns is not None and last_t_ns is not None else 0.0
     red = verdicts.get("inconsistent", 0) + verdicts.get("violated", 0)
     status = "failed" if problem else ("rejections" if (summary or {}).get("rejected") else "ok")
-    return {
+    row = {
         "drive": drive["id"],
         "path": str(drive["path"]),
         **{key: drive.get(key) for key in ("vehicle", "date", "km", "weather", "software")},
@@ -257,3 +274,26 @@ def drive_row(
         "input_sha256": info.get("sha256"),
         "result_sha256": result_sha256,
     }
+    unreadable = unreadable or info.get("kind") == "missing"
+    return row | {"processing": processing(row, unreadable), "outcome": outcome(row)}
+
+
+def processing(row: dict, unreadable: bool = False) -> str:
+    """How far the drive was processed: ``complete``, ``complete with rejections``, ``unreadable``
+    (it could not be opened) or ``failed`` (its evaluation stopped)."""
+    if row["status"] == "failed":
+        return "unreadable" if unreadable else "failed"
+    return "complete with rejections" if row["rejected"] else "complete"
+
+
+def outcome(row: dict) -> str:
+    """The safety outcome, apart from the processing: ``red`` (an inconsistent or violated verdict),
+    ``black`` (no data, without red), ``green`` (verdicts, all of them green), ``no verdicts``, or
+    ``not evaluated``."""
+    if row["status"] == "failed":
+        return "not evaluated"
+    if row["inconsistent"] or row["violated"]:
+        return "red"
+    if row["no_data"]:
+        return "black"
+    return "green" if row["verdicts"] else "no verdicts"
