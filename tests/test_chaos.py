@@ -168,7 +168,21 @@ def test_an_output_that_is_a_device_or_a_fifo_is_written_in_place_never_replaced
 
 def test_an_evidence_bundle_on_a_full_disk_is_named_and_nothing_is_left(full_disk):
     out = full_disk / "bundle"
-    result = subprocess.run([rvmon_exe(), "evidence", str(MODEL_CAR), str(TS2), "-o", str(out)], capture_output=True, text=True, timeout=300)
+    command = [rvmon_exe(), "evidence", str(MODEL_CAR), str(TS2), "-o", str(out)]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert result.returncode == 1
     assert f"rvmon: {out} (nothing was written): No space left on device" in result.stderr
     assert list(full_disk.iterdir()) == []
+
+
+def test_what_a_sigkill_left_behind_is_removed_by_the_next_run(tmp_path):
+    child = subprocess.Popen(["true"])  # a process id that has surely ended
+    child.wait()
+    stale_tmp = tmp_path / f".verdicts.jsonl.{child.pid}-abcd.tmp"
+    stale_tmp.write_bytes(b"torn")
+    stale_bundle = tmp_path / f".bundle.partial-{child.pid}-abcd"
+    stale_bundle.mkdir()
+    (stale_bundle / "evidence.json").write_text("{")
+    assert subprocess.run([rvmon_exe(), "run", str(MODEL_CAR), str(TS2), "-o", str(tmp_path / "verdicts.jsonl")]).returncode == 0
+    assert subprocess.run([rvmon_exe(), "evidence", str(MODEL_CAR), str(TS2), "-o", str(tmp_path / "bundle")]).returncode == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bundle", "verdicts.jsonl"]

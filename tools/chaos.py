@@ -85,8 +85,12 @@ def _round(name: str, command: list[str], out: Path, how: signal.Signals, delay:
         if data not in (PREVIOUS, complete[name]):
             problems.append(f"torn output ({len(data)} bytes)")
     leftovers = [p.name for p in out.iterdir() if p.name.startswith((".rvmon-run-", ".bundle.partial-"))]
-    if leftovers:
+    if leftovers and how != signal.SIGKILL:  # a SIGKILL cannot clean up: the next run must (checked below)
         problems.append(f"left behind: {leftovers}")
+    if name == "evidence" and how == signal.SIGKILL and leftovers:
+        subprocess.run(command, capture_output=True, check=False)
+        if [p for p in out.iterdir() if p.name.startswith(".bundle.partial-")]:
+            problems.append("a partial bundle of a killed run survives the next run")
     text = stderr.decode(errors="replace")
     if "Traceback" in text:
         problems.append("a traceback")

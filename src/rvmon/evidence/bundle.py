@@ -19,6 +19,7 @@ for byte, reporting the first difference.
 
 from __future__ import annotations
 
+import glob
 import hashlib
 import json
 import os
@@ -42,6 +43,7 @@ from rvmon.evidence.chain import ChainWriter, genesis, verify_chain
 from rvmon.evidence.indicators import Indicators
 from rvmon.evidence.run import InputRun, run_input
 from rvmon.evidence.sampling import Sampler
+from rvmon.io.atomic import process_alive
 from rvmon.io.once import InputChanged, check_readable, seal_recording
 from rvmon.io.ros import is_recording
 from rvmon.io.ros.binding import default_binding_path
@@ -197,7 +199,8 @@ def write_bundle_atomically(
     options = with_default_binding(options)
     validate(options)
     out.parent.mkdir(parents=True, exist_ok=True)
-    partial = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    _remove_abandoned(out)
+    partial = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-{os.getpid()}-", dir=out.parent))
     try:
         result = write_bundle(options, partial, env, progress)
         if out.exists():
@@ -205,13 +208,21 @@ def write_bundle_atomically(
         partial.rename(out)
     except OSError as error:  # a full disk: name the bundle (the file was a temporary one), say nothing is there
         shutil.rmtree(partial, ignore_errors=True)
-        if not error.filename or str(error.filename).startswith(str(partial)):
+        if error.errno is not None and (not error.filename or str(error.filename).startswith(str(partial))):
             error.filename = f"{out} (nothing was written)"
         raise
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise
     return result
+
+
+def _remove_abandoned(out: Path) -> None:
+    """Partial bundles of ``out`` that a killed process (SIGKILL: nothing of it could clean up) left behind."""
+    for partial in out.parent.glob(f".{glob.escape(out.name)}.partial-*-*"):
+        pid = partial.name.removeprefix(f".{out.name}.partial-").split("-", 1)[0]
+        if pid.isdigit() and not process_alive(int(pid)):
+            shutil.rmtree(partial, ignore_errors=True)
 
 
 def write_bundle(options: BundleOptions, out: Path, env: dict | None = None, progress=None) -> tuple[dict, CampaignResult | None]:

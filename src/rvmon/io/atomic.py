@@ -5,7 +5,8 @@ A file is written under a hidden temporary name beside the target
 it given the target's name, by one ``rename``. A failed or interrupted write
 removes its temporary file and leaves the previous file, or none; never a torn
 one. A process killed with SIGKILL cannot remove it: what remains is the
-hidden ``.tmp`` file, never a torn target. (Linux's unnamed ``O_TMPFILE``
+hidden ``.tmp`` file, never a torn target, and the next write of the same
+target removes it (its name carries the dead writer's process id). (Linux's unnamed ``O_TMPFILE``
 files would leave nothing, but naming them needs a link through ``/proc``
 that sandboxes refuse.) An error names the
 file it was writing (a full disk says which file it could not write).
@@ -13,6 +14,7 @@ file it was writing (a full disk says which file it could not write).
 
 from __future__ import annotations
 
+import glob
 import os
 import stat
 import tempfile
@@ -56,7 +58,8 @@ def atomic_output(path: str | Path) -> Iterator[IO[bytes]]:
 
 
 def _write(target: Path, directory: Path) -> Iterator[IO[bytes]]:
-    fd, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
+    _remove_abandoned(target, directory)
+    fd, temporary = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}-", suffix=".tmp", dir=directory)
     try:
         os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as handle:
@@ -68,6 +71,26 @@ def _write(target: Path, directory: Path) -> Iterator[IO[bytes]]:
         with suppress(FileNotFoundError):
             os.unlink(temporary)
         raise
+
+
+def _remove_abandoned(target: Path, directory: Path) -> None:
+    """Temporary files of ``target`` that a killed process (SIGKILL) left behind: removed by the next write."""
+    for stale in directory.glob(f".{glob.escape(target.name)}.*-*.tmp"):
+        pid = stale.name.removeprefix(f".{target.name}.").split("-", 1)[0]
+        if pid.isdigit() and not process_alive(int(pid)):
+            with suppress(FileNotFoundError):
+                stale.unlink()
+
+
+def process_alive(pid: int) -> bool:
+    """Whether a process of this id runs (a writer whose leftovers must not be removed yet)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def write_bytes_atomically(path: str | Path, data: bytes) -> None:
