@@ -306,5 +306,35 @@ def test_a_failing_evidence_run_leaves_nothing_behind_and_can_be_retried(tmp_pat
     retry = rvmon_cli(
         "evidence", str(SPECS / "model_car_modes.rv"), *inputs, "-o", str(out), "--binding", str(SPECS / "model_car.binding.yaml")
     )
-    assert retry.returncode == 0, retry.stderr
+    assert retry.returncode == 4, retry.stderr  # written, but the spec's acceptance criteria are not met by 6 s of driving
+    assert "acceptance, spec line 38: NOT MET" in retry.stderr
     assert (out / "evidence.json").is_file() and rvmon_cli("verify", str(out)).returncode == 0
+
+
+def test_acceptance_criteria_are_judged_in_the_bundle_and_the_exit_status(bundle):
+    """model_car_modes.rv's acceptance section, on 6 s of driving: said criterion by criterion, never met by default."""
+    e = _evidence(bundle)
+    statuses = {c["line"]: c["status"] for c in e["acceptance"]}
+    assert statuses == {38: "not met", 39: "not met", 40: "not met", 41: "met"}
+    assert any("acceptance criterion (spec line 38) not met" in r for r in e["safety_case"]["reasons"])
+    gsn = yaml.safe_load((bundle / "safety-case.gsn.yaml").read_text())
+    assert gsn["G_top"]["text"].startswith("NOT SUPPORTED by this evidence")
+    assert "Acceptance criteria" in (bundle / "report.html").read_text()
+
+
+@pytest.mark.parametrize(
+    ("criterion", "status", "said"),
+    [
+        ("SR-1 may be inconsistent at most 100000 times per 1 h, at 95 % confidence", 0, "MET - SR-1"),
+        ("SR-1 may be inconsistent at most once per 1000 h of driving, at 95 % confidence", 4, "2996 h in all would be needed"),
+    ],
+)
+def test_the_exit_status_of_evidence_says_whether_every_criterion_is_met(tmp_path, criterion, status, said):
+    from .test_cli import rvmon_cli
+
+    spec = tmp_path / "spec.rv"
+    spec.write_text(MODEL_CAR.read_text() + f"acceptance:\n  {criterion}\n")
+    drive = SPECS / "scenarios" / "ts3_traffic_light_inside_roi.jsonl"  # 5 s, consistent
+    result = rvmon_cli("evidence", str(spec), str(drive), "-o", str(tmp_path / "b"))
+    assert result.returncode == status, result.stderr
+    assert said in result.stderr

@@ -569,6 +569,22 @@ def _evidence(args) -> int:
     )
     evidence, _ = _bundle_with_progress(options, args.output)
     _print_evidence(evidence, args.output)
+    return evidence_status(evidence)
+
+
+def acceptance_lines(criteria: list[dict]) -> list[str]:
+    """One line per judged acceptance criterion: where, the result, the criterion, why (and the exposure needed)."""
+    lines = []
+    for c in criteria:
+        needed = f"; {c['needed']:.4g} {c['exposure_unit']} in all would be needed" if c.get("needed") is not None else ""
+        lines.append(f"acceptance, spec line {c['line']}: {c['status'].upper()} - {c['text']} ({c['reason']}{needed})")
+    return lines
+
+
+def evidence_status(evidence: dict) -> int:
+    """4 when an acceptance criterion of the spec is not met (or lacks exposure), else 3 with rejected input, else 0."""
+    if any(criterion["status"] != "met" for criterion in evidence.get("acceptance", [])):
+        return EXIT_FAIL_ON
     return EXIT_REJECTED if evidence["health"]["lines_rejected"] else EXIT_OK
 
 
@@ -594,6 +610,8 @@ def _print_evidence(evidence: dict, directory: Path) -> None:
     for rid, entry in evidence["requirements"].items():
         counts = ", ".join(f"{v} {k}" for k, v in entry["counts"].items())
         print(f"  {rid}: {entry['evaluations']} evaluations ({counts}); {entry['episodes']} violation episodes", file=sys.stderr)
+    for line in acceptance_lines(evidence.get("acceptance", [])):
+        print(f"  {line}", file=sys.stderr)
     case = evidence["safety_case"]
     if case["top_goal"] == "supported":
         print("  safety case: the top goal is supported by this evidence", file=sys.stderr)

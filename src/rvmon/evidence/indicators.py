@@ -84,6 +84,7 @@ class RequirementStats:
     last: tuple[float, str] | None = None
     episodes: list[Episode] = field(default_factory=list)
     open: Episode | None = None
+    black_episodes: int = 0  # runs of no_data verdicts
 
 
 class Indicators:
@@ -113,6 +114,8 @@ class Indicators:
         stats = self.requirements.setdefault(v.requirement, RequirementStats())
         value = v.verdict.value
         stats.counts[value] += 1
+        if value == "no_data" and (stats.last is None or stats.last[1] != "no_data"):
+            stats.black_episodes += 1
         if stats.last is not None:
             stats.seconds[stats.last[1]] += max(0.0, v.t - stats.last[0])
         stats.last = (v.t, value)

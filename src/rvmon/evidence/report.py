@@ -428,12 +428,25 @@ def write_report(path: Path, evidence: dict, spec: ir.Spec, inputs, campaign_res
 
 
 def _safety_case(evidence: dict) -> str:
-    """The top goal as the results support it, never more."""
+    """The top goal as the results support it, never more; the acceptance criteria, each judged."""
     case = evidence.get("safety_case", {"top_goal": "not supported", "reasons": ["no safety-case summary"]})
     if case["top_goal"] == "supported":
-        return "<h2>Safety case</h2><p class='pass'>The top goal is supported by this evidence.</p>"
-    reasons = "".join(f"<li>{_e(reason)}</li>" for reason in case["reasons"])
-    return f"<h2>Safety case</h2><p class='fail'>The top goal is NOT supported by this evidence:</p><ul>{reasons}</ul>"
+        text = "<h2>Safety case</h2><p class='pass'>The top goal is supported by this evidence.</p>"
+    else:
+        reasons = "".join(f"<li>{_e(reason)}</li>" for reason in case["reasons"])
+        text = f"<h2>Safety case</h2><p class='fail'>The top goal is NOT supported by this evidence:</p><ul>{reasons}</ul>"
+    return text + _acceptance(evidence.get("acceptance", []))
+
+
+def _acceptance(criteria: list[dict]) -> str:
+    if not criteria:
+        return ""
+    rows = []
+    for c in criteria:
+        cls = "pass" if c["status"] == "met" else "fail"
+        needed = f"; needs {c['needed']:.4g} {c['exposure_unit']} in all" if c.get("needed") is not None else ""
+        rows.append([str(c["line"]), _e(c["text"]), f"<span class='{cls}'>{_e(c['status'])}</span>", _e(c["reason"] + needed)])
+    return "<h3>Acceptance criteria</h3>" + _table(["Spec line", "Criterion", "Result", "Why"], rows)
 
 
 def _sources(spec: ir.Spec) -> str:
