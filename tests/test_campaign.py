@@ -172,3 +172,21 @@ def test_a_campaign_that_is_not_text_is_a_clear_error(tmp_path):
     path.write_bytes(b"campaign: \xff\xfe\n")
     result = rvmon_cli("campaign", str(path))
     assert result.returncode == 2 and "the campaign is not valid UTF-8 text" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_a_campaign_judges_the_specs_acceptance_criteria_and_gates_on_them(tmp_path):
+    from .test_cli import rvmon_cli
+
+    spec = tmp_path / "spec.rv"
+    spec.write_text(
+        (SPECS / "model_car.rv").read_text()
+        + "acceptance:\n  SR-1 may be inconsistent at most once per 1000 h of driving, at 95 % confidence\n"
+    )
+    text = (SPECS / "campaigns" / "paper.yaml").read_text().replace("spec: ../model_car.rv", f"spec: {spec}")
+    campaign = tmp_path / "c.yaml"
+    campaign.write_text(text.replace("../scenarios/", f"{SPECS / 'scenarios'}/"))
+    result = rvmon_cli("campaign", str(campaign), "-o", str(tmp_path / "out"))
+    assert result.returncode == 4, result.stdout + result.stderr  # every cell as expected, the criterion not met (TS 2)
+    assert "Every cell is as expected." in result.stdout and "acceptance, spec line 28: NOT MET" in result.stdout
+    record = json.loads((tmp_path / "out" / "campaign.json").read_text())
+    assert [c["status"] for c in record["acceptance"]] == ["not met"]

@@ -572,15 +572,6 @@ def _evidence(args) -> int:
     return evidence_status(evidence)
 
 
-def acceptance_lines(criteria: list[dict]) -> list[str]:
-    """One line per judged acceptance criterion: where, the result, the criterion, why (and the exposure needed)."""
-    lines = []
-    for c in criteria:
-        needed = f"; {c['needed']:.4g} {c['exposure_unit']} in all would be needed" if c.get("needed") is not None else ""
-        lines.append(f"acceptance, spec line {c['line']}: {c['status'].upper()} - {c['text']} ({c['reason']}{needed})")
-    return lines
-
-
 def evidence_status(evidence: dict) -> int:
     """4 when an acceptance criterion of the spec is not met (or lacks exposure), else 3 with rejected input, else 0."""
     if any(criterion["status"] != "met" for criterion in evidence.get("acceptance", [])):
@@ -610,7 +601,9 @@ def _print_evidence(evidence: dict, directory: Path) -> None:
     for rid, entry in evidence["requirements"].items():
         counts = ", ".join(f"{v} {k}" for k, v in entry["counts"].items())
         print(f"  {rid}: {entry['evaluations']} evaluations ({counts}); {entry['episodes']} violation episodes", file=sys.stderr)
-    for line in acceptance_lines(evidence.get("acceptance", [])):
+    from rvmon.evidence.judge import describe
+
+    for line in describe(evidence.get("acceptance", [])):
         print(f"  {line}", file=sys.stderr)
     case = evidence["safety_case"]
     if case["top_goal"] == "supported":
@@ -638,7 +631,9 @@ def _campaign(args) -> int:
     md, js = write_results(result, directory)  # the files first: a closed standard output never costs the results
     print(render_text(result))
     print(f"written: {md}, {js}", file=sys.stderr)
-    return EXIT_OK if result.passed else 1
+    if not result.passed:
+        return 1
+    return EXIT_OK if result.accepted else EXIT_FAIL_ON
 
 
 def _verify(args) -> int:

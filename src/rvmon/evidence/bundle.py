@@ -41,6 +41,7 @@ from rvmon.evidence import statistics
 from rvmon.evidence.campaign import CampaignResult, load_campaign, result_json, run_campaign
 from rvmon.evidence.chain import ChainWriter, genesis, verify_chain
 from rvmon.evidence.indicators import Indicators
+from rvmon.evidence.judge import judge
 from rvmon.evidence.run import InputRun, run_input
 from rvmon.evidence.sampling import Sampler
 from rvmon.io.atomic import process_alive
@@ -310,7 +311,7 @@ def _evidence_json(env, options, spec, spec_raw, spec_canonical, inputs, chain, 
     hours = sum(((e.run.end or 0) - (e.run.start or 0)) for e in inputs) / 3600
     km = sum(e.run.metres for e in inputs) / 1000
     requirement_ids = [r.id for r in spec.requirements] + [t.id for t in spec.temporal]
-    requirements, stood = {}, {}
+    requirements = {}
     for rid in requirement_ids:
         counts, seconds, episodes, black = {}, {}, [], 0
         for e in inputs:
@@ -324,7 +325,6 @@ def _evidence_json(env, options, spec, spec_raw, spec_canonical, inputs, chain, 
                 seconds[k] = seconds.get(k, 0.0) + v
             episodes += [episode.to_dict(e.label) for episode in stats.episodes]
         total = sum(seconds.values())
-        stood[rid] = seconds
         requirements[rid] = {
             "kind": "consistency" if any(r.id == rid for r in spec.requirements) else "temporal",
             "evaluations": sum(counts.values()),
@@ -384,32 +384,8 @@ def _evidence_json(env, options, spec, spec_raw, spec_canonical, inputs, chain, 
     if campaign_result is not None:
         evidence["campaign"] = result_json(campaign_result)
     if spec.acceptance:
-        evidence["acceptance"] = judge_acceptance(spec, evidence, inputs, stood)
+        evidence["acceptance"] = judge(spec, [(e.label, e.run, e.indicators) for e in inputs])
     return evidence
-
-
-def judge_acceptance(spec: ir.Spec, evidence: dict, inputs: list[InputEvidence], stood: dict[str, dict[str, float]]) -> list[dict]:
-    """The spec's acceptance criteria judged on the bundle's results (rvmon.evidence.acceptance);
-    ``stood``: per requirement, how long each verdict stood (s)."""
-    from rvmon.evidence.acceptance import DriveResult, Exposure, RequirementResult, Results, evaluate
-
-    requirements = {}
-    for rid, entry in evidence["requirements"].items():
-        counts, seconds = entry["counts"], stood[rid]
-        requirements[rid] = RequirementResult(
-            red_episodes=entry["episodes"],
-            black_episodes=entry["black_episodes"],
-            red_seconds=seconds.get("inconsistent", 0.0) + seconds.get("violated", 0.0),
-            black_seconds=seconds.get("no_data", 0.0),
-            verdicts=entry["evaluations"],
-            red_verdicts=counts.get("inconsistent", 0) + counts.get("violated", 0),
-            black_verdicts=counts.get("no_data", 0),
-        )
-    drives = {e.label: DriveResult(rejected=e.indicators.rejected) for e in inputs}
-    lists = sum(entry["summary"]["events"].get("objects", 0) for entry in evidence["inputs"])
-    operation = evidence["operation"]
-    exposure = Exposure(hours=operation["hours"], km=operation["km"], lists=lists)
-    return [criterion.to_dict() for criterion in evaluate(spec, exposure, Results(requirements, drives))]
 
 
 def _merge(counters) -> dict:

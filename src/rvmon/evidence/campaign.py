@@ -35,6 +35,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from rvmon.diagnostics import Diagnostic, SpecError
 from rvmon.dsl import ir, load_spec
 from rvmon.evidence.hypotheses import Hypothesis, HypothesisError, Outcome, evaluate, parse_hypothesis
+from rvmon.evidence.indicators import Indicators
+from rvmon.evidence.judge import describe, judge
 from rvmon.evidence.run import InputRun, Observer, run_input
 from rvmon.io.atomic import write_text_atomically
 from rvmon.io.config import Duration, Marks, load_located, read_config, validation_diagnostics
@@ -100,10 +102,16 @@ class CampaignResult:
     campaign: Campaign
     runs: dict[str, InputRun]
     cells: list[Cell] = field(default_factory=list)
+    acceptance: list[dict] = field(default_factory=list)  # the spec's criteria judged on every scenario (rvmon.evidence.judge)
 
     @property
     def passed(self) -> bool:
         return all(cell.passed for cell in self.cells)
+
+    @property
+    def accepted(self) -> bool:
+        """Every acceptance criterion of the spec is met (true where it states none)."""
+        return all(criterion["status"] == "met" for criterion in self.acceptance)
 
     def cell(self, hypothesis: str, scenario: str) -> Cell:
         return next(c for c in self.cells if c.hypothesis == hypothesis and c.scenario == scenario)
@@ -192,10 +200,16 @@ def run_campaign(campaign: Campaign, observers_for=None, progress=None) -> Campa
     ``observers_for(label, path)`` may give extra observers per scenario (the evidence bundle's).
     """
     runs: dict[str, InputRun] = {}
+    indicators: dict[str, Indicators] = {}
     for label, path in campaign.inputs.items():
         observers: list[Observer] = list(observers_for(label, path)) if observers_for else []
+        if campaign.spec.acceptance:
+            observers.append(indicators.setdefault(label, Indicators()))
         runs[label] = run_input(campaign.spec, path, observers, campaign.binding, progress)
-    result = CampaignResult(campaign, runs)
+        if label in indicators:
+            indicators[label].finish(runs[label].end)
+    judged = judge(campaign.spec, [(label, runs[label], indicators[label]) for label in indicators])
+    result = CampaignResult(campaign, runs, acceptance=judged)
     for name, (hypothesis, entry) in campaign.hypotheses.items():
         for label, run in runs.items():
             outcome = evaluate(hypothesis, run.view, entry.requirement)
@@ -236,6 +250,7 @@ def render_text(result: CampaignResult) -> str:
         lines.append(f"  {cell.hypothesis} on {cell.scenario}: {cell.outcome.holds} - {cell.outcome.witness}; {counts}{mark}")
     lines.append("")
     lines.append("Every cell is as expected." if result.passed else "Some cells are not as expected (marked (!)).")
+    lines += describe(result.acceptance)
     return "\n".join(lines)
 
 
@@ -258,6 +273,10 @@ def render_markdown(result: CampaignResult) -> str:
         head = f"* **{cell.hypothesis} on {cell.scenario}**: {cell.outcome.holds} (expected {cell.expected})"
         out.append(f"{head} - {cell.outcome.witness}; {_counts_text(cell.outcome.counts)}")
     out += ["", "Every cell is as expected." if result.passed else "**Some cells are not as expected.**", ""]
+    if result.acceptance:
+        out += ["## Acceptance criteria", "", "| Spec line | Criterion | Result | Why |", "|---|---|---|---|"]
+        out += [f"| {c['line']} | {c['text']} | {c['status']} | {c['reason']} |" for c in result.acceptance]
+        out.append("")
     return "\n".join(out)
 
 
@@ -283,6 +302,7 @@ def result_json(result: CampaignResult) -> dict:
             for cell in result.cells
         ],
         "runs": {label: run.summary.to_dict() for label, run in result.runs.items()},
+        **({"acceptance": result.acceptance} if result.acceptance else {}),
     }
 
 

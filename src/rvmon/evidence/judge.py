@@ -1,0 +1,65 @@
+"""The spec's acceptance criteria judged on monitored runs: one place that counts what they need.
+
+A bundle and a campaign (and, through its rows, a fleet) pass the runs they
+made with each run's :class:`~rvmon.evidence.indicators.Indicators`; the
+counts go to :func:`rvmon.evidence.acceptance.evaluate`, which holds the
+statistics.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Iterable
+
+from rvmon.dsl import ir
+from rvmon.evidence.acceptance import DriveResult, Exposure, RequirementResult, Results, evaluate
+from rvmon.evidence.indicators import Indicators
+from rvmon.evidence.run import InputRun
+
+RED, BLACK = ("inconsistent", "violated"), ("no_data",)
+
+
+def requirement_results(spec: ir.Spec, indicators: Iterable[Indicators]) -> dict[str, RequirementResult]:
+    """Per requirement of the spec, its counts over every run (zero where a run gave it no verdict)."""
+    ids = [r.id for r in spec.requirements] + [t.id for t in spec.temporal]
+    totals: dict[str, tuple[int, int, Counter, Counter]] = {rid: (0, 0, Counter(), Counter()) for rid in ids}
+    for run in indicators:
+        for rid, stats in run.requirements.items():
+            if rid in totals:
+                red, black, counts, seconds = totals[rid]
+                totals[rid] = (red + len(stats.episodes), black + stats.black_episodes, counts + stats.counts, seconds + stats.seconds)
+    return {
+        rid: RequirementResult(
+            red_episodes=red,
+            black_episodes=black,
+            red_seconds=sum(seconds[k] for k in RED),
+            black_seconds=sum(seconds[k] for k in BLACK),
+            verdicts=sum(counts.values()),
+            red_verdicts=sum(counts[k] for k in RED),
+            black_verdicts=sum(counts[k] for k in BLACK),
+        )
+        for rid, (red, black, counts, seconds) in totals.items()
+    }
+
+
+def judge(spec: ir.Spec, runs: list[tuple[str, InputRun, Indicators]]) -> list[dict]:
+    """The acceptance criteria as evidence.json holds them (empty where the spec states none)."""
+    if not spec.acceptance:
+        return []
+    hours = sum((run.end or 0) - (run.start or 0) for _, run, _ in runs) / 3600
+    km = sum(run.metres for _, run, _ in runs) / 1000
+    lists = sum(run.summary.object_events for _, run, _ in runs)
+    results = Results(
+        requirement_results(spec, [indicators for _, _, indicators in runs]),
+        {label: DriveResult(rejected=indicators.rejected) for label, _, indicators in runs},
+    )
+    return [criterion.to_dict() for criterion in evaluate(spec, Exposure(hours=hours, km=km, lists=lists), results)]
+
+
+def describe(criteria: list[dict]) -> list[str]:
+    """One line per judged criterion: where, the result, the criterion, why (and the exposure needed)."""
+    lines = []
+    for c in criteria:
+        needed = f"; {c['needed']:.4g} {c['exposure_unit']} in all would be needed" if c.get("needed") is not None else ""
+        lines.append(f"acceptance, spec line {c['line']}: {c['status'].upper()} - {c['text']} ({c['reason']}{needed})")
+    return lines
