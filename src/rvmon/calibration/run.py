@@ -31,24 +31,18 @@ class Calibration:
     samples: list[tuple] = field(default_factory=list)
 
 
-def _sha(path: Path) -> str:
-    from rvmon.evidence.bundle import sha256_input  # as evidence bundles hash their inputs
+def _collect_once(spec: ir.Spec, label: str, path: Path, binding: Path | None, gate: float, km: float | None = None, **kwargs):
+    """(the drive's collected data, the SHA-256 of the very bytes collected): each drive read once, as
+    evidence bundles read theirs (a drive that changes while read fails the calibration)."""
+    from rvmon.evidence.run import input_items
 
-    return sha256_input(path)[0]
-
-
-def _read(path: Path, spec: ir.Spec, binding: Path | None = None):
-    """A drive's located input items: JSON Lines, or a recording through the spec's binding."""
-    from rvmon.io.ros import is_recording
-
-    if is_recording(path):
-        from rvmon.io.ros.binding import default_binding_path, load_binding
-        from rvmon.io.ros.drive import open_drive
-
-        return open_drive(path, spec, load_binding(binding or default_binding_path(spec.path))).items()
-    from rvmon.io.jsonl import read_events
-
-    return read_events(path)
+    source = input_items(path, spec, binding)
+    try:
+        data = collect(spec, label, source.items, gate, km, **kwargs)
+    except BaseException:
+        source.close()
+        raise
+    return data, source.finish().sha256
 
 
 def split(drives: list[Path], fraction: float, seed: int) -> tuple[list[Path], list[Path]]:
@@ -82,8 +76,9 @@ def calibrate(
 ) -> Calibration:
     chosen, held = split(drives, validate, seed)
     km = km or {}
-    nominal = [collect(spec, p.stem, _read(p, spec, binding), options.gate, km.get(p.stem)) for p in chosen]
-    held_out = [collect(spec, p.stem, _read(p, spec, binding), options.gate, km.get(p.stem)) for p in held]
+    read = {p: _collect_once(spec, p.stem, p, binding, options.gate, km.get(p.stem)) for p in [*chosen, *held]}
+    nominal = [read[p][0] for p in chosen]
+    held_out = [read[p][0] for p in held]
     samples = [s for d in nominal for s in d.samples]
     stats = statistics(samples, options, spec.domain.max_speed if spec.domain is not None else None)
     current = current_limits(spec)
@@ -106,8 +101,8 @@ def calibrate(
             "latency_s": latency,
         },
         "drives": {
-            "calibration": [{"drive": p.stem, "path": str(p), "sha256": _sha(p)} for p in chosen],
-            "held_out": [{"drive": p.stem, "path": str(p), "sha256": _sha(p)} for p in held],
+            "calibration": [{"drive": p.stem, "path": str(p), "sha256": read[p][1]} for p in chosen],
+            "held_out": [{"drive": p.stem, "path": str(p), "sha256": read[p][1]} for p in held],
         },
         "samples": len(samples),
         "lonely_within_gate": sum(d.lonely for d in nominal),
@@ -206,8 +201,8 @@ def _detection(
     for path in label_files:
         labels = read_labels(path)
         drive, faulty_drive = _beside(path, labels.drive), _beside(path, labels.faulty)
-        nominal_run = collect(spec, "nominal", _read(drive, spec, binding), options.gate, track_inside=True)
-        faulty = collect(spec, "faulty", _read(faulty_drive, spec, binding), options.gate)
+        nominal_run, _ = _collect_once(spec, "nominal", drive, binding, options.gate, track_inside=True)
+        faulty, _ = _collect_once(spec, "faulty", faulty_drive, binding, options.gate)
         t = np.asarray(nominal_run.t_ns)
         for fault in labels.faults:
             start, end = round(fault.start * 1e9), round(fault.start * 1e9 + latency * 1e9)
