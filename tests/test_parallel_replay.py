@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import io
 import json
-import multiprocessing
 import os
 import subprocess
 import threading
@@ -236,10 +235,12 @@ def test_a_closed_output_ends_the_workers_at_once(tmp_path, monkeypatch):
     monkeypatch.setattr(parallel_replay, "_evaluate_piece", _endless_piece)
     monkeypatch.setattr(parallel_replay, "_start_method", lambda: "fork")
     path = random_drive(tmp_path / "drive.jsonl", 60.0, seed=2)
-    before = set(multiprocessing.active_children())  # an earlier test's process may still be exiting
+    workers: list = []  # exactly this replay's workers (other tests' processes may come and go meanwhile)
+    stop = parallel_replay._stop_workers
+    monkeypatch.setattr(parallel_replay, "_stop_workers", lambda pool: (workers.extend((pool._processes or {}).values()), stop(pool)))
     start = time.monotonic()
     with pytest.raises(BrokenPipeError):
         replay_file(LOADED["model_car.rv"], path, _ClosedPipe(), 3, scratch=tmp_path)
     assert time.monotonic() - start < 120
-    assert set(multiprocessing.active_children()) - before == set()
+    assert len(workers) == 2 and not any(worker.is_alive() for worker in workers)
     assert not list(tmp_path.glob(".rvmon-run-*"))
