@@ -261,3 +261,45 @@ def test_processing_and_outcome_are_apart_in_the_console_and_the_report(schedule
     table = pd.read_parquet(out / "fleet.parquet" / "drives.parquet").set_index("drive")
     assert table.loc["highway", "processing"] == "complete with rejections" and table.loc["highway", "outcome"] == "black"
     assert table.loc[TS2.stem, "outcome"] == "red" and table.loc["gone", "processing"] == "unreadable"
+
+
+def test_a_drive_that_changes_after_its_index_fails_its_units_and_is_never_cached(tmp_path):
+    """The fleet hashes a drive once, when it indexes it; a unit that then finds another file there (size,
+    inode or modification time) fails with the reason, so no result rests on bytes the hash is not of."""
+    import os
+    import shutil
+
+    from rvmon.fleet.units import RunContext, index_drive, plan_units, run_unit
+
+    spec = MODEL_CAR.read_text()
+    drive = tmp_path / "drive.jsonl"
+    shutil.copyfile(SCENARIOS / "ts3_traffic_light_inside_roi.jsonl", drive)
+    context = RunContext(spec, str(MODEL_CAR), None, None, "batch", "lean", "1")
+    (unit,) = plan_units(index_drive("d", str(drive), None, context), 0)
+    with open(drive, "ab") as handle:
+        handle.write(TS2.read_bytes())
+    (tmp_path / "cache").mkdir()
+    meta = run_unit(unit, context, str(tmp_path / "cache"))
+    assert "changed while the fleet read it" in meta["failed"], meta
+    assert not [p for p in (tmp_path / "cache").rglob("*") if p.is_file()]  # nothing cached
+    fifo = tmp_path / "pipe.jsonl"
+    os.mkfifo(fifo)
+    info = index_drive("p", str(fifo), None, context)
+    assert info.kind == "missing" and "is a FIFO" in info.problem
+
+
+def test_a_fleet_judges_the_specs_acceptance_criteria_and_gates_on_them(tmp_path):
+    import shutil
+
+    spec = tmp_path / "spec.rv"
+    criterion = "SR-1 may be inconsistent at most once per 1000 h of driving, at 95 % confidence"
+    spec.write_text(MODEL_CAR.read_text() + f"acceptance:\n  {criterion}\n")
+    drives = tmp_path / "drives"
+    drives.mkdir()
+    shutil.copyfile(SCENARIOS / "ts3_traffic_light_inside_roi.jsonl", drives / "ts3.jsonl")
+    result = fleet(str(spec), str(drives), "-o", str(tmp_path / "out"), "--workers", "1")
+    assert result.returncode == 4, result.stderr
+    assert "acceptance, spec line 28: NOT ENOUGH EXPOSURE" in result.stderr and "2996 h in all would be needed" in result.stderr
+    record = json.loads((tmp_path / "out" / "evidence.json").read_text())
+    assert [c["status"] for c in record["acceptance"]] == ["not enough exposure"]
+    assert "Acceptance criteria" in (tmp_path / "out" / "report.html").read_text()

@@ -636,6 +636,21 @@ def _campaign(args) -> int:
     return EXIT_OK if result.accepted else EXIT_FAIL_ON
 
 
+def _fleet_record(record: Path) -> bool:
+    """Whether evidence.json is a fleet's (its ``kind``); anything unreadable goes to the bundle check, which says why."""
+    import json
+
+    from rvmon.evidence.bundle import MAX_EVIDENCE_BYTES
+
+    if record.stat().st_size > MAX_EVIDENCE_BYTES:
+        return False
+    try:
+        data = json.loads(record.read_bytes())
+    except (ValueError, RecursionError):
+        return False
+    return isinstance(data, dict) and data.get("kind") == "rvmon fleet evidence"
+
+
 def _verify(args) -> int:
     from rvmon.evidence.bundle import verify_bundle
 
@@ -643,9 +658,7 @@ def _verify(args) -> int:
     if record.is_symlink() or not record.is_file():
         print(f"rvmon: {args.bundle} is not an evidence bundle (no evidence.json as a regular file)", file=sys.stderr)
         return EXIT_IO
-    with open(record, "rb") as handle:
-        start = handle.read(4096)
-    if b'"kind": "rvmon fleet evidence"' in start:
+    if _fleet_record(record):
         from rvmon.cli.fleet import verify_fleet
 
         return verify_fleet(args.bundle, args.rerun, args.seed)

@@ -6,7 +6,7 @@ import random
 import sys
 from pathlib import Path
 
-EXIT_OK, EXIT_FAILED, EXIT_SPEC, EXIT_REJECTED = 0, 1, 2, 3
+EXIT_OK, EXIT_FAILED, EXIT_SPEC, EXIT_REJECTED, EXIT_NOT_ACCEPTED = 0, 1, 2, 3, 4
 
 
 def add_fleet_command(command, spec_argument, binding_argument) -> None:
@@ -102,6 +102,14 @@ def _summary(output: Path, result) -> int:
     incomplete = [r for r in result.rows if r["processing"] != "complete"]
     for row in incomplete:
         print(f"rvmon: drive {row['drive']}: {_why(row)}", file=sys.stderr)
+    from rvmon.evidence.judge import describe
+
+    criteria = result.evidence.get("acceptance", [])
+    for line in describe(criteria):
+        print(line, file=sys.stderr)
+    if any(c["status"] != "met" for c in criteria):
+        print("exit status 4: an acceptance criterion of the spec is not met (the lines above)", file=sys.stderr)
+        return EXIT_NOT_ACCEPTED
     if not incomplete:
         return EXIT_OK
     failed = sum(1 for r in incomplete if r["status"] == "failed")

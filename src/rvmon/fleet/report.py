@@ -15,23 +15,11 @@ from collections import defaultdict
 from pathlib import Path
 
 from rvmon.evidence.report import _CHECK, _STYLE, _svg, _table
+from rvmon.evidence.statistics import CONFIDENCE, poisson_interval
 from rvmon.fleet.cache import write_atomic
 from rvmon.fleet.manifest import file_name
 
-CONFIDENCE = 0.95
 WORST = 15
-
-
-def poisson_interval(count: int, exposure: float, confidence: float = CONFIDENCE) -> tuple[float, float] | None:
-    """The exact (Garwood) interval of a Poisson rate: ``count`` events over ``exposure`` (None without exposure)."""
-    from scipy.stats import chi2
-
-    if exposure <= 0:
-        return None
-    alpha = 1 - confidence
-    low = 0.0 if count == 0 else chi2.ppf(alpha / 2, 2 * count) / 2
-    high = chi2.ppf(1 - alpha / 2, 2 * count + 2) / 2
-    return low / exposure, high / exposure
 
 
 def _e(value) -> str:
@@ -89,6 +77,18 @@ def _rate_plot(rows: list[dict], episodes: list[dict]) -> str:
     return _svg(figure)
 
 
+def _acceptance(criteria: list[dict]) -> str:
+    """The spec's acceptance criteria as judged on the fleet (empty where it states none)."""
+    if not criteria:
+        return ""
+    rows = []
+    for c in criteria:
+        needed = f"; needs {c['needed']:.4g} {c['exposure_unit']} in all" if c.get("needed") is not None else ""
+        cls = "pass" if c["status"] == "met" else "fail"
+        rows.append([str(c["line"]), _e(c["text"]), f"<span class='{cls}'>{_e(c['status'])}</span>", _e(c["reason"] + needed)])
+    return "<h2>Acceptance criteria</h2>" + _table(["spec line", "criterion", "result", "why"], rows)
+
+
 def write_report(out: Path, result) -> None:
     rows, episodes = result.rows, result.episodes
     evidence = result.evidence
@@ -102,6 +102,7 @@ def write_report(out: Path, result) -> None:
         + (f", {km:.1f} km" if km else "")
         + f"; Merkle root <code>{evidence['merkle_root']}</code> (<code>rvmon verify</code> checks it).</p>",
         f"<p><b>Processing:</b> {_e(tally(rows, 'processing'))}. <b>Outcome:</b> {_e(tally(rows, 'outcome'))}.</p>",
+        _acceptance(evidence.get("acceptance", [])),
         "<h2>Safety-performance indicators</h2>",
         "<p>An episode is a maximal run of one non-green verdict of a requirement (red: inconsistent or violated; black: "
         f"no_data). Rates per hour and per km of monitored driving, with exact {CONFIDENCE:.0%} Poisson intervals.</p>",

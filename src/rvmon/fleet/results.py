@@ -77,7 +77,7 @@ def _assemble(drive: dict, info: dict, metas: list[dict], cache: Path, out: Path
     directory.mkdir(parents=True, exist_ok=True)
     verdict_table.parent.mkdir(parents=True, exist_ok=True)
     digest = hashlib.sha256()
-    episodes, rejections = _Episodes(drive_id), Counter()
+    episodes, rejections, per_requirement = _Episodes(drive_id), Counter(), Counter()
     tmp, tmp_table = temporary(directory / "verdicts.jsonl"), temporary(verdict_table)
     schema = VERDICT_SCHEMA(pa)
     try:  # one unit at a time: memory stays bounded by a chunk, however long the drive
@@ -89,6 +89,7 @@ def _assemble(drive: dict, info: dict, metas: list[dict], cache: Path, out: Path
                 rows = _verdict_rows(drive_id, data, rejections)
                 for row in rows:
                     episodes.add(row)
+                    per_requirement[row["requirement"]] += 1
                 table.write_table(pa.Table.from_pylist(rows, schema=schema))
         tmp.replace(directory / "verdicts.jsonl")
         tmp_table.replace(verdict_table)
@@ -105,6 +106,8 @@ def _assemble(drive: dict, info: dict, metas: list[dict], cache: Path, out: Path
     row["summary_sha256"] = hashlib.sha256(summary_bytes).hexdigest()
     row["rejections"] = dict(sorted(rejections.items(), key=lambda item: (-item[1], item[0])))
     row["units"] = [{"key": m["key"], "part_sha256": m["part_sha256"], "cached": bool(m.get("cached"))} for m in metas]
+    row["requirement_verdicts"] = dict(sorted(per_requirement.items()))  # for the acceptance criteria (rvmon.fleet.runner)
+    row["lists"] = summary.get("events", {}).get("objects", 0)
     return row | {"episodes": found}
 
 

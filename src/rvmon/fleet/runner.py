@@ -135,6 +135,8 @@ def run_fleet(
         _write_drives_table(out, rows)
         options_record = {"chunk_s": options.chunk_s, "engine": options.engine, "trace": options.trace, "warmup_ns": warmup}
         record = evidence.build(str(spec_path), spec_text, binding, options_record, rows, version)
+        if spec.acceptance:
+            record["acceptance"] = criteria(spec, rows, episodes)
         write_atomic(out / "evidence.json", evidence.dumps(record).encode())
     final = [u for drive_units in units.values() for u in drive_units]  # after the re-runs replaced some
     n_units, cached = len(final), sum(1 for u in final if metas[u].get("cached"))
@@ -143,6 +145,33 @@ def run_fleet(
     if stale:
         result.notes.append(f"removed the files of {stale} earlier drives not in this run ({out}/drives/, fleet.parquet/)")
     return result
+
+
+def criteria(spec, rows: list[dict], episodes: list[dict]) -> list[dict]:
+    """The spec's acceptance criteria judged on the fleet (rvmon.evidence.acceptance): hours, km (known only
+    where the manifest gives every drive's), lists, per requirement its red and black episodes from the
+    episodes table, and every drive's processing (a failed drive is not complete)."""
+    from rvmon.evidence.acceptance import DriveResult, Exposure, RequirementResult, Results, evaluate
+
+    evaluated = [r for r in rows if r["status"] != "failed"]
+    km = None if any(r.get("km") is None for r in evaluated) else sum(r["km"] for r in evaluated)
+    exposure = Exposure(hours=sum(r["hours"] for r in evaluated), km=km, lists=sum(r.get("lists", 0) for r in evaluated))
+    ids = [r.id for r in spec.requirements] + [t.id for t in spec.temporal]
+    requirements = {}
+    for rid in ids:
+        own = [e for e in episodes if e["requirement"] == rid]
+        red, black = [e for e in own if e["kind"] == "red"], [e for e in own if e["kind"] == "black"]
+        requirements[rid] = RequirementResult(
+            red_episodes=len(red),
+            black_episodes=len(black),
+            red_seconds=sum(e["duration"] for e in red),
+            black_seconds=sum(e["duration"] for e in black),
+            verdicts=sum(r.get("requirement_verdicts", {}).get(rid, 0) for r in evaluated),
+            red_verdicts=sum(e["verdicts"] for e in red),
+            black_verdicts=sum(e["verdicts"] for e in black),
+        )
+    drives = {r["drive"]: DriveResult(rejected=r["rejected"], complete=r["status"] != "failed") for r in rows}
+    return [c.to_dict() for c in evaluate(spec, exposure, Results(requirements, drives))]
 
 
 def _index(client, drives: list[Drive], context: RunContext, warmup: int, options: FleetOptions, say) -> dict[str, DriveInfo]:

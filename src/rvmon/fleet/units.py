@@ -26,11 +26,14 @@ import contextlib
 import functools
 import hashlib
 import json
+import os
 from collections import deque
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import msgspec
+
+from rvmon.io.once import InputChanged, RecordingSeal, check_readable, seal_recording
 
 #: Bytes read per step when hashing, counting lines or scanning back for the warm-up.
 BLOCK = 4 * 1024 * 1024
@@ -53,6 +56,8 @@ class DriveInfo:
     # recordings: per chunk after the first, (message index, warm-up message index, its log time, the seq per topic there)
     resume_points: tuple[tuple[int, int, int, tuple[tuple[str, int], ...]], ...] = ()
     problem: str | None = None
+    # (path, (device, inode, size, modification time)) of each file read: a unit checks them before and after it runs
+    identity: tuple[tuple[str, tuple[int, int, int, int]], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -74,13 +79,14 @@ class Unit:
     warm_seq: tuple[tuple[str, int], ...] = ()
     # the mode Mode Control cannot leave that the run before this chunk ended in: the warm-up starts in it
     mode: str | None = None
+    identity: tuple[tuple[str, tuple[int, int, int, int]], ...] = ()  # the drive's files as indexed (not in the key)
 
     def key(self, context: str) -> str:
         """The content address of this unit's result under a run context (:meth:`RunContext.digest`):
         the drive's hash and the unit's place in it, not its id; a recording's path too (the messages
         of a damaged recording can name its files)."""
         content = asdict(self)
-        del content["drive"]
+        del content["drive"], content["identity"]
         if self.kind != "recording":
             del content["path"]
         return hashlib.sha256(json.dumps([CACHE_FORMAT, context, content], sort_keys=True).encode()).hexdigest()
@@ -127,7 +133,6 @@ def index_drive(drive_id: str, path: str, chunk_s: float | None, context: RunCon
     (by bytes, at the drive's average rate), in one pass that also hashes and
     counts the lines; a recording's in one decoding pass (:func:`_resume_points`).
     """
-    from rvmon.evidence.bundle import sha256_input
     from rvmon.io.ros import is_recording
 
     p = Path(path)
@@ -135,12 +140,29 @@ def index_drive(drive_id: str, path: str, chunk_s: float | None, context: RunCon
         return DriveInfo(drive_id, path, "missing", None, 0, problem=f"cannot read the drive: {path}: no such file or directory")
     try:
         if is_recording(p):
-            sha, size = sha256_input(p)
+            seal = seal_recording(p)
             points = _resume_points(p, chunk_s, context, warmup) if chunk_s and context is not None and context.binding_text else ()
-            return DriveInfo(drive_id, path, "recording", sha, size, resume_points=points)
+            seal.check_unchanged()
+            return DriveInfo(drive_id, path, "recording", seal.sha256, seal.size, resume_points=points, identity=_identities(seal))
+        check_readable(p, fifo_ok=False)  # a FIFO could not be read again by each chunk
         return _index_jsonl(drive_id, p, chunk_s)
     except OSError as error:
-        return DriveInfo(drive_id, path, "missing", None, 0, problem=f"cannot read the drive: {path}: {error.strerror}")
+        return DriveInfo(drive_id, path, "missing", None, 0, problem=f"cannot read the drive: {path}: {error.strerror or error}")
+
+
+def _identities(seal: RecordingSeal) -> tuple[tuple[str, tuple[int, int, int, int]], ...]:
+    return tuple(sorted((str(member), identity) for member, identity in seal.identities.items()))
+
+
+def check_unchanged(unit: Unit) -> None:
+    """InputChanged if a file of the unit's drive is not, now, the file that was indexed and hashed."""
+    for name, identity in unit.identity:
+        try:
+            now = os.stat(name)
+        except OSError as error:
+            raise InputChanged(f"{name} vanished while the fleet read it ({error.strerror})") from None
+        if (now.st_dev, now.st_ino, now.st_size, now.st_mtime_ns) != tuple(identity):
+            raise InputChanged(f"{name} changed while the fleet read it (size or modification time): its hash is not of what was evaluated")
 
 
 def _index_jsonl(drive_id: str, path: Path, chunk_s: float | None) -> DriveInfo:
@@ -158,6 +180,7 @@ def _index_jsonl(drive_id: str, path: Path, chunk_s: float | None) -> DriveInfo:
     digest, lines, pos, passed = hashlib.sha256(), 0, 0, 0
     boundaries: list[tuple[int, int]] = []
     with open(path, "rb") as handle:
+        before = os.fstat(handle.fileno())
         while block := handle.read(BLOCK):
             digest.update(block)
             start = 0
@@ -169,7 +192,10 @@ def _index_jsonl(drive_id: str, path: Path, chunk_s: float | None) -> DriveInfo:
                     boundaries.append((line_start, lines + 1))
                 passed, start = below, nl + 1
             pos += len(block)
-    return DriveInfo(drive_id, str(path), "jsonl", digest.hexdigest(), size, tuple(boundaries))
+    identity = (before.st_dev, before.st_ino, before.st_size, before.st_mtime_ns)
+    if pos != before.st_size or pos != size:
+        raise InputChanged(f"{path} changed while it was indexed")
+    return DriveInfo(drive_id, str(path), "jsonl", digest.hexdigest(), size, tuple(boundaries), identity=((str(path), identity),))
 
 
 def _resume_points(path: Path, chunk_s: float, context: RunContext, warmup: int) -> tuple:
@@ -250,7 +276,11 @@ def _last_stamp(path: Path, size: int) -> float | None:
 
 
 def plan_units(info: DriveInfo, warmup: int) -> list[Unit]:
-    """The units of one indexed drive, in order."""
+    """The units of one indexed drive, in order, each carrying the drive's indexed file identities."""
+    return [replace(unit, identity=info.identity) for unit in _units(info, warmup)]
+
+
+def _units(info: DriveInfo, warmup: int) -> list[Unit]:
     if info.kind == "recording" and info.resume_points:
         starts = [(1, 1, None, ()), *info.resume_points]
         ends = [point[0] for point in info.resume_points] + [None]
@@ -445,6 +475,8 @@ class Unreadable(ValueError):
 
 def _failure(error: Exception, unit: Unit) -> dict:
     """Why a unit failed, and whether that is its drive being unreadable (not, say, a full disk)."""
+    if isinstance(error, InputChanged):
+        return {"failed": str(error), "unreadable": True}
     if isinstance(error, Unreadable):
         return {"failed": f"cannot read the drive: {error}", "unreadable": True}
     if isinstance(error, OSError) and error.strerror:
@@ -487,10 +519,12 @@ def _evaluate(unit: Unit, context: RunContext, part_path: Path) -> dict:
     summary, modes = Summary(), []
     tmp = temporary(part_path)
     with _removed_unless_renamed(tmp):
+        check_unchanged(unit)
         with open(tmp, "wb") as target:
             out = HashingWriter(target)
             run = _recording_unit if unit.kind == "recording" else _jsonl_unit
             start_key, end_key = run(unit, context, spec, monitor, summary, lambda rs: write_records(_noting_modes(rs, modes), out))
+        check_unchanged(unit)  # the bytes evaluated are the bytes the index hashed
         tmp.replace(part_path)
     return {
         "summary": summary.to_dict() | {"unit": summary.unit},
