@@ -308,6 +308,12 @@ def describe_spec(spec: Spec) -> str:
             held = f" for {tr.held_for:g} s" if tr.held_for else ""
             prio = f" (priority {tr.priority})" if tr.priority is not None else ""
             lines.append(f"    from {tr.source or 'any mode'} to {tr.target} when {tr.requirement} is {tr.status}{held}{prio}")
+    if spec.domain is not None:
+        d = spec.domain
+        steering = f", |steering| <= {math.degrees(d.max_steering_angle):g} deg" if d.max_steering_angle is not None else ""
+        lines.append(f"  operating domain (line {d.line}): |speed| <= {d.max_speed:g} m/s{steering}; outside it every verdict is no_data")
+    for criterion in spec.acceptance:
+        lines.append(f"  acceptance (line {criterion.line}): {criterion.text}")
     return "\n".join(lines)
 
 
