@@ -272,3 +272,62 @@ def test_a_bundle_keeps_no_verdict_sequence_so_memory_does_not_grow_with_the_dri
     assert asked == [False]
     kept = run_input(load_spec(MODEL_CAR), TS2)
     assert len(kept.view.verdicts) == 200  # a campaign's hypotheses still see every verdict
+
+
+def test_a_gap_in_the_drive_is_neither_exposure_nor_a_verdicts_time(tmp_path):
+    """One ego state 10 000 h after the rest: the drive 'spans' 10 000 h, but only 5 s were monitored."""
+    spec = tmp_path / "spec.rv"
+    criterion = "SR-1 may be inconsistent at most once per 1000 h of driving, at 95 % confidence"
+    spec.write_text(MODEL_CAR.read_text() + f"acceptance:\n  {criterion}\n")
+    drive = tmp_path / "gap.jsonl"
+    drive.write_bytes(TS3.read_bytes() + b'{"kind":"ego","t":36000000,"speed":0.5,"steering_angle":0.0,"acceleration":0.0}\n')
+    evidence, _ = write_bundle_atomically(BundleOptions(spec, [("gap", drive)]), tmp_path / "b")
+    assert evidence["operation"]["hours"] == 10000.0 and evidence["operation"]["monitored_hours"] < 0.002
+    assert evidence["operation"]["km"] < 0.01  # no motion is integrated across the gap
+    assert evidence["requirements"]["SR-1"]["time_fractions"]["unmonitored"] > 0.99
+    assert [c["status"] for c in evidence["acceptance"]] == ["not enough exposure"]
+    assert evidence["safety_case"]["top_goal"] == "not supported"
+
+
+def test_a_goal_with_no_data_after_its_first_evaluation_is_not_supported(tmp_path):
+    lines = TS3.read_text().splitlines()
+    kept, camera = [], 0
+    for line in lines:
+        camera += '"source":"camera"' in line.replace(" ", "")
+        if '"source":"camera"' in line.replace(" ", "") and camera > 3:
+            continue
+        kept.append(line)
+    drive = tmp_path / "blind.jsonl"
+    drive.write_text("\n".join(kept) + "\n")
+    evidence, _ = write_bundle_atomically(BundleOptions(MODEL_CAR, [("blind", drive)]), tmp_path / "b")
+    assert evidence["safety_case"]["top_goal"] == "not supported"
+    assert "partly without evidence" in evidence["safety_case"]["reasons"][0]
+
+
+def test_a_symbolic_link_inside_a_recording_is_refused(tmp_path):
+    from rvmon.io.once import seal_recording
+
+    recording = tmp_path / "rec"
+    recording.mkdir()
+    (recording / "metadata.yaml").write_text("x")
+    (recording / "rec_0.mcap").symlink_to(SPECS / "recordings" / "ts2_pedestrian_inside_roi.mcap")
+    with pytest.raises(InputChanged, match="symbolic link"):
+        seal_recording(recording)
+
+
+def test_two_inputs_of_one_file_name_are_refused(tmp_path):
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        shutil.copyfile(TS3, tmp_path / folder / "x.jsonl")
+    inputs = [str(tmp_path / folder / "x.jsonl") for folder in ("a", "b")]
+    result = rvmon_cli("evidence", str(MODEL_CAR), *inputs, "-o", str(tmp_path / "o"))
+    assert result.returncode == 2 and "same file name (x.jsonl)" in result.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_verify_reads_no_directory_that_is_not_a_recording(clean_bundle, monkeypatch):
+    bundle = _copy(clean_bundle, "dir input")
+    _edit(bundle, lambda r: r["inputs"][0].update(path=str(SPECS)))
+    result, opened_outside = _verify_watching_opens(bundle, clean_bundle, monkeypatch)
+    assert not result.ok and any("not a recording; not read" in p for p in result.problems)
+    assert opened_outside == []

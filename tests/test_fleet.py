@@ -51,7 +51,7 @@ def run_output(spec, drive, tmp_path) -> bytes:
 )
 def test_chunked_results_are_byte_identical_to_rvmon_run_on_every_shipped_scenario(spec, chunk, scheduler, tmp_path):
     result = fleet(str(spec), str(SCENARIOS), "-o", str(tmp_path / "out"), "--chunk", chunk, "--scheduler", scheduler, "-q")
-    assert result.returncode in (0, 3), result.stderr
+    assert result.returncode in ((4,) if spec == MODES else (0, 3)), result.stderr  # MODES: its acceptance criteria are not met
     for drive in sorted(SCENARIOS.glob("*.jsonl")):
         produced = (tmp_path / "out" / "drives" / drive.stem / "verdicts.jsonl").read_bytes()
         assert produced == run_output(spec, drive, tmp_path), drive.name
@@ -64,7 +64,7 @@ def test_recordings_in_chunks_are_byte_identical_to_rvmon_run(spec, chunk, sched
     binding = SPECS / "model_car.binding.yaml"
     args = [str(spec), *map(str, drives), "-b", str(binding), "-o", str(tmp_path / "out"), "--chunk", chunk, "--scheduler", scheduler, "-q"]
     result = fleet(*args)
-    assert result.returncode == 0, result.stderr
+    assert result.returncode == (4 if spec == MODES else 0), result.stderr
     evidence = json.loads((tmp_path / "out" / "evidence.json").read_text())
     assert len(evidence["drives"]) == len(drives)
     units = [json.loads(p.read_text()) for p in (tmp_path / "out" / "cache").glob("*.json")]
@@ -88,7 +88,8 @@ def test_the_highway_recording_in_two_second_chunks_is_identical(scheduler, tmp_
 def test_long_random_drives_with_modes_and_temporal_requirements_chunk_exactly(chunk, scheduler, tmp_path):
     drives = [random_drive(tmp_path / f"random{k}.jsonl", 90.0, seed=k) for k in range(2)]
     result = fleet(str(MODES), *map(str, drives), "-o", str(tmp_path / "out"), "--chunk", chunk, "--scheduler", scheduler, "-q")
-    assert result.returncode == 3, result.stderr  # the cut lines are rejected
+    assert result.returncode == 4, result.stderr  # the cut lines are rejected, so "every drive must be complete" is not met
+    assert "drive random0:" in result.stderr and "rejected" in result.stderr
     for drive in drives:
         whole = run_output(MODES, drive, tmp_path)
         assert b'"kind":"mode"' in whole and b'"kind":"rejected"' in whole  # the drive exercises modes and bad lines
@@ -229,7 +230,7 @@ def test_a_real_scheduler_and_two_workers_started_as_separate_processes(tmp_path
         out = tmp_path / "out"
         drive = SCENARIOS / "degrade_and_recover.jsonl"
         result = fleet(str(MODES), str(drive), "-o", str(out), "--chunk", "1", "--scheduler", address, "-q")
-        assert result.returncode == 0, result.stderr
+        assert result.returncode == 4, result.stderr  # written; MODES's acceptance criteria are not met by 6 s
         assert (out / "drives" / drive.stem / "verdicts.jsonl").read_bytes() == run_output(MODES, drive, tmp_path)
     finally:
         for process in processes:
@@ -251,7 +252,7 @@ def test_a_recording_read_with_a_binding_elsewhere_re_runs_with_that_binding(sch
     binding.write_text((SPECS / "model_car.binding.yaml").read_text())
     out = tmp_path / "out"
     drive = str(RECORDINGS / "ts2_pedestrian_inside_roi.mcap")
-    assert fleet(str(MODES), drive, "-b", str(binding), "-o", str(out), "--scheduler", scheduler, "-q").returncode == 0
+    assert fleet(str(MODES), drive, "-b", str(binding), "-o", str(out), "--scheduler", scheduler, "-q").returncode == 4  # acceptance
     checked = rvmon_cli("verify", str(out), "--rerun", "1")
     assert checked.returncode == 0 and "1 re-run byte for byte" in checked.stdout, checked.stderr
     missing = fleet(str(MODES), drive, "-b", str(tmp_path / "none.yaml"), "-o", str(tmp_path / "x"), "-q")

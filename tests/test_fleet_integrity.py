@@ -303,3 +303,12 @@ def test_a_fleet_judges_the_specs_acceptance_criteria_and_gates_on_them(tmp_path
     record = json.loads((tmp_path / "out" / "evidence.json").read_text())
     assert [c["status"] for c in record["acceptance"]] == ["not enough exposure"]
     assert "Acceptance criteria" in (tmp_path / "out" / "report.html").read_text()
+
+
+def test_verify_of_a_fleet_with_rejected_input_says_it_is_not_complete(tmp_path):
+    out = tmp_path / "out"
+    result = fleet(str(MODEL_CAR), str(SCENARIOS / "highway.jsonl"), str(TS2), "-o", str(out), "--workers", "1", "-q")
+    assert result.returncode == 3, result.stderr
+    checked = rvmon_cli("verify", str(out))
+    assert checked.returncode == 3, checked.stdout + checked.stderr
+    assert "NOT verified as complete evidence" in checked.stdout and "drive highway: 584 lines" in checked.stdout

@@ -562,6 +562,10 @@ def _evidence(args) -> int:
         if not path.exists():
             print(f"rvmon: cannot read input: {path}: no such file", file=sys.stderr)
             return EXIT_IO
+    names = [p.name for p in args.inputs]
+    if len(set(names)) < len(names):
+        twice = sorted({n for n in names if names.count(n) > 1})
+        raise UsageError(f"two inputs have the same file name ({', '.join(twice)}); an input is named by its file name in the bundle")
     _fresh_dir(args.output)
     calibration = args.calibration
     if calibration is not None and not (calibration / "calibration.json" if calibration.is_dir() else calibration).is_file():
@@ -765,7 +769,14 @@ def _main(argv: list[str] | None) -> int:
     from rvmon.cli import streams
 
     streams.guard_std_streams()
-    args = _parser().parse_args(argv)
+    try:
+        args = _parser().parse_args(argv)
+    except BrokenPipeError:  # rvmon --help | true
+        streams.quiet_broken_pipe()
+        return streams.EXIT_PIPE
+    except OSError as error:  # rvmon --version >&-
+        print(f"rvmon: {os_error_text(error)}", file=sys.stderr)
+        return EXIT_IO
     if args.command != "live":  # live stops on SIGTERM with its summary, as on Ctrl-C
         streams.handle_sigterm()
         streams.handle_sigint()

@@ -190,6 +190,12 @@ def verify_fleet(directory: Path, rerun: int, seed: int) -> int:
     for note in result.notes:
         print(f"note: {note}", file=sys.stderr)
     drives = evidence["drives"]
+    rejected = [entry for entry in drives if entry.get("rejected")]
+    if result.ok and rejected:
+        print(f"{directory}: every hash and the Merkle root match, but NOT verified as complete evidence: input was rejected in")
+        for entry in rejected:
+            print(f"  drive {entry['id']}: {entry['rejected']} lines or messages rejected (not evaluated)")
+        return EXIT_REJECTED
     if result.ok:
         print(
             f"{directory}: verified - {len(drives)} drives, every hash and the Merkle root match"

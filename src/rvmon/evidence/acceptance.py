@@ -46,6 +46,7 @@ class Exposure:
     hours: float
     km: float | None = None
     lists: int = 0
+    span_hours: float | None = None  # the time the drives span, monitored or not (shares of the driving time); None: ``hours``
 
 
 @dataclass(frozen=True)
@@ -190,7 +191,7 @@ def _fraction(criterion: ir.Criterion, exposure: Exposure, results: Results) -> 
 
 
 def _time_share(criterion: ir.Criterion, exposure: Exposure, seconds: float) -> CriterionResult:
-    total = exposure.hours * 3600
+    total = (exposure.span_hours if exposure.span_hours is not None else exposure.hours) * 3600
     base = {"text": criterion.text, "line": criterion.line, "allowed": criterion.fraction * 100, "unit": "%", "bound": None,
             "events": None, "exposure": total, "exposure_unit": "s"}  # fmt: skip
     if not total > 0:

@@ -36,12 +36,12 @@ from typing import IO
 import orjson
 
 from rvmon import __version__
-from rvmon.dsl import ir, load_spec
+from rvmon.dsl import SpecError, ir, load_spec
 from rvmon.evidence import statistics
 from rvmon.evidence.campaign import CampaignResult, load_campaign, result_json, run_campaign
 from rvmon.evidence.chain import ChainWriter, genesis, verify_chain
-from rvmon.evidence.indicators import Indicators
-from rvmon.evidence.judge import judge
+from rvmon.evidence.indicators import Indicators, hold_of
+from rvmon.evidence.judge import judge, monitored_hours
 from rvmon.evidence.run import InputRun, run_input
 from rvmon.evidence.sampling import Sampler
 from rvmon.io.atomic import process_alive
@@ -238,7 +238,8 @@ def write_bundle(options: BundleOptions, out: Path, env: dict | None = None, pro
     spec = load_spec(options.spec)
     spec_raw = sha256_file(options.spec)
     spec_canonical = canonical_spec(spec)
-    inputs = [InputEvidence(label, path, "", 0, sampler=Sampler(label)) for label, path in options.inputs]
+    hold = hold_of(spec)
+    inputs = [InputEvidence(label, path, "", 0, indicators=Indicators(hold), sampler=Sampler(label)) for label, path in options.inputs]
     campaign_result: CampaignResult | None = None
     with tempfile.TemporaryFile(dir=out) as spool:
         recorders = {e.label: _Recorder(spool, k, e) for k, e in enumerate(inputs)}
@@ -313,16 +314,18 @@ def _evidence_json(env, options, spec, spec_raw, spec_canonical, inputs, chain, 
     requirement_ids = [r.id for r in spec.requirements] + [t.id for t in spec.temporal]
     requirements = {}
     for rid in requirement_ids:
-        counts, seconds, episodes, black = {}, {}, [], 0
+        counts, seconds, episodes, black, late = {}, {}, [], 0, 0
         for e in inputs:
             stats = e.indicators.requirements.get(rid)
             if stats is None:
                 continue
-            black += stats.black_episodes
+            black, late = black + stats.black_episodes, late + stats.late_black
             for k, v in stats.counts.items():
                 counts[k] = counts.get(k, 0) + v
             for k, v in stats.seconds.items():
                 seconds[k] = seconds.get(k, 0.0) + v
+            if stats.unmonitored > 0:  # time no verdict covered: said, never given to a verdict
+                seconds["unmonitored"] = seconds.get("unmonitored", 0.0) + stats.unmonitored
             episodes += [episode.to_dict(e.label) for episode in stats.episodes]
         total = sum(seconds.values())
         requirements[rid] = {
@@ -334,6 +337,7 @@ def _evidence_json(env, options, spec, spec_raw, spec_canonical, inputs, chain, 
             "episode_seconds": round(sum(ep["duration"] for ep in episodes), 6),
             "violation_episodes": episodes,
             "black_episodes": black,
+            "late_no_data": late,
             "rates": _rates(len(episodes), hours, km),
         }
     health = {
@@ -375,7 +379,11 @@ def _evidence_json(env, options, spec, spec_raw, spec_canonical, inputs, chain, 
             "campaign_path": str(options.campaign) if options.campaign is not None else None,
             "inputs": [{"label": label, "path": str(path)} for label, path in options.inputs],
         },
-        "operation": {"hours": round(hours, 9), "km": round(km, 9)},
+        "operation": {
+            "hours": round(hours, 9),
+            "km": round(km, 9),
+            "monitored_hours": round(monitored_hours(spec, [e.indicators for e in inputs]), 9),
+        },
         "requirements": requirements,
         "modes": [dict(change, input=e.label) for e in inputs for change in e.indicators.mode_changes],
         "health": health,
@@ -566,6 +574,9 @@ def _verify(directory: Path, evidence: dict, result: Verification, progress) -> 
         if not path.exists():
             result.problems.append(f"input {entry['label']}: {path} is not there to re-run")
             continue
+        if path.is_dir() and not is_recording(path):
+            result.problems.append(f"input {entry['label']}: {path} is a directory but not a recording; not read")
+            continue
         try:
             digest, size = sha256_input(path)
         except OSError as error:
@@ -598,9 +609,13 @@ def _verify(directory: Path, evidence: dict, result: Verification, progress) -> 
                 result.problems.append(f"campaign: {campaign} is not there or differs from the recorded copy; cannot re-run it")
                 return result
         calibration = directory / evidence["calibration"]["file"] if "calibration" in evidence else None
-        write_bundle(
-            BundleOptions(spec_path, inputs, binding, campaign, calibration), rerun, env=evidence["environment"], progress=progress
-        )
+        try:
+            write_bundle(
+                BundleOptions(spec_path, inputs, binding, campaign, calibration), rerun, env=evidence["environment"], progress=progress
+            )
+        except SpecError:  # a campaign (outside the bundle) naming a file that is no spec: said, its text never echoed
+            result.problems.append("campaign: the recorded campaign cannot be re-run (it names a spec, binding or input rvmon cannot read)")
+            return result
         for path in sorted(p for p in directory.rglob("*") if p.is_file()):
             name = path.relative_to(directory).as_posix()
             twin = rerun / name

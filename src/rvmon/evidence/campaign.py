@@ -35,7 +35,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from rvmon.diagnostics import Diagnostic, SpecError
 from rvmon.dsl import ir, load_spec
 from rvmon.evidence.hypotheses import Hypothesis, HypothesisError, Outcome, evaluate, parse_hypothesis
-from rvmon.evidence.indicators import Indicators
+from rvmon.evidence.indicators import Indicators, hold_of
 from rvmon.evidence.judge import describe, judge
 from rvmon.evidence.run import InputRun, Observer, run_input
 from rvmon.io.atomic import write_text_atomically
@@ -204,7 +204,7 @@ def run_campaign(campaign: Campaign, observers_for=None, progress=None) -> Campa
     for label, path in campaign.inputs.items():
         observers: list[Observer] = list(observers_for(label, path)) if observers_for else []
         if campaign.spec.acceptance:
-            observers.append(indicators.setdefault(label, Indicators()))
+            observers.append(indicators.setdefault(label, Indicators(hold_of(campaign.spec))))
         runs[label] = run_input(campaign.spec, path, observers, campaign.binding, progress)
         if label in indicators:
             indicators[label].finish(runs[label].end)

@@ -85,12 +85,17 @@ class RequirementStats:
     episodes: list[Episode] = field(default_factory=list)
     open: Episode | None = None
     black_episodes: int = 0  # runs of no_data verdicts
+    unmonitored: float = 0.0  # seconds no verdict covered (a gap longer than the hold after a verdict)
+    late_black: int = 0  # no_data verdicts after the first evaluation (not the start-up's)
 
 
 class Indicators:
     """Observer: per-requirement statistics, mode changes and monitor health of one input."""
 
-    def __init__(self) -> None:
+    def __init__(self, hold: float = float("inf")) -> None:
+        """``hold``: how long a verdict stands at most (s): the spec's longest staleness limit (:func:`hold_of`);
+        beyond it nothing was evaluated, and the time is unmonitored, never a verdict's."""
+        self.hold = hold
         self.requirements: dict[str, RequirementStats] = {}
         self.mode_changes: list[dict] = []
         self.rejections: Counter = Counter()
@@ -116,8 +121,10 @@ class Indicators:
         stats.counts[value] += 1
         if value == "no_data" and (stats.last is None or stats.last[1] != "no_data"):
             stats.black_episodes += 1
+        if value == "no_data" and any(k != "no_data" for k in stats.counts):
+            stats.late_black += 1
         if stats.last is not None:
-            stats.seconds[stats.last[1]] += max(0.0, v.t - stats.last[0])
+            self._stood(stats, v.t)
         stats.last = (v.t, value)
         if value == "no_data" and isinstance(v.trace, NoDataTrace):
             for entry in v.trace.stale:
@@ -138,15 +145,27 @@ class Indicators:
             stats.episodes.append(stats.open)
             stats.open = None
 
+    def _stood(self, stats: RequirementStats, until: float) -> None:
+        """The last verdict stood until ``until``, for at most the hold; the rest was not monitored."""
+        assert stats.last is not None
+        span = max(0.0, until - stats.last[0])
+        stats.seconds[stats.last[1]] += min(span, self.hold)
+        stats.unmonitored += max(0.0, span - self.hold)
+
     def finish(self, end: float | None) -> None:
         """The input is over: the last verdicts stand until its end, open episodes end there."""
         for stats in self.requirements.values():
             if stats.last is not None and end is not None:
-                stats.seconds[stats.last[1]] += max(0.0, end - stats.last[0])
+                self._stood(stats, end)
             if stats.open is not None:
                 stats.open.end = end if end is not None else stats.open.start
                 stats.episodes.append(stats.open)
                 stats.open = None
+
+
+def hold_of(spec) -> float:
+    """How long a verdict stands at most: the spec's longest staleness limit (s)."""
+    return max(source.stale_after for source in spec.sources)
 
 
 def _reason_kind(reason: str) -> str:

@@ -16,7 +16,19 @@ from rvmon.evidence.acceptance import DriveResult, Exposure, RequirementResult, 
 from rvmon.evidence.indicators import Indicators
 from rvmon.evidence.run import InputRun
 
-RED, BLACK = ("inconsistent", "violated"), ("no_data",)
+RED, BLACK, UNMONITORED = ("inconsistent", "violated"), ("no_data",), "unmonitored"
+
+
+def monitored_hours(spec: ir.Spec, indicators: Iterable[Indicators]) -> float:
+    """The exposure of a rate: the time every requirement was evaluated and not black (the least over the
+    requirements, in hours); a gap without verdicts, or time without data, is no exposure."""
+    ids = [r.id for r in spec.requirements] + [t.id for t in spec.temporal]
+    covered = dict.fromkeys(ids, 0.0)
+    for run in indicators:
+        for rid, stats in run.requirements.items():
+            if rid in covered:
+                covered[rid] += sum(v for k, v in stats.seconds.items() if k not in BLACK)
+    return min(covered.values(), default=0.0) / 3600
 
 
 def requirement_results(spec: ir.Spec, indicators: Iterable[Indicators]) -> dict[str, RequirementResult]:
@@ -27,13 +39,14 @@ def requirement_results(spec: ir.Spec, indicators: Iterable[Indicators]) -> dict
         for rid, stats in run.requirements.items():
             if rid in totals:
                 red, black, counts, seconds = totals[rid]
-                totals[rid] = (red + len(stats.episodes), black + stats.black_episodes, counts + stats.counts, seconds + stats.seconds)
+                stood = stats.seconds + Counter({UNMONITORED: stats.unmonitored})
+                totals[rid] = (red + len(stats.episodes), black + stats.black_episodes, counts + stats.counts, seconds + stood)
     return {
         rid: RequirementResult(
             red_episodes=red,
             black_episodes=black,
             red_seconds=sum(seconds[k] for k in RED),
-            black_seconds=sum(seconds[k] for k in BLACK),
+            black_seconds=sum(seconds[k] for k in (*BLACK, UNMONITORED)),  # time without evaluation has no data either
             verdicts=sum(counts.values()),
             red_verdicts=sum(counts[k] for k in RED),
             black_verdicts=sum(counts[k] for k in BLACK),
@@ -46,14 +59,16 @@ def judge(spec: ir.Spec, runs: list[tuple[str, InputRun, Indicators]]) -> list[d
     """The acceptance criteria as evidence.json holds them (empty where the spec states none)."""
     if not spec.acceptance:
         return []
-    hours = sum((run.end or 0) - (run.start or 0) for _, run, _ in runs) / 3600
+    span = sum((run.end or 0) - (run.start or 0) for _, run, _ in runs) / 3600
     km = sum(run.metres for _, run, _ in runs) / 1000
     lists = sum(run.summary.object_events for _, run, _ in runs)
+    every = [indicators for _, _, indicators in runs]
     results = Results(
-        requirement_results(spec, [indicators for _, _, indicators in runs]),
+        requirement_results(spec, every),
         {label: DriveResult(rejected=indicators.rejected) for label, _, indicators in runs},
     )
-    return [criterion.to_dict() for criterion in evaluate(spec, Exposure(hours=hours, km=km, lists=lists), results)]
+    exposure = Exposure(hours=monitored_hours(spec, every), km=km, lists=lists, span_hours=span)
+    return [criterion.to_dict() for criterion in evaluate(spec, exposure, results)]
 
 
 def describe(criteria: list[dict]) -> list[str]:

@@ -28,8 +28,10 @@ Observer = Callable[[Record, Monitor], None]
 
 @dataclass
 class Odometer:
-    """Distance driven, integrating |speed| between ego states (zero-order hold), and time span."""
+    """Distance driven, integrating |speed| between ego states (zero-order hold, for at most ``max_gap`` s:
+    the ego state's staleness limit; across a longer gap nothing is known of the motion), and time span."""
 
+    max_gap: float = float("inf")
     metres: float = 0.0
     _last: tuple[float, float] | None = None
     first_t: float | None = None
@@ -44,7 +46,7 @@ class Odometer:
                 self.last_t = event.t if self.last_t is None else max(self.last_t, event.t)
                 if isinstance(event, EgoEvent):
                     if self._last is not None and event.t > self._last[0]:
-                        self.metres += abs(self._last[1]) * (event.t - self._last[0])
+                        self.metres += abs(self._last[1]) * min(event.t - self._last[0], self.max_gap)
                     self._last = (event.t, event.speed)
             yield item
 
@@ -124,7 +126,7 @@ def run_input(
     monitor = compile_spec(spec)
     source = input_items(path, spec, binding)
     summary = Summary(unit=source.unit)
-    odometer = Odometer()
+    odometer = Odometer(max_gap=spec.ego.stale_after)
     collector = ViewCollector()
     observers = [collector, *observers] if keep_view else list(observers)
     counted = 0

@@ -36,6 +36,8 @@ def _status(entry: dict) -> str:
         return f"violated ({entry['episodes']} episodes)"
     if set(entry["counts"]) <= {"no_data"}:
         return "no evidence (no_data only)"
+    if entry.get("late_no_data"):  # black after the first evaluation: a gap in the evidence, not the start-up
+        return f"partly without evidence ({entry['late_no_data']} no_data verdicts after the first evaluation)"
     return "holds"
 
 

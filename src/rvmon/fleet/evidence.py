@@ -30,6 +30,8 @@ def leaf(entry: dict) -> str:
         parts.append(entry["failed"])
     if "units" in entry:  # the cache entries the drive's results are made of
         parts.append(hashlib.sha256(json.dumps(entry["units"], sort_keys=True).encode()).hexdigest())
+    if entry.get("rejected"):  # so that no edit can hide the rejections
+        parts.append(f"rejected {entry['rejected']}")
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()
 
 
@@ -61,6 +63,8 @@ def build(spec_path: str, spec_text: str, binding: tuple[str, str | None] | None
             entry["failed"] = row["reason"]
         else:
             entry["units"] = row["units"]
+            if row.get("rejected"):  # input the drive's evaluation did not take: the evidence is not whole
+                entry["rejected"] = row["rejected"]
         entry["leaf"] = leaf(entry)
         drives.append(entry)
     return {

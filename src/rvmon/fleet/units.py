@@ -35,6 +35,8 @@ import msgspec
 
 from rvmon.io.once import InputChanged, RecordingSeal, check_readable, seal_recording
 
+#: The smallest chunk (bytes): one far-off accepted stamp makes the time span huge, never the chunks tiny.
+MIN_CHUNK_BYTES = 4 * 1024
 #: Bytes read per step when hashing, counting lines or scanning back for the warm-up.
 BLOCK = 4 * 1024 * 1024
 #: Part of every cache key: entries of another layout are never looked up.
@@ -172,7 +174,7 @@ def _index_jsonl(drive_id: str, path: Path, chunk_s: float | None) -> DriveInfo:
     first_t, last_t = _first_stamp(path), _last_stamp(path, size)
     pieces = 1
     if chunk_s and first_t is not None and last_t is not None and last_t - first_t > chunk_s:
-        pieces = min(int((last_t - first_t) // chunk_s) + 1, max(size, 1))  # never more pieces than bytes
+        pieces = min(int((last_t - first_t) // chunk_s) + 1, max(size // MIN_CHUNK_BYTES, 1))  # a far stamp never makes a chunk a line
 
     def targets_below(offset: int) -> int:  # how many of the offsets size * k // pieces (0 < k < pieces) lie below
         return min(pieces - 1, (offset * pieces + size - 1) // size - 1) if offset > 0 else 0

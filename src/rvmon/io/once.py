@@ -143,10 +143,11 @@ def recording_members(path: Path) -> list[Path]:
         return [path]
     members = []
     for member in sorted(path.rglob("*")):
-        if member.is_symlink() or not member.is_file():
-            if member.is_symlink() or not member.is_dir():
-                check_readable(member, fifo_ok=False)
+        if member.is_symlink():  # its target could be swapped unseen, and is not the recording's own file
+            raise InputChanged(f"{member} is a symbolic link; a recording's files must be regular files inside it")
+        if member.is_dir():
             continue
+        check_readable(member, fifo_ok=False)
         members.append(member)
     return members
 
