@@ -186,3 +186,16 @@ def test_what_a_sigkill_left_behind_is_removed_by_the_next_run(tmp_path):
     assert subprocess.run([rvmon_exe(), "run", str(MODEL_CAR), str(TS2), "-o", str(tmp_path / "verdicts.jsonl")]).returncode == 0
     assert subprocess.run([rvmon_exe(), "evidence", str(MODEL_CAR), str(TS2), "-o", str(tmp_path / "bundle")]).returncode == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bundle", "verdicts.jsonl"]
+
+
+def test_an_output_that_is_a_symbolic_link_writes_its_target_and_keeps_its_mode(tmp_path):
+    from rvmon.io.atomic import write_text_atomically
+
+    real = tmp_path / "real.jsonl"
+    real.write_text("old\n")
+    real.chmod(0o600)
+    link = tmp_path / "link.jsonl"
+    link.symlink_to(real)
+    write_text_atomically(link, "new\n")
+    assert link.is_symlink() and real.read_text() == "new\n"
+    assert real.stat().st_mode & 0o777 == 0o600

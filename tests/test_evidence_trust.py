@@ -331,3 +331,13 @@ def test_verify_reads_no_directory_that_is_not_a_recording(clean_bundle, monkeyp
     result, opened_outside = _verify_watching_opens(bundle, clean_bundle, monkeypatch)
     assert not result.ok and any("not a recording; not read" in p for p in result.problems)
     assert opened_outside == []
+
+
+def test_a_hard_link_in_a_bundle_is_not_verified(clean_bundle, outside, monkeypatch):
+    bundle = _copy(clean_bundle, "hard link")
+    (bundle / "report.html").unlink()
+    os.link(outside, bundle / "report.html")
+    _reseal(bundle)
+    result, _ = _verify_watching_opens(bundle, clean_bundle, monkeypatch)
+    assert not result.ok and any("hard links" in p for p in result.problems)
+    assert all(SECRET not in p for p in result.problems)

@@ -534,6 +534,8 @@ def _bundle_files(directory: Path, result: Verification) -> set[str]:
             mode = path.lstat().st_mode
             if stat.S_ISLNK(mode):
                 result.problems.append(f"{name}: a symbolic link; a bundle holds only regular files")
+            elif stat.S_ISREG(mode) and path.lstat().st_nlink > 1:  # a hard link may be a file outside the bundle
+                result.problems.append(f"{name}: a file with other names (hard links); a bundle holds only its own files")
             elif stat.S_ISREG(mode):
                 names.add(name)
             elif not stat.S_ISDIR(mode):

@@ -76,5 +76,7 @@ def describe(criteria: list[dict]) -> list[str]:
     lines = []
     for c in criteria:
         needed = f"; {c['needed']:.4g} {c['exposure_unit']} in all would be needed" if c.get("needed") is not None else ""
+        if needed and f"{c['needed']:.4g} {c['exposure_unit']}" in c["reason"]:
+            needed = ""  # the reason says it already
         lines.append(f"acceptance, spec line {c['line']}: {c['status'].upper()} - {c['text']} ({c['reason']}{needed})")
     return lines

@@ -30,6 +30,14 @@ def _umask() -> int:
     return mask
 
 
+def _mode_of(target: Path) -> int:
+    """The permissions the written file gets: the replaced file's, else the usual ``0666 & ~umask``."""
+    try:
+        return stat.S_IMODE(os.stat(target).st_mode)
+    except FileNotFoundError:
+        return 0o666 & ~_umask()
+
+
 def _special(target: Path) -> bool:
     """A target that exists and is no regular file (``/dev/null``, a FIFO, a terminal): written in place,
     never replaced by a file of the same name."""
@@ -43,7 +51,7 @@ def _special(target: Path) -> bool:
 def atomic_output(path: str | Path) -> Iterator[IO[bytes]]:
     """A binary file that appears at ``path`` only when the block ends without an error; a device or a
     FIFO at ``path`` is written in place."""
-    target = Path(path)
+    target = Path(os.path.realpath(path)) if os.path.islink(path) else Path(path)  # a link's target is written, the link kept
     directory = target.parent if str(target.parent) else Path(".")
     try:
         if _special(target):
@@ -61,7 +69,7 @@ def _write(target: Path, directory: Path) -> Iterator[IO[bytes]]:
     _remove_abandoned(target, directory)
     fd, temporary = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}-", suffix=".tmp", dir=directory)
     try:
-        os.fchmod(fd, 0o666 & ~_umask())
+        os.fchmod(fd, _mode_of(target))
         with os.fdopen(fd, "wb") as handle:
             yield handle
             handle.flush()
