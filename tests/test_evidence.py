@@ -326,7 +326,7 @@ def test_acceptance_criteria_are_judged_in_the_bundle_and_the_exit_status(bundle
     ("criterion", "status", "said"),
     [
         ("SR-1 may be inconsistent at most 100000 times per 1 h, at 95 % confidence", 0, "MET - SR-1"),
-        ("SR-1 may be inconsistent at most once per 1000 h of driving, at 95 % confidence", 4, "2996 h in all would be needed"),
+        ("SR-1 may be inconsistent at most once per 1000 h of driving, at 95 % confidence", 4, "2996 h would show it"),
     ],
 )
 def test_the_exit_status_of_evidence_says_whether_every_criterion_is_met(tmp_path, criterion, status, said):

@@ -104,14 +104,17 @@ def test_a_stamp_the_reader_rejects_places_no_chunks_and_is_a_rejection(where, s
 
 
 def test_chunk_placement_is_bounded_by_the_input_whatever_the_stamps(tmp_path):
-    """Three lines 2^64 ns apart in chunks of 1 ns: two boundaries, at once, in little memory."""
+    """Three lines 2^64 ns apart in chunks of 1 ns: as many boundaries as the bytes allow (a chunk is at least
+    MIN_CHUNK_BYTES: three of them here), at once, in little memory."""
+    from rvmon.fleet.units import MIN_CHUNK_BYTES
+
     drive = tmp_path / "span.jsonl"
     lines = [{"kind": "ego", "t_ns": t, "speed": 0.0, "steering_angle": 0.0} for t in (-(2**63) + 1, 0, 2**63 - 1)]
-    drive.write_text("".join(json.dumps(line) + "\n" for line in lines))
-    code = f"from rvmon.fleet.units import index_drive; print([n for _, n in index_drive('s', {str(drive)!r}, 1e-9).boundaries])"
+    drive.write_text("".join(json.dumps(line) + "\n" * (MIN_CHUNK_BYTES + 1) for line in lines))
+    code = f"from rvmon.fleet.units import index_drive; print(len(index_drive('s', {str(drive)!r}, 1e-9).boundaries))"
     limit = "import resource; resource.setrlimit(resource.RLIMIT_AS, (2 << 30, 2 << 30)); "
     done = subprocess.run([sys.executable, "-c", limit + code], capture_output=True, text=True, timeout=60)
-    assert done.returncode == 0 and done.stdout.strip() == "[2, 3]", done.stderr[-500:]
+    assert done.returncode == 0 and done.stdout.strip() == "2", done.stderr[-500:]
 
 
 # ---- ids and the results directory ----------------------------------------------------------------
@@ -299,7 +302,7 @@ def test_a_fleet_judges_the_specs_acceptance_criteria_and_gates_on_them(tmp_path
     shutil.copyfile(SCENARIOS / "ts3_traffic_light_inside_roi.jsonl", drives / "ts3.jsonl")
     result = fleet(str(spec), str(drives), "-o", str(tmp_path / "out"), "--workers", "1")
     assert result.returncode == 4, result.stderr
-    assert "acceptance, spec line 28: NOT ENOUGH EXPOSURE" in result.stderr and "2996 h in all would be needed" in result.stderr
+    assert "acceptance, spec line 28: NOT ENOUGH EXPOSURE" in result.stderr and "2996 h would show it" in result.stderr
     record = json.loads((tmp_path / "out" / "evidence.json").read_text())
     assert [c["status"] for c in record["acceptance"]] == ["not enough exposure"]
     assert "Acceptance criteria" in (tmp_path / "out" / "report.html").read_text()

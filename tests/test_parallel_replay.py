@@ -242,5 +242,8 @@ def test_a_closed_output_ends_the_workers_at_once(tmp_path, monkeypatch):
     with pytest.raises(BrokenPipeError):
         replay_file(LOADED["model_car.rv"], path, _ClosedPipe(), 3, scratch=tmp_path)
     assert time.monotonic() - start < 120
-    assert len(workers) == 2 and not any(worker.is_alive() for worker in workers)
+    assert len(workers) == 2
+    for worker in workers:  # stopped, not waited for: within seconds (the executor's thread may reap one)
+        worker.join(10)
+        assert not worker.is_alive(), worker
     assert not list(tmp_path.glob(".rvmon-run-*"))

@@ -219,11 +219,17 @@ def _die_with_parent(parent: int) -> None:
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
     """End the workers now rather than when their pieces are done (the executor has no public way before Python 3.14)."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())
-    for process in processes:
-        process.terminate()
-    for process in processes:
-        process.join()
+    seen: set = set()
+    for _ in range(2):  # the executor's own thread may act on the pool meanwhile: look again
+        processes = [p for p in list((getattr(pool, "_processes", None) or {}).values()) if p not in seen]
+        seen.update(processes)
+        for process in processes:
+            process.terminate()
+        for process in processes:
+            process.join(5)
+            if process.is_alive():  # a worker that did not take SIGTERM yet
+                process.kill()
+                process.join()
     pool.shutdown(wait=False, cancel_futures=True)
 
 
