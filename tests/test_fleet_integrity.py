@@ -315,3 +315,15 @@ def test_verify_of_a_fleet_with_rejected_input_says_it_is_not_complete(tmp_path)
     checked = rvmon_cli("verify", str(out))
     assert checked.returncode == 3, checked.stdout + checked.stderr
     assert "NOT verified as complete evidence" in checked.stdout and "drive highway: 584 lines" in checked.stdout
+
+
+def test_fleet_verify_follows_no_link_out_of_the_results(tmp_path):
+    out = tmp_path / "out"
+    assert fleet(str(MODEL_CAR), str(TS2), "-o", str(out), "--workers", "1", "-q").returncode == 0
+    summary = out / "drives" / TS2.stem / "summary.json"
+    secret = tmp_path / "secret"
+    secret.write_text(summary.read_text())  # the same bytes: only the link itself can give it away
+    summary.unlink()
+    summary.symlink_to(secret)
+    checked = rvmon_cli("verify", str(out))
+    assert checked.returncode == 1 and "a symbolic link; only regular files are verified" in checked.stderr

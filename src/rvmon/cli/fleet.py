@@ -181,7 +181,7 @@ def verify_fleet(directory: Path, rerun: int, seed: int) -> int:
 
     try:
         evidence, result = check(directory)
-        if rerun:
+        if rerun and not result.problems:
             _rerun_sample(directory, evidence, rerun, seed, result)
     except (ValueError, RecursionError, KeyError, TypeError, AttributeError) as error:  # an edited record: never a traceback
         print(f"{directory}: NOT verified", file=sys.stderr)

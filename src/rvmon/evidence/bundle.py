@@ -518,14 +518,15 @@ def _check_structure(directory: Path, evidence: dict, result: Verification) -> b
             result.problems.append(f"evidence.json: sources.{key} is not under spec/")
     if evidence.get("options", {}).get("binding") not in (None, evidence.get("sources", {}).get("binding", {}).get("file")):
         result.problems.append("evidence.json: options.binding is not the binding listed in sources")
-    present = _bundle_files(directory, result)
+    present = regular_files(directory, result)
     for name in sorted(present - set(named)):
         result.problems.append(f"{name}: not a file an evidence bundle holds (added?)")
     return not result.problems
 
 
-def _bundle_files(directory: Path, result: Verification) -> set[str]:
-    """The bundle's regular files (relative names); a link or a special file anywhere is a problem."""
+def regular_files(directory: Path, result: Verification) -> set[str]:
+    """The regular files under ``directory`` (relative names); a symbolic or hard link or a special file anywhere
+    is a problem (it could be, or become, a file outside)."""
     names = set()
     for root, dirs, files in os.walk(directory, followlinks=False):
         for entry in [*dirs, *files]:
@@ -533,13 +534,13 @@ def _bundle_files(directory: Path, result: Verification) -> set[str]:
             name = path.relative_to(directory).as_posix()
             mode = path.lstat().st_mode
             if stat.S_ISLNK(mode):
-                result.problems.append(f"{name}: a symbolic link; a bundle holds only regular files")
+                result.problems.append(f"{name}: a symbolic link; only regular files are verified")
             elif stat.S_ISREG(mode) and path.lstat().st_nlink > 1:  # a hard link may be a file outside the bundle
-                result.problems.append(f"{name}: a file with other names (hard links); a bundle holds only its own files")
+                result.problems.append(f"{name}: a file with other names (hard links); only files of their own are verified")
             elif stat.S_ISREG(mode):
                 names.add(name)
             elif not stat.S_ISDIR(mode):
-                result.problems.append(f"{name}: not a regular file; a bundle holds only regular files")
+                result.problems.append(f"{name}: not a regular file; only regular files are verified")
     return names
 
 
@@ -650,7 +651,7 @@ def _check_sums(directory: Path, result: Verification) -> None:
     if not sums.is_file():
         result.problems.append("SHA256SUMS: missing")
         return
-    present = _bundle_files(directory, Verification())
+    present = regular_files(directory, Verification())
     listed = set()
     for number, line in enumerate(sums.read_text(encoding="utf-8", errors="replace").splitlines(), start=1):
         digest, _, name = line.partition("  ")

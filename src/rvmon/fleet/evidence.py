@@ -17,7 +17,7 @@ import json
 import re
 from pathlib import Path
 
-from rvmon.evidence.bundle import Verification, sha256_file, sha256_input
+from rvmon.evidence.bundle import MAX_EVIDENCE_BYTES, Verification, regular_files, sha256_file, sha256_input
 from rvmon.fleet.manifest import file_name, is_plain_id
 
 KIND = "rvmon fleet evidence"
@@ -98,8 +98,13 @@ def check(directory: Path) -> tuple[dict, Verification]:
     """Recompute every drive's result and summary hashes, its cache entries', its input's when it is
     reachable, and the root; name each drive that differs. A drive the run could not evaluate, or a
     record of no drives, is a problem too: such a fleet is never verified."""
-    evidence = json.loads((directory / "evidence.json").read_text())
     result = Verification()
+    regular_files(directory, result)  # before anything is hashed: no link may lead outside the results
+    record = directory / "evidence.json"
+    if result.problems or record.stat().st_size > MAX_EVIDENCE_BYTES:
+        result.problems.append("the results directory holds links or special files, or an evidence.json too large: not read")
+        return {"drives": []}, result
+    evidence = json.loads(record.read_text())
     drives = evidence["drives"]
     if not drives:
         result.problems.append("evidence.json records no drives: there is nothing to verify")
