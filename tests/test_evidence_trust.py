@@ -193,7 +193,9 @@ class _Opens:
     @classmethod
     def _hook(cls, event: str, args: tuple) -> None:
         if cls.active and event == "open" and isinstance(args[0], str | bytes | os.PathLike):
-            cls.paths.append(os.path.abspath(os.fsdecode(args[0])))
+            path = os.fsdecode(args[0])
+            if os.path.isabs(path):  # a relative name is shutil.rmtree's, relative to a directory it holds open
+                cls.paths.append(path)
 
 
 def _verify_watching_opens(bundle: Path, inside: Path, monkeypatch):
@@ -340,4 +342,31 @@ def test_a_hard_link_in_a_bundle_is_not_verified(clean_bundle, outside, monkeypa
     _reseal(bundle)
     result, _ = _verify_watching_opens(bundle, clean_bundle, monkeypatch)
     assert not result.ok and any("hard links" in p for p in result.problems)
+    assert all(SECRET not in p for p in result.problems)
+
+
+@pytest.fixture(scope="module")
+def campaign_bundle(tmp_path_factory):
+    """A campaign bundle whose campaign, spec and inputs lie beside it (one folder a test treats as inside)."""
+    root = tmp_path_factory.mktemp("campaign")
+    for name in ("ts1_pedestrian_outside_roi.jsonl", "ts2_pedestrian_inside_roi.jsonl", "ts3_traffic_light_inside_roi.jsonl"):
+        shutil.copyfile(SPECS / "scenarios" / name, root / name)
+    shutil.copyfile(MODEL_CAR, root / "model_car.rv")
+    text = (SPECS / "campaigns" / "paper.yaml").read_text().replace("../model_car.rv", "model_car.rv").replace("../scenarios/", f"{root}/")
+    (root / "paper.yaml").write_text(text)
+    from rvmon.evidence.campaign import load_campaign
+
+    campaign = load_campaign(root / "paper.yaml")
+    write_bundle(BundleOptions(root / "model_car.rv", list(campaign.inputs.items()), None, root / "paper.yaml"), root / "bundle")
+    return root
+
+
+def test_verify_re_runs_a_campaign_from_the_bundles_copy_and_opens_none_of_its_files(campaign_bundle, outside, monkeypatch):
+    assert verify_bundle(campaign_bundle / "bundle").ok
+    bundle = _copy(campaign_bundle, "campaign")
+    copy = bundle / "spec" / "paper.yaml"
+    copy.write_text(copy.read_text().replace("spec: model_car.rv", f"spec: {outside}").replace("binding:", "x:"))
+    _edit(bundle, lambda r: (r["sources"]["campaign"].update(sha256=_sha(copy)), r["options"].update(campaign_path=str(copy))))
+    result, opened_outside = _verify_watching_opens(bundle, campaign_bundle, monkeypatch)
+    assert opened_outside == [] and not result.ok, (opened_outside, result.problems)
     assert all(SECRET not in p for p in result.problems)

@@ -28,7 +28,7 @@ import shutil
 import stat
 import sys
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import metadata
 from pathlib import Path
 from typing import IO
@@ -122,6 +122,9 @@ class BundleOptions:
     binding: Path | None = None
     campaign: Path | None = None
     calibration: Path | None = None  # the calibration (directory or calibration.json) the spec's limits came from
+    # rvmon verify: the campaign as recorded ({"path": its recorded path, "spec_path": its spec's}), re-run from the
+    # bundle's copy with the bundle's spec, binding and inputs, opening none of the files the campaign names
+    recorded_campaign: dict | None = None
 
 
 class _Recorder:
@@ -158,7 +161,7 @@ def with_default_binding(options: BundleOptions) -> BundleOptions:
     if options.binding is None and any(is_recording(path) for _, path in options.inputs):
         default = default_binding_path(options.spec)
         if default.is_file():
-            return BundleOptions(options.spec, options.inputs, default, options.campaign)
+            return replace(options, binding=default)
     return options
 
 
@@ -244,7 +247,7 @@ def write_bundle(options: BundleOptions, out: Path, env: dict | None = None, pro
     with tempfile.TemporaryFile(dir=out) as spool:
         recorders = {e.label: _Recorder(spool, k, e) for k, e in enumerate(inputs)}
         if options.campaign is not None:
-            campaign = load_campaign(options.campaign)
+            campaign = _campaign_of(options, spec)
             campaign_result = run_campaign(campaign, lambda label, path: recorders[label].observers(), progress)
             for e in inputs:
                 e.run = campaign_result.runs[e.label]
@@ -275,6 +278,20 @@ def write_bundle(options: BundleOptions, out: Path, env: dict | None = None, pro
     (out / "evidence.json").write_text(_dump(evidence), encoding="utf-8")
     _write_sums(out)
     return evidence, campaign_result
+
+
+def _campaign_of(options: BundleOptions, spec: ir.Spec):
+    """The campaign to run: as its file says, or (verify) as the bundle recorded it."""
+    if options.recorded_campaign is None:
+        return load_campaign(options.campaign)
+    import msgspec
+
+    from rvmon.evidence.campaign import Recorded, parse_campaign
+
+    record = options.recorded_campaign
+    as_read = msgspec.structs.replace(spec, path=record["spec_path"])
+    text = Path(options.campaign).read_text(encoding="utf-8")
+    return parse_campaign(text, Path(record["path"]), Recorded(as_read, dict(options.inputs), options.binding))
 
 
 def _dump(data) -> str:
@@ -376,7 +393,7 @@ def _evidence_json(env, options, spec, spec_raw, spec_canonical, inputs, chain, 
         "options": {
             "binding": copies.get("binding"),
             "campaign": copies.get("campaign"),
-            "campaign_path": str(options.campaign) if options.campaign is not None else None,
+            "campaign_path": _campaign_path(options),
             "inputs": [{"label": label, "path": str(path)} for label, path in options.inputs],
         },
         "operation": {
@@ -394,6 +411,12 @@ def _evidence_json(env, options, spec, spec_raw, spec_canonical, inputs, chain, 
     if spec.acceptance:
         evidence["acceptance"] = judge(spec, [(e.label, e.run, e.indicators) for e in inputs])
     return evidence
+
+
+def _campaign_path(options: BundleOptions) -> str | None:
+    if options.recorded_campaign is not None:
+        return options.recorded_campaign["path"]
+    return str(options.campaign) if options.campaign is not None else None
 
 
 def _merge(counters) -> dict:
@@ -606,18 +629,21 @@ def _verify(directory: Path, evidence: dict, result: Verification, progress) -> 
         if options.get("binding"):  # checked above: the binding listed in sources, inside the bundle
             binding = spec_dir / Path(options["binding"]).name
             shutil.copyfile(directory / options["binding"], binding)
-        if options.get("campaign"):
-            campaign = Path(options["campaign_path"])
-            if not campaign.is_file() or sha256_file(campaign) != sha256_file(directory / options["campaign"]):
-                result.problems.append(f"campaign: {campaign} is not there or differs from the recorded copy; cannot re-run it")
-                return result
+        recorded = None
+        if options.get("campaign"):  # re-run from the bundle's copy: none of the files the campaign names is opened
+            campaign = spec_dir / Path(options["campaign"]).name
+            shutil.copyfile(directory / options["campaign"], campaign)
+            recorded = {"path": str(options["campaign_path"]), "spec_path": str(evidence["campaign"]["spec"])}
         calibration = directory / evidence["calibration"]["file"] if "calibration" in evidence else None
         try:
             write_bundle(
-                BundleOptions(spec_path, inputs, binding, campaign, calibration), rerun, env=evidence["environment"], progress=progress
+                BundleOptions(spec_path, inputs, binding, campaign, calibration, recorded),
+                rerun,
+                env=evidence["environment"],
+                progress=progress,
             )
-        except SpecError:  # a campaign (outside the bundle) naming a file that is no spec: said, its text never echoed
-            result.problems.append("campaign: the recorded campaign cannot be re-run (it names a spec, binding or input rvmon cannot read)")
+        except SpecError:  # a campaign copy that is not one rvmon reads: said, its text never echoed
+            result.problems.append("campaign: the recorded campaign cannot be re-run (not a campaign rvmon reads as recorded)")
             return result
         for path in sorted(p for p in directory.rglob("*") if p.is_file()):
             name = path.relative_to(directory).as_posix()

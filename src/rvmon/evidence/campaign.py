@@ -125,8 +125,10 @@ def _claim_error(text: str, marks: Marks, name: str, error: HypothesisError) -> 
     return Diagnostic(f"hypotheses.{name}.claim: {error}", line, column + offset + error.column - 1, expected=error.expected)
 
 
-def parse_campaign(text: str, path: str | Path) -> Campaign:
-    """Validate a campaign; raise :class:`SpecError` with located messages (spec errors included)."""
+def parse_campaign(text: str, path: str | Path, recorded: Recorded | None = None) -> Campaign:
+    """Validate a campaign; raise :class:`SpecError` with located messages (spec errors included).
+    ``recorded``: the spec, inputs and binding a bundle recorded, used instead of the files the campaign
+    names (``rvmon verify`` re-runs a campaign without opening them)."""
     path = Path(path)
     data, marks = load_located(text, str(path))
     if not isinstance(data, dict):
@@ -158,6 +160,8 @@ def parse_campaign(text: str, path: str | Path) -> Campaign:
                 problems.append(
                     Diagnostic(f"hypotheses.{name}.expect: no scenario '{scenario}'", line, column, expected=", ".join(entry.scenarios))
                 )
+    if recorded is not None:
+        return _as_recorded(entry, path, text, hypotheses, problems, recorded)
     inputs = {}
     for name, scenario in entry.scenarios.items():
         target = (base / scenario.input).resolve()
@@ -188,6 +192,24 @@ def parse_campaign(text: str, path: str | Path) -> Campaign:
         raise SpecError(str(path), text, problems)
     binding = (base / entry.binding).resolve() if entry.binding else None
     return Campaign(path, entry.campaign, spec, binding, dict(entry.scenarios), inputs, hypotheses)
+
+
+@dataclass(frozen=True)
+class Recorded:
+    """What a bundle recorded of a campaign's run: its spec (with the path it was read from), inputs and binding."""
+
+    spec: ir.Spec
+    inputs: dict[str, Path]
+    binding: Path | None
+
+
+def _as_recorded(entry, path: Path, text: str, hypotheses, problems: list, recorded: Recorded) -> Campaign:
+    if set(recorded.inputs) != set(entry.scenarios):
+        problems.append(Diagnostic("the scenarios are not the inputs the bundle records", 1, 1))
+    if problems:
+        raise SpecError(str(path), text, problems)
+    inputs = {name: recorded.inputs[name] for name in entry.scenarios}
+    return Campaign(path, entry.campaign, recorded.spec, recorded.binding, dict(entry.scenarios), inputs, hypotheses)
 
 
 def load_campaign(path: str | Path) -> Campaign:
