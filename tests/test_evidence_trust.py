@@ -215,10 +215,13 @@ def _verify_watching_opens(bundle: Path, inside: Path, monkeypatch):
     return result, outside
 
 
+def test_the_clean_copy_verifies(clean_bundle):
+    assert verify_bundle(_copy(clean_bundle, "clean")).ok
+
+
 @pytest.mark.parametrize("attack", sorted(HOSTILE))
 def test_a_hostile_bundle_is_not_verified_and_nothing_outside_it_is_opened(clean_bundle, outside, attack, monkeypatch):
-    bundle = _copy(clean_bundle, attack)
-    assert verify_bundle(bundle).ok  # the untouched copy verifies
+    bundle = _copy(clean_bundle, attack)  # an untouched copy verifies: test_the_clean_copy_verifies
     HOSTILE[attack](bundle, outside)
     result, opened_outside = _verify_watching_opens(bundle, clean_bundle, monkeypatch)
     assert not result.ok, attack
