@@ -291,7 +291,7 @@ def test_a_drive_that_changes_after_its_index_fails_its_units_and_is_never_cache
     assert info.kind == "missing" and "is a FIFO" in info.problem
 
 
-def test_a_fleet_judges_the_specs_acceptance_criteria_and_gates_on_them(tmp_path):
+def test_a_fleet_judges_the_specs_acceptance_criteria_and_gates_on_them(scheduler, tmp_path):  # noqa: F811
     import shutil
 
     spec = tmp_path / "spec.rv"
@@ -300,7 +300,7 @@ def test_a_fleet_judges_the_specs_acceptance_criteria_and_gates_on_them(tmp_path
     drives = tmp_path / "drives"
     drives.mkdir()
     shutil.copyfile(SCENARIOS / "ts3_traffic_light_inside_roi.jsonl", drives / "ts3.jsonl")
-    result = fleet(str(spec), str(drives), "-o", str(tmp_path / "out"), "--workers", "1")
+    result = fleet(str(spec), str(drives), "-o", str(tmp_path / "out"), "--scheduler", scheduler)
     assert result.returncode == 4, result.stderr
     assert "acceptance, spec line 28: NOT ENOUGH EXPOSURE" in result.stderr and "2996 h would show it" in result.stderr
     record = json.loads((tmp_path / "out" / "evidence.json").read_text())
@@ -308,18 +308,18 @@ def test_a_fleet_judges_the_specs_acceptance_criteria_and_gates_on_them(tmp_path
     assert "Acceptance criteria" in (tmp_path / "out" / "report.html").read_text()
 
 
-def test_verify_of_a_fleet_with_rejected_input_says_it_is_not_complete(tmp_path):
+def test_verify_of_a_fleet_with_rejected_input_says_it_is_not_complete(scheduler, tmp_path):  # noqa: F811
     out = tmp_path / "out"
-    result = fleet(str(MODEL_CAR), str(SCENARIOS / "highway.jsonl"), str(TS2), "-o", str(out), "--workers", "1", "-q")
+    result = fleet(str(MODEL_CAR), str(SCENARIOS / "highway.jsonl"), str(TS2), "-o", str(out), "--scheduler", scheduler, "-q")
     assert result.returncode == 3, result.stderr
     checked = rvmon_cli("verify", str(out))
     assert checked.returncode == 3, checked.stdout + checked.stderr
     assert "NOT verified as complete evidence" in checked.stdout and "drive highway: 584 lines" in checked.stdout
 
 
-def test_fleet_verify_follows_no_link_out_of_the_results(tmp_path):
+def test_fleet_verify_follows_no_link_out_of_the_results(scheduler, tmp_path):  # noqa: F811
     out = tmp_path / "out"
-    assert fleet(str(MODEL_CAR), str(TS2), "-o", str(out), "--workers", "1", "-q").returncode == 0
+    assert fleet(str(MODEL_CAR), str(TS2), "-o", str(out), "--scheduler", scheduler, "-q").returncode == 0
     summary = out / "drives" / TS2.stem / "summary.json"
     secret = tmp_path / "secret"
     secret.write_text(summary.read_text())  # the same bytes: only the link itself can give it away
