@@ -18,6 +18,7 @@ import pytest
 
 from .conftest import MODEL_CAR, SPECS
 from .fleet_drives import random_drive
+from .processes import group_alive
 from .test_cli import rvmon_exe
 
 TS2 = SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"
@@ -59,21 +60,6 @@ def test_a_closed_standard_stream_is_one_line_and_a_failure(tmp_path, redirect, 
     assert result.stderr.strip() == f"rvmon: {message}"
 
 
-def _group_alive(pgid: int) -> list[int]:
-    """Processes still in the process group (zombies excepted)."""
-    alive = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[2]) == pgid and fields[0] != "Z":
-            alive.append(int(entry.name))
-    return alive
-
-
 def _start_run(drive: Path, out: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(
         [rvmon_exe(), "run", "-q", str(MODEL_CAR), str(drive), "-o", str(out), *extra],
@@ -85,14 +71,14 @@ def _start_run(drive: Path, out: Path, *extra: str) -> subprocess.Popen:
 
 def _wait_for_workers(process: subprocess.Popen, count: int, timeout: float = 60) -> None:
     deadline = time.monotonic() + timeout
-    while len(_group_alive(process.pid)) < 1 + count:
+    while len(group_alive(process.pid)) < 1 + count:
         assert time.monotonic() < deadline, "the workers did not start"
         time.sleep(0.05)
 
 
 def _no_survivors(pgid: int, timeout: float = 10) -> list[int]:
     deadline = time.monotonic() + timeout
-    while (alive := _group_alive(pgid)) and time.monotonic() < deadline:
+    while (alive := group_alive(pgid)) and time.monotonic() < deadline:
         time.sleep(0.05)
     return alive
 

@@ -32,22 +32,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from tests.fleet_drives import random_drive  # noqa: E402
+from tests.processes import group_alive  # noqa: E402
 
 SPEC = ROOT / "specs" / "model_car.rv"
 PREVIOUS = b"previous\n"
-
-
-def _group_alive(pgid: int) -> list[int]:
-    alive = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[2]) == pgid and fields[0] != "Z":
-                alive.append(int(entry.name))
-    return alive
 
 
 def _commands(drive: Path, out: Path) -> dict[str, list[str]]:
@@ -73,7 +61,7 @@ def _round(name: str, command: list[str], out: Path, how: signal.Signals, delay:
     _, stderr = process.communicate(timeout=120)
     problems = []
     deadline = time.monotonic() + 10
-    while (alive := _group_alive(process.pid)) and time.monotonic() < deadline:
+    while (alive := group_alive(process.pid)) and time.monotonic() < deadline:
         time.sleep(0.05)
     if alive:
         problems.append(f"processes survive: {alive}")

@@ -101,7 +101,7 @@ def _assemble(drive: dict, info: dict, metas: list[dict], cache: Path, out: Path
     write_atomic(directory / "summary.json", summary_bytes)
     modes = [change for meta in metas for change in meta.get("modes", [])]
     found = episodes.finish(modes, metas[-1].get("last_t_ns"))
-    _write_parquet(pa, pq, out / "fleet.parquet" / "episodes" / f"{name}.parquet", found, EPISODE_SCHEMA(pa))
+    write_parquet(pa, pq, out / "fleet.parquet" / "episodes" / f"{name}.parquet", found, EPISODE_SCHEMA(pa))
     row = drive_row(drive, info, summary, digest.hexdigest(), None, metas[0].get("first_t_ns"), metas[-1].get("last_t_ns"))
     row["summary_sha256"] = hashlib.sha256(summary_bytes).hexdigest()
     row["rejections"] = dict(sorted(rejections.items(), key=lambda item: (-item[1], item[0])))
@@ -111,7 +111,8 @@ def _assemble(drive: dict, info: dict, metas: list[dict], cache: Path, out: Path
     return row | {"episodes": found}
 
 
-def _write_parquet(pa, pq, path: Path, rows: list[dict], schema) -> None:
+def write_parquet(pa, pq, path: Path, rows: list[dict], schema) -> None:
+    """A Parquet table, whole or not at all (a temporary name, then rename)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     table = pa.Table.from_pylist(rows, schema=schema)
     tmp = temporary(path)

@@ -20,10 +20,10 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from rvmon.fleet import evidence
-from rvmon.fleet.cache import sweep, temporary, write_atomic
+from rvmon.fleet.cache import sweep, write_atomic
 from rvmon.fleet.horizon import warmup_ns
 from rvmon.fleet.manifest import Drive, file_name
-from rvmon.fleet.results import finish_drive
+from rvmon.fleet.results import finish_drive, write_parquet
 from rvmon.fleet.units import DriveInfo, RunContext, Unit, index_drive, plan_units, run_unit
 
 #: Default chunk length of long JSON Lines drives (seconds of input).
@@ -334,12 +334,5 @@ def _write_drives_table(out: Path, rows: list[dict]) -> None:
             ("input_sha256", pa.string()), ("result_sha256", pa.string()), ("summary_sha256", pa.string()),
         ]
     )  # fmt: skip
-    table = pa.Table.from_pylist([{name: row.get(name) for name in schema.names} for row in rows], schema=schema)
-    path = out / "fleet.parquet" / "drives.parquet"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temporary(path)
-    try:
-        pq.write_table(table, tmp)
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    table_rows = [{name: row.get(name) for name in schema.names} for row in rows]
+    write_parquet(pa, pq, out / "fleet.parquet" / "drives.parquet", table_rows, schema)

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import msgspec
 
-from rvmon.io.once import InputChanged, RecordingSeal, check_readable, seal_recording
+from rvmon.io.once import InputChanged, RecordingSeal, check_readable, file_identity, seal_recording
 
 #: The smallest chunk (bytes): one far-off accepted stamp makes the time span huge, never the chunks tiny.
 MIN_CHUNK_BYTES = 4 * 1024
@@ -163,7 +163,7 @@ def check_unchanged(unit: Unit) -> None:
             now = os.stat(name)
         except OSError as error:
             raise InputChanged(f"{name} vanished while the fleet read it ({error.strerror})") from None
-        if (now.st_dev, now.st_ino, now.st_size, now.st_mtime_ns) != tuple(identity):
+        if file_identity(now) != tuple(identity):
             raise InputChanged(f"{name} changed while the fleet read it (size or modification time): its hash is not of what was evaluated")
 
 
@@ -194,7 +194,7 @@ def _index_jsonl(drive_id: str, path: Path, chunk_s: float | None) -> DriveInfo:
                     boundaries.append((line_start, lines + 1))
                 passed, start = below, nl + 1
             pos += len(block)
-    identity = (before.st_dev, before.st_ino, before.st_size, before.st_mtime_ns)
+    identity = file_identity(before)
     if pos != before.st_size or pos != size:
         raise InputChanged(f"{path} changed while it was indexed")
     return DriveInfo(drive_id, str(path), "jsonl", digest.hexdigest(), size, tuple(boundaries), identity=((str(path), identity),))

@@ -53,7 +53,8 @@ def check_readable(path: Path, fifo_ok: bool = True) -> os.stat_result:
     raise InputChanged(f"{path} is {kind_of(status.st_mode)}; rvmon reads regular files{' and FIFOs' if fifo_ok else ''}")
 
 
-def _identity(status: os.stat_result) -> tuple[int, int, int, int]:
+def file_identity(status: os.stat_result) -> tuple[int, int, int, int]:
+    """What tells a file from another or from its earlier self: device, inode, size, modification time."""
     return (status.st_dev, status.st_ino, status.st_size, status.st_mtime_ns)
 
 
@@ -129,7 +130,8 @@ class ReadOnce:
             raise InputChanged(f"{self.path} grew while it was read; nothing was written")
         after = os.fstat(self.handle.fileno())
         now = os.stat(self.path)
-        if _identity(after) != _identity(self._before) or _identity(now) != _identity(self._before) or self.reader.size != after.st_size:
+        read = file_identity(self._before)
+        if file_identity(after) != read or file_identity(now) != read or self.reader.size != after.st_size:
             raise InputChanged(f"{self.path} changed while it was read (size or modification time); nothing was written")
 
     def close(self) -> None:
@@ -174,7 +176,7 @@ class RecordingSeal:
         """InputChanged if any file of the recording is not, now, the file that was hashed."""
         for member, identity in self.identities.items():
             try:
-                now = _identity(os.stat(member))
+                now = file_identity(os.stat(member))
             except OSError as error:
                 raise InputChanged(f"{member} vanished while the recording was read ({error.strerror})") from None
             if now != identity:
@@ -189,12 +191,12 @@ def seal_recording(path: Path) -> RecordingSeal:
     identities: dict[Path, tuple[int, int, int, int]] = {}
     if not path.is_dir():
         sha, status = _file_digest(path)
-        identities[path] = _identity(status)
+        identities[path] = file_identity(status)
         return RecordingSeal(path, sha, status.st_size, identities)
     digest, size = hashlib.sha256(), 0
     for member in members:
         sha, status = _file_digest(member)
-        identities[member] = _identity(status)
+        identities[member] = file_identity(status)
         digest.update(member.relative_to(path).as_posix().encode() + b"\0" + sha.encode() + b"\n")
         size += status.st_size
     return RecordingSeal(path, digest.hexdigest(), size, identities)
