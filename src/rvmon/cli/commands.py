@@ -715,7 +715,7 @@ def _lazy(name: str):
 
 
 def _selftest(args) -> int:
-    from rvmon.evidence.selftest import render, run_selftest, write_report
+    from rvmon.evidence.selftest import exit_status, render, run_selftest, write_report
 
     results, identity = run_selftest()
     if args.output is not None:  # written before anything says pass: a report that cannot be written fails the run
@@ -723,7 +723,7 @@ def _selftest(args) -> int:
     print(render(results, identity))
     if args.output is not None:
         print(f"written: {js}, {md}", file=sys.stderr)
-    return EXIT_OK if all(r.passed for r in results) else 1
+    return exit_status(results)
 
 
 def _compile(args) -> int:

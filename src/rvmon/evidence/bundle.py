@@ -167,10 +167,8 @@ def with_default_binding(options: BundleOptions) -> BundleOptions:
 
 def validate(options: BundleOptions) -> None:
     """Everything a bundle reads, checked before anything is written: the spec, the binding, and
-    that every recording opens and binds (a located error, RecordingDamaged or BundleInputError)."""
-    from rvmon.io.ros.binding import load_binding
-    from rvmon.io.ros.drive import open_drive
-
+    that every recording opens and binds (a located error, RecordingDamaged or BundleInputError). The ROS
+    readers are imported only for recordings: JSON Lines evidence needs no ``ros`` extra."""
     spec = load_spec(options.spec)
     for _, path in options.inputs:
         if not path.exists():
@@ -187,6 +185,9 @@ def validate(options: BundleOptions) -> None:
         raise BundleInputError(
             f"recordings need a topic binding: none given with --binding, and {default_binding_path(options.spec)} does not exist"
         )
+    from rvmon.io.ros.binding import load_binding
+    from rvmon.io.ros.drive import open_drive
+
     binding = load_binding(options.binding)
     for path in recordings:
         open_drive(path, spec, binding)

@@ -393,8 +393,21 @@ def render(results: list[CaseResult], identity: dict) -> str:
     passed = sum(r.passed for r in ran)
     faults = [r for r in ran if r.group == "fault injection"]
     lines.append(f"false greens under {len(faults)} injected faults: {sum(r.false_greens for r in faults)}")
-    lines.append(f"{passed}/{len(ran)} known answers reproduced" + ("" if passed == len(ran) else " - THIS BUILD IS NOT QUALIFIED"))
+    verdict = ""
+    if passed != len(ran):
+        verdict = " - THIS BUILD IS NOT QUALIFIED"
+    elif len(ran) != len(results):
+        verdict = f" - PARTIAL: {len(results) - len(ran)} not run, this build is qualified only for what ran"
+    lines.append(f"{passed}/{len(ran)} known answers reproduced" + verdict)
     return "\n".join(lines)
+
+
+def exit_status(results: list[CaseResult]) -> int:
+    """0 when every case ran and passed; 1 when one failed; 3 when all that ran passed but some did not run
+    (an extra is missing): a partial qualification never exits as a whole one."""
+    if not all(r.passed for r in results):
+        return 1
+    return 0 if all(r.run for r in results) else 3
 
 
 def write_report(results: list[CaseResult], identity: dict, directory: Path) -> tuple[Path, Path]:
@@ -404,11 +417,14 @@ def write_report(results: list[CaseResult], identity: dict, directory: Path) -> 
         "purpose": "ISO 26262-8 clause 11: validation of the software tool by its known-answer suite",
         **identity,
         "passed": all(r.passed for r in results),
+        "complete": all(r.run for r in results),  # False: some cases could not run here; not a whole qualification
+        "qualified": exit_status(results) == 0,
         "false_greens": sum(r.false_greens for r in results),
         "cases": [
-            {"group": r.group, "name": r.name, "rule": r.rule, "expected": r.expected, "actual": r.actual, "passed": r.passed}
+            {"group": r.group, "name": r.name, "rule": r.rule, "expected": r.expected, "actual": r.actual,
+             "run": r.run, "passed": r.passed if r.run else None}
             for r in results
-        ],
+        ],  # fmt: skip
     }
     js, md = directory / "qualification.json", directory / "qualification.md"
     write_text_atomically(js, json.dumps(data, indent=2) + "\n")

@@ -8,7 +8,7 @@ one. A process killed with SIGKILL cannot remove it: what remains is the
 hidden ``.tmp`` file, never a torn target, and the next write of the same
 target removes it (its name carries the dead writer's process id). (Linux's unnamed ``O_TMPFILE``
 files would leave nothing, but naming them needs a link through ``/proc``
-that sandboxes refuse.) An error names the
+that sandboxes refuse.) Missing parent directories are made. An error names the
 file it was writing (a full disk says which file it could not write).
 """
 
@@ -66,6 +66,7 @@ def atomic_output(path: str | Path) -> Iterator[IO[bytes]]:
 
 
 def _write(target: Path, directory: Path) -> Iterator[IO[bytes]]:
+    directory.mkdir(parents=True, exist_ok=True)  # `-o out/verdicts.jsonl` in a fresh clone: out/ is made, as for bundles
     _remove_abandoned(target, directory)
     fd, temporary = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}-", suffix=".tmp", dir=directory)
     try:
