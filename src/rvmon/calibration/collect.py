@@ -46,6 +46,7 @@ class Graph:
     rows: list[int]
     cols: list[int]
     diffs: np.ndarray  # (pairs, 4)
+    decided: dict[bytes, bool] = field(default_factory=dict, repr=False, compare=False)  # covered(), by the pairs within
 
 
 @dataclass

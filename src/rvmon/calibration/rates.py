@@ -44,10 +44,19 @@ class Rates:
 
 
 def covered(graph: Graph, limits: np.ndarray) -> bool:
-    """Whether the pairs within ``limits`` have a matching that covers every inside object."""
+    """Whether the pairs within ``limits`` have a matching that covers every inside object. The answer
+    depends on the limits only through which pairs are within them: it is decided once per such set (a
+    sensitivity sweep tries many limits that keep the same pairs)."""
+    within = np.all(graph.diffs <= limits + THRESHOLD_TOLERANCE, axis=1) if len(graph.rows) else np.zeros(0, dtype=bool)
+    key = np.packbits(within).tobytes()
+    if (known := graph.decided.get(key)) is None:
+        known = graph.decided[key] = _covered(graph, within)
+    return known
+
+
+def _covered(graph: Graph, within: np.ndarray) -> bool:
     from scipy.optimize import linear_sum_assignment
 
-    within = np.all(graph.diffs <= limits + THRESHOLD_TOLERANCE, axis=1) if len(graph.rows) else np.zeros(0, dtype=bool)
     rows = sorted(set(graph.rows) | set(graph.inside_a))
     cols = sorted(set(graph.cols) | set(graph.inside_b))
     if not rows or not cols:

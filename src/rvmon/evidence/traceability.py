@@ -33,7 +33,7 @@ def _status(entry: dict) -> str:
     if not entry["evaluations"]:
         return "not evaluated"
     if entry["episodes"]:
-        return f"violated ({entry['episodes']} episodes)"
+        return f"violated ({entry['episodes']} episode{'' if entry['episodes'] == 1 else 's'})"
     if set(entry["counts"]) <= {"no_data"}:
         return "no evidence (no_data only)"
     if entry.get("late_no_data"):  # black after the first evaluation: a gap in the evidence, not the start-up
