@@ -201,3 +201,8 @@ def test_the_parser_of_documented_commands():
     assert EXPECTED_EXIT.search("rvmon fmt --check x  # (exit 1)".partition(" #")[2]).group(1) == "1"
     heredoc = "cat > a.rv <<'EOF'\n# kept\n\nspec\n  indented\nEOF"
     assert _commands(heredoc + "\nrvmon check a.rv\n") == [heredoc, "rvmon check a.rv"]
+
+
+def test_the_shipped_drives_are_what_their_tool_writes():
+    result = subprocess.run([sys.executable, "tools/make_drives.py", "--check"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0 and result.stdout == "make_drives: 6 files fresh\n", result.stderr
