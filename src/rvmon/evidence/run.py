@@ -15,7 +15,7 @@ from typing import Any
 from rvmon.dsl import ir
 from rvmon.evidence.hypotheses import RunView
 from rvmon.io.jsonl import bounded_lines, parse_lines
-from rvmon.io.once import Digest, ReadOnce, seal_recording
+from rvmon.io.once import Digest, ReadOnce, snapshot_recording
 from rvmon.io.replay import Summary, replay
 from rvmon.io.ros import is_recording
 from rvmon.monitor.engine import Monitor, compile_spec
@@ -98,14 +98,19 @@ def input_items(path: Path, spec: ir.Spec, binding: Path | None) -> OpenInput:
         from rvmon.io.ros.binding import default_binding_path, load_binding
         from rvmon.io.ros.drive import open_drive
 
-        seal = seal_recording(path)
-        drive = open_drive(path, spec, load_binding(binding or default_binding_path(spec.path)))
+        loaded = load_binding(binding or default_binding_path(spec.path))
+        snapshot = snapshot_recording(path)  # the run reads the copy it hashed
+        try:
+            drive = open_drive(snapshot.path, spec, loaded)
+        except BaseException:
+            snapshot.close()
+            raise
 
-        def sealed() -> Digest:
-            seal.check_unchanged()
-            return Digest(seal.sha256, seal.size, 0)
+        def evaluated() -> Digest:
+            snapshot.close()
+            return Digest(snapshot.sha256, snapshot.size, 0)
 
-        return OpenInput(drive.items(), "messages", drive, sealed)
+        return OpenInput(drive.items(), "messages", drive, evaluated, snapshot.close)
     reading = ReadOnce(path)
     return OpenInput(parse_lines(bounded_lines(reading.reader)), "lines", None, reading.finish, reading.close)
 

@@ -97,7 +97,7 @@ def top_goal(spec: ir.Spec, evidence: dict) -> dict:
             reasons.append(f"{rid} {status}")
     rejected = evidence.get("health", {}).get("lines_rejected", 0)
     if rejected:
-        reasons.append(f"{rejected} input lines rejected (not evaluated)")
+        reasons.append(f"{rejected} input line{'' if rejected == 1 else 's'} rejected (not evaluated)")
     for criterion in evidence.get("acceptance", []):
         if criterion["status"] != "met":
             reasons.append(f"acceptance criterion (spec line {criterion['line']}) {criterion['status']}")

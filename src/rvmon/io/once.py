@@ -5,9 +5,13 @@ and evaluates it in another can attest an input it never saw: a FIFO gives
 other bytes on the second open, a file may grow or be replaced in between.
 Here a JSON Lines input is hashed while it is read, so its SHA-256, size and
 line count describe exactly the lines the monitor got. A recording (rosbag2
-directory, MCAP or sqlite3 file) is read by its own library, so its files are
-hashed first and their identity (device, inode, size, modification time) is
-checked again when the run ends: a change in between fails the run.
+directory, MCAP or sqlite3 file) is read by its own library, which seeks and
+reopens; so evidence copies it into a private scratch directory while hashing
+it (``snapshot_recording``), and the run reads the copy: the hash is of the
+bytes evaluated, whatever happens to the original meanwhile (a change while it
+is copied fails the run). Where a copy is too costly (a fleet of thousands of
+hours), ``seal_recording`` hashes the files first and checks their identity
+(device, inode, size, modification time) again when the run ends.
 
 Only regular files and FIFOs are read; a device, a socket or a directory that
 is not a recording is refused before anything is read (``/dev/zero`` would
@@ -19,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import os
 import stat
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
@@ -200,3 +205,56 @@ def seal_recording(path: Path) -> RecordingSeal:
         digest.update(member.relative_to(path).as_posix().encode() + b"\0" + sha.encode() + b"\n")
         size += status.st_size
     return RecordingSeal(path, digest.hexdigest(), size, identities)
+
+
+@dataclass
+class RecordingSnapshot:
+    """A private copy of a recording, hashed as it was copied: the run reads ``path``, the copy, so what
+    was hashed is what was evaluated. ``close()`` removes the copy."""
+
+    path: Path
+    sha256: str
+    size: int
+    scratch: tempfile.TemporaryDirectory
+
+    def close(self) -> None:
+        self.scratch.cleanup()
+
+
+def _copy_hashing(source: Path, target: Path) -> tuple[str, int]:
+    """Copy ``source`` to ``target`` and hash the bytes copied; InputChanged if the source changed meanwhile."""
+    digest, size = hashlib.sha256(), 0
+    with open(source, "rb") as handle, open(target, "xb") as out:
+        before = file_identity(os.fstat(handle.fileno()))
+        for block in iter(lambda: handle.read(_BLOCK), b""):
+            digest.update(block)
+            out.write(block)
+            size += len(block)
+        if file_identity(os.stat(source)) != before or size != before[2]:
+            raise InputChanged(f"{source} changed while it was read; nothing was written")
+    return digest.hexdigest(), size
+
+
+def snapshot_recording(path: Path) -> RecordingSnapshot:
+    """Copy a recording (a file, or a rosbag2 directory's files under their relative names) into a new
+    private directory, hashing it as ``seal_recording`` does."""
+    members = recording_members(path)
+    scratch = tempfile.TemporaryDirectory(prefix="rvmon-recording-")
+    try:
+        copy = Path(scratch.name) / path.name
+        if not path.is_dir():
+            sha, size = _copy_hashing(path, copy)
+            return RecordingSnapshot(copy, sha, size, scratch)
+        digest, total = hashlib.sha256(), 0
+        for member in members:
+            relative = member.relative_to(path)
+            (copy / relative).parent.mkdir(parents=True, exist_ok=True)
+            sha, size = _copy_hashing(member, copy / relative)
+            digest.update(relative.as_posix().encode() + b"\0" + sha.encode() + b"\n")
+            total += size
+        if set(recording_members(path)) != set(members):
+            raise InputChanged(f"{path}: files were added or removed while the recording was read; nothing was written")
+        return RecordingSnapshot(copy, digest.hexdigest(), total, scratch)
+    except BaseException:
+        scratch.cleanup()
+        raise
