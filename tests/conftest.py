@@ -1,14 +1,32 @@
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
+from hypothesis import settings
 
 import rvmon
 
-ROOT = Path(__file__).resolve().parents[1]
-SPECS = ROOT / "specs"
-MODEL_CAR = SPECS / "model_car.rv"
+from .helpers import MODEL_CAR, PROFILE, ROOT, SPECS, examples  # noqa: F401 - ROOT: still imported from here
+
+# The test profile (tests/helpers.py), one knob: HYPOTHESIS_PROFILE=ci gives the full counts (100 examples
+# a property, Hypothesis's default), dev, the default, examples(100). An explicit @settings(max_examples=...)
+# overrides a profile, so those say max_examples=examples(n).
+settings.register_profile("ci", max_examples=100, print_blob=True)
+settings.register_profile("dev", max_examples=examples(100, full=False))
+settings.load_profile(PROFILE)
+
+
+def pytest_report_header(config) -> str:
+    return f"test profile: {PROFILE} (HYPOTHESIS_PROFILE; ci: the full counts and sizes)"
+
+
+@pytest.fixture(scope="session")
+def scheduler():
+    """One local Dask cluster a session (a test worker) for the fleet's runs; each would otherwise start its own."""
+    pytest.importorskip("distributed")
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40) as cluster:
+        yield cluster.scheduler_address
 
 
 def passenger_car_birds_eye() -> str:

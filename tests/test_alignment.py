@@ -118,7 +118,7 @@ def test_the_clause_is_checked_and_described():
         rvmon.parse_spec(text, "twice.rv")
     from rvmon.cli.commands import describe_spec
 
-    assert "time alignment (line 10)" in describe_spec(ALIGNED)
+    assert "time alignment (line 14)" in describe_spec(ALIGNED)
     assert "time alignment" not in describe_spec(rvmon.load_spec(SPECS / "model_car.rv"))
 
 

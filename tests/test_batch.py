@@ -17,7 +17,7 @@ from rvmon.monitor import batch, native
 from rvmon.monitor.records import append_json_line
 
 from .conftest import ROOT
-from .test_cli import rvmon_exe
+from .helpers import rvmon_exe
 
 SPECS = [ROOT / "specs" / "model_car.rv", ROOT / "specs" / "model_car_modes.rv"]
 SCENARIOS = sorted((ROOT / "specs" / "scenarios").glob("*.jsonl"))

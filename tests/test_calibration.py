@@ -19,7 +19,7 @@ from rvmon.dsl import ir
 
 from .calibration_drives import SIGMA, WIDTH_SPREAD, noisy_drive
 from .conftest import SPECS
-from .test_cli import rvmon_cli
+from .helpers import rvmon_cli
 
 SPEC_PATH = SPECS / "model_car.rv"
 SPEC = rvmon.load_spec(SPEC_PATH)

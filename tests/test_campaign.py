@@ -12,7 +12,7 @@ from rvmon.evidence.campaign import load_campaign, parse_campaign, render_markdo
 from rvmon.evidence.hypotheses import HypothesisError, RunView, evaluate, parse_hypothesis
 
 from .conftest import SPECS
-from .test_cli import rvmon_cli
+from .helpers import rvmon_cli
 
 PAPER = SPECS / "campaigns" / "paper.yaml"
 
@@ -175,7 +175,7 @@ def test_a_campaign_that_is_not_text_is_a_clear_error(tmp_path):
 
 
 def test_a_campaign_judges_the_specs_acceptance_criteria_and_gates_on_them(tmp_path):
-    from .test_cli import rvmon_cli
+    from .helpers import rvmon_cli
 
     spec = tmp_path / "spec.rv"
     spec.write_text(
@@ -187,6 +187,6 @@ def test_a_campaign_judges_the_specs_acceptance_criteria_and_gates_on_them(tmp_p
     campaign.write_text(text.replace("../scenarios/", f"{SPECS / 'scenarios'}/"))
     result = rvmon_cli("campaign", str(campaign), "-o", str(tmp_path / "out"))
     assert result.returncode == 4, result.stdout + result.stderr  # every cell as expected, the criterion not met (TS 2)
-    assert "Every cell is as expected." in result.stdout and "acceptance, spec line 28: NOT MET" in result.stdout
+    assert "Every cell is as expected." in result.stdout and "acceptance, spec line 32: NOT MET" in result.stdout
     record = json.loads((tmp_path / "out" / "campaign.json").read_text())
     assert [c["status"] for c in record["acceptance"]] == ["not met"]

@@ -18,8 +18,8 @@ import pytest
 
 from .conftest import MODEL_CAR, SPECS
 from .fleet_drives import random_drive
+from .helpers import rvmon_exe
 from .processes import group_alive
-from .test_cli import rvmon_exe
 
 TS2 = SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"
 PAPER = SPECS / "campaigns" / "paper.yaml"

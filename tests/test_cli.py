@@ -5,28 +5,16 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 import rvmon
 
-from .conftest import MODEL_CAR, SPECS
+from .helpers import MODEL_CAR, SPECS, rvmon_cli, rvmon_exe
 
 SCENARIOS = sorted((SPECS / "scenarios").glob("ts*.jsonl"))
-
-
-def rvmon_exe() -> str:
-    exe = shutil.which("rvmon", path=str(Path(sys.executable).parent)) or shutil.which("rvmon")
-    assert exe, "the rvmon console script is installed"
-    return exe
-
-
-def rvmon_cli(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([rvmon_exe(), *args], capture_output=True, text=True, input=stdin, timeout=120)
 
 
 def test_demo_prints_the_papers_table():

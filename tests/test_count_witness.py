@@ -27,4 +27,4 @@ def test_sr4_witness_says_how_many_times():
         out += monitor.feed(objects("lidar", round(t + 0.02, 3), *([obj("l1", 1.2, 0.0)] if k % 2 else [])))
     violated = next(r for r in out if isinstance(r, rvmon.Verdict) and r.requirement == "SR-4" and r.verdict.value == "violated")
     assert violated.t == 0.62
-    assert violated.trace.witness == "inconsistent 4 times within 1000 ms up to 0.6200 s, more than 3, spec line 27"
+    assert violated.trace.witness == "inconsistent 4 times within 1000 ms up to 0.6200 s, more than 3, spec line 31"

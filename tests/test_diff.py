@@ -7,7 +7,7 @@ from rvmon.dsl.diff import affected, diff
 from rvmon.dsl.fmt import format_spec
 
 from .conftest import SPECS
-from .test_cli import rvmon_cli
+from .helpers import rvmon_cli
 
 MODES_TEXT = (SPECS / "model_car_modes.rv").read_text()
 MODES = rvmon.parse_spec(MODES_TEXT, "old.rv")
@@ -27,19 +27,19 @@ def test_a_threshold_change_names_the_hazard_the_values_and_the_line():
     lines, hit = changed(MODES_TEXT.replace("position may differ by at most 0.25 m", "position may differ by at most 25 cm  # same"))
     assert lines == []
     lines, hit = changed(MODES_TEXT.replace("0.25 m", "0.20 m"))
-    assert lines == ["hazard H-01, threshold position: limit 0.25 m -> 0.2 m (line 16)"]
+    assert lines == ["hazard H-01, threshold position: limit 0.25 m -> 0.2 m (line 20)"]
     assert hit == {"SR-1", "SR-2", "SR-4", "mode control"}  # SR-2 and SR-4 read SR-1's verdicts, Mode Control reads them all
 
 
 def test_a_source_change_affects_what_reads_that_source():
     lines, hit = changed(MODES_TEXT.replace("stale after 250 ms", "stale after 200 ms"))
-    assert lines == ["source lidar: stale after 250 ms -> 200 ms (line 8)"]
+    assert lines == ["source lidar: stale after 250 ms -> 200 ms (line 12)"]
     assert {"SR-1", "SR-3"} <= hit
 
 
 def test_added_and_removed_requirements_and_formulas():
     lines, _ = changed(MODES_TEXT.replace("for at most 200 ms", "for at most 300 ms"))
-    assert "requirement SR-2: duration 0.2 s -> 0.3 s (line 23)" in lines
+    assert "requirement SR-2: duration 0.2 s -> 0.3 s (line 27)" in lines
     assert any("formula" in line and "300 ms" in line for line in lines)
     text = MODES_TEXT + 'requirement SR-9 "More" mitigates H-01:\n  the camera must never be silent for more than 1 s\n'
     lines, hit = changed(text)

@@ -10,7 +10,7 @@ from rvmon.io.jsonl import read_events
 from rvmon.io.replay import Summary, replay
 
 from .conftest import SPECS
-from .test_cli import rvmon_cli
+from .helpers import rvmon_cli
 
 ROOT = SPECS.parent
 

@@ -16,7 +16,7 @@ from rvmon.evidence.bundle import BundleOptions, canonical_spec, verify_bundle, 
 from rvmon.evidence.chain import verify_chain
 
 from .conftest import MODEL_CAR, SPECS
-from .test_cli import rvmon_cli
+from .helpers import rvmon_cli
 
 MODES_SPEC = SPECS / "model_car_modes.rv"
 DEGRADE = SPECS / "scenarios" / "degrade_and_recover.jsonl"
@@ -185,7 +185,7 @@ def test_the_command_line(bundle, tmp_path):
     out = tmp_path / "cli"
     made = rvmon_cli("evidence", str(MODEL_CAR), str(SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"), "-o", str(out))
     assert made.returncode == 0, made.stderr
-    assert "SR-1: 200 evaluations (199 inconsistent, 1 no_data); 1 violation episodes" in made.stderr
+    assert "SR-1: 200 evaluations (199 inconsistent, 1 no_data); 1 violation episode" in made.stderr
     assert "\x1b[" not in made.stderr  # no progress bar when not on a terminal
     ok = rvmon_cli("verify", str(out))
     assert ok.returncode == 0 and "verified" in ok.stdout
@@ -291,7 +291,7 @@ def test_a_progress_bar_only_on_a_terminal(monkeypatch):
 
 def test_a_failing_evidence_run_leaves_nothing_behind_and_can_be_retried(tmp_path):
     from .conftest import SPECS
-    from .test_cli import rvmon_cli
+    from .helpers import rvmon_cli
 
     out = tmp_path / "mbundle"
     inputs = [str(SPECS / "scenarios" / "degrade_and_recover.jsonl"), str(SPECS / "recordings" / "moving_vehicle.mcap")]
@@ -307,7 +307,7 @@ def test_a_failing_evidence_run_leaves_nothing_behind_and_can_be_retried(tmp_pat
         "evidence", str(SPECS / "model_car_modes.rv"), *inputs, "-o", str(out), "--binding", str(SPECS / "model_car.binding.yaml")
     )
     assert retry.returncode == 4, retry.stderr  # written, but the spec's acceptance criteria are not met by 6 s of driving
-    assert "acceptance, spec line 38: NOT MET" in retry.stderr
+    assert "acceptance, spec line 42: NOT MET" in retry.stderr
     assert (out / "evidence.json").is_file() and rvmon_cli("verify", str(out)).returncode == 0
 
 
@@ -315,8 +315,8 @@ def test_acceptance_criteria_are_judged_in_the_bundle_and_the_exit_status(bundle
     """model_car_modes.rv's acceptance section, on 6 s of driving: said criterion by criterion, never met by default."""
     e = _evidence(bundle)
     statuses = {c["line"]: c["status"] for c in e["acceptance"]}
-    assert statuses == {38: "not met", 39: "not met", 40: "not met", 41: "met"}
-    assert any("acceptance criterion (spec line 38) not met" in r for r in e["safety_case"]["reasons"])
+    assert statuses == {42: "not met", 43: "not met", 44: "not met", 45: "met"}
+    assert any("acceptance criterion (spec line 42) not met" in r for r in e["safety_case"]["reasons"])
     gsn = yaml.safe_load((bundle / "safety-case.gsn.yaml").read_text())
     assert gsn["G_top"]["text"].startswith("NOT SUPPORTED by this evidence")
     assert "Acceptance criteria" in (bundle / "report.html").read_text()
@@ -330,7 +330,7 @@ def test_acceptance_criteria_are_judged_in_the_bundle_and_the_exit_status(bundle
     ],
 )
 def test_the_exit_status_of_evidence_says_whether_every_criterion_is_met(tmp_path, criterion, status, said):
-    from .test_cli import rvmon_cli
+    from .helpers import rvmon_cli
 
     spec = tmp_path / "spec.rv"
     spec.write_text(MODEL_CAR.read_text() + f"acceptance:\n  {criterion}\n")

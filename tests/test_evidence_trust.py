@@ -22,7 +22,7 @@ from rvmon.evidence.run import run_input
 from rvmon.io.once import InputChanged, ReadOnce
 
 from .conftest import MODEL_CAR, SPECS
-from .test_cli import rvmon_cli
+from .helpers import rvmon_cli
 
 TS2 = SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"  # 199 inconsistent
 TS3 = SPECS / "scenarios" / "ts3_traffic_light_inside_roi.jsonl"

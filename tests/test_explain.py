@@ -6,7 +6,7 @@ import rvmon
 from rvmon.views.explain import explain
 
 from .conftest import SPECS, ego, obj, objects
-from .test_cli import rvmon_cli
+from .helpers import rvmon_cli
 
 
 def test_a_red_verdict_names_the_lonely_object_its_nearest_candidate_and_each_violated_limit(monitor):
@@ -15,7 +15,7 @@ def test_a_red_verdict_names_the_lonely_object_its_nearest_candidate_and_each_vi
     (v,) = monitor.feed(objects("lidar", 0.02, obj("l1", 1.3, 0.2, cls="bicycle")))
     line = explain(v)
     assert line.startswith("red 0.0200 s SR-1: camera c3 (pedestrian, focus zone) has no lidar partner; nearest l1 is 0.361 m away (")
-    assert "class bicycle vs pedestrian, spec line 14" in line and "position 0.361 m > 0.25 m, spec line 16" in line
+    assert "class bicycle vs pedestrian, spec line 18" in line and "position 0.361 m > 0.25 m, spec line 20" in line
 
 
 def test_black_green_mode_and_rejection_lines(monitor):
@@ -29,7 +29,7 @@ def test_black_green_mode_and_rejection_lines(monitor):
     assert explain(green) == "green 0.0400 s SR-1: consistent: every object inside the ROI is matched (1 pair)"
     monitor.feed(objects("lidar", 0.3))
     (stale,) = monitor.feed(objects("camera", 0.31))
-    assert explain(stale) == "black 0.3100 s SR-1: no data: ego stale (300.0 ms old, stale after 200 ms, spec line 9)"
+    assert explain(stale) == "black 0.3100 s SR-1: no data: ego stale (300.0 ms old, stale after 200 ms, spec line 13)"
     assert explain(rvmon.Rejection(7, "invalid JSON: x")) == "rejected line 7: invalid JSON: x"
 
 

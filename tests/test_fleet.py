@@ -19,31 +19,13 @@ import duckdb
 import pandas as pd
 from distributed import Client, LocalCluster
 
-from .conftest import SPECS
 from .fleet_drives import random_drive
-from .test_cli import rvmon_cli, rvmon_exe
+from .helpers import MODEL_CAR, MODES, PASSENGER, SPECS, fleet, run_output, rvmon_cli, sized
+
+pytestmark = pytest.mark.slow  # under the dev profile: the command lines in this process, shorter and fewer drives
 
 SCENARIOS = SPECS / "scenarios"
 RECORDINGS = SPECS / "recordings"
-MODEL_CAR, MODES, PASSENGER = SPECS / "model_car.rv", SPECS / "model_car_modes.rv", SPECS / "passenger_car.rv"
-
-
-@pytest.fixture(scope="module")
-def scheduler():
-    """One local cluster for the module's command-line runs (each would otherwise start its own)."""
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40) as cluster:
-        yield cluster.scheduler_address
-
-
-def fleet(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([rvmon_exe(), "fleet", *args], capture_output=True, text=True, timeout=600)
-
-
-def run_output(spec, drive, tmp_path) -> bytes:
-    out = tmp_path / f"run-{drive.name}.jsonl"
-    result = rvmon_cli("run", str(spec), str(drive), "-o", str(out), "-q")
-    assert result.returncode in (0, 3), result.stderr
-    return out.read_bytes()
 
 
 @pytest.mark.parametrize(
@@ -70,11 +52,8 @@ def test_recordings_in_chunks_are_byte_identical_to_rvmon_run(spec, chunk, sched
     units = [json.loads(p.read_text()) for p in (tmp_path / "out" / "cache").glob("*.json")]
     assert max(u["index"] for u in units) >= 8  # each 5 s recording really is in chunks
     for drive in drives:
-        expected = subprocess.run(
-            [rvmon_exe(), "run", str(spec), str(drive), "-b", str(binding), "-q", "-o", str(tmp_path / "run.jsonl")], capture_output=True
-        )
-        assert expected.returncode in (0, 3)
-        assert (tmp_path / "out" / "drives" / drive.stem / "verdicts.jsonl").read_bytes() == (tmp_path / "run.jsonl").read_bytes()
+        expected = run_output(spec, drive, tmp_path, "-b", str(binding))
+        assert (tmp_path / "out" / "drives" / drive.stem / "verdicts.jsonl").read_bytes() == expected
 
 
 def test_the_highway_recording_in_two_second_chunks_is_identical(scheduler, tmp_path):
@@ -86,7 +65,7 @@ def test_the_highway_recording_in_two_second_chunks_is_identical(scheduler, tmp_
 
 @pytest.mark.parametrize("chunk", ["2", "5"])
 def test_long_random_drives_with_modes_and_temporal_requirements_chunk_exactly(chunk, scheduler, tmp_path):
-    drives = [random_drive(tmp_path / f"random{k}.jsonl", 90.0, seed=k) for k in range(2)]
+    drives = [random_drive(tmp_path / f"random{k}.jsonl", sized(90.0, 45.0), seed=k) for k in range(2)]
     result = fleet(str(MODES), *map(str, drives), "-o", str(tmp_path / "out"), "--chunk", chunk, "--scheduler", scheduler, "-q")
     assert result.returncode == 4, result.stderr  # the cut lines are rejected, so "every drive must be complete" is not met
     assert "drive random0:" in result.stderr and "rejected" in result.stderr
@@ -184,7 +163,7 @@ def test_a_killed_worker_costs_only_its_units(tmp_path):
     from rvmon.fleet.manifest import discover
     from rvmon.fleet.runner import FleetOptions, run_fleet
 
-    drives = discover([random_drive(tmp_path / f"d{k}.jsonl", 40.0, seed=10 + k) for k in range(4)])
+    drives = discover([random_drive(tmp_path / f"d{k}.jsonl", sized(40.0, 20.0), seed=10 + k) for k in range(sized(4, 3))])
     spec_text = MODES.read_text()
 
     def run(out, scheduler, kill=None):
@@ -241,7 +220,8 @@ def test_a_real_scheduler_and_two_workers_started_as_separate_processes(tmp_path
 
 def test_the_default_local_cluster_starts_and_stops_with_the_command(tmp_path):
     start = time.perf_counter()
-    result = fleet(str(MODEL_CAR), str(SCENARIOS / "ts1_pedestrian_outside_roi.jsonl"), "-o", str(tmp_path / "out"), "--workers", "1")
+    args = [str(MODEL_CAR), str(SCENARIOS / "ts1_pedestrian_outside_roi.jsonl"), "-o", str(tmp_path / "out"), "--workers", "1"]
+    result = rvmon_cli("fleet", *args, timeout=600)  # the command's own process, whatever the profile
     assert result.returncode == 0, result.stderr
     assert "1 drives" in result.stderr and time.perf_counter() - start < 120
     assert "Dask dashboard: http://" in result.stderr

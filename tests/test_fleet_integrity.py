@@ -14,14 +14,12 @@ pytest.importorskip("distributed")
 import duckdb
 import pandas as pd
 
-from .test_cli import rvmon_cli, rvmon_exe
-from .test_fleet import MODEL_CAR, MODES, SCENARIOS, run_output, scheduler  # noqa: F401 - the module's cluster
+from .helpers import MODEL_CAR, MODES, SPECS, fleet, run_output, rvmon_cli
 
+pytestmark = pytest.mark.slow  # under the dev profile: the command lines in this process
+
+SCENARIOS = SPECS / "scenarios"
 TS2 = SCENARIOS / "ts2_pedestrian_inside_roi.jsonl"
-
-
-def fleet(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
-    return subprocess.run([rvmon_exe(), "fleet", *args], capture_output=True, text=True, timeout=timeout)
 
 
 def temporary_files(out: Path) -> list[Path]:
@@ -31,7 +29,7 @@ def temporary_files(out: Path) -> list[Path]:
 # ---- the cache -------------------------------------------------------------------------------------
 
 
-def test_an_edited_cache_entry_is_computed_again_and_said(scheduler, tmp_path):  # noqa: F811
+def test_an_edited_cache_entry_is_computed_again_and_said(scheduler, tmp_path):
     out = tmp_path / "out"
     args = [str(MODEL_CAR), str(TS2), "-o", str(out), "--chunk", "2", "--scheduler", scheduler, "-q"]
     assert fleet(*args).returncode == 0
@@ -47,7 +45,7 @@ def test_an_edited_cache_entry_is_computed_again_and_said(scheduler, tmp_path): 
     assert checked.returncode == 0, checked.stderr
 
 
-def test_a_cache_entry_without_its_records_is_computed_again(scheduler, tmp_path):  # noqa: F811
+def test_a_cache_entry_without_its_records_is_computed_again(scheduler, tmp_path):
     out = tmp_path / "out"
     args = [str(MODEL_CAR), str(TS2), "-o", str(out), "--chunk", "2", "--scheduler", scheduler, "-q"]
     assert fleet(*args).returncode == 0
@@ -75,7 +73,7 @@ def test_the_cache_key_is_the_content_not_the_paths(tmp_path):
     assert unit.key(here.digest()) != Unit("a", "/x/a.jsonl", "jsonl", 0, 1, 0, None, 1, 5, "e" * 64).key(here.digest())
 
 
-def test_drives_with_the_same_bytes_share_a_cache_entry_and_both_complete(scheduler, tmp_path):  # noqa: F811
+def test_drives_with_the_same_bytes_share_a_cache_entry_and_both_complete(scheduler, tmp_path):
     copy = tmp_path / "copy.jsonl"
     copy.write_bytes(TS2.read_bytes())
     out = tmp_path / "out"
@@ -92,7 +90,7 @@ def test_drives_with_the_same_bytes_share_a_cache_entry_and_both_complete(schedu
 
 @pytest.mark.parametrize("where", ["first", "last"])
 @pytest.mark.parametrize("stamp", ["1e300", "-1e300"])
-def test_a_stamp_the_reader_rejects_places_no_chunks_and_is_a_rejection(where, stamp, scheduler, tmp_path):  # noqa: F811
+def test_a_stamp_the_reader_rejects_places_no_chunks_and_is_a_rejection(where, stamp, scheduler, tmp_path):
     bad = b'{"kind": "ego", "t": %s, "speed": 0.5, "steering_angle": 0.0}\n' % stamp.encode()
     drive = tmp_path / "huge.jsonl"
     drive.write_bytes(bad + TS2.read_bytes() if where == "first" else TS2.read_bytes() + bad)
@@ -120,7 +118,7 @@ def test_chunk_placement_is_bounded_by_the_input_whatever_the_stamps(tmp_path):
 # ---- ids and the results directory ----------------------------------------------------------------
 
 
-def test_a_results_directory_inside_an_input_directory_is_never_read_as_drives(scheduler, tmp_path):  # noqa: F811
+def test_a_results_directory_inside_an_input_directory_is_never_read_as_drives(scheduler, tmp_path):
     drives = tmp_path / "drives"
     drives.mkdir()
     for name in ("a", "b"):
@@ -143,7 +141,7 @@ def test_a_drive_id_that_is_not_a_file_name_is_a_located_error(drive_id, column,
     assert "drive id" in result.stderr and not (tmp_path / "out").exists()
 
 
-def test_ids_starting_with_an_underscore_or_a_dot_are_seen_by_every_parquet_reader(scheduler, tmp_path):  # noqa: F811
+def test_ids_starting_with_an_underscore_or_a_dot_are_seen_by_every_parquet_reader(scheduler, tmp_path):
     manifest = tmp_path / "fleet.yaml"
     manifest.write_text(f"drives:\n  - {{path: {TS2}, id: _under}}\n  - {{path: {TS2}, id: .dot}}\n  - {{path: {TS2}, id: plain}}\n")
     out = tmp_path / "out"
@@ -157,7 +155,7 @@ def test_ids_starting_with_an_underscore_or_a_dot_are_seen_by_every_parquet_read
     assert rvmon_cli("verify", str(out), "--rerun", "3").returncode == 0
 
 
-def test_results_of_drives_no_longer_in_the_run_are_removed(scheduler, tmp_path):  # noqa: F811
+def test_results_of_drives_no_longer_in_the_run_are_removed(scheduler, tmp_path):
     out = tmp_path / "out"
     other = SCENARIOS / "moving_vehicle.jsonl"
     assert fleet(str(MODEL_CAR), str(TS2), str(other), "-o", str(out), "--scheduler", scheduler, "-q").returncode == 0
@@ -170,7 +168,7 @@ def test_results_of_drives_no_longer_in_the_run_are_removed(scheduler, tmp_path)
 # ---- temporary files ------------------------------------------------------------------------------
 
 
-def test_no_temporary_file_survives_an_unreadable_drive_or_a_killed_run(scheduler, tmp_path):  # noqa: F811
+def test_no_temporary_file_survives_an_unreadable_drive_or_a_killed_run(scheduler, tmp_path):
     broken = tmp_path / "broken.mcap"
     broken.write_bytes(b"not an mcap file")
     out = tmp_path / "out"
@@ -191,7 +189,7 @@ def test_a_second_run_into_the_same_directory_is_refused_while_one_runs(tmp_path
     out.mkdir()
     with open(out / ".rvmon-fleet.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        result = fleet(str(MODEL_CAR), str(TS2), "-o", str(out), "--workers", "1", "-q")
+        result = rvmon_cli("fleet", str(MODEL_CAR), str(TS2), "-o", str(out), "--workers", "1", "-q")  # another process
     assert result.returncode == 1 and "in use by another rvmon fleet run" in result.stderr and "Traceback" not in result.stderr
 
 
@@ -231,7 +229,7 @@ def test_after_a_mode_that_cannot_be_left_chunks_resume_in_it(tmp_path):
 # ---- verify and the console on a fleet that did not evaluate everything ---------------------------
 
 
-def test_verify_never_passes_a_fleet_whose_inputs_were_not_evaluated(scheduler, tmp_path):  # noqa: F811
+def test_verify_never_passes_a_fleet_whose_inputs_were_not_evaluated(scheduler, tmp_path):
     out = tmp_path / "results"
     result = fleet(str(MODEL_CAR), str(tmp_path / "missing_dir"), "-o", str(out), "--scheduler", scheduler, "-q")
     assert result.returncode == 3
@@ -246,7 +244,7 @@ def test_verify_never_passes_a_fleet_whose_inputs_were_not_evaluated(scheduler, 
     )
 
 
-def test_processing_and_outcome_are_apart_in_the_console_and_the_report(scheduler, tmp_path):  # noqa: F811
+def test_processing_and_outcome_are_apart_in_the_console_and_the_report(scheduler, tmp_path):
     out = tmp_path / "out"
     drives = [SCENARIOS / "highway.jsonl", TS2, SCENARIOS / "ts1_pedestrian_outside_roi.jsonl", tmp_path / "gone.jsonl"]
     result = fleet(str(MODEL_CAR), *map(str, drives), "-o", str(out), "--scheduler", scheduler)
@@ -291,7 +289,7 @@ def test_a_drive_that_changes_after_its_index_fails_its_units_and_is_never_cache
     assert info.kind == "missing" and "is a FIFO" in info.problem
 
 
-def test_a_fleet_judges_the_specs_acceptance_criteria_and_gates_on_them(scheduler, tmp_path):  # noqa: F811
+def test_a_fleet_judges_the_specs_acceptance_criteria_and_gates_on_them(scheduler, tmp_path):
     import shutil
 
     spec = tmp_path / "spec.rv"
@@ -302,13 +300,13 @@ def test_a_fleet_judges_the_specs_acceptance_criteria_and_gates_on_them(schedule
     shutil.copyfile(SCENARIOS / "ts3_traffic_light_inside_roi.jsonl", drives / "ts3.jsonl")
     result = fleet(str(spec), str(drives), "-o", str(tmp_path / "out"), "--scheduler", scheduler)
     assert result.returncode == 4, result.stderr
-    assert "acceptance, spec line 28: NOT ENOUGH EXPOSURE" in result.stderr and "2996 h would show it" in result.stderr
+    assert "acceptance, spec line 32: NOT ENOUGH EXPOSURE" in result.stderr and "2996 h would show it" in result.stderr
     record = json.loads((tmp_path / "out" / "evidence.json").read_text())
     assert [c["status"] for c in record["acceptance"]] == ["not enough exposure"]
     assert "Acceptance criteria" in (tmp_path / "out" / "report.html").read_text()
 
 
-def test_verify_of_a_fleet_with_rejected_input_says_it_is_not_complete(scheduler, tmp_path):  # noqa: F811
+def test_verify_of_a_fleet_with_rejected_input_says_it_is_not_complete(scheduler, tmp_path):
     out = tmp_path / "out"
     result = fleet(str(MODEL_CAR), str(SCENARIOS / "highway.jsonl"), str(TS2), "-o", str(out), "--scheduler", scheduler, "-q")
     assert result.returncode == 3, result.stderr
@@ -317,7 +315,7 @@ def test_verify_of_a_fleet_with_rejected_input_says_it_is_not_complete(scheduler
     assert "NOT verified as complete evidence" in checked.stdout and "drive highway: 584 lines" in checked.stdout
 
 
-def test_fleet_verify_follows_no_link_out_of_the_results(scheduler, tmp_path):  # noqa: F811
+def test_fleet_verify_follows_no_link_out_of_the_results(scheduler, tmp_path):
     out = tmp_path / "out"
     assert fleet(str(MODEL_CAR), str(TS2), "-o", str(out), "--scheduler", scheduler, "-q").returncode == 0
     summary = out / "drives" / TS2.stem / "summary.json"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+import json
 import random
 import re
 
@@ -14,7 +16,7 @@ from rvmon.dsl import ir
 from rvmon.dsl.fmt import format_spec
 
 from .conftest import SPECS
-from .test_cli import rvmon_cli
+from .helpers import rvmon_cli
 
 SHIPPED = sorted(SPECS.glob("*.rv"))
 
@@ -110,3 +112,161 @@ def test_a_half_typed_spec_formats_or_is_a_located_error(path, data):
         assert error.diagnostics and error.diagnostics[0].line >= 0
         return
     assert format_spec(formatted) == formatted
+
+
+# ---- wrapping: between clauses, never inside a keyword phrase or a quoted text ----------------------
+
+ROOT = SPECS.parent
+GRAMMAR = (ROOT / "src" / "rvmon" / "dsl" / "grammar.lark").read_text()
+WIDTH = 100
+
+
+def keyword_phrases() -> set[tuple[str, str]]:
+    """Keywords that follow each other inside one phrase, read off the grammar: a run of quoted keywords in one rule
+    (a comma or colon ends a phrase; the grammar's _phrase_ rules are phrases of their own)."""
+    pairs = set()
+    for run in re.findall(r'(?:"[^"\n]+"[ \t]+)+"[^"\n]+"', GRAMMAR):
+        words = re.findall(r'"([^"\n]+)"', run)
+        pairs.update((a, b) for a, b in itertools.pairwise(words) if a not in ",:" and b not in ",:")
+    return pairs
+
+
+PHRASES = keyword_phrases()
+STRING = re.compile(r'"(?:[^"\\\n]|\\.)*"')
+
+
+def broken_phrases(formatted: str) -> list[str]:
+    """Every place where a line ends inside a keyword phrase: 'region of' / 'interest'."""
+    lines = [STRING.sub('"…"', line).split("#")[0].split() for line in formatted.splitlines()]
+    return [f"{a[-1]} / {b[0]}" for a, b in itertools.pairwise(lines) if a and b and (a[-1], b[0]) in PHRASES]
+
+
+def test_the_grammar_names_its_keyword_phrases():
+    assert {("region", "of"), ("of", "interest"), ("stale", "after"), ("at", "most"), ("front", "bumper")} <= PHRASES
+    assert ("objects", "located") not in PHRASES  # two phrases, as the grammar's _phrase_ rules mark them
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.name)
+def test_a_long_sentence_is_wrapped_between_its_phrases(path):
+    formatted = format_spec(path.read_text())
+    assert broken_phrases(formatted) == []
+    assert "  the perception system must always consistently detect the objects\n" in formatted
+    assert "\n    located inside the region of interest using camera and lidar\n" in formatted
+
+
+def test_a_long_title_is_wrapped_before_its_clause_never_inside_it():
+    title = '"' + "A title that goes on and on about what the requirement is for " * 2 + '"'
+    text = (SPECS / "model_car.rv").read_text().replace('"Consistent perception in the ROI"', title)
+    formatted = format_spec(text)
+    assert f"requirement SR-1 {title}\n  mitigates H-01:\n" in formatted
+    camera = format_spec((SPECS / "passenger_car.rv").read_text())
+    assert "  camera front: focal lengths 1400 px and 1400 px, principal point 960 px and 540 px,\n    image 1920 px by 1080 px," in camera
+
+
+WORDS = ["perception", "environment", "and", "self-perception", "system", "sensor", "fusion", "stack"]
+SOURCES = ["radar", "sonar", "thermal", "front_radar", "rear_lidar", "stereo_camera", "ultrasound", "event_camera"]
+
+
+@st.composite
+def long_specs(draw) -> str:
+    """The shipped modes spec with long titles, subjects, source lists, hazard lists, mode lists and synonyms."""
+    text = (SPECS / "model_car_modes.rv").read_text()
+    letters = st.text(st.sampled_from("abcdefghij klmnopqrstuvwxyz,:'"), min_size=1, max_size=150)
+    text = text.replace('"Consistent perception in the ROI"', json.dumps(draw(letters)))
+    text = text.replace('"Undetected or misclassified obstacle in the driving path"', json.dumps(draw(letters)))
+    subject = draw(st.lists(st.sampled_from(WORDS), min_size=1, max_size=12))
+    text = text.replace("the perception system", "the " + " ".join(subject), 1)
+    extra = draw(st.lists(st.sampled_from(SOURCES), max_size=8, unique=True))
+    text = text.replace("  ego state,", "".join(f"  {name} object list, stale after 100 ms\n" for name in extra) + "  ego state,")
+    names = ["camera", "lidar", *extra]
+    joins = draw(st.lists(st.sampled_from([", ", " and "]), min_size=len(names) - 1, max_size=len(names) - 1))
+    text = text.replace("using camera and lidar", "using " + "".join(n + j for n, j in zip(names, [*joins, ""], strict=True)))
+    hazards = [f"H-{k:02d}" for k in range(2, 2 + draw(st.integers(0, 12)))]
+    declared = "".join(f'hazard {h} "x" ASIL A:\n  class must be equal\n' for h in hazards)
+    text = text.replace("requirement SR-1", declared + "requirement SR-1")
+    mitigated = " mitigates " + ", ".join(["H-01", *hazards]) + ":"
+    text = re.sub(r"(requirement SR-1 .*) mitigates H-01:", lambda m: m.group(1) + mitigated, text)
+    modes = draw(st.lists(st.sampled_from(["cautious", "very slow", "limp home", "parked", "handover"]), max_size=5, unique=True))
+    text = text.replace("modes nominal, degraded and", "modes " + ", ".join(["nominal", "degraded", *modes]) + " and")
+    reach = "".join(f"  from nominal to {mode} when SR-4 is violated with priority {k + 3}\n" for k, mode in enumerate(modes))
+    text = text.replace("  initially nominal\n", "  initially nominal\n" + reach)
+    classes = st.from_regex(r"[a-h]{1,8}( [a-h]{1,8}){0,2}", fullmatch=True)
+    groups = draw(st.lists(st.lists(classes, min_size=2, max_size=9), max_size=3))
+    if groups:
+        clauses = "".join("  treat " + ", ".join(map(json.dumps, g[:-1])) + f" and {json.dumps(g[-1])} as the same class\n" for g in groups)
+        text = text.replace("hazard H-01", "classes:\n" + clauses + "hazard H-01", 1)
+    return text
+
+
+@settings(max_examples=80, deadline=None)
+@given(long_specs(), st.integers(0, 10_000))
+def test_long_sentences_wrap_between_clauses_and_keep_their_meaning(text, seed):
+    messy = scrambled(text, seed)
+    formatted = format_spec(messy)
+    assert meaning(formatted) == meaning(text)
+    assert format_spec(formatted) == formatted
+    assert broken_phrases(formatted) == []
+    lines = formatted.splitlines()
+    assert all(any(s in line for line in lines) for s in STRING.findall(text))  # a quoted text is never broken
+
+
+def test_every_shipped_spec_is_in_the_canonical_layout():
+    result = rvmon_cli("fmt", "--check", *map(str, SHIPPED))
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+# ---- the spec text of the docs ------------------------------------------------------------------------
+
+DOCUMENTS = [ROOT / "README.md", ROOT / "CONTRIBUTING.md", *sorted((ROOT / "docs").glob("*.md"))]
+FENCE = re.compile(r"^(?P<indent>[ \t]*)```(?P<info>[^\n`]*)\n(?P<body>.*?)^(?P=indent)```[ \t]*$", re.S | re.M)
+
+
+def fenced_blocks() -> list[tuple[str, str, str]]:
+    """(where, info string, text) of every fenced block of the README and the docs."""
+    out = []
+    for path in DOCUMENTS:
+        if not path.is_file():
+            continue
+        text = path.read_text(encoding="utf-8")
+        for match in FENCE.finditer(text):
+            indent = len(match["indent"])
+            body = "".join(line[indent:] for line in match["body"].splitlines(keepends=True))
+            out.append((f"{path.name}:{text[: match.start()].count(chr(10)) + 1}", match["info"].strip(), body))
+    return out
+
+
+def formatted_as_spec_text(body: str) -> str:
+    """rvmon fmt's layout of a block of spec text: a whole spec, or whole sections without the header."""
+    from rvmon.dsl.fmt import format_fragment
+
+    first = next((line for line in body.splitlines() if line.strip() and not line.lstrip().startswith("#")), "")
+    return format_spec(body) if first.startswith("spec ") else format_fragment(body)
+
+
+SPEC_BLOCKS = [(where, body) for where, info, body in fenced_blocks() if info.split()[:1] == ["rvmon"]]
+
+
+def test_the_docs_mark_their_spec_text():
+    assert len(SPEC_BLOCKS) >= 4 and any(body.startswith("spec ") for _, body in SPEC_BLOCKS)
+
+
+@pytest.mark.parametrize(("where", "body"), SPEC_BLOCKS, ids=[where for where, _ in SPEC_BLOCKS])
+def test_every_spec_block_of_the_docs_is_in_the_canonical_layout(where, body):
+    """A block fenced as ```rvmon is spec text: a whole spec (from its 'spec' header) is exactly what rvmon fmt writes,
+    and so are whole sections shown without the header (formatted under one, compared without it)."""
+    assert formatted_as_spec_text(body) == body, where
+
+
+def test_spec_text_is_never_left_unmarked():
+    """Spec text that rvmon fmt can format is fenced as ```rvmon, so the test above sees it. Unmarked stay what is
+    not: sentence templates with placeholders (LENGTH, NAME), single clauses without their section, excerpts ('...')."""
+    unmarked = []
+    for where, info, body in fenced_blocks():
+        if info:
+            continue
+        try:
+            formatted_as_spec_text(body)
+        except rvmon.SpecError:
+            continue
+        unmarked.append(where)
+    assert unmarked == []

@@ -12,7 +12,7 @@ import rvmon
 from rvmon.monitor import matching
 
 from .conftest import MODEL_CAR, ego, obj, objects
-from .test_cli import rvmon_cli
+from .helpers import rvmon_cli
 
 GOOD_EGO = json.dumps(ego(0.0))
 GOOD_LIST = json.dumps(objects("camera", 0.01, obj("c1", 1.2, 0.0)))

@@ -12,7 +12,7 @@ import rvmon
 from rvmon.dsl.parser import _all_keywords
 
 from .conftest import SPECS
-from .test_cli import rvmon_cli
+from .helpers import rvmon_cli
 
 MODES = (SPECS / "model_car_modes.rv").read_text()
 BASE = (SPECS / "model_car.rv").read_text()
@@ -88,10 +88,10 @@ def test_every_line_break_counts_the_same(newline):
     text = MODES.replace("\n", newline)
     assert _outcome(text) is None
     message = _error(text.replace("stale after 250 ms", "stale after 250 furlongs"))
-    assert message.startswith("m.rv:8:"), message
+    assert message.startswith("m.rv:12:"), message
     assert message.splitlines()[1].strip() == "lidar object list, stale after 250 furlongs"
     message = _error(text[: text.index("width 0.30 m")])
-    assert "ends too early" in message and message.startswith("m.rv:4:"), message
+    assert "ends too early" in message and message.startswith("m.rv:5:"), message
 
 
 def test_a_byte_order_mark_is_ignored(tmp_path):
@@ -103,12 +103,12 @@ def test_a_byte_order_mark_is_ignored(tmp_path):
 @pytest.mark.parametrize(
     ("old", "new", "line", "suggestion"),
     [
-        ("stale after 250 ms", "stale after 250", 8, "250 ms"),
-        ("maximum deceleration 2.0 m/s^2", "maximum deceleration 2.0", 5, "2.0 m/s^2"),
-        ("position may differ by at most 0.25 m", "position may differ by at most 0.25", 16, "0.25 m"),
-        ("for at most 200 ms", "for at most 200", 24, "200 ms"),
-        ("consistent for 2 s", "consistent for 2", 35, "2 s"),
-        ("speed is above 0.5 m/s", "speed is above 0.5", 28, "0.5 m/s"),
+        ("stale after 250 ms", "stale after 250", 12, "250 ms"),
+        ("maximum deceleration 2.0 m/s^2", "maximum deceleration 2.0", 9, "2.0 m/s^2"),
+        ("position may differ by at most 0.25 m", "position may differ by at most 0.25", 20, "0.25 m"),
+        ("for at most 200 ms", "for at most 200", 28, "200 ms"),
+        ("consistent for 2 s", "consistent for 2", 39, "2 s"),
+        ("speed is above 0.5 m/s", "speed is above 0.5", 32, "0.5 m/s"),
     ],
 )
 def test_a_missing_unit_is_reported_at_its_number(old, new, line, suggestion):
@@ -124,6 +124,32 @@ def test_structure_is_named():
     )
     no_clauses = re.sub(r"(hazard H-01 [^\n]*\n)(?:  [^\n]*\n)+", r"\1", BASE)
     assert "the hazard section ends before its first clause" in _error(no_clauses)
+
+
+@pytest.mark.parametrize(
+    ("clause", "shown"),
+    [
+        ("height may differ by at most 0.2 m", "'height may differ by at most 0.2 m' in a hazard section"),
+        ("width may differ by at most 0.1", "'width may differ by at most 0.10 m' in a hazard section"),
+        ("class must be equal", "'class must be equal' in a hazard section"),
+    ],
+)
+def test_a_threshold_outside_a_hazard_names_its_own_attribute_and_the_hazards(clause, shown):
+    two_hazards = MODES + '\nhazard H-07 "Ghosts" ASIL A:\n  class must be equal\n'
+    message = _error(two_hazards.replace("hazard H-01", f"{clause}\nhazard H-01", 1))
+    assert "move it into hazard H-01 or H-07" in message, message
+    assert f"expected: {shown}" in message, message
+    assert "position may differ" not in message or clause.startswith("position"), message
+
+
+def test_check_lists_the_class_synonyms(tmp_path):
+    spec = tmp_path / "s.rv"
+    spec.write_text(BASE + 'classes:\n  treat "car" and "vehicle" as the same class\n  treat "truck", "lorry" and "vehicle" as the same class\n')
+    result = rvmon_cli("check", str(spec))
+    assert result.returncode == 0, result.stderr
+    assert 'with synonyms: "car" = "lorry" = "truck" = "vehicle" (one class, called "car")' in result.stdout, result.stdout
+    plain = rvmon_cli("check", str(SPECS / "model_car.rv"))
+    assert "classes: compared by name (case-insensitively); no synonyms declared" in plain.stdout
 
 
 def test_priorities_and_counts_are_whole_and_bounded():

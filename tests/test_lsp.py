@@ -90,10 +90,54 @@ async def test_completion_definition_references_rename_symbols_and_formatting(cl
     assert [s.name.split('"')[0].strip() for s in outline if s.name.startswith("requirement")] == [
         f"requirement SR-{k}" for k in (1, 2, 3, 4)
     ]
+    options = types.FormattingOptions(tab_size=2, insert_spaces=True)
+    edits = await client.text_document_formatting_async(types.DocumentFormattingParams(text_document=doc, options=options))
+    assert list(edits) == []  # the shipped spec is in the canonical layout
+    messy = "file:///work/messy.rv"
+    await open_document(client, TEXT.replace("0.25 m", "0.25m").replace("  initially", "initially"), messy)
     edits = await client.text_document_formatting_async(
-        types.DocumentFormattingParams(text_document=doc, options=types.FormattingOptions(tab_size=2, insert_spaces=True))
+        types.DocumentFormattingParams(text_document=types.TextDocumentIdentifier(uri=messy), options=options)
     )
-    assert edits and "  length 0.60 m,\n" in edits[0].new_text
+    assert len(edits) == 1 and edits[0].new_text == TEXT
+
+
+#: The shipped spec with SR-2's sentence mistyped: one block that does not parse, in the middle of the file.
+BROKEN = TEXT.replace("  SR-1 may be inconsistent for at most 200 ms", "  SR-1 may be inconsistant for at most 200 ms")
+
+
+@pytest.mark.asyncio
+async def test_hover_answers_on_every_block_that_parses_while_another_has_a_syntax_error(client: LanguageClient):
+    (diagnostic,) = await open_document(client, BROKEN)
+    assert "inconsistant" in diagnostic.message and diagnostic.range.start == position_of(BROKEN, "inconsistant")
+    doc = types.TextDocumentIdentifier(uri=URI)
+
+    async def hover(needle: str, offset: int) -> str | None:
+        found = await client.text_document_hover_async(types.HoverParams(text_document=doc, position=position_of(BROKEN, needle, offset)))
+        return None if found is None else found.contents.value
+
+    threshold = await hover("0.25 m", 1)  # before the error
+    assert "0.25 m" in threshold and 'hazard H-01 "Undetected' in threshold and "binds SR-1" in threshold
+    assert "source lidar" in await hover("250 ms", 1)
+    assert "compiles to `age(lidar) <= 0.3`" in await hover("requirement SR-3", len("requirement ") + 1)  # after it
+    assert "the zones straight ahead" in await hover("clear zone extends", 1)
+    assert "0.3 s" in await hover("300 ms", 1)
+    assert await hover("inconsistant", 1) is None  # the block that does not parse has nothing to say
+
+
+@pytest.mark.asyncio
+async def test_formatting_a_text_that_does_not_parse_is_refused_with_the_parse_error(client: LanguageClient):
+    await open_document(client, BROKEN)
+    params = types.DocumentFormattingParams(
+        text_document=types.TextDocumentIdentifier(uri=URI), options=types.FormattingOptions(tab_size=2, insert_spaces=True)
+    )
+    where = position_of(BROKEN, "inconsistant")
+    with pytest.raises(Exception) as refused:  # an error response, not null and not an edit
+        await client.text_document_formatting_async(params)
+    said = str(refused.value)
+    assert f"model_car_modes.rv:{where.line + 1}:{where.character + 1}: unknown keyword 'inconsistant'" in said, said
+    assert "not formatted" in said and "Traceback" not in said
+    (shown,) = [m for m in client.messages if "not formatted" in m.message]  # and said where a person sees it
+    assert f":{where.line + 1}:{where.character + 1}:" in shown.message and shown.type == types.MessageType.Warning
 
 
 def test_the_vscode_extension_files_are_valid_and_highlight_the_shipped_specs():

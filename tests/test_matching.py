@@ -44,7 +44,7 @@ def test_agreeing_pair_inside_is_consistent_with_differences(monitor):
     largest = {x["attribute"]: x for x in c["largest"]}
     assert largest["position"]["difference"] == pytest.approx(0.05)
     assert largest["width"]["difference"] == pytest.approx(0.05)
-    assert (largest["width"]["limit"], largest["width"]["spec_line"], largest["width"]["pair"]) == (0.1, 17, ["c1", "l1"])
+    assert (largest["width"]["limit"], largest["width"]["spec_line"], largest["width"]["pair"]) == (0.1, 21, ["c1", "l1"])
 
 
 def test_a_full_trace_has_every_pairs_differences(model_car_spec):
@@ -67,10 +67,10 @@ def test_a_red_verdict_always_has_every_pairs_differences(monitor):
 @pytest.mark.parametrize(
     ("change", "attribute", "limit", "spec_line"),
     [
-        ({"height": 1.06}, "height", 0.15, 18),
-        ({"width": 0.41}, "width", 0.10, 17),
-        ({"x": 1.5}, "distance", 0.15, 15),
-        ({"distance": 1.0}, "distance", 0.15, 15),
+        ({"height": 1.06}, "height", 0.15, 22),
+        ({"width": 0.41}, "width", 0.10, 21),
+        ({"x": 1.5}, "distance", 0.15, 19),
+        ({"distance": 1.0}, "distance", 0.15, 19),
     ],
 )
 def test_each_threshold_is_enforced_and_cited(monitor, change, attribute, limit, spec_line):
@@ -103,7 +103,7 @@ def test_class_must_be_equal(monitor):
     assert v.verdict.value == "inconsistent"
     (u, *_) = comparison(v)["unmatched"]
     (violation,) = u["nearest"]["violations"]
-    assert violation == {"attribute": "class", "values": {"camera": "car", "lidar": "pedestrian"}, "spec_line": 14}
+    assert violation == {"attribute": "class", "values": {"camera": "car", "lidar": "pedestrian"}, "spec_line": 18}
 
 
 def test_class_synonyms_and_case(model_car_text):
@@ -148,7 +148,7 @@ def test_low_confidence_detections_are_ignored_and_listed(monitor):
     v = verdict_after(monitor, [obj("c1", 1.2, 0.0, confidence=0.29)], [])
     assert v.verdict.value == "consistent"
     (ignored,) = v.trace.ignored
-    assert (ignored.source, ignored.id, ignored.confidence, ignored.floor, ignored.spec_line) == ("camera", "c1", 0.29, 0.3, 19)
+    assert (ignored.source, ignored.id, ignored.confidence, ignored.floor, ignored.spec_line) == ("camera", "c1", 0.29, 0.3, 23)
     # exactly at the floor is kept
     assert verdict_after(monitor, [obj("c1", 1.2, 0.0, confidence=0.30)], []).verdict.value == "inconsistent"
 

@@ -37,7 +37,7 @@ def test_degrades_and_recovers_at_the_exact_times():
     assert (degrade, recover) == (2.2125, 4.6455)  # the shipped log, for the record
     assert changes[0].because["requirement"] == "SR-2"
     assert changes[0].because["witness"].startswith(f"inconsistent continuously from {start:.4f} s to {degrade:.4f} s")
-    assert changes[1].because["requirement"] == "SR-1" and changes[1].because["spec_line"] == 35
+    assert changes[1].because["requirement"] == "SR-1" and changes[1].because["spec_line"] == 39
 
 
 def test_temporal_verdicts_are_in_the_same_stream():
@@ -46,7 +46,7 @@ def test_temporal_verdicts_are_in_the_same_stream():
     assert {r.verdict.value for r in sr2} == {"satisfied", "violated"}
     violated = next(r for r in sr2 if r.verdict.value == "violated")
     assert violated.trace.formula == "not (inconsistent(SR-1) since(200 ms, inf) inconsistent(SR-1))"
-    assert violated.trace.witness.endswith("> 200 ms, spec line 23")
+    assert violated.trace.witness.endswith("> 200 ms, spec line 27")
     record = json.loads(rvmon.to_json(next(r for r in out if isinstance(r, ModeChange))))
     assert list(record) == ["kind", "t", "from", "to", "because"]
 
@@ -142,8 +142,8 @@ def test_check_prints_the_formula_of_each_sentence(capsys):
 
     assert main(["check", str(MODES_SPEC)]) == 0
     out = capsys.readouterr().out
-    assert "requirement SR-2 (line 23): not (inconsistent(SR-1) since(200 ms, inf) inconsistent(SR-1))" in out
-    assert "requirement SR-3 (line 25): age(lidar) <= 0.3" in out
+    assert "requirement SR-2 (line 27): not (inconsistent(SR-1) since(200 ms, inf) inconsistent(SR-1))" in out
+    assert "requirement SR-3 (line 29): age(lidar) <= 0.3" in out
 
 
 SENTENCES = {

@@ -21,8 +21,8 @@ from rvmon.fleet.parallel_replay import replay_file, split_points
 
 from .conftest import ROOT
 from .fleet_drives import random_drive
+from .helpers import rvmon_exe
 from .test_batch import LOADED, SCENARIOS, SLOW_OK, SPECS, drives
-from .test_cli import rvmon_exe
 
 MODES = ROOT / "specs" / "model_car_modes.rv"
 

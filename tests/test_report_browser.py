@@ -84,7 +84,7 @@ def test_the_fleet_report_renders_in_a_browser(tmp_path):
 
 def test_the_calibration_report_renders_in_a_browser(tmp_path):
     from .calibration_drives import noisy_drive
-    from .test_cli import rvmon_cli
+    from .helpers import rvmon_cli
 
     drive = noisy_drive(tmp_path / "nominal.jsonl", 40.0, seed=0)
     faulty = tmp_path / "faulty.jsonl"

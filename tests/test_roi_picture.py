@@ -11,7 +11,7 @@ from rvmon.monitor.safe_zone import SafeZone
 from rvmon.views.roi_picture import default_speeds, roi_figure
 
 from .conftest import SPECS
-from .test_cli import rvmon_cli
+from .helpers import rvmon_cli
 
 SPEC = rvmon.load_spec(SPECS / "model_car.rv")
 

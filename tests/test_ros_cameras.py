@@ -14,8 +14,8 @@ from rvmon.io.ros.types import build_typestore
 from rvmon.monitor.events import ObjectsEvent
 
 from .conftest import SPECS
+from .helpers import rvmon_cli
 from .ros_helpers import ODOM, RECORDINGS, SCENARIOS, STEER, bag, rejections, run_jsonl, run_recording, verdicts, write_binding
-from .test_cli import rvmon_cli
 
 SPEC = SPECS / "passenger_car.rv"
 BINDING = SPECS / "passenger_car.binding.yaml"

@@ -22,8 +22,8 @@ from rvmon.monitor.engine import compile_spec
 from rvmon.monitor.records import Rejection, Verdict
 
 from .conftest import MODEL_CAR
+from .helpers import rvmon_cli, rvmon_exe
 from .ros_helpers import BINDING, RECORDINGS, json_lines
-from .test_cli import rvmon_cli, rvmon_exe
 
 DRIVE = RECORDINGS / "ts3_traffic_light_inside_roi.mcap"
 

@@ -8,8 +8,8 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from mcap.reader import make_reader
 
 from .conftest import MODEL_CAR, SPECS
+from .helpers import rvmon_cli
 from .ros_helpers import RECORDINGS, json_lines
-from .test_cli import rvmon_cli
 
 
 def _read(path) -> tuple[dict, dict[str, list]]:

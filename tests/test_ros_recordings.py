@@ -19,6 +19,7 @@ from rvmon.io.ros.types import build_typestore
 from rvmon.monitor.events import DetectedObject, ObjectsEvent
 from rvmon.monitor.records import Verdict
 
+from .helpers import rvmon_cli
 from .ros_helpers import (
     BINDING,
     CAMERA,
@@ -35,7 +36,6 @@ from .ros_helpers import (
     verdicts,
     write_binding,
 )
-from .test_cli import rvmon_cli
 
 SHIPPED = ["ts1_pedestrian_outside_roi", "ts2_pedestrian_inside_roi", "ts3_traffic_light_inside_roi", "moving_vehicle"]
 
@@ -542,7 +542,7 @@ def test_compressed_rosbag2_directories(tmp_path, mode):
 def test_the_summary_says_which_reorder_window_would_have_kept_late_messages(tmp_path):
     import re
 
-    from .test_cli import rvmon_cli
+    from .helpers import rvmon_cli
 
     messages = outgoing("ts1_pedestrian_outside_roi")
     lidar = [k for k, m in enumerate(messages) if m.topic == LIDAR.topic]

@@ -7,7 +7,7 @@ import json
 from rvmon.evidence import selftest
 from rvmon.monitor.plan import MatchRule
 
-from .test_cli import rvmon_cli
+from .helpers import rvmon_cli
 
 
 def test_selftest_passes_and_writes_a_qualification_report(tmp_path):

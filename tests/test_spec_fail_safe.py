@@ -10,7 +10,7 @@ from rvmon.dsl.loader import parse_spec_with_warnings
 from rvmon.monitor.events import parse_event
 
 from .conftest import MODEL_CAR, SPECS, ego, obj, objects
-from .test_cli import rvmon_cli
+from .helpers import rvmon_cli
 
 TEXT = MODEL_CAR.read_text()
 MODES = (SPECS / "model_car_modes.rv").read_text()

@@ -131,8 +131,8 @@ def _located(message: str, line: int, column: int) -> None:
 
 def test_unknown_keyword_points_at_it_and_suggests(model_car_text):
     message = _error(_variant(model_car_text, "wheelbase 0.36 m", "wheelbse 0.36 m"))
-    line = model_car_text.splitlines().index("  length 0.60 m, width 0.30 m, wheelbase 0.36 m, rear axle to front bumper 0.48 m") + 1
-    _located(message, line, 32)
+    line = model_car_text.splitlines().index("  wheelbase 0.36 m,") + 1
+    _located(message, line, 3)
     assert "unknown keyword 'wheelbse'" in message
     assert "did you mean 'wheelbase'" in message
     assert "expected:" in message
@@ -142,7 +142,7 @@ def test_missing_unit(model_car_text):
     message = _error(_variant(model_car_text, "width 0.30 m,", "width 0.30,"))
     assert "missing unit: 0.30 needs its unit, e.g. 0.30 m" in message
     assert "expected: a unit of length" in message
-    _located(message, 4, 24)  # at the number, not at what follows it
+    _located(message, 5, 9)  # at the number, not at what follows it
 
 
 @pytest.mark.parametrize(
@@ -166,7 +166,7 @@ def test_a_missing_unit_at_the_end_of_a_line_is_reported_at_the_number(model_car
 def test_wrong_unit(model_car_text):
     message = _error(_variant(model_car_text, "stale after 250 ms", "stale after 250 m"))
     assert "wrong unit 'm'" in message and "time" in message
-    _located(message, 8, 38)
+    _located(message, 12, 38)
     assert "expected: a time unit: s, ms" in message
 
 
@@ -180,13 +180,13 @@ def test_duplicate_id(model_car_text):
     extra = '\nhazard SR-1 "clash" ASIL A:\n  class must be equal\n'
     message = _error(model_car_text + extra)
     assert "duplicate id 'SR-1'" in message
-    assert "first declared on line 20" in message
+    assert "first declared on line 24" in message
 
 
 def test_requirement_naming_undeclared_source(model_car_text):
     message = _error(_variant(model_car_text, "using camera and lidar", "using camera and lidr"))
     assert "undeclared source 'lidr'; did you mean 'lidar'?" in message
-    _located(message, 22, 50)
+    _located(message, 26, 60)
 
 
 def test_requirement_naming_undeclared_hazard(model_car_text):
@@ -229,7 +229,7 @@ def test_other_located_errors(model_car_text, old, new, needle):
 def test_keyword_prefix_is_reported_as_the_whole_word(model_car_text):
     message = _error(_variant(model_car_text, "camera object list", "camera objects list"))
     assert "unknown keyword 'objects'; did you mean 'object'?" in message
-    _located(message, 7, 10)
+    _located(message, 11, 10)
 
 
 def test_spec_is_never_evaluated_as_python(tmp_path):
@@ -248,7 +248,7 @@ def test_check_cli_exit_codes(tmp_path, model_car_text):
     bad.write_text(model_car_text.replace("0.36 m", "0.36"))
     result = subprocess.run([sys.executable, "-m", "rvmon", "check", str(bad)], capture_output=True, text=True)
     assert result.returncode == 2
-    assert result.stderr.startswith(f"{bad}:4:")
+    assert result.stderr.startswith(f"{bad}:6:")
     assert "Traceback" not in result.stderr
     missing = subprocess.run([sys.executable, "-m", "rvmon", "check", str(tmp_path / "nope.rv")], capture_output=True, text=True)
     assert missing.returncode == 2

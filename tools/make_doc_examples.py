@@ -58,10 +58,13 @@ def main() -> int:
     parser.add_argument("--check", action="store_true", help="exit 1 when an example differs from what rvmon writes")
     args = parser.parse_args()
     text = DOC.read_text(encoding="utf-8")
-    stale = [match.group(0).splitlines()[0] for match, rec, shown in examples(text) if json.loads(shown) != rec]
+    found = list(examples(text))
+    stale = [match.group(0).splitlines()[0] for match, rec, shown in found if json.loads(shown) != rec]
     if args.check:
         for marker in stale:
             print(f"docs/formats.md: stale example {marker} (run python tools/make_doc_examples.py)", file=sys.stderr)
+        if not stale:
+            print(f"make_doc_examples: {len(found)} examples in docs/formats.md fresh")
         return 1 if stale else 0
 
     def replace(match: re.Match) -> str:

@@ -51,7 +51,7 @@ def _events(seed: int) -> list[tuple[int, int, dict]]:
                     "x": round(x + rng.gauss(0, position), 3), "y": round(y + rng.gauss(0, position), 3),
                     "width": round(w + abs(rng.gauss(0, size)), 3), "height": round(h + abs(rng.gauss(0, size)), 3),
                     "confidence": round(rng.uniform(0.6, 0.99), 2),
-                }  # fmt: skip
+                }
                 for i, (cls, x, y, w, h) in enumerate(OBJECTS)
             ]
             events.append((t, order, {"kind": "objects", "source": source, "t_ns": t, "seq": k, "objects": objects}))

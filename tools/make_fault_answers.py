@@ -36,6 +36,7 @@ def main() -> int:
         if not OUT.exists() or OUT.read_text() != text:
             print(f"{OUT} is out of date: run python tools/make_fault_answers.py", file=sys.stderr)
             return 1
+        print(f"make_fault_answers: 1 file fresh ({len(FAULT_CASES)} answers)")
         return 0
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(text)

@@ -157,19 +157,22 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--check", action="store_true", help="exit 1 when a shipped scenario differs from a fresh run")
     args = parser.parse_args()
-    stale = []
+    stale, checked = [], 0
     for scenario in SCENARIOS_PLAN:
         lines, faults = generate(scenario)
         out, fault_path = SCENARIOS / f"{scenario.name}.jsonl", SCENARIOS / f"{scenario.name}.faults.json"
         files = ((out, "".join(lines)), (fault_path, json.dumps(faults, indent=1) + "\n"))
         if args.check:
             stale += [p for p, t in files if not p.is_file() or p.read_text(encoding="utf-8") != t]
+            checked += len(files)
             continue
         for path, text in files:
             path.write_text(text, encoding="utf-8")
         print(f"wrote {out.relative_to(ROOT)} ({len(lines)} lines) and {fault_path.relative_to(ROOT)}")
     for path in stale:
         print(f"stale: {path.relative_to(ROOT)} (run python tools/make_highway.py)", file=sys.stderr)
+    if args.check and not stale:
+        print(f"make_highway: {checked} files fresh")
     return 1 if stale else 0
 
 

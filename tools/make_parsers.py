@@ -33,6 +33,8 @@ def main() -> int:
             print(f"wrote {target.relative_to(ROOT.parents[1])}")
     for target in stale:
         print(f"stale: {target.relative_to(ROOT.parents[1])} (run python tools/make_parsers.py)", file=sys.stderr)
+    if args.check and not stale:
+        print(f"make_parsers: {len(GRAMMARS)} files fresh")
     return 1 if stale else 0
 
 

@@ -40,8 +40,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--check", action="store_true", help="exit 1 when a picture differs from a fresh drawing")
     args = parser.parse_args()
-    stale = []
-    for path, text in pictures().items():
+    stale, drawn = [], pictures()
+    for path, text in drawn.items():
         if args.check:
             if not path.is_file() or path.read_text(encoding="utf-8") != text:
                 stale.append(path)
@@ -50,6 +50,8 @@ def main() -> int:
         print(f"wrote {path.relative_to(ROOT)}")
     for path in stale:
         print(f"stale: {path.relative_to(ROOT)} (run python tools/make_pictures.py)", file=sys.stderr)
+    if args.check and not stale:
+        print(f"make_pictures: {len(drawn)} files fresh")
     return 1 if stale else 0
 
 

@@ -96,6 +96,8 @@ def main() -> int:
     if stale:
         print("out of date: " + ", ".join(stale), file=sys.stderr)
         return 1
+    if args.check:
+        print(f"make_recordings: {len(NAMES)} files fresh")
     return 0
 
 

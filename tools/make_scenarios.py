@@ -176,6 +176,8 @@ def main() -> int:
     if stale:
         print("out of date: " + ", ".join(stale), file=sys.stderr)
         return 1
+    if args.check:
+        print(f"make_scenarios: {len(SCENARIOS)} files fresh")
     return 0
 
 

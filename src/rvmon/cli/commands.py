@@ -9,6 +9,8 @@ traceback); 130 / 143 Ctrl-C / SIGTERM; 141 a closed standard output
 from __future__ import annotations
 
 import argparse
+import functools
+import json
 import math
 import os
 import sys
@@ -288,6 +290,7 @@ def describe_spec(spec: Spec) -> str:
             f"  time alignment (line {spec.time_alignment_line}): every list is moved from its stamp to the evaluation time "
             "by the ego motion (constant turn rate between ego states)"
         )
+    lines.append(_describe_classes(spec.class_synonyms))
     for req in compile_requirements(spec):
         rule = req.rule
         parts = ["class equal"] if rule.class_equal_line is not None else []
@@ -315,6 +318,18 @@ def describe_spec(spec: Spec) -> str:
     for criterion in spec.acceptance:
         lines.append(f"  acceptance (line {criterion.line}): {criterion.text}")
     return "\n".join(lines)
+
+
+def _describe_classes(synonyms: dict[str, str]) -> str:
+    """How class names compare: by name, and the synonym groups the spec declares (each called by its first name)."""
+    if not synonyms:
+        return "  classes: compared by name (case-insensitively); no synonyms declared"
+    groups: dict[str, list[str]] = {}
+    for name, canonical in synonyms.items():
+        groups.setdefault(canonical, [canonical]).append(name)
+    quoted = functools.partial(json.dumps, ensure_ascii=False)  # as the spec writes a text
+    said = "; ".join(f"{' = '.join(map(quoted, names))} (one class, called {quoted(root)})" for root, names in groups.items())
+    return f"  classes: compared by name (case-insensitively), with synonyms: {said}"
 
 
 def _check(args) -> int:
@@ -555,6 +570,10 @@ def _fresh_dir(path: Path) -> None:
         raise UsageError(f"{path} exists and is not empty; evidence goes into a new directory")
 
 
+def _episodes(n: int) -> str:
+    return f"{n} violation episode" + ("" if n == 1 else "s")
+
+
 def _evidence(args) -> int:
     from rvmon.evidence.bundle import BundleOptions
 
@@ -610,7 +629,7 @@ def _print_evidence(evidence: dict, directory: Path) -> None:
     )
     for rid, entry in evidence["requirements"].items():
         counts = ", ".join(f"{v} {k}" for k, v in entry["counts"].items())
-        print(f"  {rid}: {entry['evaluations']} evaluations ({counts}); {entry['episodes']} violation episodes", file=sys.stderr)
+        print(f"  {rid}: {entry['evaluations']} evaluations ({counts}); {_episodes(entry['episodes'])}", file=sys.stderr)
     from rvmon.evidence.judge import describe
 
     for line in describe(evidence.get("acceptance", [])):

@@ -463,7 +463,7 @@ def _describe(error: UnexpectedInput, text: str) -> Diagnostic:
             width,
             f"a unit of {dimension.value}: {', '.join(units_of(dimension))}",
         )
-    structural = _structure(found, {w.strip("'") for w in expected if w.startswith("'")})
+    structural = _structure(found, {w.strip("'") for w in expected if w.startswith("'")}, text, word_start)
     if structural is not None:
         return Diagnostic(structural[0], line, column, width, structural[1])
     keywords = [w.strip("'") for w in expected if w.startswith("'")]
@@ -493,17 +493,58 @@ _SECTIONS = {
 _SECTION_STARTS = {"vehicle", "cameras", "sources", "safe", "classes", "hazard", "requirement", "mode", "operating", "acceptance"}
 
 
-def _structure(found: str, expected: set[str]) -> tuple[str, str] | None:
+def _structure(found: str, expected: set[str], text: str = "", offset: int = 0) -> tuple[str, str] | None:
     """A message about the spec's structure: a clause outside its section, or a section without clauses."""
     for section, (clauses, example) in _SECTIONS.items():
         if expected and expected <= clauses | {","} and found in _SECTION_STARTS:
             return f"the {section} section ends before its first clause: it needs at least one", example
     homes = [section for section, (clauses, _) in _SECTIONS.items() if found in clauses]
+    rest = text[offset : text.find("\n", offset) % (len(text) + 1)]
+    if "hazard" in homes and _HAZARD_CLAUSE.match(rest):  # 'width may differ ...' is a threshold, not the vehicle's width
+        homes = ["hazard"]
     if homes and found not in expected:
+        if homes == ["hazard"]:
+            return _threshold_outside(found, rest, text)
         where = " or ".join(f"{'an' if h[0] in 'aeiou' else 'a'} {h} section" for h in homes)
-        what = "a threshold" if homes == ["hazard"] else f"'{found} ...'"
-        return f"{what} belongs inside {where}, and this is not one", _SECTIONS[homes[-1]][1]
+        return f"'{found} ...' belongs inside {where}, and this is not one", _SECTIONS[homes[-1]][1]
     return None
+
+
+#: A hazard clause as its first words show it (the rest of the line may be anything).
+_HAZARD_CLAUSE = re.compile(r"(?:distance|position|width|height)\s+may\b|class\s+must\b|ignore\s+detections\b|boxes\s+must\b")
+#: Each hazard clause: its words up to its value, and an example of the value.
+_THRESHOLDS = {
+    "class": ("class must be equal", ""),
+    "distance": ("distance may differ by at most", "0.15 m"),
+    "position": ("position may differ by at most", "0.25 m"),
+    "width": ("width may differ by at most", "0.10 m"),
+    "height": ("height may differ by at most", "0.15 m"),
+    "ignore": ("ignore detections with confidence below", "0.30"),
+    "boxes": ("boxes must overlap with an IoU of at least", "0.5"),
+}
+_WRITTEN_VALUE = re.compile(
+    r"(?P<number>[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?)[ \t]*(?P<unit>[A-Za-z%][A-Za-z0-9]*(?:/[A-Za-z]+(?:\^[0-9])?)?)?(?:\s|$)"
+)
+_HAZARD_HEADING = re.compile(r"^[ \t]*hazard[ \t\n]+([A-Z][A-Za-z0-9]*(?:[-_.][A-Za-z0-9]+)*)", re.MULTILINE)
+
+
+def _threshold_outside(found: str, rest: str, text: str) -> tuple[str, str]:
+    """A hazard clause outside any hazard: the clause for the attribute written, and the hazards it could move into."""
+    words, example = _THRESHOLDS[found]
+    written, after = re.sub(r"#.*", "", rest).split(), words.split()
+    if example and written[: len(after)] == after:  # the user's own value, when the line says the clause's words
+        value = _WRITTEN_VALUE.match(" ".join(written[len(after) :]))
+        if value is not None and (value["unit"] is not None) == (" " in example):
+            example = f"{value['number']} {value['unit']}" if value["unit"] else value["number"]
+    phrase = f"{words} {example}".strip()
+    hazards = list(dict.fromkeys(_HAZARD_HEADING.findall(text)))
+    if hazards:
+        names = hazards[0] if len(hazards) == 1 else f"{', '.join(hazards[:-1])} or {hazards[-1]}"
+        where = f"move it into hazard {names}"
+    else:
+        where = 'declare a hazard for it first: hazard H-01 "TITLE" ASIL B:'
+    what = "a threshold" if found in ("distance", "position", "width", "height") else f"'{words}'"
+    return f"{what} belongs inside a hazard section, and this is not one: {where}", f"'{phrase}' in a hazard section"
 
 
 #: What the words before a quantity say it measures (the vehicle's and zones' lengths otherwise).

@@ -424,7 +424,7 @@ def write_report(results: list[CaseResult], identity: dict, directory: Path) -> 
             {"group": r.group, "name": r.name, "rule": r.rule, "expected": r.expected, "actual": r.actual,
              "run": r.run, "passed": r.passed if r.run else None}
             for r in results
-        ],  # fmt: skip
+        ],
     }
     js, md = directory / "qualification.json", directory / "qualification.md"
     write_text_atomically(js, json.dumps(data, indent=2) + "\n")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 from dataclasses import dataclass
 
 import lark
@@ -57,6 +58,49 @@ class Token:
     owner: str | None  # the id of the hazard or requirement it is in
 
 
+@dataclass(frozen=True)
+class Block:
+    """One top-level block of a spec (its header or a section), lines ``first`` to ``last`` (1-based, inclusive)."""
+
+    first: int
+    last: int
+    start: str  # the grammar's start symbol for it: header or section
+
+
+#: A line that opens a top-level block: the header or a section heading.
+_BLOCK_START = re.compile(
+    r"^[ \t]*(?:(?P<header>spec)\b|(?:vehicle|cameras|sources|safe[ \t]+zone|classes|hazard|requirement"
+    r"|mode[ \t]+control|operating[ \t]+domain|acceptance)\b)"
+)
+
+
+def blocks(text: str) -> list[Block]:
+    """The spec's top-level blocks, by the lines that open them (comments and blank lines before the first are in none)."""
+    lines = normalise(text).split("\n")
+    starts = [(n, "header" if m["header"] else "section") for n, line in enumerate(lines, 1) if (m := _BLOCK_START.match(line))]
+    ends = [n - 1 for n, _ in starts[1:]] + [len(lines)] if starts else []
+    return [Block(first, last, start) for (first, start), last in zip(starts, ends, strict=True)]
+
+
+def _block_text(lines: list[str], block: Block) -> str:
+    """The block alone, at its own lines and columns (the lines before it empty)."""
+    return "\n" * (block.first - 1) + "\n".join(lines[block.first - 1 : block.last])
+
+
+def _parsed_blocks(text: str) -> list[tuple[Block, lark.Tree]]:
+    """Every block that parses on its own, with its tree (positions as in the whole text)."""
+    from rvmon.dsl.fmt import _parser
+
+    lines = normalise(text).split("\n")
+    out = []
+    for block in blocks(text):
+        try:
+            out.append((block, _parser().parse(_block_text(lines, block), start=block.start)))
+        except lark.exceptions.LarkError:
+            continue
+    return out
+
+
 def diagnostics(text: str, path: str = "<spec>") -> tuple[list[Diagnostic], ir.Spec | None]:
     """Errors and warnings as rvmon check gives them, and the checked spec when there are no errors."""
     from rvmon.dsl.check import check_with_warnings
@@ -71,15 +115,19 @@ def diagnostics(text: str, path: str = "<spec>") -> tuple[list[Diagnostic], ir.S
 
 
 def tokens(text: str) -> list[Token]:
-    """Every token with its section, clause and owning hazard or requirement (empty when the text does not parse)."""
+    """Every token with its section, clause and owning hazard or requirement.
+
+    When the text does not parse, the tokens of every top-level block that
+    parses on its own: a syntax error in one section leaves the others known.
+    """
     from rvmon.dsl.fmt import _parser
 
     try:
-        tree = _parser().parse(normalise(text))
+        sections = _parser().parse(normalise(text), start="start").children
     except lark.exceptions.LarkError:
-        return []
+        sections = [tree for _, tree in _parsed_blocks(text)]
     out: list[Token] = []
-    for section in tree.children:
+    for section in sections:
         children = section.children
         owner = str(children[1]) if str(section.data) in ("hazard", "requirement") and len(children) > 1 else None
         for child in children:
@@ -152,20 +200,73 @@ def symbols(text: str) -> list[tuple[str, str, int, int]]:
     return out
 
 
+def checked(text: str) -> ir.Spec | None:
+    """The checked spec, or when the text has errors, the spec of the blocks without any (None when those do not make one).
+
+    A block that does not parse is left out (its lines kept empty, so every
+    line number stays), then any block with a check error, a few times over:
+    what an error elsewhere leaves intact is still known to hover.
+    """
+    found, spec = diagnostics(text)
+    if spec is not None:
+        return spec
+    lines = normalise(text).split("\n")
+    keep = [block for block, _ in _parsed_blocks(text)]
+    for _ in range(3):
+        partial = _partial(lines, keep)
+        if partial is None:
+            return None
+        found, spec = diagnostics(partial)
+        if spec is not None:
+            return spec
+        errors = {d.line for d in found if d.severity == "error"}
+        still = [b for b in keep if not any(b.first <= n <= b.last for n in errors)]
+        if len(still) == len(keep):
+            return None
+        keep = still
+    return None
+
+
+def _partial(lines: list[str], keep: list[Block]) -> str | None:
+    """The text with only the ``keep`` blocks (every other line empty); None without a header to keep."""
+    out = [""] * len(lines)
+    for block in keep:
+        out[block.first - 1 : block.last] = lines[block.first - 1 : block.last]
+    if not any(b.start == "header" for b in keep):
+        return None
+    return "\n".join(out)
+
+
 def hover(text: str, line: int, column: int) -> str | None:
-    """Markdown for the token under the cursor: a quantity's SI value and use, an id's meaning, a zone's extent."""
+    """Markdown for the token under the cursor: a quantity's SI value and use, an id's meaning, a zone's extent.
+
+    A syntax or check error elsewhere in the text does not stop it: every block
+    that parses answers (see :func:`tokens` and :func:`checked`).
+    """
     toks = tokens(text)
     token = at(toks, line, column)
     if token is None:
         return None
-    _, spec = diagnostics(text)
+    spec = checked(text)
     if token.type == "QUANTITY":
         return _hover_quantity(token, spec)
-    if token.type == "ID" and spec is not None:
-        return _hover_id(token.text, spec)
+    if token.type == "ID" and spec is not None and (found := _hover_id(token.text, spec)) is not None:
+        return found
+    if token.type == "ID":
+        return _hover_declaration(token.text, toks)
     if token.section == "safe_zone" and spec is not None:
         return _hover_zone(spec)
     return None
+
+
+def _hover_declaration(name: str, toks: list[Token]) -> str | None:
+    """An id's heading as written, when the spec cannot be checked: 'hazard H-01 "TITLE" ASIL B'."""
+    declared = _definitions(toks).get(name)
+    if declared is None:
+        return None
+    heading = [t for t in toks if t.line == declared.line and t.section == declared.section and t.owner == name]
+    words = " ".join(t.text for t in heading if t.text != ":")
+    return f"**{words}** (the spec does not check yet: only its heading is known)"
 
 
 def _si(token: Token) -> tuple[float, str] | None:

@@ -9,10 +9,35 @@ lines and columns and rvmon's 1-based ones.
 
 from __future__ import annotations
 
+import logging
+
 from lsprotocol import types
+from pygls.exceptions import JsonRpcException
 from pygls.lsp.server import LanguageServer
 
 from rvmon.lsp import analysis
+
+#: LSP's RequestFailed: the request was valid but could not be carried out.
+REQUEST_FAILED = -32803
+
+
+class FormattingRefused(JsonRpcException):
+    """The error response to a formatting request for a text that does not parse (data: rvmon's located report)."""
+
+    CODE = REQUEST_FAILED
+
+    def __init__(self, message: str, report: str):
+        super().__init__(message=message, code=REQUEST_FAILED, data={"report": report})
+
+
+class _NoTraceForRefusals(logging.Filter):
+    """pygls logs a failed request with its traceback; a refusal is an answer, not a failure of the server."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not (record.exc_info and isinstance(record.exc_info[1], FormattingRefused))
+
+
+_REFUSALS = _NoTraceForRefusals()
 
 
 def _range(line: int, column: int, width: int = 1) -> types.Range:
@@ -28,6 +53,7 @@ def build() -> LanguageServer:
     import rvmon
 
     server = LanguageServer("rvmon", rvmon.__version__)
+    logging.getLogger("pygls.protocol.json_rpc").addFilter(_REFUSALS)  # where pygls logs a failed request (once)
 
     def publish(uri: str) -> None:
         document = server.workspace.get_text_document(uri)
@@ -96,15 +122,21 @@ def build() -> LanguageServer:
         return out
 
     @server.feature(types.TEXT_DOCUMENT_FORMATTING)
-    def formatting(params: types.DocumentFormattingParams) -> list[types.TextEdit] | None:
+    def formatting(params: types.DocumentFormattingParams) -> list[types.TextEdit]:
         from rvmon.diagnostics import SpecError
         from rvmon.dsl.fmt import format_spec
 
-        source = text(params)
+        document = server.workspace.get_text_document(params.text_document.uri)
+        source = document.source
         try:
-            formatted = format_spec(source)
-        except SpecError:
-            return None  # the diagnostics say why
+            formatted = format_spec(source, document.path or params.text_document.uri)
+        except SpecError as error:  # refused, saying why: never an edit of a text that does not parse, nor a silent null
+            first = error.diagnostics[0]
+            said = f"rvmon fmt: not formatted, the spec does not parse: {error.path}:{first.line}:{first.column}: {first.message}"
+            if first.expected:
+                said += f"; expected: {first.expected}"
+            server.window_show_message(types.ShowMessageParams(type=types.MessageType.Warning, message=said))
+            raise FormattingRefused(said, error.render()) from None
         if formatted == source:
             return []
         end = types.Position(line=len(source.splitlines()) + 1, character=0)

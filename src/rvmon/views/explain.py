@@ -5,7 +5,7 @@ why, from the record's own trace::
 
     black 0.0040 s SR-1: no data: camera missing
     red 0.0200 s SR-1: camera c3 (pedestrian, focus zone) has no lidar partner; nearest l1 is 0.361 m away
-        (class bicycle vs pedestrian, spec line 14; position 0.361 m > 0.25 m, spec line 16; ...)
+        (class bicycle vs pedestrian, spec line 18; position 0.361 m > 0.25 m, spec line 20; ...)
     mode 2.2125 s: nominal -> degraded because SR-2 is violated (inconsistent continuously from ...)
 
 By default (``--explain``) a run of identical verdicts of one requirement is
