@@ -68,7 +68,7 @@ def test_rerun_re_runs_every_input_kind_the_bundle_holds(tmp_path):
     new = tmp_path / "new.rv"
     new.write_text((SPECS / "model_car.rv").read_text().replace("0.25 m", "0.01 m"))
     result = rvmon_cli("diff", str(SPECS / "model_car.rv"), str(new), "--evidence", str(bundle), "--rerun")
-    assert "ts2_pedestrian_inside_roi.mcap SR-1: {'inconsistent': 199, 'no_data': 1} ->" in result.stdout, result.stdout + result.stderr
+    assert "ts2_pedestrian_inside_roi.mcap SR-1: 199 inconsistent, 1 no_data ->" in result.stdout, result.stdout + result.stderr
 
 
 def test_a_record_that_is_not_one_rvmon_writes_is_said_so(tmp_path):
@@ -84,3 +84,14 @@ def test_a_record_that_is_not_one_rvmon_writes_is_said_so(tmp_path):
         (bundle / "evidence.json").write_text(record)
         result = rvmon_cli("diff", str(SPECS / "model_car.rv"), str(new), "--evidence", str(bundle))
         assert result.returncode not in (0, 3) and message in result.stderr and "Traceback" not in result.stderr, result.stderr
+
+
+def test_the_rerun_summary_reads_as_counts_and_an_instant():
+    from rvmon.cli.authoring import _counts, _first_change
+
+    before = [(1_000_000_000, "consistent"), (2_000_000_000, "inconsistent")]
+    assert _counts(before) == "1 consistent, 1 inconsistent" and _counts([]) == "no verdicts"
+    assert _first_change(before, before) == "no verdict changes"
+    assert _first_change(before, [(1_000_000_000, "consistent"), (2_000_000_000, "consistent")]) == "first change at t = 2.0000 s"
+    assert _first_change(before, before[:1]) == "first change at t = 2.0000 s"  # a verdict that is gone
+    assert _first_change([], before) == "first change at t = 1.0000 s"

@@ -113,8 +113,6 @@ def _stale_results(directory: Path, hit: set[str]) -> list[str]:
 
 def _rerun(directory: Path, old, new, hit: set[str]) -> None:
     """Each input of the bundle through both specs: per affected requirement, verdict counts and the first difference."""
-    from collections import Counter
-
     from rvmon.evidence.bundle import plain_name
     from rvmon.evidence.run import run_input
     from rvmon.monitor.records import Verdict
@@ -136,19 +134,31 @@ def _rerun(directory: Path, old, new, hit: set[str]) -> None:
 
             def keep(record, monitor, verdicts=verdicts) -> None:
                 if isinstance(record, Verdict) and record.requirement in hit:
-                    verdicts.append((record.t, record.requirement, record.verdict.value))
+                    verdicts.append((record.t_ns, record.requirement, record.verdict.value))
 
             run_input(spec, path, [keep], binding)  # any input kind the bundle holds: JSON Lines or a recording
             runs.append(verdicts)
         for requirement in sorted({r for _, r, _ in runs[0] + runs[1]}):
             before = [(t, v) for t, r, v in runs[0] if r == requirement]
             after = [(t, v) for t, r, v in runs[1] if r == requirement]
-            counts = f"{dict(sorted(Counter(v for _, v in before).items()))} -> {dict(sorted(Counter(v for _, v in after).items()))}"
-            first = next((b for b, a in zip(before, after, strict=False) if b != a), None)
-            where = (
-                "no verdict changes" if before == after else f"first change at t = {first[0] if first else min(len(before), len(after))} s"
-            )
-            print(f"  {entry['label']} {requirement}: {counts}; {where}")
+            print(f"  {entry['label']} {requirement}: {_counts(before)} -> {_counts(after)}; {_first_change(before, after)}")
+
+
+def _counts(verdicts: list[tuple[int, str]]) -> str:
+    """'150 consistent, 50 inconsistent': each verdict kind that occurs, in name order."""
+    from collections import Counter
+
+    counted = sorted(Counter(v for _, v in verdicts).items())
+    return ", ".join(f"{n} {kind}" for kind, n in counted) or "no verdicts"
+
+
+def _first_change(before: list[tuple[int, str]], after: list[tuple[int, str]]) -> str:
+    """Where two verdict sequences first differ: the instant of the first verdict that is not the same."""
+    if before == after:
+        return "no verdict changes"
+    k = next((k for k, (b, a) in enumerate(zip(before, after, strict=False)) if b != a), min(len(before), len(after)))
+    t_ns = min(x[k][0] for x in (before, after) if k < len(x))
+    return f"first change at t = {t_ns / 1e9:.4f} s"
 
 
 def add_roi_command(command) -> None:
