@@ -8,6 +8,7 @@ import rvmon
 from rvmon.monitor import matching
 
 from .conftest import ego, obj, objects
+from .helpers import MODEL_CAR
 
 
 def test_no_data_until_every_source_and_the_ego_state_arrived(monitor):
@@ -30,7 +31,8 @@ def test_staleness_limit_is_exclusive(monitor):
     (v,) = monitor.feed(objects("camera", 0.25))  # lidar exactly 250 ms old: stale
     assert v.verdict.value == "no_data"
     (stale,) = v.trace.stale
-    assert (stale.source, stale.age, stale.stale_after, stale.spec_line) == ("lidar", 0.25, 0.25, 8)
+    line = MODEL_CAR.read_text().splitlines().index("  lidar object list, stale after 250 ms") + 1
+    assert (stale.source, stale.age, stale.stale_after, stale.spec_line) == ("lidar", 0.25, 0.25, line)
 
 
 def test_stale_ego_state_gives_no_data(monitor):
