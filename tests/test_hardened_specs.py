@@ -144,7 +144,8 @@ def test_a_threshold_outside_a_hazard_names_its_own_attribute_and_the_hazards(cl
 
 def test_check_lists_the_class_synonyms(tmp_path):
     spec = tmp_path / "s.rv"
-    spec.write_text(BASE + 'classes:\n  treat "car" and "vehicle" as the same class\n  treat "truck", "lorry" and "vehicle" as the same class\n')
+    groups = '  treat "car" and "vehicle" as the same class\n  treat "truck", "lorry" and "vehicle" as the same class\n'
+    spec.write_text(BASE + "classes:\n" + groups)
     result = rvmon_cli("check", str(spec))
     assert result.returncode == 0, result.stderr
     assert 'with synonyms: "car" = "lorry" = "truck" = "vehicle" (one class, called "car")' in result.stdout, result.stdout

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import rvmon
 
 from .conftest import obj, verdict_after
+from .helpers import examples
 
 P = "pedestrian"
 
@@ -178,3 +181,30 @@ def test_long_lists_take_the_vectorised_zone_path(monitor):
     v = verdict_after(monitor, camera, [obj("l1", 1.6, 0.3), *far])
     assert v.verdict.value == "inconsistent"
     assert {u["id"] for u in comparison(v)["unmatched"]} == {"c1", "l1"}
+
+
+def test_a_trace_number_is_rounded_one_way_wherever_it_appears(monitor):
+    """0.2734275 m is written 0.273427 both as the nearest candidate's difference and as its violation's,
+    and the excess is the difference shown minus the limit shown (docs/formats.md)."""
+    v = verdict_after(monitor, [obj("c1", 1.2, 0.05, width=0.3)], [obj("l1", 1.2, 0.05, width=0.3 + 0.2734275)])
+    (unmatched, *_) = comparison(v)["unmatched"]
+    nearest = unmatched["nearest"]
+    (violation,) = [x for x in nearest["violations"] if x["attribute"] == "width"]
+    assert nearest["difference"]["width"] == violation["difference"] == round(0.3 + 0.2734275 - 0.3, 6)
+    assert violation["excess"] == round(violation["difference"] - violation["limit"], 6)
+
+
+@settings(max_examples=examples(200), deadline=None)
+@given(st.floats(0.05, 3.0), st.floats(0.0, 0.1), st.floats(0.0, 0.3))
+def test_every_trace_difference_is_the_rounded_difference(model_car_spec, width, dw, dh):
+    """Pairs, largest differences and nearest candidates, compiled or not, all round with round(x, 6)."""
+    monitor = rvmon.compile(model_car_spec)
+    camera, lidar = obj("c1", 1.2, 0.05, width=width, height=0.9), obj("l1", 1.2, 0.05, width=width + dw, height=0.9 + dh)
+    v = verdict_after(monitor, [camera], [lidar])
+    c = comparison(v)
+    want_w, want_h = round(abs(width + dw - width), 6), round(abs(0.9 + dh - 0.9), 6)
+    shown = [p["difference"] for p in c["pairs"] if "difference" in p] + [u["nearest"]["difference"] for u in c["unmatched"]]
+    for d in shown:
+        assert (d["width"], d["height"]) == (want_w, want_h)
+    for largest in c["largest"]:
+        assert largest["difference"] == {"width": want_w, "height": want_h}.get(largest["attribute"], largest["difference"])

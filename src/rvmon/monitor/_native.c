@@ -713,49 +713,54 @@ largest(PyObject *self, PyObject *diffs)
     return Py_BuildValue("((dn)(dn)(dn)(dn))", top[0], at[0], top[1], at[1], top[2], at[2], top[3], at[3]);
 }
 
-/* matching._micro: a non-negative difference to the micrometre, half up: int(value * 1e6 + 0.5) / 1e6.
- * trunc() is Python's int() made float again, exactly (doubles from 2^52 on are integers). */
-static double
-micro(double value)
-{
-    return trunc(value * 1e6 + 0.5) / 1e6;
-}
-
-/* round6(value) -> round(value, 6), Python's: the decimal with six places nearest the double (ties to
- * even), read back as the nearest double.
+/* round6: a trace number to the micrometre (or microradian), as Python's round(value, 6) gives it:
+ * the decimal with six places nearest the double (ties to even), read back as the nearest double.
+ * One rule for every number of a trace (docs/formats.md).
  *
  * Where |value * 1e6| < 2^40 the product is within 2^-14 of the exact one, so an integer nearest
  * the product that lies more than 1e-3 from a half is the exact one's, N; and N / 1e6, one
  * correctly rounded division of exact operands, is the double nearest N * 10^-6, which is what
- * Python's strtod of those digits gives. Anything else takes Python's own digit conversion. */
-static PyObject *
-round6(PyObject *self, PyObject *arg)
+ * Python's strtod of those digits gives. Anything else takes Python's own digit conversion.
+ * Returns -1 with a Python exception set when that conversion fails (no memory). */
+static int
+round6_double(double value, double *out)
 {
-    double value = PyFloat_AsDouble(arg);
-    if (value == -1.0 && PyErr_Occurred()) {
-        return NULL;
-    }
     double scaled = value * 1e6;
     if (fabs(scaled) < 1099511627776.0 && fabs(fabs(scaled - trunc(scaled)) - 0.5) > 1e-3) {
-        return PyFloat_FromDouble(rint(scaled) / 1e6);
+        *out = rint(scaled) / 1e6;
+        return 0;
     }
     if (!isfinite(value)) {
-        return PyFloat_FromDouble(value);  /* nans and infinities round to themselves */
+        *out = value;  /* nans and infinities round to themselves */
+        return 0;
     }
     char *digits = PyOS_double_to_string(value, 'f', 6, 0, NULL);
     if (digits == NULL) {
-        return NULL;
+        return -1;
     }
     double rounded = PyOS_string_to_double(digits, NULL, PyExc_OverflowError);
     PyMem_Free(digits);
     if (rounded == -1.0 && PyErr_Occurred()) {
+        return -1;
+    }
+    *out = rounded;
+    return 0;
+}
+
+/* round6(value) -> round(value, 6), Python's (see round6_double). */
+static PyObject *
+round6(PyObject *self, PyObject *arg)
+{
+    double value = PyFloat_AsDouble(arg);
+    double rounded;
+    if ((value == -1.0 && PyErr_Occurred()) || round6_double(value, &rounded) < 0) {
         return NULL;
     }
     return PyFloat_FromDouble(rounded);
 }
 
 /* pair_records(Pair, rows, cols, ids_a, ids_b, zones_a, zones_b, labels, Differences, diffs)
- *     -> tuple of Pair(ids, zones) or, when Differences is not None, Pair(ids, zones, Differences(micro(d)...)) */
+ *     -> tuple of Pair(ids, zones) or, when Differences is not None, Pair(ids, zones, Differences(round6(d)...)) */
 static PyObject *
 pair_records(PyObject *self, PyObject *args)
 {
@@ -802,7 +807,12 @@ pair_records(PyObject *self, PyObject *args)
             if (row_values(PyList_GET_ITEM(diffs, k), d, 4) < 0) {
                 goto fail;
             }
-            double rounded[4] = {micro(d[0]), micro(d[1]), micro(d[2]), micro(d[3])};
+            double rounded[4];
+            for (int m = 0; m < 4; m++) {
+                if (round6_double(d[m], &rounded[m]) < 0) {
+                    goto fail;
+                }
+            }
             PyObject *values = float_tuple4(rounded);
             detail = values ? PyObject_Vectorcall(differences, &PyTuple_GET_ITEM(values, 0), 4, NULL) : NULL;
             Py_XDECREF(values);
@@ -1664,7 +1674,11 @@ green_record(const PairBuffer *found, PyObject *green, PyObject *zones_a, PyObje
     }
     for (int m = 0; found->size && m < 4; m++) {
         const Pair *pair = found->items + at[m];
-        PyObject *value = PyFloat_FromDouble(micro(top[m]));
+        double rounded;
+        if (round6_double(top[m], &rounded) < 0) {
+            goto done;
+        }
+        PyObject *value = PyFloat_FromDouble(rounded);
         PyObject *ids = PyTuple_Pack(2, PyTuple_GET_ITEM(ids_a, pair->row), PyTuple_GET_ITEM(ids_b, pair->col));
         PyObject *record = (value && ids) ? PyObject_CallFunctionObjArgs(largest_type, PyTuple_GET_ITEM(attributes, m), value,
                                                                          PyTuple_GET_ITEM(limits, m), PyTuple_GET_ITEM(lines, m), ids, NULL)

@@ -310,7 +310,7 @@ def _largest(rule: MatchRule, rows: list[int], cols: list[int], diffs: list, ids
     for k, (top, at) in enumerate(tops):
         limit = rule.limits[k]
         out.append(
-            tr.Largest(ATTRIBUTES[k], _micro(top), limit if limit < _INF else None, rule.limit_lines[k], (ids_a[rows[at]], ids_b[cols[at]]))
+            tr.Largest(ATTRIBUTES[k], round6(top), limit if limit < _INF else None, rule.limit_lines[k], (ids_a[rows[at]], ids_b[cols[at]]))
         )
     return tuple(out)
 
@@ -613,14 +613,9 @@ def _nearest(row: tuple, other: Side) -> int:
     return index[int(np.argmin(np.sqrt(dx * dx + dy * dy)))]  # argmin: the first, i.e. lowest, index among equals
 
 
-def _micro(value: float) -> float:
-    """A non-negative difference to the micrometre, half up (2x cheaper than round(value, 6))."""
-    return int(value * 1e6 + 0.5) / 1e6
-
-
 def _differences(diff) -> tr.Differences:
-    """Differences for a trace, to the micrometre."""
-    return tr.Differences(_micro(diff[0]), _micro(diff[1]), _micro(diff[2]), _micro(diff[3]))
+    """Differences for a trace, to the micrometre (round6: the one rounding rule of every trace number)."""
+    return tr.Differences(round6(diff[0]), round6(diff[1]), round6(diff[2]), round6(diff[3]))
 
 
 def _unmatched(
@@ -659,11 +654,13 @@ def _unmatched(
         violations.append(tr.Violation("class", rule.class_equal_line, values=values))
     for attribute, value, limit, line in zip(ATTRIBUTES, diff, rule.limits, rule.limit_lines, strict=True):
         if value > limit + THRESHOLD_TOLERANCE:
-            violations.append(tr.Violation(attribute, line, round6(value), round6(limit), round6(value - limit)))
+            shown, bound = round6(value), round6(limit)  # excess: of the numbers shown, so that they add up
+            violations.append(tr.Violation(attribute, line, shown, bound, round6(shown - bound)))
     if iou_applies(rule, obj, other_list):
         overlap = iou(obj.boxes[k].box, other_list.boxes[m].box)
         if overlap < rule.iou_floor:
             floor = rule.iou_floor
-            violations.append(tr.Violation("iou", rule.iou_floor_line, limit=floor, excess=round6(floor - overlap), value=round6(overlap)))
+            shown = round6(overlap)
+            violations.append(tr.Violation("iou", rule.iou_floor_line, limit=floor, excess=round6(floor - shown), value=shown))
     nearest = tr.Nearest(other_list.ids[m], _differences(diff), tuple(violations))
     return record(nearest, f"no object of the {other_list.source} list satisfies every threshold")
