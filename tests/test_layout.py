@@ -77,3 +77,14 @@ def test_the_facade_is_the_documented_api():
     assert rvmon.compile.__name__ == "compile_spec" and rvmon.__version__ != "0.0.0+unknown"
     for name in rvmon.__all__:
         assert getattr(rvmon, name) is not None
+
+
+def test_the_facade_names_each_export_once_and_its_type_checking_imports_are_the_same():
+    """__all__ is derived from _EXPORTS; the imports for type checkers name the same objects."""
+    import rvmon
+
+    assert rvmon.__all__ == sorted([*rvmon._EXPORTS, "__version__"])
+    tree = ast.parse(Path(rvmon.__file__).read_text())
+    (block,) = [n for n in tree.body if isinstance(n, ast.If) and getattr(n.test, "id", "") == "TYPE_CHECKING"]
+    imported = {(a.asname or a.name): (node.module, a.name) for node in block.body for a in node.names}
+    assert imported == dict(rvmon._EXPORTS)

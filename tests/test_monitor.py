@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 import rvmon
@@ -135,3 +137,19 @@ def test_the_class_of_one_object_is_its_entry_of_the_classes():
     expected = ["pedestrian", "pedestrian", "car", "pedestrian", "car", "car"]
     assert [one_by_one.class_of(k) for k in range(len(names))] == expected
     assert list(ObjectList.from_event(event, ClassTable({"person": "pedestrian", "truck": "car"})).classes) == expected
+
+
+def test_the_python_api_and_replay_account_for_every_line_the_same_way(tmp_path):
+    """Monitor.run (the README's example) drives the monitor as rvmon.replay does: a blank line is
+    counted, not rejected, and every other record is the same, byte for byte."""
+    drive = (MODEL_CAR.parent / "scenarios" / "ts2_pedestrian_inside_roi.jsonl").read_text().splitlines(keepends=True)
+    path = tmp_path / "d.jsonl"
+    path.write_text("".join(drive[:5]) + "\n   \n" + "not json\n" + '{"kind": "objects"}\n' + "".join(drive[5:20]))
+    spec = rvmon.load_spec(MODEL_CAR)
+    by_api = [rvmon.to_json(r) for r in rvmon.compile(spec).run(rvmon.read_events(path))]
+    summary = rvmon.Summary()
+    by_replay = [rvmon.to_json(r) for r in rvmon.replay(rvmon.compile(spec), rvmon.read_events(path), summary)]
+    assert by_api == by_replay
+    assert summary.blank == 2 and summary.rejected == 2
+    rejected = [json.loads(r) for r in by_api if json.loads(r)["kind"] == "rejected"]
+    assert [r["line"] for r in rejected] == [8, 9], rejected

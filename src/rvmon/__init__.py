@@ -27,14 +27,14 @@ _EXPORTS = {
     "Diagnostic": ("rvmon.diagnostics", "Diagnostic"),
     "EgoEvent": ("rvmon.monitor.events", "EgoEvent"),
     "EventError": ("rvmon.monitor.events", "EventError"),
-    "EventRejected": ("rvmon.monitor.engine", "EventRejected"),
+    "EventRejected": ("rvmon.monitor.records", "EventRejected"),
     "LocatedEvent": ("rvmon.monitor.markers", "LocatedEvent"),
     "Monitor": ("rvmon.monitor.engine", "Monitor"),
     "ObjectsEvent": ("rvmon.monitor.events", "ObjectsEvent"),
     "Record": ("rvmon.monitor.records", "Record"),
     "Rejection": ("rvmon.monitor.records", "Rejection"),
     "SpecError": ("rvmon.diagnostics", "SpecError"),
-    "Summary": ("rvmon.io.replay", "Summary"),
+    "Summary": ("rvmon.monitor.stream", "Summary"),
     "Verdict": ("rvmon.monitor.records", "Verdict"),
     "VerdictValue": ("rvmon.monitor.records", "VerdictValue"),
     "compile": ("rvmon.monitor.engine", "compile_spec"),
@@ -46,6 +46,8 @@ _EXPORTS = {
     "to_json": ("rvmon.monitor.records", "to_json"),
 }
 
+#: The facade's names, literal so that linters and type checkers read them (tests/test_layout.py holds
+#: this list, _EXPORTS and the imports for type checkers below to the same names).
 __all__ = [
     "Absorbed",
     "Blank",
@@ -105,9 +107,10 @@ if TYPE_CHECKING:
     from rvmon.diagnostics import Diagnostic, SpecError
     from rvmon.dsl.loader import load_spec, parse_spec
     from rvmon.io.jsonl import read_events
-    from rvmon.io.replay import Summary, replay
-    from rvmon.monitor.engine import EventRejected, Monitor
+    from rvmon.io.replay import replay
+    from rvmon.monitor.engine import Monitor
     from rvmon.monitor.engine import compile_spec as compile
     from rvmon.monitor.events import DetectedObject, EgoEvent, EventError, ObjectsEvent, parse_event
     from rvmon.monitor.markers import Absorbed, Blank, LocatedEvent
-    from rvmon.monitor.records import Record, Rejection, Verdict, VerdictValue, to_json
+    from rvmon.monitor.records import EventRejected, Record, Rejection, Verdict, VerdictValue, to_json
+    from rvmon.monitor.stream import Summary

@@ -28,18 +28,17 @@ from rvmon.monitor.alignment import EgoHistory
 from rvmon.monitor.camera import CameraModel
 from rvmon.monitor.domain import outside
 from rvmon.monitor.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
-from rvmon.monitor.markers import LocatedEvent
+from rvmon.monitor.markers import Absorbed, Blank, LocatedEvent, StreamItem
 from rvmon.monitor.matching import Side, compare, decide
 from rvmon.monitor.modes import ModeController
 from rvmon.monitor.objects import CONFIDENCE, ClassTable, ObjectList
 from rvmon.monitor.plan import CompiledRequirement, MatchRule, Plan, compile_plan
-from rvmon.monitor.records import FrozenDict, ModeChange, Record, Rejection, Verdict, VerdictValue
+from rvmon.monitor.records import EventRejected, FrozenDict, ModeChange, Record, Rejection, Verdict, VerdictValue
 from rvmon.monitor.safe_zone import RegionOfInterest, RoiError, SafeZone
+from rvmon.monitor.stream import Summary, drive
 from rvmon.monitor.temporal_requirements import CompiledTemporal
 
-
-class EventRejected(ValueError):
-    """The monitor refused an event; its state is unchanged. ``str()`` is the reason."""
+_STREAM_ITEMS = (LocatedEvent, Blank, Absorbed, Rejection)
 
 
 class Evaluation:
@@ -354,21 +353,11 @@ class Monitor:
         ego = self._ego
         return None if ego is None else outside(self.spec.domain, ego.event.speed, ego.event.steering_angle)
 
-    def run(self, events: Iterable[EgoEvent | ObjectsEvent | Mapping | LocatedEvent | Rejection]) -> Iterator[Record]:
-        """Feed a stream; yield verdicts and rejections in input order (nothing dropped)."""
-        for item in events:
-            if isinstance(item, Rejection):
-                yield item
-                continue
-            line = None
-            if isinstance(item, LocatedEvent):
-                line, item = item.line, item.event
-            try:
-                yield from self.feed(item, line)
-            except EventRejected as error:
-                yield Rejection(line, str(error))
-            except Exception as error:  # contained: one event never ends the run
-                yield Rejection(line, f"internal error on this event, which is not evaluated: {type(error).__name__}: {error}")
+    def run(self, events: Iterable[EgoEvent | ObjectsEvent | Mapping | StreamItem]) -> Iterator[Record]:
+        """Feed a stream; yield verdicts and rejections in input order (nothing dropped): the stream driver
+        of every command (:func:`rvmon.monitor.stream.drive`), so a blank line is counted, not rejected."""
+        items = (item if isinstance(item, _STREAM_ITEMS) else LocatedEvent(None, item) for item in events)
+        yield from drive(self, items, Summary())
 
     # evaluation ------------------------------------------------------------
     def _compare(self, rule: MatchRule, a: ObjectList, b: ObjectList, roi: RegionOfInterest, roi_key: tuple, full: bool):

@@ -24,6 +24,10 @@ if TYPE_CHECKING:
     from rvmon.monitor.trace import Trace
 
 
+class EventRejected(ValueError):
+    """The monitor refused an event; its state is unchanged. ``str()`` is the reason (a :class:`Rejection`)."""
+
+
 class FrozenDict(dict):
     """A dict that refuses every change (written as a plain JSON object)."""
 
