@@ -57,3 +57,22 @@ def test_the_command_line_explains_every_record():
     assert lines[0] == "black 0.0040 s SR-1: no data: camera missing"
     assert "mode 2.2125 s: nominal -> degraded because SR-2 is violated (inconsistent continuously from 2.0123 s" in result.stdout
     assert any(line.startswith("red 2.2125 s SR-2: violated: inconsistent continuously") for line in lines)
+
+
+def test_a_number_beside_its_limit_has_the_digits_the_comparison_needs():
+    from rvmon.views.explain import _beside
+
+    assert _beside(0.49951, 0.5, below=True, digits=2) == "0.4995 < 0.5"  # not 0.50 < 0.5
+    assert _beside(0.42, 0.5, below=True, digits=2) == "0.42 < 0.5"
+    assert _beside(0.2504, 0.25, below=False, digits=3, unit=" m") == "0.2504 m > 0.25 m"
+    assert _beside(0.31, 0.25, below=False, digits=3, unit=" m") == "0.310 m > 0.25 m"
+    assert _beside(0.25, 0.25, below=False, digits=3, unit=" m") == "0.250000 m, just above 0.25 m"  # beyond the trace's digits
+
+
+def test_explain_never_prints_a_comparison_that_reads_false(tmp_path):
+    """A difference of 0.1004 m over a 0.10 m width limit reads 0.1004 m > 0.1 m, not 0.100 m > 0.1 m."""
+    monitor = rvmon.compile(rvmon.load_spec(SPECS / "model_car.rv"))
+    monitor.feed(ego(0.0))
+    monitor.feed(objects("camera", 0.01, obj("c1", 1.2, 0.05, width=0.3)))
+    (verdict,) = monitor.feed(objects("lidar", 0.02, obj("l1", 1.2, 0.05, width=0.4004)))
+    assert "width 0.1004 m > 0.1 m" in explain(verdict), explain(verdict)

@@ -153,3 +153,14 @@ def test_the_python_api_and_replay_account_for_every_line_the_same_way(tmp_path)
     assert summary.blank == 2 and summary.rejected == 2
     rejected = [json.loads(r) for r in by_api if json.loads(r)["kind"] == "rejected"]
     assert [r["line"] for r in rejected] == [8, 9], rejected
+
+
+def test_a_verdict_has_one_instant():
+    """Verdict(t, ..., t_ns=...) with two instants that disagree is refused, not one of them kept silently."""
+    from rvmon.monitor.records import Verdict, VerdictValue
+
+    assert Verdict(None, "SR-1", VerdictValue.NO_DATA, {}, None, t_ns=1_500_000_001).t_ns == 1_500_000_001
+    assert Verdict(1.5, "SR-1", VerdictValue.NO_DATA, {}, None).t_ns == 1_500_000_000
+    assert Verdict(1_500_000_001 / 1e9, "SR-1", VerdictValue.NO_DATA, {}, None, t_ns=1_500_000_001).t_ns == 1_500_000_001
+    with pytest.raises(ValueError, match="give one instant"):
+        Verdict(1.0, "SR-1", VerdictValue.NO_DATA, {}, None, t_ns=2_000_000_000)

@@ -107,7 +107,7 @@ class Verdict:
 
     def __init__(
         self,
-        t: float,
+        t: float | None,
         requirement: str,
         verdict: VerdictValue,
         trigger: dict,
@@ -121,7 +121,11 @@ class Verdict:
         setter(self, "trigger", trigger if trigger.__class__ is FrozenDict else freeze(trigger))
         setter(self, "trace", trace)
         setter(self, "evaluated", evaluated)
-        setter(self, "t_ns", round(t * 1e9) if t_ns is None else t_ns)
+        if t_ns is None:
+            t_ns = round(t * 1e9)
+        elif t is not None and t != t_ns / 1e9:  # two instants for one verdict: refuse rather than pick one
+            raise ValueError(f"a verdict at t = {t!r} s and t_ns = {t_ns!r} ns: give one instant (t_ns, or t = t_ns / 1e9)")
+        setter(self, "t_ns", t_ns)
 
     @property
     def t(self) -> float:

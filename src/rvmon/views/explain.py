@@ -116,6 +116,17 @@ def _no_data(trace: NoDataTrace) -> str:
     return ", ".join(parts) or "no evidence"
 
 
+def _beside(value: float, limit: float, below: bool, digits: int, unit: str = "") -> str:
+    """``value < limit`` (or ``>``) with as many decimals as it takes for the printed value to compare as
+    the value does (an IoU of 0.4995 is ``0.4995 < 0.5``, not ``0.50 < 0.5``); up to the trace's six, and
+    past them ``just below`` / ``just above``."""
+    for places in range(digits, 7):
+        shown = f"{value:.{places}f}"
+        if (float(shown) < limit) if below else (float(shown) > limit):
+            return f"{shown}{unit} {'<' if below else '>'} {limit:g}{unit}"
+    return f"{value:.6f}{unit}, just {'below' if below else 'above'} {limit:g}{unit}"
+
+
 def _unmatched(comparison: Comparison, lonely: Unmatched) -> str:
     other = next(s for s in comparison.sources if s != lonely.source)
     head = f"{lonely.source} {lonely.id} ({lonely.class_}, {lonely.zone} zone) has no {other} partner"
@@ -125,11 +136,12 @@ def _unmatched(comparison: Comparison, lonely: Unmatched) -> str:
     words = []
     for v in nearest.violations:
         if v.attribute == "iou":
-            words.append(f"boxes overlap with an IoU of {v.value:.2f} < {v.limit:g}, spec line {v.spec_line}")
+            words.append(f"boxes overlap with an IoU of {_beside(v.value, v.limit, below=True, digits=2)}, spec line {v.spec_line}")
         elif v.attribute == "class":
             classes = v.values or {}
             words.append(f"class {classes[other]} vs {classes[lonely.source]}, spec line {v.spec_line}")
         else:
-            words.append(f"{_LIMIT_NAMES[v.attribute]} {v.difference:.3f} m > {v.limit:g} m, spec line {v.spec_line}")
+            shown = _beside(v.difference, v.limit, below=False, digits=3, unit=" m")
+            words.append(f"{_LIMIT_NAMES[v.attribute]} {shown}, spec line {v.spec_line}")
     distance = nearest.difference.position
     return f"{head}; nearest {nearest.id} is {distance:.3f} m away ({'; '.join(words)})"
