@@ -232,6 +232,33 @@ def test_a_blocked_extra_is_missing_as_a_user_would_see_it(clone):
     assert result.returncode == 2 and "pip install 'rvmon[ros]'" in result.stderr.decode(), result.stderr.decode()
 
 
+def test_the_hint_for_a_missing_module_names_an_extra_that_installs_it():
+    """rvmon.cli's table of optional modules covers every distribution the user-facing extras name, and
+    each module's extra really brings the distribution (pyproject.toml is the one list of extras)."""
+    from rvmon.cli.commands import OPTIONAL_MODULES
+
+    modules_of: dict[str, set[str]] = {}
+    for module, dists in metadata.packages_distributions().items():
+        for dist in dists:
+            modules_of.setdefault(_name(dist), set()).add(module)
+    for extra in ("ros", "live", "evidence", "fleet", "lsp"):
+        for requirement in _extras()[extra]:
+            if requirement.startswith("rvmon["):
+                continue
+            hinted = modules_of.get(_name(requirement), set()) & OPTIONAL_MODULES.keys()
+            assert hinted, f"{requirement} (extra {extra}): none of its modules is in rvmon.cli's OPTIONAL_MODULES"
+            for module in hinted:
+                brings = {_name(r) for x in _with_extras({OPTIONAL_MODULES[module]}) for r in _extras()[x]}
+                assert _name(requirement) in brings, (module, OPTIONAL_MODULES[module])
+
+
+def test_a_missing_required_module_is_a_defect_not_a_missing_extra(clone):
+    """Only an optional dependency gets 'pip install rvmon[...]': lark missing is a broken install, exit 70."""
+    result = run_blocked(["rvmon", "check", "specs/model_car.rv"], ["lark"], clone)
+    said = result.stderr.decode()
+    assert result.returncode == 70 and "internal error: ModuleNotFoundError" in said and "pip install" not in said, said
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("row", [command for command, _ in table()], ids=lambda c: re.sub(r"\W+", "-", c[:40]).strip("-"))
 def test_a_row_runs_with_only_its_extras(row, clone):
@@ -269,3 +296,13 @@ def test_selftest_without_the_ros_extra_is_partial_and_says_so(clone):
     data = json.loads((clone / "out" / "q" / "qualification.json").read_text())
     assert data["complete"] is False and data["qualified"] is False and data["passed"] is True
     assert [c["passed"] for c in data["cases"] if not c["run"]] == [None]
+
+
+def test_only_an_absent_optional_module_reads_as_a_missing_extra():
+    from rvmon.cli.commands import missing_extra
+
+    assert missing_extra(ModuleNotFoundError("No module named 'rosbags'", name="rosbags.typesys"), "run") == "ros"
+    assert missing_extra(ModuleNotFoundError("No module named 'rich'", name="rich"), "fleet") == "fleet"  # the command's extra
+    assert missing_extra(ModuleNotFoundError("No module named 'numpy'", name="numpy"), "run") is None  # required: a broken install
+    assert missing_extra(ImportError("cannot import name 'x' from 'rvmon.monitor'", name="rvmon.monitor"), "run") is None  # a defect
+    assert missing_extra(ImportError("cannot import name 'Writer' from 'mcap.writer'", name="mcap.writer"), "run") is None

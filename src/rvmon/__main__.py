@@ -1,3 +1,3 @@
-from rvmon.cli.commands import entry_point
+from rvmon.cli import entry_point
 
 entry_point()

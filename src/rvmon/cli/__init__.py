@@ -4,13 +4,17 @@ from __future__ import annotations
 
 
 def entry_point() -> None:
-    """The ``rvmon`` console script: an interrupt while the command's modules load is a quiet exit 130."""
+    """The ``rvmon`` console script (and ``python -m rvmon``): an interrupt while the command's modules load
+    is a quiet exit 130; a module the installation lacks is one line and exit 70, never a traceback."""
     import sys
 
     try:
         from rvmon.cli.commands import main
     except KeyboardInterrupt:
         sys.exit(130)
+    except ImportError as error:  # a required dependency is missing: the installation is incomplete
+        print(f"rvmon: internal error: {type(error).__name__}: {error} (the installation is incomplete)", file=sys.stderr)
+        sys.exit(70)
     sys.exit(main())
 
 

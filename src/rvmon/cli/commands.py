@@ -772,6 +772,28 @@ def _demo(args) -> int:
     return EXIT_OK if result.passed else 1
 
 
+#: The top-level modules of the optional dependencies, each with the extra that installs it (pyproject.toml;
+#: tests/test_install_table.py holds the two to each other).
+OPTIONAL_MODULES = {
+    "rosbags": "ros", "mcap": "ros", "foxglove": "ros",
+    "zenoh": "live",
+    "matplotlib": "evidence", "rich": "evidence",
+    "dask": "fleet", "distributed": "fleet", "pyarrow": "fleet",
+    "pygls": "lsp", "lsprotocol": "lsp",
+}  # fmt: skip
+#: Commands whose extra brings every optional module they use.
+_COMMAND_EXTRAS = {"live": "live", "publish": "live", "fleet": "fleet", "lsp": "lsp"}
+
+
+def missing_extra(error: ImportError, command: str | None) -> str | None:
+    """The extra to install when ``error`` is an optional dependency that is not installed; None for any
+    other import failure (a defect of rvmon or of the environment, which must not read as a missing extra)."""
+    top = (error.name or "").split(".")[0]
+    if not isinstance(error, ModuleNotFoundError) or top not in OPTIONAL_MODULES:
+        return None
+    return _COMMAND_EXTRAS.get(command or "", OPTIONAL_MODULES[top])
+
+
 def main(argv: list[str] | None = None) -> int:
     """The command line; an interrupt anywhere, also while the options are parsed, is one line and 130 / 143."""
     from rvmon.cli import streams
@@ -825,21 +847,14 @@ def _main(argv: list[str] | None) -> int:
     except UsageError as error:
         print(f"rvmon: {error}", file=sys.stderr)
         return EXIT_SPEC
-    except ImportError as error:  # an optional extra is not installed
+    except ImportError as error:
         if streams.interrupted_import(error):  # numpy turns an interrupt during its import into an ImportError
             raise KeyboardInterrupt from error
-        missing = error.name or ""
-        if args.command in ("live", "publish"):
-            extra = "live"
-        elif args.command == "fleet":
-            extra = "fleet"
-        elif args.command == "lsp":
-            extra = "lsp"
-        elif missing.split(".")[0] in ("matplotlib", "rich"):
-            extra = "evidence"
-        else:
-            extra = "ros"
-        print(f"rvmon: this needs an optional dependency ({error.name or error}): pip install 'rvmon[{extra}]'", file=sys.stderr)
+        extra = missing_extra(error, args.command)
+        if extra is None:  # not a missing optional dependency: a defect, said as one
+            print(f"rvmon: internal error: {type(error).__name__}: {error}", file=sys.stderr)
+            return EXIT_INTERNAL
+        print(f"rvmon: this needs an optional dependency ({error.name}): pip install 'rvmon[{extra}]'", file=sys.stderr)
         return EXIT_SPEC
     except BrokenPipeError:  # the reader went away (rvmon ... | head): stop quietly, but not as a success
         streams.quiet_broken_pipe()
@@ -878,5 +893,3 @@ def os_error_text(error: OSError) -> str:
     return f"{error.filename}: {reason}" if error.filename else reason
 
 
-def entry_point() -> None:
-    sys.exit(main())  # the console script uses rvmon.cli.entry_point, which also covers the imports
