@@ -35,12 +35,12 @@ from rvmon.fleet.runner import FleetOptions, run_fleet  # noqa: E402
 SPEC = ROOT / "specs" / "model_car_modes.rv"
 
 
-def timed_run(drives, workers: int, out: Path, chunk: float | None, engine: str) -> tuple[float, float, object]:
+def timed_run(drives, workers: int, out: Path, chunk: float | None) -> tuple[float, float, object]:
     started = time.perf_counter()
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50) as cluster:
         ready = time.perf_counter()
         result = run_fleet(
-            SPEC, SPEC.read_text(), None, drives, FleetOptions(out, chunk, engine, scheduler=cluster.scheduler_address), None, "bench"
+            SPEC, SPEC.read_text(), None, drives, FleetOptions(out, chunk, scheduler=cluster.scheduler_address), None, "bench"
         )
         done = time.perf_counter()
     return ready - started, done - ready, result
@@ -80,10 +80,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--drives", type=int, default=40)
     parser.add_argument("--seconds", type=float, default=120.0, help="length of each drive")
-    parser.add_argument("--engine", choices=("batch", "stream"), default="batch")
     parser.add_argument("--repeats", type=int, default=2, help="runs of each configuration (alternating order; best kept)")
     args = parser.parse_args()
-    print(f"{os.cpu_count()} cores; {args.drives} drives of {args.seconds:g} s; spec {SPEC.name}; engine {args.engine}")
+    print(f"{os.cpu_count()} cores; {args.drives} drives of {args.seconds:g} s; spec {SPEC.name}")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         paths = [random_drive(tmp / f"drive{k:03d}.jsonl", args.seconds, seed=k) for k in range(args.drives)]
@@ -92,7 +91,7 @@ def main() -> int:
         times: dict[int, float] = {}
         for repeat in range(args.repeats):  # alternating, best of each: the machine's load drifts
             for workers in (1, 2) if repeat % 2 == 0 else (2, 1):
-                startup, seconds, result = timed_run(drives, workers, tmp / f"out{workers}-{repeat}", None, args.engine)
+                startup, seconds, result = timed_run(drives, workers, tmp / f"out{workers}-{repeat}", None)
                 times[workers] = min(times.get(workers, seconds), seconds)
                 lists = sum(r["verdicts"] for r in result.rows)
                 print(
@@ -104,7 +103,7 @@ def main() -> int:
         )
         with real_cluster(2) as address:
             started = time.perf_counter()
-            options = FleetOptions(tmp / "out-real", None, args.engine, scheduler=address)
+            options = FleetOptions(tmp / "out-real", None, scheduler=address)
             run_fleet(SPEC, SPEC.read_text(), None, drives, options, None, "bench")
             seconds = time.perf_counter() - started
         print(f"  a real scheduler and 2 worker processes on 127.0.0.1: {seconds:.2f} s ({times[1] / seconds:.2f}x one local worker)")
@@ -112,7 +111,7 @@ def main() -> int:
         empty = [tmp / f"empty{k:03d}.jsonl" for k in range(200)]
         for path in empty:
             path.write_text('{"kind":"ego","t":0.0,"speed":0.0,"steering_angle":0.0}\n')
-        _, seconds, result = timed_run(discover(empty), 2, tmp / "empty-out", None, args.engine)
+        _, seconds, result = timed_run(discover(empty), 2, tmp / "empty-out", None)
         overhead = seconds / result.units
         print(f"  overhead: {overhead * 1000:.1f} ms per unit on 2 workers ({result.units} one-line drives in {seconds:.2f} s)")
         split = ", ".join(f"{10_000 * per_drive_hour / n / 3600:.1f} h on {n}" for n in (2, 16, 64, 256))

@@ -2,7 +2,7 @@
 
     python benchmarks/bench_instructions.py [--lists 1000]
 
-Runs ``rvmon run --engine stream`` on the all-inside drive of ``bench_monitor.py`` (20 objects
+Runs ``rvmon run --jobs 1`` on the all-inside drive of ``bench_monitor.py`` (20 objects
 per list, every one inside the ROI) under ``valgrind --tool=callgrind``, once
 with ``--lists`` object lists and once with a tenth of them, and prints the
 difference per list: start-up and compilation cancel out, what is left is the
@@ -64,9 +64,9 @@ def instructions(spec: Path, drive: Path, native: bool) -> int:
     # would count its polling in proportion to the run's length (rvmon makes no BLAS call per list).
     env = dict(os.environ, PYTHONHASHSEED="0", OPENBLAS_NUM_THREADS="1", RVMON_NATIVE="1" if native else "0")
     out = drive.with_suffix(".callgrind")
-    # The streaming engine in one process: callgrind counts this process only, not the batch engine's workers.
+    # One process: callgrind counts this process only, not the workers of a file split with --jobs.
     command = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable, "-m", "rvmon", "run", "-q"]
-    command += ["--engine", "stream"]
+    command += ["--jobs", "1"]
     done = subprocess.run([*command, str(spec), str(drive), "-o", os.devnull], capture_output=True, text=True, env=env, check=True)
     return int(re.search(r"Collected : (\d+)", done.stderr).group(1))
 

@@ -6,9 +6,9 @@ For each layout: a synthetic drive (camera 30 Hz, lidar 10 Hz, ego 50 Hz,
 the car moving and steering slightly) is written as JSON Lines, then
 
 * throughput: object-list events per second, parse to verdict file, with the
-  streaming engine in one process and with the batch engine as ``rvmon run
-  --engine batch`` runs it, in pieces on every core, one per MiB of input
-  (its output must be the same bytes); ``cpu/s``: the streaming engine's
+  engine in one process (``stream``) and as ``rvmon run`` runs a file by
+  default (``batch``: in pieces on every core, one per MiB of input; its
+  output must be the same bytes); ``cpu/s``: the one process's
   lists per second of processor time, which, unlike the wall clock, does not
   count the time a virtual machine's hypervisor gave the cores to others
   (steal; the run ends with its share);
@@ -22,7 +22,7 @@ both sensors), a crowd (the same, 0.1 m apart), every object inside the ROI
 object inside 0.1 m apart (several partners each), and 50 inside with a
 tenth of them missing from the lidar list (red verdicts with full traces).
 Then a long drive of 20 all inside through whole ``rvmon run`` processes,
-streaming beside the batch engine (the default for a file). The issue's
+``--jobs 1`` beside the default (in pieces on every core). The issue's
 targets are printed beside the figures.
 """
 
@@ -141,7 +141,7 @@ def bench_size(per_list: int, n_lists: int, workdir: Path, layout: str = "scene"
     spec = rvmon.load_spec(SPEC)
 
     # throughput: parse -> verdicts -> file, both engines as `rvmon run` runs them (interleaved, best of three each):
-    # streaming in one process, batch in pieces on every core (rvmon.fleet.parallel_replay)
+    # "stream": one process; "batch": the file in pieces on every core (rvmon.fleet.parallel_replay)
     best = {"stream": float("inf"), "batch": float("inf")}
     outputs = {}
     jobs = default_jobs(path)
@@ -153,7 +153,7 @@ def bench_size(per_list: int, n_lists: int, workdir: Path, layout: str = "scene"
                 if engine == "stream":
                     write_records(replay(rvmon.compile(spec), read_events(path), Summary()), out)
                 else:
-                    replay_file(spec, path, out, jobs, engine="batch")
+                    replay_file(spec, path, out, jobs)
             best[engine] = min(best[engine], time.perf_counter() - start)
             cpu[engine] = min(cpu[engine], _cpu_seconds() - start_cpu)
             outputs[engine] = (workdir / f"out_{engine}.jsonl").read_bytes()
@@ -234,7 +234,7 @@ def bench_worst_list(size: int = 1000) -> dict:
 
 #: The issue's targets (object lists per second, streaming, file to file) by layout.
 TARGETS = {"20": 30_000, "20 inside": 15_000, "50 inside missing": 5_000, "20 inside crowd": 8_000}
-#: And the batch engine's.
+#: And a file's, in pieces on every core (rvmon run's default).
 BATCH_TARGETS = {"20 inside": 40_000}
 
 
@@ -320,7 +320,7 @@ def bench_alignment(n_lists: int, workdir: Path, per_list: int = 20, velocities:
 
 def bench_long_drive(n_lists: int, workdir: Path, rounds: int = 3) -> dict:
     """The whole ``rvmon run`` process over a long drive of 20 all inside, as a user runs it on a file:
-    ``--engine stream`` (one process) beside the default (the batch engine, in pieces on every core),
+    ``--jobs 1`` (one process) beside the default (in pieces on every core),
     interleaved, best of ``rounds`` each; their outputs must be the same bytes."""
     path = workdir / "long_drive.jsonl"
     path.write_text("".join(json.dumps(e) + "\n" for e in synthetic_drive(n_lists, 20, layout="inside")))
@@ -330,7 +330,8 @@ def bench_long_drive(n_lists: int, workdir: Path, rounds: int = 3) -> dict:
     for _ in range(rounds):
         for engine in best:
             out = workdir / f"long_{engine}.jsonl"
-            command = [sys.executable, "-m", "rvmon", "run", str(SPEC), str(path), "-o", str(out), "--engine", engine]
+            one_process = ["--jobs", "1"] if engine == "stream" else []
+            command = [sys.executable, "-m", "rvmon", "run", str(SPEC), str(path), "-o", str(out), *one_process]
             start, start_cpu = time.perf_counter(), _cpu_seconds()
             subprocess.run(command, check=True, capture_output=True)
             best[engine] = min(best[engine], time.perf_counter() - start)
@@ -391,9 +392,9 @@ def main() -> int:
             )
             if r["objects_per_list"] in BATCH_TARGETS:
                 batch_target = BATCH_TARGETS[r["objects_per_list"]]
-                batch_line = f"batch engine at {r['objects_per_list']}: {r['batch_events_per_s']:.0f} lists/s on {r['jobs']} processes"
+                batch_line = f"in pieces at {r['objects_per_list']}: {r['batch_events_per_s']:.0f} lists/s on {r['jobs']} processes"
                 batch_line += f", {r['batch_events_per_s'] / batch_target:.0%} of the target {batch_target}"
-                batch_line += f"; processor time {r['batch_cpu_ratio'] - 1:+.0%} beside the streaming engine's"
+                batch_line += f"; processor time {r['batch_cpu_ratio'] - 1:+.0%} beside one process's"
         print(batch_line)
         if args.long:
             r = bench_long_drive(args.long, Path(tmp))
@@ -401,7 +402,7 @@ def main() -> int:
             print(
                 f"long drive, 20 all inside, {r['lists']} lists ({r['megabytes']:.0f} MB), whole rvmon run process: "
                 f"streaming {r['stream']:.0f} lists/s ({r['stream_cpu']:.0f} per processor second), "
-                f"batch {r['batch']:.0f} lists/s on {r['jobs']} processes "
+                f"in pieces {r['batch']:.0f} lists/s on {r['jobs']} processes "
                 f"({r['batch'] / r['stream']:.2f}x; {r['batch'] / target:.0%} of the target {target}); same bytes: {r['identical']}"
             )
         for velocities, given in ((True, "velocities given"), (False, "no velocities")):

@@ -167,7 +167,7 @@ def test_a_killed_worker_costs_only_its_units(tmp_path):
     spec_text = MODES.read_text()
 
     def run(out, scheduler, kill=None):
-        options = FleetOptions(out, 4.0, "stream", "lean", scheduler)
+        options = FleetOptions(out, 4.0, "lean", scheduler)
         return run_fleet(MODES, spec_text, None, drives, options, kill, "test")
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50) as cluster:

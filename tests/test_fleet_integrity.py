@@ -63,10 +63,10 @@ def test_the_cache_key_is_the_content_not_the_paths(tmp_path):
     from rvmon.fleet.units import RunContext, Unit
 
     spec = MODEL_CAR.read_text()
-    here = RunContext(spec, "/a/spec.rv", "binding", "/a/b.yaml", "batch", "lean", "1")
-    there = RunContext(spec, "/elsewhere/other.rv", "binding", "/c/d.yaml", "batch", "lean", "1")
+    here = RunContext(spec, "/a/spec.rv", "binding", "/a/b.yaml", "lean", "1")
+    there = RunContext(spec, "/elsewhere/other.rv", "binding", "/c/d.yaml", "lean", "1")
     assert here.digest() == there.digest()
-    assert here.digest() != RunContext(spec + "\n", "/a/spec.rv", "binding", "/a/b.yaml", "batch", "lean", "1").digest()
+    assert here.digest() != RunContext(spec + "\n", "/a/spec.rv", "binding", "/a/b.yaml", "lean", "1").digest()
     unit = Unit("a", "/x/a.jsonl", "jsonl", 0, 1, 0, None, 1, 5, "f" * 64)
     moved = Unit("b", "/y/b.jsonl", "jsonl", 0, 1, 0, None, 1, 5, "f" * 64)
     assert unit.key(here.digest()) == moved.key(there.digest())
@@ -219,7 +219,7 @@ def test_after_a_mode_that_cannot_be_left_chunks_resume_in_it(tmp_path):
     drive = lidar_dies_early(tmp_path / "d.jsonl", 40.0)
     whole = run_output(MODES, drive, tmp_path)
     assert whole.count(b'"kind":"mode"') == 1 and b'"to":"minimal risk"' in whole
-    options = FleetOptions(tmp_path / "out", 3.0, "batch", "lean", workers=1)
+    options = FleetOptions(tmp_path / "out", 3.0, "lean", workers=1)
     result = run_fleet(MODES, MODES.read_text(), None, discover([drive]), options, None, "test")
     assert (tmp_path / "out" / "drives" / "d" / "verdicts.jsonl").read_bytes() == whole
     assert result.units == 14  # every chunk is still a chunk: none was replayed from the start
@@ -275,7 +275,7 @@ def test_a_drive_that_changes_after_its_index_fails_its_units_and_is_never_cache
     spec = MODEL_CAR.read_text()
     drive = tmp_path / "drive.jsonl"
     shutil.copyfile(SCENARIOS / "ts3_traffic_light_inside_roi.jsonl", drive)
-    context = RunContext(spec, str(MODEL_CAR), None, None, "batch", "lean", "1")
+    context = RunContext(spec, str(MODEL_CAR), None, None, "lean", "1")
     (unit,) = plan_units(index_drive("d", str(drive), None, context), 0)
     with open(drive, "ab") as handle:
         handle.write(TS2.read_bytes())

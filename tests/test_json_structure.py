@@ -87,13 +87,13 @@ def test_a_deep_and_a_doubled_line_do_not_end_the_run(tmp_path):
     ]
     events.write_text("\n".join(lines) + "\n")
     outputs = []
-    for engine in ("stream", "batch"):
-        result = run_cli("run", "--engine", engine, str(MODEL_CAR), str(events), "-o", str(tmp_path / f"{engine}.jsonl"))
+    for jobs in ("1", "2"):  # one process, and the file in pieces
+        result = run_cli("run", "--jobs", jobs, str(MODEL_CAR), str(events), "-o", str(tmp_path / f"{jobs}.jsonl"))
         assert result.returncode == 3, result.stderr
         assert ":1: rejected: invalid JSON: nested more than 64 levels deep" in result.stderr
         assert ":2: rejected: invalid JSON: key 'speed' given twice in one object" in result.stderr
         assert "2 rejected" in result.stderr and "1 consistent" in result.stderr
-        outputs.append((tmp_path / f"{engine}.jsonl").read_bytes())
+        outputs.append((tmp_path / f"{jobs}.jsonl").read_bytes())
     assert outputs[0] == outputs[1]
 
 

@@ -88,3 +88,33 @@ def test_the_facade_names_each_export_once_and_its_type_checking_imports_are_the
     (block,) = [n for n in tree.body if isinstance(n, ast.If) and getattr(n.test, "id", "") == "TYPE_CHECKING"]
     imported = {(a.asname or a.name): (node.module, a.name) for node in block.body for a in node.names}
     assert imported == dict(rvmon._EXPORTS)
+
+
+#: The layers, lowest first: a module may import its own layer and those below, never one above.
+LAYERS = [
+    {"diagnostics", "units", "grammars", "shipped_specs"},
+    {"dsl", "temporal", "monitor"},  # the core (its own order inside: tests above and issue 31)
+    {"io", "views"},
+    {"evidence"},
+    {"calibration", "fleet", "lsp"},
+    {"cli", "__main__"},
+]
+
+
+def _layer(package: str) -> int:
+    return next(k for k, names in enumerate(LAYERS) if package in names)
+
+
+def test_no_package_imports_from_a_layer_above_its_own():
+    """The tree reads as the pipeline: evidence never imports the command line (the paper's table is
+    evidence code, rvmon.evidence.paper), the core never an adapter, an adapter never the CLI."""
+    offending = []
+    for path in sorted(SRC.rglob("*.py")):
+        parts = path.relative_to(SRC).with_suffix("").parts
+        if parts[0] == "__init__":
+            continue  # the facade names the public API of every layer
+        own = _layer(parts[0])
+        for name in _imports(path):
+            if name.startswith("rvmon.") and _layer(name.split(".")[1]) > own:
+                offending.append(f"{path.relative_to(SRC)}: {name}")
+    assert offending == []

@@ -1,8 +1,8 @@
 """Every matching path gives the same verdicts and bytes, and the verdict the definition requires.
 
 The paths: the window-query loop, the numpy block broadcast, the pair arrays
-of long lists, the batch engine, and the compiled pair loop (where it is
-built) with lists and with arrays. The reference is independent of all of
+of long lists, and the compiled pair loop (where it is built) with lists
+and with arrays. The reference is independent of all of
 them: every pair tested with the documented arithmetic (``|a - b|`` and
 ``sqrt(dx*dx + dy*dy)``), then an exhaustive search over one-to-one
 matchings for short lists, and two augmenting-path passes
@@ -67,10 +67,10 @@ def events(camera: list[dict], lidar: list[dict], speed: float, steering: float)
     ]
 
 
-def run(stream: list[dict], engine: str = "stream") -> bytes:
+def run(stream: list[dict]) -> bytes:
     items = [LocatedEvent(k + 1, rvmon.parse_event(e)) for k, e in enumerate(stream)]
     out = io.BytesIO()
-    for record in replay(rvmon.compile(SPEC, trace="full"), items, Summary(), engine=engine):
+    for record in replay(rvmon.compile(SPEC, trace="full"), items, Summary()):
         out.write(to_json_bytes(record))
     return out.getvalue()
 
@@ -125,7 +125,6 @@ def test_every_path_agrees_with_the_definition(case):
     camera, lidar, speed, steering = case
     stream = events(camera, lidar, speed, steering)
     compiled = run(stream)  # the compiled pair loop where it is built (rvmon.monitor.native)
-    compiled_batch = run(stream, engine="batch")
     defaults = (matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS, native.kernel)
     try:
         native.kernel = None
@@ -135,16 +134,13 @@ def test_every_path_agrees_with_the_definition(case):
         numpy_blocks = run(stream)
         matching.ARRAY_PAIRS = 0
         arrays = run(stream)
-        batch = run(stream, engine="batch")
         native.kernel = defaults[2]
         compiled_arrays = run(stream)
     finally:
         matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS, native.kernel = defaults
     assert numpy_blocks == loop
     assert arrays == loop
-    assert batch == loop
     assert compiled == loop
-    assert compiled_batch == loop
     assert compiled_arrays == loop
 
     # the verdict the definition requires, with rvmon's zones (tested against the geometry elsewhere)

@@ -16,7 +16,7 @@ from rvmon.dsl.fmt import format_spec
 from rvmon.evidence.bundle import canonical_spec
 from rvmon.io.jsonl import parse_lines, write_records
 from rvmon.io.replay import Summary, replay
-from rvmon.monitor import batch, native
+from rvmon.monitor import native
 from rvmon.monitor.domain import outside
 
 from .conftest import MODEL_CAR, SPECS, ego, obj, objects
@@ -191,19 +191,17 @@ def _lines(speeds: list[float]) -> list[bytes]:
     return out
 
 
-@pytest.mark.parametrize("chunk", [1, 7, 512])
-def test_the_batch_engine_gives_the_same_bytes(monkeypatch, chunk):
+def test_the_compiled_kernels_and_the_definitions_give_the_same_bytes(monkeypatch):
     lines = _lines([1.0, 31.2, 2.0, -4.0, 0.5, 9.0, 1.0])
     spec = rvmon.load_spec(MODEL_CAR)
-    monkeypatch.setattr(batch, "CHUNK_ITEMS", chunk)
     outputs = []
-    for engine, kernel in (("stream", native.kernel), ("batch", native.kernel), ("batch", None)):
+    for kernel in (native.kernel, None):
         monkeypatch.setattr(native, "kernel", kernel)
         out = io.BytesIO()
-        write_records(replay(rvmon.compile(spec), parse_lines(lines), Summary(), engine=engine), out)
+        write_records(replay(rvmon.compile(spec), parse_lines(lines), Summary()), out)
         outputs.append(out.getvalue())
     assert outputs[0].count(b"outside the operating domain") == 6
-    assert outputs[1] == outputs[0] and outputs[2] == outputs[0]
+    assert outputs[1] == outputs[0]
 
 
 def test_calibration_bins_speed_by_the_domain():

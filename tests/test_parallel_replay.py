@@ -22,14 +22,14 @@ from rvmon.fleet.parallel_replay import replay_file, split_points
 from .conftest import ROOT
 from .fleet_drives import random_drive
 from .helpers import rvmon_exe
-from .test_batch import LOADED, SCENARIOS, SLOW_OK, SPECS, drives
+from .test_back_to_back import LOADED, SCENARIOS, SLOW_OK, SPECS, drives
 
 MODES = ROOT / "specs" / "model_car_modes.rv"
 
 
-def replayed(spec, path: Path, jobs: int, engine: str = "stream") -> tuple[bytes, dict, parallel_replay.FileRun]:
+def replayed(spec, path: Path, jobs: int) -> tuple[bytes, dict, parallel_replay.FileRun]:
     out = io.BytesIO()
-    run = replay_file(spec, path, out, jobs, engine)
+    run = replay_file(spec, path, out, jobs)
     return out.getvalue(), run.summary.to_dict(), run
 
 
@@ -67,13 +67,13 @@ def test_every_shipped_scenario_in_three_pieces_is_identical(spec, scenario):
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=SLOW_OK)
-@given(lines=drives(), spec=st.sampled_from(sorted(LOADED)), jobs=st.sampled_from([2, 3, 5]), engine=st.sampled_from(["stream", "batch"]))
-def test_random_drives_in_pieces_are_identical(tmp_path_factory, lines, spec, jobs, engine):
+@given(lines=drives(), spec=st.sampled_from(sorted(LOADED)), jobs=st.sampled_from([2, 3, 5]))
+def test_random_drives_in_pieces_are_identical(tmp_path_factory, lines, spec, jobs):
     """Gaps, bad and blank lines, time going back, unknown sources, lists over the limit."""
     path = tmp_path_factory.mktemp("drive") / "drive.jsonl"
     path.write_bytes(b"".join(lines))
     whole, summary, _ = replayed(LOADED[spec], path, 1)
-    pieces, pieces_summary, _ = replayed(LOADED[spec], path, jobs, engine)
+    pieces, pieces_summary, _ = replayed(LOADED[spec], path, jobs)
     assert pieces == whole
     assert pieces_summary == summary
 
@@ -82,7 +82,7 @@ def test_long_drives_are_taken_from_the_workers(tmp_path):
     path = random_drive(tmp_path / "drive.jsonl", 60.0, seed=3)
     whole, summary, _ = replayed(LOADED["model_car.rv"], path, 1)
     assert b'"inconsistent"' in whole and b'"no_data"' in whole and b'"kind":"rejected"' in whole
-    pieces, pieces_summary, run = replayed(LOADED["model_car.rv"], path, 4, "batch")
+    pieces, pieces_summary, run = replayed(LOADED["model_car.rv"], path, 4)
     assert (run.pieces, run.recomputed) == (4, ())
     assert pieces == whole and pieces_summary == summary
 
@@ -93,7 +93,7 @@ def test_a_mode_held_from_before_the_warm_up_is_recomputed_here(tmp_path):
     path = random_drive(tmp_path / "drive.jsonl", 60.0, seed=3)
     whole, summary, _ = replayed(spec, path, 1)
     assert b'"to":"minimal risk"' in whole
-    pieces, pieces_summary, run = replayed(spec, path, 4, "batch")
+    pieces, pieces_summary, run = replayed(spec, path, 4)
     assert run.recomputed == (3,)
     assert pieces == whole and pieces_summary == summary
 
@@ -137,7 +137,7 @@ def test_a_worker_whose_warm_up_has_not_settled_leaves_its_piece_to_this_process
     for spec, settled in ((rvmon.load_spec(MODES), False), (LOADED["model_car.rv"], True)):
         part = tmp_path / f"{settled}.jsonl"
         horizon = parallel_replay.warmup_ns(spec)
-        result = parallel_replay._evaluate_piece(spec, "lean", "stream", str(path), start, None, horizon, str(part))
+        result = parallel_replay._evaluate_piece(spec, "lean", str(path), start, None, horizon, str(part))
         assert (result.start_key is not None, part.exists()) == (settled, settled)
         whole, summary, _ = replayed(spec, path, 1)
         pieces, pieces_summary, run = replayed(spec, path, 2)
@@ -147,7 +147,7 @@ def test_a_worker_whose_warm_up_has_not_settled_leaves_its_piece_to_this_process
     spec, part = rvmon.load_spec(MODES), tmp_path / "short.jsonl"
     short_end = path.read_bytes().index(b"\n", start[0] + 2000) + 1
     horizon = parallel_replay.warmup_ns(spec)
-    result = parallel_replay._evaluate_piece(spec, "lean", "stream", str(path), start, short_end, horizon, str(part))
+    result = parallel_replay._evaluate_piece(spec, "lean", str(path), start, short_end, horizon, str(part))
     assert result.start_key is not None and part.stat().st_size > 0
 
 
@@ -183,7 +183,7 @@ def _run(*args: str, stdin: bytes | None = None) -> subprocess.CompletedProcess:
 def test_the_command_with_jobs_writes_and_reports_what_one_process_does(tmp_path):
     path = random_drive(tmp_path / "drive.jsonl", 40.0, seed=11)
     one = _run(str(MODES), str(path), "--jobs", "1")
-    three = _run(str(MODES), str(path), "--engine", "batch", "--jobs", "3")
+    three = _run(str(MODES), str(path), "--jobs", "3")
     assert one.returncode == three.returncode == 3  # the drive's cut lines are rejected
     assert one.stdout and three.stdout == one.stdout
     assert three.stderr == one.stderr  # each rejection reported in input order, then the same summary

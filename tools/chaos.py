@@ -42,7 +42,7 @@ def _commands(drive: Path, out: Path) -> dict[str, list[str]]:
     rvmon = shutil.which("rvmon", path=str(Path(sys.executable).parent)) or "rvmon"
     return {
         "run --jobs 2": [rvmon, "run", "-q", str(SPEC), str(drive), "--jobs", "2", "-o", str(out / "v.jsonl")],
-        "run -o .mcap": [rvmon, "run", "-q", str(SPEC), str(drive), "--engine", "stream", "-o", str(out / "v.mcap")],
+        "run -o .mcap": [rvmon, "run", "-q", str(SPEC), str(drive), "--jobs", "1", "-o", str(out / "v.mcap")],
         "evidence": [rvmon, "evidence", str(SPEC), str(drive), "-o", str(out / "bundle")],
     }
 

@@ -122,18 +122,12 @@ def _parser() -> argparse.ArgumentParser:
         "rejected lines alone exit 3 as always",
     )
     run.add_argument(
-        "--engine",
-        choices=("stream", "batch"),
-        help="batch (the default for a file): the file in pieces on parallel processes, each a chunk of input at a time; "
-        "stream (the default for standard input): one event at a time. The output is byte-identical",
-    )
-    run.add_argument(
         "-j",
         "--jobs",
         type=_positive_int,
         metavar="N",
         help="split a JSON Lines drive into N pieces evaluated by parallel processes, with the same output "
-        "(default: with the batch engine every core, at most one per MiB of input; with the streaming engine 1)",
+        "(default for a file: every core, at most one per MiB of input; for standard input 1)",
     )
     run.add_argument(
         "--trace",
@@ -374,7 +368,7 @@ def _jobs(args, source: str, recorded: bool) -> int:
         raise UsageError("--jobs applies to a JSON Lines file written as JSON Lines (not standard input, a recording, --explain or .mcap)")
     if args.jobs is not None:
         return args.jobs
-    if args.engine != "batch" or not splittable:
+    if not splittable:
         return 1
     from rvmon.fleet.parallel_replay import default_jobs
 
@@ -411,8 +405,6 @@ def _run(args) -> int:
 
     spec = load_spec(args.spec)
     source = args.events
-    if args.engine is None:
-        args.engine = "stream" if source == "-" else "batch"
     summary = Summary()
     recorded = source != "-" and is_recording(source)
     if source != "-" and not Path(source).exists():
@@ -452,11 +444,11 @@ def _run(args) -> int:
 
         scratch = None if args.output in (None, "-") else Path(args.output).resolve().parent  # room for the output
         with record_sink(args.output) as out:
-            summary = replay_file(spec, source, out, jobs, args.engine, args.trace, report, scratch).summary
+            summary = replay_file(spec, source, out, jobs, args.trace, report, scratch).summary
         print(summary.render(), file=sys.stderr)
         return run_status(summary, args.fail_on)
     monitor = compile_spec(spec, args.trace)
-    records = replay(monitor, items, summary, report, engine=args.engine)
+    records = replay(monitor, items, summary, report)
     if args.explain:
         from rvmon.views.explain import explain_all, explain_episodes
 
@@ -765,7 +757,7 @@ def _compile(args) -> int:
 
 
 def _demo(args) -> int:
-    from rvmon.cli.demo import paper_table, render_table  # the campaign machinery: only the demo needs it
+    from rvmon.evidence.paper import paper_table, render_table  # the campaign machinery: only the demo needs it
 
     result = paper_table()
     print(render_table(result))

@@ -26,7 +26,6 @@ def add_fleet_command(command, spec_argument, binding_argument) -> None:
     fleet.add_argument(
         "--chunk", type=float, default=600.0, metavar="SECONDS", help="split JSON Lines drives longer than this into chunks (0: never)"
     )
-    fleet.add_argument("--engine", choices=("batch", "stream"), default="batch", help="the engine inside each unit (identical output)")
     fleet.add_argument("--trace", choices=("lean", "full"), default="lean", help="as for rvmon run")
     fleet.add_argument("-q", "--quiet", action="store_true", help="no progress display")
 
@@ -50,7 +49,7 @@ def run_fleet_command(args) -> int:
     if not drives:
         print("rvmon: no drives found in the inputs", file=sys.stderr)
         return EXIT_FAILED
-    options = FleetOptions(args.output, args.chunk or None, args.engine, args.trace, args.scheduler, args.workers)
+    options = FleetOptions(args.output, args.chunk or None, args.trace, args.scheduler, args.workers)
     try:
         with _Progress(not args.quiet and sys.stderr.isatty(), announce=not args.quiet) as progress:
             result = run_fleet(args.spec, spec_text, binding, drives, options, progress.update, rvmon.__version__)
@@ -225,7 +224,7 @@ def _rerun_sample(directory: Path, evidence: dict, count: int, seed: int, result
         return
     binding_text, binding_path = _binding_of(spec_path, evidence)
     options = evidence["options"]
-    context = RunContext(spec_text, str(spec_path), binding_text, binding_path, "stream", options["trace"], evidence["rvmon"])
+    context = RunContext(spec_text, str(spec_path), binding_text, binding_path, options["trace"], evidence["rvmon"])
     for entry in sample:
         with tempfile.TemporaryDirectory() as tmp:
             info = index_drive(entry["id"], entry["path"], None)  # one unit, streaming: an independent path to the same bytes

@@ -123,8 +123,7 @@ def run_input(
     progress: Callable[[int], None] | None = None,
     keep_view: bool = True,
 ) -> InputRun:
-    """Run a fresh monitor over one input with the batch engine (an input file is there whole; the
-    records are the streaming engine's, byte for byte); every record goes to every observer, in order.
+    """Run a fresh monitor over one input; every record goes to every observer, in order.
     The input is read once: its digest is of the very bytes evaluated (InputChanged if it changed).
     ``keep_view=False`` keeps no verdict sequence (a campaign's hypotheses need it; a bundle does not), so
     memory does not grow with the drive."""
@@ -136,7 +135,7 @@ def run_input(
     observers = [collector, *observers] if keep_view else list(observers)
     counted = 0
     try:
-        for record in replay(monitor, odometer.observe(source.items), summary, engine="batch"):
+        for record in replay(monitor, odometer.observe(source.items), summary):
             for observe in observers:
                 observe(record, monitor)
             if progress is not None and summary.lines - counted >= 1000:

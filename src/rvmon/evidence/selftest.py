@@ -20,9 +20,9 @@ from pathlib import Path
 import orjson
 
 import rvmon
-from rvmon.cli.demo import paper_table
 from rvmon.dsl import load_spec
 from rvmon.evidence.faults import Fault, inject
+from rvmon.evidence.paper import paper_table
 from rvmon.io.atomic import write_text_atomically
 from rvmon.io.jsonl import parse_lines, read_events
 from rvmon.io.replay import Summary, replay

@@ -129,7 +129,6 @@ def replay_file(
     path: str | Path,
     out: IO[bytes],
     jobs: int,
-    engine: str = "stream",
     trace: str = "lean",
     on_reject: Callable[[Rejection], None] | None = None,
     scratch: Path | None = None,
@@ -144,7 +143,7 @@ def replay_file(
     ends = [offset for offset, _ in starts[1:]] + [None]
     with open(path, "rb") as handle:
         if len(starts) == 1:
-            _own_piece(monitor, handle, (0, 1), None, summary, out, engine, on_reject)
+            _own_piece(monitor, handle, (0, 1), None, summary, out, on_reject)
             return FileRun(summary, 1)
         horizon = warmup_ns(spec)
         method = _start_method()
@@ -156,20 +155,20 @@ def replay_file(
         ):
             try:
                 futures: list[Future[_PieceResult]] = [
-                    pool.submit(_evaluate_piece, spec, trace, engine, str(path), starts[k], ends[k], horizon, names[k])
+                    pool.submit(_evaluate_piece, spec, trace, str(path), starts[k], ends[k], horizon, names[k])
                     for k in range(1, len(starts))
                 ]
-                recomputed = _assemble(monitor, handle, starts, ends, futures, parts, summary, out, engine, on_reject)
+                recomputed = _assemble(monitor, handle, starts, ends, futures, parts, summary, out, on_reject)
             except BaseException:  # a closed output (| head), an interrupt: the workers' pieces are not wanted any more
                 _stop_workers(pool)
                 raise
     return FileRun(summary, len(starts), tuple(recomputed))
 
 
-def _assemble(monitor, handle, starts, ends, futures, parts, summary, out, engine, on_reject) -> list[int]:
+def _assemble(monitor, handle, starts, ends, futures, parts, summary, out, on_reject) -> list[int]:
     """This process's piece, then each worker's records where they continue the run, else the piece
     recomputed here; the pieces recomputed."""
-    _own_piece(monitor, handle, starts[0], ends[0], summary, out, engine, on_reject)
+    _own_piece(monitor, handle, starts[0], ends[0], summary, out, on_reject)
     at, expected, recomputed = 1, monitor.state_key(), []  # this process's monitor holds the true state at starts[at]
     for k, future in enumerate(futures, start=1):
         result = _result_of(future)
@@ -179,8 +178,8 @@ def _assemble(monitor, handle, starts, ends, futures, parts, summary, out, engin
             expected = result.end_key
             continue
         for skipped in range(at, k):  # the true state at this piece's start: the pieces taken since, silently
-            _warm(monitor, handle, starts[skipped], ends[skipped], engine)
-        _own_piece(monitor, handle, starts[k], ends[k], summary, out, engine, on_reject)
+            _warm(monitor, handle, starts[skipped], ends[skipped])
+        _own_piece(monitor, handle, starts[k], ends[k], summary, out, on_reject)
         at, expected = k + 1, monitor.state_key()
         recomputed.append(k)
     return recomputed
@@ -252,33 +251,33 @@ def _lines(handle, start: tuple[int, int], end: int | None):
     return parse_lines(bounded_lines(handle if whole else ByteRange(handle, offset, end)), first_line=line)
 
 
-def _warm(monitor: Monitor, handle, start: tuple[int, int], end: int | None, engine: str) -> None:
+def _warm(monitor: Monitor, handle, start: tuple[int, int], end: int | None) -> None:
     """Replay lines without writing or counting anything: only the monitor's state moves."""
-    for _ in replay(monitor, _lines(handle, start, end), Summary(), engine=engine):
+    for _ in replay(monitor, _lines(handle, start, end), Summary()):
         pass
 
 
-def _own_piece(monitor, handle, start, end, summary: Summary, out: IO[bytes], engine: str, on_reject) -> None:
-    write_records(replay(monitor, _lines(handle, start, end), summary, on_reject, engine=engine), out)
+def _own_piece(monitor, handle, start, end, summary: Summary, out: IO[bytes], on_reject) -> None:
+    write_records(replay(monitor, _lines(handle, start, end), summary, on_reject), out)
 
 
 def _evaluate_piece(
-    spec: ir.Spec, trace: str, engine: str, path: str, start: tuple[int, int], end: int | None, horizon_ns: int, part: int | str
+    spec: ir.Spec, trace: str, path: str, start: tuple[int, int], end: int | None, horizon_ns: int, part: int | str
 ) -> _PieceResult:
     """On a worker: the warm-up before ``start`` (nothing written), then the piece's records into ``part``;
     nothing but an unsettled result where the warm-up's state is unsettled (:func:`_settled`)."""
     summary = Summary()
     with open(path, "rb") as handle:
-        monitor = _settled(spec, trace, engine, handle, start, end, horizon_ns)
+        monitor = _settled(spec, trace, handle, start, end, horizon_ns)
         if monitor is None:
             return _PieceResult(None, None, summary)
         start_key = monitor.state_key()
         with open(part, "wb") if isinstance(part, str) else os.fdopen(os.dup(part), "wb") as out:  # a name, or an inherited file
-            _own_piece(monitor, handle, start, end, summary, out, engine, None)
+            _own_piece(monitor, handle, start, end, summary, out, None)
     return _PieceResult(start_key, monitor.state_key(), summary)
 
 
-def _settled(spec: ir.Spec, trace: str, engine: str, handle, start: tuple[int, int], end: int | None, horizon_ns: int) -> Monitor | None:
+def _settled(spec: ir.Spec, trace: str, handle, start: tuple[int, int], end: int | None, horizon_ns: int) -> Monitor | None:
     """A monitor warmed up over the horizon before ``start``, or None where a warm-up over twice the
     horizon ends in another state: that state then depends on older input (a verdict unchanged since
     before the warm-up, say, whose run a held mode transition's witness dates), so the piece's records
@@ -286,19 +285,19 @@ def _settled(spec: ir.Spec, trace: str, engine: str, handle, start: tuple[int, i
     the piece; only the state key decides what is taken either way. The check is skipped where the
     longer warm-up would read more than half as much input as the piece itself (a long horizon)."""
     warm_from = warmup_start(handle, start[0], start[1], horizon_ns)
-    monitor = _warmed(spec, trace, engine, handle, warm_from, start)
+    monitor = _warmed(spec, trace, handle, warm_from, start)
     longer_from = warmup_start(handle, start[0], start[1], 2 * horizon_ns)
     piece_bytes = (os.fstat(handle.fileno()).st_size if end is None else end) - start[0]
     if longer_from == warm_from or start[0] - longer_from[0] > piece_bytes / 2:
         return monitor
-    if _warmed(spec, trace, engine, handle, longer_from, start).state_key() != monitor.state_key():
+    if _warmed(spec, trace, handle, longer_from, start).state_key() != monitor.state_key():
         return None
     return monitor
 
 
-def _warmed(spec: ir.Spec, trace: str, engine: str, handle, warm_from: tuple[int, int], start: tuple[int, int]) -> Monitor:
+def _warmed(spec: ir.Spec, trace: str, handle, warm_from: tuple[int, int], start: tuple[int, int]) -> Monitor:
     monitor = compile_spec(spec, trace)
-    _warm(monitor, handle, warm_from, start[0], engine)
+    _warm(monitor, handle, warm_from, start[0])
     return monitor
 
 

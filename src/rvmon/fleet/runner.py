@@ -34,7 +34,6 @@ DEFAULT_CHUNK_S = 600.0
 class FleetOptions:
     out: Path
     chunk_s: float | None = DEFAULT_CHUNK_S
-    engine: str = "batch"
     trace: str = "lean"
     scheduler: str | None = None
     workers: int | None = None
@@ -117,7 +116,7 @@ def run_fleet(
     spec = parse_spec(spec_text, str(spec_path))
     out = options.out
     binding_text, binding_path = binding if binding is not None else (None, None)
-    context = RunContext(spec_text, str(spec_path), binding_text, binding_path, options.engine, options.trace, version)
+    context = RunContext(spec_text, str(spec_path), binding_text, binding_path, options.trace, version)
     warmup = warmup_ns(spec)
     say = progress or (lambda *args: None)
     with exclusive(out), dask_client(options.scheduler, options.workers) as client:
@@ -133,7 +132,7 @@ def run_fleet(
         stale = _prune(out, rows)
         episodes = [e for r in rows for e in r.pop("episodes")]
         _write_drives_table(out, rows)
-        options_record = {"chunk_s": options.chunk_s, "engine": options.engine, "trace": options.trace, "warmup_ns": warmup}
+        options_record = {"chunk_s": options.chunk_s, "trace": options.trace, "warmup_ns": warmup}
         record = evidence.build(str(spec_path), spec_text, binding, options_record, rows, version)
         if spec.acceptance:
             record["acceptance"] = criteria(spec, rows, episodes)

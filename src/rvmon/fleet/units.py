@@ -313,14 +313,13 @@ class RunContext:
     spec_path: str
     binding_text: str | None
     binding_path: str | None
-    engine: str
     trace: str
     version: str
 
     def digest(self) -> str:
         """What of the context the results depend on: the spec's and the binding's text (by hash, not
-        their paths), the engine, the trace and the rvmon version."""
-        content = [_text_sha(self.spec_text), _text_sha(self.binding_text), self.engine, self.trace, self.version]
+        their paths), the trace and the rvmon version."""
+        content = [_text_sha(self.spec_text), _text_sha(self.binding_text), self.trace, self.version]
         return hashlib.sha256(json.dumps(content).encode()).hexdigest()
 
 
@@ -427,7 +426,7 @@ def _joint_key(monitor, drive) -> str:
     return hashlib.sha256((resume_key(monitor) + repr(drive.ingest.state_key())).encode()).hexdigest()
 
 
-def _recording_chunk(unit: Unit, drive, monitor, summary, engine: str, write) -> str | None:
+def _recording_chunk(unit: Unit, drive, monitor, summary, write) -> str | None:
     """A chunk of a recording: the warm-up from its resume point (nothing written), then its own messages.
     Returns the joint state key after the warm-up (None for the first chunk)."""
     from rvmon.io.replay import Summary, replay
@@ -464,10 +463,10 @@ def _recording_chunk(unit: Unit, drive, monitor, summary, engine: str, write) ->
     start_key = None
     if unit.index > 0:
         _enter(monitor, unit)
-        for _ in replay(monitor, items(unit.start, False), Summary(unit="messages"), engine=engine):
+        for _ in replay(monitor, items(unit.start, False), Summary(unit="messages")):
             pass
         start_key = _joint_key(monitor, drive)
-    write(replay(monitor, own(), summary, engine=engine))
+    write(replay(monitor, own(), summary))
     return start_key
 
 
@@ -561,11 +560,11 @@ def _jsonl_unit(unit: Unit, context: RunContext, spec, monitor, summary, write) 
             _enter(monitor, unit)
             offset, line = (0, 1) if unit.from_start else warmup_start(handle, unit.start, unit.first_line, unit.warmup_ns)
             warm = parse_lines(bounded_lines(ByteRange(handle, offset, unit.start)), first_line=line)
-            for _ in replay(monitor, warm, Summary(), engine=context.engine):
+            for _ in replay(monitor, warm, Summary()):
                 pass
             start_key = resume_key(monitor)
         own = parse_lines(bounded_lines(ByteRange(handle, unit.start, unit.end)), first_line=unit.first_line)
-        write(replay(monitor, own, summary, engine=context.engine))
+        write(replay(monitor, own, summary))
     return start_key, resume_key(monitor)
 
 
@@ -585,9 +584,9 @@ def _recording_unit(unit: Unit, context: RunContext, spec, monitor, summary, wri
         raise Unreadable(str(error).splitlines()[0]) from None
     summary.unit = "messages"
     if unit.count == 1:
-        write(replay(monitor, drive.items(), summary, engine=context.engine))
+        write(replay(monitor, drive.items(), summary))
         return None, None
-    start_key = _recording_chunk(unit, drive, monitor, summary, context.engine, write)
+    start_key = _recording_chunk(unit, drive, monitor, summary, write)
     return start_key, _joint_key(monitor, drive)
 
 

@@ -19,7 +19,6 @@ import hashlib
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from itertools import combinations
-from types import MappingProxyType
 
 from rvmon.dsl import ir
 from rvmon.monitor import native
@@ -29,47 +28,16 @@ from rvmon.monitor.camera import CameraModel
 from rvmon.monitor.domain import outside
 from rvmon.monitor.events import EgoEvent, EventError, ObjectsEvent, parse_event, to_ns
 from rvmon.monitor.markers import Absorbed, Blank, LocatedEvent, StreamItem
-from rvmon.monitor.matching import Side, compare, decide
+from rvmon.monitor.matching import Side, compare
 from rvmon.monitor.modes import ModeController
 from rvmon.monitor.objects import CONFIDENCE, ClassTable, ObjectList
 from rvmon.monitor.plan import CompiledRequirement, MatchRule, Plan, compile_plan
-from rvmon.monitor.records import EventRejected, FrozenDict, ModeChange, Record, Rejection, Verdict, VerdictValue
+from rvmon.monitor.records import Evaluation, EventRejected, FrozenDict, ModeChange, Record, Rejection, Verdict, VerdictValue
 from rvmon.monitor.safe_zone import RegionOfInterest, RoiError, SafeZone
 from rvmon.monitor.stream import Summary, drive
 from rvmon.monitor.temporal_requirements import CompiledTemporal
 
 _STREAM_ITEMS = (LocatedEvent, Blank, Absorbed, Rejection)
-
-
-class Evaluation:
-    """What one instant of the monitor saw: the ego state, its ROI and the latest lists (immutable).
-
-    The ROI depends only on the ego state, so it is computed on first use (and
-    shared with the monitor's own cache); ``roi`` is None without an ego state or
-    when no ROI can be computed from it.
-    """
-
-    __slots__ = ("_lists", "_roi", "_safe_zone", "ego")
-
-    def __init__(self, ego: EgoEvent | None, roi: RegionOfInterest | None, lists: Mapping[str, ObjectList], safe_zone: SafeZone):
-        self.ego = ego
-        self._lists = dict(lists)  # a copy: the monitor's latest lists move on
-        self._roi = roi
-        self._safe_zone = safe_zone
-
-    @property
-    def lists(self) -> Mapping[str, ObjectList]:
-        """The latest list of each source at that instant (read-only)."""
-        return MappingProxyType(self._lists)
-
-    @property
-    def roi(self) -> RegionOfInterest | None:
-        if self._roi is None and self.ego is not None:
-            try:
-                self._roi = self._safe_zone.region(self.ego.speed, self.ego.steering_angle)
-            except RoiError:
-                return None
-        return self._roi
 
 
 @dataclass(slots=True)
@@ -133,8 +101,6 @@ class Monitor:
         self._first_t_ns: int | None = None  # the first instant: silence is measured from here
         self._last_t_ns: int | None = None
         self._verdicts: dict[str, str] = {}  # latest verdict of every requirement
-        self._prepared: dict = {}  # comparisons the batch engine prepared (rvmon.monitor.batch)
-        self._prebuilt: dict[int, ObjectList] = {}  # object lists it built, by id of their event
         self._witnesses: dict[str, str] = {}
         for temporal in self.temporal:
             temporal.monitor.reset()
@@ -228,9 +194,7 @@ class Monitor:
                 f"(spec line {self._stale_line[event.source]}: '..., at most N objects' sets it)"
             )
         placed = self._placed(event) if self._cameras or boxes is not None else None
-        objects = self._prebuilt.pop(id(event), None) if self._prebuilt else None
-        if objects is None or placed is not None or objects.detections is not event.objects or objects.line != line:
-            objects = ObjectList.from_event(event, self._classes, line, placed)
+        objects = ObjectList.from_event(event, self._classes, line, placed)
         if boxes is not None:
             objects.camera = self._cameras[event.source].camera.name
         elif self._projections and (projection := self._projections.get(event.source)) is not None:
@@ -360,11 +324,8 @@ class Monitor:
         yield from drive(self, items, Summary())
 
     # evaluation ------------------------------------------------------------
-    def _compare(self, rule: MatchRule, a: ObjectList, b: ObjectList, roi: RegionOfInterest, roi_key: tuple, full: bool):
-        """One comparison: from the batch engine's precomputed pairs when it prepared this one, else here."""
-        prepared = self._prepared.get((id(a), id(b), roi_key, id(rule))) if self._prepared else None
-        if prepared is not None and prepared.a.objects is a and prepared.b.objects is b:
-            return decide(rule, prepared.a, prepared.b, prepared.inside_a, prepared.inside_b, prepared.pairs, full)
+    def _compare(self, rule: MatchRule, a: ObjectList, b: ObjectList, roi: RegionOfInterest, full: bool):
+        """One comparison of two lists under the ROI."""
         kept_a, kept_b = a.kept(rule.confidence_floor), b.kept(rule.confidence_floor)
         return compare(rule, Side(a, kept_a, a.zones(roi)), Side(b, kept_b, b.zones(roi)), full)
 
@@ -449,20 +410,19 @@ class Monitor:
             if len(kept.index) < len(objects.rows):
                 ignored.extend(self._ignored(objects, set(kept.index), rule))
         full = self.full_traces
-        key = (ego.event.speed, ego.event.steering_angle)
         if len(lists) == 2 and self.observer is None:  # the common case: one pair of lists, one comparison
-            consistent, comparison = self._compare(rule, lists[0], lists[1], roi, key, full)
+            consistent, comparison = self._compare(rule, lists[0], lists[1], roi, full)
             comparisons: tuple | list = (comparison,)
         else:
             pairs_of_lists = [tuple(lists)] if len(lists) == 2 else list(combinations(lists, 2))
-            results = [self._compare(rule, a, b, roi, key, full) for a, b in pairs_of_lists]
+            results = [self._compare(rule, a, b, roi, full) for a, b in pairs_of_lists]
             if self.observer is not None:
                 self.observer(req.id, t_ns, ego.event, roi, rule, pairs_of_lists, results)
             consistent = all(ok for ok, _ in results)
             comparisons = [comparison for _, comparison in results]
             if not consistent and not full:  # a red verdict carries every pair's differences, in each comparison
                 comparisons = [
-                    c if not ok else self._compare(rule, a, b, roi, key, True)[1]
+                    c if not ok else self._compare(rule, a, b, roi, True)[1]
                     for (ok, c), (a, b) in zip(results, pairs_of_lists, strict=True)
                 ]
         trace = tr.CheckedTrace(inputs, ego_record, roi.describe(), tuple(ignored), tuple(comparisons))

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 from rvmon.monitor import native
 from rvmon.monitor.events import DetectedObject, ImageDetection, ObjectsEvent, ids_of
-from rvmon.monitor.safe_zone import RegionOfInterest, classify_many
+from rvmon.monitor.safe_zone import RegionOfInterest
 
 if TYPE_CHECKING:
     import numpy as np
@@ -315,22 +315,3 @@ def zones_of(roi: RegionOfInterest, objects: ObjectList) -> list[int]:
     if len(rows) >= VECTORISE_FROM:
         return roi.classify(objects.attributes[:, X], objects.attributes[:, Y]).tolist()
     return roi.classify_rows(rows)
-
-
-def zones_many(wanted: list[tuple[ObjectList, RegionOfInterest]]) -> list[list[int]]:
-    """:func:`zones_of` for many (list, ROI) pairs at once, in one vectorised pass (the batch engine's)."""
-    import numpy as np
-
-    if not wanted:
-        return []
-    rois = list({id(roi): roi for _, roi in wanted}.values())
-    roi_at = {id(roi): k for k, roi in enumerate(rois)}
-    sizes = [len(objects) for objects, _ in wanted]
-    columns = np.concatenate([objects.columns[1:3] for objects, _ in wanted], axis=1)
-    which = np.repeat(np.array([roi_at[id(roi)] for _, roi in wanted], dtype=np.intp), sizes)
-    zones = classify_many(rois, columns[0], columns[1], which).tolist()
-    out, start = [], 0
-    for size in sizes:
-        out.append(zones[start : start + size])
-        start += size
-    return out

@@ -1,8 +1,8 @@
 """Checked IR -> plan: what a monitor evaluates, resolved once and free of state.
 
 A plan holds the spec and, per consistency requirement, the one matching rule
-its hazards combine into. Engines (:class:`~rvmon.monitor.engine.Monitor` for
-streams, :mod:`rvmon.monitor.batch` for files) build their state from a plan.
+its hazards combine into. The engine (:class:`~rvmon.monitor.engine.Monitor`)
+builds its state from a plan.
 """
 
 from __future__ import annotations

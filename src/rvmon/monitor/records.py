@@ -15,17 +15,55 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 import msgspec
 
+from rvmon.monitor.safe_zone import RoiError
+
 if TYPE_CHECKING:
-    from rvmon.monitor.engine import Evaluation
+    from collections.abc import Mapping
+
+    from rvmon.monitor.events import EgoEvent
+    from rvmon.monitor.objects import ObjectList
+    from rvmon.monitor.safe_zone import RegionOfInterest, SafeZone
     from rvmon.monitor.trace import Trace
 
 
 class EventRejected(ValueError):
     """The monitor refused an event; its state is unchanged. ``str()`` is the reason (a :class:`Rejection`)."""
+
+
+class Evaluation:
+    """What one instant of the monitor saw: the ego state, its ROI and the latest lists (immutable).
+
+    The ROI depends only on the ego state, so it is computed on first use (and
+    shared with the monitor's own cache); ``roi`` is None without an ego state or
+    when no ROI can be computed from it.
+    """
+
+    __slots__ = ("_lists", "_roi", "_safe_zone", "ego")
+
+    def __init__(self, ego: EgoEvent | None, roi: RegionOfInterest | None, lists: Mapping[str, ObjectList], safe_zone: SafeZone):
+        self.ego = ego
+        self._lists = dict(lists)  # a copy: the monitor's latest lists move on
+        self._roi = roi
+        self._safe_zone = safe_zone
+
+    @property
+    def lists(self) -> Mapping[str, ObjectList]:
+        """The latest list of each source at that instant (read-only)."""
+        return MappingProxyType(self._lists)
+
+    @property
+    def roi(self) -> RegionOfInterest | None:
+        if self._roi is None and self.ego is not None:
+            try:
+                self._roi = self._safe_zone.region(self.ego.speed, self.ego.steering_angle)
+            except RoiError:
+                return None
+        return self._roi
 
 
 class FrozenDict(dict):

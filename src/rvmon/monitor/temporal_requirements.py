@@ -29,7 +29,7 @@ from rvmon.monitor.trace import TemporalTrace
 from rvmon.temporal import FormulaMonitor, compile_formula, patterns
 
 if TYPE_CHECKING:
-    from rvmon.monitor.engine import Evaluation
+    from rvmon.monitor.records import Evaluation
 
 EGO_SIGNALS = frozenset({"speed", "steering_angle", "acceleration"})
 

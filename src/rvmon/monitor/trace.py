@@ -31,7 +31,7 @@ class _Record(msgspec.Struct, frozen=True, omit_defaults=True, gc=False):
 
     Records hold only numbers, strings, tuples and frozen dicts of those, never
     themselves: they cannot form reference cycles, so the garbage collector
-    need not track them (``gc=False``; a third of the batch engine's time otherwise).
+    need not track them (``gc=False``; measured at a third of a columnar replay's time otherwise).
     """
 
 

@@ -14,9 +14,8 @@ from dataclasses import dataclass
 import shapely
 
 from rvmon.dsl.ir import Vehicle
-from rvmon.monitor.engine import Evaluation
 from rvmon.monitor.objects import CONFIDENCE, HEIGHT, WIDTH, X, Y
-from rvmon.monitor.records import Verdict
+from rvmon.monitor.records import Evaluation, Verdict
 from rvmon.monitor.trace import CheckedTrace
 
 #: Match statuses, in drawing order.

@@ -1,4 +1,5 @@
-"""The paper's evaluation (Table I), as the shipped campaign ``specs/campaigns/paper.yaml``."""
+"""The paper's evaluation (Table I), as the shipped campaign ``specs/campaigns/paper.yaml``: evidence that
+the monitor reproduces the paper (``rvmon demo`` prints it, ``rvmon selftest`` checks it)."""
 
 from __future__ import annotations
 
