@@ -19,6 +19,7 @@ import msgspec
 
 from rvmon.diagnostics import Diagnostic, SpecError
 from rvmon.dsl import ast, ir
+from rvmon.dsl.signals import CORE_STATUSES, TEMPORAL_STATUSES, signal_types
 from rvmon.temporal import ast as fast
 from rvmon.temporal import compile_formula, patterns
 from rvmon.temporal.parser import FormulaError, parse_formula
@@ -557,22 +558,11 @@ class _Names:
         self.object_sources = dict.fromkeys(d.name for d in sources.decls if d.kind == "objects") if sources else {}
 
     def signals(self) -> dict[str, str]:
-        """Signal name -> 'bool' or 'number', as formulas may read them."""
-        out = {}
-        for r in self.core:
-            for status in ("consistent", "inconsistent", "no_data"):
-                out[f"{status}({r})"] = "bool"
-        for s in self.object_sources:
-            out[f"silent({s})"] = "bool"
-            out[f"age({s})"] = "number"
-        for name in ("speed", "steering_angle", "acceleration"):
-            out[name] = "number"
-        return out
+        """Signal name -> 'bool' or 'number', as formulas may read them (rvmon.dsl.signals)."""
+        return signal_types(self.core, self.object_sources)
 
 
 _SCOPE_DIMENSIONS = {"speed": Dimension.SPEED, "steering_angle": Dimension.ANGLE, "acceleration": Dimension.ACCELERATION}
-_CORE_STATUSES = ("consistent", "inconsistent", "no_data")
-_TEMPORAL_STATUSES = ("satisfied", "violated", "no_data")
 
 
 def _check_temporal(checker: _Checker, node: ast.TemporalRequirement, hazards: list[ast.Hazard], names: _Names):
@@ -858,7 +848,7 @@ def _check_modes(checker: _Checker, node: ast.ModeControl, names: _Names) -> ir.
                 checker.unknown("mode", ast.Ref(name, where), modes)
                 ok = False
         req, status = tr.condition.requirement, tr.condition.status
-        allowed = _CORE_STATUSES if req.name in names.core else _TEMPORAL_STATUSES if req.name in names.temporal else None
+        allowed = CORE_STATUSES if req.name in names.core else TEMPORAL_STATUSES if req.name in names.temporal else None
         if allowed is None:
             checker.unknown("requirement", req, [*names.core, *names.temporal])
             ok = False

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from itertools import combinations
 
 from rvmon.dsl import ir
+from rvmon.dsl.signals import CORE_STATUSES, signal
 from rvmon.monitor import native
 from rvmon.monitor import trace as tr
 from rvmon.monitor.alignment import EgoHistory
@@ -298,14 +299,14 @@ class Monitor:
         values: dict[str, bool | float] = {}
         for req in self.requirements:
             latest = self._verdicts.get(req.id, "no_data")
-            for status in ("consistent", "inconsistent", "no_data"):
-                values[f"{status}({req.id})"] = latest == status
+            for status in CORE_STATUSES:
+                values[signal(status, req.id)] = latest == status
         for source in self.spec.object_sources:
             current = self._latest.get(source.name)
             since = self._first_t_ns if current is None else current.t_ns
             age_ns = t_ns - since if since is not None else 0
-            values[f"age({source.name})"] = age_ns / 1e9
-            values[f"silent({source.name})"] = current is None or age_ns >= self._stale_ns[source.name]
+            values[signal("age", source.name)] = age_ns / 1e9
+            values[signal("silent", source.name)] = current is None or age_ns >= self._stale_ns[source.name]
         ego = self._ego
         ego_fresh = ego is not None and t_ns - ego.t_ns < self._stale_ns["ego"]
         if ego_fresh:

@@ -23,7 +23,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from rvmon.dsl import ir
+from rvmon.dsl import ir, signals
 from rvmon.monitor.records import Verdict, VerdictValue, freeze
 from rvmon.monitor.trace import TemporalTrace
 from rvmon.temporal import FormulaMonitor, compile_formula, patterns
@@ -31,7 +31,7 @@ from rvmon.temporal import FormulaMonitor, compile_formula, patterns
 if TYPE_CHECKING:
     from rvmon.monitor.records import Evaluation
 
-EGO_SIGNALS = frozenset({"speed", "steering_angle", "acceleration"})
+EGO_SIGNALS = frozenset(signals.EGO_SIGNALS)
 
 
 @dataclass
@@ -80,7 +80,7 @@ class CompiledTemporal:
         explanation = self.monitor.explain()
         source_age = None
         if req.kind == "never_silent":
-            source_age = None if req.target in never_received else values.get(f"age({req.target})")
+            source_age = None if req.target in never_received else values.get(signals.signal("age", req.target))
         witness = patterns.witness(
             req.kind,
             explanation,
