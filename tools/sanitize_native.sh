@@ -19,7 +19,7 @@ ${CC:-cc} -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=undefined -f
 preload="$(${CC:-cc} -print-file-name=libasan.so) $(${CC:-cc} -print-file-name=libubsan.so)"
 ASAN_OPTIONS=detect_leaks=0:allocator_may_return_null=1:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1 LD_PRELOAD="$preload" \
   python -m pytest -q -s -p no:cacheprovider -p no:faulthandler \
-  tests/test_native.py tests/test_matching_paths.py tests/test_camera.py tests/test_alignment.py tests/test_batch.py \
+  tests/test_native.py tests/test_matching_paths.py tests/test_camera.py tests/test_alignment.py tests/test_back_to_back.py \
   tests/test_hardened_events.py tests/test_json_structure.py 2>&1 | tee "$build/log" | tail -3
 if grep -qE "runtime error|ERROR: AddressSanitizer" "$build/log"; then
   grep -E -A12 "runtime error|ERROR: AddressSanitizer" "$build/log" | head -40
