@@ -1,7 +1,7 @@
-"""Builds rvmon's compiled hot loops (``src/rvmon/monitor/_native.c``) into the wheel.
+"""Builds rvmon's compiled hot loops (``src/rvmon/kernel/_native.c``) into the wheel.
 
 The extension is optional at run time: rvmon has the same definitions in
-Python (``rvmon.monitor.native``). So a machine without a C compiler still
+Python (``rvmon.kernel``). So a machine without a C compiler still
 installs rvmon, with a warning, and runs the reference path. Set
 ``RVMON_REQUIRE_NATIVE=1`` to make a failed compilation an error instead.
 
@@ -20,7 +20,7 @@ from pathlib import Path
 
 from hatchling.builders.hooks.plugin.interface import BuildHookInterface
 
-SOURCE = Path("src/rvmon/monitor/_native.c")
+SOURCE = Path("src/rvmon/kernel/_native.c")
 #: -ffp-contract=off: no fused multiply-add, so the C arithmetic is bit for bit the Python reference's.
 FLAGS = ["-O2", "-ffp-contract=off", "-fno-fast-math", "-fPIC", "-shared", "-std=c11", "-Wall"]
 
@@ -57,4 +57,4 @@ class NativeBuildHook(BuildHookInterface):
         build_data["pure_python"] = False
         build_data["infer_tag"] = True
         if version != "editable":
-            build_data["force_include"][str(target)] = f"rvmon/monitor/{name}"
+            build_data["force_include"][str(target)] = f"rvmon/kernel/{name}"

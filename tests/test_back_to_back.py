@@ -14,8 +14,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import rvmon
+from rvmon import kernel
 from rvmon.io.jsonl import parse_lines, write_records
-from rvmon.monitor import native
 from rvmon.monitor.stream import Summary, drive
 
 from .helpers import ROOT, examples
@@ -25,16 +25,16 @@ SCENARIOS = sorted((ROOT / "specs" / "scenarios").glob("*.jsonl"))
 LOADED = {path.name: rvmon.load_spec(path) for path in SPECS}
 SLOW_OK = [HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.function_scoped_fixture]
 
-pytestmark = pytest.mark.skipif(native.kernel is None, reason="the compiled kernels are not built: nothing to compare")
+pytestmark = pytest.mark.skipif(kernel.compiled is None, reason="the compiled kernels are not built: nothing to compare")
 
 
 def both(spec, lines: list[bytes], monkeypatch) -> tuple[tuple[bytes, dict], tuple[bytes, dict]]:
     """(records, accounting) of the compiled kernels, then of the Python definitions."""
     runs = []
-    for kernel in (native.kernel, None):
+    for compiled in (kernel.compiled, None):
         summary, out = Summary(), io.BytesIO()
         with monkeypatch.context() as patch:
-            patch.setattr(native, "kernel", kernel)
+            patch.setattr(kernel, "compiled", compiled)
             write_records(drive(rvmon.compile(spec), parse_lines(lines), summary), out)
         runs.append((out.getvalue(), summary.to_dict()))
     return runs[0], runs[1]

@@ -180,11 +180,11 @@ def _object(**fields) -> dict:
 
 @pytest.mark.parametrize("native_ids", [True, False])
 def test_an_empty_id_is_no_id(native_ids, monkeypatch):
-    from rvmon.monitor import native
+    from rvmon import kernel
     from rvmon.monitor.events import EventError, ids_of, parse_event_json
 
     if not native_ids:
-        monkeypatch.setattr(native, "kernel", None)
+        monkeypatch.setattr(kernel, "compiled", None)
     line = {"kind": "objects", "source": "lidar", "t": 0.1, "objects": [_object(id=""), _object(id=""), _object(id=7)]}
     event = parse_event_json(json.dumps(line))
     assert ids_of(event.objects) == ["#0", "#1", "7"]

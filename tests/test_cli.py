@@ -62,7 +62,7 @@ def test_python_api_round_trip():
 
 
 def test_version_and_usage_errors():
-    from rvmon.monitor.native import implementation
+    from rvmon.kernel import implementation
 
     assert rvmon_cli("--version").stdout.strip() == f"rvmon {rvmon.__version__} (monitor kernels: {implementation()})"
     assert "(monitor kernels: python (RVMON_NATIVE=0))" in subprocess.run(
@@ -123,7 +123,7 @@ def test_fail_on_rejected_and_an_unknown_kind(tmp_path):
 
 def test_a_build_without_the_compiled_kernels_says_so_on_every_monitoring_run():
     code = (
-        "import sys; sys.modules['rvmon.monitor._native'] = None\n"
+        "import sys; sys.modules['rvmon.kernel._native'] = None\n"
         "from rvmon.cli import main\n"
         f"sys.exit(main(['run', '-q', {str(MODEL_CAR)!r}, {str(SPECS / 'scenarios' / 'ts3_traffic_light_inside_roi.jsonl')!r}]))"
     )

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rvmon.monitor import native
+from rvmon import kernel
 from rvmon.monitor.events import EventError, parse_event_json
 from rvmon.monitor.json_structure import MAX_DEPTH, structure_problem, too_deep
 
@@ -153,22 +153,22 @@ def test_the_definition_finds_exactly_the_doubled_keys_and_the_deep_lines(value,
         assert problem is None
 
 
-@pytest.mark.skipif(native.kernel is None, reason="rvmon.monitor._native is not built")
+@pytest.mark.skipif(kernel.compiled is None, reason="rvmon.kernel._native is not built")
 @settings(max_examples=500, deadline=None)
 @given(_value(4), st.integers(0, 70), st.booleans())
 def test_the_compiled_filter_passes_only_lines_the_definition_passes(value, wrap, as_bytes):
     text = "[" * wrap + value + "]" * wrap
     line = text.encode() if as_bytes else text
-    if native.kernel.plain_structure(line):
+    if kernel.compiled.plain_structure(line):
         assert structure_problem(line) is None
     elif "\\" not in text:  # without escapes it decides every line of at most 512 open keys exactly
         assert structure_problem(line) is not None
 
 
-@pytest.mark.skipif(native.kernel is None, reason="rvmon.monitor._native is not built")
+@pytest.mark.skipif(kernel.compiled is None, reason="rvmon.kernel._native is not built")
 @settings(max_examples=1000, deadline=None)
 @given(st.binary(max_size=80) | st.text(alphabet='{}[]:,"ab \\', max_size=80))
 def test_the_compiled_filter_reads_any_text_without_fault(line):
     # only decoded lines reach it; anything else must still be read within its bounds (the sanitizer run checks that)
-    assert native.kernel.plain_structure(line) in (True, False)
-    assert native.kernel.plain_structure(b":") is False and native.kernel.plain_structure(b'":') is False
+    assert kernel.compiled.plain_structure(line) in (True, False)
+    assert kernel.compiled.plain_structure(b":") is False and kernel.compiled.plain_structure(b'":') is False

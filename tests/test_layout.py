@@ -56,9 +56,9 @@ def test_rvmon_check_loads_only_what_checking_needs():
 
 
 def test_rvmon_run_on_the_compiled_loops_loads_none_of_them_either(tmp_path):
-    from rvmon.monitor import native
+    from rvmon import kernel
 
-    if native.kernel is None:
+    if kernel.compiled is None:
         pytest.skip("the Python definitions use numpy and scipy")
     root = Path(__file__).resolve().parent.parent
     drive = root / "specs" / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"
@@ -92,6 +92,7 @@ def test_the_facade_names_each_export_once_and_its_type_checking_imports_are_the
 
 #: The layers, lowest first: a module may import its own layer and those below, never one above.
 LAYERS = [
+    {"kernel"},  # imports nothing else of rvmon (below)
     {"diagnostics", "units", "grammars", "shipped_specs"},
     {"dsl", "temporal", "monitor"},  # the core (its own order inside: tests above and issue 31)
     {"io", "views"},
@@ -118,3 +119,10 @@ def test_no_package_imports_from_a_layer_above_its_own():
             if name.startswith("rvmon.") and _layer(name.split(".")[1]) > own:
                 offending.append(f"{path.relative_to(SRC)}: {name}")
     assert offending == []
+
+
+def test_the_kernel_imports_nothing_of_rvmon_and_temporal_reaches_it_without_the_monitor():
+    kernel = [f"{p.relative_to(SRC)}: {n}" for p in sorted((SRC / "kernel").rglob("*.py")) for n in _imports(p) if n.startswith("rvmon")]
+    assert kernel == [] or all(n.endswith(": rvmon.kernel") for n in kernel), kernel
+    temporal = [f"{p.relative_to(SRC)}: {n}" for p in sorted((SRC / "temporal").rglob("*.py")) for n in _imports(p)]
+    assert not [t for t in temporal if "rvmon.monitor" in t], temporal

@@ -18,8 +18,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import rvmon
+from rvmon import kernel
 from rvmon.io.replay import Summary, replay
-from rvmon.monitor import matching, native
+from rvmon.monitor import matching
 from rvmon.monitor.markers import LocatedEvent
 from rvmon.monitor.records import to_json_bytes
 
@@ -124,20 +125,20 @@ def _saturates(rows: set[int], edges: dict[int, list[int]]) -> bool:
 def test_every_path_agrees_with_the_definition(case):
     camera, lidar, speed, steering = case
     stream = events(camera, lidar, speed, steering)
-    compiled = run(stream)  # the compiled pair loop where it is built (rvmon.monitor.native)
-    defaults = (matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS, native.kernel)
+    compiled = run(stream)  # the compiled pair loop where it is built (rvmon.kernel)
+    defaults = (matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS, kernel.compiled)
     try:
-        native.kernel = None
+        kernel.compiled = None
         matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS = 10**9, 10**9
         loop = run(stream)
         matching.VECTORISE_PAIRS = 0
         numpy_blocks = run(stream)
         matching.ARRAY_PAIRS = 0
         arrays = run(stream)
-        native.kernel = defaults[2]
+        kernel.compiled = defaults[2]
         compiled_arrays = run(stream)
     finally:
-        matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS, native.kernel = defaults
+        matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS, kernel.compiled = defaults
     assert numpy_blocks == loop
     assert arrays == loop
     assert compiled == loop

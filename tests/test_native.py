@@ -1,4 +1,4 @@
-"""The compiled hot loops (rvmon.monitor._native) against their Python definitions.
+"""The compiled hot loops (rvmon.kernel._native) against their Python definitions.
 
 Each compiled function must give exactly what the Python reference gives:
 the same pairs with the same bits, zones that are zone_of's or "undecided"
@@ -18,8 +18,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import rvmon
+from rvmon import kernel
 from rvmon.dsl import ir
-from rvmon.monitor import matching, native
+from rvmon.monitor import matching
 from rvmon.monitor import trace as tr
 from rvmon.monitor.events import DetectedObject
 from rvmon.monitor.objects import ClassTable
@@ -28,9 +29,9 @@ from rvmon.monitor.plan import THRESHOLD_TOLERANCE
 from .conftest import MODEL_CAR, SPECS
 from .test_temporal import formulas, traces
 
-if native.kernel is None and os.environ.get("RVMON_REQUIRE_NATIVE") == "1":
-    raise RuntimeError("RVMON_REQUIRE_NATIVE is set but rvmon.monitor._native is not built (pip install -e . compiles it)")
-pytestmark = pytest.mark.skipif(native.kernel is None, reason="rvmon.monitor._native is not built")
+if kernel.compiled is None and os.environ.get("RVMON_REQUIRE_NATIVE") == "1":
+    raise RuntimeError("RVMON_REQUIRE_NATIVE is set but rvmon.kernel._native is not built (pip install -e . compiles it)")
+pytestmark = pytest.mark.skipif(kernel.compiled is None, reason="rvmon.kernel._native is not built")
 
 SPEC = rvmon.load_spec(MODEL_CAR)
 STEP = 0.05  # metres: differences land on the limits and just beyond
@@ -41,18 +42,18 @@ CLASSES.codes(["pedestrian", "car"])  # codes 0 and 1
 
 @contextmanager
 def python_definitions():
-    """The reference path: rvmon.monitor.native's kernel switched off while inside."""
-    kernel = native.kernel
-    native.kernel = None
+    """The reference path: rvmon.kernel's compiled module switched off while inside."""
+    compiled = kernel.compiled
+    kernel.compiled = None
     try:
         yield
     finally:
-        native.kernel = kernel
+        kernel.compiled = compiled
 
 
 def compiled_pairs(case):
     rows_a, codes_a, rows_b, codes_b, mine, theirs, same_class = case
-    return native.kernel.pairs(rows_a, codes_a, rows_b, codes_b, ((mine, theirs),), LIMITS, same_class)
+    return kernel.compiled.pairs(rows_a, codes_a, rows_b, codes_b, ((mine, theirs),), LIMITS, same_class)
 
 
 def zone_states():
@@ -71,7 +72,7 @@ def test_compiled_zones_are_zone_of_or_undecided(state, points):
         for _ in range(abs(nudge)):
             x = math.nextafter(x, math.copysign(math.inf, nudge))
         rows.append((0.0, x, y, 0.3, 0.9, 0.9))
-    raw = native.kernel.zones(rows, roi._native)
+    raw = kernel.compiled.zones(rows, roi._native)
     exact = [roi.zone_of(r[1], r[2]) for r in rows]
     assert all(z == -1 or z == e for z, e in zip(raw, exact, strict=True))
     assert roi.classify_rows(rows) == exact
@@ -81,7 +82,7 @@ def test_curves_that_wrap_or_sweep_a_disc_are_left_to_zone_of():
     """A turn tighter than the half-width: every point near the path is undecided, and classify_rows is zone_of."""
     roi = rvmon.compile(SPEC).safe_zone.region(0.3, 1.5)
     rows = [(0.0, x / 20, y / 20, 0.3, 0.9, 0.9) for x in range(-10, 20) for y in range(-10, 20)]
-    raw = native.kernel.zones(rows, roi._native)
+    raw = kernel.compiled.zones(rows, roi._native)
     assert roi._native[-1][-1] is True
     assert set(raw) <= {-1, 0}
     assert roi.classify_rows(rows) == [roi.zone_of(r[1], r[2]) for r in rows]
@@ -137,7 +138,7 @@ def test_two_blocks_come_out_merged_in_row_order():
 
     rows_a, rows_b = [row(1.0), row(5.0), row(9.0)], [row(1.0), row(1.5), row(9.0), row(5.0)]
     blocks_ = (([0, 2], [0, 1, 2, 3]), ([1], [3]))
-    rows, cols, _, disjoint = native.kernel.pairs(rows_a, [0, 0, 0], rows_b, [0, 0, 0, 0], blocks_, (1.0, 1.0, 1.0, 1.0), True)
+    rows, cols, _, disjoint = kernel.compiled.pairs(rows_a, [0, 0, 0], rows_b, [0, 0, 0, 0], blocks_, (1.0, 1.0, 1.0, 1.0), True)
     assert (rows, cols, disjoint) == ([0, 0, 1, 2], [0, 1, 3, 2], False)
 
 
@@ -145,15 +146,15 @@ def test_two_blocks_come_out_merged_in_row_order():
 @given(st.lists(st.tuples(*[st.sampled_from([0.0, 0.1, 0.25, 0.3, 1e-9]) for _ in range(4)]), min_size=1, max_size=30))
 def test_compiled_largest_is_the_first_maximum(diffs):
     expected = [(top := max(values), values.index(top)) for values in zip(*diffs, strict=True)]
-    assert list(native.kernel.largest(diffs)) == expected
+    assert list(kernel.compiled.largest(diffs)) == expected
 
 
 def test_compiled_records_and_ids_are_the_python_ones():
     objects = [DetectedObject("car", 1.0, 0.0, 0.3, 0.9, 0.9, id=7), DetectedObject("car", 1.0, 0.0, 0.3, 0.9, 0.9)]
     objects.append(DetectedObject("car", 1.0, 0.0, 0.3, 0.9, 0.9, id="x"))
-    assert native.kernel.ids_of(objects) == ["7", "#1", "x"]
+    assert kernel.compiled.ids_of(objects) == ["7", "#1", "x"]
     labels = ("outside", "clear", "focus")
-    records = native.kernel.pair_records(tr.Pair, [0, 2], [1, 0], ("a", "b", "c"), ("p", "q"), [1, 0, 2], [0, 2], labels)
+    records = kernel.compiled.pair_records(tr.Pair, [0, 2], [1, 0], ("a", "b", "c"), ("p", "q"), [1, 0, 2], [0, 2], labels)
     assert records == (tr.Pair(("a", "q"), ("clear", "focus")), tr.Pair(("c", "p"), ("focus", "outside")))
 
 
@@ -193,20 +194,20 @@ def test_the_compiled_assignment_is_scipys_even_among_equally_good_matchings(cas
     (n_rows, n_cols), values = case
     score = np.array(values, dtype=np.float64).reshape(n_rows, n_cols)
     rows, cols = matching._assign(score)
-    assert native.kernel.assignment(score.tobytes(), n_rows, n_cols) == (rows * n_cols + cols).tolist()
+    assert kernel.compiled.assignment(score.tobytes(), n_rows, n_cols) == (rows * n_cols + cols).tolist()
 
 
 def test_the_compiled_assignment_refuses_what_it_cannot_solve():
     import numpy as np
 
-    assert native.kernel.assignment(b"", 0, 3) == []
+    assert kernel.compiled.assignment(b"", 0, 3) == []
     with pytest.raises(ValueError, match="n_rows x n_cols"):
-        native.kernel.assignment(np.zeros(5).tobytes(), 2, 3)
+        kernel.compiled.assignment(np.zeros(5).tobytes(), 2, 3)
     with pytest.raises(ValueError, match="n_rows x n_cols"):
-        native.kernel.assignment(b"", -1, 0)
+        kernel.compiled.assignment(b"", -1, 0)
     for bad in (math.nan, math.inf):
         with pytest.raises(ValueError, match="NaN or infinite"):
-            native.kernel.assignment(np.array([[1.0, bad]]).tobytes(), 1, 2)
+            kernel.compiled.assignment(np.array([[1.0, bad]]).tobytes(), 1, 2)
 
 
 def object_list(source, rows, codes, confidences):
@@ -275,7 +276,7 @@ def test_a_green_forced_comparison_is_one_compiled_call():
     head, tail = matching._green_meta(rule)
     green = (*head, ("camera", "lidar"), a.ids, b.ids, *tail)
     lists = (a.rows, a.codes, [1, 0], [0, 1], b.rows, b.codes, [0, 2], [0, 1], LIMITS, True)
-    assert native.kernel.comparison(*lists, 100, green) == tr.Comparison(
+    assert kernel.compiled.comparison(*lists, 100, green) == tr.Comparison(
         ("camera", "lidar"),
         (1, 1),
         (tr.Pair(("#0", "#1"), ("clear", "focus")),),
@@ -287,8 +288,9 @@ def test_a_green_forced_comparison_is_one_compiled_call():
         ),
         (),
     )
-    assert native.kernel.comparison(*lists, 2, green) is None  # 1 x 2 + 1 x 1 candidates: more than 2
-    assert native.kernel.comparison(*lists, 100, None)[:5] == ([0], [1], [0], [1], [(0.050000000000000044, 0.10000000000000009, 0.0, 0.0)])
+    assert kernel.compiled.comparison(*lists, 2, green) is None  # 1 x 2 + 1 x 1 candidates: more than 2
+    differences = [(0.050000000000000044, 0.10000000000000009, 0.0, 0.0)]
+    assert kernel.compiled.comparison(*lists, 100, None)[:5] == ([0], [1], [0], [1], differences)
 
 
 def test_a_green_comparison_that_needs_an_assignment_is_one_compiled_call():
@@ -302,10 +304,10 @@ def test_a_green_comparison_that_needs_an_assignment_is_one_compiled_call():
     green = (*head, ("camera", "lidar"), a.ids, b.ids, *tail)
     zones_a, zones_b = [2, 2], [2, 2]
     lists = (a.rows, a.codes, zones_a, [0, 1], b.rows, b.codes, zones_b, [0, 1], LIMITS, True)
-    record = native.kernel.comparison(*lists, 100, green)
+    record = kernel.compiled.comparison(*lists, 100, green)
     assert record.__class__ is tr.Comparison
     assert [pair.ids for pair in record.pairs] == [("#0", "#1"), ("#1", "#0")]
-    assert native.kernel.comparison(*lists, 100, None)[5] is False  # four pairs: not a forced matching
+    assert kernel.compiled.comparison(*lists, 100, None)[5] is False  # four pairs: not a forced matching
     sides = [matching.Side(x, x.kept(rule.confidence_floor), zones) for x, zones in ((a, zones_a), (b, zones_b))]
     with python_definitions():
         assert matching.compare(rule, *sides) == (True, record)
@@ -321,7 +323,7 @@ def test_a_red_comparison_brings_back_the_best_matching_it_computed():
     head, tail = matching._green_meta(rule)
     green = (*head, ("camera", "lidar"), a.ids, b.ids, *tail)
     zones_a, zones_b = [2, 2, 2], [2, 2]
-    found = native.kernel.comparison(a.rows, a.codes, zones_a, [0, 1, 2], b.rows, b.codes, zones_b, [0, 1], LIMITS, True, 100, green)
+    found = kernel.compiled.comparison(a.rows, a.codes, zones_a, [0, 1, 2], b.rows, b.codes, zones_b, [0, 1], LIMITS, True, 100, green)
     inside_a, inside_b, rows, cols, diffs, disjoint, matched = found
     assert (inside_a, inside_b, disjoint) == ([0, 1, 2], [0, 1], False)
     pairs = matching.Pairs(rows, cols, diffs)
@@ -392,11 +394,11 @@ def test_compiled_alignment_is_shift_then_move_bit_for_bit(states, t0, gap, rows
 def test_compiled_alignment_refuses_what_it_cannot_move():
     states = [(0, 10.0, 0.0)]
     with pytest.raises(ValueError, match="needs an ego state"):
-        native.kernel.align([], 0, 10, 1e-9, [], None)
+        kernel.compiled.align([], 0, 10, 1e-9, [], None)
     with pytest.raises(TypeError, match="an ego state is"):
-        native.kernel.align([(0, 10.0)], 0, 10, 1e-9, [], None)
+        kernel.compiled.align([(0, 10.0)], 0, 10, 1e-9, [], None)
     with pytest.raises(TypeError, match="one entry per row"):
-        native.kernel.align(states, 0, 10, 1e-9, [(1.0,) * 6], [])
+        kernel.compiled.align(states, 0, 10, 1e-9, [(1.0,) * 6], [])
 
 
 def near_ties():
@@ -409,22 +411,22 @@ def near_ties():
 @given(st.floats(allow_nan=False) | st.floats(-1e-5, 1e-5) | near_ties())
 def test_compiled_rounding_to_six_places_is_pythons_round(value):
     """The same double, its sign of zero included: traces hold these numbers as written."""
-    compiled = native.kernel.round6(value)
+    compiled = kernel.compiled.round6(value)
     expected = round(value, 6)
     assert compiled == expected and math.copysign(1.0, compiled) == math.copysign(1.0, expected)
 
 
 def test_rounding_keeps_pythons_round_for_what_is_not_a_float():
     """An int stays an int (JSON 10, not 10.0): a box given in whole pixels keeps its bytes."""
-    assert native.round6(10) == 10 and native.round6(10).__class__ is int
-    assert native.round6(0.1234565) == round(0.1234565, 6)
+    assert kernel.round6(10) == 10 and kernel.round6(10).__class__ is int
+    assert kernel.round6(0.1234565) == round(0.1234565, 6)
 
 
 def test_compiled_rounding_of_what_is_not_a_finite_number():
-    assert math.isnan(native.kernel.round6(math.nan))
-    assert native.kernel.round6(-math.inf) == -math.inf
+    assert math.isnan(kernel.compiled.round6(math.nan))
+    assert kernel.compiled.round6(-math.inf) == -math.inf
     with pytest.raises(TypeError):
-        native.kernel.round6("0.5")
+        kernel.compiled.round6("0.5")
 
 
 CAMERA_SPEC = rvmon.load_spec(SPECS / "passenger_car.rv")
@@ -466,16 +468,16 @@ def test_compiled_rows_and_columns_are_the_python_ones(values):
     expected = [
         (math.sqrt(o.x * o.x + o.y * o.y) if o.distance is None else o.distance, o.x, o.y, o.width, o.height, o.confidence) for o in objects
     ]
-    assert native.kernel.rows_of(objects, DetectedObject) == expected
+    assert kernel.compiled.rows_of(objects, DetectedObject) == expected
     table = ClassTable({"car": "vehicle"})
     if objects:
-        assert native.kernel.codes_of(objects, DetectedObject, table.seen) is None  # names not met yet: the table interns them
+        assert kernel.compiled.codes_of(objects, DetectedObject, table.seen) is None  # names not met yet: the table interns them
     expected_codes = table.codes([o.class_ for o in objects])
-    assert native.kernel.codes_of(objects, DetectedObject, table.seen) == expected_codes
+    assert kernel.compiled.codes_of(objects, DetectedObject, table.seen) == expected_codes
     for floor in (0.0, 0.5, 1, 2.0):
-        rows = native.kernel.rows_of(objects, DetectedObject)
-        assert native.kernel.kept_index(rows, floor) == [k for k, row in enumerate(rows) if row[5] >= floor]
-    assert native.kernel.ids_of(objects) == [o.id for o in objects]
+        rows = kernel.compiled.rows_of(objects, DetectedObject)
+        assert kernel.compiled.kept_index(rows, floor) == [k for k, row in enumerate(rows) if row[5] >= floor]
+    assert kernel.compiled.ids_of(objects) == [o.id for o in objects]
 
 
 @settings(max_examples=200, deadline=None)
@@ -496,7 +498,7 @@ def test_compiled_motion_is_the_python_one(values):
 def test_rows_of_a_value_that_is_not_a_float_are_left_to_python():
     """Python's int arithmetic is the definition there: None, and from_event computes the rows itself."""
     objects = [DetectedObject("car", 3, 4, 0.3, 0.9, 0.9)]
-    assert native.kernel.rows_of(objects, DetectedObject) is None
+    assert kernel.compiled.rows_of(objects, DetectedObject) is None
     event = rvmon.parse_event({"kind": "objects", "source": "camera", "t": 0.0, "objects": []})
     from rvmon.monitor.objects import ClassTable, ObjectList
 
@@ -539,7 +541,7 @@ def msgspec_replace(struct, **changes):
 )
 def test_bad_arguments_raise_instead_of_crashing(function, args):
     with pytest.raises((TypeError, ValueError, IndexError)):
-        getattr(native.kernel, function)(*args)
+        getattr(kernel.compiled, function)(*args)
 
 
 @pytest.mark.parametrize(
@@ -560,7 +562,7 @@ def test_a_drive_gives_the_same_bytes_with_and_without_the_kernel(monkeypatch, s
     outputs = {}
     for name in ("compiled", "reference"):
         if name == "reference":
-            monkeypatch.setattr(native, "kernel", None)
+            monkeypatch.setattr(kernel, "compiled", None)
         sink = io.BytesIO()
         for trace in ("lean", "full"):
             write_records(replay(rvmon.compile(loaded, trace=trace), read_events(SPECS / "scenarios" / scenario), Summary()), sink)

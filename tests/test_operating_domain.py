@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import rvmon
+from rvmon import kernel
 from rvmon.calibration.propose import SPEED_BANDS, Options, speed_bands, statistics
 from rvmon.dsl import ir
 from rvmon.dsl.diff import diff
@@ -16,7 +17,6 @@ from rvmon.dsl.fmt import format_spec
 from rvmon.evidence.bundle import canonical_spec
 from rvmon.io.jsonl import parse_lines, write_records
 from rvmon.io.replay import Summary, replay
-from rvmon.monitor import native
 from rvmon.monitor.domain import outside
 
 from .conftest import MODEL_CAR, SPECS, ego, obj, objects
@@ -195,8 +195,8 @@ def test_the_compiled_kernels_and_the_definitions_give_the_same_bytes(monkeypatc
     lines = _lines([1.0, 31.2, 2.0, -4.0, 0.5, 9.0, 1.0])
     spec = rvmon.load_spec(MODEL_CAR)
     outputs = []
-    for kernel in (native.kernel, None):
-        monkeypatch.setattr(native, "kernel", kernel)
+    for compiled in (kernel.compiled, None):
+        monkeypatch.setattr(kernel, "compiled", compiled)
         out = io.BytesIO()
         write_records(replay(rvmon.compile(spec), parse_lines(lines), Summary()), out)
         outputs.append(out.getvalue())

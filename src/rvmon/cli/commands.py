@@ -64,7 +64,7 @@ class _Version(argparse.Action):
 
     def __call__(self, parser, namespace, values, option_string=None):
         import rvmon
-        from rvmon.monitor.native import implementation
+        from rvmon.kernel import implementation
 
         print(f"rvmon {rvmon.__version__} (monitor kernels: {implementation()})")
         parser.exit()
@@ -872,7 +872,7 @@ _MONITORING = ("run", "live", "campaign", "evidence", "verify", "fleet", "calibr
 
 def _note_missing_kernels() -> None:
     """One line on stderr when the compiled kernels were not built (not when RVMON_NATIVE=0 chose the reference)."""
-    from rvmon.monitor.native import implementation
+    from rvmon.kernel import implementation
 
     if implementation().startswith("python (the compiled"):
         note = "the compiled kernels are not built (no C compiler at install?): running the Python definitions"

@@ -35,7 +35,7 @@ from typing import IO
 
 import orjson
 
-from rvmon import __version__
+from rvmon import __version__, kernel
 from rvmon.dsl import SpecError, ir, load_spec
 from rvmon.evidence import statistics
 from rvmon.evidence.campaign import CampaignResult, load_campaign, result_json, run_campaign
@@ -48,7 +48,6 @@ from rvmon.io.atomic import process_alive
 from rvmon.io.once import InputChanged, check_readable, seal_recording
 from rvmon.io.ros import is_recording
 from rvmon.io.ros.binding import default_binding_path
-from rvmon.monitor import native
 
 DEPENDENCIES = ("pydantic", "lark", "numpy", "shapely", "scipy", "orjson", "msgspec", "pyyaml", "matplotlib", "rosbags", "mcap")
 FORMAT = "rvmon-evidence/1"
@@ -67,7 +66,7 @@ def environment() -> dict:
         "version": __version__,
         "python": platform.python_version(),
         "implementation": sys.implementation.name,
-        "kernels": native.implementation(),
+        "kernels": kernel.implementation(),
         "platform": f"{platform.system()} {platform.machine()}",
         "dependencies": versions,
     }

@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from rvmon.monitor import native
+from rvmon import kernel
 from rvmon.monitor.events import EgoEvent
 
 #: Turns smaller than this over a segment are driven as straight lines (rad).
@@ -92,8 +92,8 @@ class EgoHistory:
         states = self._states
         if t1_ns <= t0_ns or not states:
             return Shift(max(0, t1_ns - t0_ns), x, y, yaw)
-        if native.kernel is not None:
-            return Shift(t1_ns - t0_ns, *native.kernel.shift(states, t0_ns, t1_ns, STRAIGHT_TURN))
+        if kernel.compiled is not None:
+            return Shift(t1_ns - t0_ns, *kernel.compiled.shift(states, t0_ns, t1_ns, STRAIGHT_TURN))
         last = len(states) - 1
         k = last  # the state in force at t0 (else the first one known): searched from the newest, as gaps are short
         while k > 0 and states[k][0] > t0_ns:
@@ -121,8 +121,8 @@ class EgoHistory:
     def moved(self, rows: list[tuple], motion: list | None, t0_ns: int, t1_ns: int) -> tuple[Shift, list[tuple]]:
         """The shift from ``t0_ns`` to ``t1_ns`` and object rows moved by it (:meth:`Mover.move` per row;
         ``motion`` per row ``(vx, vy, given_distance)``, or None when all are static: ObjectList.motion)."""
-        if native.kernel is not None and self._states and t0_ns < t1_ns:
-            dx, dy, dyaw, moved = native.kernel.align(self._states, t0_ns, t1_ns, STRAIGHT_TURN, rows, motion)
+        if kernel.compiled is not None and self._states and t0_ns < t1_ns:
+            dx, dy, dyaw, moved = kernel.compiled.align(self._states, t0_ns, t1_ns, STRAIGHT_TURN, rows, motion)
             return Shift(t1_ns - t0_ns, dx, dy, dyaw), moved
         shift = self.shift(t0_ns, t1_ns)
         move = Mover(shift).move

@@ -34,8 +34,8 @@ from __future__ import annotations
 
 import math
 
+from rvmon import kernel
 from rvmon.dsl import ir
-from rvmon.monitor import native
 from rvmon.monitor.events import DetectedObject, ImageBox, ImageDetection
 
 #: A box may reach this far (pixels) past the image border: its edges are rounded pixels.
@@ -89,8 +89,8 @@ class CameraModel:
         """Every detection placed (:meth:`place`) as an object row ``(range, x, y, width, height,
         confidence)``, the range ``sqrt(x*x + y*y)`` as for a bird's-eye object, in one pass; or
         ([], k) for the first detection k that :meth:`problem` refuses."""
-        if native.kernel is not None:
-            return native.kernel.place_boxes(detections, self._placement)
+        if kernel.compiled is not None:
+            return kernel.compiled.place_boxes(detections, self._placement)
         right, bottom, tol, fx, fy, cx, cy, x0, y0, r00, r01, r02, r10, r11, r12 = self._placement
         sqrt = math.sqrt
         out = []

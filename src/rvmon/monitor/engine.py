@@ -20,9 +20,9 @@ from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from itertools import combinations
 
+from rvmon import kernel
 from rvmon.dsl import ir
 from rvmon.dsl.signals import CORE_STATUSES, signal
-from rvmon.monitor import native
 from rvmon.monitor import trace as tr
 from rvmon.monitor.alignment import EgoHistory
 from rvmon.monitor.camera import CameraModel
@@ -54,7 +54,7 @@ _TIMER = FrozenDict(timer=True)
 
 def _micro(value: float) -> float:
     """A trace number to the micrometre (or microradian)."""
-    return native.round6(value) + 0.0  # round(value, 6); + 0.0: no negative zero in the output
+    return kernel.round6(value) + 0.0  # round(value, 6); + 0.0: no negative zero in the output
 
 
 def _seconds(ns: int) -> float:

@@ -26,7 +26,7 @@ from typing import Annotated, Any
 import msgspec
 import orjson
 
-from rvmon.monitor import native
+from rvmon import kernel
 from rvmon.monitor.json_structure import structure_problem, too_deep
 
 #: The ranges of every field (docs/formats.md); a value outside is a rejection that names the range.
@@ -162,8 +162,8 @@ def ids_of(detections: list) -> list[str]:
 
     An empty id is no id (as in a ROS 2 message, whose ``id`` is an empty string when there is none).
     """
-    if native.kernel is not None:
-        return native.kernel.ids_of(detections)
+    if kernel.compiled is not None:
+        return kernel.compiled.ids_of(detections)
     return [f"#{k}" if o.id is None or o.id == "" else str(o.id) for k, o in enumerate(detections)]
 
 
@@ -324,8 +324,8 @@ def parse_event_json(text: str | bytes) -> EgoEvent | ObjectsEvent:
     """Validate one JSON Lines record; raise :class:`EventError` with a readable reason."""
     try:
         wire = _DECODER.decode(text)
-        kernel = native.kernel
-        if (kernel is None or not kernel.plain_structure(text)) and (problem := structure_problem(text)) is not None:
+        compiled = kernel.compiled
+        if (compiled is None or not compiled.plain_structure(text)) and (problem := structure_problem(text)) is not None:
             raise EventError(problem)  # too deep, or a key twice: the rule of rvmon.monitor.json_structure
         return _from_wire(wire)
     except EventError:

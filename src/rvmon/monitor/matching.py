@@ -37,10 +37,10 @@ from typing import TYPE_CHECKING
 
 import msgspec
 
+from rvmon import kernel
 from rvmon.dsl.ir import ATTRIBUTES
-from rvmon.monitor import native
+from rvmon.kernel import round6
 from rvmon.monitor import trace as tr
-from rvmon.monitor.native import round6
 from rvmon.monitor.objects import DISTANCE, HEIGHT, VECTORISE_FROM, WIDTH, Kept, ObjectList, X, Y
 from rvmon.monitor.plan import THRESHOLD_TOLERANCE, MatchRule
 from rvmon.monitor.records import FrozenDict
@@ -161,7 +161,7 @@ def compare(rule: MatchRule, a: Side, b: Side, full: bool = False) -> tuple[bool
     ``full``: every pair's differences in the trace even when consistent (an
     inconsistent comparison always has them).
     """
-    if native.kernel is not None and (rule.iou_floor is None or not iou_applies(rule, a.objects, b.objects)):
+    if kernel.compiled is not None and (rule.iou_floor is None or not iou_applies(rule, a.objects, b.objects)):
         found = _native_compare(rule, a, b, full)
         if found is not None:
             return found
@@ -182,7 +182,7 @@ def _native_compare(rule: MatchRule, a: Side, b: Side, full: bool) -> tuple[bool
         green = (*head, (a.objects.source, b.objects.source), a.objects.ids, b.objects.ids, *tail)
     same_class = rule.class_equal_line is not None
     objects_a, objects_b = a.objects, b.objects
-    found = native.kernel.comparison(
+    found = kernel.compiled.comparison(
         objects_a.rows, objects_a.codes, a.zones, a.kept.index, objects_b.rows, objects_b.codes, b.zones, b.kept.index,
         _native_limits(rule), same_class, NATIVE_CANDIDATES, green,
     )  # fmt: skip
@@ -278,16 +278,16 @@ def decide(
     consistent = not (lonely_a or lonely_b)
     ids_a, ids_b, zones_a, zones_b = a.objects.ids, b.objects.ids, a.zones, b.zones
     labels = _ZONE_LABELS
-    compiled = native.kernel is not None and isinstance(rows, list)
+    compiled = kernel.compiled is not None and isinstance(rows, list)
     if compiled and (full or not consistent):
-        pair_records = native.kernel.pair_records(tr.Pair, rows, cols, ids_a, ids_b, zones_a, zones_b, _LABELS, tr.Differences, diffs)
+        pair_records = kernel.compiled.pair_records(tr.Pair, rows, cols, ids_a, ids_b, zones_a, zones_b, _LABELS, tr.Differences, diffs)
     elif full or not consistent:
         pair_records = tuple(
             tr.Pair((ids_a[i], ids_b[j]), (labels[zones_a[i]], labels[zones_b[j]]), _differences(d))
             for i, j, d in zip(rows, cols, diffs, strict=True)
         )
     elif compiled:
-        pair_records = native.kernel.pair_records(tr.Pair, rows, cols, ids_a, ids_b, zones_a, zones_b, _LABELS)
+        pair_records = kernel.compiled.pair_records(tr.Pair, rows, cols, ids_a, ids_b, zones_a, zones_b, _LABELS)
     else:
         pair_records = tuple(
             tr.Pair((ids_a[i], ids_b[j]), (labels[zones_a[i]], labels[zones_b[j]])) for i, j in zip(rows, cols, strict=True)
@@ -303,8 +303,8 @@ def _largest(rule: MatchRule, rows: list[int], cols: list[int], diffs: list, ids
     if not rows:
         return ()
     out = []
-    if native.kernel is not None and isinstance(diffs, list):
-        tops = native.kernel.largest(diffs)
+    if kernel.compiled is not None and isinstance(diffs, list):
+        tops = kernel.compiled.largest(diffs)
     else:
         tops = [(top := max(values), values.index(top)) for values in zip(*diffs, strict=True)]
     for k, (top, at) in enumerate(tops):
@@ -361,17 +361,18 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
 
 
 def native_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_b: list[int], rows_out: list[int]) -> Pairs | None:
-    """Both blocks by the compiled pair loop (rvmon.monitor.native): every candidate of a block
+    """Both blocks by the compiled pair loop (rvmon.kernel): every candidate of a block
     tested, no window query. None where it does not apply: not built, an image-plane IoU bound (the
     Python loop's), or blocks too large for it (the numpy path's case)."""
-    if native.kernel is None or iou_applies(rule, a.objects, b.objects):
+    if kernel.compiled is None or iou_applies(rule, a.objects, b.objects):
         return None
     kept_b = b.kept.index
     if len(inside_a) * len(kept_b) + len(rows_out) * len(inside_b) > NATIVE_CANDIDATES:
         return None
     blocks = ((inside_a, kept_b), (rows_out, inside_b)) if rows_out and inside_b else ((inside_a, kept_b),)
     same_class = rule.class_equal_line is not None
-    found = native.kernel.pairs(a.objects.rows, a.objects.codes, b.objects.rows, b.objects.codes, blocks, _native_limits(rule), same_class)
+    own, other = a.objects, b.objects
+    found = kernel.compiled.pairs(own.rows, own.codes, other.rows, other.codes, blocks, _native_limits(rule), same_class)
     return _pairs_of(*found)
 
 
@@ -506,13 +507,13 @@ def _scale_of(rule: MatchRule) -> tuple[float, ...]:
 
 def _best_positions_lists(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[int]) -> list[int]:
     """Positions of the chosen pairs: the isolated ones (forced), and an exact assignment of the rest."""
-    if native.kernel is not None:
-        found = native.kernel.conflicts(pairs.rows, pairs.cols, pairs.diffs, inside_a, inside_b, _scale_of(rule), _SCORE)
+    if kernel.compiled is not None:
+        found = kernel.compiled.conflicts(pairs.rows, pairs.cols, pairs.diffs, inside_a, inside_b, _scale_of(rule), _SCORE)
         forced, n_rows, n_cols, scores, cells = found
         if not n_rows:
             return forced
         position = memoryview(cells).cast("q")  # the pair at each cell, row-major
-        return forced + [position[cell] for cell in native.kernel.assignment(scores, n_rows, n_cols)]
+        return forced + [position[cell] for cell in kernel.compiled.assignment(scores, n_rows, n_cols)]
     import numpy as np
 
     inside_a, inside_b = set(inside_a), set(inside_b)

@@ -15,7 +15,7 @@ from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from rvmon.monitor import native
+from rvmon import kernel
 from rvmon.monitor.events import DetectedObject, ImageDetection, ObjectsEvent, ids_of
 from rvmon.monitor.safe_zone import RegionOfInterest
 
@@ -159,7 +159,7 @@ class ObjectList:
         frame (rvmon.monitor.camera.CameraModel.place_all), whose detections are then the boxes."""
         if placed is None:
             objects, kind = event.objects, DetectedObject
-            rows = native.kernel.rows_of(objects, DetectedObject) if native.kernel is not None else None
+            rows = kernel.compiled.rows_of(objects, DetectedObject) if kernel.compiled is not None else None
             if rows is None:
                 sqrt = math.sqrt
                 rows = [
@@ -169,7 +169,7 @@ class ObjectList:
                 ]
         else:
             objects, kind, rows = event.boxes, ImageDetection, placed
-        codes = native.kernel.codes_of(objects, kind, classes.seen) if native.kernel is not None else None
+        codes = kernel.compiled.codes_of(objects, kind, classes.seen) if kernel.compiled is not None else None
         if codes is None:
             codes = classes.codes([o.class_ for o in objects])
         built = cls(
@@ -216,8 +216,8 @@ class ObjectList:
         """Per object (vx, vy, whether it gives its distance) for alignment; None when every object is
         static and its distance is the range (computed once)."""
         if self._motion is _UNKNOWN:
-            if native.kernel is not None:
-                self._motion = native.kernel.motion_of(self.detections, DetectedObject)
+            if kernel.compiled is not None:
+                self._motion = kernel.compiled.motion_of(self.detections, DetectedObject)
             else:
                 motion = [(o.vx, o.vy, o.distance is not None) for o in self.detections]
                 self._motion = None if motion.count(_STATIC) == len(motion) else motion
@@ -288,8 +288,8 @@ class ObjectList:
             rows = self.rows
             if floor is None:
                 index = list(range(len(rows)))
-            elif native.kernel is not None:
-                index = native.kernel.kept_index(rows, floor)
+            elif kernel.compiled is not None:
+                index = kernel.compiled.kept_index(rows, floor)
             else:
                 index = [k for k, row in enumerate(rows) if row[CONFIDENCE] >= floor]
             kept = self._kept[floor] = Kept(index, rows, self.codes)

@@ -25,8 +25,8 @@ from typing import TYPE_CHECKING
 
 import msgspec
 
+from rvmon import kernel
 from rvmon.dsl import ir
-from rvmon.monitor import native
 from rvmon.monitor.trace import RoiSummary, ZoneExtent
 
 if TYPE_CHECKING:
@@ -205,7 +205,7 @@ class RegionOfInterest:
             # of a full turn or the turn is tighter than a half-width (zone_of wraps the arc length or adds a disc)
             special = max(clear_end, focus_end) >= circumference - 1e-3 or clear_disc >= -1e-3 or focus_disc >= -1e-3
             compiled_curve = (*curve, special)
-        # The tests in the form of the compiled zones (rvmon.monitor.native).
+        # The tests in the form of the compiled zones (rvmon.kernel).
         self._native = (path.x0, reach_squared, path.heading0 != 0.0, *test[:5], compiled_curve)
 
     def classify(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -231,8 +231,8 @@ class RegionOfInterest:
         the fixed cost of numpy calls; :func:`rvmon.monitor.objects.zones_of`
         switches to the vectorised form for long lists.
         """
-        if native.kernel is not None:
-            zones = native.kernel.zones(rows, self._native)
+        if kernel.compiled is not None:
+            zones = kernel.compiled.zones(rows, self._native)
             if -1 in zones:  # undecided by the compiled pre-test: zone_of, the definition, decides
                 zones = [self.zone_of(r[1], r[2]) if z < 0 else z for z, r in zip(zones, rows, strict=True)]
             return zones
@@ -316,7 +316,7 @@ class RegionOfInterest:
         return self._description
 
     def _describe(self) -> RoiSummary:
-        r6 = native.round6
+        r6 = kernel.round6
         return RoiSummary(
             direction=self.direction,
             stopping_distance=r6(self.stopping_distance),

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from rvmon.monitor import native
+from rvmon import kernel
 from rvmon.temporal import ast
 from rvmon.temporal.automata import (
     _COMPARE,
@@ -224,7 +224,7 @@ def native_kernel(network: list[Operator]):
     The same transitions as the closures above, node by node; FormulaMonitor uses it for
     ``update_ns`` and copies its state back into the operators before anything reads them.
     """
-    if native.kernel is None or not hasattr(native.kernel, "temporal_kernel"):
+    if kernel.compiled is None or not hasattr(kernel.compiled, "temporal_kernel"):
         return None
     program = []
     for op in network:
@@ -253,7 +253,7 @@ def native_kernel(network: list[Operator]):
         else:  # count keeps its instants in Python
             return None
         program.append((kind, a, b, signal, comparison, constant, low, high))
-    return native.kernel.temporal_kernel(tuple(program))  # bounds are at most a day (the parser's limit)
+    return kernel.compiled.temporal_kernel(tuple(program))  # bounds are at most a day (the parser's limit)
 
 
 def load_native_state(network: list[Operator], state: list[tuple]) -> None:

@@ -1,4 +1,4 @@
-/* The monitor's hot loops, compiled (rvmon.monitor.native says where each is used).
+/* The monitor's hot loops, compiled (rvmon.kernel says where each is used).
  *
  * Every function restates a Python definition, which stays the reference and
  * the fallback when this module is not built; the tests compare each pair.
@@ -2253,7 +2253,7 @@ static PyMethodDef temporal_methods[] = {
 
 static PyTypeObject TemporalKernelType = {
     PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "rvmon.monitor._native.TemporalKernel",
+    .tp_name = "rvmon.kernel._native.TemporalKernel",
     .tp_basicsize = sizeof(TemporalKernel),
     .tp_dealloc = (destructor)temporal_dealloc,
     .tp_flags = Py_TPFLAGS_DEFAULT,
