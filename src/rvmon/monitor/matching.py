@@ -29,6 +29,7 @@ run never imports scipy (0.5-1 s on this machine).
 
 from __future__ import annotations
 
+import functools
 import math
 from bisect import bisect_left, bisect_right
 from itertools import filterfalse
@@ -49,6 +50,7 @@ from rvmon.monitor.safe_zone import ZONE_NAMES
 if TYPE_CHECKING:
     import numpy as np
 
+_ATTRIBUTES = tuple(ATTRIBUTES)
 _SCORE = 1e6  # one more inside object covered outweighs any closeness tie-break
 _ZONE_LABELS = {0: "outside", **ZONE_NAMES}
 _LABELS = tuple(_ZONE_LABELS[code] for code in range(len(_ZONE_LABELS)))  # by zone code, for the compiled records
@@ -194,31 +196,25 @@ def _native_compare(rule: MatchRule, a: Side, b: Side, full: bool) -> tuple[bool
     return decide(rule, a, b, inside_a, inside_b, _pairs_of(rows, cols, diffs, disjoint, matched), full)
 
 
+#: The record types the compiled comparison writes a green lean record with.
+_GREEN_TYPES = (tr.Comparison, tr.Pair, tr.Largest)
+
+
 def _green_meta(rule: MatchRule) -> tuple[tuple, tuple]:
     """What the compiled comparison needs, besides the two lists, to write a green lean record: the
     record types, then the zone labels, :func:`_largest_meta`, the closeness scale and the cover
-    score of :func:`_best_positions_lists` (computed once per rule)."""
-    meta = rule.derived.get("green")
-    if meta is None:
-        meta = rule.derived["green"] = ((tr.Comparison, tr.Pair, tr.Largest), (_LABELS, *_largest_meta(rule), _scale_of(rule), _SCORE))
-    return meta
+    score of :func:`_best_positions_lists`."""
+    return _GREEN_TYPES, (_LABELS, *_largest_meta(rule), rule.scale, _SCORE)
 
 
 def _largest_meta(rule: MatchRule) -> tuple[tuple, tuple, tuple]:
-    """Per attribute: its name, the limit a trace shows (None: unbounded) and its spec line (computed once per rule)."""
-    meta = rule.derived.get("largest")
-    if meta is None:
-        limits = tuple(limit if limit < _INF else None for limit in rule.limits)
-        meta = rule.derived["largest"] = (tuple(ATTRIBUTES), limits, tuple(rule.limit_lines))
-    return meta
+    """Per attribute: its name, the limit a trace shows (None: unbounded) and its spec line."""
+    return _ATTRIBUTES, rule.shown_limits, rule.limit_lines
 
 
 def _native_limits(rule: MatchRule) -> tuple[float, ...]:
-    """The rule's limits widened by the tolerance, for the compiled loops (computed once per rule)."""
-    limits = rule.derived.get("native")
-    if limits is None:
-        limits = rule.derived["native"] = tuple(limit + THRESHOLD_TOLERANCE for limit in rule.limits)
-    return limits
+    """The rule's limits widened by the tolerance, for the compiled loops."""
+    return rule.tolerant_limits
 
 
 def _pairs_of(rows: list[int], cols: list[int], diffs: list[tuple], disjoint: bool, matched: list[int] | None = None) -> Pairs:
@@ -428,14 +424,18 @@ def loop_pairs(rule: MatchRule, own: Side, other: Side, mine: list[int], candida
 
 def block_limits(rule: MatchRule) -> np.ndarray:
     """The limits of a block's (distance, position, |dy|, width, height) planes, tolerance included; |dy| is unbounded."""
+    return _block_limits(rule.limits)
+
+
+@functools.lru_cache(maxsize=64)
+def _block_limits(limits: tuple[float, ...]) -> np.ndarray:
+    """:func:`block_limits` for these limits, read-only (shared by every rule with the same limits)."""
     import numpy as np
 
-    limits = rule.derived.get("block")
-    if limits is None:
-        tol = THRESHOLD_TOLERANCE
-        values = [rule.limits[0] + tol, rule.limits[1] + tol, _INF, rule.limits[2] + tol, rule.limits[3] + tol]
-        limits = rule.derived["block"] = np.array(values).reshape(5, 1, 1)
-    return limits
+    tol = THRESHOLD_TOLERANCE
+    array = np.array([limits[0] + tol, limits[1] + tol, _INF, limits[2] + tol, limits[3] + tol]).reshape(5, 1, 1)
+    array.setflags(write=False)
+    return array
 
 
 def _block(rule: MatchRule, a: ObjectList, b: ObjectList, rows: list[int], cols: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -492,23 +492,15 @@ def _matched(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[
     return list(pick(rows)), list(pick(cols)), list(pick(diffs))
 
 
-def _scale(rule: MatchRule) -> list[float]:
+def _scale(rule: MatchRule) -> tuple[float, ...]:
     """Per attribute, 1 / limit: the closeness tie-break weighs each difference against its limit."""
-    return [1 / limit if 0 < limit < _INF else 0.0 for limit in rule.limits]
-
-
-def _scale_of(rule: MatchRule) -> tuple[float, ...]:
-    """:func:`_scale` as a tuple, computed once per rule."""
-    scale = rule.derived.get("scale")
-    if scale is None:
-        scale = rule.derived["scale"] = tuple(_scale(rule))
-    return scale
+    return rule.scale
 
 
 def _best_positions_lists(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[int]) -> list[int]:
     """Positions of the chosen pairs: the isolated ones (forced), and an exact assignment of the rest."""
     if kernel.compiled is not None:
-        found = kernel.compiled.conflicts(pairs.rows, pairs.cols, pairs.diffs, inside_a, inside_b, _scale_of(rule), _SCORE)
+        found = kernel.compiled.conflicts(pairs.rows, pairs.cols, pairs.diffs, inside_a, inside_b, rule.scale, _SCORE)
         forced, n_rows, n_cols, scores, cells = found
         if not n_rows:
             return forced

@@ -27,8 +27,18 @@ class MatchRule:
     confidence_floor_line: int | None
     iou_floor: float | None = None  # image boxes of one camera must overlap at least this much
     iou_floor_line: int | None = None
-    #: What the matching derives from the rule once (its limits as arrays): never part of its meaning.
-    derived: dict = field(default_factory=dict, compare=False, repr=False)
+    #: What the matching reads of the limits, computed once with the rule and as frozen as it: the limit a
+    #: trace shows (None: unbounded), the limits widened by the tolerance (the compiled loops'), and per
+    #: attribute 1 / limit (the closeness tie-break; 0 where unbounded). Never part of its meaning.
+    shown_limits: tuple[float | None, ...] = field(init=False, compare=False, repr=False)
+    tolerant_limits: tuple[float, ...] = field(init=False, compare=False, repr=False)
+    scale: tuple[float, ...] = field(init=False, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        limits = self.limits
+        object.__setattr__(self, "shown_limits", tuple(limit if limit < math.inf else None for limit in limits))
+        object.__setattr__(self, "tolerant_limits", tuple(limit + THRESHOLD_TOLERANCE for limit in limits))
+        object.__setattr__(self, "scale", tuple(1 / limit if 0 < limit < math.inf else 0.0 for limit in limits))
 
 
 @dataclass(frozen=True, slots=True)
