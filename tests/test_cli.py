@@ -132,3 +132,11 @@ def test_a_build_without_the_compiled_kernels_says_so_on_every_monitoring_run():
     assert "rvmon: note: the compiled kernels are not built" in result.stderr
     chosen = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, "RVMON_NATIVE": "0"})
     assert "note" not in chosen.stderr  # the reference, asked for
+
+
+def test_a_removed_option_is_said_so_by_its_command():
+    """--engine is gone: the message names it and the way instead, not whatever argument was left over."""
+    result = rvmon_cli("run", "--engine", "stream", str(MODEL_CAR), str(SCENARIOS[0]))
+    assert result.returncode == 2
+    assert result.stderr.startswith("rvmon run: error: --engine was removed") and "--jobs 1" in result.stderr, result.stderr
+    assert "--engine was removed" in rvmon_cli("fleet", "--engine=batch", str(MODEL_CAR), "x").stderr

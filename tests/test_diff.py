@@ -95,3 +95,19 @@ def test_the_rerun_summary_reads_as_counts_and_an_instant():
     assert _first_change(before, [(1_000_000_000, "consistent"), (2_000_000_000, "consistent")]) == "first change at t = 2.0000 s"
     assert _first_change(before, before[:1]) == "first change at t = 2.0000 s"  # a verdict that is gone
     assert _first_change([], before) == "first change at t = 1.0000 s"
+
+
+def test_a_bundle_made_with_another_spec_is_refused(tmp_path):
+    """--evidence needs a bundle made with OLD: another spec's results say nothing about the change."""
+    bundle = tmp_path / "bundle"
+    drive = SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"
+    assert rvmon_cli("evidence", str(SPECS / "model_car_modes.rv"), str(drive), "-o", str(bundle)).returncode in (0, 3, 4)
+    new = tmp_path / "new.rv"
+    new.write_text((SPECS / "model_car.rv").read_text().replace("0.25 m", "0.01 m"))
+    result = rvmon_cli("diff", str(SPECS / "model_car.rv"), str(new), "--evidence", str(bundle))
+    assert result.returncode == 2 and "was made with another spec" in result.stderr, result.stderr
+    assert "every result still holds" not in result.stdout and "must be re-run" not in result.stdout
+    relaid = tmp_path / "relaid.rv"  # the same meaning in another layout is the same spec
+    relaid.write_text("# a comment\n" + (SPECS / "model_car_modes.rv").read_text())
+    same = rvmon_cli("diff", str(relaid), str(SPECS / "model_car_modes.rv"), "--evidence", str(bundle))
+    assert same.returncode == 0 and "every result still holds" in same.stdout, same.stderr

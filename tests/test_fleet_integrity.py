@@ -325,3 +325,17 @@ def test_fleet_verify_follows_no_link_out_of_the_results(scheduler, tmp_path):
     summary.symlink_to(secret)
     checked = rvmon_cli("verify", str(out))
     assert checked.returncode == 1 and "a symbolic link; only regular files are verified" in checked.stderr
+
+
+def test_a_fleet_run_with_relative_paths_verifies_and_re_runs_from_any_directory(scheduler, tmp_path, monkeypatch):
+    """evidence.json names the spec (and binding) by absolute path, as it names the drives."""
+    root = SPECS.parent
+    monkeypatch.chdir(root)
+    out = tmp_path / "out"
+    made = fleet("specs/model_car.rv", "specs/drives/d01.jsonl", "-o", str(out), "--scheduler", scheduler, "-q")
+    assert made.returncode == 0, made.stderr
+    recorded = json.loads((out / "evidence.json").read_text())["spec"]["path"]
+    assert Path(recorded).is_absolute() and Path(recorded) == MODEL_CAR.resolve()
+    monkeypatch.chdir(tmp_path)
+    checked = rvmon_cli("verify", str(out), "--rerun", "1")
+    assert checked.returncode == 0, checked.stdout + checked.stderr

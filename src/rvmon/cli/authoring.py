@@ -68,6 +68,10 @@ def run_diff(args) -> int:
         print(f"affects: {', '.join(sorted(hit)) or 'nothing that is evaluated'}")
     if args.evidence is None:
         return EXIT_OK if not changes else EXIT_CHANGED
+    if (other := _made_with_another_spec(args.evidence, old)) is not None:
+        said = f"rvmon: {args.evidence} was made with {other}, not with {args.old}: its results say nothing about this change"
+        print(said, file=sys.stderr)
+        return EXIT_SPEC
     try:
         stale = _stale_results(args.evidence, hit)
     except (KeyError, TypeError, AttributeError) as error:  # an edited record: said, never a traceback
@@ -91,6 +95,22 @@ def _record(path: Path) -> dict:
     if isinstance(record, dict):
         return record
     raise SpecError(str(path), text, [Diagnostic("not a record rvmon writes (a JSON object)", 0, 0)])
+
+
+def _made_with_another_spec(directory: Path, old) -> str | None:
+    """The spec a bundle was made with when its meaning is not OLD's (by the canonical hash, so layout and
+    comments do not count); None when it is OLD's, or the record does not say."""
+    from rvmon.evidence.bundle import canonical_spec
+
+    path = directory / "evidence.json"
+    if not path.is_file():
+        return None
+    recorded = _record(path).get("spec")
+    if not isinstance(recorded, dict) or "canonical_sha256" not in recorded:
+        return None
+    if recorded["canonical_sha256"] == canonical_spec(old):
+        return None
+    return f"another spec ({recorded.get('file', '?')}, canonical SHA-256 {str(recorded['canonical_sha256'])[:12]})"
 
 
 def _stale_results(directory: Path, hit: set[str]) -> list[str]:

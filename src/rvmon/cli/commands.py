@@ -798,10 +798,31 @@ def main(argv: list[str] | None = None) -> int:
         return status
 
 
+#: Options that were removed, per command, and what to say instead of argparse's "unrecognized arguments"
+#: (which names whatever argument is left over once the removed option's value was taken as a positional).
+_REMOVED = {
+    ("run", "--engine"): "--engine was removed: a file runs on the one engine, as live input does; --jobs 1 keeps one process",
+    ("fleet", "--engine"): "--engine was removed: every unit runs on the one engine",
+}
+
+
+def _removed_option(argv: list[str]) -> str | None:
+    """``rvmon COMMAND: error: ...`` for a removed option of COMMAND, else None."""
+    command = next((a for a in argv if not a.startswith("-")), None)
+    for arg in argv:
+        said = _REMOVED.get((command, arg.split("=", 1)[0]))
+        if said is not None:
+            return f"rvmon {command}: error: {said}"
+    return None
+
+
 def _main(argv: list[str] | None) -> int:
     from rvmon.cli import streams
 
     streams.guard_std_streams()
+    if (removed := _removed_option(sys.argv[1:] if argv is None else argv)) is not None:
+        print(removed, file=sys.stderr)
+        return EXIT_SPEC
     try:
         args = _parser().parse_args(argv)
     except BrokenPipeError:  # rvmon --help | true

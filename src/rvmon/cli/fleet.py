@@ -52,7 +52,8 @@ def run_fleet_command(args) -> int:
     options = FleetOptions(args.output, args.chunk or None, args.trace, args.scheduler, args.workers)
     try:
         with _Progress(not args.quiet and sys.stderr.isatty(), announce=not args.quiet) as progress:
-            result = run_fleet(args.spec, spec_text, binding, drives, options, progress.update, rvmon.__version__)
+            # absolute, as the drives' paths are: rvmon verify --rerun finds them from any directory
+            result = run_fleet(args.spec.resolve(), spec_text, binding, drives, options, progress.update, rvmon.__version__)
     except FleetBusy as busy:
         print(f"rvmon: {busy}", file=sys.stderr)
         return EXIT_FAILED
@@ -68,7 +69,7 @@ def _binding(args) -> tuple[str, str] | None:
     if args.binding is None and not binding_path.is_file():
         return None
     load_binding(binding_path)  # a --binding that cannot be read is a located error
-    return binding_path.read_text(encoding="utf-8"), str(binding_path)
+    return binding_path.read_text(encoding="utf-8"), str(binding_path.resolve())
 
 
 def _drives(inputs: list[Path], output: Path) -> list:
