@@ -180,6 +180,20 @@ def test_inject_never_writes_over_its_drive(tmp_path):
     assert drive.read_bytes() == (SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl").read_bytes()
 
 
+@pytest.mark.parametrize(
+    ("fault", "said"),
+    [
+        ("shift=abc", "--fault shift=abc: the magnitude must be a positive number, e.g. shift=0.3 (got 'abc')"),
+        ("shift=-1", "fault shift: the magnitude must be a positive number (got -1)"),
+        ("melt", "unknown fault 'melt'; known:"),
+    ],
+)
+def test_a_bad_fault_is_said_in_the_users_words(tmp_path, fault, said):
+    drive = SPECS / "drives" / "d01.jsonl"
+    result = rvmon_cli("inject", str(drive), "--fault", fault, "-o", str(tmp_path / "f.jsonl"))
+    assert result.returncode == 2 and said in result.stderr and "could not convert" not in result.stderr, result.stderr
+
+
 def test_an_evidence_bundle_carries_the_calibration_and_verify_checks_it(drives, tmp_path):
     cal, new, bundle = tmp_path / "cal", tmp_path / "new.rv", tmp_path / "bundle"
     assert (

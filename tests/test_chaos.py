@@ -185,3 +185,21 @@ def test_an_output_that_is_a_symbolic_link_writes_its_target_and_keeps_its_mode(
     write_text_atomically(link, "new\n")
     assert link.is_symlink() and real.read_text() == "new\n"
     assert real.stat().st_mode & 0o777 == 0o600
+
+
+def test_an_output_whose_directory_refuses_files_names_the_users_path(tmp_path):
+    """-o into a directory where no file can be made (here: read-only) names the path given, never the
+    temporary one beside it that rvmon writes first."""
+    if os.geteuid() == 0:
+        target = Path("/proc/version")  # root writes anywhere but here: /proc takes no new file
+    else:
+        locked = tmp_path / "locked"
+        locked.mkdir()
+        locked.chmod(0o500)
+        target = locked / "v.jsonl"
+    result = subprocess.run(
+        [rvmon_exe(), "run", "-q", str(MODEL_CAR), str(SPECS / "scenarios" / "ts1_pedestrian_outside_roi.jsonl"), "-o", str(target)],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert result.returncode == 1 and result.stderr.startswith(f"rvmon: {target}: "), result.stderr
+    assert ".tmp" not in result.stderr

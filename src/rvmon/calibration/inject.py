@@ -50,7 +50,10 @@ def parse_fault(text: str) -> tuple[str, float | None]:
     if kind not in KINDS:
         raise ValueError(f"unknown fault '{kind}'; known: {', '.join(KINDS)}")
     if value:
-        magnitude = float(value)
+        try:
+            magnitude = float(value)
+        except ValueError:
+            raise ValueError(f"--fault {text}: the magnitude must be a positive number, e.g. {kind}=0.3 (got {value!r})") from None
         if not magnitude > 0 or magnitude != magnitude or magnitude == float("inf"):
             raise ValueError(f"fault {kind}: the magnitude must be a positive number (got {value})")
         return kind, magnitude

@@ -68,7 +68,10 @@ def atomic_output(path: str | Path) -> Iterator[IO[bytes]]:
 def _write(target: Path, directory: Path) -> Iterator[IO[bytes]]:
     directory.mkdir(parents=True, exist_ok=True)  # `-o out/verdicts.jsonl` in a fresh clone: out/ is made, as for bundles
     _remove_abandoned(target, directory)
-    fd, temporary = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}-", suffix=".tmp", dir=directory)
+    try:
+        fd, temporary = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}-", suffix=".tmp", dir=directory)
+    except OSError as error:  # said of the path the user gave, not of a temporary name they never wrote
+        raise OSError(error.errno, f"{error.strerror} (cannot write a file beside it in {directory})", str(target)) from None
     try:
         os.fchmod(fd, _mode_of(target))
         with os.fdopen(fd, "wb") as handle:
