@@ -60,7 +60,7 @@ def test_a_cache_entry_without_its_records_is_computed_again(scheduler, tmp_path
 
 
 def test_the_cache_key_is_the_content_not_the_paths(tmp_path):
-    from rvmon.fleet.units import RunContext, Unit
+    from rvmon.fleet.work import RunContext, Unit
 
     spec = MODEL_CAR.read_text()
     here = RunContext(spec, "/a/spec.rv", "binding", "/a/b.yaml", "lean", "1")
@@ -104,12 +104,12 @@ def test_a_stamp_the_reader_rejects_places_no_chunks_and_is_a_rejection(where, s
 def test_chunk_placement_is_bounded_by_the_input_whatever_the_stamps(tmp_path):
     """Three lines 2^64 ns apart in chunks of 1 ns: as many boundaries as the bytes allow (a chunk is at least
     MIN_CHUNK_BYTES: three of them here), at once, in little memory."""
-    from rvmon.fleet.units import MIN_CHUNK_BYTES
+    from rvmon.fleet.work import MIN_CHUNK_BYTES
 
     drive = tmp_path / "span.jsonl"
     lines = [{"kind": "ego", "t_ns": t, "speed": 0.0, "steering_angle": 0.0} for t in (-(2**63) + 1, 0, 2**63 - 1)]
     drive.write_text("".join(json.dumps(line) + "\n" * (MIN_CHUNK_BYTES + 1) for line in lines))
-    code = f"from rvmon.fleet.units import index_drive; print(len(index_drive('s', {str(drive)!r}, 1e-9).boundaries))"
+    code = f"from rvmon.fleet.work import index_drive; print(len(index_drive('s', {str(drive)!r}, 1e-9).boundaries))"
     limit = "import resource; resource.setrlimit(resource.RLIMIT_AS, (2 << 30, 2 << 30)); "
     done = subprocess.run([sys.executable, "-c", limit + code], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and done.stdout.strip() == "2", done.stderr[-500:]
@@ -270,7 +270,7 @@ def test_a_drive_that_changes_after_its_index_fails_its_units_and_is_never_cache
     import os
     import shutil
 
-    from rvmon.fleet.units import RunContext, index_drive, plan_units, run_unit
+    from rvmon.fleet.work import RunContext, index_drive, plan_units, run_unit
 
     spec = MODEL_CAR.read_text()
     drive = tmp_path / "drive.jsonl"

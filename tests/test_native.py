@@ -575,7 +575,7 @@ def test_a_drive_gives_the_same_bytes_with_and_without_the_kernel(monkeypatch, s
 
 
 def _temporal_pair(text):
-    """The formula on the compiled automata and on the closures (rvmon.temporal.kernels)."""
+    """The formula on the compiled automata and on the closures (rvmon.temporal.stepping)."""
     from rvmon.temporal import compile_formula
 
     compiled = compile_formula(text)

@@ -1,4 +1,4 @@
-"""Where a chunk's warm-up starts (rvmon.fleet.units.warmup_start), against its definition line by line."""
+"""Where a chunk's warm-up starts (rvmon.fleet.work.warmup_start), against its definition line by line."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from unittest.mock import patch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rvmon.fleet import units
-from rvmon.fleet.units import stamp_of, warmup_start
+from rvmon.fleet import work
+from rvmon.fleet.work import stamp_of, warmup_start
 
 
 def defined_start(lines: list[bytes], at: int, horizon_ns: int) -> tuple[int, int]:
@@ -46,13 +46,13 @@ lines_strategy = st.lists(
 
 
 @settings(max_examples=150, deadline=None)
-@given(lines_strategy, st.data(), st.integers(0, 5_000_000_000), st.sampled_from([1, 1 << 16, units.BLOCK]))
+@given(lines_strategy, st.data(), st.integers(0, 5_000_000_000), st.sampled_from([1, 1 << 16, work.BLOCK]))
 def test_the_warm_up_starts_where_its_definition_says(spec_lines, data, horizon_ns, first_step):
     """Whatever the first read back (one byte, the default, a whole block), lines longer than it included."""
     lines = [a_line(t, padding) for t, padding in spec_lines]
     at = data.draw(st.integers(0, len(lines) - 1))
     start = sum(map(len, lines[:at]))
-    with patch.object(units, "_FIRST_STEP_BACK", first_step):
+    with patch.object(work, "_FIRST_STEP_BACK", first_step):
         found = warmup_start(io.BytesIO(b"".join(lines)), start, at + 1, horizon_ns)
     assert found == defined_start(lines, at, horizon_ns)
 

@@ -20,7 +20,7 @@ from rvmon.dsl import SpecError, load_spec
 from rvmon.dsl.ir import ATTRIBUTES, Spec
 from rvmon.dsl.loader import load_spec_with_warnings
 from rvmon.io.ros import RecordingDamaged, is_recording
-from rvmon.monitor.plan import compile_requirements
+from rvmon.monitor.plan import plan_requirements
 
 EXIT_OK, EXIT_IO, EXIT_SPEC, EXIT_REJECTED, EXIT_FAIL_ON, EXIT_INTERNAL = 0, 1, 2, 3, 4, 70
 
@@ -285,7 +285,7 @@ def describe_spec(spec: Spec) -> str:
             "by the ego motion (constant turn rate between ego states)"
         )
     lines.append(_describe_classes(spec.class_synonyms))
-    for req in compile_requirements(spec):
+    for req in plan_requirements(spec):
         rule = req.rule
         parts = ["class equal"] if rule.class_equal_line is not None else []
         parts += [f"{a} within {lim:g} m" for a, lim in zip(ATTRIBUTES, rule.limits, strict=True) if lim != float("inf")]

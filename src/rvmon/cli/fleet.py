@@ -214,7 +214,7 @@ def _rerun_sample(directory: Path, evidence: dict, count: int, seed: int, result
     import tempfile
 
     from rvmon.fleet.manifest import file_name, is_plain_id
-    from rvmon.fleet.units import RunContext, index_drive, plan_units, run_unit
+    from rvmon.fleet.work import RunContext, index_drive, plan_units, run_unit
 
     candidates = [d for d in evidence["drives"] if not d.get("failed") and is_plain_id(d["id"])]
     sample = random.Random(seed).sample(candidates, min(count, len(candidates)))

@@ -18,7 +18,7 @@ temporal automata read at the start of their look-back are themselves built
 on a full state. An unbounded operator (``historically`` without a bound), a
 source silent for longer than the horizon, or a mode that depends on older
 history makes the state at a chunk start differ from the whole run's; the
-fleet run detects this exactly (rvmon.fleet.units: the monitor's state key at
+fleet run detects this exactly (rvmon.fleet.work: the monitor's state key at
 the boundary) and then replays that drive from its beginning.
 """
 

@@ -4,7 +4,7 @@ The drive is cut at line starts into pieces of about equal size. This process
 evaluates the first piece and writes its records while worker processes
 evaluate the others, each after a warm-up over the spec's horizon
 (:mod:`rvmon.fleet.horizon`) that writes nothing, as a fleet unit does
-(:mod:`rvmon.fleet.units`). A worker's records are taken only where its
+(:mod:`rvmon.fleet.work`). A worker's records are taken only where its
 monitor's state key after the warm-up equals the key that a run over the whole
 drive holds at that line: the end key of the piece before, itself taken or
 recomputed. Where they differ (a source silent for longer than the horizon, an
@@ -34,7 +34,7 @@ import msgspec
 
 from rvmon.dsl import ir
 from rvmon.fleet.horizon import warmup_ns
-from rvmon.fleet.units import BLOCK, ByteRange, warmup_start
+from rvmon.fleet.work import BLOCK, ByteRange, warmup_start
 from rvmon.io.jsonl import bounded_lines, parse_lines, write_records
 from rvmon.io.replay import Summary, replay
 from rvmon.monitor.engine import Monitor, compile_spec

@@ -1,6 +1,6 @@
 """Running a fleet on Dask: index the drives, evaluate their units, check the chunk boundaries, assemble.
 
-The client submits plain functions of :mod:`rvmon.fleet.units` and
+The client submits plain functions of :mod:`rvmon.fleet.work` and
 :mod:`rvmon.fleet.results`; Dask places them on workers, and when a worker
 dies its tasks run again elsewhere (each unit writes only its own
 content-addressed files, so a re-run unit is harmless). Without a scheduler
@@ -24,7 +24,7 @@ from rvmon.fleet.cache import sweep, write_atomic
 from rvmon.fleet.horizon import warmup_ns
 from rvmon.fleet.manifest import Drive, file_name
 from rvmon.fleet.results import finish_drive, write_parquet
-from rvmon.fleet.units import DriveInfo, RunContext, Unit, index_drive, plan_units, run_unit
+from rvmon.fleet.work import DriveInfo, RunContext, Unit, index_drive, plan_units, run_unit
 
 #: Default chunk length of long JSON Lines drives (seconds of input).
 DEFAULT_CHUNK_S = 600.0
@@ -46,7 +46,7 @@ class FleetResult:
     evidence: dict
     units: int = 0
     cached: int = 0
-    reruns: int = 0  # chunks re-run because their warm-up did not rebuild the state (rvmon.fleet.units)
+    reruns: int = 0  # chunks re-run because their warm-up did not rebuild the state (rvmon.fleet.work)
     seconds: float = 0.0
     dashboard: str | None = None
     episodes: list[dict] = field(default_factory=list)

@@ -15,7 +15,7 @@ ids (:mod:`rvmon.monitor.objects`,
 (:mod:`rvmon.monitor.alignment`), 2.5D placement
 (:mod:`rvmon.monitor.camera`), the structure of a JSON line
 (:mod:`rvmon.monitor.json_structure`) and the temporal automata
-(:mod:`rvmon.temporal.kernels`). The Python definitions stay the reference:
+(:mod:`rvmon.temporal.stepping`). The Python definitions stay the reference:
 the C functions use the same IEEE operations in the same order, or hand back
 what they cannot decide exactly, so both give the same verdicts and the same
 bytes, and the tests compare them.

@@ -1890,7 +1890,7 @@ done:
 }
 
 /* ---------------------------------------------------------------------------------------------
- * The point-based temporal automata (rvmon.temporal.kernels), stepped in C.
+ * The point-based temporal automata (rvmon.temporal.stepping), stepped in C.
  *
  * temporal_kernel(program) builds one network from the nodes that kernels.native_program lists,
  * children first: (kind, a, b, signal, comparison, constant, low, high). Its step(ns, values) is
@@ -2514,7 +2514,7 @@ static PyMethodDef methods[] = {
     {"codes_of", codes_of, METH_VARARGS, "Class codes of detections whose names the class table has seen (ClassTable.codes)."},
     {"kept_index", kept_index, METH_VARARGS, "Indices of the rows at or above a confidence floor (ObjectList.kept)."},
 #ifdef __SIZEOF_INT128__
-    {"temporal_kernel", temporal_kernel, METH_VARARGS, "A temporal formula's automata, stepped in C (rvmon.temporal.kernels.native_kernel)."},
+    {"temporal_kernel", temporal_kernel, METH_VARARGS, "A temporal formula's automata, stepped in C (rvmon.temporal.stepping.native_kernel)."},
 #endif
     {"round6", round6, METH_O, "round(value, 6), Python's, without its digit conversion where no tie is near (trace numbers)."},
     {"zones", zones, METH_VARARGS, "Zones of object rows, -1 where zone_of must decide (RegionOfInterest.classify_rows)."},

@@ -36,7 +36,7 @@ from rvmon.monitor.plan import CompiledRequirement, MatchRule, Plan, compile_pla
 from rvmon.monitor.records import Evaluation, EventRejected, FrozenDict, ModeChange, Record, Rejection, Verdict, VerdictValue
 from rvmon.monitor.safe_zone import RegionOfInterest, RoiError, SafeZone
 from rvmon.monitor.stream import Summary, drive
-from rvmon.monitor.temporal_requirements import CompiledTemporal
+from rvmon.monitor.temporal_verdicts import CompiledTemporal
 
 _STREAM_ITEMS = (LocatedEvent, Blank, Absorbed, Rejection)
 
@@ -291,7 +291,7 @@ class Monitor:
         return out
 
     def _valuation(self, t_ns: int) -> tuple[dict, bool]:
-        """The signals temporal formulas read at this instant (see temporal_requirements).
+        """The signals temporal formulas read at this instant (see rvmon.monitor.temporal_verdicts).
 
         A source that has not delivered yet has been silent since the first
         instant of monitoring: its age counts from there, not from minus infinity.

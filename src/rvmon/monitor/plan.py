@@ -50,7 +50,7 @@ class CompiledRequirement:
     rule: MatchRule
 
 
-def compile_rule(hazards: list[ir.Hazard]) -> MatchRule:
+def combine_thresholds(hazards: list[ir.Hazard]) -> MatchRule:
     """Combine the thresholds of all mitigated hazards, keeping the strictest of each.
 
     A pair must satisfy every hazard, so the tightest limit binds; its spec line
@@ -79,14 +79,14 @@ def compile_rule(hazards: list[ir.Hazard]) -> MatchRule:
     return MatchRule(class_line, tuple(float(v) for v in limits), tuple(lines), floor, floor_line, iou, iou_line)
 
 
-def compile_requirements(spec: ir.Spec) -> tuple[CompiledRequirement, ...]:
+def plan_requirements(spec: ir.Spec) -> tuple[CompiledRequirement, ...]:
     return tuple(
         CompiledRequirement(
             id=req.id,
             line=req.line,
             sources=req.sources,
             hazards=req.mitigates,
-            rule=compile_rule([spec.hazard(h) for h in req.mitigates]),
+            rule=combine_thresholds([spec.hazard(h) for h in req.mitigates]),
         )
         for req in spec.requirements
     )
@@ -102,4 +102,4 @@ class Plan:
 
 def compile_plan(spec: ir.Spec) -> Plan:
     """Resolve a checked spec into a :class:`Plan`."""
-    return Plan(spec, compile_requirements(spec))
+    return Plan(spec, plan_requirements(spec))

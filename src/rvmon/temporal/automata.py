@@ -23,7 +23,7 @@ Times are integer nanoseconds, so open and closed bounds are exact.
 
 Each operator's ``step`` is the readable reference of its transition function,
 and :func:`step_network` steps a network with them. ``update`` runs the same
-transitions through the specialised closures of :mod:`rvmon.temporal.kernels`;
+transitions through the specialised closures of :mod:`rvmon.temporal.stepping`;
 the tests hold the two to each other on random formulas and traces.
 """
 

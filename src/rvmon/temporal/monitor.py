@@ -11,8 +11,8 @@ from rvmon.temporal import ast
 from rvmon.temporal.automata import AtomOp, CompareOp, Operator, SignalError, build_network
 from rvmon.temporal.dense import DenseNetwork
 from rvmon.temporal.dense import _snapshot as _dense_snapshot
-from rvmon.temporal.kernels import compile_kernel, load_native_state, native_kernel
 from rvmon.temporal.parser import FormulaError, parse_formula
+from rvmon.temporal.stepping import load_native_state, native_kernel, step_functions
 
 if TYPE_CHECKING:
     import numpy as np
@@ -42,8 +42,8 @@ class FormulaMonitor:
         kinds = {op.node.name: False for op in self._network if isinstance(op, AtomOp)}
         kinds.update({op.node.signal: True for op in self._network if isinstance(op, CompareOp)})
         self._signal_kinds = tuple(kinds.items())  # (name, numeric) of each signal read
-        self._kernel = compile_kernel(self._network)
-        # The same automata compiled (rvmon.temporal.kernels.native_kernel): its state is copied into
+        self._kernel = step_functions(self._network)
+        # The same automata compiled (rvmon.temporal.stepping.native_kernel): its state is copied into
         # the operators when something reads them (network), so explain() and state_key() see it.
         self._native = native_kernel(self._network) if self._dense is None else None
         self.reset()

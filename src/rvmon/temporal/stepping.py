@@ -1,6 +1,6 @@
 """Specialised step functions for the point-based automata (no tree walk per instant).
 
-``compile_kernel(network)`` turns the operator network into one nest of
+``step_functions(network)`` turns the operator network into one nest of
 closures, built once per formula: each closure has its operator's constants
 (bounds, comparison, child functions) bound as cell variables and its state in
 the operator object, so one update is a handful of direct calls. No code is
@@ -38,7 +38,7 @@ _T_ONCE_EVER, _T_ONCE_SINCE, _T_ONCE_WINDOW, _T_HISTORICALLY_EVER, _T_HISTORICAL
 _COMPARISONS = {"<": 0, "<=": 1, "==": 2, "!=": 3, ">": 4, ">=": 5}  # Python's rich comparison codes
 
 
-def compile_kernel(network: list[Operator]) -> Kernel:
+def step_functions(network: list[Operator]) -> Kernel:
     """The root's step function; every operator still records its value for explain()."""
     built: list[Kernel] = []
     for op in network:
