@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 from rvmon.evidence import selftest
-from rvmon.monitor.plan import MatchRule
+from rvmon.monitor import plan
 
 from .helpers import rvmon_cli
 
@@ -27,13 +28,13 @@ def test_selftest_passes_and_writes_a_qualification_report(tmp_path):
 
 def test_a_build_that_answers_differently_is_not_qualified(monkeypatch):
     """A monitor whose position threshold were ignored would fail the suite."""
-    original = MatchRule.__init__
+    original = plan.combine_thresholds
 
-    def lax(self, *args, **kwargs):
-        original(self, *args, **kwargs)
-        object.__setattr__(self, "limits", tuple(float("inf") for _ in self.limits))
+    def lax(hazards):
+        rule = original(hazards)
+        return dataclasses.replace(rule, limits=tuple(float("inf") for _ in rule.limits))  # its derived limits too
 
-    monkeypatch.setattr(MatchRule, "__init__", lax)
+    monkeypatch.setattr(plan, "combine_thresholds", lax)
     results, identity = selftest.run_selftest()
     failed = {r.name for r in results if not r.passed}
     assert "position threshold" in failed
