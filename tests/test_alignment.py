@@ -116,7 +116,7 @@ def test_the_clause_is_checked_and_described():
     text = CAR_TEXT.replace("ego motion\n", "ego motion\n  lists are aligned to the evaluation time by the ego motion\n")
     with pytest.raises(rvmon.SpecError, match="time alignment is declared twice"):
         rvmon.parse_spec(text, "twice.rv")
-    from rvmon.cli.commands import describe_spec
+    from rvmon.views.describe import describe_spec
 
     assert "time alignment (line 14)" in describe_spec(ALIGNED)
     assert "time alignment" not in describe_spec(rvmon.load_spec(SPECS / "model_car.rv"))
