@@ -38,7 +38,10 @@ def test_the_command_line_groups_identical_verdicts_into_episodes():
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
     assert lines[0] == "black 0.0040 s SR-1: no data: camera missing"
-    assert lines[1] == "green 0.0120-2.0027 s SR-1: 80 consistent verdicts; the first: every object inside the ROI is matched (1 pair)"
+    assert lines[1] == (
+        "black 0.0040 s SR-2: no_data: the formula reads whether SR-1 is inconsistent, and SR-1 has no data (no evidence either way)"
+    )
+    assert "green 0.0120-2.0027 s SR-1: 80 consistent verdicts; the first: every object inside the ROI is matched (1 pair)" in lines
     assert any(line.startswith("red 2.0123-2.6018 s SR-1: 24 inconsistent verdicts; the first: lidar l1") for line in lines)
     assert sum(line.startswith("mode ") for line in lines) == 2
     every = rvmon_cli("run", str(SPECS / "model_car_modes.rv"), str(SPECS / "scenarios" / "degrade_and_recover.jsonl"), "--explain", "all")

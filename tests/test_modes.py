@@ -43,7 +43,8 @@ def test_degrades_and_recovers_at_the_exact_times():
 def test_temporal_verdicts_are_in_the_same_stream():
     out = records()
     sr2 = [r for r in out if isinstance(r, rvmon.Verdict) and r.requirement == "SR-2"]
-    assert {r.verdict.value for r in sr2} == {"satisfied", "violated"}
+    assert {r.verdict.value for r in sr2} == {"no_data", "satisfied", "violated"}
+    assert sr2[0].verdict.value == "no_data" and sr2[0].trace.missing == ("SR-1",)  # before SR-1's first evaluation
     violated = next(r for r in sr2 if r.verdict.value == "violated")
     assert violated.trace.formula == "not (inconsistent(SR-1) since(200 ms, inf) inconsistent(SR-1))"
     assert violated.trace.witness.endswith("> 200 ms, spec line 27")
@@ -209,3 +210,34 @@ def test_semantics_chosen_per_requirement(model_car_text):
     bad = model_car_text + 'requirement SR-8 "x":\n  SR-1 may be inconsistent at most 3 times within 1 s with piecewise semantics\n'
     with pytest.raises(rvmon.SpecError, match="no meaning in the piecewise semantics"):
         rvmon.parse_spec(bad, "x.rv")
+
+
+def _requirement(sentence: str) -> str:
+    return (SPECS / "model_car.rv").read_text() + f'requirement SR-9 "x" mitigates H-01:\n  {sentence}\n'
+
+
+@pytest.mark.parametrize(
+    ("sentence", "while_no_data"),
+    [
+        ("SR-1 may be inconsistent for at most 200 ms", "no_data"),  # inconsistent(SR-1) alone: no evidence either way
+        ("while speed is above 0.1 m/s, SR-1 may be inconsistent at most 3 times within 1 s", "no_data"),
+        ("SR-1 may be without data for at most 200 ms", "violated"),  # reads no_data(SR-1) itself: evaluated (270 ms)
+        ("SR-1 may be not consistent for at most 50 ms", "violated"),  # counts no data as not consistent: evaluated
+        ('formula "not inconsistent(SR-1) or no_data(SR-1)"', "satisfied"),
+    ],
+)
+def test_a_temporal_requirement_is_never_satisfied_for_want_of_evidence(tmp_path, sentence, while_no_data):
+    """While SR-1 has no data (the lidar never delivers), a formula over inconsistent(SR-1) alone is no_data,
+    never satisfied; one that says what missing data means is evaluated as written."""
+    spec = rvmon.parse_spec(_requirement(sentence), "m.rv")
+    monitor = rvmon.compile(spec)
+    out = []
+    for k in range(10):
+        out += monitor.feed({"kind": "ego", "t": k * 0.03, "speed": 0.5, "steering_angle": 0.0})
+        out += monitor.feed({"kind": "objects", "source": "camera", "t": k * 0.03 + 0.01, "objects": []})
+    sr1 = {r.verdict.value for r in out if r.requirement == "SR-1"}
+    sr9 = [r for r in out if r.requirement == "SR-9"]
+    assert sr1 == {"no_data"} and sr9
+    assert sr9[-1].verdict.value == while_no_data, [r.verdict.value for r in sr9]
+    if while_no_data == "no_data":
+        assert {r.verdict.value for r in sr9} == {"no_data"} and sr9[0].trace.missing == ("SR-1",)

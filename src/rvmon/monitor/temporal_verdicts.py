@@ -19,6 +19,7 @@ domain (:mod:`rvmon.monitor.domain`).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -47,6 +48,24 @@ class CompiledTemporal:
     def needs_ego(self) -> bool:
         return bool(self.monitor.signals & EGO_SIGNALS)
 
+    @functools.cached_property
+    def needs_verdicts(self) -> tuple[str, ...]:
+        """The consistency requirements whose ``inconsistent(R)`` the formula reads without reading what R's
+        missing data means (neither ``no_data(R)`` nor ``consistent(R)``): while R has no data its
+        ``inconsistent(R)`` is false for want of evidence, not for evidence of consistency, so the formula
+        cannot be evaluated (fail-safe: never satisfied without evidence). A formula that reads
+        ``consistent(R)`` counts no data as not consistent, and one that reads ``no_data(R)`` says itself."""
+        read = self.monitor.signals
+        return tuple(
+            sorted(
+                name[len("inconsistent(") : -1]
+                for name in read
+                if name.startswith("inconsistent(")
+                and signals.signal("no_data", name[len("inconsistent(") : -1]) not in read
+                and signals.signal("consistent", name[len("inconsistent(") : -1]) not in read
+            )
+        )
+
     def step(
         self,
         t_ns: int,
@@ -71,6 +90,9 @@ class CompiledTemporal:
             return verdict(VerdictValue.NO_DATA, error=outside)
         if self.needs_ego and not ego_fresh:
             return verdict(VerdictValue.NO_DATA, missing=("ego",))
+        blind = tuple(r for r in self.needs_verdicts if values.get(signals.signal("no_data", r)))
+        if blind:  # not stepped, as for a missing ego state: the instant is not part of the trace
+            return verdict(VerdictValue.NO_DATA, missing=blind)
         try:
             holds = self.monitor.update_ns(t_ns, values)
         except Exception as error:  # fail-safe: never satisfied on a fault

@@ -88,8 +88,11 @@ def _why(verdict: Verdict) -> str:
     if isinstance(trace, TemporalTrace):
         if trace.witness is not None:
             return f"{value}: {trace.witness}"
-        if trace.missing:
+        if trace.missing == ("ego",):
             return f"{value}: the formula reads the ego state, which is missing or stale"
+        if trace.missing:
+            names = " and ".join(trace.missing)
+            return f"{value}: the formula reads whether {names} is inconsistent, and {names} has no data (no evidence either way)"
         if trace.error is not None:
             return f"{value}: {trace.error}"
         return f"{value}: {trace.formula}"
