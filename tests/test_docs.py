@@ -81,3 +81,18 @@ def test_the_record_examples_are_what_rvmon_writes():
 
     result = subprocess.run([sys.executable, str(ROOT / "tools" / "make_doc_examples.py"), "--check"], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+
+
+def test_the_help_and_the_formats_page_list_the_same_exit_statuses():
+    """`rvmon --help` and docs/formats.md's table name the same codes, and each command's special use of 1
+    and 3 in both (the README points to the table)."""
+    from rvmon.cli.commands import _EPILOG
+
+    table = (ROOT / "docs" / "formats.md").read_text()
+    rows = dict(re.findall(r"^\| (\d+(?:, \d+)?) \| (.+) \|$", table, re.MULTILINE))
+    said = _EPILOG.split("examples:")[0]
+    entries = dict(re.findall(r"^  (\d+(?:, \d+)?) +(.+(?:\n {5}.+)*)", said, re.MULTILINE))  # an entry and its continued lines
+    assert set(rows) == set(entries), (sorted(rows), sorted(entries))
+    for code, words in (("1", ("fmt --check", "diff", "verify")), ("3", ("fleet", "verify", "selftest"))):
+        assert all(w in rows[code] for w in words), (code, rows[code])
+        assert all(w in entries[code] for w in words), (code, entries[code])

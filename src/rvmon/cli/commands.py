@@ -28,9 +28,11 @@ class UsageError(Exception):
 _EPILOG = """\
 exit status:
   0  success
-  1  an input could not be read (or: campaign, selftest: a result differs from its expectation; fmt --check, diff: a change)
+  1  an input could not be read (or: campaign, selftest: a result differs from its expectation; fmt --check, diff: a change;
+     verify: not verified)
   2  a bad spec, binding or campaign, or bad usage
-  3  some input lines or messages were rejected (each reported, and kept in the output)
+  3  some input lines or messages were rejected (each reported, and kept in the output); fleet: a drive could not be read;
+     verify: reproduced, but not complete evidence; selftest: partial (some cases could not run here)
   4  run --fail-on: a verdict of a kind it names occurred; evidence, campaign, fleet: an acceptance criterion is not met
   70 an internal error (reported without a traceback)
   130, 143  interrupted by Ctrl-C or SIGTERM (outputs not finished are not written)
