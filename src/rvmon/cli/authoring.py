@@ -18,6 +18,7 @@ def add_commands(command) -> None:
 
 def run_fmt(args) -> int:
     from rvmon.dsl.fmt import format_spec
+    from rvmon.io.atomic import write_text_atomically
 
     changed = 0
     for path in args.files:
@@ -33,9 +34,7 @@ def run_fmt(args) -> int:
             diff = difflib.unified_diff(text.splitlines(True), formatted.splitlines(True), f"{path}", f"{path} (formatted)")
             sys.stdout.writelines(diff)
             continue
-        tmp = path.with_name(f".{path.name}.fmt.tmp")
-        tmp.write_text(formatted, encoding="utf-8")
-        tmp.replace(path)
+        write_text_atomically(path, formatted)  # whole or not at all, its mode kept
         print(f"formatted {path}", file=sys.stderr)
     if args.check and changed:
         print(f"{changed} of {len(args.files)} files would be reformatted", file=sys.stderr)
