@@ -339,3 +339,15 @@ def test_a_fleet_run_with_relative_paths_verifies_and_re_runs_from_any_directory
     monkeypatch.chdir(tmp_path)
     checked = rvmon_cli("verify", str(out), "--rerun", "1")
     assert checked.returncode == 0, checked.stdout + checked.stderr
+
+
+@pytest.mark.parametrize(
+    ("value", "said"), [("abc", "drives.0.km: expected a number, got 'abc'"), ("[1, 2]", "drives.0.km: expected a number")]
+)
+def test_a_manifest_value_of_the_wrong_type_is_said_in_plain_words(tmp_path, value, said):
+    (tmp_path / "d01.jsonl").write_bytes((SPECS / "drives" / "d01.jsonl").read_bytes())
+    manifest = tmp_path / "fleet.yaml"
+    manifest.write_text(f"drives:\n  - path: d01.jsonl\n    km: {value}\n")
+    result = rvmon_cli("calibrate", str(MODEL_CAR), str(manifest), "-o", str(tmp_path / "out"))
+    assert result.returncode == 2 and f"fleet.yaml:3:9: error: {said}" in result.stderr, result.stderr
+    assert "Input should be" not in result.stderr

@@ -125,6 +125,28 @@ def _scalar(node: yaml.Node) -> Any:
     return yaml.SafeLoader("").construct_object(node, deep=True)
 
 
+#: pydantic's wording of the common type errors, in the words of a configuration file's reader.
+_PLAIN_WORDS = {
+    "float_parsing": "expected a number, got {value}",
+    "float_type": "expected a number, got {value}",
+    "int_parsing": "expected a whole number, got {value}",
+    "int_type": "expected a whole number, got {value}",
+    "int_from_float": "expected a whole number, got {value}",
+    "bool_parsing": "expected true or false, got {value}",
+    "bool_type": "expected true or false, got {value}",
+    "string_type": "expected a text, got {value}",
+    "list_type": "expected a list, got {value}",
+    "dict_type": "expected a mapping of keys to values, got {value}",
+    "finite_number": "expected a finite number, got {value}",
+}
+
+
+def _shown(value: Any) -> str:
+    """A value as a message quotes it: short, and never more than a line."""
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def validation_diagnostics(error: ValidationError, marks: Marks) -> Iterator[Diagnostic]:
     """pydantic's errors, each at the YAML position it is about."""
     for problem in error.errors():
@@ -138,6 +160,7 @@ def validation_diagnostics(error: ValidationError, marks: Marks) -> Iterator[Dia
             message = f"'{loc[-1]}' is missing"
         else:
             where = loc
+            message = _PLAIN_WORDS.get(problem["type"], message).format(value=_shown(problem.get("input")))
         while where and where not in marks:
             where = where[:-1]
         line, column = marks.get(where, (0, 0))
