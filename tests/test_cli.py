@@ -140,3 +140,12 @@ def test_a_removed_option_is_said_so_by_its_command():
     assert result.returncode == 2
     assert result.stderr.startswith("rvmon run: error: --engine was removed") and "--jobs 1" in result.stderr, result.stderr
     assert "--engine was removed" in rvmon_cli("fleet", "--engine=batch", str(MODEL_CAR), "x").stderr
+
+
+def test_fail_on_says_what_tripped_it(tmp_path):
+    drive = SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"
+    result = rvmon_cli("run", str(MODEL_CAR), str(drive), "-q", "-o", str(tmp_path / "v.jsonl"), "--fail-on", "red,black")
+    assert result.returncode == 4
+    assert result.stderr.splitlines()[-1] == "rvmon: --fail-on red,black: 199 red verdicts, 1 black verdict (exit 4)", result.stderr
+    clean = rvmon_cli("run", str(MODEL_CAR), str(drive), "-q", "-o", str(tmp_path / "w.jsonl"), "--fail-on", "rejected")
+    assert clean.returncode == 0 and "--fail-on" not in clean.stderr

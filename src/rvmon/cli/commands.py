@@ -317,9 +317,12 @@ def run_status(summary, fail_on: list[tuple[str, ...]]) -> int:
         "black": summary.verdicts.get("no_data", 0),
         "rejected": summary.rejected,
     }
-    if any(seen[k] for k in kinds - {"rejected"}):
-        return EXIT_FAIL_ON
-    if "rejected" in kinds and seen["rejected"]:
+    tripped = [k for k in ("red", "black", "rejected") if k in kinds and seen[k]]
+    if tripped:  # said, so that a pipeline's log shows why the run failed
+        noun = {"red": "red verdict", "black": "black verdict", "rejected": "rejected line"}
+        said = ", ".join(f"{seen[k]} {noun[k]}{'s' if seen[k] != 1 else ''}" for k in tripped)
+        named = ','.join(k for k in ("red", "black", "rejected") if k in kinds)
+        print(f"rvmon: --fail-on {named}: {said} (exit {EXIT_FAIL_ON})", file=sys.stderr)
         return EXIT_FAIL_ON
     return EXIT_REJECTED if summary.rejected else EXIT_OK
 
