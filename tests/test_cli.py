@@ -149,3 +149,15 @@ def test_fail_on_says_what_tripped_it(tmp_path):
     assert result.stderr.splitlines()[-1] == "rvmon: --fail-on red,black: 199 red verdicts, 1 black verdict (exit 4)", result.stderr
     clean = rvmon_cli("run", str(MODEL_CAR), str(drive), "-q", "-o", str(tmp_path / "w.jsonl"), "--fail-on", "rejected")
     assert clean.returncode == 0 and "--fail-on" not in clean.stderr
+
+
+def test_an_output_is_written_in_the_format_its_name_says_or_refused(tmp_path):
+    modes = SPECS / "model_car_modes.rv"
+    assert rvmon_cli("compile", str(modes), "-o", str(tmp_path / "a.json")).returncode == 0
+    assert json.loads((tmp_path / "a.json").read_text())["spec"] == "Model car perception consistency"  # JSON, not DOT
+    assert rvmon_cli("compile", str(modes), "-o", str(tmp_path / "a.dot")).returncode == 0
+    assert (tmp_path / "a.dot").read_text().startswith("digraph")
+    clash = rvmon_cli("compile", str(modes), "--dot", "-o", str(tmp_path / "b.json"))
+    assert clash.returncode == 2 and "names one format and --dot the other" in clash.stderr and not (tmp_path / "b.json").exists()
+    text = rvmon_cli("run", str(MODEL_CAR), str(SCENARIOS[0]), "--explain", "-o", str(tmp_path / "e.mcap"))
+    assert text.returncode == 2 and "--explain writes lines of text, not MCAP" in text.stderr and not (tmp_path / "e.mcap").exists()

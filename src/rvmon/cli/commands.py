@@ -138,8 +138,8 @@ def _parser() -> argparse.ArgumentParser:
     compile_ = command("compile", "write the monitor automata of a spec's temporal requirements")
     spec_argument(compile_)
     form = compile_.add_mutually_exclusive_group()
-    form.add_argument("--dot", action="store_true", help="Graphviz DOT (the default)")
-    form.add_argument("--json", action="store_true", help="a machine-readable description")
+    form.add_argument("--dot", action="store_true", help="Graphviz DOT (the default, unless -o ends in .json)")
+    form.add_argument("--json", action="store_true", help="a machine-readable description (the default for -o FILE.json)")
     compile_.add_argument("-o", "--output", help="write here instead of standard output")
 
     live = command("live", "monitor live ROS 2 topics over Eclipse Zenoh (rmw_zenoh)")
@@ -333,6 +333,8 @@ def _run(args) -> int:
     from rvmon.io.replay import Summary, replay
     from rvmon.monitor.engine import compile_spec
 
+    if args.explain and str(args.output or "").lower().endswith(".mcap"):
+        raise UsageError(f"--explain writes lines of text, not MCAP: give -o a text file, or drop --explain for {args.output}")
     spec = load_spec(args.spec)
     source = args.events
     summary = Summary()
@@ -666,6 +668,14 @@ def _selftest(args) -> int:
     return exit_status(results)
 
 
+def _automata_format(args) -> bool:
+    """Whether compile writes JSON: --json, --dot, or else the output's extension (.json: JSON; DOT otherwise)."""
+    suffix = Path(args.output).suffix.lower() if args.output else ""
+    if (args.json and suffix in (".dot", ".gv")) or (args.dot and suffix == ".json"):
+        raise UsageError(f"-o {args.output} names one format and {'--json' if args.json else '--dot'} the other")
+    return args.json or (not args.dot and suffix == ".json")
+
+
 def _compile(args) -> int:
     from rvmon.cli.outputs import overwritten_input, refusal
     from rvmon.monitor.engine import compile_spec
@@ -674,8 +684,9 @@ def _compile(args) -> int:
     if (clash := overwritten_input(args.output, args.spec)) is not None:
         print(refusal(args.output, clash), file=sys.stderr)
         return EXIT_IO
+    as_json = _automata_format(args)
     monitor = compile_spec(load_spec(args.spec))
-    text = automata_json(monitor) if args.json else automata_dot(monitor)
+    text = automata_json(monitor) if as_json else automata_dot(monitor)
     if args.output:
         from rvmon.io.atomic import write_text_atomically
 
