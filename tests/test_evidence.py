@@ -338,3 +338,12 @@ def test_the_exit_status_of_evidence_says_whether_every_criterion_is_met(tmp_pat
     result = rvmon_cli("evidence", str(spec), str(drive), "-o", str(tmp_path / "b"))
     assert result.returncode == status, result.stderr
     assert said in result.stderr
+
+
+def test_a_spec_error_is_reported_at_the_path_as_given(tmp_path, monkeypatch):
+    """As check and run report it: typo.rv:6:3, not the absolute path the bundle reads the spec by."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "typo.rv").write_text((SPECS / "model_car.rv").read_text().replace("wheelbase", "wheelbse", 1))
+    result = rvmon_cli("evidence", "typo.rv", str(SPECS / "scenarios" / "ts1_pedestrian_outside_roi.jsonl"), "-o", "bundle")
+    assert result.returncode == 2 and result.stderr.startswith("typo.rv:"), result.stderr
+    assert not (tmp_path / "bundle").exists()

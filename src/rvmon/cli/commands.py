@@ -501,6 +501,7 @@ def _episodes(n: int) -> str:
 def _evidence(args) -> int:
     from rvmon.evidence.bundle import BundleOptions
 
+    load_spec(args.spec)  # a spec error at the path as given (the bundle reads the spec by its resolved path)
     for path in args.inputs:
         if not path.exists():
             print(f"rvmon: cannot read input: {path}: no such file", file=sys.stderr)
