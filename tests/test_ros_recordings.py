@@ -239,6 +239,17 @@ def test_a_truncated_recording_exits_3_on_the_command_line(tmp_path):
     assert "recording damaged after message" in result.stderr and "Traceback" not in result.stderr
 
 
+def test_a_recording_cut_before_its_bound_topics_is_damaged_not_a_binding_error(tmp_path):
+    """The first 5000 bytes of an MCAP hold the ego channels only: the lidar and camera topics are lost
+    with the damage, which is what is said (exit 1, cannot read), not 'topic ... is not in the recording'."""
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes((RECORDINGS / "moving_vehicle.mcap").read_bytes()[:5000])
+    result = rvmon_cli("run", str(RECORDINGS.parent / "model_car.rv"), str(cut), "-b", str(BINDING), "-o", str(tmp_path / "v.jsonl"))
+    assert result.returncode == 1, result.stderr
+    assert "recording damaged after message 0" in result.stderr and "before the damage there is no channel of" in result.stderr
+    assert "is not in the recording" not in result.stderr and "binding.yaml" not in result.stderr
+
+
 def test_a_corrupt_sqlite_recording_is_reported(tmp_path):
     path = bag(tmp_path, outgoing("ts1_pedestrian_outside_roi"), "sqlite3")
     db = next(path.glob("*.db3"))

@@ -37,7 +37,7 @@ def inject_recording(
     check_against_spec(loaded, spec)
     recording = open_recording(path)
     store = build_typestore(recording.definitions)
-    bound = check_topics(loaded, recording.topics, store, f"the recording {path}", spec)
+    bound = check_topics(loaded, recording.topics, store, f"the recording {path}", spec, recording.damaged)
     binding = loaded.binding
     object_topics = {t: m for t, m in bound.items() if binding.topics[t].source != "ego" and m in _BUILDERS}
     decoders = {t: decoder_for(binding.topics[t], m, binding, store, fast=False) for t, m in object_topics.items()}

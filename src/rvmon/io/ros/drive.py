@@ -49,7 +49,7 @@ def open_drive(path: str | Path, spec: ir.Spec, loaded: LoadedBinding) -> Drive:
     check_against_spec(loaded, spec)
     recording = open_recording(path)
     store = build_typestore(recording.definitions)
-    bound = check_topics(loaded, recording.topics, store, f"the recording {path}", spec)
+    bound = check_topics(loaded, recording.topics, store, f"the recording {path}", spec, recording.damaged)
     ingest = Ingest(loaded, spec, store, bound)
     check_calibrations(recording, loaded, ingest, bound)
     return Drive(recording, ingest, bound)

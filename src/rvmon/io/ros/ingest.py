@@ -19,6 +19,7 @@ from rosbags.typesys.store import Typestore
 from rvmon.diagnostics import Diagnostic
 from rvmon.dsl import ir
 from rvmon.io.reorder import ReorderWindow, TooLate
+from rvmon.io.ros import RecordingDamaged
 from rvmon.io.ros.binding import LoadedBinding, TopicBinding
 from rvmon.io.ros.cdr_fast import layouts_match
 from rvmon.io.ros.convert import (
@@ -110,13 +111,24 @@ def _camera_of(spec: ir.Spec | None, source: str) -> ir.Camera | None:
 
 
 def check_topics(
-    loaded: LoadedBinding, available: Mapping[str, str], store: Typestore, origin: str, spec: ir.Spec | None = None
+    loaded: LoadedBinding,
+    available: Mapping[str, str],
+    store: Typestore,
+    origin: str,
+    spec: ir.Spec | None = None,
+    damaged: RecordingDamaged | None = None,
 ) -> dict[str, str]:
     """Each bound topic exists in ``available`` (topic -> type) with a type rvmon can read.
 
     Returns topic -> message type. Raises a located binding error naming every
-    problem before any message is read.
+    problem before any message is read; for a recording whose readable part ends
+    early (``damaged``), a bound topic it lacks is the damage, not the binding's
+    fault: :class:`RecordingDamaged`.
     """
+    missing = sorted(topic for topic in loaded.binding.topics if topic not in available)
+    if missing and damaged is not None:
+        said = f"{damaged.reason}; before the damage there is no channel of {', '.join(missing)}"
+        raise RecordingDamaged(damaged.after, damaged.where, said)
     problems: list[Diagnostic] = []
     types: dict[str, str] = {}
     for topic, entry in loaded.binding.topics.items():

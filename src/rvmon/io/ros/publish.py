@@ -40,7 +40,7 @@ def publish_recording(
     check_against_spec(loaded, spec)
     recording = open_recording(path)
     store = build_typestore(recording.definitions)
-    types = check_topics(loaded, recording.topics, store, f"the recording {path}")
+    types = check_topics(loaded, recording.topics, store, f"the recording {path}", damaged=recording.damaged)
     domain = loaded.binding.domain
     sent = 0
     with zenoh.open(zenoh_config(connect, listen)) as z:
