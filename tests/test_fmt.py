@@ -270,3 +270,17 @@ def test_spec_text_is_never_left_unmarked():
             continue
         unmarked.append(where)
     assert unmarked == []
+
+
+def test_fmt_reads_a_spec_as_check_does(tmp_path):
+    """A missing file or one that is not UTF-8 is a located spec error (exit 2), never an internal error;
+    Windows line ends are read as line ends, so a canonical spec with them is already formatted."""
+    bad = tmp_path / "bad.rv"
+    bad.write_bytes(b'spec "x" version 1\n\xff\n')
+    result = rvmon_cli("fmt", str(bad))
+    assert result.returncode == 2 and f"{bad}:2:1: error: the spec is not valid UTF-8 text" in result.stderr, result.stderr
+    missing = rvmon_cli("fmt", str(tmp_path / "nothere.rv"))
+    assert missing.returncode == 2 and "cannot read the spec" in missing.stderr
+    crlf = tmp_path / "crlf.rv"
+    crlf.write_bytes((SPECS / "model_car.rv").read_bytes().replace(b"\n", b"\r\n"))
+    assert rvmon_cli("fmt", "--check", str(crlf)).returncode == 0

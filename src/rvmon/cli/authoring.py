@@ -18,11 +18,12 @@ def add_commands(command) -> None:
 
 def run_fmt(args) -> int:
     from rvmon.dsl.fmt import format_spec
+    from rvmon.dsl.loader import read_spec_text
     from rvmon.io.atomic import write_text_atomically
 
     changed = 0
     for path in args.files:
-        text = path.read_text(encoding="utf-8")
+        text = read_spec_text(path).replace("\r\n", "\n").replace("\r", "\n")  # line ends as text mode reads them
         formatted = format_spec(text, str(path))
         if args.stdout:
             sys.stdout.write(formatted)

@@ -27,17 +27,22 @@ def load_spec(path: str | Path) -> ir.Spec:
     return load_spec_with_warnings(path)[0]
 
 
-def load_spec_with_warnings(path: str | Path) -> tuple[ir.Spec, list[str]]:
-    """Read, parse and check a spec file; also return its warnings, rendered."""
+def read_spec_text(path: str | Path) -> str:
+    """A spec file's text: a located SpecError when it cannot be read or is not UTF-8 (every command that
+    reads a spec, check and fmt alike, reads it here)."""
     path = Path(path)
     try:
         raw = path.read_bytes()
     except OSError as error:
         raise SpecError(str(path), "", [Diagnostic(f"cannot read the spec: {error.strerror}", 0, 0)]) from None
     try:
-        text = raw.decode("utf-8")
+        return raw.decode("utf-8")
     except UnicodeDecodeError as error:
         line = raw[: error.start].count(b"\n") + 1
         column = error.start - (raw.rfind(b"\n", 0, error.start) + 1) + 1
         raise SpecError(str(path), "", [Diagnostic("the spec is not valid UTF-8 text", line, column)]) from None
-    return parse_spec_with_warnings(text, str(path))
+
+
+def load_spec_with_warnings(path: str | Path) -> tuple[ir.Spec, list[str]]:
+    """Read, parse and check a spec file; also return its warnings, rendered."""
+    return parse_spec_with_warnings(read_spec_text(path), str(path))
