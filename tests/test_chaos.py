@@ -203,3 +203,18 @@ def test_an_output_whose_directory_refuses_files_names_the_users_path(tmp_path):
     )  # fmt: skip
     assert result.returncode == 1 and result.stderr.startswith(f"rvmon: {target}: "), result.stderr
     assert ".tmp" not in result.stderr
+
+
+def test_a_full_scratch_disk_for_a_recordings_copy_is_said_of_the_copy(full_disk, tmp_path):
+    """evidence copies a recording into $TMPDIR to hash and read the same bytes: with no room there, the
+    message names the recording, the scratch directory and the room needed, never the bundle."""
+    recording = SPECS / "recordings" / "ts2_pedestrian_inside_roi.mcap"
+    bundle = tmp_path / "bundle"
+    result = subprocess.run(
+        [rvmon_exe(), "evidence", str(MODEL_CAR), str(recording), "-o", str(bundle)],
+        capture_output=True, text=True, timeout=120, env={**os.environ, "TMPDIR": str(full_disk)},
+    )  # fmt: skip
+    assert result.returncode == 1, result.stderr
+    assert f"rvmon: {recording}: No space left on device: copying it into {full_disk}" in result.stderr, result.stderr
+    assert f"needs {recording.stat().st_size} bytes free there" in result.stderr
+    assert not bundle.exists() and list(full_disk.iterdir()) == []

@@ -140,6 +140,7 @@ def test_a_removed_option_is_said_so_by_its_command():
     assert result.returncode == 2
     assert result.stderr.startswith("rvmon run: error: --engine was removed") and "--jobs 1" in result.stderr, result.stderr
     assert "--engine was removed" in rvmon_cli("fleet", "--engine=batch", str(MODEL_CAR), "x").stderr
+    assert "--engine was removed" in rvmon_cli("run", "--eng", "batch", str(MODEL_CAR), str(SCENARIOS[0])).stderr  # as argparse abbreviates
 
 
 def test_fail_on_says_what_tripped_it(tmp_path):

@@ -39,7 +39,7 @@ def test_the_command_line_groups_identical_verdicts_into_episodes():
     lines = result.stdout.splitlines()
     assert lines[0] == "black 0.0040 s SR-1: no data: camera missing"
     assert lines[1] == (
-        "black 0.0040 s SR-2: no_data: the formula reads whether SR-1 is inconsistent, and SR-1 has no data (no evidence either way)"
+        "black 0.0040 s SR-2: no_data: the formula holds only for want of evidence: it reads the verdict of SR-1, which has no data"
     )
     assert "green 0.0120-2.0027 s SR-1: 80 consistent verdicts; the first: every object inside the ROI is matched (1 pair)" in lines
     assert any(line.startswith("red 2.0123-2.6018 s SR-1: 24 inconsistent verdicts; the first: lidar l1") for line in lines)

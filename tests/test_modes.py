@@ -5,12 +5,15 @@ from __future__ import annotations
 import json
 
 import pytest
+from hypothesis import HealthCheck, given, settings
 
 import rvmon
 import rvmon.temporal
 from rvmon.monitor.records import ModeChange
 
 from .conftest import SPECS, ego, obj, objects
+from .helpers import examples
+from .test_back_to_back import drives
 
 MODES_SPEC = SPECS / "model_car_modes.rv"
 SCENARIO = SPECS / "scenarios" / "degrade_and_recover.jsonl"
@@ -241,3 +244,79 @@ def test_a_temporal_requirement_is_never_satisfied_for_want_of_evidence(tmp_path
     assert sr9[-1].verdict.value == while_no_data, [r.verdict.value for r in sr9]
     if while_no_data == "no_data":
         assert {r.verdict.value for r in sr9} == {"no_data"} and sr9[0].trace.missing == ("SR-1",)
+
+
+@settings(max_examples=examples(40), deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(lines=drives())
+def test_the_evidence_rule_only_turns_satisfied_into_no_data(lines):
+    """The automata step at every instant whatever R's data: against the same monitor without the rule, every
+    verdict is the same except satisfied -> no_data, and every violation and mode change is kept."""
+    from rvmon.io.jsonl import parse_lines
+    from rvmon.monitor.stream import Summary, drive
+    from rvmon.monitor.temporal_verdicts import CompiledTemporal
+
+    def records(rule: bool) -> list:
+        with pytest.MonkeyPatch.context() as patch:
+            if not rule:
+                patch.setattr(CompiledTemporal, "needs_verdicts", property(lambda self: ()))
+            return list(drive(rvmon.compile(rvmon.load_spec(MODES_SPEC)), parse_lines(lines), Summary()))
+
+    with_rule, without = records(True), records(False)
+    assert len(with_rule) == len(without)
+    for new, old in zip(with_rule, without, strict=True):
+        if isinstance(old, rvmon.Verdict) and old.verdict.value == "satisfied" and new.verdict.value == "no_data":
+            assert new.trace.missing and new.requirement == old.requirement and new.t_ns == old.t_ns
+            continue
+        assert rvmon.to_json(new) == rvmon.to_json(old)
+
+
+def _gappy_drive(plan: list[tuple[float, float, str]], end: float = 3.0) -> list[dict]:
+    """Ego at 50 Hz at 1 m/s; the camera sees a pedestrian every 20 ms; the lidar agrees ('ok'), sees a car
+    ('bad': inconsistent) or says nothing ('none': SR-1 black once it is stale) where ``plan`` says."""
+    events, seq = [], {"camera": 0, "lidar": 0}
+    ped = {"id": "x", "x": 1.2, "y": 0.04, "width": 0.3, "height": 0.9, "confidence": 0.8}
+    for i in range(int(end / 0.02)):
+        t = round(i * 0.02, 4)
+        events.append({"kind": "ego", "t": t, "speed": 1.0, "steering_angle": 0.0, "acceleration": 0.0})
+        state = next((s for a, b, s in plan if a <= t < b), "ok")
+        if state != "none":
+            cls = "pedestrian" if state == "ok" else "car"
+            lidar = [ped | {"id": "l1", "class": cls}]
+            events.append({"kind": "objects", "source": "lidar", "t": round(t + 0.002, 4), "seq": seq["lidar"], "objects": lidar})
+            seq["lidar"] += 1
+        camera = [ped | {"id": "c1", "class": "pedestrian"}]
+        events.append({"kind": "objects", "source": "camera", "t": round(t + 0.004, 4), "seq": seq["camera"], "objects": camera})
+        seq["camera"] += 1
+    return events
+
+
+def _gappy_spec():
+    text = MODES_SPEC.read_text().replace("stale after 250 ms", "stale after 60 ms").replace("for at most 200 ms", "for at most 400 ms")
+    text = text.replace("3 times within 1 s", "3 times within 2 s")
+    return rvmon.compile(rvmon.parse_spec(text, "m.rv"))
+
+
+def test_no_data_between_inconsistencies_neither_merges_nor_hides_them():
+    """Four one-list inconsistencies, each followed by ~100 ms without lidar, within 2 s: SR-4 ('at most 3
+    times within 2 s') is violated and Mode Control degrades; 200 ms inconsistent, 120 ms black, 200 ms
+    inconsistent is not one 400 ms run for SR-2 (a review found both when no-data instants were skipped)."""
+    starts = [1.0 + k * 0.12 for k in range(4)]
+    plan = [p for a in starts for p in ((a - 0.001, a + 0.001, "bad"), (a + 0.001, a + 0.119, "none"))]
+    monitor = _gappy_spec()
+    out = [r for e in _gappy_drive(plan[:-1]) for r in monitor.feed(e)]
+    sr4 = [r for r in out if isinstance(r, rvmon.Verdict) and r.requirement == "SR-4"]
+    assert any(r.verdict.value == "violated" for r in sr4)
+    assert [c.target for c in out if isinstance(c, ModeChange)][:1] == ["degraded"]
+    monitor = _gappy_spec()
+    out = [r for e in _gappy_drive([(1.0, 1.2, "bad"), (1.2, 1.35, "none"), (1.35, 1.55, "bad")]) for r in monitor.feed(e)]
+    assert not any(isinstance(r, rvmon.Verdict) and r.requirement == "SR-2" and r.verdict.value == "violated" for r in out)
+
+
+def test_reading_consistent_too_does_not_reopen_green_without_evidence():
+    both = 'formula "historically (inconsistent(SR-1) -> speed < 0.5) and historically (consistent(SR-1) -> speed < 3)"'
+    monitor = rvmon.compile(rvmon.parse_spec(_requirement(both), "m.rv"))
+    out = []
+    for k in range(10):
+        out += monitor.feed({"kind": "ego", "t": k * 0.03, "speed": 1.0, "steering_angle": 0.0})
+        out += monitor.feed({"kind": "objects", "source": "camera", "t": k * 0.03 + 0.01, "objects": []})
+    assert {r.verdict.value for r in out if r.requirement == "SR-9"} == {"no_data"}

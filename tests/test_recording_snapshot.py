@@ -91,3 +91,24 @@ def test_the_bundle_names_the_original_and_hashes_the_copy(tmp_path):
     assert "rvmon-recording-" not in text and "rvmon-recording-" not in (tmp_path / "bundle" / "verdicts.jsonl").read_text()
     [entry] = evidence["inputs"]
     assert entry["sha256"] == hashlib.sha256(TS2.read_bytes()).hexdigest()
+
+
+def test_a_recording_named_by_a_relative_dot_path_is_copied_inside_the_private_directory(tmp_path, monkeypatch):
+    """snapshot_recording(Path('..')): the copy is named by what '..' is, inside its own directory, and gone
+    after close()."""
+    bag = tmp_path / "bag"
+    (bag / "sub").mkdir(parents=True)
+    shutil.copy(SPECS / "recordings" / "ts2_pedestrian_inside_roi.mcap", bag / "bag_0.mcap")
+    (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    monkeypatch.setenv("TMPDIR", str(scratch))
+    monkeypatch.setattr("tempfile.tempdir", None)
+    monkeypatch.chdir(bag / "sub")
+    snapshot = snapshot_recording(Path(".."))
+    try:
+        assert snapshot.path.name == "bag" and snapshot.path.parent.parent == scratch
+        assert (snapshot.path / "bag_0.mcap").read_bytes() == (bag / "bag_0.mcap").read_bytes()
+    finally:
+        snapshot.close()
+    assert list(scratch.iterdir()) == []

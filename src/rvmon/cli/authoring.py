@@ -68,15 +68,15 @@ def run_diff(args) -> int:
         print(f"affects: {', '.join(sorted(hit)) or 'nothing that is evaluated'}")
     if args.evidence is None:
         return EXIT_OK if not changes else EXIT_CHANGED
-    if (other := _made_with_another_spec(args.evidence, old)) is not None:
-        said = f"rvmon: {args.evidence} was made with {other}, not with {args.old}: its results say nothing about this change"
-        print(said, file=sys.stderr)
-        return EXIT_SPEC
     try:
         stale = _stale_results(args.evidence, hit)
     except (KeyError, TypeError, AttributeError) as error:  # an edited record: said, never a traceback
         problem = f"a field is missing or mistyped: {error!r}"
         raise SystemExit(f"rvmon: {args.evidence}: not a bundle or campaign record rvmon writes ({problem})") from None
+    if (other := _made_with_another_spec(args.evidence, old)) is not None:
+        said = f"rvmon: {args.evidence} was made with {other}, not with {args.old}: its results say nothing about this change"
+        print(said, file=sys.stderr)
+        return EXIT_SPEC
     if not stale:
         print(f"{args.evidence}: every result still holds for {args.new}")
     for line in stale:
@@ -106,8 +106,8 @@ def _made_with_another_spec(directory: Path, old) -> str | None:
     if not path.is_file():
         return None
     recorded = _record(path).get("spec")
-    if not isinstance(recorded, dict) or "canonical_sha256" not in recorded:
-        return None
+    if not isinstance(recorded, dict) or not isinstance(recorded.get("canonical_sha256"), str):
+        return "a spec it does not name by its canonical hash (evidence.json has no spec.canonical_sha256)"
     if recorded["canonical_sha256"] == canonical_spec(old):
         return None
     return f"another spec ({recorded.get('file', '?')}, canonical SHA-256 {str(recorded['canonical_sha256'])[:12]})"

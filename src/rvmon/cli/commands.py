@@ -751,9 +751,10 @@ def _removed_option(argv: list[str]) -> str | None:
     """``rvmon COMMAND: error: ...`` for a removed option of COMMAND, else None."""
     command = next((a for a in argv if not a.startswith("-")), None)
     for arg in argv:
-        said = _REMOVED.get((command, arg.split("=", 1)[0]))
-        if said is not None:
-            return f"rvmon {command}: error: {said}"
+        given = arg.split("=", 1)[0]
+        for (where, option), said in _REMOVED.items():  # argparse would take an abbreviation too (--eng)
+            if where == command and len(given) > 3 and option.startswith(given):
+                return f"rvmon {command}: error: {said}"
     return None
 
 

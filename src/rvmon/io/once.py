@@ -241,7 +241,7 @@ def snapshot_recording(path: Path) -> RecordingSnapshot:
     members = recording_members(path)
     scratch = tempfile.TemporaryDirectory(prefix="rvmon-recording-")
     try:
-        copy = Path(scratch.name) / path.name
+        copy = Path(scratch.name) / (path.resolve().name or "recording")  # '..' or '.' named by what they are
         if not path.is_dir():
             sha, size = _copy_hashing(path, copy)
             return RecordingSnapshot(copy, sha, size, scratch)
@@ -255,6 +255,14 @@ def snapshot_recording(path: Path) -> RecordingSnapshot:
         if set(recording_members(path)) != set(members):
             raise InputChanged(f"{path}: files were added or removed while the recording was read; nothing was written")
         return RecordingSnapshot(copy, digest.hexdigest(), total, scratch)
+    except InputChanged:
+        scratch.cleanup()
+        raise
+    except OSError as error:  # most often a full scratch disk: said of the recording and of where it was copied
+        scratch.cleanup()
+        needed = sum(m.stat().st_size for m in members if m.exists())
+        where = f"copying it into {tempfile.gettempdir()} (needs {needed} bytes free there; TMPDIR chooses the directory)"
+        raise OSError(error.errno, f"{error.strerror}: {where}", str(path)) from None
     except BaseException:
         scratch.cleanup()
         raise

@@ -50,21 +50,17 @@ class CompiledTemporal:
 
     @functools.cached_property
     def needs_verdicts(self) -> tuple[str, ...]:
-        """The consistency requirements whose ``inconsistent(R)`` the formula reads without reading what R's
-        missing data means (neither ``no_data(R)`` nor ``consistent(R)``): while R has no data its
-        ``inconsistent(R)`` is false for want of evidence, not for evidence of consistency, so the formula
-        cannot be evaluated (fail-safe: never satisfied without evidence). A formula that reads
-        ``consistent(R)`` counts no data as not consistent, and one that reads ``no_data(R)`` says itself."""
+        """The consistency requirements whose verdict the formula reads, ``consistent(R)`` or
+        ``inconsistent(R)``, without saying itself what R's missing data means (``no_data(R)``). While R
+        has no data those signals are false for want of evidence, so the formula's holding at such an
+        instant is no evidence: it is reported ``no_data`` (fail-safe: never satisfied without evidence).
+        The automata still step at that instant, with those signals false as always, so the trace keeps
+        every instant (a no-data instant interrupts an inconsistent run, counts are not merged) and a
+        violation is reported as one."""
         read = self.monitor.signals
-        return tuple(
-            sorted(
-                name[len("inconsistent(") : -1]
-                for name in read
-                if name.startswith("inconsistent(")
-                and signals.signal("no_data", name[len("inconsistent(") : -1]) not in read
-                and signals.signal("consistent", name[len("inconsistent(") : -1]) not in read
-            )
-        )
+        statuses = ("consistent(", "inconsistent(")
+        named = {name[name.index("(") + 1 : -1] for name in read if name.startswith(statuses)}
+        return tuple(sorted(r for r in named if signals.signal("no_data", r) not in read))
 
     def step(
         self,
@@ -90,15 +86,13 @@ class CompiledTemporal:
             return verdict(VerdictValue.NO_DATA, error=outside)
         if self.needs_ego and not ego_fresh:
             return verdict(VerdictValue.NO_DATA, missing=("ego",))
-        blind = tuple(r for r in self.needs_verdicts if values.get(signals.signal("no_data", r)))
-        if blind:  # not stepped, as for a missing ego state: the instant is not part of the trace
-            return verdict(VerdictValue.NO_DATA, missing=blind)
         try:
             holds = self.monitor.update_ns(t_ns, values)
         except Exception as error:  # fail-safe: never satisfied on a fault
             return verdict(VerdictValue.NO_DATA, error=f"internal error while evaluating: {type(error).__name__}: {error}")
         if holds:
-            return verdict(VerdictValue.SATISFIED)
+            blind = tuple(r for r in self.needs_verdicts if values.get(signals.signal("no_data", r)))
+            return verdict(VerdictValue.NO_DATA, missing=blind) if blind else verdict(VerdictValue.SATISFIED)
         explanation = self.monitor.explain()
         source_age = None
         if req.kind == "never_silent":

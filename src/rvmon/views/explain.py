@@ -92,7 +92,8 @@ def _why(verdict: Verdict) -> str:
             return f"{value}: the formula reads the ego state, which is missing or stale"
         if trace.missing:
             names = " and ".join(trace.missing)
-            return f"{value}: the formula reads whether {names} is inconsistent, and {names} has no data (no evidence either way)"
+            verb = "has" if len(trace.missing) == 1 else "have"
+            return f"{value}: the formula holds only for want of evidence: it reads the verdict of {names}, which {verb} no data"
         if trace.error is not None:
             return f"{value}: {trace.error}"
         return f"{value}: {trace.formula}"
