@@ -218,3 +218,24 @@ def test_a_full_scratch_disk_for_a_recordings_copy_is_said_of_the_copy(full_disk
     assert f"rvmon: {recording}: No space left on device: copying it into {full_disk}" in result.stderr, result.stderr
     assert f"needs {recording.stat().st_size} bytes free there" in result.stderr
     assert not bundle.exists() and list(full_disk.iterdir()) == []
+
+
+def test_a_signal_during_an_import_waits_for_its_end_so_no_extension_prints_a_traceback(monkeypatch):
+    """numpy's initialisation prints an exception raised inside it as a traceback: a SIGTERM handled while
+    an import runs is raised once the import is over (polled on SIGALRM), never inside it."""
+    from rvmon.cli import streams
+
+    monkeypatch.setattr(streams, "received", [])
+    importing = {}
+    exec(compile("import sys\ndef inside():\n    return sys._getframe()\n", "<frozen importlib._bootstrap>", "exec"), importing)
+    frame = importing["inside"]()
+    previous = signal.getsignal(signal.SIGALRM)
+    try:
+        streams._terminate(signal.SIGTERM, frame)  # deferred: no exception inside the import
+        assert signal.getitimer(signal.ITIMER_REAL)[0] > 0
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        with pytest.raises(streams.Terminated):  # outside any import: at once
+            streams._stop(None)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)

@@ -68,14 +68,38 @@ def guard_std_streams() -> None:
 received: list[int] = []
 
 
+#: How often a signal that came during an import looks again for the import's end (seconds).
+_RETRY_S = 0.005
+
+
+def _importing(frame) -> bool:
+    """Whether ``frame`` runs inside an import: an exception raised there can reach a C extension's
+    initialisation (numpy's), which prints it as a traceback before it turns it into an ImportError."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _stop(frame) -> None:
+    """Raise the first signal's exception here, or, inside an import, once the import is over (polled
+    with SIGALRM every few milliseconds: the interrupt is late by at most the import's rest)."""
+    if _importing(frame):
+        signal.signal(signal.SIGALRM, lambda _signum, later: _stop(later))
+        signal.setitimer(signal.ITIMER_REAL, _RETRY_S)
+        return
+    raise Terminated() if received[0] == signal.SIGTERM else KeyboardInterrupt()
+
+
 def _terminate(signum, frame) -> None:
     received.append(signum)
-    raise Terminated()
+    _stop(frame)
 
 
 def _interrupt(signum, frame) -> None:
     received.append(signum)
-    raise KeyboardInterrupt()
+    _stop(frame)
 
 
 def handle_sigterm() -> None:
