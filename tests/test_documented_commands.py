@@ -20,6 +20,8 @@ from pathlib import Path
 
 import pytest
 
+from .helpers import FULL
+
 ROOT = Path(__file__).resolve().parents[1]
 DOCUMENTS = [ROOT / "README.md", ROOT / "CONTRIBUTING.md", *sorted((ROOT / "docs").glob("*.md"))]
 SHIPPED = ("specs", "tools", "editors")
@@ -117,7 +119,6 @@ def _shims(directory: Path) -> dict[str, str]:
 # The newcomer's path runs in every profile; the rest of the docs (minutes of fleet, calibration and
 # evidence runs) in the full one, as CI runs it.
 NEWCOMER = {"README.md", "CONTRIBUTING.md", "tutorial.md"}
-FULL = os.environ.get("HYPOTHESIS_PROFILE") == "ci"
 
 
 @pytest.mark.slow

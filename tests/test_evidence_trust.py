@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import json
 import os
@@ -178,7 +179,10 @@ HOSTILE = {
 
 
 class _Opens:
-    """Every path opened while active (an audit hook cannot be removed, so one is installed once)."""
+    """Every path opened while active (an audit hook cannot be removed, so one is installed once), by any
+    thread but those already running elsewhere in the test process when watching began and those they
+    start (a test worker's Dask client polls /proc from its own threads and from a garbage-collector
+    callback, which is set aside while watching); threads verify starts are watched."""
 
     active = False
     paths: ClassVar[list[str]] = []
@@ -192,7 +196,8 @@ class _Opens:
 
     @classmethod
     def _hook(cls, event: str, args: tuple) -> None:
-        if cls.active and event == "open" and isinstance(args[0], str | bytes | os.PathLike):
+        watched = cls.active and not getattr(threading.current_thread(), "_rvmon_foreign", False)
+        if watched and event == "open" and isinstance(args[0], str | bytes | os.PathLike):
             path = os.fsdecode(args[0])
             if os.path.isabs(path):  # a relative name is shutil.rmtree's, relative to a directory it holds open
                 cls.paths.append(path)
@@ -205,11 +210,26 @@ def _verify_watching_opens(bundle: Path, inside: Path, monkeypatch):
     verify_bundle(bundle)  # imports done before watching
     _Opens.install()
     _Opens.paths = []
+    for thread in threading.enumerate():  # already running elsewhere in the test process
+        if thread is not threading.current_thread():
+            thread._rvmon_foreign = True
+    start = threading.Thread.start
+
+    def started(thread: threading.Thread) -> None:  # a thread a foreign thread starts is foreign too
+        if getattr(threading.current_thread(), "_rvmon_foreign", False):
+            thread._rvmon_foreign = True  # before it runs: none of its opens is counted
+        start(thread)
+
+    monkeypatch.setattr(threading.Thread, "start", started)
+    collecting = list(gc.callbacks)  # foreign too: distributed's, installed by a test worker's Dask client, reads /proc
+    gc.callbacks.clear()
     _Opens.active = True
     try:
         result = verify_bundle(bundle)
     finally:
         _Opens.active = False
+        gc.callbacks.extend(collecting)
+        monkeypatch.setattr(threading.Thread, "start", start)
     roots = (str(inside.resolve()) + os.sep, str(Path(sys.prefix).resolve()), str(Path(sys.base_prefix).resolve()))
     outside = [p for p in _Opens.paths if not os.path.realpath(p).startswith(roots)]
     return result, outside

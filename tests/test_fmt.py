@@ -236,11 +236,12 @@ def fenced_blocks() -> list[tuple[str, str, str]]:
 
 
 def formatted_as_spec_text(body: str) -> str:
-    """rvmon fmt's layout of a block of spec text: a whole spec, or whole sections without the header."""
-    from rvmon.dsl.fmt import format_fragment
-
+    """rvmon fmt's layout of a block of spec text: a whole spec, or whole sections without the header
+    (formatted under a header of one line, which is taken off again)."""
     first = next((line for line in body.splitlines() if line.strip() and not line.lstrip().startswith("#")), "")
-    return format_spec(body) if first.startswith("spec ") else format_fragment(body)
+    if first.startswith("spec "):
+        return format_spec(body)
+    return format_spec('spec "fragment" version 0\n' + body, "<doc block, a line below its header>").split("\n", 1)[1].lstrip("\n")
 
 
 SPEC_BLOCKS = [(where, body) for where, info, body in fenced_blocks() if info.split()[:1] == ["rvmon"]]

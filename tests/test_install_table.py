@@ -23,10 +23,11 @@ from pathlib import Path
 
 import pytest
 
+from .helpers import FULL
+
 ROOT = Path(__file__).resolve().parents[1]
 DRIVE = "specs/scenarios/ts2_pedestrian_inside_roi.jsonl"
 RECORDING = "specs/recordings/ts2_pedestrian_inside_roi.mcap"
-FULL = os.environ.get("HYPOTHESIS_PROFILE") == "ci"
 
 
 def _free_port() -> int:

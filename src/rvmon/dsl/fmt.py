@@ -32,9 +32,7 @@ import functools
 import re
 
 import lark
-import msgspec
 
-from rvmon.diagnostics import SpecError
 from rvmon.dsl.parser import parse
 from rvmon.units import split_quantity
 
@@ -218,20 +216,3 @@ def format_spec(text: str, path: str = "<spec>") -> str:
     while out and not out[-1].strip():
         out.pop()
     return "\n".join(out) + "\n"
-
-
-#: The header a fragment is formatted under (and which is then taken off again).
-_FRAGMENT_HEADER = 'spec "fragment" version 0\n'
-
-
-def format_fragment(text: str, path: str = "<fragment>") -> str:
-    """The canonical layout of whole sections without the spec's header: an excerpt, as the docs show one.
-
-    Raises :class:`rvmon.dsl.SpecError` at the fragment's own lines when it does not parse.
-    """
-    try:
-        formatted = format_spec(_FRAGMENT_HEADER + text, path)
-    except SpecError as error:
-        moved = [msgspec.structs.replace(d, line=d.line - 1) if d.line > 1 else d for d in error.diagnostics]
-        raise SpecError(path, text, moved) from None
-    return formatted.split("\n", 1)[1].lstrip("\n")

@@ -190,6 +190,12 @@ class RecordingSeal:
             raise InputChanged(f"{self.path}: files were added or removed while the recording was read; nothing was written")
 
 
+def _member_entry(relative: Path, sha256: str) -> bytes:
+    """What a rosbag2 directory's hash takes of one file: its name in the directory and its SHA-256 (one
+    rule for the seal and the snapshot, so a fleet and a bundle hash a recording alike)."""
+    return relative.as_posix().encode() + b"\0" + sha256.encode() + b"\n"
+
+
 def seal_recording(path: Path) -> RecordingSeal:
     """Hash a recording (a directory hashes its files' names and digests in order) and note each file's identity."""
     members = recording_members(path)
@@ -202,7 +208,7 @@ def seal_recording(path: Path) -> RecordingSeal:
     for member in members:
         sha, status = _file_digest(member)
         identities[member] = file_identity(status)
-        digest.update(member.relative_to(path).as_posix().encode() + b"\0" + sha.encode() + b"\n")
+        digest.update(_member_entry(member.relative_to(path), sha))
         size += status.st_size
     return RecordingSeal(path, digest.hexdigest(), size, identities)
 
@@ -250,7 +256,7 @@ def snapshot_recording(path: Path) -> RecordingSnapshot:
             relative = member.relative_to(path)
             (copy / relative).parent.mkdir(parents=True, exist_ok=True)
             sha, size = _copy_hashing(member, copy / relative)
-            digest.update(relative.as_posix().encode() + b"\0" + sha.encode() + b"\n")
+            digest.update(_member_entry(relative, sha))
             total += size
         if set(recording_members(path)) != set(members):
             raise InputChanged(f"{path}: files were added or removed while the recording was read; nothing was written")
