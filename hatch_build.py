@@ -1,4 +1,5 @@
-"""Builds rvmon's compiled hot loops (``src/rvmon/kernel/_native.c``) into the wheel.
+"""Builds rvmon's runtime and its CPython binding (``src/rvmon/kernel/_binding.c`` with
+``src/rvmon/kernel/runtime/rvmon_rt.c``) into the wheel as ``rvmon.kernel._kernel``.
 
 The extension is optional at run time: rvmon has the same definitions in
 Python (``rvmon.kernel``). So a machine without a C compiler still
@@ -20,16 +21,16 @@ from pathlib import Path
 
 from hatchling.builders.hooks.plugin.interface import BuildHookInterface
 
-SOURCE = Path("src/rvmon/kernel/_native.c")
+SOURCES = (Path("src/rvmon/kernel/_binding.c"), Path("src/rvmon/kernel/runtime/rvmon_rt.c"))
 #: -ffp-contract=off: no fused multiply-add, so the C arithmetic is bit for bit the Python reference's.
 FLAGS = ["-O2", "-ffp-contract=off", "-fno-fast-math", "-fPIC", "-shared", "-std=c11", "-Wall"]
 
 
-def compile_native(source: Path, target: Path) -> None:
-    """Compile ``source`` into the extension module ``target`` with ``$CC``, else the interpreter's own compiler."""
+def compile_native(sources: tuple[Path, ...], target: Path) -> None:
+    """Compile ``sources`` into the extension module ``target`` with ``$CC``, else the interpreter's own compiler."""
     compiler = shlex.split(os.environ.get("CC") or sysconfig.get_config_var("CC") or "cc")
     include = sysconfig.get_paths()["include"]
-    command = [*compiler, *FLAGS, f"-I{include}", str(source), "-o", str(target), "-lm"]
+    command = [*compiler, *FLAGS, f"-I{include}", *map(str, sources), "-o", str(target), "-lm"]
     subprocess.run(command, check=True, capture_output=True, text=True)
 
 
@@ -40,19 +41,19 @@ class NativeBuildHook(BuildHookInterface):
         if self.target_name != "wheel":
             return
         root = Path(self.root)
-        name = "_native" + sysconfig.get_config_var("EXT_SUFFIX")
+        name = "_kernel" + sysconfig.get_config_var("EXT_SUFFIX")
         if version == "editable":
-            target = root / SOURCE.parent / name
+            target = root / SOURCES[0].parent / name
             target.unlink(missing_ok=True)  # never a stale build beside a changed source
         else:
             target = Path(tempfile.mkdtemp(prefix="rvmon-native-")) / name
         try:
-            compile_native(root / SOURCE, target)
+            compile_native(tuple(root / source for source in SOURCES), target)
         except (OSError, subprocess.CalledProcessError) as error:
             detail = getattr(error, "stderr", "") or str(error)
             if os.environ.get("RVMON_REQUIRE_NATIVE") == "1":
-                raise RuntimeError(f"rvmon: compiling {SOURCE} failed:\n{detail}") from error
-            self.app.display_warning(f"rvmon: {SOURCE} not compiled, the Python reference path will be used:\n{detail}")
+                raise RuntimeError(f"rvmon: compiling {SOURCES[0].parent} failed:\n{detail}") from error
+            self.app.display_warning(f"rvmon: {SOURCES[0].parent} not compiled, the Python reference path will be used:\n{detail}")
             return
         build_data["pure_python"] = False
         build_data["infer_tag"] = True

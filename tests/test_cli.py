@@ -123,7 +123,7 @@ def test_fail_on_rejected_and_an_unknown_kind(tmp_path):
 
 def test_a_build_without_the_compiled_kernels_says_so_on_every_monitoring_run():
     code = (
-        "import sys; sys.modules['rvmon.kernel._native'] = None\n"
+        "import sys; sys.modules['rvmon.kernel._kernel'] = None\n"
         "from rvmon.cli import main\n"
         f"sys.exit(main(['run', '-q', {str(MODEL_CAR)!r}, {str(SPECS / 'scenarios' / 'ts3_traffic_light_inside_roi.jsonl')!r}]))"
     )

@@ -153,7 +153,7 @@ def test_the_definition_finds_exactly_the_doubled_keys_and_the_deep_lines(value,
         assert problem is None
 
 
-@pytest.mark.skipif(kernel.compiled is None, reason="rvmon.kernel._native is not built")
+@pytest.mark.skipif(kernel.compiled is None, reason="rvmon.kernel._kernel is not built")
 @settings(max_examples=500, deadline=None)
 @given(_value(4), st.integers(0, 70), st.booleans())
 def test_the_compiled_filter_passes_only_lines_the_definition_passes(value, wrap, as_bytes):
@@ -165,7 +165,7 @@ def test_the_compiled_filter_passes_only_lines_the_definition_passes(value, wrap
         assert structure_problem(line) is not None
 
 
-@pytest.mark.skipif(kernel.compiled is None, reason="rvmon.kernel._native is not built")
+@pytest.mark.skipif(kernel.compiled is None, reason="rvmon.kernel._kernel is not built")
 @settings(max_examples=1000, deadline=None)
 @given(st.binary(max_size=80) | st.text(alphabet='{}[]:,"ab \\', max_size=80))
 def test_the_compiled_filter_reads_any_text_without_fault(line):

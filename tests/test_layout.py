@@ -129,13 +129,13 @@ def test_the_kernel_imports_nothing_of_rvmon_and_temporal_reaches_it_without_the
 
 
 def test_the_bindings_stub_names_exactly_what_it_exposes():
-    """src/rvmon/kernel/_native.pyi: every function of the compiled module, and nothing it lacks (its classes
+    """src/rvmon/kernel/_kernel.pyi: every function of the compiled module, and nothing it lacks (its classes
     are the types the functions return)."""
     from rvmon import kernel
 
     if kernel.compiled is None:
         pytest.skip("the compiled kernels are not built")
-    tree = ast.parse((SRC / "kernel" / "_native.pyi").read_text())
+    tree = ast.parse((SRC / "kernel" / "_kernel.pyi").read_text())
     stubbed = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
     exposed = {name for name in dir(kernel.compiled) if not name.startswith("_")}
     assert stubbed == exposed

@@ -1,4 +1,4 @@
-"""The compiled hot loops (rvmon.kernel._native) against their Python definitions.
+"""The compiled hot loops (rvmon.kernel._kernel) against their Python definitions.
 
 Each compiled function must give exactly what the Python reference gives:
 the same pairs with the same bits, zones that are zone_of's or "undecided"
@@ -30,8 +30,8 @@ from .conftest import MODEL_CAR, SPECS
 from .test_temporal import formulas, traces
 
 if kernel.compiled is None and os.environ.get("RVMON_REQUIRE_NATIVE") == "1":
-    raise RuntimeError("RVMON_REQUIRE_NATIVE is set but rvmon.kernel._native is not built (pip install -e . compiles it)")
-pytestmark = pytest.mark.skipif(kernel.compiled is None, reason="rvmon.kernel._native is not built")
+    raise RuntimeError("RVMON_REQUIRE_NATIVE is set but rvmon.kernel._kernel is not built (pip install -e . compiles it)")
+pytestmark = pytest.mark.skipif(kernel.compiled is None, reason="rvmon.kernel._kernel is not built")
 
 SPEC = rvmon.load_spec(MODEL_CAR)
 STEP = 0.05  # metres: differences land on the limits and just beyond

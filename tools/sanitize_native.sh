@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The compiled hot loops under AddressSanitizer and UndefinedBehaviorSanitizer: rvmon/kernel/_native.c
-# is rebuilt instrumented over the installed module (saved first and put back on exit), and the tests
+# The runtime and its binding under AddressSanitizer and UndefinedBehaviorSanitizer: rvmon/kernel/_binding.c
+# with runtime/rvmon_rt.c is rebuilt instrumented over the installed module (saved first and put back on exit), and the tests
 # that exercise it run against it (on the suite's workers, whose reports reach this log too). Any sanitizer
 # report or failed test fails the run.
 # (allocator_may_return_null: damaged recordings make their readers ask for absurd sizes, which Python
@@ -10,12 +10,12 @@ cd "$(dirname "$0")/.."
 build="$(mktemp -d)"
 ext="$(python -c 'import sysconfig; print(sysconfig.get_config_var("EXT_SUFFIX"))')"
 include="$(python -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
-installed="$(python -c 'import rvmon.kernel._native as m; print(m.__file__)')"
+installed="$(python -c 'import rvmon.kernel._kernel as m; print(m.__file__)')"
 cp "$installed" "$build/saved$ext"
 restore() { cp "$build/saved$ext" "$installed"; rm -rf "$build"; }
 trap restore EXIT
 ${CC:-cc} -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -ffp-contract=off \
-  -fPIC -shared -std=c11 -Wall -I"$include" src/rvmon/kernel/_native.c -o "$installed" -lm
+  -fPIC -shared -std=c11 -Wall -I"$include" src/rvmon/kernel/_binding.c src/rvmon/kernel/runtime/rvmon_rt.c -o "$installed" -lm
 preload="$(${CC:-cc} -print-file-name=libasan.so) $(${CC:-cc} -print-file-name=libubsan.so)"
 ASAN_OPTIONS=detect_leaks=0:allocator_may_return_null=1:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1 LD_PRELOAD="$preload" \
   python -m pytest -q -s -p no:cacheprovider -p no:faulthandler \

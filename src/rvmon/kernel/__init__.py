@@ -35,10 +35,10 @@ def _load() -> ModuleType | None:
     if os.environ.get("RVMON_NATIVE", "1") == "0":
         return None
     try:
-        from rvmon.kernel import _native
+        from rvmon.kernel import _kernel
     except ImportError:
         return None
-    return _native
+    return _kernel
 
 
 compiled: ModuleType | None = _load()

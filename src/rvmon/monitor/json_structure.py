@@ -17,7 +17,7 @@ alone, whichever engine reads it:
 
 :func:`structure_problem` is the definition, for a line msgspec has
 decoded (a line too deep for msgspec's own recursion gets :func:`too_deep`).
-The compiled ``plain_structure`` (``_native.c``) answers "surely neither" for
+The compiled ``plain_structure`` (``runtime/rvmon_rt.c``) answers "surely neither" for
 the common line (no backslash, at most 512 keys open at once) and leaves every
 other line to the definition, which counts brackets (a line with at most 64 in
 all cannot nest deeper), measures the depth with its strings left out when

@@ -32,7 +32,7 @@ from rvmon.temporal.automata import (
 
 Kernel = Callable[[int, object], bool]
 
-# The node kinds of the compiled automata (_native.c's T_* codes, in this order).
+# The node kinds of the compiled automata (runtime/rvmon_rt.h's RVMON_T_* codes, in this order).
 _T_ATOM, _T_COMPARE, _T_CONST, _T_NOT, _T_AND, _T_OR, _T_IMPLIES, _T_PREV = range(8)
 _T_ONCE_EVER, _T_ONCE_SINCE, _T_ONCE_WINDOW, _T_HISTORICALLY_EVER, _T_HISTORICALLY_WINDOW, _T_SINCE = range(8, 14)
 _COMPARISONS = {"<": 0, "<=": 1, "==": 2, "!=": 3, ">": 4, ">=": 5}  # Python's rich comparison codes
@@ -218,13 +218,13 @@ def _historically_kernel(op: HistoricallyOp, child: Kernel, interval: ast.Interv
 
 
 def native_kernel(network: list[Operator]):
-    """The network's automata stepped in C (``_native.c``, ``TemporalKernel``), or None where the
+    """The network's automata stepped by the runtime (``runtime/rvmon_rt.c``, bound as ``TemporalKernel``), or None where the
     kernel is not built or a count operator is in the network (its instants stay in Python).
 
     The same transitions as the closures above, node by node; FormulaMonitor uses it for
     ``update_ns`` and copies its state back into the operators before anything reads them.
     """
-    if kernel.compiled is None or not hasattr(kernel.compiled, "temporal_kernel"):
+    if kernel.compiled is None:
         return None
     program = []
     for op in network:

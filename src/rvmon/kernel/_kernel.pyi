@@ -1,4 +1,4 @@
-"""The typed signatures of everything the compiled binding (``_native.c``) exposes.
+"""The typed signatures of everything the CPython binding (``_binding.c`` over ``runtime/rvmon_rt.c``) exposes.
 
 Each function restates the Python definition named in its docstring (``rvmon.kernel`` lists where each
 is called); tests/test_native.py holds every one to that definition, and tests/test_layout.py holds this
