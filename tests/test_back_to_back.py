@@ -8,6 +8,7 @@ back, unknown sources and lists over the capacity, run both ways: records and ac
 from __future__ import annotations
 
 import io
+from contextlib import nullcontext
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -31,10 +32,9 @@ pytestmark = pytest.mark.skipif(kernel.compiled is None, reason="the compiled ke
 def both(spec, lines: list[bytes], monkeypatch) -> tuple[tuple[bytes, dict], tuple[bytes, dict]]:
     """(records, accounting) of the compiled kernels, then of the Python definitions."""
     runs = []
-    for compiled in (kernel.compiled, None):
+    for compiled in (True, False):
         summary, out = Summary(), io.BytesIO()
-        with monkeypatch.context() as patch:
-            patch.setattr(kernel, "compiled", compiled)
+        with nullcontext() if compiled else kernel.python_definitions():
             write_records(drive(rvmon.compile(spec), parse_lines(lines), summary), out)
         runs.append((out.getvalue(), summary.to_dict()))
     return runs[0], runs[1]

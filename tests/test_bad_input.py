@@ -185,6 +185,7 @@ def test_an_empty_id_is_no_id(native_ids, monkeypatch):
 
     if not native_ids:
         monkeypatch.setattr(kernel, "compiled", None)
+        monkeypatch.setattr(kernel, "impl", kernel.reference)
     line = {"kind": "objects", "source": "lidar", "t": 0.1, "objects": [_object(id=""), _object(id=""), _object(id=7)]}
     event = parse_event_json(json.dumps(line))
     assert ids_of(event.objects) == ["#0", "#1", "7"]

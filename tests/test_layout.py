@@ -139,3 +139,21 @@ def test_the_bindings_stub_names_exactly_what_it_exposes():
     stubbed = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
     exposed = {name for name in dir(kernel.compiled) if not name.startswith("_")}
     assert stubbed == exposed
+
+
+def test_the_reference_has_the_bindings_signatures():
+    """src/rvmon/kernel/reference.py: a function of the stub's name and positional parameters for every function the
+    binding exposes, and no other public function (the temporal automata's reference is rvmon.temporal.stepping)."""
+    stub = ast.parse((SRC / "kernel" / "_kernel.pyi").read_text())
+    reference = ast.parse((SRC / "kernel" / "reference.py").read_text())
+
+    def signatures(tree):
+        return {
+            n.name: [a.arg for a in [*n.args.posonlyargs, *n.args.args]]
+            for n in tree.body
+            if isinstance(n, ast.FunctionDef) and not n.name.startswith("_")
+        }
+
+    expected = {name: args for name, args in signatures(stub).items() if name != "temporal_kernel"}
+    defined = {name: args for name, args in signatures(reference).items() if name != "move"}  # move: Mover's, beside align
+    assert defined == expected

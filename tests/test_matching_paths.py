@@ -126,19 +126,21 @@ def test_every_path_agrees_with_the_definition(case):
     camera, lidar, speed, steering = case
     stream = events(camera, lidar, speed, steering)
     compiled = run(stream)  # the compiled pair loop where it is built (rvmon.kernel)
-    defaults = (matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS, kernel.compiled)
+    defaults = (matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS, matching.KERNEL_CANDIDATES)
     try:
-        kernel.compiled = None
-        matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS = 10**9, 10**9
-        loop = run(stream)
-        matching.VECTORISE_PAIRS = 0
-        numpy_blocks = run(stream)
-        matching.ARRAY_PAIRS = 0
-        arrays = run(stream)
-        kernel.compiled = defaults[2]
+        with kernel.python_definitions():
+            loop = run(stream)  # the kernel's Python definitions
+            matching.KERNEL_CANDIDATES = -1  # past the kernel: the window query, its loop and numpy blocks
+            matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS = 10**9, 10**9
+            window_loop = run(stream)
+            matching.VECTORISE_PAIRS = 0
+            numpy_blocks = run(stream)
+            matching.ARRAY_PAIRS = 0
+            arrays = run(stream)
         compiled_arrays = run(stream)
     finally:
-        matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS, kernel.compiled = defaults
+        matching.VECTORISE_PAIRS, matching.ARRAY_PAIRS, matching.KERNEL_CANDIDATES = defaults
+    assert window_loop == loop
     assert numpy_blocks == loop
     assert arrays == loop
     assert compiled == loop

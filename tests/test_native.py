@@ -11,7 +11,7 @@ from __future__ import annotations
 import io
 import math
 import os
-from contextlib import contextmanager
+from contextlib import nullcontext
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -40,15 +40,7 @@ CLASSES = ClassTable({})
 CLASSES.codes(["pedestrian", "car"])  # codes 0 and 1
 
 
-@contextmanager
-def python_definitions():
-    """The reference path: rvmon.kernel's compiled module switched off while inside."""
-    compiled = kernel.compiled
-    kernel.compiled = None
-    try:
-        yield
-    finally:
-        kernel.compiled = compiled
+python_definitions = kernel.python_definitions
 
 
 def compiled_pairs(case):
@@ -72,7 +64,7 @@ def test_compiled_zones_are_zone_of_or_undecided(state, points):
         for _ in range(abs(nudge)):
             x = math.nextafter(x, math.copysign(math.inf, nudge))
         rows.append((0.0, x, y, 0.3, 0.9, 0.9))
-    raw = kernel.compiled.zones(rows, roi._native)
+    raw = kernel.compiled.zones(rows, roi._kernel_roi)
     exact = [roi.zone_of(r[1], r[2]) for r in rows]
     assert all(z == -1 or z == e for z, e in zip(raw, exact, strict=True))
     assert roi.classify_rows(rows) == exact
@@ -82,8 +74,8 @@ def test_curves_that_wrap_or_sweep_a_disc_are_left_to_zone_of():
     """A turn tighter than the half-width: every point near the path is undecided, and classify_rows is zone_of."""
     roi = rvmon.compile(SPEC).safe_zone.region(0.3, 1.5)
     rows = [(0.0, x / 20, y / 20, 0.3, 0.9, 0.9) for x in range(-10, 20) for y in range(-10, 20)]
-    raw = kernel.compiled.zones(rows, roi._native)
-    assert roi._native[-1][-1] is True
+    raw = kernel.compiled.zones(rows, roi._kernel_roi)
+    assert roi._kernel_roi[-1][-1] is True
     assert set(raw) <= {-1, 0}
     assert roi.classify_rows(rows) == [roi.zone_of(r[1], r[2]) for r in rows]
 
@@ -193,8 +185,7 @@ def test_the_compiled_assignment_is_scipys_even_among_equally_good_matchings(cas
 
     (n_rows, n_cols), values = case
     score = np.array(values, dtype=np.float64).reshape(n_rows, n_cols)
-    rows, cols = matching._assign(score)
-    assert kernel.compiled.assignment(score.tobytes(), n_rows, n_cols) == (rows * n_cols + cols).tolist()
+    assert kernel.compiled.assignment(score.tobytes(), n_rows, n_cols) == kernel.reference.assignment(score.tobytes(), n_rows, n_cols)
 
 
 def test_the_compiled_assignment_refuses_what_it_cannot_solve():
@@ -561,11 +552,10 @@ def test_a_drive_gives_the_same_bytes_with_and_without_the_kernel(monkeypatch, s
     loaded = rvmon.load_spec(SPECS / spec)
     outputs = {}
     for name in ("compiled", "reference"):
-        if name == "reference":
-            monkeypatch.setattr(kernel, "compiled", None)
-        sink = io.BytesIO()
-        for trace in ("lean", "full"):
-            write_records(replay(rvmon.compile(loaded, trace=trace), read_events(SPECS / "scenarios" / scenario), Summary()), sink)
+        with python_definitions() if name == "reference" else nullcontext():
+            sink = io.BytesIO()
+            for trace in ("lean", "full"):
+                write_records(replay(rvmon.compile(loaded, trace=trace), read_events(SPECS / "scenarios" / scenario), Summary()), sink)
         outputs[name] = sink.getvalue()
     assert outputs["compiled"] == outputs["reference"]
     assert len(outputs["compiled"]) > 1000
@@ -631,3 +621,105 @@ def test_a_time_beyond_64_bits_goes_on_with_the_closures():
         assert compiled.update_ns(ns, {"x": x}) == reference.update_ns(ns, {"x": x})
         assert compiled.state_key() == reference.state_key()
     assert compiled._native is None  # it handed over at the first such instant
+
+
+# ---------------------------------------------------------------- each entry of the boundary, directly
+#
+# kernel.compiled.f against kernel.reference.f on the same random arguments: the same values, bit for bit,
+# or the documented hand-back (None / -1: the definition decides; plain_structure may only say True where
+# the definition finds nothing). tests/test_layout.py holds the two to the same names and parameters.
+
+_size = st.floats(0.0, 3.0, allow_nan=False).map(lambda v: round(v / STEP) * STEP)
+_near = st.integers(-20, 20).map(lambda k: k * STEP)  # a metre either side: many pairs within the limits, many just beyond
+_row = st.tuples(_size, _near, _near, _size, _size, st.floats(0, 1))
+_rows = st.lists(_row, max_size=9)
+
+
+def _same(compiled, reference):
+    """Equal values, floats compared bit for bit (the sign of a zero included)."""
+    if isinstance(compiled, float) and isinstance(reference, float):
+        return (compiled == reference and math.copysign(1.0, compiled) == math.copysign(1.0, reference)) or (
+            math.isnan(compiled) and math.isnan(reference)
+        )
+    if isinstance(compiled, (tuple, list)) and isinstance(reference, (tuple, list)):
+        return type(compiled) is type(reference) and len(compiled) == len(reference) and all(map(_same, compiled, reference))
+    return compiled == reference
+
+
+def _both(name, *args):
+    return getattr(kernel.compiled, name)(*args), getattr(kernel.reference, name)(*args)
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_rows, _rows, st.booleans(), st.data())
+def test_entry_pairs_comparison_conflicts_assignment_largest_pair_records(rows_a, rows_b, same_class, data):
+    codes_a = data.draw(st.lists(st.integers(0, 1), min_size=len(rows_a), max_size=len(rows_a)))
+    codes_b = data.draw(st.lists(st.integers(0, 1), min_size=len(rows_b), max_size=len(rows_b)))
+    zones_a = data.draw(st.lists(st.integers(0, 2), min_size=len(rows_a), max_size=len(rows_a)))
+    zones_b = data.draw(st.lists(st.integers(0, 2), min_size=len(rows_b), max_size=len(rows_b)))
+    kept_a = sorted(data.draw(st.sets(st.sampled_from(range(len(rows_a))))) if rows_a else set())
+    kept_b = sorted(data.draw(st.sets(st.sampled_from(range(len(rows_b))))) if rows_b else set())
+    blocks = ((kept_a, kept_b),)
+    compiled, reference = _both("pairs", rows_a, codes_a, rows_b, codes_b, blocks, LIMITS, same_class)
+    assert _same(compiled, reference)
+    rows, cols, diffs, _ = reference
+    if rows:
+        assert _same(*_both("largest", diffs))
+        ids_a, ids_b = tuple(f"a{k}" for k in range(len(rows_a))), tuple(f"b{k}" for k in range(len(rows_b)))
+        labels = ("outside", "clear", "focus")
+        for extra in ((), (tr.Differences, diffs)):
+            assert _same(*_both("pair_records", tr.Pair, rows, cols, ids_a, ids_b, zones_a, zones_b, labels, *extra))
+        inside_a, inside_b = [i for i in kept_a if zones_a[i]], [j for j in kept_b if zones_b[j]]
+        scale = tuple(1 / limit for limit in LIMITS)
+        forced, n_rows, n_cols, scores, cells = kernel.compiled.conflicts(rows, cols, diffs, inside_a, inside_b, scale, 1e6)
+        assert (forced, n_rows, n_cols, scores, cells) == kernel.reference.conflicts(rows, cols, diffs, inside_a, inside_b, scale, 1e6)
+        assert _same(*_both("assignment", scores, n_rows, n_cols))
+    ids_a, ids_b = tuple(f"a{k}" for k in range(len(rows_a))), tuple(f"b{k}" for k in range(len(rows_b)))
+    rule_meta = (("distance", "position", "width", "height"), (0.15, 0.25, 0.1, 0.15), (1, 2, 3, 4))
+    green = (tr.Comparison, tr.Pair, tr.Largest, ("camera", "lidar"), ids_a, ids_b, ("outside", "clear", "focus"), *rule_meta,
+             tuple(1 / limit for limit in LIMITS), 1e6)
+    for candidates, meta in ((10**6, green), (10**6, None), (3, green)):
+        args = (rows_a, codes_a, zones_a, kept_a, rows_b, codes_b, zones_b, kept_b, LIMITS, same_class, candidates, meta)
+        assert _same(*_both("comparison", *args))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 3), st.floats(0, 30), st.floats(-0.6, 0.6)), min_size=1, max_size=6),
+       st.integers(-10**8, 10**9), st.integers(1, 10**9), _rows, st.data())
+def test_entry_shift_and_align(steps, t0, gap, rows, data):
+    states, t = [], 0
+    for dt, speed, rate in steps:
+        t += dt * 50_000_000
+        states.append((t, speed, rate))
+    assert _same(*_both("shift", states, t0, t0 + gap, 1e-9))
+    motion = data.draw(st.none() | st.lists(st.tuples(st.none() | st.floats(-20, 20), st.none() | st.floats(-20, 20), st.booleans()),
+                                            min_size=len(rows), max_size=len(rows)))
+    assert _same(*_both("align", states, t0, t0 + gap, 1e-9, rows, motion))
+
+
+@settings(max_examples=200, deadline=None)
+@given(_rows, st.floats(0, 1), st.tuples(st.floats(0, 14), st.floats(-0.5, 0.5)))
+def test_entry_kept_index_zones_round6(rows, floor, state):
+    assert _same(*_both("kept_index", rows, floor))
+    for value in (row[1] * 1.0000001 for row in rows):
+        assert _same(*_both("round6", value))
+    roi = rvmon.compile(SPEC).safe_zone.region(*state)
+    compiled, reference = _both("zones", rows, roi._kernel_roi)
+    # the reference hands every point inside the reach circle to zone_of; outside it both say 0
+    assert all(r == -1 or z == r == 0 for z, r in zip(compiled, reference, strict=True))
+
+
+def test_entry_rows_codes_motion_ids_place_boxes_plain_structure():
+    from rvmon.monitor.events import ImageBox, ImageDetection
+
+    objects = [DetectedObject("car", 1.5, -2.0, 1.8, 1.5, 0.9, "7", vx=1.0), DetectedObject("pedestrian", 3.0, 1.0, 0.5, 1.7, 0.4)]
+    for name in ("rows_of", "motion_of"):
+        assert _same(*_both(name, objects, DetectedObject))
+    assert _same(*_both("codes_of", objects, DetectedObject, CLASSES.seen))
+    assert _same(*_both("ids_of", objects))
+    boxes = [ImageDetection("car", ImageBox(100.0, 200.0, 80.0, 60.0), 12.0, 0.8), ImageDetection("car", ImageBox(-5.0, 0, 1, 1), 3.0, 0.5)]
+    camera = (1920.5, 1080.5, 0.5, 1000.0, 1000.0, 960.0, 540.0, 1.8, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+    for detections in (boxes[:1], boxes):
+        assert _same(*_both("place_boxes", detections, camera))
+    line = b'{"kind": "objects", "source": "lidar", "t": 0.1, "objects": []}'
+    assert kernel.compiled.plain_structure(line) is True and kernel.reference.plain_structure(line) is False  # never claims

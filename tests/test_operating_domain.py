@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import math
+from contextlib import nullcontext
 
 import numpy as np
 import pytest
@@ -195,10 +196,10 @@ def test_the_compiled_kernels_and_the_definitions_give_the_same_bytes(monkeypatc
     lines = _lines([1.0, 31.2, 2.0, -4.0, 0.5, 9.0, 1.0])
     spec = rvmon.load_spec(MODEL_CAR)
     outputs = []
-    for compiled in (kernel.compiled, None):
-        monkeypatch.setattr(kernel, "compiled", compiled)
-        out = io.BytesIO()
-        write_records(replay(rvmon.compile(spec), parse_lines(lines), Summary()), out)
+    for compiled in (True, False):
+        with nullcontext() if compiled else kernel.python_definitions():
+            out = io.BytesIO()
+            write_records(replay(rvmon.compile(spec), parse_lines(lines), Summary()), out)
         outputs.append(out.getvalue())
     assert outputs[0].count(b"outside the operating domain") == 6
     assert outputs[1] == outputs[0]

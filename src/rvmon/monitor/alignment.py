@@ -88,41 +88,16 @@ class EgoHistory:
 
     def shift(self, t0_ns: int, t1_ns: int) -> Shift:
         """The vehicle's motion from ``t0_ns`` to ``t1_ns`` (``t0_ns <= t1_ns``)."""
-        x = y = yaw = 0.0
         states = self._states
         if t1_ns <= t0_ns or not states:
-            return Shift(max(0, t1_ns - t0_ns), x, y, yaw)
-        if kernel.compiled is not None:
-            return Shift(t1_ns - t0_ns, *kernel.compiled.shift(states, t0_ns, t1_ns, STRAIGHT_TURN))
-        last = len(states) - 1
-        k = last  # the state in force at t0 (else the first one known): searched from the newest, as gaps are short
-        while k > 0 and states[k][0] > t0_ns:
-            k -= 1
-        t = t0_ns
-        sin, cos = math.sin, math.cos
-        while t < t1_ns:
-            while k < last and states[k + 1][0] <= t:
-                k += 1
-            end = min(states[k + 1][0], t1_ns) if k < last else t1_ns
-            _, v, w = states[k]
-            dt = (end - t) / 1e9
-            turn = w * dt
-            if abs(turn) < STRAIGHT_TURN:
-                sx, sy = v * dt, 0.0
-            else:
-                sx, sy = v / w * sin(turn), v / w * (1.0 - cos(turn))
-            c, s = cos(yaw), sin(yaw)
-            x += c * sx - s * sy
-            y += s * sx + c * sy
-            yaw += turn
-            t = end
-        return Shift(t1_ns - t0_ns, x, y, yaw)
+            return Shift(max(0, t1_ns - t0_ns), 0.0, 0.0, 0.0)
+        return Shift(t1_ns - t0_ns, *kernel.impl.shift(states, t0_ns, t1_ns, STRAIGHT_TURN))
 
     def moved(self, rows: list[tuple], motion: list | None, t0_ns: int, t1_ns: int) -> tuple[Shift, list[tuple]]:
         """The shift from ``t0_ns`` to ``t1_ns`` and object rows moved by it (:meth:`Mover.move` per row;
         ``motion`` per row ``(vx, vy, given_distance)``, or None when all are static: ObjectList.motion)."""
-        if kernel.compiled is not None and self._states and t0_ns < t1_ns:
-            dx, dy, dyaw, moved = kernel.compiled.align(self._states, t0_ns, t1_ns, STRAIGHT_TURN, rows, motion)
+        if self._states and t0_ns < t1_ns:
+            dx, dy, dyaw, moved = kernel.impl.align(self._states, t0_ns, t1_ns, STRAIGHT_TURN, rows, motion)
             return Shift(t1_ns - t0_ns, dx, dy, dyaw), moved
         shift = self.shift(t0_ns, t1_ns)
         move = Mover(shift).move
@@ -143,11 +118,4 @@ class Mover:
 
     def move(self, row: tuple, vx: float | None, vy: float | None, given_distance: bool) -> tuple:
         """The row at the evaluation time: predicted over the gap when it has a velocity, then seen from the moved vehicle."""
-        x0, y0 = row[1], row[2]
-        ux = x0 + vx * self._gap - self._dx if vx is not None else x0 - self._dx
-        uy = y0 + vy * self._gap - self._dy if vy is not None else y0 - self._dy
-        cos, sin = self._cos, self._sin
-        x, y = cos * ux + sin * uy, cos * uy - sin * ux
-        new_range = math.sqrt(x * x + y * y)
-        distance = row[0] + (new_range - math.sqrt(x0 * x0 + y0 * y0)) if given_distance else new_range
-        return (distance, x, y, row[3], row[4], row[5])
+        return kernel.reference.move(row, vx, vy, given_distance, self._gap, self._dx, self._dy, self._cos, self._sin)

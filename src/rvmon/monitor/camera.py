@@ -89,22 +89,7 @@ class CameraModel:
         """Every detection placed (:meth:`place`) as an object row ``(range, x, y, width, height,
         confidence)``, the range ``sqrt(x*x + y*y)`` as for a bird's-eye object, in one pass; or
         ([], k) for the first detection k that :meth:`problem` refuses."""
-        if kernel.compiled is not None:
-            return kernel.compiled.place_boxes(detections, self._placement)
-        right, bottom, tol, fx, fy, cx, cy, x0, y0, r00, r01, r02, r10, r11, r12 = self._placement
-        sqrt = math.sqrt
-        out = []
-        for k, detection in enumerate(detections):
-            box, d = detection.box, detection.depth
-            left, top, width, height = box.left, box.top, box.width, box.height
-            if left < -tol or top < -tol or left + width > right or top + height > bottom:
-                return [], k
-            a = (left + width / 2 - cx) / fx
-            b = (top + height / 2 - cy) / fy
-            x = x0 + d * (r00 - r01 * a - r02 * b)
-            y = y0 + d * (r10 - r11 * a - r12 * b)
-            out.append((sqrt(x * x + y * y), x, y, width * d / fx, height * d / fy, detection.confidence))
-        return out, None
+        return kernel.impl.place_boxes(detections, self._placement)
 
     def optical(self, x: float, y: float, z: float) -> tuple[float, float, float]:
         """A vehicle-frame point in the optical frame (x right, y down, z forward)."""

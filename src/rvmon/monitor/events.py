@@ -162,9 +162,7 @@ def ids_of(detections: list) -> list[str]:
 
     An empty id is no id (as in a ROS 2 message, whose ``id`` is an empty string when there is none).
     """
-    if kernel.compiled is not None:
-        return kernel.compiled.ids_of(detections)
-    return [f"#{k}" if o.id is None or o.id == "" else str(o.id) for k, o in enumerate(detections)]
+    return kernel.impl.ids_of(detections)
 
 
 # The wire form: time as written ("t" decimal seconds or "t_ns" integer), converted to t_ns.
@@ -324,8 +322,7 @@ def parse_event_json(text: str | bytes) -> EgoEvent | ObjectsEvent:
     """Validate one JSON Lines record; raise :class:`EventError` with a readable reason."""
     try:
         wire = _DECODER.decode(text)
-        compiled = kernel.compiled
-        if (compiled is None or not compiled.plain_structure(text)) and (problem := structure_problem(text)) is not None:
+        if not kernel.impl.plain_structure(text) and (problem := structure_problem(text)) is not None:
             raise EventError(problem)  # too deep, or a key twice: the rule of rvmon.monitor.json_structure
         return _from_wire(wire)
     except EventError:

@@ -22,9 +22,17 @@ otherwise the isolated pairs are kept and the rest is assigned exactly with
 scipy, so the cost is bounded by the list-size limit of the spec (1000
 objects by default: at most a 1000 x 1000 assignment, well under a second).
 Among equally good matchings scipy's ``linear_sum_assignment`` decides, over
-rows and columns in list order: deterministic. The compiled module restates
-scipy's algorithm with its choices (``assignment``), so where it is built a
-run never imports scipy (0.5-1 s on this machine).
+rows and columns in list order: deterministic. The runtime restates scipy's
+algorithm with its choices (``assignment``), so where it is built a run never
+imports scipy (0.5-1 s on this machine).
+
+The per-list arithmetic is the kernel's (:mod:`rvmon.kernel`: ``kernel.impl``,
+the compiled runtime or the Python definitions in :mod:`rvmon.kernel.reference`):
+the comparison of lists within :data:`KERNEL_CANDIDATES` candidate pairs, the
+pairs, the exact matching's input and its assignment, the largest differences
+and the pair records. This module keeps what the kernel does not take: the
+window query and numpy blocks of very long lists, the image-plane IoU bound,
+and the traces of unmatched objects.
 """
 
 from __future__ import annotations
@@ -59,9 +67,9 @@ _INF = math.inf
 VECTORISE_PAIRS = 512
 #: From this many compatible pairs on, they stay numpy arrays: no Python object per pair.
 ARRAY_PAIRS = 4096
-#: Up to this many candidate tests per comparison, the compiled loop tests them all (about 2 ns each);
+#: Up to this many candidate tests per comparison, the kernel tests them all (compiled, about 2 ns each);
 #: beyond, the window query and the numpy blocks.
-NATIVE_CANDIDATES = 1 << 16
+KERNEL_CANDIDATES = 1 << 16
 
 
 class Side(msgspec.Struct, frozen=True, gc=False):
@@ -163,8 +171,8 @@ def compare(rule: MatchRule, a: Side, b: Side, full: bool = False) -> tuple[bool
     ``full``: every pair's differences in the trace even when consistent (an
     inconsistent comparison always has them).
     """
-    if kernel.compiled is not None and (rule.iou_floor is None or not iou_applies(rule, a.objects, b.objects)):
-        found = _native_compare(rule, a, b, full)
+    if rule.iou_floor is None or not iou_applies(rule, a.objects, b.objects):
+        found = _kernel_compare(rule, a, b, full)
         if found is not None:
             return found
     inside_a, inside_b = a.inside(), b.inside()
@@ -174,19 +182,19 @@ def compare(rule: MatchRule, a: Side, b: Side, full: bool = False) -> tuple[bool
     return decide(rule, a, b, inside_a, inside_b, _compatible_pairs(rule, a, b, inside_a, inside_b, rows_out), full)
 
 
-def _native_compare(rule: MatchRule, a: Side, b: Side, full: bool) -> tuple[bool, tr.Comparison] | None:
-    """:func:`compare` on the compiled pair loop: the inside objects, both blocks and, for a green
+def _kernel_compare(rule: MatchRule, a: Side, b: Side, full: bool) -> tuple[bool, tr.Comparison] | None:
+    """:func:`compare` on the kernel's pair loop: the inside objects, both blocks and, for a green
     lean comparison (its matching forced, or a best one), its record in one call; anything
-    else goes on to :func:`decide` with the pairs found. None beyond :data:`NATIVE_CANDIDATES`."""
+    else goes on to :func:`decide` with the pairs found. None beyond :data:`KERNEL_CANDIDATES`."""
     green = None
     if not full:
         head, tail = _green_meta(rule)
         green = (*head, (a.objects.source, b.objects.source), a.objects.ids, b.objects.ids, *tail)
     same_class = rule.class_equal_line is not None
     objects_a, objects_b = a.objects, b.objects
-    found = kernel.compiled.comparison(
+    found = kernel.impl.comparison(
         objects_a.rows, objects_a.codes, a.zones, a.kept.index, objects_b.rows, objects_b.codes, b.zones, b.kept.index,
-        _native_limits(rule), same_class, NATIVE_CANDIDATES, green,
+        rule.tolerant_limits, same_class, KERNEL_CANDIDATES, green,
     )  # fmt: skip
     if found is None:
         return None
@@ -196,12 +204,12 @@ def _native_compare(rule: MatchRule, a: Side, b: Side, full: bool) -> tuple[bool
     return decide(rule, a, b, inside_a, inside_b, _pairs_of(rows, cols, diffs, disjoint, matched), full)
 
 
-#: The record types the compiled comparison writes a green lean record with.
+#: The record types the kernel's comparison writes a green lean record with.
 _GREEN_TYPES = (tr.Comparison, tr.Pair, tr.Largest)
 
 
 def _green_meta(rule: MatchRule) -> tuple[tuple, tuple]:
-    """What the compiled comparison needs, besides the two lists, to write a green lean record: the
+    """What the kernel's comparison needs, besides the two lists, to write a green lean record: the
     record types, then the zone labels, :func:`_largest_meta`, the closeness scale and the cover
     score of :func:`_best_positions_lists`."""
     return _GREEN_TYPES, (_LABELS, *_largest_meta(rule), rule.scale, _SCORE)
@@ -212,13 +220,8 @@ def _largest_meta(rule: MatchRule) -> tuple[tuple, tuple, tuple]:
     return _ATTRIBUTES, rule.shown_limits, rule.limit_lines
 
 
-def _native_limits(rule: MatchRule) -> tuple[float, ...]:
-    """The rule's limits widened by the tolerance, for the compiled loops."""
-    return rule.tolerant_limits
-
-
 def _pairs_of(rows: list[int], cols: list[int], diffs: list[tuple], disjoint: bool, matched: list[int] | None = None) -> Pairs:
-    """The compiled loop's pairs (and the best matching among them, when it chose one): as lists,
+    """The kernel loop's pairs (and the best matching among them, when it chose one): as lists,
     or as arrays from :data:`ARRAY_PAIRS` on."""
     if len(rows) >= ARRAY_PAIRS:
         import numpy as np
@@ -273,21 +276,10 @@ def decide(
     lonely_b = list(filterfalse(match_of_b.__contains__, inside_b))
     consistent = not (lonely_a or lonely_b)
     ids_a, ids_b, zones_a, zones_b = a.objects.ids, b.objects.ids, a.zones, b.zones
-    labels = _ZONE_LABELS
-    compiled = kernel.compiled is not None and isinstance(rows, list)
-    if compiled and (full or not consistent):
-        pair_records = kernel.compiled.pair_records(tr.Pair, rows, cols, ids_a, ids_b, zones_a, zones_b, _LABELS, tr.Differences, diffs)
-    elif full or not consistent:
-        pair_records = tuple(
-            tr.Pair((ids_a[i], ids_b[j]), (labels[zones_a[i]], labels[zones_b[j]]), _differences(d))
-            for i, j, d in zip(rows, cols, diffs, strict=True)
-        )
-    elif compiled:
-        pair_records = kernel.compiled.pair_records(tr.Pair, rows, cols, ids_a, ids_b, zones_a, zones_b, _LABELS)
+    if full or not consistent:  # with their differences to the micrometre
+        pair_records = kernel.impl.pair_records(tr.Pair, rows, cols, ids_a, ids_b, zones_a, zones_b, _LABELS, tr.Differences, diffs)
     else:
-        pair_records = tuple(
-            tr.Pair((ids_a[i], ids_b[j]), (labels[zones_a[i]], labels[zones_b[j]])) for i, j in zip(rows, cols, strict=True)
-        )
+        pair_records = kernel.impl.pair_records(tr.Pair, rows, cols, ids_a, ids_b, zones_a, zones_b, _LABELS)
     unmatched = [_unmatched(rule, a, b, i, pairs.of_row(i), match_of_b) for i in lonely_a]
     unmatched += [_unmatched(rule, b, a, j, pairs.of_col(j), match_of_a) for j in lonely_b]
     largest = _largest(rule, rows, cols, diffs, ids_a, ids_b)
@@ -299,11 +291,7 @@ def _largest(rule: MatchRule, rows: list[int], cols: list[int], diffs: list, ids
     if not rows:
         return ()
     out = []
-    if kernel.compiled is not None and isinstance(diffs, list):
-        tops = kernel.compiled.largest(diffs)
-    else:
-        tops = [(top := max(values), values.index(top)) for values in zip(*diffs, strict=True)]
-    for k, (top, at) in enumerate(tops):
+    for k, (top, at) in enumerate(kernel.impl.largest(diffs)):
         limit = rule.limits[k]
         out.append(
             tr.Largest(ATTRIBUTES[k], round6(top), limit if limit < _INF else None, rule.limit_lines[k], (ids_a[rows[at]], ids_b[cols[at]]))
@@ -323,9 +311,9 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
     """
     window = rule.limits[1] + THRESHOLD_TOLERANCE
     boxes = iou_applies(rule, a.objects, b.objects)  # the image-plane test is the loop's
-    compiled = native_pairs(rule, a, b, inside_a, inside_b, rows_out)
-    if compiled is not None:
-        return compiled
+    found = kernel_pairs(rule, a, b, inside_a, inside_b, rows_out)
+    if found is not None:
+        return found
     import numpy as np
 
     vectorise = VECTORISE_PAIRS if not boxes else math.inf
@@ -356,19 +344,19 @@ def _compatible_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], in
     return Pairs(rows, cols, diffs)
 
 
-def native_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_b: list[int], rows_out: list[int]) -> Pairs | None:
-    """Both blocks by the compiled pair loop (rvmon.kernel): every candidate of a block
-    tested, no window query. None where it does not apply: not built, an image-plane IoU bound (the
-    Python loop's), or blocks too large for it (the numpy path's case)."""
-    if kernel.compiled is None or iou_applies(rule, a.objects, b.objects):
+def kernel_pairs(rule: MatchRule, a: Side, b: Side, inside_a: list[int], inside_b: list[int], rows_out: list[int]) -> Pairs | None:
+    """Both blocks by the kernel's pair loop (rvmon.kernel): every candidate of a block tested, no
+    window query. None where it does not apply: an image-plane IoU bound (the loop below), or blocks
+    too large for it (the numpy path's case)."""
+    if iou_applies(rule, a.objects, b.objects):
         return None
     kept_b = b.kept.index
-    if len(inside_a) * len(kept_b) + len(rows_out) * len(inside_b) > NATIVE_CANDIDATES:
+    if len(inside_a) * len(kept_b) + len(rows_out) * len(inside_b) > KERNEL_CANDIDATES:
         return None
     blocks = ((inside_a, kept_b), (rows_out, inside_b)) if rows_out and inside_b else ((inside_a, kept_b),)
     same_class = rule.class_equal_line is not None
     own, other = a.objects, b.objects
-    found = kernel.compiled.pairs(own.rows, own.codes, other.rows, other.codes, blocks, _native_limits(rule), same_class)
+    found = kernel.impl.pairs(own.rows, own.codes, other.rows, other.codes, blocks, rule.tolerant_limits, same_class)
     return _pairs_of(*found)
 
 
@@ -498,43 +486,14 @@ def _scale(rule: MatchRule) -> tuple[float, ...]:
 
 
 def _best_positions_lists(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[int]) -> list[int]:
-    """Positions of the chosen pairs: the isolated ones (forced), and an exact assignment of the rest."""
-    if kernel.compiled is not None:
-        found = kernel.compiled.conflicts(pairs.rows, pairs.cols, pairs.diffs, inside_a, inside_b, rule.scale, _SCORE)
-        forced, n_rows, n_cols, scores, cells = found
-        if not n_rows:
-            return forced
-        position = memoryview(cells).cast("q")  # the pair at each cell, row-major
-        return forced + [position[cell] for cell in kernel.compiled.assignment(scores, n_rows, n_cols)]
-    import numpy as np
-
-    inside_a, inside_b = set(inside_a), set(inside_b)
-    degree_r: dict[int, int] = {}
-    degree_c: dict[int, int] = {}
-    for i in pairs.rows:
-        degree_r[i] = degree_r.get(i, 0) + 1
-    for j in pairs.cols:
-        degree_c[j] = degree_c.get(j, 0) + 1
-    if len(degree_r) == len(degree_c) == len(pairs.rows):
-        return list(range(len(pairs.rows)))  # disjoint pairs (the usual case): the only matching there is
-    forced, rest = [], []
-    for k, (i, j) in enumerate(zip(pairs.rows, pairs.cols, strict=True)):
-        (forced if degree_r[i] == 1 and degree_c[j] == 1 else rest).append(k)
-    rows = sorted({pairs.rows[k] for k in rest})
-    cols = sorted({pairs.cols[k] for k in rest})
-    row_at = {i: x for x, i in enumerate(rows)}
-    col_at = {j: y for y, j in enumerate(cols)}
-    scale = _scale(rule)
-    score = np.zeros((len(rows), len(cols)))
-    position = {}
-    for k in rest:
-        i, j, diff = pairs.rows[k], pairs.cols[k], pairs.diffs[k]
-        covered = (i in inside_a) + (j in inside_b)
-        closeness = ((diff[0] * scale[0] + diff[1] * scale[1]) + diff[2] * scale[2]) + diff[3] * scale[3]
-        score[row_at[i], col_at[j]] = covered * _SCORE - closeness
-        position[row_at[i], col_at[j]] = k
-    chosen_rows, chosen_cols = _assign(score)
-    return forced + [position[x, y] for x, y in zip(chosen_rows.tolist(), chosen_cols.tolist(), strict=True)]
+    """Positions of the chosen pairs: the isolated ones (forced), and an exact assignment of the rest (the kernel's)."""
+    forced, n_rows, n_cols, scores, cells = kernel.impl.conflicts(
+        pairs.rows, pairs.cols, pairs.diffs, inside_a, inside_b, rule.scale, _SCORE
+    )
+    if not n_rows:
+        return forced
+    position = memoryview(cells).cast("q")  # the pair at each cell, row-major
+    return forced + [position[cell] for cell in kernel.impl.assignment(scores, n_rows, n_cols)]
 
 
 def _best_positions_arrays(rule: MatchRule, pairs: Pairs, inside_a: list[int], inside_b: list[int]) -> np.ndarray | None:
@@ -581,16 +540,14 @@ def _mask(indices: list[int], size: int) -> np.ndarray:
 
 
 def _assign(score: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The rows and columns of a maximum-score assignment's cells that are real pairs (score > 0)."""
+    """The rows and columns of a maximum-score assignment's cells that are real pairs (score > 0): the kernel's."""
     import numpy as np
 
     if not score.size:
         return np.empty(0, dtype=np.intp), np.empty(0, dtype=np.intp)
-    from scipy.optimize import linear_sum_assignment  # imported on first use: 0.5-1 s that most commands never need
-
-    r, c = linear_sum_assignment(score, maximize=True)
-    real = score[r, c] > 0
-    return r[real], c[real]
+    n_rows, n_cols = score.shape
+    cells = np.asarray(kernel.impl.assignment(np.ascontiguousarray(score, dtype=np.float64).tobytes(), n_rows, n_cols), dtype=np.intp)
+    return cells // n_cols, cells % n_cols
 
 
 def _nearest(row: tuple, other: Side) -> int:

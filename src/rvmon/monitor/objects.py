@@ -127,7 +127,6 @@ _NONE: tuple[list[float], list[int]] = ([], [])
 
 
 _UNKNOWN = object()
-_STATIC = (None, None, False)  # the motion of an object without velocity whose distance is its range
 
 
 @dataclass(slots=True, eq=False)
@@ -159,18 +158,13 @@ class ObjectList:
         frame (rvmon.monitor.camera.CameraModel.place_all), whose detections are then the boxes."""
         if placed is None:
             objects, kind = event.objects, DetectedObject
-            rows = kernel.compiled.rows_of(objects, DetectedObject) if kernel.compiled is not None else None
-            if rows is None:
-                sqrt = math.sqrt
-                rows = [
-                    # distance defaults to the range from the rear-axle centre, sqrt(x*x + y*y) (docs/semantics.md)
-                    (sqrt(o.x * o.x + o.y * o.y) if o.distance is None else o.distance, o.x, o.y, o.width, o.height, o.confidence)
-                    for o in objects
-                ]
+            rows = kernel.impl.rows_of(objects, DetectedObject)
+            if rows is None:  # a value that is not a float: the definition's arithmetic decides
+                rows = kernel.reference.rows_of(objects, DetectedObject)
         else:
             objects, kind, rows = event.boxes, ImageDetection, placed
-        codes = kernel.compiled.codes_of(objects, kind, classes.seen) if kernel.compiled is not None else None
-        if codes is None:
+        codes = kernel.impl.codes_of(objects, kind, classes.seen)
+        if codes is None:  # a class name not seen yet: the class table interns it
             codes = classes.codes([o.class_ for o in objects])
         built = cls(
             source=event.source,
@@ -216,11 +210,7 @@ class ObjectList:
         """Per object (vx, vy, whether it gives its distance) for alignment; None when every object is
         static and its distance is the range (computed once)."""
         if self._motion is _UNKNOWN:
-            if kernel.compiled is not None:
-                self._motion = kernel.compiled.motion_of(self.detections, DetectedObject)
-            else:
-                motion = [(o.vx, o.vy, o.distance is not None) for o in self.detections]
-                self._motion = None if motion.count(_STATIC) == len(motion) else motion
+            self._motion = kernel.impl.motion_of(self.detections, DetectedObject)
         return self._motion
 
     @property
@@ -288,10 +278,8 @@ class ObjectList:
             rows = self.rows
             if floor is None:
                 index = list(range(len(rows)))
-            elif kernel.compiled is not None:
-                index = kernel.compiled.kept_index(rows, floor)
             else:
-                index = [k for k, row in enumerate(rows) if row[CONFIDENCE] >= floor]
+                index = kernel.impl.kept_index(rows, floor)
             kept = self._kept[floor] = Kept(index, rows, self.codes)
         return kept
 

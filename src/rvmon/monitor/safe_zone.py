@@ -157,7 +157,7 @@ class RegionOfInterest:
     __slots__ = (
         "_curve",
         "_description",
-        "_native",
+        "_kernel_roi",
         "_polygons",
         "_reach_squared",
         "_test",
@@ -206,7 +206,7 @@ class RegionOfInterest:
             special = max(clear_end, focus_end) >= circumference - 1e-3 or clear_disc >= -1e-3 or focus_disc >= -1e-3
             compiled_curve = (*curve, special)
         # The tests in the form of the compiled zones (rvmon.kernel).
-        self._native = (path.x0, reach_squared, path.heading0 != 0.0, *test[:5], compiled_curve)
+        self._kernel_roi = (path.x0, reach_squared, path.heading0 != 0.0, *test[:5], compiled_curve)
 
     def classify(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Zone of each point: 1 clear, 2 focus, 0 outside; boundaries belong to the zone.
@@ -231,13 +231,11 @@ class RegionOfInterest:
         the fixed cost of numpy calls; :func:`rvmon.monitor.objects.zones_of`
         switches to the vectorised form for long lists.
         """
-        if kernel.compiled is not None:
-            zones = kernel.compiled.zones(rows, self._native)
-            if -1 in zones:  # undecided by the compiled pre-test: zone_of, the definition, decides
-                zones = [self.zone_of(r[1], r[2]) if z < 0 else z for z, r in zip(zones, rows, strict=True)]
-            return zones
-        x0, reach_squared, zone_of = self.path.x0, self._reach_squared, self.zone_of
-        return [zone_of(r[1], r[2]) if (d := r[1] - x0) * d + r[2] * r[2] <= reach_squared else OUTSIDE for r in rows]
+        zones = kernel.impl.zones(rows, self._kernel_roi)
+        if -1 in zones:  # undecided by the kernel's pre-test: zone_of, the definition, decides
+            zone_of = self.zone_of
+            zones = [zone_of(r[1], r[2]) if z < 0 else z for z, r in zip(zones, rows, strict=True)]
+        return zones
 
     def zone_of(self, x: float, y: float) -> int:
         """Zone of one point in the vehicle frame (exact, in path coordinates).
