@@ -1,13 +1,4 @@
-"""AST -> IR: name resolution, units, duplicates and value ranges.
-
-The checker collects every problem it finds (not just the first), each with
-the position of the offending token, and only builds the IR when there are
-none. Values are converted to SI here and nowhere else, and every quantity
-must be finite and inside the physical range of what it states
-(:data:`RANGES`): a spec never compiles to a check that cannot fail.
-Warnings (a hazard no requirement mitigates, a Mode Control that can never
-react) do not stop compilation; ``rvmon check --strict`` treats them as errors.
-"""
+"""The driver of the checker and its spatial checks: vehicle, sources, zones, hazards, thresholds, requirements."""
 
 from __future__ import annotations
 
@@ -17,13 +8,13 @@ from collections.abc import Iterable
 
 import msgspec
 
-from rvmon.diagnostics import Diagnostic, SpecError
+from rvmon.diagnostics import Diagnostic
 from rvmon.dsl import ast, ir
-from rvmon.dsl.signals import CORE_STATUSES, TEMPORAL_STATUSES, signal_types
-from rvmon.temporal import ast as fast
-from rvmon.temporal import compile_formula, patterns
-from rvmon.temporal.parser import FormulaError, parse_formula
-from rvmon.temporal.tautology import is_tautology
+from rvmon.dsl.check.acceptance import check_acceptance
+from rvmon.dsl.check.modes import check_modes
+from rvmon.dsl.check.names import Names
+from rvmon.dsl.check.ranges import Range
+from rvmon.dsl.check.temporal import check_temporal
 from rvmon.units import SI_UNIT, Dimension, UnitError, to_si
 
 _VEHICLE_KEYS = {
@@ -42,23 +33,6 @@ _VEHICLE_DIMENSIONS = {
     "reaction_time": Dimension.TIME,
     "max_deceleration": Dimension.ACCELERATION,
 }
-
-
-class Range(msgspec.Struct, frozen=True):
-    """The physical range of one kind of quantity, in SI units."""
-
-    low: float
-    high: float
-    low_open: bool = False
-    high_open: bool = False
-
-    def contains(self, value: float) -> bool:
-        above = value > self.low if self.low_open else value >= self.low
-        below = value < self.high if self.high_open else value <= self.high
-        return above and below
-
-    def render(self, unit: str) -> str:
-        return f"{'(' if self.low_open else '['}{self.low:g} {unit}, {self.high:g} {unit}{')' if self.high_open else ']'}"
 
 
 #: What each quantity of a spec may be (SI). Outside: a located error that names the range.
@@ -93,8 +67,6 @@ _VEHICLE_RANGES = {
     "reaction_time": "reaction time",
     "max_deceleration": "maximum deceleration",
 }
-#: Counts ('at most N times') and priorities are whole numbers up to this.
-MAX_COUNT = 1_000_000
 #: The largest objects-per-list limit a spec may set: the matching's cost grows with its square.
 MAX_OBJECTS_LIMIT = 2_000
 _SECTION_NAMES = {
@@ -114,7 +86,7 @@ _DOMAIN_LIMITS = {
 }
 
 
-class _Checker:
+class Checker:
     def __init__(self, path: str):
         self.path = path
         self.problems: list[Diagnostic] = []
@@ -211,12 +183,12 @@ class _Checker:
         self.hazard_ids = frozenset(h.id for h in hazards)
         checked_hazards = tuple(h for h in (self.hazard(h) for h in self.unique(hazards, [*requirements, *temporal])) if h)
         checked_requirements = tuple(r for r in (self.requirement(r, hazards, singles.get(ast.Sources)) for r in requirements) if r)
-        names = _Names(requirements, temporal, singles.get(ast.Sources))
-        checked_temporal = tuple(t for t in (_check_temporal(self, t, hazards, names) for t in temporal) if t)
-        modes = _check_modes(self, singles[ast.ModeControl], names) if ast.ModeControl in singles else None
+        names = Names(requirements, temporal, singles.get(ast.Sources))
+        checked_temporal = tuple(t for t in (check_temporal(self, t, hazards, names) for t in temporal) if t)
+        modes = check_modes(self, singles[ast.ModeControl], names) if ast.ModeControl in singles else None
         self.traceability(hazards, requirements, temporal)
         domain = self.domain(singles[ast.OperatingDomain], vehicle, safe_zone) if ast.OperatingDomain in singles else None
-        acceptance = _check_acceptance(self, singles[ast.Acceptance], names) if ast.Acceptance in singles else ()
+        acceptance = check_acceptance(self, singles[ast.Acceptance], names) if ast.Acceptance in singles else ()
         if self.problems or vehicle is None or safe_zone is None:
             return None
         return ir.build(
@@ -547,427 +519,3 @@ class _Checker:
             line=node.pos.line,
         )
 
-
-class _Names:
-    """What a temporal sentence or a mode transition may refer to."""
-
-    def __init__(self, requirements: list[ast.Requirement], temporal: list[ast.TemporalRequirement], sources: ast.Sources | None):
-        # ordered sets (dicts): membership in O(1), the declared order for messages
-        self.core = dict.fromkeys(r.id for r in requirements)
-        self.temporal = dict.fromkeys(t.id for t in temporal)
-        self.object_sources = dict.fromkeys(d.name for d in sources.decls if d.kind == "objects") if sources else {}
-
-    def signals(self) -> dict[str, str]:
-        """Signal name -> 'bool' or 'number', as formulas may read them (rvmon.dsl.signals)."""
-        return signal_types(self.core, self.object_sources)
-
-
-_SCOPE_DIMENSIONS = {"speed": Dimension.SPEED, "steering_angle": Dimension.ANGLE, "acceleration": Dimension.ACCELERATION}
-
-
-def _check_temporal(checker: _Checker, node: ast.TemporalRequirement, hazards: list[ast.Hazard], names: _Names):
-    ok = True
-    for ref in node.mitigates:
-        if ref.name not in checker.hazard_ids:
-            checker.unknown("hazard", ref, [h.id for h in hazards])
-            ok = False
-    scope = None
-    if node.scope is not None:
-        value = checker.si(node.scope.quantity, _SCOPE_DIMENSIONS[node.scope.signal], node.scope.signal.replace("_", " "))
-        if value == value:
-            scope = patterns.scope_formula(node.scope.signal, node.scope.comparison, value)
-        else:
-            ok = False
-    clause = node.clause
-    duration = None
-    if clause.duration is not None:
-        duration = checker.si(clause.duration, Dimension.TIME, "duration")
-        ok &= duration == duration and duration > 0
-    target = clause.target.name if clause.target else None
-    if clause.kind in ("tolerated_for", "tolerated_times"):
-        if target in names.temporal:
-            checker.error(f"'{target}' is a temporal requirement; these sentences speak of consistency requirements", clause.target.pos)
-            ok = False
-        elif target not in names.core:
-            checker.unknown("requirement", clause.target, names.core)
-            ok = False
-        if clause.kind == "tolerated_times" and (clause.times is None or clause.times > MAX_COUNT):
-            checker.error(f"the number of times must be a whole number from 0 to {MAX_COUNT}", clause.times_pos, "e.g. 3")
-            ok = False
-    if clause.kind == "never_silent" and target not in names.object_sources:
-        checker.unknown("source", clause.target, names.object_sources)
-        ok = False
-    formula = None
-    if ok and clause.kind == "tolerated_for":
-        formula = patterns.tolerated_for(target, clause.verdict, duration, scope)
-    elif ok and clause.kind == "tolerated_times":
-        formula = patterns.tolerated_times(target, clause.verdict, clause.times, duration, scope)
-    elif ok and clause.kind == "never_silent":
-        formula = patterns.never_silent(target, duration, scope)
-    elif clause.kind == "formula":
-        formula = _check_formula(checker, clause.formula, clause.formula_pos, names)
-    if ok and formula is not None and node.semantics == "piecewise" and "count[" in formula:
-        checker.error(
-            "counting instants ('at most N times', count[...]) has no meaning in the piecewise semantics",
-            node.semantics_pos or node.pos,
-            "'with points semantics'",
-        )
-        ok = False
-    if ok and formula is not None and not _compiles(checker, formula, node.semantics, clause.formula_pos or clause.pos):
-        ok = False
-    if ok and formula is not None and is_tautology(parse_formula(formula)):
-        where = clause.formula_pos if clause.kind == "formula" and clause.formula_pos else clause.pos
-        checker.error(
-            f"requirement {node.id} can never be violated: its formula {formula!r} is true at every instant",
-            where,
-            "a formula that some trace makes false",
-        )
-        ok = False
-    if not ok or formula is None:
-        return None
-    return checker.node(
-        ir.TemporalRequirement,
-        node.pos,
-        id=node.id,
-        title=node.title,
-        mitigates=tuple(r.name for r in node.mitigates),
-        kind=clause.kind,
-        formula=formula,
-        target=target,
-        verdict=clause.verdict,
-        duration=duration,
-        times=clause.times,
-        semantics=node.semantics,
-        line=node.pos.line,
-    )
-
-
-#: Units of an exposure ('per 1000 h'): hours driven, kilometres driven, object lists evaluated.
-EXPOSURE_UNITS = {"h": "h", "km": "km", "lists": "lists", "list": "lists"}
-#: The largest exposure a rate may be stated per, in its own unit.
-MAX_EXPOSURE = 1e12
-_EXPOSURE_HINT = "an exposure: h (hours driven), km (kilometres driven) or lists (object lists evaluated)"
-_ACCEPTED_VERDICTS = {"core": ("inconsistent", "no_data"), "temporal": ("violated", "no_data")}
-_VERDICT_WORDS = {"inconsistent": "inconsistent", "violated": "violated", "no_data": "without data"}
-
-
-def _check_acceptance(checker: _Checker, node: ast.Acceptance, names: _Names) -> tuple[ir.Criterion, ...]:
-    """The acceptance criteria; each bounds one thing (its key) at most once."""
-    out: list[ir.Criterion] = []
-    seen: dict[str, int] = {}
-    for criterion in node.criteria:
-        checked = _check_criterion(checker, criterion, names)
-        if checked is None:
-            continue
-        if checked.key in seen:
-            checker.error(f"an acceptance criterion on {checked.key} is given twice (first on line {seen[checked.key]})", criterion.pos)
-            continue
-        seen[checked.key] = checked.line
-        out.append(checked)
-    return tuple(out)
-
-
-def _check_criterion(checker: _Checker, node: ast.Criterion, names: _Names) -> ir.Criterion | None:
-    if node.kind == "complete":
-        key = "every drive complete"
-        return checker.node(ir.Criterion, node.pos, key=key, kind="complete", text=node.text, without_rejections=node.without_rejections,
-                            line=node.pos.line)  # fmt: skip
-    target = node.target
-    kind = "core" if target.name in names.core else "temporal" if target.name in names.temporal else None
-    if kind is None:
-        checker.unknown("requirement", target, [*names.core, *names.temporal])
-        return None
-    if node.verdict not in _ACCEPTED_VERDICTS[kind]:
-        what = "a consistency" if kind == "core" else "a temporal"
-        allowed = " or ".join(f"'{_VERDICT_WORDS[v]}'" for v in _ACCEPTED_VERDICTS[kind])
-        checker.error(f"{target.name} is {what} requirement: it is never '{_VERDICT_WORDS[node.verdict]}'", target.pos, allowed)
-        return None
-    if node.kind == "rate":
-        return _check_rate(checker, node)
-    return _check_fraction(checker, node)
-
-
-def _check_rate(checker: _Checker, node: ast.Criterion) -> ir.Criterion | None:
-    ok = True
-    if node.times is None or not node.times.is_integer() or not 0 <= node.times <= MAX_COUNT:
-        checker.error(
-            f"the number of times must be a whole number from 1 to {MAX_COUNT}", node.times_pos or node.pos, "e.g. 'at most 3 times'"
-        )
-        ok = False
-    elif node.times == 0:
-        checker.error(
-            "a criterion that allows no episode at all can never be shown by driving: no exposure bounds a rate of zero",
-            node.times_pos or node.pos,
-            "'at most once per <exposure>'",
-        )
-        ok = False
-    exposure = _exposure(checker, node.exposure)
-    confidence = _confidence(checker, node, required=True)
-    if not ok or exposure is None or confidence != confidence:
-        return None
-    unit, per = exposure
-    return checker.node(
-        ir.Criterion, node.pos, key=f"{node.target.name} {node.verdict} per {unit}", kind="rate", text=node.text,
-        requirement=node.target.name, verdict=node.verdict, count=int(node.times), per=per, exposure=unit, confidence=confidence,
-        line=node.pos.line,
-    )  # fmt: skip
-
-
-def _check_fraction(checker: _Checker, node: ast.Criterion) -> ir.Criterion | None:
-    measured = node.of == "time"  # a share of the driving time is measured, a share of the verdicts estimated
-    allowed = Range(0, 100, high_open=True) if measured else Range(0, 100, low_open=True, high_open=True)
-    fraction = _percent(checker, node.limit, allowed, "share")
-    confidence = _confidence(checker, node, required=not measured)
-    if fraction != fraction or confidence != confidence:
-        return None
-    of = "the driving time" if measured else "its verdicts"
-    return checker.node(
-        ir.Criterion, node.pos, key=f"{node.target.name} {node.verdict} of {of}", kind="fraction", text=node.text,
-        requirement=node.target.name, verdict=node.verdict, fraction=fraction, of=node.of, confidence=confidence, line=node.pos.line,
-    )  # fmt: skip
-
-
-def _exposure(checker: _Checker, quantity: ast.Quantity) -> tuple[str, float] | None:
-    unit = EXPOSURE_UNITS.get(quantity.unit)
-    if unit is None:
-        checker.error(f"unknown unit '{quantity.unit}' for an exposure", quantity.unit_pos, _EXPOSURE_HINT)
-        return None
-    if not (math.isfinite(quantity.value) and 0 < quantity.value <= MAX_EXPOSURE):
-        checker.error(f"an exposure of {quantity.text} is outside (0, {MAX_EXPOSURE:g} {unit}]", quantity.pos, "e.g. 'per 1000 h'")
-        return None
-    return unit, quantity.value
-
-
-def _confidence(checker: _Checker, node: ast.Criterion, required: bool) -> float | None:
-    """The confidence as a fraction; None where the criterion has none; NaN after an error."""
-    if node.confidence is None:
-        if required:
-            checker.error("this criterion needs its confidence", node.pos, "', at 95 % confidence' at the end of the sentence")
-            return math.nan
-        return None
-    if not required:
-        checker.error(
-            "a share of the driving time is measured, not estimated: it has no confidence",
-            node.confidence.pos,
-            "no ', at ... confidence', or 'of its verdicts' for a bound at a confidence",
-        )
-        return math.nan
-    return _percent(checker, node.confidence, Range(50, 100, high_open=True), "confidence")
-
-
-def _percent(checker: _Checker, quantity: ast.Quantity, allowed: Range, what: str) -> float:
-    """A percentage as a fraction, or NaN after reporting a unit other than % or a value outside ``allowed`` (in %)."""
-    if quantity.unit != "%":
-        checker.error(f"a {what} is written in %, not '{quantity.unit}'", quantity.unit_pos, f"a {what} in {allowed.render('%')}")
-        return math.nan
-    if not (math.isfinite(quantity.value) and allowed.contains(quantity.value)):
-        checker.error(
-            f"a {what} of {quantity.text} is outside {allowed.render('%')}",
-            quantity.pos,
-            f"e.g. {'95 %' if what == 'confidence' else '0.1 %'}",
-        )
-        return math.nan
-    return round(quantity.value / 100, 12)  # 99.9 % is 0.999, not 0.9990000000000001
-
-
-def _compiles(checker: _Checker, formula: str, semantics: str, pos: ast.Pos) -> bool:
-    """Compile the formula as :func:`rvmon.compile` will, so that a spec ``check`` accepts always compiles."""
-    try:
-        compile_formula(formula, semantics)
-    except FormulaError as error:
-        checker.error(f"the formula cannot be compiled: {error.message}", pos, error.expected)
-        return False
-    except (ValueError, OverflowError, RecursionError, MemoryError) as error:
-        checker.error(f"the formula cannot be compiled: {error}", pos)
-        return False
-    return True
-
-
-def _check_formula(checker: _Checker, text: str, pos: ast.Pos, names: _Names) -> str | None:
-    """Parse a ``formula "..."`` escape; errors point into the quoted text."""
-    try:
-        tree = parse_formula(text)
-    except FormulaError as error:
-        checker.problems.append(Diagnostic(error.message, pos.line, pos.column + error.column, 1, error.expected))
-        return None
-    known = names.signals()
-    ok = True
-
-    def visit(node) -> None:
-        nonlocal ok
-        if isinstance(node, fast.Atom | fast.Compare):
-            name = node.name if isinstance(node, fast.Atom) else node.signal
-            column = pos.column + node.column
-            kind = known.get(name)
-            if kind is None:
-                close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
-                message = f"unknown signal '{name}'" + (f"; did you mean '{close[0]}'?" if close else "")
-                checker.problems.append(Diagnostic(message, pos.line, column, len(name), ", ".join(sorted(known))))
-                ok = False
-            elif isinstance(node, fast.Atom) and kind == "number":
-                checker.problems.append(Diagnostic(f"'{name}' is a number: compare it", pos.line, column, len(name), f"e.g. {name} > 0.5"))
-                ok = False
-            elif isinstance(node, fast.Compare) and kind == "bool":
-                checker.problems.append(Diagnostic(f"'{name}' is true or false, not a number", pos.line, column, len(name), name))
-                ok = False
-            elif isinstance(node, fast.Compare) and not math.isfinite(node.value):
-                checker.problems.append(Diagnostic(f"'{name}' is compared with a number that is not finite", pos.line, column, len(name)))
-                ok = False
-        for child in fast.children(node):
-            visit(child)
-
-    visit(tree)
-    return fast.render(tree) if ok else None
-
-
-def _check_modes(checker: _Checker, node: ast.ModeControl, names: _Names) -> ir.ModeControl | None:
-    modes: list[str] = []
-    for ref in node.modes:
-        if ref.name in modes:
-            checker.error(f"mode '{ref.name}' is declared twice", ref.pos)
-        else:
-            modes.append(ref.name)
-    declared = bool(modes)
-    if not declared:
-        # Without a 'modes' line the modes are those the clauses name, in order of appearance.
-        named = [r.name for r in node.initial] + [m for tr in node.transitions for m in (tr.source, tr.target) if m]
-        modes = list(dict.fromkeys(named))
-    if len(node.initial) != 1:
-        where = node.initial[1].pos if len(node.initial) > 1 else node.pos
-        checker.error("mode control needs exactly one initial mode", where, "'initially <mode>'")
-        return None
-    initial = node.initial[0]
-    ok = True
-    if initial.name not in modes:
-        checker.unknown("mode", initial, modes)
-        ok = False
-    transitions: list[ir.Transition] = []
-    for tr in node.transitions:
-        for name, where in ((tr.source, tr.source_pos), (tr.target, tr.target_pos)):
-            if name is not None and name not in modes:
-                checker.unknown("mode", ast.Ref(name, where), modes)
-                ok = False
-        req, status = tr.condition.requirement, tr.condition.status
-        allowed = CORE_STATUSES if req.name in names.core else TEMPORAL_STATUSES if req.name in names.temporal else None
-        if allowed is None:
-            checker.unknown("requirement", req, [*names.core, *names.temporal])
-            ok = False
-            continue
-        if status not in allowed:
-            kind = "a consistency" if req.name in names.core else "a temporal"
-            checker.error(f"{req.name} is {kind} requirement: it is never '{status}'", tr.condition.pos, " or ".join(allowed))
-            ok = False
-            continue
-        held = checker.si(tr.condition.held_for, Dimension.TIME, "duration") if tr.condition.held_for else None
-        if held is not None and (held != held or not _compiles(checker, patterns.held(status, req.name, held), "points", tr.condition.pos)):
-            ok = False
-            continue
-        if tr.priority is not None and not (tr.priority.is_integer() and 1 <= tr.priority <= MAX_COUNT):
-            checker.error(
-                f"priority {tr.priority_text} must be a whole number from 1 to {MAX_COUNT}",
-                tr.priority_pos or tr.pos,
-                "e.g. 'with priority 1'",
-            )
-            ok = False
-            continue
-        transitions.append(
-            ir.build(
-                ir.Transition,
-                source=tr.source,
-                target=tr.target,
-                requirement=req.name,
-                status=status,
-                held_for=held,
-                priority=None if tr.priority is None else int(tr.priority),
-                line=tr.pos.line,
-            )
-        )
-    if not ok:
-        return None
-    _check_conflicts(checker, node, transitions)
-    _check_reachable(checker, node, modes, initial.name, transitions)
-    if not any((tr.source is None or tr.source == initial.name) and tr.target != initial.name for tr in transitions):
-        checker.warn(
-            f"the initial mode '{initial.name}' can never be left: Mode Control never reacts",
-            initial.pos,
-            f"a transition 'from {initial.name} to <mode> when ...'",
-        )
-    return ir.build(ir.ModeControl, modes=tuple(modes), initial=initial.name, transitions=tuple(transitions), line=node.pos.line)
-
-
-def _exclusive(a: ir.Transition, b: ir.Transition) -> bool:
-    """Can the two conditions never hold at once? (the same requirement, two different verdicts)"""
-    return a.requirement == b.requirement and a.held_for is None and b.held_for is None and a.status != b.status
-
-
-def _check_conflicts(checker: _Checker, node: ast.ModeControl, transitions: list[ir.Transition]) -> None:
-    """Report each transition that can fire at once with an earlier one from the same mode (the first such).
-
-    Linear in the number of transitions: an earlier transition is remembered only
-    as the first of its kind (source, priority, requirement, status, held), and
-    only those of the same requirement can be exclusive, so each search stops
-    after a handful of steps.
-    """
-    positions = {t.pos.line: t.pos for t in node.transitions}
-    # source -> priority (None: no priority; "all": any) -> first transition of each kind, in spec order
-    firsts: dict[str | None, dict[object, dict[tuple, ir.Transition]]] = {}
-
-    def first_conflict(kinds: dict[tuple, ir.Transition], b: ir.Transition) -> ir.Transition | None:
-        return next((t for t in kinds.values() if not _exclusive(t, b)), None)
-
-    for b in transitions:
-        buckets = firsts.setdefault(b.source, {})
-        if b.priority is None:
-            found = [first_conflict(buckets.get("all", {}), b)]
-        else:
-            found = [first_conflict(buckets.get(None, {}), b), first_conflict(buckets.get(b.priority, {}), b)]
-        a = min((t for t in found if t is not None), key=lambda t: t.line, default=None)
-        if a is not None:
-            where = "any mode" if a.source is None else f"'{a.source}'"
-            checker.error(
-                f"the transitions on lines {a.line} and {b.line} leave {where} and can fire at once",
-                positions.get(b.line, node.pos),
-                "distinct priorities: '... with priority 1' (1 is tried first)",
-            )
-        kind = (b.requirement, b.status, b.held_for)
-        buckets.setdefault(b.priority, {}).setdefault(kind, b)
-        buckets.setdefault("all", {}).setdefault(kind, b)
-
-
-def _check_reachable(checker: _Checker, node: ast.ModeControl, modes: list[str], initial: str, transitions: list[ir.Transition]) -> None:
-    """Every mode must be reachable from the initial one (linear: one pass over an adjacency list)."""
-    leaving: dict[str | None, list[str]] = {}
-    for tr in transitions:
-        leaving.setdefault(tr.source, []).append(tr.target)
-    reached, frontier = {initial}, [initial]
-    for target in leaving.get(None, []):  # from any mode: reachable as soon as any mode is
-        if target not in reached:
-            reached.add(target)
-            frontier.append(target)
-    while frontier:
-        for target in leaving.get(frontier.pop(), []):
-            if target not in reached:
-                reached.add(target)
-                frontier.append(target)
-    mentions = list(node.modes) or [
-        *node.initial,
-        *(ast.Ref(name, pos) for tr in node.transitions for name, pos in ((tr.source, tr.source_pos), (tr.target, tr.target_pos)) if name),
-    ]
-    for ref in mentions:
-        if ref.name not in reached:
-            checker.error(f"mode '{ref.name}' can never be reached from '{initial}'", ref.pos, "a transition into it")
-            reached.add(ref.name)
-
-
-def check(tree: ast.SpecFile, text: str, path: str = "<spec>") -> ir.Spec:
-    """Check an AST and build the IR, or raise :class:`SpecError` listing every problem."""
-    return check_with_warnings(tree, text, path)[0]
-
-
-def check_with_warnings(tree: ast.SpecFile, text: str, path: str = "<spec>") -> tuple[ir.Spec, list[Diagnostic]]:
-    """:func:`check`, and the warnings of a spec that compiles (in line order)."""
-    checker = _Checker(path)
-    spec = checker.check(tree)
-    if checker.problems or spec is None:
-        raise SpecError(path, text, checker.problems or [Diagnostic("the spec is incomplete", 1, 1)])
-    return spec, sorted(checker.warnings, key=lambda d: (d.line, d.column))
