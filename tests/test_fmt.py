@@ -285,3 +285,43 @@ def test_fmt_reads_a_spec_as_check_does(tmp_path):
     crlf = tmp_path / "crlf.rv"
     crlf.write_bytes((SPECS / "model_car.rv").read_bytes().replace(b"\n", b"\r\n"))
     assert rvmon_cli("fmt", "--check", str(crlf)).returncode == 0
+
+
+def _comments_of(text: str) -> list[str]:
+    """Every comment of a spec text, as written (outside strings; the multiset fmt must keep)."""
+    from rvmon.dsl.fmt import _comments
+
+    alone, after = _comments(text)
+    return sorted([*alone.values(), *after.values()])
+
+
+def test_a_trailing_comment_on_a_line_that_is_split_is_kept_once():
+    """Issue 34: the vehicle's properties on one line with a comment became four lines each ending with it."""
+    text = (SPECS / "model_car.rv").read_text()
+    vehicle = re.search(r"(?m)^vehicle[^\n]*\n((?:  [^\n]*\n)+)", text)
+    properties = " ".join(line.strip() for line in vehicle.group(1).splitlines())
+    squeezed = text.replace(vehicle.group(1), "  " + properties + "  # HARA rev 3\n")
+    formatted = format_spec(squeezed)
+    assert formatted.count("# HARA rev 3") == 1
+    assert meaning(formatted) == meaning(text)
+    assert format_spec(formatted) == formatted
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from(SHIPPED), st.integers(0, 10_000), st.data())
+def test_fmt_keeps_every_comment_exactly_once(path, seed, data):
+    """Comments after any line, on lines of their own, in a scrambled layout: the same multiset comes out, and fmt is idempotent."""
+    rng = random.Random(seed)
+    lines = path.read_text().splitlines()
+    out = []
+    for n, line in enumerate(lines):
+        if rng.random() < 0.15:
+            out.append(" " * rng.choice([0, 2, 4]) + f"# alone {n}")
+        if line.strip() and "#" not in line and rng.random() < 0.3:
+            line += f"  # after {n}"
+        out.append(line)
+    text = scrambled("\n".join(out) + "\n", seed) if data.draw(st.booleans()) else "\n".join(out) + "\n"
+    formatted = format_spec(text)
+    assert _comments_of(formatted) == _comments_of(text)
+    assert format_spec(formatted) == formatted
+    assert meaning(formatted) == meaning(text)

@@ -147,7 +147,7 @@ def _section_lines(section) -> list[_Line]:
 def _comments(text: str) -> tuple[dict[int, str], dict[int, str]]:
     """(line -> a comment alone on it, line -> a comment after code), outside strings."""
     alone, after = {}, {}
-    for number, line in enumerate(text.splitlines(), start=1):
+    for number, line in enumerate(text.split("\n"), start=1):
         in_string = escaped = False
         for k, ch in enumerate(line):
             if in_string:
@@ -195,21 +195,31 @@ def format_spec(text: str, path: str = "<spec>") -> str:
     for section in tree.children:
         lines.extend(_section_lines(section))
     alone, after = _comments(text)
-    source = text.splitlines()
+    source = text.split("\n")
     blank = {n for n, line in enumerate(source, start=1) if not line.strip()}
+    # Each comment after code goes with exactly one output line: the last one made from its source line
+    # (a line that fmt splits, such as the vehicle's properties, keeps the comment once, at its end).
+    owner: dict[int, int] = {}
+    for index, line in enumerate(lines):
+        for n in range(line.first, line.last + 1):
+            if n in after:
+                owner[n] = index
+    for n in set(after) - set(owner):  # after code that made no line of its own: kept, on a line of its own
+        alone[n] = after[n]
     out: list[str] = []
     pending = sorted(alone)
     previous_last = 0
-    for line in lines:
+    for index, line in enumerate(lines):
         gap = range(previous_last + 1, line.first)
         if out and any(n in blank for n in gap):
             out.append("")
         while pending and pending[0] < line.first:
             out.append(" " * line.indent + alone[pending.pop(0)])
-        trailing = [after[n] for n in range(line.first, line.last + 1) if n in after]
+        trailing = [after[n] for n in sorted(owner) if owner[n] == index]
+        out.extend(" " * line.indent + comment for comment in trailing[:-1])  # one comment a line: never two joined into one
         wrapped = _wrap(line.indent, line.words)
         if trailing:
-            wrapped[-1] += "  " + " ".join(trailing)
+            wrapped[-1] += "  " + trailing[-1]
         out.extend(wrapped)
         previous_last = line.last
     out.extend(alone[n] for n in pending)
