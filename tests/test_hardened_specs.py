@@ -83,7 +83,7 @@ def test_bad_texts_are_located_at_the_character(title, needle, column):
     assert needle in message and message.startswith(f"m.rv:2:{column}: error:"), message
 
 
-@pytest.mark.parametrize("newline", ["\r", "\r\n", "\x85", "\u2028"])
+@pytest.mark.parametrize("newline", ["\r", "\r\n"])
 def test_every_line_break_counts_the_same(newline):
     text = MODES.replace("\n", newline)
     assert _outcome(text) is None
@@ -92,6 +92,21 @@ def test_every_line_break_counts_the_same(newline):
     assert message.splitlines()[1].strip() == "lidar object list, stale after 250 furlongs"
     message = _error(text[: text.index("width 0.30 m")])
     assert "ends too early" in message and message.startswith("m.rv:5:"), message
+
+
+@pytest.mark.parametrize("character", ["\x1c", "\x1e", "\x85", "\u2028", "\u2029", "\x0c", "\x7f"])
+def test_a_character_that_an_editor_does_not_break_lines_at_is_a_located_error_at_its_own_place(character):
+    """Issue 34: lines end at \\n, \\r\\n or \\r only (the protocol's definition); U+001C, NEL, the Unicode separators
+    and other control characters are errors where they stand, in a comment too, and every later line keeps its number."""
+    lines = MODES.split("\n")
+    at = next(n for n, line in enumerate(lines) if "stale after 250 ms" in line)
+    lines[at] += "  # a stray" + character + "here"
+    message = _error("\n".join(lines))
+    column = len(lines[at].split(character)[0]) + 1
+    assert message.startswith(f"m.rv:{at + 1}:{column}: error: control character U+{ord(character):04X}"), message
+    shown = message.splitlines()[1]
+    assert "stale after 250 ms" in shown and character not in shown  # the line as an editor shows it, the character made visible
+    assert len(MODES.split("\n")) == len(lines)
 
 
 def test_a_byte_order_mark_is_ignored(tmp_path):

@@ -33,6 +33,7 @@ import re
 
 import lark
 
+from rvmon.diagnostics import normalise
 from rvmon.dsl.parser import parse
 from rvmon.units import split_quantity
 
@@ -189,6 +190,7 @@ def _wrap(indent: int, words: list[tuple[str, int | None]]) -> list[str]:
 
 def format_spec(text: str, path: str = "<spec>") -> str:
     """The canonical layout of ``text``; raises :class:`rvmon.dsl.SpecError` when it does not parse."""
+    text = normalise(text)  # one definition of a line (rvmon.diagnostics)
     parse(text, path)  # located syntax errors, as rvmon check gives them
     tree = _parser().parse(text, start="start")
     lines: list[_Line] = []

@@ -17,7 +17,7 @@ from lark import Lark, Token, Transformer, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken, VisitError
 
 from rvmon import grammars
-from rvmon.diagnostics import Diagnostic, SpecError
+from rvmon.diagnostics import Diagnostic, SpecError, control_characters
 from rvmon.dsl import ast
 from rvmon.units import Dimension, units_of, usual_unit
 
@@ -387,6 +387,8 @@ class _ToAst(Transformer):
 
 def parse(text: str, path: str = "<spec>") -> ast.SpecFile:
     """Parse spec text into an AST or raise :class:`SpecError` with a located message."""
+    if found := control_characters(text):
+        raise SpecError(path, text, found)
     try:
         tree = _parser().parse(text)
     except UnexpectedInput as error:
