@@ -181,3 +181,84 @@ def test_the_analysis_never_fails_on_any_text_or_position():
         analysis.references(text, line, column)
 
     check()
+
+
+@pytest.mark.asyncio
+async def test_positions_after_a_character_outside_the_bmp_are_in_utf16_units(client: LanguageClient):
+    """Issue 34: an emoji is one code point (rvmon's column) and two UTF-16 units (the protocol's default encoding)."""
+    line = next(text for text in TEXT.splitlines() if text.startswith("hazard H-01"))
+    bad = TEXT.replace(line, line.replace('"Undetected', '"\U0001f697 Undetected').replace("ASIL B", "ASIL Q"))
+    (diagnostic,) = await open_document(client, bad, "file:///work/emoji.rv")
+    row = bad.splitlines()[diagnostic.range.start.line]
+    code_points = row.index("ASIL Q") + len("ASIL ")
+    assert diagnostic.range.start.character == code_points + 1  # the emoji counts twice
+    assert diagnostic.range.end.character == code_points + 2
+    doc = types.TextDocumentIdentifier(uri="file:///work/emoji.rv")
+    after = types.Position(line=diagnostic.range.start.line + 1, character=2)  # the next line: a threshold, read as written
+    hover = await client.text_document_hover_async(types.HoverParams(text_document=doc, position=after))
+    assert hover is None or "\U0001f697" not in hover.contents.value
+
+
+@pytest.mark.asyncio
+async def test_references_without_the_declaration_and_a_rename_that_is_prepared_and_validated(client: LanguageClient):
+    await open_document(client, TEXT)
+    doc = types.TextDocumentIdentifier(uri=URI)
+    where = position_of(TEXT, "when SR-2", len("when ") + 1)
+    every = await client.text_document_references_async(
+        types.ReferenceParams(text_document=doc, position=where, context=types.ReferenceContext(include_declaration=True))
+    )
+    uses = await client.text_document_references_async(
+        types.ReferenceParams(text_document=doc, position=where, context=types.ReferenceContext(include_declaration=False))
+    )
+    declaration = position_of(TEXT, "requirement SR-2", len("requirement "))
+    assert len(uses) == len(every) - 1 and all(u.range.start != declaration for u in uses)
+    prepared = await client.text_document_prepare_rename_async(types.PrepareRenameParams(text_document=doc, position=where))
+    assert prepared.placeholder == "SR-2" and prepared.range.start == position_of(TEXT, "when SR-2", len("when "))
+    on_keyword = position_of(TEXT, "requirement SR-2", 1)
+    with pytest.raises(Exception, match="only a hazard or requirement id"):
+        await client.text_document_prepare_rename_async(types.PrepareRenameParams(text_document=doc, position=on_keyword))
+    for new_name, refusal in (("SR-1", "already used"), ("not an id!", "is not an id")):
+        with pytest.raises(Exception, match=refusal):
+            await client.text_document_rename_async(types.RenameParams(text_document=doc, position=where, new_name=new_name))
+
+
+@pytest.mark.asyncio
+async def test_a_formatting_edit_ends_at_the_end_of_the_document(client: LanguageClient):
+    messy = TEXT.replace("0.25 m", "0.25m")
+    await open_document(client, messy, "file:///work/messy2.rv")
+    options = types.FormattingOptions(tab_size=2, insert_spaces=True)
+    (edit,) = await client.text_document_formatting_async(
+        types.DocumentFormattingParams(text_document=types.TextDocumentIdentifier(uri="file:///work/messy2.rv"), options=options)
+    )
+    lines = messy.split("\n")
+    assert edit.range.end == types.Position(line=len(lines) - 1, character=len(lines[-1]))
+
+
+@pytest_lsp.fixture(config=ClientServerConfig(server_command=[sys.executable, "-m", "rvmon", "lsp"]))
+async def utf8_client(lsp_client: LanguageClient):
+    general = types.GeneralClientCapabilities(position_encodings=[types.PositionEncodingKind.Utf8, types.PositionEncodingKind.Utf16])
+    result = await lsp_client.initialize_session(types.InitializeParams(capabilities=types.ClientCapabilities(general=general)))
+    assert result.capabilities.position_encoding == types.PositionEncodingKind.Utf8
+    yield
+    await lsp_client.shutdown_session()
+
+
+@pytest.mark.asyncio
+async def test_a_client_that_offers_utf8_first_gets_byte_positions(utf8_client: LanguageClient):
+    line = next(text for text in TEXT.splitlines() if text.startswith("hazard H-01"))
+    bad = TEXT.replace(line, line.replace('"Undetected', '"\U0001f697 Undetected').replace("ASIL B", "ASIL Q"))
+    (diagnostic,) = await open_document(utf8_client, bad, "file:///work/emoji8.rv")
+    row = bad.splitlines()[diagnostic.range.start.line]
+    assert diagnostic.range.start.character == len(row[: row.index("ASIL Q") + len("ASIL ")].encode("utf-8"))
+
+
+@pytest.mark.asyncio
+async def test_a_cursor_after_a_character_outside_the_bmp_is_read_in_utf16_units(client: LanguageClient):
+    line = next(text for text in TEXT.splitlines() if text.startswith("requirement SR-1"))
+    text = TEXT.replace(line, line.replace('"Consistent', '"\U0001f697 Consistent'))
+    assert list(await open_document(client, text, "file:///work/emoji-def.rv")) == []
+    row = next(r for r in text.splitlines() if r.startswith("requirement SR-1"))
+    last = types.Position(line=text.splitlines().index(row), character=row.index("H-01") + 3 + 1)  # H-01's '1', the emoji counted twice
+    doc = types.TextDocumentIdentifier(uri="file:///work/emoji-def.rv")
+    found = await client.text_document_definition_async(types.DefinitionParams(text_document=doc, position=last))
+    assert found is not None and found.range.start == position_of(text, "hazard H-01", len("hazard "))

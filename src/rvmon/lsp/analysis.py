@@ -172,12 +172,14 @@ def definition(text: str, line: int, column: int) -> Token | None:
     return _definitions(toks).get(token.text)
 
 
-def references(text: str, line: int, column: int) -> list[Token]:
+def references(text: str, line: int, column: int, include_declaration: bool = True) -> list[Token]:
+    """Every use of the id under the cursor, its declaration too unless ``include_declaration`` is false."""
     toks = tokens(text)
     token = at(toks, line, column)
     if token is None or token.type != "ID":
         return []
-    return [t for t in toks if t.type == "ID" and t.text == token.text]
+    declared = _definitions(toks).get(token.text)
+    return [t for t in toks if t.type == "ID" and t.text == token.text and (include_declaration or t != declared)]
 
 
 def symbols(text: str) -> list[tuple[str, str, int, int]]:
@@ -386,6 +388,54 @@ def _units_for(before: str) -> list[str]:
     return sorted(_UNITS_BY_DIMENSION.get(dimension, []))
 
 
+#: An id as the grammar reads one (grammar.lark's ID).
+_ID = re.compile(r"[A-Z][A-Za-z0-9]*(?:[-_.][A-Za-z0-9]+)*")
+
+
+class CannotRename(ValueError):
+    """A rename that is not offered, or would not give a spec that checks: the message says why."""
+
+
+def prepare_rename(text: str, line: int, column: int) -> Token:
+    """The declared hazard or requirement id under the cursor, which a rename replaces everywhere."""
+    toks = tokens(text)
+    token = at(toks, line, column)
+    if token is None or token.type != "ID":
+        raise CannotRename("only a hazard or requirement id can be renamed: the cursor is on none")
+    if token.text not in _definitions(toks):
+        raise CannotRename(f"'{token.text}' is not declared by a hazard or requirement of this spec: nothing to rename")
+    return token
+
+
 def rename(text: str, line: int, column: int, new_name: str) -> list[Token]:
-    """The tokens to replace to rename the id under the cursor (empty: nothing to rename there)."""
-    return references(text, line, column)
+    """The tokens to replace to rename the id under the cursor to ``new_name``; refused (:class:`CannotRename`)
+    when the new name is not an id, is already taken, or the id also appears in lines that do not parse."""
+    token = prepare_rename(text, line, column)
+    if not _ID.fullmatch(new_name):
+        raise CannotRename(f"'{new_name}' is not an id: a capital letter, then letters and digits, parts joined by - _ or . (e.g. SR-20)")
+    toks = tokens(text)
+    if new_name != token.text and (taken := next((t for t in toks if t.type == "ID" and t.text == new_name), None)) is not None:
+        raise CannotRename(f"'{new_name}' is already used in this spec (line {taken.line}): the renamed spec would not check")
+    unread = _unparsed_mentions(text, token.text)
+    if unread:
+        raise CannotRename(f"'{token.text}' also appears on line {unread[0]}, which does not parse: fix that first, then rename")
+    return [] if new_name == token.text else references(text, line, column)
+
+
+def _unparsed_mentions(text: str, name: str) -> list[int]:
+    """Lines outside every block that parses where ``name`` occurs as a word (a rename would miss them)."""
+    lines = normalise(text).split("\n")
+    parsed = {n for block, _ in _parsed_blocks(text) for n in range(block.first, block.last + 1)}
+    word = re.compile(rf"(?<![A-Za-z0-9_.-]){re.escape(name)}(?![A-Za-z0-9_]|[-.][A-Za-z0-9])")
+    try:
+        _fmt_parser().parse(normalise(text), start="start")
+        return []  # the whole text parses: every mention is a token
+    except lark.exceptions.LarkError:
+        pass
+    return [n for n, content in enumerate(lines, 1) if n not in parsed and word.search(content.split("#")[0])]
+
+
+def _fmt_parser():
+    from rvmon.dsl.fmt import _parser
+
+    return _parser()
