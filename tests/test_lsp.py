@@ -262,3 +262,40 @@ async def test_a_cursor_after_a_character_outside_the_bmp_is_read_in_utf16_units
     doc = types.TextDocumentIdentifier(uri="file:///work/emoji-def.rv")
     found = await client.text_document_definition_async(types.DefinitionParams(text_document=doc, position=last))
     assert found is not None and found.range.start == position_of(text, "hazard H-01", len("hazard "))
+
+
+async def _labels(client: LanguageClient, text: str, uri: str, line_text: str) -> set[str]:
+    """The completion labels at the end of the (first) line that is ``line_text``, in ``text`` opened as ``uri``."""
+    await open_document(client, text, uri)
+    line = text.split("\n").index(line_text)
+    doc, cursor = types.TextDocumentIdentifier(uri=uri), types.Position(line=line, character=len(line_text))
+    found = await client.text_document_completion_async(types.CompletionParams(text_document=doc, position=cursor))
+    return {item.label for item in found.items}
+
+
+@pytest.mark.asyncio
+async def test_completion_of_a_partial_word_offers_what_the_grammar_accepts_there(client: LanguageClient):
+    """Issue 34: in a text that does not parse, a partial word completes to the keywords, phrases and ids valid at the cursor."""
+    assert "hazard" in await _labels(client, TEXT.replace("mode control:", "haz\nmode control:"), "file:///work/c1.rv", "haz")
+    inside = TEXT.replace("  ignore detections with confidence below 0.30", "  pos")
+    assert {"position", "position may differ by at most"} <= await _labels(client, inside, "file:///work/c2.rv", "  pos")
+    typing = 'requirement SR-9 "New" mitigates '
+    assert await _labels(client, TEXT.replace("mode control:", typing + "\nmode control:"), "file:///work/c3.rv", typing) == {"H-01"}
+    assert "initially" in await _labels(client, TEXT.replace("  initially nominal", "  init"), "file:///work/c4.rv", "  init")
+
+
+@pytest.mark.asyncio
+async def test_a_misspelled_heading_spoils_no_other_block(client: LanguageClient):
+    """Issue 34: with 'requirment SR-3', go-to-definition of SR-2, hover on a threshold and the outline still answer."""
+    broken = TEXT.replace('requirement SR-3 "The lidar', 'requirment SR-3 "The lidar')
+    uri = "file:///work/misspelled.rv"
+    diagnostics = await open_document(client, broken, uri)
+    assert diagnostics and diagnostics[0].range.start == position_of(broken, "requirment SR-3")
+    doc = types.TextDocumentIdentifier(uri=uri)
+    where = position_of(broken, "when SR-2", len("when ") + 1)
+    found = await client.text_document_definition_async(types.DefinitionParams(text_document=doc, position=where))
+    assert found is not None and found.range.start == position_of(broken, "requirement SR-2", len("requirement "))
+    hover = await client.text_document_hover_async(types.HoverParams(text_document=doc, position=position_of(broken, "0.25 m", 1)))
+    assert hover is not None and "0.25 m" in hover.contents.value
+    outline = await client.text_document_document_symbol_async(types.DocumentSymbolParams(text_document=doc))
+    assert {"requirement SR-1", "requirement SR-2", "requirement SR-4"} <= {s.name.split('"')[0].strip() for s in outline}

@@ -67,11 +67,9 @@ class Block:
     start: str  # the grammar's start symbol for it: header or section
 
 
-#: A line that opens a top-level block: the header or a section heading.
-_BLOCK_START = re.compile(
-    r"^[ \t]*(?:(?P<header>spec)\b|(?:vehicle|cameras|sources|safe[ \t]+zone|classes|hazard|requirement"
-    r"|mode[ \t]+control|operating[ \t]+domain|acceptance)\b)"
-)
+#: A line that opens a top-level block: anything but a comment at the left margin (sections start there and
+#: clauses are indented, so a misspelled heading still opens a block of its own and spoils no other).
+_BLOCK_START = re.compile(r"^(?:(?P<header>spec)\b|[^\s#])")
 
 
 def blocks(text: str) -> list[Block]:
@@ -351,6 +349,9 @@ def completions(text: str, line: int, column: int) -> list[str]:
     if not before.strip():
         return list(SECTIONS) if not before else list(CLAUSES)
     toks = tokens(text)
+    partial = re.search(r"[A-Za-z][A-Za-z0-9_-]*$", before)
+    if partial is not None and (expected := _grammar_completions(lines, line, before, partial.group(), toks)) is not None:
+        return expected
     words = before.split()
     if before.endswith(" ") and _is_number(words[-1]):
         return _units_for(before)
@@ -361,6 +362,49 @@ def completions(text: str, line: int, column: int) -> list[str]:
     if words[0] == "treat":
         return sorted({t.text for t in toks if t.type == "STRING" and t.section == "classes"})
     return sorted({t.text for t in toks if t.type == "ID"})
+
+
+def _accepted(lines: list[str], line: int, head: str, margin: bool) -> set[str] | None:
+    """The terminals the grammar accepts after ``head`` on ``line``, in the block the line belongs to (a line
+    whose text starts at the ``margin`` opens one); None where the block before the cursor does not parse."""
+    from rvmon.dsl.fmt import _parser
+
+    first, start = line, "section"
+    if not margin:  # an indented line continues the block above it
+        for n in range(line - 1, 0, -1):
+            if (m := _BLOCK_START.match(lines[n - 1])) is not None:
+                first, start = n, "header" if m["header"] else "section"
+                break
+    elif head.startswith("spec"):
+        start = "header"
+    if not any(_BLOCK_START.match(content) for content in lines[: line - 1]) and start == "section" and first == line:
+        start = "header"  # nothing above: the spec's header comes first
+    prefix = "\n" * (first - 1) + "\n".join([*lines[first - 1 : line - 1], head])
+    try:
+        interactive = _parser().parse_interactive(prefix, start=start)
+        interactive.exhaust_lexer()
+    except lark.exceptions.LarkError:
+        return None
+    return set(interactive.accepts())
+
+
+def _grammar_completions(lines: list[str], line: int, before: str, partial: str, toks: list[Token]) -> list[str] | None:
+    """Keywords, phrases and ids the grammar accepts where a partial word is being typed, starting with it."""
+    from rvmon.dsl.fmt import _parser
+
+    accepted = _accepted(lines, line, before[: len(before) - len(partial)], margin=not lines[line - 1][:1].isspace())
+    if accepted is None:
+        return None
+    terminals = {t.name: t for t in _parser().terminals}
+    keywords = {terminals[n].pattern.value for n in accepted if n in terminals and terminals[n].pattern.type == "str"}
+    found = {w for w in keywords if w[:1].isalpha()}
+    phrases = SECTIONS if not before[:1].isspace() else CLAUSES
+    found |= {p for p in phrases if p.split()[0].rstrip(":") in keywords}
+    if "ID" in accepted:
+        found |= {t.text for t in toks if t.type == "ID"}
+    if "NAME" in accepted:
+        found |= {t.text for t in toks if t.type == "NAME"}
+    return sorted(w for w in found if w.startswith(partial) and w != partial)
 
 
 def _is_number(word: str) -> bool:
