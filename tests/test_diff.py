@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import rvmon
 from rvmon.dsl.diff import affected, diff
 from rvmon.dsl.fmt import format_spec
@@ -111,3 +113,26 @@ def test_a_bundle_made_with_another_spec_is_refused(tmp_path):
     relaid.write_text("# a comment\n" + (SPECS / "model_car_modes.rv").read_text())
     same = rvmon_cli("diff", str(relaid), str(SPECS / "model_car_modes.rv"), "--evidence", str(bundle))
     assert same.returncode == 0 and "every result still holds" in same.stdout, same.stderr
+
+
+def _renamed(text: str, old: str, new: str) -> str:
+    return re.sub(rf"(?<![A-Za-z0-9_.-]){re.escape(old)}(?![A-Za-z0-9_]|[-.][A-Za-z0-9])", new, text)
+
+
+def test_a_rename_everywhere_is_one_change_that_affects_nothing_else():
+    """Issue 34: SR-2 -> SR-20 in every mention was 'removed', 'added' and a transition change."""
+    lines, hit = changed(_renamed(MODES_TEXT, "SR-2", "SR-20"))
+    assert lines == ["requirement SR-2: renamed to SR-20 (line 27 -> 27)"] and hit == {"SR-20"}
+    lines, hit = changed(_renamed(MODES_TEXT, "SR-1", "SR-10"))  # read by SR-2, SR-4, Mode Control and the acceptance criteria
+    assert lines == ["requirement SR-1: renamed to SR-10 (line 24 -> 24)"] and hit == {"SR-10"}
+    lines, hit = changed(_renamed(MODES_TEXT, "H-01", "H-1"))
+    assert lines == ["hazard H-01: renamed to H-1 (line 17 -> 17)"] and hit == set()
+
+
+def test_a_rename_with_another_change_says_both_and_a_rename_in_part_is_no_rename():
+    lines, _ = changed(_renamed(MODES_TEXT, "SR-2", "SR-20").replace("for at most 200 ms", "for at most 300 ms"))
+    assert "requirement SR-2: renamed to SR-20 (line 27 -> 27)" not in lines  # not the same requirement: removed and added
+    assert "requirement SR-2: removed (was line 27)" in lines and "requirement SR-20: added (line 27)" in lines
+    lines, _ = changed(_renamed(MODES_TEXT, "SR-2", "SR-20").replace("stale after 250 ms", "stale after 200 ms"))
+    assert lines[0] == "requirement SR-2: renamed to SR-20 (line 27 -> 27)"
+    assert "source lidar: stale after 250 ms -> 200 ms (line 12)" in lines

@@ -12,11 +12,18 @@ synonyms, time alignment and the operating domain every requirement; a source th
 use it; a hazard those that mitigate it; a requirement itself; and a temporal
 requirement or Mode Control whatever reads an affected requirement. An acceptance
 criterion affects no verdict, only how the results are judged.
+
+A rename is one change: a hazard or requirement id that is gone, and a new id
+whose node is the same once every mention of the old id (mitigations,
+formulas, transitions, acceptance criteria) reads the new one, with nothing
+else different. It affects nothing but the renamed requirement, whose
+records carry the new id; renaming a hazard affects nothing that is evaluated.
 """
 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 from rvmon.dsl import ir
@@ -46,6 +53,8 @@ class Change:
     new_line: int | None
 
     def render(self) -> str:
+        if self.where[-1] == "renamed":
+            return f"{_place(self.where[:-1])}: renamed to {self.new} (line {self.old_line} -> {self.new_line})"
         field = self.where[-1]
         lines = f"line {self.old_line}" if self.old_line == self.new_line else f"lines {self.old_line} -> {self.new_line}"
         if self.old is _MISSING:
@@ -89,10 +98,61 @@ def _strip(value):
     return value
 
 
+#: The collections whose ids a rename can change.
+_RENAMEABLE = ("hazards", "requirements", "temporal")
+
+
+def _mention(name: str) -> re.Pattern:
+    """``name`` as a whole id in a text (the grammar's ID: letters, digits, parts joined by - _ or .)."""
+    return re.compile(rf"(?<![A-Za-z0-9_.-]){re.escape(name)}(?![A-Za-z0-9_]|[-.][A-Za-z0-9])")
+
+
+def _renamed(value, renames: dict[str, str]):
+    """A dumped spec (or part) with every mention of an old id reading the new one; titles stay as written."""
+    if isinstance(value, dict):
+        return {k: (v if k == "title" else _renamed(v, renames)) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_renamed(v, renames) for v in value]
+    if isinstance(value, str):
+        for old_id, new_id in renames.items():
+            value = _mention(old_id).sub(new_id, value)
+    return value
+
+
+def renames(old: dict, new: dict) -> dict[str, str]:
+    """Old id -> new id for each hazard or requirement that was only renamed (see the module docstring)."""
+    found: dict[str, str] = {}
+    for _ in range(sum(len(old[c]) for c in _RENAMEABLE) + 1):  # a rename can reveal another (a formula reads a renamed id)
+        more = dict(found)
+        for collection in _RENAMEABLE:
+            old_by = {item["id"]: item for item in old[collection]}
+            new_by = {item["id"]: item for item in new[collection]}
+            gone = [i for i in old_by if i not in new_by and i not in more]
+            fresh = [i for i in new_by if i not in old_by and i not in more.values()]
+            for old_id in gone:
+                for new_id in fresh:
+                    trial = {**more, old_id: new_id}
+                    if new_id not in more.values() and _strip(_renamed(old_by[old_id], trial)) == _strip(new_by[new_id]):
+                        more[old_id] = new_id
+                        break
+        if more == found:
+            break
+        found = more
+    return found
+
+
 def diff(old: ir.Spec, new: ir.Spec) -> list[Change]:
-    """Every change in meaning, in spec order."""
+    """Every change in meaning, in spec order; a rename is one change (see the module docstring)."""
     out: list[Change] = []
-    _walk(ir.dump(old), ir.dump(new), (), None, None, out)
+    old_dump, new_dump = ir.dump(old), ir.dump(new)
+    found = renames(old_dump, new_dump)
+    for collection in _RENAMEABLE:
+        for item in old_dump[collection]:
+            if item["id"] in found:
+                new_id = found[item["id"]]
+                new_line = next(n["line"] for n in new_dump[collection] if n["id"] == new_id)
+                out.append(Change((collection, item["id"], "renamed"), item["id"], new_id, item["line"], new_line))
+    _walk(_renamed(old_dump, found) if found else old_dump, new_dump, (), None, None, out)
     if (old.time_alignment_line is None) != (new.time_alignment_line is None):
         out.append(Change(("time_alignment",), old.time_alignment, new.time_alignment, old.time_alignment_line, new.time_alignment_line))
     for name in ir.OPTIONAL_CLAUSES:  # dumped only where stated: added or removed as a whole
@@ -159,6 +219,7 @@ def affected(old: ir.Spec, new: ir.Spec, changes: list[Change]) -> set[str]:
     """Requirement ids (and ``"mode control"``) whose results the changes can alter."""
     everything = {r.id for r in (*old.requirements, *new.requirements)} | {t.id for t in (*old.temporal, *new.temporal)}
     hit: set[str] = set()
+    relabelled: set[str] = set()  # renamed requirements: the same verdicts under a new id, read by nothing new
     for change in changes:
         section = change.where[0]
         name = change.where[1] if len(change.where) > 1 else None
@@ -167,8 +228,12 @@ def affected(old: ir.Spec, new: ir.Spec, changes: list[Change]) -> set[str]:
         elif section == "sources":
             hit |= {r.id for r in (*old.requirements, *new.requirements) if name in r.sources}
             hit |= {t.id for t in (*old.temporal, *new.temporal) if t.target == name}
+        elif section == "hazards" and change.where[-1] == "renamed":
+            continue  # no record carries a hazard's id
         elif section == "hazards":
             hit |= {r.id for r in (*old.requirements, *new.requirements) if name in r.mitigates}
+        elif section in ("requirements", "temporal") and change.where[-1] == "renamed":
+            relabelled.add(change.new)  # its records carry the new id; nothing else changes
         elif section in ("requirements", "temporal") and name is not None:
             hit.add(name)
         elif section == "modes":
@@ -181,4 +246,4 @@ def affected(old: ir.Spec, new: ir.Spec, changes: list[Change]) -> set[str]:
         if more <= hit:
             break
         hit |= more
-    return hit
+    return hit | relabelled
