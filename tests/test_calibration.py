@@ -113,7 +113,8 @@ def test_inject_is_seeded_and_labels_what_it_changed(drives, tmp_path):
 
 def test_write_spec_changes_each_limit_line_and_cites_the_calibration(drives, tmp_path):
     out, new = tmp_path / "cal", tmp_path / "new.rv"
-    result = rvmon_cli("calibrate", str(SPEC_PATH), *map(str, drives), "-o", str(out), "--quantile", "0.99", "--write-spec", str(new))
+    command = ("calibrate", str(SPEC_PATH), *map(str, drives), "-o", str(out), "--quantile", "0.99", "--write-spec", str(new))
+    result = rvmon_cli(*command, "--force")  # these noisy drives: a tighter proposal raises the false alarms (tested below)
     assert result.returncode == 0, result.stderr
     record = json.loads((out / "calibration.json").read_text())
     written = rvmon.load_spec(new)
@@ -128,6 +129,27 @@ def test_bad_options_are_refused_without_a_traceback(tmp_path):
     assert result.returncode == 2 and "Traceback" not in result.stderr
     result = rvmon_cli("inject", str(tmp_path / "none.jsonl"), "--fault", "melted", "-o", str(tmp_path / "y.jsonl"))
     assert result.returncode == 2 and "unknown fault 'melted'" in result.stderr
+
+
+def test_holding_out_a_share_of_one_drive_is_an_error_that_says_what_to_do(tmp_path):
+    """Issue 34: --validate 30% with one drive exited 0 with held_out: [] and no word."""
+    drive = SPECS / "drives" / "d01.jsonl"
+    result = rvmon_cli("calibrate", str(SPEC_PATH), str(drive), "--validate", "30%", "--quantile", "0.9", "-o", str(tmp_path / "out"))
+    assert result.returncode == 2 and "needs at least two drives" in result.stderr and "--validate 0%" in result.stderr
+    assert not (tmp_path / "out").exists()
+    with pytest.raises(ValueError, match="at least two"):
+        split([drive], 0.3, seed=0)
+    assert split([drive], 0.0, seed=0) == ([drive], [])
+
+
+def test_a_fault_count_that_does_not_fit_says_the_largest_that_does(tmp_path):
+    """Issue 34: --count 10 on a 5 s drive said only 'room for 4'."""
+    drive = SPECS / "scenarios" / "ts2_pedestrian_inside_roi.jsonl"
+    result = rvmon_cli("inject", str(drive), "--fault", "dropped", "--count", "10", "-o", str(tmp_path / "f.jsonl"))
+    assert result.returncode == 2 and "--count 4 fits" in result.stderr, result.stderr
+    assert rvmon_cli("inject", str(drive), "--fault", "dropped", "--count", "4", "-o", str(tmp_path / "f.jsonl")).returncode == 0
+    result = rvmon_cli("inject", str(drive), "--fault", "dropped", "--fault", "ghost", "--count", "3", "-o", str(tmp_path / "g.jsonl"))
+    assert result.returncode == 2 and "--count 2 fits" in result.stderr, result.stderr
 
 
 @pytest.mark.parametrize(
@@ -196,10 +218,9 @@ def test_a_bad_fault_is_said_in_the_users_words(tmp_path, fault, said):
 
 def test_an_evidence_bundle_carries_the_calibration_and_verify_checks_it(drives, tmp_path):
     cal, new, bundle = tmp_path / "cal", tmp_path / "new.rv", tmp_path / "bundle"
-    assert (
-        rvmon_cli("calibrate", str(SPEC_PATH), *map(str, drives), "-o", str(cal), "--quantile", "0.99", "--write-spec", str(new)).returncode
-        == 0
-    )
+    options = ("-o", str(cal), "--quantile", "0.99", "--write-spec", str(new), "--force")
+    written = rvmon_cli("calibrate", str(SPEC_PATH), *map(str, drives), *options)
+    assert written.returncode == 0, written.stderr
     result = rvmon_cli("evidence", str(new), str(drives[0]), "-o", str(bundle), "--calibration", str(cal))
     assert result.returncode in (0, 3), result.stderr
     evidence = json.loads((bundle / "evidence.json").read_text())
@@ -273,3 +294,19 @@ def test_inject_copies_every_line_rvmon_would_reject_and_never_fails_on_it(bad_l
         labels = inject_file(drive, out, [("dropped", None)], 2, 0.5, seed=3)
         written = out.read_text().splitlines()
         assert len(written) == len(lines) and written[100 : 100 + len(bad_lines)] == bad_lines and len(labels) == 2
+
+
+def test_a_proposal_that_worsens_the_false_alarms_is_said_and_written_only_with_force(tmp_path):
+    """Issue 34: --quantile 0.9 gave many times the red episodes of the current limits without a word."""
+    drives = sorted(str(p) for p in (SPECS / "drives").glob("d0*.jsonl"))
+    out, new = tmp_path / "out", tmp_path / "new.rv"
+    result = rvmon_cli("calibrate", str(SPEC_PATH), *drives, "--quantile", "0.9", "-o", str(out), "--write-spec", str(new))
+    assert result.returncode == 1 and "raises the false alarms" in result.stderr and "--force" in result.stderr
+    assert not new.exists() and (out / "calibration.json").exists()
+    record = json.loads((out / "calibration.json").read_text())
+    worse = record["worsens_false_alarms"]
+    assert worse["proposed_episodes"] > 2 * worse["current_episodes"] and worse["drives"] == "calibration"
+    assert "raises the false alarms" in (out / "report.html").read_text()
+    forced = rvmon_cli("calibrate", str(SPEC_PATH), *drives, "--quantile", "0.9", "-o", str(out), "--write-spec", str(new), "--force")
+    assert forced.returncode == 0 and new.exists()
+    rvmon.load_spec(new)

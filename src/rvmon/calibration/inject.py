@@ -75,7 +75,13 @@ def plan(events: list[dict], faults: list[tuple[str, float | None]], count: int,
     slots = int((last - first - duration) // (2 * duration))
     wanted = count * len(faults)
     if slots < wanted:
-        raise ValueError(f"the drive is too short for {wanted} fault windows of {duration:g} s (room for {max(slots, 0)})")
+        room, kinds_given = max(slots, 0), len(faults)
+        fits = room // kinds_given
+        said = f"--count {fits} fits" if fits else "no --count fits: give a shorter --duration or fewer --fault kinds"
+        raise ValueError(
+            f"the drive ({last - first:g} s of object lists) is too short for {count} windows of {duration:g} s per fault kind "
+            f"({wanted} for {kinds_given} kind{'s' if kinds_given != 1 else ''}; each needs twice its length, room for {room}): {said}"
+        )
     starts = sorted(rng.sample(range(slots), wanted))
     kinds = [f for f in faults for _ in range(count)]
     rng.shuffle(kinds)

@@ -88,6 +88,10 @@ def write_report(path, result) -> None:
     )
     rates = record["rates"]
     parts.append("<h2>Red episodes</h2>")
+    if (worse := record.get("worsens_false_alarms")) is not None:
+        from rvmon.calibration.run import worsening_text
+
+        parts.append(f"<p class='warning'><strong>Warning:</strong> {_e(worsening_text(worse))}.</p>")
     parts.append(
         _table(
             ["drives", "limits", "red verdicts", "red episodes", "hours", "per hour", "per km"],

@@ -46,9 +46,15 @@ def _collect_once(spec: ir.Spec, label: str, path: Path, binding: Path | None, g
 
 
 def split(drives: list[Path], fraction: float, seed: int) -> tuple[list[Path], list[Path]]:
-    """(calibration drives, held-out drives): a seeded split by drive; never a drive in both."""
-    if fraction <= 0 or len(drives) < 2:
+    """(calibration drives, held-out drives): a seeded split by drive; never a drive in both, and at least
+    one drive on each side when a share is held out (ValueError when there are too few drives for that)."""
+    if fraction <= 0:
         return list(drives), []
+    if len(drives) < 2:
+        raise ValueError(
+            f"--validate {fraction:.0%} holds out drives, but {len(drives)} drive was given: a held-out check needs at least two "
+            "drives (one to calibrate on, one to validate); give more drives, or --validate 0% to calibrate without one"
+        )
     order = sorted(drives)
     random.Random(seed).shuffle(order)
     held = max(1, min(len(order) - 1, round(fraction * len(order))))
@@ -118,10 +124,46 @@ def calibrate(
     if held_out:
         record["rates"]["held_out_current"] = rates_module.rates(held_out, current).to_dict()
         record["rates"]["held_out_proposed"] = rates_module.rates(held_out, proposed).to_dict()
+    if (worse := worsening(record["rates"])) is not None:
+        record["worsens_false_alarms"] = worse
     if faults:
         record["faults"] = _detection(spec, faults, options, proposed, nominal, latency, binding)
     record["id"] = "cal-" + hashlib.sha256(json.dumps(record, sort_keys=True, default=str).encode()).hexdigest()[:12]
     return Calibration(record, spec, nominal, held_out, samples)
+
+
+#: A proposal whose red episodes per hour exceed the current limits' by more than this factor (on the held-out
+#: drives where there are any, else on the calibration drives) is said to worsen the false alarms, and
+#: ``--write-spec`` then needs ``--force`` (docs/calibration.md).
+WORSENING_FACTOR = 2.0
+
+
+def worsening(rates: dict) -> dict | None:
+    """How the proposal worsens the false-alarm rate, or None where it does not by more than :data:`WORSENING_FACTOR`."""
+    held = "held_out_current" in rates
+    current, proposed = (rates["held_out_current"], rates["held_out_proposed"]) if held else (rates["current"], rates["proposed"])
+    before, after = current["red_episodes_per_hour"], proposed["red_episodes_per_hour"]
+    if before is None or after is None or after <= WORSENING_FACTOR * before or after == 0:
+        return None
+    return {
+        "drives": "held out" if held else "calibration",
+        "current_per_hour": before,
+        "proposed_per_hour": after,
+        "current_episodes": current["red_episodes"],
+        "proposed_episodes": proposed["red_episodes"],
+        "factor": None if before == 0 else round(after / before, 3),
+        "limit_factor": WORSENING_FACTOR,
+    }
+
+
+def worsening_text(worse: dict) -> str:
+    """One sentence for the console and the report."""
+    times = "" if worse["factor"] is None else f" ({worse['factor']:g} times as many)"
+    return (
+        f"the proposal raises the false alarms on the {worse['drives']} drives from {worse['current_episodes']} red episodes "
+        f"({worse['current_per_hour']:g}/h) at the current limits to {worse['proposed_episodes']} ({worse['proposed_per_hour']:g}/h)"
+        f"{times}: more than the {worse['limit_factor']:g}x rvmon accepts without --force"
+    )
 
 
 class _Fault(msgspec.Struct, frozen=True):

@@ -38,6 +38,9 @@ def add_commands(command, spec_argument) -> None:
     calibrate.add_argument("--faults", nargs="+", type=Path, default=[], metavar="LABELS", help="fault labels written by rvmon inject")
     calibrate.add_argument("--latency", type=float, default=0.2, metavar="S", help="a fault counts as detected within this (default 0.2 s)")
     calibrate.add_argument("--write-spec", type=Path, metavar="NEW.rv", help="write the spec with the proposed limits")
+    calibrate.add_argument(
+        "--force", action="store_true", help="with --write-spec: write it even where the proposal worsens the false alarms (more than 2x)"
+    )
 
     inject = command("inject", "write a copy of a drive with labelled perception faults")
     inject.add_argument("drive", type=Path, help="a JSON Lines drive, or a recording (.mcap, .db3, rosbag2 directory) with --spec")
@@ -116,7 +119,7 @@ def _inject_recording(args, faults):
 def run_calibrate(args) -> int:
     from rvmon.calibration.propose import Options
     from rvmon.calibration.report import write_report
-    from rvmon.calibration.run import calibrate
+    from rvmon.calibration.run import calibrate, split, worsening_text
     from rvmon.calibration.spec_edit import write_spec
     from rvmon.dsl import load_spec
 
@@ -133,6 +136,11 @@ def run_calibrate(args) -> int:
     if missing:
         print(f"rvmon: cannot read: {', '.join(missing)}", file=sys.stderr)
         return EXIT_FAILED
+    try:
+        split(drives, validate, args.seed)
+    except ValueError as error:
+        print(f"rvmon: {error}", file=sys.stderr)
+        return EXIT_SPEC
     spec_text = args.spec.read_text(encoding="utf-8")
     options = Options(args.quantile, margin, args.resolution, args.gate)
     result = calibrate(spec, spec_text, drives, options, validate, args.seed, args.faults, args.latency, km, args.binding)
@@ -148,6 +156,13 @@ def run_calibrate(args) -> int:
     proposed = record["rates"]["proposed"]
     episodes = f"{proposed['red_episodes']} red episodes in {proposed['hours']:.3f} h"
     print(f"{record['id']}: at the proposal {episodes}; written: {out}/calibration.json, report.html", file=sys.stderr)
+    worse = record.get("worsens_false_alarms")
+    if worse is not None:
+        print(f"rvmon: warning: {worsening_text(worse)}", file=sys.stderr)
+    if args.write_spec is not None and worse is not None and not args.force:
+        said = f"rvmon: {args.write_spec} not written: the proposal worsens the false alarms (see above); --force writes it"
+        print(said, file=sys.stderr)
+        return EXIT_FAILED
     if args.write_spec is not None:
         text = write_spec(spec_text, spec, record["proposals"], record["id"], options.quantile, options.margin)
         write_text_atomically(args.write_spec, text)
