@@ -93,6 +93,6 @@ def test_the_help_and_the_formats_page_list_the_same_exit_statuses():
     said = _EPILOG.split("examples:")[0]
     entries = dict(re.findall(r"^  (\d+(?:, \d+)?) +(.+(?:\n {5}.+)*)", said, re.MULTILINE))  # an entry and its continued lines
     assert set(rows) == set(entries), (sorted(rows), sorted(entries))
-    for code, words in (("1", ("fmt --check", "diff", "verify")), ("3", ("fleet", "verify", "selftest"))):
+    for code, words in (("1", ("fmt --check", "diff", "verify", "calibrate --write-spec")), ("3", ("fleet", "verify", "selftest"))):
         assert all(w in rows[code] for w in words), (code, rows[code])
         assert all(w in entries[code] for w in words), (code, entries[code])

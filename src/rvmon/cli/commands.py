@@ -29,7 +29,7 @@ _EPILOG = """\
 exit status:
   0  success
   1  an input could not be read (or: campaign, selftest: a result differs from its expectation; fmt --check, diff: a change;
-     verify: not verified)
+     verify: not verified; calibrate --write-spec: not written, the proposal worsens the false alarms (--force))
   2  a bad spec, binding or campaign, or bad usage
   3  some input lines or messages were rejected (each reported, and kept in the output); fleet: a drive could not be read;
      verify: reproduced, but not complete evidence; selftest: partial (some cases could not run here)
