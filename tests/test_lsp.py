@@ -299,3 +299,60 @@ async def test_a_misspelled_heading_spoils_no_other_block(client: LanguageClient
     assert hover is not None and "0.25 m" in hover.contents.value
     outline = await client.text_document_document_symbol_async(types.DocumentSymbolParams(text_document=doc))
     assert {"requirement SR-1", "requirement SR-2", "requirement SR-4"} <= {s.name.split('"')[0].strip() for s in outline}
+
+
+def _checked_whole(text: str) -> list:
+    """rvmon check's diagnostics of a text: the whole text parsed and checked at once (the oracle of the block-wise analysis)."""
+    from rvmon.diagnostics import SpecError, control_characters, normalise
+    from rvmon.dsl.check import check_with_warnings
+    from rvmon.dsl.parser import parse
+
+    text = normalise(text)
+    if found := control_characters(text):
+        return found
+    try:
+        return list(check_with_warnings(parse(text, "x.rv"), text, "x.rv")[1])
+    except SpecError as error:
+        return list(error.diagnostics)
+
+
+def test_the_block_wise_analysis_says_what_rvmon_check_says():
+    """Diagnostics from the blocks, each parsed once and shifted where it moved, equal the whole text's check: on every
+    shipped spec and on mutations of them (deleted, duplicated, swapped, indented and broken lines), edited in sequence so
+    that the caches of earlier texts are in play."""
+    import random
+
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from rvmon.lsp import analysis
+
+    specs = [p.read_text() for p in sorted(SPECS.glob("*.rv"))]
+    for text in specs:
+        assert analysis.diagnostics(text, "x.rv")[0] == _checked_whole(text)
+
+    @settings(max_examples=200, deadline=None)
+    @given(st.sampled_from(specs), st.integers(0, 10**6), st.integers(1, 4))
+    def check(text, seed, edits):
+        rng = random.Random(seed)
+        lines = text.split("\n")
+        for _ in range(edits):
+            k = rng.randrange(len(lines))
+            kind = rng.randrange(6)
+            if kind == 0:
+                del lines[k]
+            elif kind == 1:
+                lines.insert(k, lines[rng.randrange(len(lines))])
+            elif kind == 2:
+                lines.insert(k, "")
+            elif kind == 3:
+                lines[k] = "  " + lines[k]
+            elif kind == 4:
+                lines[k] = lines[k].lstrip()
+            else:
+                cut = rng.randrange(len(lines[k]) + 1)
+                lines[k] = lines[k][:cut] + rng.choice(["x", " ", ":", '"', "0.5 m", "requirment", ""]) + lines[k][cut:]
+            mutated = "\n".join(lines)
+            assert analysis.diagnostics(mutated, "x.rv")[0] == _checked_whole(mutated), mutated
+
+    check()

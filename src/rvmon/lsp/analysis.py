@@ -6,6 +6,7 @@ converts to the protocol's 0-based ones.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import re
@@ -13,8 +14,9 @@ from dataclasses import dataclass
 
 import lark
 
-from rvmon.diagnostics import Diagnostic, SpecError, normalise
+from rvmon.diagnostics import Diagnostic, SpecError, control_characters, normalise
 from rvmon.dsl import ir
+from rvmon.lsp.blocks import BLOCK_START, Block, body, spec_ast, split, token_tree
 from rvmon.units import UNITS, Dimension, split_quantity
 
 SECTIONS = (
@@ -58,58 +60,44 @@ class Token:
     owner: str | None  # the id of the hazard or requirement it is in
 
 
-@dataclass(frozen=True)
-class Block:
-    """One top-level block of a spec (its header or a section), lines ``first`` to ``last`` (1-based, inclusive)."""
-
-    first: int
-    last: int
-    start: str  # the grammar's start symbol for it: header or section
-
-
-#: A line that opens a top-level block: anything but a comment at the left margin (sections start there and
-#: clauses are indented, so a misspelled heading still opens a block of its own and spoils no other).
-_BLOCK_START = re.compile(r"^(?:(?P<header>spec)\b|[^\s#])")
-
-
 def blocks(text: str) -> list[Block]:
-    """The spec's top-level blocks, by the lines that open them (comments and blank lines before the first are in none)."""
-    lines = normalise(text).split("\n")
-    starts = [(n, "header" if m["header"] else "section") for n, line in enumerate(lines, 1) if (m := _BLOCK_START.match(line))]
-    ends = [n - 1 for n, _ in starts[1:]] + [len(lines)] if starts else []
-    return [Block(first, last, start) for (first, start), last in zip(starts, ends, strict=True)]
-
-
-def _block_text(lines: list[str], block: Block) -> str:
-    """The block alone, at its own lines and columns (the lines before it empty)."""
-    return "\n" * (block.first - 1) + "\n".join(lines[block.first - 1 : block.last])
+    """The spec's top-level blocks (rvmon.lsp.blocks)."""
+    return split(normalise(text).split("\n"))
 
 
 def _parsed_blocks(text: str) -> list[tuple[Block, lark.Tree]]:
-    """Every block that parses on its own, with its tree (positions as in the whole text)."""
-    from rvmon.dsl.fmt import _parser
-
+    """Every block that parses on its own, with its tree (positions from the block's first line: see :func:`tokens`)."""
     lines = normalise(text).split("\n")
     out = []
-    for block in blocks(text):
-        try:
-            out.append((block, _parser().parse(_block_text(lines, block), start=block.start)))
-        except lark.exceptions.LarkError:
-            continue
+    for block in split(lines):
+        tree = token_tree(body(lines, block), block.start)
+        if tree is not None:
+            out.append((block, tree))
     return out
 
 
 def diagnostics(text: str, path: str = "<spec>") -> tuple[list[Diagnostic], ir.Spec | None]:
-    """Errors and warnings as rvmon check gives them, and the checked spec when there are no errors."""
+    """Errors and warnings as rvmon check gives them, and the checked spec when there are no errors (kept for the
+    last texts: hover and definition after a change read what publishing its diagnostics computed)."""
+    found, spec = _diagnostics(text, path)
+    return list(found), spec
+
+
+@functools.lru_cache(maxsize=8)
+def _diagnostics(text: str, path: str) -> tuple[tuple[Diagnostic, ...], ir.Spec | None]:
     from rvmon.dsl.check import check_with_warnings
-    from rvmon.dsl.parser import parse
 
     text = normalise(text)
+    if found := control_characters(text):
+        return tuple(found), None
+    tree = spec_ast(text, path)  # block by block, each parsed once (rvmon.lsp.blocks)
+    if isinstance(tree, Diagnostic):
+        return (tree,), None
     try:
-        spec, warnings = check_with_warnings(parse(text, path), text, path)
+        spec, warnings = check_with_warnings(tree, text, path)
     except SpecError as error:
-        return list(error.diagnostics), None
-    return list(warnings), spec
+        return tuple(error.diagnostics), None
+    return tuple(warnings), spec
 
 
 def tokens(text: str) -> list[Token]:
@@ -118,35 +106,42 @@ def tokens(text: str) -> list[Token]:
     When the text does not parse, the tokens of every top-level block that
     parses on its own: a syntax error in one section leaves the others known.
     """
-    from rvmon.dsl.fmt import _parser
-
-    try:
-        sections = _parser().parse(normalise(text), start="start").children
-    except lark.exceptions.LarkError:
-        sections = [tree for _, tree in _parsed_blocks(text)]
+    lines = normalise(text).split("\n")
     out: list[Token] = []
-    for section in sections:
-        children = section.children
-        owner = str(children[1]) if str(section.data) in ("hazard", "requirement") and len(children) > 1 else None
-        for child in children:
-            if isinstance(child, lark.Token):
-                out.append(_token(child, str(section.data), None, owner))
-            else:
-                _collect(child, str(section.data), str(child.data), owner, out)
+    for block in split(lines):
+        out += _block_tokens(body(lines, block), block.start, block.first)
     return out
 
 
-def _token(token: lark.Token, section: str, clause: str | None, owner: str | None) -> Token:
-    end = token.end_column if token.end_line == token.line else token.column + len(str(token).splitlines()[0])
-    return Token(token.type, str(token), token.line, token.column, end, section, clause, owner)
+@functools.lru_cache(maxsize=16384)
+def _block_tokens(text: str, start: str, first: int) -> tuple[Token, ...]:
+    """The tokens of one block's own text at line ``first`` of the whole text (none where it does not parse),
+    kept: after an edit only the blocks whose text or place changed are read again."""
+    section = token_tree(text, start)
+    if section is None:
+        return ()
+    children = section.children
+    owner = str(children[1]) if str(section.data) in ("hazard", "requirement") and len(children) > 1 else None
+    out: list[Token] = []
+    for child in children:
+        if isinstance(child, lark.Token):
+            out.append(_token(child, str(section.data), None, owner, first - 1))
+        else:
+            _collect(child, str(section.data), str(child.data), owner, out, first - 1)
+    return tuple(out)
 
 
-def _collect(node, section: str, clause: str, owner: str | None, out: list[Token]) -> None:
+def _token(token: lark.Token, section: str, clause: str | None, owner: str | None, shift: int = 0) -> Token:
+    end = token.end_column if token.end_line == token.line else token.column + len(str(token).split("\n")[0])
+    return Token(token.type, str(token), token.line + shift, token.column, end, section, clause, owner)
+
+
+def _collect(node, section: str, clause: str, owner: str | None, out: list[Token], shift: int = 0) -> None:
     for child in node.children:
         if isinstance(child, lark.Token):
-            out.append(_token(child, section, clause, owner))
+            out.append(_token(child, section, clause, owner, shift))
         else:
-            _collect(child, section, clause, owner, out)
+            _collect(child, section, clause, owner, out, shift)
 
 
 def at(toks: list[Token], line: int, column: int) -> Token | None:
@@ -162,12 +157,30 @@ def _definitions(toks: list[Token]) -> dict[str, Token]:
     return out
 
 
+def token_at(text: str, line: int, column: int) -> Token | None:
+    """The token under the cursor, from the tokens of its block alone (kept per block: see :func:`tokens`)."""
+    lines = normalise(text).split("\n")
+    block = next((b for b in split(lines) if b.first <= line <= b.last), None)
+    return None if block is None else at(list(_block_tokens(body(lines, block), block.start, block.first)), line, column)
+
+
+def declaration(text: str, name: str) -> Token | None:
+    """The token that declares hazard or requirement ``name``: found by its heading's line, then read from that block."""
+    lines = normalise(text).split("\n")
+    heading = re.compile(rf"^\s*(?:hazard|requirement)\s+{re.escape(name)}(?![A-Za-z0-9_]|[-.][A-Za-z0-9])")
+    for block in split(lines):
+        if heading.match(lines[block.first - 1]):
+            found = _definitions(list(_block_tokens(body(lines, block), block.start, block.first))).get(name)
+            if found is not None:
+                return found
+    return None
+
+
 def definition(text: str, line: int, column: int) -> Token | None:
-    toks = tokens(text)
-    token = at(toks, line, column)
+    token = token_at(text, line, column)
     if token is None or token.type != "ID":
         return None
-    return _definitions(toks).get(token.text)
+    return declaration(text, token.text)
 
 
 def references(text: str, line: int, column: int, include_declaration: bool = True) -> list[Token]:
@@ -243,8 +256,7 @@ def hover(text: str, line: int, column: int) -> str | None:
     A syntax or check error elsewhere in the text does not stop it: every block
     that parses answers (see :func:`tokens` and :func:`checked`).
     """
-    toks = tokens(text)
-    token = at(toks, line, column)
+    token = token_at(text, line, column)
     if token is None:
         return None
     spec = checked(text)
@@ -253,17 +265,20 @@ def hover(text: str, line: int, column: int) -> str | None:
     if token.type == "ID" and spec is not None and (found := _hover_id(token.text, spec)) is not None:
         return found
     if token.type == "ID":
-        return _hover_declaration(token.text, toks)
+        return _hover_declaration(text, token.text)
     if token.section == "safe_zone" and spec is not None:
         return _hover_zone(spec)
     return None
 
 
-def _hover_declaration(name: str, toks: list[Token]) -> str | None:
+def _hover_declaration(text: str, name: str) -> str | None:
     """An id's heading as written, when the spec cannot be checked: 'hazard H-01 "TITLE" ASIL B'."""
-    declared = _definitions(toks).get(name)
+    declared = declaration(text, name)
     if declared is None:
         return None
+    lines = normalise(text).split("\n")
+    block = next(b for b in split(lines) if b.first <= declared.line <= b.last)
+    toks = _block_tokens(body(lines, block), block.start, block.first)
     heading = [t for t in toks if t.line == declared.line and t.section == declared.section and t.owner == name]
     words = " ".join(t.text for t in heading if t.text != ":")
     return f"**{words}** (the spec does not check yet: only its heading is known)"
@@ -372,12 +387,12 @@ def _accepted(lines: list[str], line: int, head: str, margin: bool) -> set[str] 
     first, start = line, "section"
     if not margin:  # an indented line continues the block above it
         for n in range(line - 1, 0, -1):
-            if (m := _BLOCK_START.match(lines[n - 1])) is not None:
+            if (m := BLOCK_START.match(lines[n - 1])) is not None:
                 first, start = n, "header" if m["header"] else "section"
                 break
     elif head.startswith("spec"):
         start = "header"
-    if not any(_BLOCK_START.match(content) for content in lines[: line - 1]) and start == "section" and first == line:
+    if not any(BLOCK_START.match(content) for content in lines[: line - 1]) and start == "section" and first == line:
         start = "header"  # nothing above: the spec's header comes first
     prefix = "\n" * (first - 1) + "\n".join([*lines[first - 1 : line - 1], head])
     try:
@@ -471,15 +486,4 @@ def _unparsed_mentions(text: str, name: str) -> list[int]:
     lines = normalise(text).split("\n")
     parsed = {n for block, _ in _parsed_blocks(text) for n in range(block.first, block.last + 1)}
     word = re.compile(rf"(?<![A-Za-z0-9_.-]){re.escape(name)}(?![A-Za-z0-9_]|[-.][A-Za-z0-9])")
-    try:
-        _fmt_parser().parse(normalise(text), start="start")
-        return []  # the whole text parses: every mention is a token
-    except lark.exceptions.LarkError:
-        pass
     return [n for n, content in enumerate(lines, 1) if n not in parsed and word.search(content.split("#")[0])]
-
-
-def _fmt_parser():
-    from rvmon.dsl.fmt import _parser
-
-    return _parser()
