@@ -310,3 +310,40 @@ def test_a_proposal_that_worsens_the_false_alarms_is_said_and_written_only_with_
     forced = rvmon_cli("calibrate", str(SPEC_PATH), *drives, "--quantile", "0.9", "-o", str(out), "--write-spec", str(new), "--force")
     assert forced.returncode == 0 and new.exists()
     rvmon.load_spec(new)
+
+
+@pytest.mark.slow
+def test_the_quantile_interval_covers_the_known_quantile_on_drives_with_known_noise(tmp_path):
+    """Issue 34: each camera list is compared twice, so the samples come in dependent pairs; an interval that took them
+    as independent covered the true quantile ~83 % of the time. The camera's position noise is known (Rayleigh(SIGMA)):
+    the 95 % interval must cover its 0.9 quantile in at least 93 of 100 seeded drives, and the minimum-sample rule
+    counts each camera measurement once."""
+    q = 0.9
+    true = SIGMA * math.sqrt(-2 * math.log(1 - q))
+    covered = 0
+    for seed in range(100):
+        drive = noisy_drive(tmp_path / f"d{seed}.jsonl", 20, seed)
+        overall = calibrate(SPEC, TEXT, [drive], Options(quantile=q)).record["statistics"]["position"]["overall"]
+        low, high = overall["q_interval_95"]
+        covered += low <= true <= high
+        assert overall["draws"] * 2 == overall["n"] or overall["draws"] * 2 == overall["n"] + 1  # compared twice, counted once
+    assert covered >= 93, covered
+
+
+def test_dependent_samples_widen_the_interval_and_the_minimum_counts_distinct_draws():
+    from rvmon.calibration.propose import dependence, propose, quantile_interval
+
+    rng = np.random.default_rng(7)
+    values = np.hypot(*rng.normal(0, SIGMA, (2, 2000)))
+    twice = np.repeat(values, 2)
+    assert dependence(values, 0.99) == pytest.approx(1.0, abs=0.3) and dependence(twice, 0.99) > 1.6
+    low, high = quantile_interval(values, 0.99)
+    low2, high2 = quantile_interval(twice, 0.99)
+    assert high2 - low2 > high - low  # the same information, said no more precisely for being counted twice
+    groups = np.repeat([0, 1], len(twice) // 2)
+    assert dependence(twice, 0.99, groups) > 1.6  # within each drive; never across the seam
+    many = np.repeat(np.hypot(*rng.normal(0, SIGMA, (2, 6000))), 2)  # 12 000 comparisons of 6 000 draws
+    options = Options(quantile=0.999)
+    assert propose(many, options)[0] is not None
+    limit, why = propose(many, options, draws=6000)
+    assert limit is None and "6000 distinct draws (12000 comparisons)" in why

@@ -64,7 +64,8 @@ class DriveData:
     need: list[tuple] = field(default_factory=list)  # per evaluation: the 4-vector a disjoint-pair graph needs (inf: red always)
     graphs: dict[int, list[Graph]] = field(default_factory=dict)  # evaluation index -> its other graphs
     # samples: one row per matched pair with an end inside the ROI
-    samples: list[tuple] = field(default_factory=list)  # (distance, position, width, height, class, zone, speed, range)
+    # (distance, position, width, height, class, zone, speed, range, drive, draw): draw = (source, stamp, id) of side a
+    samples: list[tuple] = field(default_factory=list)
     lonely: int = 0  # inside objects left unmatched even under the gate
     inside: list[frozenset] | None = None  # per verdict, the (source, id) inside the ROI (kept when asked)
 
@@ -130,7 +131,9 @@ class Collector:
             i, j = index_a[pair.ids[0]], index_b[pair.ids[1]]
             zone = _ZONE.get(side_a.zones[i]) or _ZONE.get(side_b.zones[j]) or "outside"
             d = pair.difference
-            self.data.samples.append((d.distance, d.position, d.width, d.height, classes[i], zone, speed, a.rows[i][DISTANCE]))
+            draw = (a.source, a.t_ns, pair.ids[0])  # one measurement of the first source, however often it is compared
+            drive = self.data.drive
+            self.data.samples.append((d.distance, d.position, d.width, d.height, classes[i], zone, speed, a.rows[i][DISTANCE], drive, draw))
 
     def verdict(self, verdict) -> None:
         """After each consistency verdict: record its evaluation (the observer saw it, unless it is no_data)."""

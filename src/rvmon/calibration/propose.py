@@ -2,11 +2,18 @@
 
 For each attribute the proposal is the empirical ``q``-quantile of the
 differences (the order statistic at rank ``ceil(q * n)``) times ``1 + margin``,
-rounded up to the resolution. Its sampling error is stated as the
-distribution-free 95 % interval of the ``q``-quantile from the binomial
-distribution of ranks. With fewer than ``10 / (1 - q)`` samples (10 000 for
-q = 0.999: ten expected exceedances) nothing is proposed: the quantile would
-be an extrapolation. The same statistics are given per class, zone, speed band
+rounded up to the resolution. Its sampling error is stated as a 95 % interval
+of the ``q``-quantile that holds for dependent samples: the order statistics at
+the binomial ranks of an effective sample size, ``n / tau``, where ``tau = 1 +
+2 * sum of the autocorrelations`` of the exceedance indicator ``x > quantile``
+in time order within each drive (Geyer's initial positive sequence). Samples
+are dependent twice over: a measurement compared with two lists of the other
+source gives two samples, and real drives are correlated frame to frame; an
+interval that took the samples as independent would be too narrow. With fewer
+than ``10 / (1 - q)`` distinct draws (10 000 for q = 0.999: ten expected
+exceedances; a draw is one object of one list of the requirement's first
+source, counted once however often it was compared) nothing is proposed: the
+quantile would be an extrapolation. The same statistics are given per class, zone, speed band
 and range band (the speed bands are quarters of the spec's operating domain
 when it states one, else fixed road-speed bands); a class whose differences differ significantly from the
 others' (two-sample Kolmogorov-Smirnov, p < 0.01, enough samples of both) is
@@ -46,8 +53,46 @@ def quantile(values: np.ndarray, q: float) -> float:
     return float(ordered[max(0, math.ceil(q * len(ordered)) - 1)])
 
 
-def quantile_interval(values: np.ndarray, q: float, confidence: float = 0.95) -> tuple[float, float] | None:
-    """Distribution-free interval of the q-quantile: order statistics at the binomial ranks."""
+#: The longest lag of the exceedance indicator's autocorrelation read (a few seconds of lists).
+MAX_LAG = 400
+
+
+def dependence(values: np.ndarray, q: float, groups: np.ndarray | None = None) -> float:
+    """``tau``: the variance of the empirical distribution at the q-quantile, as a multiple of what independent
+    samples give; 1 + 2 * the sum of the exceedance indicator's autocorrelations within each group (a drive, in
+    time order), summed while Geyer's pairs of consecutive lags stay positive. At least 1."""
+    n = len(values)
+    if n < 3:
+        return 1.0
+    indicator = (values > quantile(values, q)).astype(np.float64)
+    centred = indicator - indicator.mean()
+    variance = float(centred @ centred) / n
+    if variance == 0.0:
+        return 1.0
+    groups = np.zeros(n, dtype=np.int64) if groups is None else groups
+    same = groups[1:] == groups[:-1]  # lags never cross from one drive into the next
+    within = np.ones(n - 1, dtype=bool)
+
+    def rho(lag: int) -> float:
+        nonlocal within
+        within = within[: n - lag] & same[lag - 1 : n - 1]  # sample i and every sample up to i + lag in one drive
+        return float(centred[:-lag][within] @ centred[lag:][within]) / n / variance
+
+    tau, lag = 1.0, 1
+    while lag + 1 <= min(MAX_LAG, n - 1):  # Geyer's initial positive sequence: pairs of lags while their sum is positive
+        pair = rho(lag) + rho(lag + 1)
+        if pair <= 0:
+            break
+        tau += 2 * pair
+        lag += 2
+    return max(tau, 1.0)
+
+
+def quantile_interval(
+    values: np.ndarray, q: float, confidence: float = 0.95, groups: np.ndarray | None = None
+) -> tuple[float, float] | None:
+    """The q-quantile's interval for dependent samples: the order statistics at the binomial ranks of the
+    effective sample size ``n / tau`` (:func:`dependence`), scaled back to ranks among all ``n`` samples."""
     from scipy.stats import binom
 
     n = len(values)
@@ -55,17 +100,20 @@ def quantile_interval(values: np.ndarray, q: float, confidence: float = 0.95) ->
         return None
     ordered = np.sort(values)
     alpha = 1 - confidence
-    low = int(binom.ppf(alpha / 2, n, q))
-    high = int(binom.ppf(1 - alpha / 2, n, q)) + 1
+    effective = max(1, int(n / dependence(values, q, groups)))
+    scale = n / effective
+    low = math.floor(binom.ppf(alpha / 2, effective, q) * scale)
+    high = math.ceil((binom.ppf(1 - alpha / 2, effective, q) + 1) * scale)
     return float(ordered[max(0, min(n - 1, low - 1))]), float(ordered[max(0, min(n - 1, high - 1))])
 
 
-def summary(values: np.ndarray, options: Options) -> dict:
+def summary(values: np.ndarray, options: Options, groups: np.ndarray | None = None, draws: int | None = None) -> dict:
     n = len(values)
     if n == 0:
         return {"n": 0}
     out = {
         "n": n,
+        "draws": n if draws is None else draws,
         "mean": round(float(values.mean()), 6),
         "p50": round(quantile(values, 0.5), 6),
         "p90": round(quantile(values, 0.9), 6),
@@ -73,17 +121,19 @@ def summary(values: np.ndarray, options: Options) -> dict:
         f"q{options.quantile:g}": round(quantile(values, options.quantile), 6),
         "max": round(float(values.max()), 6),
     }
-    interval = quantile_interval(values, options.quantile)
+    interval = quantile_interval(values, options.quantile, groups=groups)
     if interval is not None:
         out["q_interval_95"] = [round(interval[0], 6), round(interval[1], 6)]
     return out
 
 
-def propose(values: np.ndarray, options: Options) -> tuple[float | None, str | None]:
-    """(proposed limit in m, or None and why)."""
-    if len(values) < options.min_samples:
+def propose(values: np.ndarray, options: Options, draws: int | None = None) -> tuple[float | None, str | None]:
+    """(proposed limit in m, or None and why); ``draws``: the distinct draws among the samples (see the module docstring)."""
+    draws = len(values) if draws is None else draws
+    if draws < options.min_samples:
         return None, (
-            f"too few samples to propose a limit at the {options.quantile:g} quantile: {len(values)}, need at least {options.min_samples}"
+            f"too few samples to propose a limit at the {options.quantile:g} quantile: {draws} distinct draws"
+            f"{f' ({len(values)} comparisons)' if draws != len(values) else ''}, need at least {options.min_samples}"
         )
     raw = quantile(values, options.quantile) * (1 + options.margin)
     steps = math.ceil(round(raw / options.resolution, 9))
@@ -111,22 +161,36 @@ def statistics(samples: list[tuple], options: Options, max_speed: float | None =
     values = np.asarray(columns[:4], dtype=np.float64)
     classes, zones = np.asarray(columns[4]), np.asarray(columns[5])
     speeds, ranges = np.asarray(columns[6], dtype=np.float64), np.asarray(columns[7], dtype=np.float64)
+    drive_of = {name: k for k, name in enumerate(dict.fromkeys(columns[8]))} if len(columns) > 8 else {}
+    groups = np.asarray([drive_of[d] for d in columns[8]], dtype=np.int64) if drive_of else None
+    draws = columns[9] if len(columns) > 9 else None
+
+    def counted(mask: np.ndarray | None = None) -> int | None:
+        """The distinct draws among the samples (of a mask)."""
+        if draws is None:
+            return None
+        return len(set(draws)) if mask is None else len({d for d, keep in zip(draws, mask.tolist(), strict=True) if keep})
+
+    def part(v: np.ndarray, mask: np.ndarray) -> dict:
+        return summary(v[mask], options, None if groups is None else groups[mask], counted(mask))
+
     bands = speed_bands(max_speed)
     if max_speed is not None:
         speeds = np.abs(speeds)
     out = {}
+    every = counted()
     for k, attribute in enumerate(ATTRIBUTES):
         v = values[k]
-        proposal, reason = propose(v, options)
-        entry = {"overall": summary(v, options), "proposal": proposal}
+        proposal, reason = propose(v, options, every)
+        entry = {"overall": summary(v, options, groups, every), "proposal": proposal}
         if reason:
             entry["reason"] = reason
         entry["by_class"] = {}
         flagged = []
         for name in sorted(set(classes.tolist())):
             mine, rest = v[classes == name], v[classes != name]
-            stats = summary(mine, options)
-            stats["proposal"], why = propose(mine, options)
+            stats = part(v, classes == name)
+            stats["proposal"], why = propose(mine, options, counted(classes == name))
             if why:
                 stats["reason"] = why
             if len(mine) >= 50 and len(rest) >= 50:
@@ -136,9 +200,9 @@ def statistics(samples: list[tuple], options: Options, max_speed: float | None =
                     flagged.append(name)
             entry["by_class"][name] = stats
         entry["classes_that_differ"] = flagged
-        entry["by_zone"] = {z: summary(v[zones == z], options) for z in sorted(set(zones.tolist()))}
-        entry["by_speed"] = {_band(lo, hi, "m/s"): summary(v[(speeds >= lo) & (speeds < hi)], options) for lo, hi in bands}
-        entry["by_range"] = {_band(lo, hi, "m"): summary(v[(ranges >= lo) & (ranges < hi)], options) for lo, hi in RANGE_BANDS}
+        entry["by_zone"] = {z: part(v, zones == z) for z in sorted(set(zones.tolist()))}
+        entry["by_speed"] = {_band(lo, hi, "m/s"): part(v, (speeds >= lo) & (speeds < hi)) for lo, hi in bands}
+        entry["by_range"] = {_band(lo, hi, "m"): part(v, (ranges >= lo) & (ranges < hi)) for lo, hi in RANGE_BANDS}
         out[attribute] = entry
     return out
 
