@@ -18,3 +18,13 @@ def group_alive(pgid: int) -> list[int]:
         if int(fields[2]) == pgid and fields[0] != "Z":
             alive.append(int(entry.name))
     return alive
+
+
+def running(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (read from /proc, not from a Process object, whose
+    is_alive() can say True for a child another thread of the parent has just reaped)."""
+    try:
+        state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")

@@ -22,6 +22,7 @@ from rvmon.fleet.parallel_replay import replay_file, split_points
 from .conftest import ROOT
 from .fleet_drives import random_drive
 from .helpers import rvmon_exe
+from .processes import running
 from .test_back_to_back import LOADED, SCENARIOS, SLOW_OK, SPECS, drives
 
 MODES = ROOT / "specs" / "model_car_modes.rv"
@@ -243,7 +244,9 @@ def test_a_closed_output_ends_the_workers_at_once(tmp_path, monkeypatch):
         replay_file(LOADED["model_car.rv"], path, _ClosedPipe(), 3, scratch=tmp_path)
     assert time.monotonic() - start < 120
     assert len(workers) == 2
-    for worker in workers:  # stopped, not waited for: within seconds (the executor's thread may reap one)
-        worker.join(10)
-        assert not worker.is_alive(), worker
+    for worker in workers:  # stopped, not waited for: within seconds (the executor's thread may reap one, so /proc decides)
+        deadline = time.monotonic() + 10
+        while running(worker.pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not running(worker.pid), worker
     assert not list(tmp_path.glob(".rvmon-run-*"))
