@@ -163,13 +163,14 @@ def statistics(samples: list[tuple], options: Options, max_speed: float | None =
     speeds, ranges = np.asarray(columns[6], dtype=np.float64), np.asarray(columns[7], dtype=np.float64)
     drive_of = {name: k for k, name in enumerate(dict.fromkeys(columns[8]))} if len(columns) > 8 else {}
     groups = np.asarray([drive_of[d] for d in columns[8]], dtype=np.int64) if drive_of else None
-    draws = columns[9] if len(columns) > 9 else None
+    draw_index: dict = {}
+    draws = np.asarray([draw_index.setdefault(d, len(draw_index)) for d in columns[9]], dtype=np.int64) if len(columns) > 9 else None
 
     def counted(mask: np.ndarray | None = None) -> int | None:
         """The distinct draws among the samples (of a mask)."""
         if draws is None:
             return None
-        return len(set(draws)) if mask is None else len({d for d, keep in zip(draws, mask.tolist(), strict=True) if keep})
+        return len(draw_index) if mask is None else int(np.unique(draws[mask]).size)
 
     def part(v: np.ndarray, mask: np.ndarray) -> dict:
         return summary(v[mask], options, None if groups is None else groups[mask], counted(mask))

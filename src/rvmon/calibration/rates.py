@@ -55,7 +55,9 @@ def covered(graph: Graph, limits: np.ndarray) -> bool:
 
 
 def _covered(graph: Graph, within: np.ndarray) -> bool:
-    from scipy.optimize import linear_sum_assignment
+    """Whether a maximum-weight assignment over the pairs within (each scoring the number of its ends inside)
+    covers every inside object: the kernel's assignment (rvmon.kernel), as the monitor's matching uses it."""
+    from rvmon import kernel
 
     rows = sorted(set(graph.rows) | set(graph.inside_a))
     cols = sorted(set(graph.cols) | set(graph.inside_b))
@@ -67,9 +69,33 @@ def _covered(graph: Graph, within: np.ndarray) -> bool:
     for r, c, ok in zip(graph.rows, graph.cols, within.tolist(), strict=True):
         if ok:
             weight[r_at[r], c_at[c]] = (r in inside_a) + (c in inside_b)
-    picked_r, picked_c = linear_sum_assignment(weight, maximize=True)
-    matched = [(rows[i], cols[j]) for i, j in zip(picked_r, picked_c, strict=True) if weight[i, j] > -1]
+    cells = kernel.impl.assignment(weight.tobytes(), len(rows), len(cols))  # the cells of positive weight: an inside end each
+    matched = [(rows[cell // len(cols)], cols[cell % len(cols)]) for cell in cells]
     return {r for r, _ in matched} >= inside_a and {c for _, c in matched} >= inside_b
+
+
+class _Stacked:
+    """Every pair of a drive's other graphs in one array, so that which pairs lie within some limits is one
+    comparison for the whole drive, and each graph's set of pairs within them one integer (its key)."""
+
+    def __init__(self, data: DriveData):
+        graphs = [(k, g) for k, gs in data.graphs.items() for g in gs]
+        self.graphs = graphs
+        sizes = np.asarray([len(g.rows) for _, g in graphs], dtype=np.int64)
+        self.diffs = np.concatenate([g.diffs for _, g in graphs]) if graphs else np.zeros((0, 4))
+        self.verdict = np.repeat(np.asarray([k for k, _ in graphs], dtype=np.int64), sizes)
+        self.starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64) if graphs else np.zeros(0, dtype=np.int64)
+        position = np.arange(len(self.diffs)) - np.repeat(self.starts, sizes)
+        self.small = bool(np.all((sizes <= 62) & (sizes > 0))) if graphs else True  # every key fits in 63 bits (reduceat: no empty graph)
+        self.weight = (np.int64(1) << np.minimum(position, 62)).astype(np.int64) if len(self.diffs) else np.zeros(0, dtype=np.int64)
+        self.sizes = sizes
+
+
+def _stacked(data: DriveData) -> _Stacked:
+    stacked = data.__dict__.get("_stacked")
+    if stacked is None:
+        stacked = data.__dict__["_stacked"] = _Stacked(data)
+    return stacked
 
 
 def red_mask(data: DriveData, limits) -> np.ndarray:
@@ -79,9 +105,25 @@ def red_mask(data: DriveData, limits) -> np.ndarray:
     limits = np.asarray(limits, dtype=np.float64)
     per_verdict = limits[requirement] if limits.ndim == 2 else limits
     red = evaluable & np.any(need > per_verdict + THRESHOLD_TOLERANCE, axis=1) if len(need) else np.zeros(0, dtype=bool)
-    for k, graphs in data.graphs.items():
-        row = per_verdict[k] if limits.ndim == 2 else limits
-        if not red[k] and any(not covered(g, row) for g in graphs):
+    if not data.graphs:
+        return red
+    stacked = _stacked(data)
+    if not stacked.small:  # a graph of more than 62 pairs: each decided on its own
+        for k, graphs in data.graphs.items():
+            row = per_verdict[k] if limits.ndim == 2 else limits
+            if not red[k] and any(not covered(g, row) for g in graphs):
+                red[k] = True
+        return red
+    bounds = per_verdict[stacked.verdict] if limits.ndim == 2 else limits
+    within = np.all(stacked.diffs <= bounds + THRESHOLD_TOLERANCE, axis=1)
+    keys = np.add.reduceat(np.where(within, stacked.weight, 0), stacked.starts) if len(stacked.diffs) else np.zeros(0, dtype=np.int64)
+    for (k, graph), key, start, size in zip(stacked.graphs, keys.tolist(), stacked.starts.tolist(), stacked.sizes.tolist(), strict=True):
+        if red[k]:
+            continue
+        known = graph.decided.get(key)
+        if known is None:
+            known = graph.decided[key] = _covered(graph, within[start : start + size])
+        if not known:
             red[k] = True
     return red
 

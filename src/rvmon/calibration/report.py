@@ -17,6 +17,10 @@ def _e(value) -> str:
     return html.escape("" if value is None else str(value))
 
 
+#: The points of a distribution's drawn ECDF, at most (a figure 3 inches wide shows no more).
+ECDF_POINTS = 2000
+
+
 def _distribution(values: np.ndarray, attribute: str, current: float | None, proposal: float | None) -> str:
     import matplotlib.pyplot as plt
 
@@ -24,7 +28,12 @@ def _distribution(values: np.ndarray, attribute: str, current: float | None, pro
     if len(values):
         hist.hist(values, bins=60, color="#7f8fc8")
         ordered = np.sort(values)
-        ecdf.step(ordered, np.arange(1, len(ordered) + 1) / len(ordered), where="post", color="#333")
+        fraction = np.arange(1, len(ordered) + 1) / len(ordered)
+        if len(ordered) > ECDF_POINTS:  # the curve at the figure's resolution, its upper tail (where limits lie) point by point
+            keep = np.unique(np.concatenate([np.linspace(0, len(ordered) - 1, ECDF_POINTS).astype(np.int64),
+                                             np.arange(max(0, len(ordered) - ECDF_POINTS // 4), len(ordered))]))  # fmt: skip
+            ordered, fraction = ordered[keep], fraction[keep]
+        ecdf.step(ordered, fraction, where="post", color="#333")
     for axis in (hist, ecdf):
         for value, colour, label in ((current, "#d62728", "spec"), (proposal, "#1faa4d", "proposal")):
             if value is not None:
