@@ -356,3 +356,22 @@ def test_the_block_wise_analysis_says_what_rvmon_check_says():
             assert analysis.diagnostics(mutated, "x.rv")[0] == _checked_whole(mutated), mutated
 
     check()
+
+
+@pytest_lsp.fixture(config=ClientServerConfig(server_command=[sys.executable, "-m", "rvmon", "lsp"]))
+async def bare_client(lsp_client: LanguageClient):
+    yield
+
+
+@pytest.mark.asyncio
+async def test_the_server_asks_for_whole_texts_so_its_copy_never_drifts_from_the_editors(bare_client: LanguageClient):
+    """A review found pygls's incremental edits (applied by str.splitlines) turning a text with a U+2028 into another:
+    the server asks for full sync, and a byte-order mark does not shift line 1's positions."""
+    result = await bare_client.initialize_session(types.InitializeParams(capabilities=types.ClientCapabilities()))
+    sync = result.capabilities.text_document_sync
+    assert (sync.change if hasattr(sync, "change") else sync) == types.TextDocumentSyncKind.Full
+    bom = "\ufeff" + TEXT.replace("version 1.0", "versoin 1.0")
+    (diagnostic,) = await open_document(bare_client, bom, "file:///work/bom.rv")
+    row = bom.split("\n")[diagnostic.range.start.line]
+    assert row[diagnostic.range.start.character :].startswith("versoin"), (row, diagnostic.range)
+    await bare_client.shutdown_session()

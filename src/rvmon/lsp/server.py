@@ -60,9 +60,11 @@ class _Positions:
     def __init__(self, source: str, codec):
         self.lines = _LINE_BREAK.split(source)
         self.codec = codec
+        self.bom = 1 if source.startswith("\ufeff") else 0  # in the client's text; rvmon drops it (normalise)
 
     def position(self, line: int, column: int) -> types.Position:
-        return self.codec.position_to_client_units(self.lines, types.Position(line=max(line - 1, 0), character=max(column - 1, 0)))
+        character = max(column - 1, 0) + (self.bom if line == 1 else 0)
+        return self.codec.position_to_client_units(self.lines, types.Position(line=max(line - 1, 0), character=character))
 
     def range(self, line: int, column: int, width: int = 1) -> types.Range:
         return types.Range(start=self.position(line, column), end=self.position(line, column + max(width, 1)))
@@ -73,7 +75,7 @@ class _Positions:
     def cursor(self, position: types.Position) -> tuple[int, int]:
         """The client's position as rvmon's (line, column)."""
         found = self.codec.position_from_client_units(self.lines, position)
-        return found.line + 1, found.character + 1
+        return found.line + 1, max(found.character + 1 - (self.bom if found.line == 0 else 0), 1)
 
     def end(self) -> types.Position:
         """The end of the text: after the last character of its last line."""
@@ -85,7 +87,10 @@ class _Positions:
 def build() -> LanguageServer:
     import rvmon
 
-    server = LanguageServer("rvmon", rvmon.__version__)
+    # Full sync: the client sends the whole text with each change. pygls applies incremental edits by Python's
+    # splitlines, which also ends lines at U+2028, NEL, FF and U+001C-U+001E, so its copy of a text holding one
+    # drifts from the editor's: diagnostics of another text, and a formatting edit that writes it back.
+    server = LanguageServer("rvmon", rvmon.__version__, text_document_sync_kind=types.TextDocumentSyncKind.Full)
     logging.getLogger("pygls.protocol.json_rpc").addFilter(_REFUSALS)  # where pygls logs a failed request (once)
 
     def opened(uri: str) -> tuple[str, _Positions]:
