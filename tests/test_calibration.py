@@ -347,3 +347,10 @@ def test_dependent_samples_widen_the_interval_and_the_minimum_counts_distinct_dr
     assert propose(many, options)[0] is not None
     limit, why = propose(many, options, draws=6000)
     assert limit is None and "6000 distinct draws (12000 comparisons)" in why
+
+
+def test_a_drive_named_twice_is_one_drive():
+    drive = SPECS / "drives" / "d01.jsonl"
+    with pytest.raises(ValueError, match="at least two"):
+        split([drive, drive], 0.5, seed=0)
+    assert split([drive, drive], 0.0, seed=0) == ([drive], [])

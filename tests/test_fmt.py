@@ -325,3 +325,11 @@ def test_fmt_keeps_every_comment_exactly_once(path, seed, data):
     assert _comments_of(formatted) == _comments_of(text)
     assert format_spec(formatted) == formatted
     assert meaning(formatted) == meaning(text)
+
+
+def test_an_escaped_quote_in_a_title_is_no_end_of_the_text_and_no_comment():
+    """From a review: '\\"' closed the string for the comment scanner, so '#1\\" check...' became a comment that grew each run."""
+    text = (SPECS / "model_car.rv").read_text().replace('"Consistent perception in the ROI"', '"the \\"#1\\" check"')
+    formatted = format_spec(text)
+    assert _comments_of(formatted) == _comments_of(text) and format_spec(formatted) == formatted
+    assert 'requirement SR-1 "the \\"#1\\" check" mitigates H-01:' in formatted.split("\n")

@@ -375,3 +375,11 @@ async def test_the_server_asks_for_whole_texts_so_its_copy_never_drifts_from_the
     row = bom.split("\n")[diagnostic.range.start.line]
     assert row[diagnostic.range.start.character :].startswith("versoin"), (row, diagnostic.range)
     await bare_client.shutdown_session()
+
+
+def test_unicode_spaces_before_the_header_are_the_error_rvmon_check_says():
+    from rvmon.lsp import analysis
+
+    for space in ("\xa0", "\u3000", "  \xa0  "):
+        text = space + "\n" + TEXT
+        assert analysis.diagnostics(text, "x.rv")[0] == _checked_whole(text) != []

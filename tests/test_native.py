@@ -723,3 +723,14 @@ def test_entry_rows_codes_motion_ids_place_boxes_plain_structure():
         assert _same(*_both("place_boxes", detections, camera))
     line = b'{"kind": "objects", "source": "lidar", "t": 0.1, "objects": []}'
     assert kernel.compiled.plain_structure(line) is True and kernel.reference.plain_structure(line) is False  # never claims
+
+
+def test_the_compiled_assignment_refuses_every_infinite_score_as_the_reference_does():
+    """From a review: a score of -inf was accepted by the runtime and refused by scipy."""
+    import numpy as np
+
+    for bad in (-math.inf, math.inf, math.nan):
+        scores = np.array([[1.0, bad], [bad, 2.0]]).tobytes()
+        for implementation in (kernel.compiled, kernel.reference):
+            with pytest.raises(ValueError):
+                implementation.assignment(scores, 2, 2)

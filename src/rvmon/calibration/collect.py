@@ -131,8 +131,8 @@ class Collector:
             i, j = index_a[pair.ids[0]], index_b[pair.ids[1]]
             zone = _ZONE.get(side_a.zones[i]) or _ZONE.get(side_b.zones[j]) or "outside"
             d = pair.difference
-            draw = (a.source, a.t_ns, pair.ids[0])  # one measurement of the first source, however often it is compared
             drive = self.data.drive
+            draw = (drive, a.source, a.t_ns, pair.ids[0])  # one measurement of the first source, however often it is compared
             self.data.samples.append((d.distance, d.position, d.width, d.height, classes[i], zone, speed, a.rows[i][DISTANCE], drive, draw))
 
     def verdict(self, verdict) -> None:

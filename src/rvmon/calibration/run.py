@@ -48,8 +48,9 @@ def _collect_once(spec: ir.Spec, label: str, path: Path, binding: Path | None, g
 def split(drives: list[Path], fraction: float, seed: int) -> tuple[list[Path], list[Path]]:
     """(calibration drives, held-out drives): a seeded split by drive; never a drive in both, and at least
     one drive on each side when a share is held out (ValueError when there are too few drives for that)."""
+    drives = list(dict.fromkeys(drives))  # a drive named twice is one drive, never on both sides
     if fraction <= 0:
-        return list(drives), []
+        return drives, []
     if len(drives) < 2:
         raise ValueError(
             f"--validate {fraction:.0%} holds out drives, but {len(drives)} drive was given: a held-out check needs at least two "

@@ -151,9 +151,12 @@ def _comments(text: str) -> tuple[dict[int, str], dict[int, str]]:
     for number, line in enumerate(text.split("\n"), start=1):
         in_string = escaped = False
         for k, ch in enumerate(line):
-            if in_string:
-                escaped = not escaped and ch == "\\"
-                if ch == '"' and not escaped:
+            if in_string:  # a backslash escapes the next character, a quote among them
+                if escaped:
+                    escaped = False
+                elif ch == "\\":
+                    escaped = True
+                elif ch == '"':
                     in_string = False
             elif ch == '"':
                 in_string = True

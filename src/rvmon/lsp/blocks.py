@@ -37,7 +37,7 @@ class Block:
 #: clauses are indented, so a misspelled heading still opens a block of its own and spoils no other), or a
 #: section keyword however indented.
 BLOCK_START = re.compile(
-    r"^(?:(?P<header>spec)\b|[^\s#]|[ \t]+(?:vehicle|cameras|sources|safe[ \t]+zone|classes|hazard|requirement"
+    r"^(?:(?P<header>spec)\b|[^ \t\f\n#]|[ \t]+(?:vehicle|cameras|sources|safe[ \t]+zone|classes|hazard|requirement"
     r"|mode[ \t]+control|operating[ \t]+domain|acceptance)\b)"
 )
 
@@ -149,7 +149,10 @@ def spec_ast(text: str, path: str) -> ast.SpecFile | Diagnostic:
     lines = text.split("\n")
     found = split(lines)
     covered = {n for block in found for n in range(block.first, block.last + 1)}
-    stray = any(n not in covered and content.strip() and not content.lstrip().startswith("#") for n, content in enumerate(lines, 1))
+    blank = " \t\f"  # the grammar's whitespace (Python's strip() also drops U+00A0, U+3000, ..., which lark refuses)
+    stray = any(
+        n not in covered and content.strip(blank) and not content.lstrip(blank).startswith("#") for n, content in enumerate(lines, 1)
+    )
     if stray or not found or found[0].start != "header" or any(b.start == "header" for b in found[1:]):
         return _whole(text, path)
     nodes = [_node_at(body(lines, block), block.start, block.first) for block in found]

@@ -512,7 +512,7 @@ rvmon_assign(const double *score, rvmon_index n_rows, rvmon_index n_cols, rvmon_
     for (rvmon_index i = 0; i < p.m && status == RVMON_OK; i++) {
         for (rvmon_index j = 0; j < p.n; j++) {
             double c = -(transposed ? score[j * n_cols + i] : score[i * n_cols + j]);
-            if (c != c || c == -INFINITY) {
+            if (!isfinite(c)) { /* NaN or an infinite score: the reference (scipy) refuses both */
                 status = RVMON_INVALID;
                 break;
             }
