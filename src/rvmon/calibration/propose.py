@@ -4,9 +4,9 @@ For each attribute the proposal is the empirical ``q``-quantile of the
 differences (the order statistic at rank ``ceil(q * n)``) times ``1 + margin``,
 rounded up to the resolution. Its sampling error is stated as a 95 % interval
 of the ``q``-quantile that holds for dependent samples: the order statistics at
-the binomial ranks of an effective sample size, ``n / tau``, where ``tau = 1 +
-2 * sum of the autocorrelations`` of the exceedance indicator ``x > quantile``
-in time order within each drive (Geyer's initial positive sequence). Samples
+the binomial ranks of an effective sample size, ``n / tau``, where ``tau`` is
+the batch-means variance inflation of the exceedance indicator ``x > quantile``
+in time order within each drive (:func:`dependence`). Samples
 are dependent twice over: a measurement compared with two lists of the other
 source gives two samples, and real drives are correlated frame to frame; an
 interval that took the samples as independent would be too narrow. With fewer
@@ -53,14 +53,12 @@ def quantile(values: np.ndarray, q: float) -> float:
     return float(ordered[max(0, math.ceil(q * len(ordered)) - 1)])
 
 
-#: The longest lag of the exceedance indicator's autocorrelation read (a few seconds of lists).
-MAX_LAG = 400
-
-
 def dependence(values: np.ndarray, q: float, groups: np.ndarray | None = None) -> float:
     """``tau``: the variance of the empirical distribution at the q-quantile, as a multiple of what independent
-    samples give; 1 + 2 * the sum of the exceedance indicator's autocorrelations within each group (a drive, in
-    time order), summed while Geyer's pairs of consecutive lags stay positive. At least 1."""
+    samples give, by batch means: the exceedance indicator ``x > quantile`` in consecutive batches of
+    ``sqrt(n)`` samples within each group (a drive, in time order; never across two), ``tau`` the variance of
+    the batch sums over ``batch length * the indicator's variance``. A batch longer than the dependence sees
+    any of it, a repeat many samples apart included (a list of many objects compared twice). At least 1."""
     n = len(values)
     if n < 3:
         return 1.0
@@ -69,30 +67,26 @@ def dependence(values: np.ndarray, q: float, groups: np.ndarray | None = None) -
     variance = float(centred @ centred) / n
     if variance == 0.0:
         return 1.0
-    groups = np.zeros(n, dtype=np.int64) if groups is None else groups
-    same = groups[1:] == groups[:-1]  # lags never cross from one drive into the next
-    within = np.ones(n - 1, dtype=bool)
-
-    def rho(lag: int) -> float:
-        nonlocal within
-        within = within[: n - lag] & same[lag - 1 : n - 1]  # sample i and every sample up to i + lag in one drive
-        return float(centred[:-lag][within] @ centred[lag:][within]) / n / variance
-
-    tau, lag = 1.0, 1
-    while lag + 1 <= min(MAX_LAG, n - 1):  # Geyer's initial positive sequence: pairs of lags while their sum is positive
-        pair = rho(lag) + rho(lag + 1)
-        if pair <= 0:
-            break
-        tau += 2 * pair
-        lag += 2
-    return max(tau, 1.0)
+    length = max(2, math.isqrt(n))
+    groups = np.zeros(n, dtype=np.int64) if groups is None else np.asarray(groups)
+    edges = np.flatnonzero(np.diff(groups)) + 1  # where one drive's samples end and the next one's begin
+    sums = []
+    for part in np.split(centred, edges):
+        whole = len(part) // length * length
+        if whole:
+            sums.append(part[:whole].reshape(-1, length).sum(axis=1))
+    if not sums or sum(len(s) for s in sums) < 2:
+        return 1.0
+    batch_sums = np.concatenate(sums)
+    return max(float(batch_sums @ batch_sums) / len(batch_sums) / (length * variance), 1.0)
 
 
 def quantile_interval(
     values: np.ndarray, q: float, confidence: float = 0.95, groups: np.ndarray | None = None
-) -> tuple[float, float] | None:
+) -> tuple[float | None, float | None] | None:
     """The q-quantile's interval for dependent samples: the order statistics at the binomial ranks of the
-    effective sample size ``n / tau`` (:func:`dependence`), scaled back to ranks among all ``n`` samples."""
+    effective sample size ``n / tau`` (:func:`dependence`), scaled back to ranks among all ``n`` samples.
+    An end whose rank lies beyond the samples is None: the data do not bound it (too few samples for q)."""
     from scipy.stats import binom
 
     n = len(values)
@@ -104,7 +98,7 @@ def quantile_interval(
     scale = n / effective
     low = math.floor(binom.ppf(alpha / 2, effective, q) * scale)
     high = math.ceil((binom.ppf(1 - alpha / 2, effective, q) + 1) * scale)
-    return float(ordered[max(0, min(n - 1, low - 1))]), float(ordered[max(0, min(n - 1, high - 1))])
+    return (float(ordered[min(n - 1, low - 1)]) if low >= 1 else None), (float(ordered[high - 1]) if high <= n else None)
 
 
 def summary(values: np.ndarray, options: Options, groups: np.ndarray | None = None, draws: int | None = None) -> dict:
@@ -123,7 +117,7 @@ def summary(values: np.ndarray, options: Options, groups: np.ndarray | None = No
     }
     interval = quantile_interval(values, options.quantile, groups=groups)
     if interval is not None:
-        out["q_interval_95"] = [round(interval[0], 6), round(interval[1], 6)]
+        out["q_interval_95"] = [None if end is None else round(end, 6) for end in interval]  # None: not bounded by the data
     return out
 
 

@@ -13,6 +13,14 @@ from rvmon.evidence.report import _CHECK, _STYLE, _svg, _table
 from rvmon.io.atomic import write_text_atomically
 
 
+def _interval(interval: list | None) -> str:
+    """A quantile's interval as the report shows it: an end the data do not bound is open."""
+    if not interval:
+        return "-"
+    low, high = interval
+    return f"{'(-inf' if low is None else f'[{low:g}'}, {'inf)' if high is None else f'{high:g}]'}"
+
+
 def _e(value) -> str:
     return html.escape("" if value is None else str(value))
 
@@ -85,7 +93,7 @@ def write_report(path, result) -> None:
                 _e(attribute),
                 str(overall.get("n", 0)),
                 _e(overall.get(f"q{record['options']['quantile']:g}")),
-                _e(f"[{interval[0]:g}, {interval[1]:g}]" if interval else "-"),
+                _e(_interval(interval)),
                 _e(overall.get("max")),
                 _e(spec_limit if spec_limit is not None else "not bounded"),
                 _e(stats["proposal"] if stats["proposal"] is not None else stats.get("reason")),
