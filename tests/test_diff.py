@@ -136,3 +136,16 @@ def test_a_rename_with_another_change_says_both_and_a_rename_in_part_is_no_renam
     lines, _ = changed(_renamed(MODES_TEXT, "SR-2", "SR-20").replace("stale after 250 ms", "stale after 200 ms"))
     assert lines[0] == "requirement SR-2: renamed to SR-20 (line 27 -> 27)"
     assert "source lidar: stale after 250 ms -> 200 ms (line 12)" in lines
+
+
+def test_a_rename_touches_only_mentions_and_needs_every_mention_moved():
+    """From a review: a vehicle named 'rig of H-01' made a hazard rename change the vehicle and affect everything;
+    and an id replaced by an identical new one whose transition now reads another requirement was called a rename."""
+    text = MODES_TEXT.replace('vehicle "1:8 model car"', 'vehicle "rig of H-01"')
+    old = rvmon.parse_spec(text, "old.rv")
+    new = rvmon.parse_spec(_renamed(text, "H-01", "H-1").replace('vehicle "rig of H-1"', 'vehicle "rig of H-01"'), "new.rv")
+    changes = diff(old, new)
+    assert [c.render() for c in changes] == ["hazard H-01: renamed to H-1 (line 17 -> 17)"] and affected(old, new, changes) == set()
+    moved = MODES_TEXT.replace('requirement SR-2 "', 'requirement SR-5 "').replace("when SR-2 is violated", "when SR-4 is violated")
+    lines, _ = changed(moved.replace("SR-2 may be violated", "SR-5 may be violated"))
+    assert not any("renamed" in line for line in lines) and "requirement SR-2: removed (was line 27)" in lines

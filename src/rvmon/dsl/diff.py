@@ -107,16 +107,30 @@ def _mention(name: str) -> re.Pattern:
     return re.compile(rf"(?<![A-Za-z0-9_.-]){re.escape(name)}(?![A-Za-z0-9_]|[-.][A-Za-z0-9])")
 
 
-def _renamed(value, renames: dict[str, str]):
-    """A dumped spec (or part) with every mention of an old id reading the new one; titles stay as written."""
+#: The fields of a dumped spec that name a hazard or requirement (an id, a mitigation, a formula's signal, a
+#: transition's or a criterion's requirement, a criterion's key and words); no other text is touched.
+_MENTIONS = frozenset({"id", "mitigates", "formula", "target", "requirement", "key", "text"})
+
+
+def _renamed(value, renames: dict[str, str], mention: bool = False):
+    """A dumped spec (or part) with every mention of an old id reading the new one (in :data:`_MENTIONS` only)."""
     if isinstance(value, dict):
-        return {k: (v if k == "title" else _renamed(v, renames)) for k, v in value.items()}
+        return {k: _renamed(v, renames, k in _MENTIONS) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_renamed(v, renames) for v in value]
-    if isinstance(value, str):
+        return [_renamed(v, renames, mention) for v in value]
+    if isinstance(value, str) and mention:
         for old_id, new_id in renames.items():
             value = _mention(old_id).sub(new_id, value)
     return value
+
+
+def _mentions(value, name: str, mention: bool = False) -> int:
+    """How often ``name`` is mentioned in the :data:`_MENTIONS` fields of a dumped spec (or part)."""
+    if isinstance(value, dict):
+        return sum(_mentions(v, name, k in _MENTIONS) for k, v in value.items())
+    if isinstance(value, list | tuple):
+        return sum(_mentions(v, name, mention) for v in value)
+    return len(_mention(name).findall(value)) if isinstance(value, str) and mention else 0
 
 
 def renames(old: dict, new: dict) -> dict[str, str]:
@@ -132,7 +146,10 @@ def renames(old: dict, new: dict) -> dict[str, str]:
             for old_id in gone:
                 for new_id in fresh:
                     trial = {**more, old_id: new_id}
-                    if new_id not in more.values() and _strip(_renamed(old_by[old_id], trial)) == _strip(new_by[new_id]):
+                    same_node = _strip(_renamed(old_by[old_id], trial)) == _strip(new_by[new_id])
+                    # every mention moved: as many of the new id in the new spec as of the old id in the old one
+                    moved = _mentions(old, old_id) == _mentions(new, new_id) and _mentions(old, new_id) == 0
+                    if new_id not in more.values() and same_node and moved:
                         more[old_id] = new_id
                         break
         if more == found:
