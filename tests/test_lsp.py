@@ -383,3 +383,18 @@ def test_unicode_spaces_before_the_header_are_the_error_rvmon_check_says():
     for space in ("\xa0", "\u3000", "  \xa0  "):
         text = space + "\n" + TEXT
         assert analysis.diagnostics(text, "x.rv")[0] == _checked_whole(text) != []
+
+
+def test_a_rename_reaches_the_ids_inside_a_quoted_formula():
+    """From a review: the edits covered ID tokens only, so 'formula \\"... inconsistent(SR-1)\\"' kept the old id."""
+    from rvmon.lsp import analysis
+
+    text = TEXT.replace("SR-1 may be inconsistent for at most 200 ms", 'formula "historically[0 s, 1 s] not inconsistent(SR-1)"')
+    line = text.split("\n").index(next(row for row in text.split("\n") if row.startswith("requirement SR-1"))) + 1
+    edits = analysis.rename(text, line, len("requirement ") + 1, "SR-10")
+    lines = text.split("\n")
+    for t in sorted(edits, key=lambda t: (t.line, -t.column)):
+        row = lines[t.line - 1]
+        lines[t.line - 1] = row[: t.column - 1] + "SR-10" + row[t.end_column - 1 :]
+    renamed = "\n".join(lines)
+    assert "inconsistent(SR-10)" in renamed and _checked_whole(renamed) == []

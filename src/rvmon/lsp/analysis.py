@@ -190,7 +190,20 @@ def references(text: str, line: int, column: int, include_declaration: bool = Tr
     if token is None or token.type != "ID":
         return []
     declared = _definitions(toks).get(token.text)
-    return [t for t in toks if t.type == "ID" and t.text == token.text and (include_declaration or t != declared)]
+    found = [t for t in toks if t.type == "ID" and t.text == token.text and (include_declaration or t != declared)]
+    return sorted(found + _in_formulas(toks, token.text), key=lambda t: (t.line, t.column))
+
+
+def _in_formulas(toks: list[Token], name: str) -> list[Token]:
+    """The mentions of ``name`` inside the quoted formulas of ``formula "..."`` clauses, as tokens of their own."""
+    word = re.compile(rf"(?<![A-Za-z0-9_.-]){re.escape(name)}(?![A-Za-z0-9_]|[-.][A-Za-z0-9])")
+    out = []
+    for k, t in enumerate(toks):
+        before = [p.text for p in toks[max(0, k - 2) : k]]
+        if t.type == "STRING" and (before[-1:] == ["formula"] or before == ["formula", ":"]):
+            out += [Token("ID", name, t.line, t.column + m.start(), t.column + m.end(), t.section, t.clause, t.owner)
+                    for m in word.finditer(t.text)]  # fmt: skip
+    return out
 
 
 def symbols(text: str) -> list[tuple[str, str, int, int]]:
