@@ -734,3 +734,22 @@ def test_the_compiled_assignment_refuses_every_infinite_score_as_the_reference_d
         for implementation in (kernel.compiled, kernel.reference):
             with pytest.raises(ValueError):
                 implementation.assignment(scores, 2, 2)
+
+
+def test_long_lists_with_few_pairs_need_room_for_the_pairs_not_for_the_lists():
+    """From a review: the runtime reserved scratch for the whole lists (about 24 bytes per row x column), so a
+    comparison of two long lists with a handful of pairs ran out of memory, and conflicts() refused high indices."""
+    far = (1.0, 0.0, 0.0, 0.0)
+    args = ([10_000, 10_000], [0, 20_000], [far, far], [10_000], [], (1.0,) * 4, 1e6)
+    assert kernel.compiled.conflicts(*args) == kernel.reference.conflicts(*args)
+    n = 40_000
+    here = (1.0, 0.0, 0.0, 0.3, 0.9, 0.9)
+    rows_a = [here, *[(1.0, 1000.0 + k, 0.0, 0.3, 0.9, 0.9) for k in range(1, n)]]
+    rows_b = [here, here, *rows_a[2:]]  # object 0 of a has two candidates: the best matching is an assignment
+    zones_a, zones_b = [1] + [0] * (n - 1), [0] * n
+    ids_a, ids_b = tuple(f"a{k}" for k in range(n)), tuple(f"b{k}" for k in range(n))
+    meta = (("distance", "position", "width", "height"), (0.15, 0.25, 0.1, 0.15), (1, 2, 3, 4))
+    green = (tr.Comparison, tr.Pair, tr.Largest, ("camera", "lidar"), ids_a, ids_b, ("outside", "clear", "focus"), *meta,
+             tuple(1 / limit for limit in LIMITS), 1e6)  # fmt: skip
+    args = (rows_a, [0] * n, zones_a, [0], rows_b, [0] * n, zones_b, list(range(n)), LIMITS, True, 1 << 16, green)
+    assert _same(kernel.compiled.comparison(*args), kernel.reference.comparison(*args))

@@ -877,8 +877,8 @@ conflicts(PyObject *self, PyObject *args)
         pairs[k].row = r[k];
         pairs[k].col = c[k];
     }
-    if ((double)n_rows_all * (double)n_cols_all > (double)MAX_INDEX) {
-        PyErr_SetString(PyExc_ValueError, "a score matrix larger than the kernel takes");
+    if ((double)(n_rows_all < n ? n_rows_all : n) * (double)(n_cols_all < n ? n_cols_all : n) > (double)MAX_INDEX) {
+        PyErr_SetString(PyExc_ValueError, "a score matrix larger than the kernel takes");  /* its rows and columns each hold a pair */
         goto done;
     }
     if ((in_a = PyMem_Calloc((size_t)(n_rows_all + n_cols_all + 1), 1)) == NULL) {

@@ -287,10 +287,18 @@ rvmon_largest(const rvmon_pair *pairs, rvmon_index n, double top[RVMON_ATTRIBUTE
 
 /* ---- the exact matching's input ------------------------------------------------------------- */
 
+/* The cells of the score matrix of n_pairs pairs among na rows and nb columns, at most: each of its rows and
+ * columns holds a pair. */
+static size_t
+cells_at_most(rvmon_index n_pairs, rvmon_index na, rvmon_index nb)
+{
+    return (size_t)(na < n_pairs ? na : n_pairs) * (size_t)(nb < n_pairs ? nb : n_pairs);
+}
+
 size_t
 rvmon_conflicts_scratch(rvmon_index n_pairs, rvmon_index na, rvmon_index nb)
 {
-    size_t cells = (size_t)na * (size_t)nb;
+    size_t cells = cells_at_most(n_pairs, na, nb);
     return room((size_t)(na + nb), sizeof(rvmon_index)) * 2 + room((size_t)n_pairs, sizeof(rvmon_index)) +
            room(cells, sizeof(double)) + room(cells, sizeof(rvmon_index));
 }
@@ -550,9 +558,10 @@ rvmon_assign(const double *score, rvmon_index n_rows, rvmon_index n_cols, rvmon_
 size_t
 rvmon_best_matching_scratch(rvmon_index n_pairs, rvmon_index na, rvmon_index nb)
 {
-    rvmon_index small = na < nb ? na : nb;
+    rvmon_index rows = na < n_pairs ? na : n_pairs, cols = nb < n_pairs ? nb : n_pairs; /* of the score matrix, at most */
+    rvmon_index small = rows < cols ? rows : cols;
     return rvmon_conflicts_scratch(n_pairs, na, nb) + room((size_t)small, sizeof(rvmon_index)) +
-           room((size_t)na, sizeof(rvmon_index)) + rvmon_assign_scratch(na, nb);
+           room((size_t)na, sizeof(rvmon_index)) + rvmon_assign_scratch(rows, cols);
 }
 
 int
