@@ -155,5 +155,6 @@ def test_the_reference_has_the_bindings_signatures():
         }
 
     expected = {name: args for name, args in signatures(stub).items() if name != "temporal_kernel"}
-    defined = {name: args for name, args in signatures(reference).items() if name != "move"}  # move: Mover's, beside align
+    helpers = {"move", "block"}  # Mover's move beside align, and the pair test the matching's window-query loop shares
+    defined = {name: args for name, args in signatures(reference).items() if name not in helpers}
     assert defined == expected

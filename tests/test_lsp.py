@@ -183,11 +183,16 @@ def test_the_analysis_never_fails_on_any_text_or_position():
     check()
 
 
+#: The shipped spec with an emoji (one code point, two UTF-16 units, four UTF-8 bytes) in H-01's title and an error after it.
+EMOJI_AND_ERROR = TEXT.replace('hazard H-01 "Undetected', 'hazard H-01 "\U0001f697 Undetected').replace(
+    'driving path" ASIL B', 'driving path" ASIL Q'
+)
+
+
 @pytest.mark.asyncio
 async def test_positions_after_a_character_outside_the_bmp_are_in_utf16_units(client: LanguageClient):
     """Issue 34: an emoji is one code point (rvmon's column) and two UTF-16 units (the protocol's default encoding)."""
-    line = next(text for text in TEXT.splitlines() if text.startswith("hazard H-01"))
-    bad = TEXT.replace(line, line.replace('"Undetected', '"\U0001f697 Undetected').replace("ASIL B", "ASIL Q"))
+    bad = EMOJI_AND_ERROR
     (diagnostic,) = await open_document(client, bad, "file:///work/emoji.rv")
     row = bad.splitlines()[diagnostic.range.start.line]
     code_points = row.index("ASIL Q") + len("ASIL ")
@@ -245,8 +250,7 @@ async def utf8_client(lsp_client: LanguageClient):
 
 @pytest.mark.asyncio
 async def test_a_client_that_offers_utf8_first_gets_byte_positions(utf8_client: LanguageClient):
-    line = next(text for text in TEXT.splitlines() if text.startswith("hazard H-01"))
-    bad = TEXT.replace(line, line.replace('"Undetected', '"\U0001f697 Undetected').replace("ASIL B", "ASIL Q"))
+    bad = EMOJI_AND_ERROR
     (diagnostic,) = await open_document(utf8_client, bad, "file:///work/emoji8.rv")
     row = bad.splitlines()[diagnostic.range.start.line]
     assert diagnostic.range.start.character == len(row[: row.index("ASIL Q") + len("ASIL ")].encode("utf-8"))

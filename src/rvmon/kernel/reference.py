@@ -79,8 +79,9 @@ def zones(rows: list[Row], roi: tuple[Any, ...], /) -> list[int]:
 # ---- compatible pairs and the matching ---------------------------------------------------------------
 
 
-def _block(rows_a: list, codes_a: list, rows_b: list, codes_b: list, mine, theirs, limits, same_class: bool) -> list[tuple]:
-    """The compatible (i, j, differences) of one block, mine x theirs, in that order: position first."""
+def block(rows_a: list, codes_a: list, rows_b: list, codes_b: list, mine, theirs, limits, same_class: bool) -> list[tuple]:
+    """The compatible (i, j, differences) of one block, mine x theirs, in that order: position first (the one
+    definition of the pair test; the matching's window-query loop calls it too)."""
     limit_distance, limit_position, limit_width, limit_height = limits
     sqrt = math.sqrt
     found = []
@@ -114,7 +115,7 @@ def pairs(
     with their (distance, position, width, height) differences, and whether they are disjoint."""
     found = []
     for mine, theirs in blocks:
-        found += _block(rows_a, codes_a, rows_b, codes_b, mine, theirs, limits, same_class)
+        found += block(rows_a, codes_a, rows_b, codes_b, mine, theirs, limits, same_class)
     return _sorted(found)
 
 
@@ -211,8 +212,8 @@ def comparison(
     outside_a = [i for i in kept_a if not zones_a[i]] if inside_b else []
     if len(inside_a) * len(kept_b) + len(outside_a) * len(inside_b) > candidates:
         return None
-    found = _block(rows_a, codes_a, rows_b, codes_b, inside_a, kept_b, limits, same_class)
-    found += _block(rows_a, codes_a, rows_b, codes_b, outside_a, inside_b, limits, same_class)
+    found = block(rows_a, codes_a, rows_b, codes_b, inside_a, kept_b, limits, same_class)
+    found += block(rows_a, codes_a, rows_b, codes_b, outside_a, inside_b, limits, same_class)
     rows, cols, diffs, disjoint = _sorted(found)
     matched = None
     if green is not None:

@@ -377,37 +377,18 @@ def near_x_among(rows_own: list, mine: list[int], rows_other: list, theirs: list
 
 
 def loop_pairs(rule: MatchRule, own: Side, other: Side, mine: list[int], candidates: list[list[int]]) -> tuple[list, list, list]:
-    """Compatible pairs of ``mine`` (objects of ``own``, side a) with their ``candidates`` in ``other`` (side b)."""
+    """Compatible pairs of ``mine`` (objects of ``own``, side a) with their ``candidates`` in ``other`` (side b): the
+    kernel's pair test (rvmon.kernel.reference.block) on each one's candidates, then the image-plane IoU bound."""
     rows_own, rows_other = own.objects.rows, other.objects.rows
     codes_own, codes_other = own.objects.codes, other.objects.codes
-    same_class = rule.class_equal_line is not None
-    tol = THRESHOLD_TOLERANCE
-    limit_distance, limit_position, limit_width, limit_height = (limit + tol for limit in rule.limits)
-    sqrt = math.sqrt
-    boxes_own = boxes_other = None
+    same_class, limits = rule.class_equal_line is not None, rule.tolerant_limits
+    found = []
+    for i, near in zip(mine, candidates, strict=True):
+        found += kernel.reference.block(rows_own, codes_own, rows_other, codes_other, (i,), near, limits, same_class)
     if iou_applies(rule, own.objects, other.objects):
         boxes_own, boxes_other, iou_floor = own.objects.boxes, other.objects.boxes, rule.iou_floor
-    rows, cols, diffs = [], [], []
-    # difference() and the thresholds inlined, position first (it rejects most candidates): the same arithmetic.
-    for i, near in zip(mine, candidates, strict=True):
-        p = rows_own[i]
-        code, p_distance, px, py, p_width, p_height = codes_own[i], p[0], p[1], p[2], p[3], p[4]
-        for j in near:
-            if same_class and codes_other[j] != code:
-                continue
-            q = rows_other[j]
-            dx, dy = px - q[1], py - q[2]
-            position = sqrt(dx * dx + dy * dy)
-            if position > limit_position:
-                continue
-            distance, width, height = abs(p_distance - q[0]), abs(p_width - q[3]), abs(p_height - q[4])
-            if distance <= limit_distance and width <= limit_width and height <= limit_height:
-                if boxes_own is not None and iou(boxes_own[i].box, boxes_other[j].box) < iou_floor:
-                    continue
-                rows.append(i)
-                cols.append(j)
-                diffs.append((distance, position, width, height))
-    return rows, cols, diffs
+        found = [(i, j, d) for i, j, d in found if iou(boxes_own[i].box, boxes_other[j].box) >= iou_floor]
+    return [i for i, _, _ in found], [j for _, j, _ in found], [d for _, _, d in found]
 
 
 def block_limits(rule: MatchRule) -> np.ndarray:
